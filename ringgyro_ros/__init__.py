@@ -1,0 +1,1 @@
+"""ringgyro: a virtual ring-type MEMS vibratory gyroscope for ROS 2."""

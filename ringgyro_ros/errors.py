@@ -1,0 +1,17 @@
+"""Domain errors of ringgyro, in one place.
+
+Library code raises these with a complete one-line message; command-line tools print
+the message and exit non-zero, the node refuses the parameter with it.
+"""
+
+
+class RinggyroError(Exception):
+    """Base class of every error ringgyro raises on purpose."""
+
+
+class ConfigError(RinggyroError):
+    """A parameter, parameter file or parameter combination is invalid or unsafe."""
+
+
+class ProfileError(RinggyroError):
+    """A body-rate profile specification or profile file cannot be used."""

@@ -1,0 +1,110 @@
+"""Thin wrapper of the C integration kernel (``_ringkernel``, built by setup.py).
+
+Python owns every buffer: this module allocates them with the right dtype and shape,
+checks what callers pass, and hands the C code nothing but contiguous float64 buffers
+and scalars. Buffer layouts mirror the enums at the top of ``ringkernel.c``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import _ringkernel
+
+NPARAM = _ringkernel.NPARAM
+ECOLS = _ringkernel.ECOLS
+NIO = _ringkernel.NIO
+
+# io slots (enum IO_* in ringkernel.c)
+IO_T, IO_H, IO_WD, IO_PHASE, IO_OMEGA, IO_OMEGA_DOT, IO_RINGPOS, IO_MINGAP = range(8)
+IO_ACC = 8
+IO_COUNT = 12
+
+STATUS_OK = 0
+STATUS_PULL_IN = 3
+STATUS_NONFINITE = 4
+
+
+class KernelState:
+    """The buffers one ring carries between kernel calls.
+
+    Attributes
+    ----------
+    x : ndarray, shape (4,)
+        (A [m], A' [m/s], B [m], B' [m/s]).
+    io : ndarray, shape (NIO,)
+        Time, step, drive frequency and phase, rate, demodulator accumulators.
+    ring : ndarray, shape (steps_per_cycle + 1, 4)
+        One drive cycle of mixed products and, in the last row, their running sum.
+    """
+
+    def __init__(self, steps_per_cycle: int):
+        if steps_per_cycle < 2:
+            msg = f'steps_per_cycle must be >= 2, got {steps_per_cycle}'
+            raise ValueError(msg)
+        self.x = np.zeros(4)
+        self.io = np.zeros(NIO)
+        self.ring = np.zeros((steps_per_cycle + 1, 4))
+        self.io[IO_MINGAP] = np.inf
+
+    @property
+    def steps_per_cycle(self) -> int:
+        return self.ring.shape[0] - 1
+
+    def take_accumulated(self):
+        """Mean boxcar products since the last call (A cos, A sin, B cos, B sin) and count."""
+        count = self.io[IO_COUNT]
+        acc = self.io[IO_ACC:IO_ACC + 4] / count if count > 0 else np.full(4, np.nan)
+        self.io[IO_ACC:IO_ACC + 4] = 0.0
+        self.io[IO_COUNT] = 0.0
+        return acc, int(count)
+
+
+def _check(name, arr, shape=None):
+    if not isinstance(arr, np.ndarray) or arr.dtype != np.float64 or not arr.flags.c_contiguous:
+        msg = f'{name} must be a C-contiguous float64 ndarray'
+        raise TypeError(msg)
+    if shape is not None and arr.shape != shape:
+        msg = f'{name} has shape {arr.shape}, expected {shape}'
+        raise ValueError(msg)
+
+
+def run(state: KernelState, params: np.ndarray, electrodes: np.ndarray, mats: np.ndarray,
+        nsteps: int, raw: np.ndarray | None = None):
+    """Advance ``state`` by ``nsteps`` ETDRK4 steps in C.
+
+    Parameters
+    ----------
+    state : KernelState
+        Updated in place (x, io time/phase/rate, demodulator buffers).
+    params : ndarray, shape (NPARAM,)
+        :meth:`ModalCoefficients.as_array`.
+    electrodes : ndarray, shape (n_electrodes, ECOLS)
+    mats : ndarray, shape (7, 4, 4)
+        :func:`ringgyro_ros.physics.etd.etd_matrices`.
+    nsteps : int
+    raw : ndarray, shape (>= nsteps, 5), optional
+        Receives (t [s], A, A', B, B') after every step.
+
+    Returns
+    -------
+    status : int
+        STATUS_OK, STATUS_PULL_IN or STATUS_NONFINITE (the state is left at the last good step).
+    done : int
+        Steps completed.
+    """
+    _check('params', params, (NPARAM,))
+    _check('electrodes', electrodes)
+    if electrodes.ndim != 2 or electrodes.shape[1] != ECOLS:
+        msg = f'electrodes must have shape (n, {ECOLS}), got {electrodes.shape}'
+        raise ValueError(msg)
+    _check('mats', mats, (7, 4, 4))
+    if raw is not None:
+        _check('raw', raw)
+        if raw.ndim != 2 or raw.shape[1] != 5 or raw.shape[0] < nsteps:
+            msg = f'raw must have shape (>= {nsteps}, 5), got {raw.shape}'
+            raise ValueError(msg)
+    nsteps = int(nsteps)
+    if nsteps < 0:
+        msg = f'nsteps must be >= 0, got {nsteps}'
+        raise ValueError(msg)
+    return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps)

@@ -1,0 +1,1 @@
+"""Pure physics and signal processing of the ring gyroscope (no ROS imports)."""

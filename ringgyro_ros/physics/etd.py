@@ -1,0 +1,110 @@
+"""ETDRK4 matrices and the NumPy reference stepper of the C kernel.
+
+The scheme (Cox & Matthews, J. Comput. Phys. 176 (2002) 430; Kassam & Trefethen, SIAM
+J. Sci. Comput. 26 (2005) 1214) for dx/dt = L x + N(x, t):
+
+    a   = E2 x + Q N(x, t)
+    b   = E2 x + Q N(a, t + h/2)
+    c   = E2 a + Q (2 N(b, t + h/2) - N(x, t))
+    x'  = E x + F1 N(x) + 2 F2 (N(a) + N(b)) + F3 N(c)
+
+with E = e^{Lh}, E2 = e^{Lh/2}, Q = (h/2) phi1(Lh/2), F1 = h (phi1 - 3 phi2 + 4 phi3),
+F2 = h (phi2 - 2 phi3), F3 = h (4 phi3 - phi2), phi_k evaluated at Lh. The phi-functions
+come from one matrix exponential of an augmented block matrix (Sidje, ACM TOMS 24 (1998)
+130), computed on the state scaled to (A, A'/omega_s, B, B'/omega_s) so that the block
+matrix is well conditioned.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from .model import ModalCoefficients, rhs
+
+MATRIX_NAMES = ('L', 'E', 'E2', 'Q', 'F1', 'F2', 'F3')
+
+
+def _phi_functions(a: np.ndarray):
+    """(e^A, phi1(A), phi2(A), phi3(A)) for a square matrix A."""
+    n = a.shape[0]
+    big = np.zeros((4 * n, 4 * n))
+    big[:n, :n] = a
+    big[:n, n:2 * n] = np.eye(n)
+    big[n:2 * n, 2 * n:3 * n] = np.eye(n)
+    big[2 * n:3 * n, 3 * n:] = np.eye(n)
+    ex = scipy.linalg.expm(big)
+    return ex[:n, :n], ex[:n, n:2 * n], ex[:n, 2 * n:3 * n], ex[:n, 3 * n:]
+
+
+def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float) -> np.ndarray:
+    """The kernel's matrix block, shape (7, 4, 4): L, E, E2, Q, F1, F2, F3.
+
+    Parameters
+    ----------
+    lmat : ndarray, shape (4, 4)
+        Linear part L [1/s].
+    step_s : float
+        Step h [s].
+    scale_rad_s : float
+        Frequency used to scale velocities for conditioning (e.g. omega0) [rad/s].
+    """
+    s = np.diag([1.0, 1.0 / scale_rad_s, 1.0, 1.0 / scale_rad_s])
+    sinv = np.diag([1.0, scale_rad_s, 1.0, scale_rad_s])
+    ly = s @ lmat @ sinv
+    e_full, p1, p2, p3 = _phi_functions(ly * step_s)
+    e_half, p1h, _, _ = _phi_functions(ly * (0.5 * step_s))
+
+    def back(m):
+        return sinv @ m @ s
+
+    mats = np.stack([
+        lmat,
+        back(e_full),
+        back(e_half),
+        back(0.5 * step_s * p1h),
+        back(step_s * (p1 - 3.0 * p2 + 4.0 * p3)),
+        back(step_s * (p2 - 2.0 * p3)),
+        back(step_s * (4.0 * p3 - p2)),
+    ])
+    return np.ascontiguousarray(mats)
+
+
+def reference_run(x, t_s, step_s, drive_omega_rad_s, phase_rad, omega_rad_s, omega_dot_rad_s2,
+                  coeffs: ModalCoefficients, electrodes: np.ndarray, mats: np.ndarray,
+                  nsteps: int):
+    """Pure-NumPy twin of the C kernel's stepping (no demodulator): the test oracle.
+
+    Returns the array of states after each step, shape (nsteps, 4), and the final phase.
+    """
+    lmat, e_full, e_half, q, f1, f2, f3 = mats
+    x = np.array(x, dtype=np.float64)
+    out = np.empty((nsteps, 4))
+    dphi_half = 0.5 * drive_omega_rad_s * step_s
+    two_pi = 2.0 * math.pi
+
+    def n_of(state, phase, om):
+        f, _ = rhs(state, phase, om, omega_dot_rad_s2, coeffs, electrodes)
+        return f - lmat @ state
+
+    for k in range(nsteps):
+        t = t_s + k * step_s
+        om0 = omega_rad_s + omega_dot_rad_s2 * (t - t_s)
+        omh = om0 + omega_dot_rad_s2 * 0.5 * step_s
+        om1 = om0 + omega_dot_rad_s2 * step_s
+        next_phase = phase_rad + 2.0 * dphi_half
+        if next_phase >= two_pi:
+            next_phase -= two_pi
+        nx = n_of(x, phase_rad, om0)
+        e2x = e_half @ x
+        a = e2x + q @ nx
+        na = n_of(a, phase_rad + dphi_half, omh)
+        b = e2x + q @ na
+        nb = n_of(b, phase_rad + dphi_half, omh)
+        c = e_half @ a + q @ (2.0 * nb - nx)
+        nc = n_of(c, next_phase, om1)
+        x = e_full @ x + f1 @ nx + 2.0 * (f2 @ (na + nb)) + f3 @ nc
+        out[k] = x
+        phase_rad = next_phase
+    return out, phase_rad

@@ -1,0 +1,305 @@
+"""Ring gyroscope model: parameters, electrodes, modal coefficients, right-hand side.
+
+The model is the two-mode (n-th flexural pair) ring of Gebrel & Asokanthan, "Influence of
+System and Actuator Nonlinearities on the Dynamics of Ring-Type MEMS Gyroscopes"
+(``shared/paper``), Eqs. 2, 12, 13 and 15, with the corrections of docs/model.md:
+
+    M(q) q'' + c q' + [k + k_cf Omega^2 + k3 |q|^2 + kv |q'|^2] q
+        + g1 Omega J q' + g2 Omega' J q = Q(q, t),       q = (A, B),  J = [[0, -1], [1, 0]]
+
+with M(q) = m0 I + kv q q^T (the nonlinear inertia of Eq. 12), and Q the generalised
+electrode forces (virtual work of F_i = eps0 a_i V_i(t)^2 / (2 g_i^2) through
+du_r/dA, du_r/dB of Eq. 2).
+
+Two formulations (``formulation``):
+
+- ``consistent`` (default): Eqs. 12-13 multiplied by the area element b r so that every
+  term is a force in N (m0 = rho h pi b r is the generalised modal mass) and the damping
+  is c = 2 zeta omega0 m0, i.e. zeta is the damping ratio it claims to be.
+- ``paper``: Eqs. 12, 13, 15 exactly as printed: per-unit-area inertia and stiffness
+  (rho h pi in kg/m^2), damping 2 zeta omega0 with no mass factor, the force
+  V^2 cos(omega t) eps0 a / (2 g^2) of Eq. 15 in N, and f_Nes2 = 0.
+
+This module has no ROS dependency. Units are SI and stated in every name.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import ConfigError
+
+EPSILON0_F_M = 8.8541878128e-12
+"""Vacuum permittivity [F/m] (CODATA 2018)."""
+
+FORMULATIONS = ('consistent', 'paper')
+
+
+@dataclasses.dataclass(frozen=True)
+class RingParameters:
+    """Geometry, material and damping of the ring (paper section 4.1 by default).
+
+    Attributes
+    ----------
+    radius_m, thickness_m, height_m : float
+        Mean radius r, radial thickness h, axial height b [m].
+    youngs_modulus_pa, density_kg_m3 : float
+        E [Pa] and rho [kg/m^3].
+    damping_ratio : float
+        Modal damping ratio zeta [-] (Q = 1 / (2 zeta) in the consistent formulation).
+    mode_number : int
+        Flexural mode number n (2 for the paper's gyroscope).
+    nonlinear : bool
+        Keep the geometric nonlinearity gamma = n (1 - 1/n^2)^2; False gives gamma = 0.
+    support_stiffness_n_m3 : float
+        Radial support stiffness k_r per unit mid-surface area [N/m^3] (as in Eq. 1).
+    formulation : str
+        ``'consistent'`` or ``'paper'`` (module docstring).
+    """
+
+    radius_m: float = 500e-6
+    thickness_m: float = 12.5e-6
+    height_m: float = 30e-6
+    youngs_modulus_pa: float = 210e9
+    density_kg_m3: float = 8800.0
+    damping_ratio: float = 1e-4
+    mode_number: int = 2
+    nonlinear: bool = True
+    support_stiffness_n_m3: float = 0.0
+    formulation: str = 'consistent'
+
+    def validate(self) -> None:
+        """Raise ConfigError with a one-line reason if the parameters are unusable."""
+        for name in ('radius_m', 'thickness_m', 'height_m', 'youngs_modulus_pa', 'density_kg_m3'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                msg = f'ring.{name} must be a positive finite number, got {value!r}'
+                raise ConfigError(msg)
+        if not (math.isfinite(self.damping_ratio) and 0.0 <= self.damping_ratio < 1.0):
+            msg = f'ring.damping_ratio must be in [0, 1), got {self.damping_ratio!r}'
+            raise ConfigError(msg)
+        if int(self.mode_number) != self.mode_number or self.mode_number < 2:
+            msg = f'ring.mode_number must be an integer >= 2, got {self.mode_number!r}'
+            raise ConfigError(msg)
+        if not (math.isfinite(self.support_stiffness_n_m3) and self.support_stiffness_n_m3 >= 0.0):
+            msg = f'ring.support_stiffness_n_m3 must be >= 0, got {self.support_stiffness_n_m3!r}'
+            raise ConfigError(msg)
+        if self.formulation not in FORMULATIONS:
+            msg = f'model.formulation must be one of {", ".join(FORMULATIONS)}, got {self.formulation!r}'
+            raise ConfigError(msg)
+        if self.thickness_m >= self.radius_m:
+            msg = 'ring.thickness_m must be much smaller than ring.radius_m (thin-ring model)'
+            raise ConfigError(msg)
+
+    @property
+    def gamma(self) -> float:
+        """Nonlinearity measure gamma = n (1 - 1/n^2)^2, or 0 for the linear model."""
+        n = self.mode_number
+        return n * (1.0 - 1.0 / n**2) ** 2 if self.nonlinear else 0.0
+
+    @property
+    def kappa_1_m(self) -> float:
+        """kappa = n gamma / (2 r) [1/m], the coefficient of the nonlinear mode terms."""
+        return self.mode_number * self.gamma / (2.0 * self.radius_m)
+
+    @property
+    def bending_stiffness_n_m3(self) -> float:
+        """EI / (b r^4) n^2 (n^2 - 1) + k_r per unit area [N/m^3] (I = b h^3 / 12)."""
+        n = self.mode_number
+        ei_over_b = self.youngs_modulus_pa * self.thickness_m**3 / 12.0
+        return ei_over_b / self.radius_m**4 * n**2 * (n**2 - 1) + self.support_stiffness_n_m3
+
+    @property
+    def omega0_rad_s(self) -> float:
+        """Mechanical natural frequency of the stationary ring [rad/s].
+
+        omega0^2 = [EI/(b r^4) n^2 (n^2 - 1) + k_r] / (rho h): the same in both
+        formulations (the common factor pi, or pi b r, cancels).
+        """
+        return math.sqrt(self.bending_stiffness_n_m3 / (self.density_kg_m3 * self.thickness_m))
+
+
+@dataclasses.dataclass(frozen=True)
+class ModalCoefficients:
+    """Coefficients of the modal equations (module docstring), in the chosen formulation.
+
+    In the consistent formulation every coefficient is per generalised coordinate in N
+    (mass kg, damping N s/m, stiffness N/m); in the paper formulation per unit area.
+    """
+
+    m0: float      # modal mass coefficient [kg] (paper: [kg/m^2])
+    c: float       # damping coefficient [N s/m] (paper: 2 zeta omega0 [1/s], as printed)
+    k: float       # linear elastic + support stiffness [N/m] (paper: [N/m^3])
+    kcf: float     # centrifugal stiffness per Omega^2 [kg] (k += kcf Omega^2)
+    k3: float      # cubic stiffness [N/m^3] (paper: [N/m^5])
+    kv: float      # nonlinear inertia 2 m0 kappa^2 [kg/m^2] (paper: [kg/m^4])
+    g1: float      # Coriolis coefficient 2 m0 / n [kg]
+    g2: float      # angular-acceleration coefficient m0 / n [kg]
+    kappa: float   # n gamma / (2 r) [1/m]
+    physical_force: bool  # force ~ (Vdc + Vac cos)^2 (True) or paper Vac^2 cos (False)
+    project_b: bool       # electrode forces act on B (paper: f_Nes2 = 0)
+
+    @classmethod
+    def from_ring(cls, ring: RingParameters) -> ModalCoefficients:
+        """Coefficients of Eqs. 12-13 for ``ring`` in its formulation."""
+        ring.validate()
+        n = ring.mode_number
+        kappa = ring.kappa_1_m
+        rho_h = ring.density_kg_m3 * ring.thickness_m
+        # consistent: multiply Eqs. 12-13 by the area element b r (model-notes section 2)
+        scale = ring.height_m * ring.radius_m if ring.formulation == 'consistent' else 1.0
+        m0 = rho_h * math.pi * scale
+        omega0 = ring.omega0_rad_s
+        if ring.formulation == 'consistent':
+            c = 2.0 * ring.damping_ratio * omega0 * m0
+        else:
+            c = 2.0 * ring.damping_ratio * omega0  # Eq. 12 as printed: no mass factor
+        # EA / (b r^2) with A = b h the cross-section: E h / r^2 [N/m^3]
+        ea_over_br2 = ring.youngs_modulus_pa * ring.thickness_m / ring.radius_m**2
+        return cls(
+            m0=m0,
+            c=c,
+            k=ring.bending_stiffness_n_m3 * math.pi * scale,
+            kcf=rho_h * (n**2 - 2) * math.pi * scale,
+            k3=(ea_over_br2 + ring.support_stiffness_n_m3) * kappa**2 * math.pi * scale,
+            kv=2.0 * m0 * kappa**2,
+            g1=2.0 * m0 / n,
+            g2=m0 / n,
+            kappa=kappa,
+            physical_force=ring.formulation == 'consistent',
+            project_b=ring.formulation == 'consistent',
+        )
+
+    def as_array(self) -> np.ndarray:
+        """The kernel's parameter vector (layout of ringkernel.c, enum P_*)."""
+        return np.array(
+            [self.m0, self.c, self.k, self.kcf, self.k3, self.kv, self.g1, self.g2, self.kappa,
+             1.0 if self.physical_force else 0.0, 1.0 if self.project_b else 0.0],
+            dtype=np.float64,
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class Electrode:
+    """One electrode facing the ring's outer surface.
+
+    V(t) = v_dc_v + v_ac_v cos(drive phase + phase_rad); force toward the electrode
+    F = eps0 area_m2 V^2 / (2 g^2), g = gap_m - u_r(angle_rad) (Eq. 2). In the paper
+    formulation the force law is Eq. 15's eps0 a v_ac^2 cos(drive phase + phase_rad)/(2 g^2).
+    """
+
+    angle_rad: float
+    gap_m: float
+    area_m2: float
+    v_dc_v: float = 0.0
+    v_ac_v: float = 0.0
+    phase_rad: float = 0.0
+    role: str = 'drive'   # 'drive' or 'pickoff' (documentation and diagnostics only)
+
+
+ELECTRODE_COLUMNS = 9
+
+
+def electrode_array(electrodes, mode_number: int, min_gap_fraction: float) -> np.ndarray:
+    """Pack electrodes into the kernel's (n_electrodes, 9) float64 table (enum E_*)."""
+    rows = []
+    for e in electrodes:
+        rows.append([
+            math.cos(mode_number * e.angle_rad), math.sin(mode_number * e.angle_rad),
+            e.gap_m, min_gap_fraction * e.gap_m, 0.5 * EPSILON0_F_M * e.area_m2,
+            e.v_dc_v, e.v_ac_v, math.cos(e.phase_rad), math.sin(e.phase_rad),
+        ])
+    table = np.array(rows, dtype=np.float64).reshape(-1, ELECTRODE_COLUMNS)
+    return np.ascontiguousarray(table)
+
+
+def push_pull_layout(gap_m: float, area_m2: float, v_dc_v: float, v_ac_v: float,
+                     pickoff_bias_v: float | None, mode_number: int = 2) -> list[Electrode]:
+    """The default electrode layout (docs/model.md, "Electrodes").
+
+    Drive: four electrodes on the A-mode antinodes (angles k pi / (2n) for k = 0..3,
+    i.e. 0, 90, 180, 270 degrees for n = 2) with V_dc + V_ac cos on those where
+    cos(n theta) = +1 and V_dc - V_ac cos where it is -1 (push-pull): the DC and 2 omega
+    parts of the modal force cancel, leaving 4 eps0 a V_dc V_ac / d^2 cos(omega t).
+    Pickoff (optional): four electrodes on the B-mode antinodes (45, 135, 225, 315 degrees)
+    at the DC bias a capacitive readout needs; they soften B as the drive electrodes soften
+    A, so the modes stay matched.
+    """
+    n = mode_number
+    out = []
+    for k in range(4):
+        angle = k * math.pi / n
+        out.append(Electrode(angle, gap_m, area_m2, v_dc_v, v_ac_v, 0.0 if k % 2 == 0 else math.pi, 'drive'))
+    if pickoff_bias_v is not None:
+        for k in range(4):
+            angle = (k + 0.5) * math.pi / n
+            out.append(Electrode(angle, gap_m, area_m2, pickoff_bias_v, 0.0, 0.0, 'pickoff'))
+    return out
+
+
+def rhs(x, drive_phase_rad, omega_rad_s, omega_dot_rad_s2, coeffs: ModalCoefficients,
+        electrodes: np.ndarray):
+    """Full right-hand side dx/dt of the modal equations (NumPy reference).
+
+    Parameters
+    ----------
+    x : array_like, shape (4,)
+        State (A [m], dA/dt [m/s], B [m], dB/dt [m/s]).
+    drive_phase_rad : float
+        Drive phase phi [rad]; electrode i sees cos(phi + phase_i).
+    omega_rad_s, omega_dot_rad_s2 : float
+        Input rate about the ring axis [rad/s] and its time derivative [rad/s^2].
+    coeffs : ModalCoefficients
+    electrodes : ndarray, shape (n_electrodes, 9)
+        Table from :func:`electrode_array`.
+
+    Returns
+    -------
+    dxdt : ndarray, shape (4,)
+    min_gap_m : float
+        Smallest electrode gap at this state [m] (inf without electrodes).
+    """
+    a, ad, b, bd = (float(v) for v in x)
+    kappa = coeffs.kappa
+    q2 = a * a + b * b
+    qa = qb = 0.0
+    gmin = math.inf
+    if electrodes.shape[0]:
+        e = electrodes
+        ur = a * e[:, 0] + b * e[:, 1] - 0.5 * kappa * q2
+        g = e[:, 2] - ur
+        cph, sph = math.cos(drive_phase_rad), math.sin(drive_phase_rad)
+        cv = cph * e[:, 7] - sph * e[:, 8]
+        if coeffs.physical_force:
+            w = (e[:, 5] + e[:, 6] * cv) ** 2
+        else:
+            w = e[:, 6] ** 2 * cv
+        f = e[:, 4] * w / (g * g)
+        qa = float(np.sum(f * (e[:, 0] - kappa * a)))
+        qb = float(np.sum(f * (e[:, 1] - kappa * b))) if coeffs.project_b else 0.0
+        gmin = float(np.min(g))
+    kl = coeffs.k + coeffs.kcf * omega_rad_s**2
+    knl = coeffs.k3 * q2 + coeffs.kv * (ad * ad + bd * bd)
+    ra = -coeffs.c * ad - (kl + knl) * a + coeffs.g1 * omega_rad_s * bd + coeffs.g2 * omega_dot_rad_s2 * b + qa
+    rb = -coeffs.c * bd - (kl + knl) * b - coeffs.g1 * omega_rad_s * ad - coeffs.g2 * omega_dot_rad_s2 * a + qb
+    m0, kv = coeffs.m0, coeffs.kv
+    det = m0 * m0 + m0 * kv * q2
+    add = ((m0 + kv * b * b) * ra - kv * a * b * rb) / det
+    bdd = ((m0 + kv * a * a) * rb - kv * a * b * ra) / det
+    return np.array([ad, add, bd, bdd]), gmin
+
+
+def mechanical_energy(x, coeffs: ModalCoefficients, omega_rad_s: float = 0.0) -> float:
+    """Conserved energy of the undamped, undriven ring at constant rate [J] (paper: J/m^2).
+
+    Eqs. 12-13 are Lagrange's equations of T = m0 |q'|^2 / 2 + kv (q . q')^2 / 2 and
+    V = (k + kcf Omega^2) |q|^2 / 2 + k3 |q|^4 / 4 (the Coriolis terms do no work), so
+    T + V is an invariant when zeta = 0, no electrode acts and Omega is constant.
+    """
+    a, ad, b, bd = (float(v) for v in x)
+    q2 = a * a + b * b
+    t = 0.5 * coeffs.m0 * (ad * ad + bd * bd) + 0.5 * coeffs.kv * (a * ad + b * bd) ** 2
+    v = 0.5 * (coeffs.k + coeffs.kcf * omega_rad_s**2) * q2 + 0.25 * coeffs.k3 * q2 * q2
+    return t + v

@@ -1,0 +1,37 @@
+"""Build and install ringgyro_ros (ament_python) with its small C integration kernel."""
+from glob import glob
+
+from setuptools import Extension, find_packages, setup
+
+PACKAGE = 'ringgyro_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(include=[PACKAGE, PACKAGE + '.*']),
+    ext_modules=[
+        # The C sources live inside the package folder so that colcon's
+        # --symlink-install (which builds from the build directory) finds them.
+        Extension(
+            PACKAGE + '.kernel._ringkernel',
+            sources=[PACKAGE + '/kernel/ringkernel.c'],
+            extra_compile_args=['-O2', '-std=c99'],
+        ),
+    ],
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='ringgyro maintainers',
+    maintainer_email='maintainers@ringgyro.dev',
+    description='Virtual ring-type MEMS vibratory gyroscope for ROS 2.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'ringgyro_sim = ringgyro_ros.cli.sim:main',
+        ],
+    },
+)
