@@ -1,2 +1,215 @@
-def main():
-    raise SystemExit("not yet")
+"""ringgyro_sim: the virtual gyroscope offline, on a body-rate profile, to CSV.
+
+    ringgyro_sim --params-file config/ringgyro.yaml [--param NAME:=VALUE ...]
+                 --profile SPEC --duration SECONDS --out FILE.csv
+                 [--fidelity carrier] [--raw FILE]
+
+No ROS graph is involved. The CSV has one row per output sample; every column is named
+with its unit. Files are written to a temporary name and moved into place when
+complete, so an interrupted or failed run never leaves a file that looks finished.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import pathlib
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from .. import config as cfg
+from ..errors import RinggyroError
+from ..physics.profiles import parse_profile
+from ..physics.sensor import STATUS_NAMES, GyroSensor
+
+PROG = 'ringgyro_sim'
+INPUT_STEP_MAX_S = 1e-3
+"""The profile is sampled at least every millisecond (linear in between)."""
+
+
+class CliError(RinggyroError):
+    """A usage error of the command line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise CliError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description='Simulate the ring gyroscope offline on a body-rate profile.')
+    p.add_argument('--params-file', type=pathlib.Path,
+                   help='ROS 2 parameters file of the node ring_gyro (e.g. config/ringgyro.yaml)')
+    p.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
+                   help='override one parameter (repeatable), value in YAML syntax')
+    p.add_argument('--profile', required=True,
+                   help='const:W | sine:AMP:FREQ_HZ[:OFFSET] | step:T:W | FILE.csv (t,wx,wy,wz), rad/s')
+    p.add_argument('--duration', type=float, help='simulated time [s] (required unless --live)')
+    p.add_argument('--out', type=pathlib.Path, help='output CSV, one row per output sample')
+    p.add_argument('--live', action='store_true',
+                   help='run paced to the wall clock and print true vs measured rate until Ctrl-C')
+    p.add_argument('--fidelity', choices=['carrier'], default=None,
+                   help='integration fidelity (default: the parameter "fidelity")')
+    p.add_argument('--raw', type=pathlib.Path, help='also write every integrator step (t, A, A\', B, B\') here')
+    p.add_argument('--quiet', action='store_true', help='no summary on stderr')
+    return p
+
+
+def _columns(axes):
+    cols = ['t_s']
+    for ax in axes:
+        cols += [f'true_rate_{ax}_rad_s', f'est_rate_{ax}_rad_s', f'a_{ax}_m', f'b_{ax}_m',
+                 f'drive_amplitude_{ax}_m', f'sense_i_{ax}_m', f'sense_q_{ax}_m', f'min_gap_{ax}_m',
+                 f'status_{ax}']
+    return cols
+
+
+def _row(sample):
+    fields = [f'{sample.t_s:.9f}']
+    for r in sample.rings:
+        fields += [f'{r.true_rate_rad_s:.9g}', f'{r.estimated_rate_rad_s:.9g}', f'{r.a_m:.9g}', f'{r.b_m:.9g}',
+                   f'{r.drive_amplitude_m:.9g}', f'{r.sense_in_phase_m:.9g}', f'{r.sense_quadrature_m:.9g}',
+                   f'{r.min_gap_m:.9g}', STATUS_NAMES[r.status]]
+    return ','.join(fields)
+
+
+class _AtomicFile:
+    """Write to a temporary file beside ``path``; move it into place on commit()."""
+
+    def __init__(self, path: pathlib.Path):
+        self.path = path
+        directory = path.parent if str(path.parent) else pathlib.Path('.')
+        if not directory.is_dir():
+            msg = f'output directory {directory} does not exist'
+            raise CliError(msg)
+        fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.part', dir=directory)
+        self.tmp = pathlib.Path(tmp)
+        self.handle = os.fdopen(fd, 'w', newline='')
+
+    def commit(self):
+        self.handle.close()
+        os.replace(self.tmp, self.path)
+
+    def discard(self):
+        if not self.handle.closed:
+            self.handle.close()
+        self.tmp.unlink(missing_ok=True)
+
+
+def _sensor(args):
+    flat = cfg.load_params_file(args.params_file) if args.params_file else {}
+    overrides = [cfg.parse_override(text) for text in args.param]
+    if args.fidelity:
+        overrides.append(('fidelity', args.fidelity))
+    config = cfg.sensor_config(cfg.resolve(flat, overrides))
+    profile = parse_profile(args.profile)
+    return config, profile, GyroSensor(config, profile(0.0))
+
+
+LIVE_PRINT_PERIOD_S = 0.25
+
+
+def run_live(args) -> None:
+    """Paced run: integrate to the wall clock, print true vs measured rate per axis."""
+    config, profile, sensor = _sensor(args)
+    header = '  '.join(f'{ax}: true / measured [rad/s]' for ax in config.axes)
+    print(f'{"t [s]":>8}  {header}    ({profile.description}; Ctrl-C to stop)', flush=True)
+    start = time.monotonic()
+    next_print = 0.0
+    while args.duration is None or sensor.t_s < args.duration:
+        time.sleep(0.01)
+        t = time.monotonic() - start
+        if args.duration is not None:
+            t = min(t, args.duration)
+        samples = sensor.advance_to(t, profile(t))
+        if samples and samples[-1].t_s >= next_print:
+            s = samples[-1]
+            cols = '  '.join(f'{r.true_rate_rad_s:+9.5f} / {r.estimated_rate_rad_s:+9.5f}'
+                             f'{"" if r.status == 0 else " " + STATUS_NAMES[r.status]:<9}' for r in s.rings)
+            print(f'{s.t_s:8.2f}  {cols}', flush=True)
+            next_print = s.t_s + LIVE_PRINT_PERIOD_S
+
+
+def run(args) -> dict:
+    """Run the simulation described by parsed ``args``; return a summary dict."""
+    if args.duration is None or args.out is None:
+        msg = '--duration and --out are required (or use --live)'
+        raise CliError(msg)
+    if not (math.isfinite(args.duration) and args.duration > 0.0):
+        msg = f'--duration must be a positive number of seconds, got {args.duration!r}'
+        raise CliError(msg)
+    config, profile, sensor = _sensor(args)
+
+    files = []
+    try:
+        out = _AtomicFile(args.out)
+        files.append(out)
+        out.handle.write(','.join(_columns(config.axes)) + '\n')
+        raw_sink = None
+        if args.raw:
+            raw = _AtomicFile(args.raw)
+            files.append(raw)
+            raw.handle.write('t_s,axis,a_m,a_dot_m_s,b_m,b_dot_m_s\n')
+
+            def raw_sink(axis, steps):
+                for row in steps:
+                    raw.handle.write(f'{row[0]:.10f},{axis},{row[1]:.9g},{row[2]:.9g},{row[3]:.9g},{row[4]:.9g}\n')
+
+        dt_in = min(INPUT_STEP_MAX_S, 1.0 / config.output_rate_hz)
+        n_in = int(math.ceil(args.duration / dt_in - 1e-9))
+        wall0 = time.perf_counter()
+        count = 0
+        worst = 0
+        messages = set()
+        for k in range(1, n_in + 1):
+            t = min(k * dt_in, args.duration)
+            for sample in sensor.advance_to(t, profile(t), raw_sink):
+                out.handle.write(_row(sample) + '\n')
+                count += 1
+                for r in sample.rings:
+                    worst = max(worst, r.status)
+                    if r.status_message and r.status >= 2:
+                        messages.add(r.status_message)
+        wall = time.perf_counter() - wall0
+        for f in files:
+            f.commit()
+    except BaseException:
+        for f in files:
+            f.discard()
+        raise
+    return {'samples': count, 'wall_s': wall, 'sim_s': args.duration, 'worst_status': worst,
+            'messages': sorted(messages), 'rings': len(config.axes)}
+
+
+def main(argv=None) -> int:
+    """Entry point of ``ringgyro_sim``; returns the exit code (0 ok, 1 sensor fault, 2 error)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.live:
+            run_live(args)
+            return 0
+        summary = run(args)
+    except RinggyroError as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        if args.live:
+            return 0
+        print(f'{PROG}: interrupted; no output written', file=sys.stderr)
+        return 130
+    if not args.quiet:
+        rtf = summary['sim_s'] / summary['wall_s'] if summary['wall_s'] > 0 else float('inf')
+        print(f'{PROG}: {summary["samples"]} samples, {summary["sim_s"]:g} s simulated in '
+              f'{summary["wall_s"]:.2f} s ({rtf:.2f}x real time, {summary["rings"]} rings) -> {args.out}',
+              file=sys.stderr)
+        for message in summary['messages']:
+            print(f'{PROG}: warning: {message}', file=sys.stderr)
+    return 1 if summary['worst_status'] >= 3 else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,38 @@
+# Parameters of the ringgyro virtual gyroscope (node ring_gyro).
+# The node reads this with  --ros-args --params-file config/ringgyro.yaml ;
+# ringgyro_sim and the other offline tools read the same file with --params-file.
+# Units are in the names (SI); drive.v_dc / drive.v_ac are volts.
+# Ring: the paper's section 4.1 parameters. Electrodes: docs/model.md, "Electrodes".
+ring_gyro:
+  ros__parameters:
+    axes: ["x", "y", "z"]
+    fidelity: carrier
+    output_rate_hz: 200.0
+    model:
+      formulation: consistent     # or: paper (Eqs. 12, 13, 15 exactly as printed)
+      nonlinear: true             # false: gamma = 0 (linear model)
+    ring:
+      radius_m: 500.0e-6
+      thickness_m: 12.5e-6
+      height_m: 30.0e-6
+      youngs_modulus_pa: 210.0e+9
+      density_kg_m3: 8800.0
+      damping_ratio: 1.0e-4       # Q = 5000
+      mode_number: 2
+      support_stiffness_n_m3: 0.0
+    electrodes:
+      layout: push_pull           # 4 push-pull drive electrodes + 4 biased pickoffs
+      gap_m: 5.0e-6
+      area_m2: 4.5e-9             # 30 um x 150 um
+      min_gap_fraction: 0.1
+    drive:
+      v_dc: 5.0                   # V
+      v_ac: 0.1                   # V: about 52 nm drive amplitude, linear regime
+      frequency_hz: 0.0           # 0 = drive-mode resonance at the operating amplitude
+    sense:
+      pickoff_bias_v: 5.0
+      range_rad_s: 5.235987755982989   # 300 deg/s
+    integrator:
+      steps_per_cycle: 16
+    start:
+      steady_state: true

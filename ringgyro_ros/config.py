@@ -1,0 +1,277 @@
+"""Parameters of the virtual gyroscope: one schema for the node, the simulator and tools.
+
+``config/ringgyro.yaml`` is a ROS 2 parameters file for the node ``ring_gyro``; the
+offline tools read the same file through :func:`load_params_file`, so every front end
+runs the same sensor. :data:`SCHEMA` lists every parameter with its type, default, unit,
+range and whether it is read-only at run time; the node turns each entry into a
+``ParameterDescriptor``. No ROS imports here.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+import re
+
+import yaml
+
+from .errors import ConfigError
+from .physics.model import RingParameters
+from .physics.sensor import ElectrodeConfig, SensorConfig
+
+NODE_NAME = 'ring_gyro'
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads 1e4, 5E-6 as floats (YAML 1.2 / rcl), not strings."""
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                |\.[0-9_]+(?:[eE][-+][0-9]+)?
+                |[-+]?\.(?:inf|Inf|INF)
+                |\.(?:nan|NaN|NAN))$''', re.X),
+    list('-+0123456789.'))
+
+
+def _yaml(text: str):
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
+@dataclasses.dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name, default (its type is the parameter's type), description
+    (with the unit), inclusive range for numbers, and read-only flag."""
+
+    name: str
+    default: object
+    description: str
+    range: tuple | None = None
+    read_only: bool = True
+    choices: tuple | None = None
+
+
+SCHEMA = (
+    ParamSpec('axes', ['x', 'y', 'z'], 'Body axes that carry a ring (each its own ring model)',
+              choices=('x', 'y', 'z')),
+    ParamSpec('fidelity', 'carrier', 'Integration fidelity: carrier (resolves every drive cycle)',
+              choices=('carrier',)),
+    ParamSpec('output_rate_hz', 200.0, 'Output data rate [Hz]', (1.0, 10000.0), read_only=False),
+    ParamSpec('model.formulation', 'consistent',
+              'consistent (SI forces, c = 2 zeta omega0 m) or paper (Eqs. 12, 13, 15 as printed)',
+              choices=('consistent', 'paper')),
+    ParamSpec('model.nonlinear', True, 'Keep the geometric nonlinearity gamma (false: gamma = 0)'),
+    ParamSpec('ring.radius_m', 500e-6, 'Mean ring radius r [m]', (1e-6, 1.0)),
+    ParamSpec('ring.thickness_m', 12.5e-6, 'Radial thickness h [m]', (1e-8, 1.0)),
+    ParamSpec('ring.height_m', 30e-6, 'Axial height b [m]', (1e-8, 1.0)),
+    ParamSpec('ring.youngs_modulus_pa', 210e9, "Young's modulus E [Pa]", (1e6, 1e13)),
+    ParamSpec('ring.density_kg_m3', 8800.0, 'Density rho [kg/m^3]', (1.0, 1e5)),
+    ParamSpec('ring.damping_ratio', 1e-4, 'Modal damping ratio zeta [-] (Q = 1/(2 zeta))', (0.0, 0.5)),
+    ParamSpec('ring.mode_number', 2, 'Flexural mode number n [-]', (2, 8)),
+    ParamSpec('ring.support_stiffness_n_m3', 0.0, 'Radial support stiffness k_r per unit area [N/m^3]',
+              (0.0, 1e15)),
+    ParamSpec('electrodes.layout', 'push_pull',
+              'push_pull (4 drive + 4 biased pickoffs), drive_only (the paper\'s 4) or custom',
+              choices=('push_pull', 'drive_only', 'custom')),
+    ParamSpec('electrodes.gap_m', 5e-6, 'Electrode gap d [m]', (1e-8, 1e-2)),
+    ParamSpec('electrodes.area_m2', 4.5e-9, 'Electrode overlap area a [m^2]', (1e-14, 1e-4)),
+    ParamSpec('electrodes.min_gap_fraction', 0.1,
+              'Pull-in is declared when a gap falls below this fraction of nominal [-]', (0.01, 0.9)),
+    ParamSpec('electrodes.custom.angle_deg', [0.0], 'custom layout: electrode angles [deg]'),
+    ParamSpec('electrodes.custom.v_dc_v', [0.0], 'custom layout: DC voltage per electrode [V]'),
+    ParamSpec('electrodes.custom.v_ac_v', [0.0], 'custom layout: AC amplitude per electrode [V]'),
+    ParamSpec('electrodes.custom.phase_deg', [0.0], 'custom layout: AC phase per electrode [deg]'),
+    ParamSpec('drive.v_dc', 5.0, 'Drive electrode DC bias [V]', (0.0, 1e5), read_only=False),
+    ParamSpec('drive.v_ac', 0.1, 'Drive electrode AC amplitude [V]', (0.0, 1e4), read_only=False),
+    ParamSpec('drive.frequency_hz', 0.0,
+              'Drive frequency [Hz]; 0 = the drive-mode resonance at the operating amplitude',
+              (0.0, 1e7), read_only=False),
+    ParamSpec('sense.pickoff_bias_v', 5.0, 'DC bias of the pickoff electrodes (push_pull layout) [V]',
+              (0.0, 1e5)),
+    ParamSpec('sense.range_rad_s', math.radians(300.0), 'Full-scale range [rad/s]; beyond it the output saturates',
+              (1e-3, 1e3)),
+    ParamSpec('integrator.steps_per_cycle', 16, 'Integrator steps per drive period [-]', (8, 1024)),
+    ParamSpec('start.steady_state', True,
+              'Start each ring on its steady drive orbit (false: from rest, reported as settling)'),
+)
+SPECS = {spec.name: spec for spec in SCHEMA}
+
+
+def flatten(tree: dict, prefix: str = '') -> dict:
+    """Nested YAML mapping -> {'a.b.c': value} as rcl does for parameters files."""
+    out = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            out.update(flatten(value, name + '.'))
+        else:
+            out[name] = value
+    return out
+
+
+def load_params_file(path, node_name: str = NODE_NAME) -> dict:
+    """Read a ROS 2 parameters file and return this node's flat parameter dict.
+
+    Accepts the node's own section (``ring_gyro`` or ``/ring_gyro``) and the wildcard
+    ``/**``; the node's section wins. Raises ConfigError on a missing or malformed file.
+    """
+    path = pathlib.Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        msg = f'cannot read parameters file {path}: {exc.strerror}'
+        raise ConfigError(msg) from None
+    try:
+        doc = _yaml(text)
+    except yaml.YAMLError as exc:
+        msg = f'parameters file {path} is not valid YAML: {str(exc).splitlines()[0]}'
+        raise ConfigError(msg) from None
+    if not isinstance(doc, dict):
+        msg = f'parameters file {path} must map node names to ros__parameters'
+        raise ConfigError(msg)
+    flat = {}
+    found = False
+    for section in ('/**', node_name, '/' + node_name):
+        body = doc.get(section)
+        if body is None:
+            continue
+        if not isinstance(body, dict) or not isinstance(body.get('ros__parameters'), dict):
+            msg = f'parameters file {path}: section {section!r} has no ros__parameters mapping'
+            raise ConfigError(msg)
+        flat.update(flatten(body['ros__parameters']))
+        found = True
+    if not found:
+        msg = f'parameters file {path} has no section for node {node_name!r} (or /**)'
+        raise ConfigError(msg)
+    return flat
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``NAME:=VALUE`` (VALUE in YAML syntax, as ``--ros-args -p``) -> (name, value)."""
+    name, sep, value = text.partition(':=')
+    if not sep or not name:
+        msg = f'--param expects NAME:=VALUE, got {text!r}'
+        raise ConfigError(msg)
+    try:
+        return name.strip(), _yaml(value)
+    except yaml.YAMLError:
+        msg = f'--param {name}: cannot parse value {value!r}'
+        raise ConfigError(msg) from None
+
+
+def coerce(name: str, value):
+    """Check ``value`` against the schema entry ``name``; return it in the schema's type.
+
+    Integers are accepted for floating-point parameters (YAML writes 5 for 5.0), and
+    nothing else is converted. Raises ConfigError with a one-line reason.
+    """
+    spec = SPECS.get(name)
+    if spec is None:
+        msg = f'unknown parameter {name!r}'
+        raise ConfigError(msg)
+    default = spec.default
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            msg = f'{name} must be true or false, got {value!r}'
+            raise ConfigError(msg)
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            msg = f'{name} must be an integer, got {value!r}'
+            raise ConfigError(msg)
+    elif isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            msg = f'{name} must be a number, got {value!r}'
+            raise ConfigError(msg)
+        value = float(value)
+        if not math.isfinite(value):
+            msg = f'{name} must be finite, got {value!r}'
+            raise ConfigError(msg)
+    elif isinstance(default, str):
+        if not isinstance(value, str):
+            msg = f'{name} must be a string, got {value!r}'
+            raise ConfigError(msg)
+    elif isinstance(default, list):
+        if not isinstance(value, (list, tuple)):
+            msg = f'{name} must be a list, got {value!r}'
+            raise ConfigError(msg)
+        elem = type(default[0])
+        if elem is float:
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+                msg = f'{name} must be a list of numbers, got {value!r}'
+                raise ConfigError(msg)
+            value = [float(v) for v in value]
+        elif not all(isinstance(v, elem) for v in value):
+            msg = f'{name} must be a list of {elem.__name__}, got {value!r}'
+            raise ConfigError(msg)
+        value = list(value)
+    if spec.range is not None and not (spec.range[0] <= value <= spec.range[1]):
+        msg = f'{name} = {value!r} is outside [{spec.range[0]:g}, {spec.range[1]:g}]'
+        raise ConfigError(msg)
+    if spec.choices is not None:
+        items = value if isinstance(value, list) else [value]
+        bad = [v for v in items if v not in spec.choices]
+        if bad:
+            msg = f'{name}: {bad[0]!r} is not one of {", ".join(spec.choices)}'
+            raise ConfigError(msg)
+    return value
+
+
+def resolve(flat: dict, overrides=(), strict: bool = True) -> dict:
+    """Defaults, then ``flat`` (from a file), then ``overrides``; each checked by :func:`coerce`.
+
+    Unknown names are an error when ``strict`` (the offline tools); the node passes
+    ``strict=False`` for its own ROS-only parameters.
+    """
+    values = {spec.name: spec.default for spec in SCHEMA}
+    for source in (flat, dict(overrides)):
+        for name, value in source.items():
+            if name not in SPECS:
+                if strict:
+                    msg = f'unknown parameter {name!r}'
+                    raise ConfigError(msg)
+                continue
+            values[name] = coerce(name, value)
+    return values
+
+
+def sensor_config(values: dict) -> SensorConfig:
+    """Build and validate the :class:`SensorConfig` described by resolved ``values``."""
+    ring = RingParameters(
+        radius_m=values['ring.radius_m'],
+        thickness_m=values['ring.thickness_m'],
+        height_m=values['ring.height_m'],
+        youngs_modulus_pa=values['ring.youngs_modulus_pa'],
+        density_kg_m3=values['ring.density_kg_m3'],
+        damping_ratio=values['ring.damping_ratio'],
+        mode_number=values['ring.mode_number'],
+        nonlinear=values['model.nonlinear'],
+        support_stiffness_n_m3=values['ring.support_stiffness_n_m3'],
+        formulation=values['model.formulation'],
+    )
+    electrodes = ElectrodeConfig(
+        layout=values['electrodes.layout'],
+        gap_m=values['electrodes.gap_m'],
+        area_m2=values['electrodes.area_m2'],
+        v_dc_v=values['drive.v_dc'],
+        v_ac_v=values['drive.v_ac'],
+        pickoff_bias_v=values['sense.pickoff_bias_v'],
+        min_gap_fraction=values['electrodes.min_gap_fraction'],
+        custom_angle_deg=tuple(values['electrodes.custom.angle_deg']),
+        custom_v_dc_v=tuple(values['electrodes.custom.v_dc_v']),
+        custom_v_ac_v=tuple(values['electrodes.custom.v_ac_v']),
+        custom_phase_deg=tuple(values['electrodes.custom.phase_deg']),
+    )
+    config = SensorConfig(
+        ring=ring,
+        electrodes=electrodes,
+        drive_frequency_hz=values['drive.frequency_hz'],
+        steps_per_cycle=values['integrator.steps_per_cycle'],
+        output_rate_hz=values['output_rate_hz'],
+        axes=tuple(values['axes']),
+        range_rad_s=values['sense.range_rad_s'],
+        start_steady_state=values['start.steady_state'],
+    )
+    config.validate()
+    return config

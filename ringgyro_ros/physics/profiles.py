@@ -1,0 +1,125 @@
+"""Body-rate profiles: the true angular velocity fed to the sensor.
+
+A profile maps time [s] to the body angular velocity (x, y, z) [rad/s]. Specifications
+(``ringgyro_sim --profile``):
+
+- ``const:W``                   W rad/s about z
+- ``sine:AMP:FREQ_HZ[:OFFSET]`` OFFSET + AMP sin(2 pi FREQ_HZ t) rad/s about z
+- ``step:T:W``                  0 before T seconds, W rad/s about z from T on
+- ``demo``                      the built-in default of ``scripts/run``: slow manoeuvres on
+  all three axes (z: 0.5 + 0.3 sin(2 pi 0.1 t), x: 0.2 sin(2 pi 0.05 t),
+  y: steps of +-0.3 every 10 s)
+- a CSV file with columns ``t,wx,wy,wz`` (s, rad/s; header line optional), linearly
+  interpolated and held at its ends.
+"""
+from __future__ import annotations
+
+import math
+import pathlib
+
+import numpy as np
+
+from ..errors import ProfileError
+
+
+class Profile:
+    """Callable profile: ``profile(t_s) -> ndarray (3,)`` [rad/s]."""
+
+    def __init__(self, fn, description: str):
+        self._fn = fn
+        self.description = description
+
+    def __call__(self, t_s: float) -> np.ndarray:
+        return np.asarray(self._fn(t_s), dtype=float)
+
+
+def _numbers(spec: str, parts, count_min: int, count_max: int):
+    if not count_min <= len(parts) <= count_max:
+        msg = f'profile {spec!r}: expected {count_min} to {count_max} numbers after the kind'
+        raise ProfileError(msg)
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        msg = f'profile {spec!r}: not a number in {":".join(parts)!r}'
+        raise ProfileError(msg) from None
+    if not all(math.isfinite(v) for v in values):
+        msg = f'profile {spec!r}: values must be finite'
+        raise ProfileError(msg)
+    return values
+
+
+def parse_profile(spec: str) -> Profile:
+    """Parse a profile specification (module docstring); raise ProfileError if invalid."""
+    kind, _, rest = spec.partition(':')
+    parts = rest.split(':') if rest else []
+    if kind == 'const':
+        (w,) = _numbers(spec, parts, 1, 1)
+        return Profile(lambda t: (0.0, 0.0, w), f'constant {w:g} rad/s about z')
+    if kind == 'sine':
+        values = _numbers(spec, parts, 2, 3)
+        amp, freq = values[0], values[1]
+        offset = values[2] if len(values) == 3 else 0.0
+        if freq < 0.0:
+            msg = f'profile {spec!r}: frequency must be >= 0 Hz'
+            raise ProfileError(msg)
+        return Profile(lambda t: (0.0, 0.0, offset + amp * math.sin(2.0 * math.pi * freq * t)),
+                       f'{offset:g} + {amp:g} sin(2 pi {freq:g} Hz t) rad/s about z')
+    if kind == 'demo' and not parts:
+        return Profile(_demo, 'built-in demo manoeuvre on x, y, z')
+    if kind == 'step':
+        t_step, w = _numbers(spec, parts, 2, 2)
+        return Profile(lambda t: (0.0, 0.0, w if t >= t_step else 0.0), f'step to {w:g} rad/s at {t_step:g} s')
+    path = pathlib.Path(spec)
+    if path.suffix.lower() == '.csv' or path.exists():
+        return load_csv_profile(path)
+    msg = f'unknown profile {spec!r}: use const:W, sine:AMP:FREQ_HZ[:OFFSET], step:T:W or a CSV file'
+    raise ProfileError(msg)
+
+
+def _demo(t):
+    return (0.2 * math.sin(2.0 * math.pi * 0.05 * t),
+            0.3 if int(t // 10.0) % 2 == 1 else (-0.3 if int(t // 10.0) % 4 == 2 else 0.0),
+            0.5 + 0.3 * math.sin(2.0 * math.pi * 0.1 * t))
+
+
+def load_csv_profile(path) -> Profile:
+    """Read ``t,wx,wy,wz`` rows (s, rad/s); times strictly increasing, values finite."""
+    path = pathlib.Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        msg = f'cannot read profile {path}: {exc.strerror}'
+        raise ProfileError(msg) from None
+    rows = []
+    for number, line in enumerate(lines, start=1):
+        line = line.strip()
+        if not line or line.startswith('#'):
+            continue
+        fields = [f.strip() for f in line.split(',')]
+        try:
+            values = [float(f) for f in fields]
+        except ValueError:
+            if not rows:
+                continue  # a header line before the data
+            msg = f'profile {path}:{number}: not a number in {line!r}'
+            raise ProfileError(msg) from None
+        if len(values) != 4:
+            msg = f'profile {path}:{number}: expected 4 columns t,wx,wy,wz, got {len(values)}'
+            raise ProfileError(msg)
+        rows.append(values)
+    if not rows:
+        msg = f'profile {path}: no data rows (t,wx,wy,wz)'
+        raise ProfileError(msg)
+    data = np.array(rows)
+    if not np.all(np.isfinite(data)):
+        msg = f'profile {path}: values must be finite'
+        raise ProfileError(msg)
+    if np.any(np.diff(data[:, 0]) <= 0.0):
+        msg = f'profile {path}: times must be strictly increasing'
+        raise ProfileError(msg)
+    t = data[:, 0]
+
+    def fn(ts):
+        return [np.interp(ts, t, data[:, k]) for k in (1, 2, 3)]
+
+    return Profile(fn, f'CSV {path} ({len(rows)} rows, {t[0]:g} to {t[-1]:g} s)')
