@@ -151,7 +151,7 @@ def steady_state(coeffs: ModalCoefficients, electrodes: np.ndarray, omega_rad_s:
     if point is not None:
         stiffness[0, 0] = point.drive_stiffness_n_m + coeffs.kcf * omega_rad_s**2
         stiffness[1, 1] = point.sense_stiffness_n_m + coeffs.kcf * omega_rad_s**2
-        mass[0, 0] = point.drive_mass_kg
+        mass[:] = point.drive_mass_kg * np.eye(2)
     dyn = stiffness - w * w * mass + 1j * w * lin.damping
     phasor = np.linalg.solve(dyn, drive_force_phasor(coeffs, electrodes))
     q_static = np.linalg.solve(lin.stiffness, mean_force(coeffs, electrodes))
@@ -159,20 +159,22 @@ def steady_state(coeffs: ModalCoefficients, electrodes: np.ndarray, omega_rad_s:
 
 
 def rate_transfer(coeffs: ModalCoefficients, electrodes: np.ndarray, drive_omega_rad_s: float,
-                  sense_stiffness_n_m: float | None = None):
+                  point: OperatingPoint | None = None):
     """Sense response per unit drive amplitude: b / a = r0 + G Omega (linearised).
 
     From the B row of the linear model with A = Re(a e^{i omega t}) prescribed:
     (K_BB - m0 w^2 + i w c) b = -(K_BA + i w g1 Omega) a. Returns (G [s/rad], r0 [-]):
     G is the complex scale factor used by the demodulator, r0 the zero-rate offset
     (quadrature and bias from electrode cross-coupling; 0 for symmetric layouts).
-    For matched modes G = -1 / (n zeta omega0) exactly. ``sense_stiffness_n_m`` replaces
-    K_BB (e.g. by :attr:`OperatingPoint.sense_stiffness_n_m` at a large drive amplitude).
+    For matched modes G = -1 / (n zeta omega0) exactly. With ``point`` the sense stiffness
+    and mass are the harmonic-balance ones at the drive amplitude (:class:`OperatingPoint`).
     """
     lin = linear_model(coeffs, electrodes, 0.0)
     w = drive_omega_rad_s
-    kbb = lin.stiffness[1, 1] if sense_stiffness_n_m is None else sense_stiffness_n_m
-    den = kbb - coeffs.m0 * w * w + 1j * w * coeffs.c
+    kbb, mass = lin.stiffness[1, 1], coeffs.m0
+    if point is not None:
+        kbb, mass = point.sense_stiffness_n_m, point.drive_mass_kg
+    den = kbb - mass * w * w + 1j * w * coeffs.c
     gain = -1j * w * coeffs.g1 / den
     r0 = -lin.stiffness[1, 0] / den
     return complex(gain), complex(r0)
@@ -194,16 +196,19 @@ class OperatingPoint:
 
     With A = a cos(phi) the first harmonic of Eq. 12 gives an effective drive stiffness
     K_AA + (3/4) k3 |a|^2 and mass m0 (1 + kappa^2 |a|^2) (the nonlinear inertia and
-    velocity terms combined); in Eq. 13 the sense mode sees the mean stiffness
-    K_BB + k3 |a|^2 / 2 (the kv terms' means cancel). For gamma = 0 this reduces to the
-    linear model.
+    velocity terms combined). In Eq. 13 the 2 omega parts of A^2 pump B parametrically:
+    the part of B in phase with A (where matched-mode Coriolis motion lies) sees
+    K_BB + (3/4) k3 |a|^2 and m0 (1 + kappa^2 |a|^2), the quadrature part
+    K_BB + k3 |a|^2 / 4 and m0 (1 - kappa^2 |a|^2); the rate scale factor uses the
+    in-phase pair (checked against a shooting solution of the full equations,
+    docs/model.md). For gamma = 0 this reduces to the linear model.
     """
 
     drive_omega_rad_s: float    # phase resonance of the drive mode at amplitude |a|
     drive_amplitude_m: float    # |a| at that frequency
-    sense_stiffness_n_m: float  # K_BB_eff
-    drive_stiffness_n_m: float  # K_AA_eff
-    drive_mass_kg: float        # m0 (1 + kappa^2 |a|^2)
+    sense_stiffness_n_m: float  # K_BB + (3/4) k3 |a|^2 (in-phase part)
+    drive_stiffness_n_m: float  # K_AA + (3/4) k3 |a|^2
+    drive_mass_kg: float        # m0 (1 + kappa^2 |a|^2), also the in-phase sense mass
 
 
 def operating_point(coeffs: ModalCoefficients, electrodes: np.ndarray,
@@ -234,4 +239,4 @@ def operating_point(coeffs: ModalCoefficients, electrodes: np.ndarray,
         amp = 0.5 * (amp + new) if drive_omega_rad_s is not None else new
     k_eff = kaa + 0.75 * coeffs.k3 * amp * amp
     m_eff = coeffs.m0 * (1.0 + coeffs.kappa**2 * amp * amp)
-    return OperatingPoint(w, amp, kbb + 0.5 * coeffs.k3 * amp * amp, k_eff, m_eff)
+    return OperatingPoint(w, amp, kbb + 0.75 * coeffs.k3 * amp * amp, k_eff, m_eff)

@@ -271,8 +271,7 @@ class RingChannel:
         self.step_s = 2.0 * math.pi / (wd * self.config.steps_per_cycle)
         self.kstate.io[kernel.IO_H] = self.step_s
         self.kstate.io[kernel.IO_WD] = wd
-        self.gain, self.r0 = linear.rate_transfer(self.coeffs, self.electrodes, wd,
-                                                  self.point.sense_stiffness_n_m)
+        self.gain, self.r0 = linear.rate_transfer(self.coeffs, self.electrodes, wd, self.point)
         self._mats_cache.clear()
 
     def _matrices(self, omega_rad_s: float) -> np.ndarray:

@@ -1,0 +1,62 @@
+"""Shared helpers of the test suite (pure numerics; no ROS graph)."""
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+
+from ringgyro_ros import kernel
+from ringgyro_ros.physics import etd, linear
+from ringgyro_ros.physics.model import ModalCoefficients, RingParameters, electrode_array, push_pull_layout
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+NO_ELECTRODES = np.zeros((0, 9))
+SPC = 16
+
+
+@dataclasses.dataclass
+class Ring:
+    """A bare ring for kernel-level tests: coefficients, electrodes, step, matrices."""
+
+    coeffs: ModalCoefficients
+    electrodes: np.ndarray
+    omega0: float
+    drive_omega: float
+    step: float
+    omega_ref: float
+
+    def mats(self):
+        lin = linear.linear_model(self.coeffs, self.electrodes, self.omega_ref)
+        return etd.etd_matrices(lin.state_matrix(), self.step, self.omega0)
+
+    def run(self, x0, nsteps, omega=0.0, omega_dot=0.0, phase=0.0, spc=SPC):
+        """Run the C kernel from x0; return (raw steps (n, 5), status, state)."""
+        st = kernel.KernelState(spc)
+        st.x[:] = x0
+        st.io[kernel.IO_H] = self.step
+        st.io[kernel.IO_WD] = self.drive_omega
+        st.io[kernel.IO_PHASE] = phase
+        st.io[kernel.IO_OMEGA] = omega
+        st.io[kernel.IO_OMEGA_DOT] = omega_dot
+        raw = np.empty((nsteps, 5))
+        status, done = kernel.run(st, self.coeffs.as_array(), self.electrodes, self.mats(), nsteps, raw)
+        return raw[:done], status, st
+
+
+def make_ring(electrodes=None, spc=SPC, omega_ref=0.0, **ring_kw):
+    """Ring with the paper's parameters (overridable) and the given electrode table."""
+    params = RingParameters(**ring_kw)
+    coeffs = ModalCoefficients.from_ring(params)
+    table = NO_ELECTRODES if electrodes is None else electrodes
+    w0 = params.omega0_rad_s
+    return Ring(coeffs, table, w0, w0, 2.0 * np.pi / (w0 * spc), omega_ref)
+
+
+def push_pull_table(v_dc=5.0, v_ac=0.1, pickoff=5.0, gap=5e-6, area=4.5e-9):
+    return electrode_array(push_pull_layout(gap, area, v_dc, v_ac, pickoff), 2, 0.1)
+
+
+@pytest.fixture
+def ring_factory():
+    return make_ring

@@ -1,0 +1,53 @@
+"""The C kernel against its NumPy twin (round-off) and a tight DOP853 reference."""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from conftest import make_ring, push_pull_table
+from ringgyro_ros import kernel
+from ringgyro_ros.physics import etd
+from ringgyro_ros.physics.model import rhs
+
+
+@pytest.mark.parametrize('formulation', ['consistent', 'paper'])
+def test_kernel_equals_numpy_reference(formulation):
+    table = push_pull_table(v_ac=1.0)
+    ring = make_ring(table, omega_ref=1.0, formulation=formulation)
+    x0 = [3e-7, 0.01, 1e-8, 0.0]
+    raw, status, st = ring.run(x0, 400, omega=1.0, omega_dot=10.0, phase=0.3)
+    assert status == kernel.STATUS_OK
+    ref, phase = etd.reference_run(x0, 0.0, ring.step, ring.drive_omega, 0.3, 1.0, 10.0,
+                                   ring.coeffs, table, ring.mats(), 400)
+    scale = np.abs(ref).max(axis=0)
+    assert np.abs(raw[:, 1:] - ref).max(axis=0) / scale == pytest.approx(np.zeros(4), abs=1e-13)
+    assert st.io[kernel.IO_PHASE] == pytest.approx(phase, abs=1e-12)
+
+
+def test_kernel_against_dop853_reference():
+    """100 strongly driven, nonlinear cycles (0.3 um, V_ac = 1 V) at 16 steps per cycle."""
+    table = push_pull_table(v_ac=1.0)
+    ring = make_ring(table, omega_ref=1.0)
+    x0 = [3e-7, 0.01, 1e-8, 0.0]
+    n = 1600
+    raw, _, _ = ring.run(x0, n, omega=1.0, phase=0.3)
+
+    def f(t, x):
+        return rhs(x, 0.3 + ring.drive_omega * t, 1.0, 0.0, ring.coeffs, table)[0]
+
+    sol = solve_ivp(f, (0.0, n * ring.step), x0, method='DOP853', rtol=1e-12, atol=1e-22,
+                    t_eval=[n * ring.step])
+    amp = abs(x0[0])
+    scale = np.array([amp, ring.omega0 * amp, amp, ring.omega0 * amp])
+    err = np.abs(raw[-1, 1:] - sol.y[:, -1]) / scale
+    assert err.max() < 1e-5   # measured 1.8e-6
+
+
+def test_wrapper_checks_buffers():
+    ring = make_ring()
+    st = kernel.KernelState(16)
+    with pytest.raises(ValueError):
+        kernel.run(st, ring.coeffs.as_array()[:-1], ring.electrodes, ring.mats(), 1)
+    with pytest.raises(TypeError):
+        kernel.run(st, ring.coeffs.as_array().astype(np.float32), ring.electrodes, ring.mats(), 1)
+    with pytest.raises(ValueError):
+        kernel.run(st, ring.coeffs.as_array(), ring.electrodes, ring.mats(), 5, raw=np.empty((2, 5)))

@@ -1,0 +1,85 @@
+"""The sensor chain: drive, demodulation and rate estimate, incremental API."""
+import math
+
+import numpy as np
+import pytest
+
+from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.errors import ConfigError
+from ringgyro_ros.physics.sensor import STATUS_OK, STATUS_PULL_IN, STATUS_SETTLING, GyroSensor
+
+
+def make(**over):
+    return sensor_config(resolve({}, over.items()))
+
+
+def run(sensor, duration, omega, step=0.005):
+    out = []
+    t = sensor.t_s
+    while t < duration - 1e-12:
+        t = min(t + step, duration)
+        out += sensor.advance_to(t, omega)
+    return out
+
+
+@pytest.mark.parametrize('nonlinear', [False, True])
+@pytest.mark.parametrize('rate', [0.5, -2.0])
+def test_estimate_equals_true_rate_after_settling(rate, nonlinear):
+    sensor = GyroSensor(make(**{'axes': ['z'], 'model.nonlinear': nonlinear}))
+    samples = run(sensor, 0.6, (0.0, 0.0, rate))     # step from 0 at t = 0: 14 time constants
+    last = samples[-20:]
+    est = np.array([s.rings[0].estimated_rate_rad_s for s in last])
+    assert all(s.rings[0].status == STATUS_OK for s in last)
+    np.testing.assert_allclose(est, rate, rtol=0.01)
+
+
+def test_samples_on_the_output_grid_and_no_transient_at_start():
+    sensor = GyroSensor(make(output_rate_hz=250.0), (0.1, 0.2, 0.3))
+    samples = run(sensor, 0.1, (0.1, 0.2, 0.3), step=0.0033)
+    t = np.array([s.t_s for s in samples])
+    np.testing.assert_allclose(t, np.arange(1, len(t) + 1) / 250.0, atol=1e-12)
+    assert len(t) == 25
+    # started on the steady orbit at the initial rate: the first sample is a measurement
+    first = samples[0]
+    for ring, w in zip(first.rings, (0.1, 0.2, 0.3)):
+        assert ring.status == STATUS_OK
+        assert ring.estimated_rate_rad_s == pytest.approx(w, rel=0.01)
+
+
+def test_start_from_rest_reports_settling():
+    sensor = GyroSensor(make(**{'axes': ['z'], 'start.steady_state': False}))
+    samples = run(sensor, 0.05, (0.0, 0.0, 0.5))
+    assert all(s.rings[0].status == STATUS_SETTLING for s in samples)
+
+
+def test_drive_voltage_change_while_running():
+    sensor = GyroSensor(make(axes=['z']))
+    before = run(sensor, 0.05, (0, 0, 0.5))[-1].rings[0].drive_amplitude_m
+    sensor.set_drive(v_ac_v=0.05)
+    after = run(sensor, 0.6, (0, 0, 0.5))[-1].rings[0]
+    assert after.drive_amplitude_m == pytest.approx(before / 2, rel=0.01)
+    assert after.estimated_rate_rad_s == pytest.approx(0.5, rel=0.01)
+
+
+def test_unsafe_voltage_refused_with_reason():
+    sensor = GyroSensor(make(axes=['z']))
+    with pytest.raises(ConfigError, match='pull-in'):
+        sensor.set_drive(v_dc_v=1e4)
+    assert sensor.config.electrodes.v_dc_v == 5.0
+
+
+def test_dynamic_pull_in_reported_and_outputs_finite():
+    sensor = GyroSensor(make(**{'axes': ['z'], 'drive.v_dc': 450.0}))
+    samples = run(sensor, 0.05, (0, 0, 0.5))
+    ring = samples[-1].rings[0]
+    assert ring.status == STATUS_PULL_IN and 'pull-in' in ring.status_message
+    for s in samples:
+        r = s.rings[0]
+        values = [r.a_m, r.b_m, r.estimated_rate_rad_s, r.drive_amplitude_m, r.min_gap_m]
+        assert all(math.isfinite(v) for v in values)
+
+
+def test_non_finite_rate_refused():
+    sensor = GyroSensor(make(axes=['z']))
+    with pytest.raises(ConfigError):
+        sensor.advance_to(0.01, (0.0, 0.0, float('nan')))
