@@ -18,8 +18,6 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-
 from .. import config as cfg
 from ..errors import RinggyroError
 from ..physics.profiles import parse_profile

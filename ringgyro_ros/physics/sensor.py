@@ -181,14 +181,15 @@ class SensorConfig:
 def pull_in_bias_v(config: SensorConfig) -> float:
     """The drive bias V_dc at which the linearised stiffness of a mode vanishes [V].
 
-    The margin is affine in V_dc^2 for the built-in layouts (pickoff bias scaled with it);
-    found by bisection on the margin so it holds for any layout.
+    The pickoff bias is scaled with V_dc; found by bisection on :func:`linear.pull_in_margin`
+    so it holds for any layout (used in the refusal message).
     """
     coeffs = ModalCoefficients.from_ring(config.ring)
+    base = config.electrodes
+    pickoff_per_drive = base.pickoff_bias_v / base.v_dc_v if base.v_dc_v > 0.0 else 1.0
 
     def margin(v):
-        e = dataclasses.replace(config.electrodes, v_dc_v=v,
-                                pickoff_bias_v=v * (config.electrodes.pickoff_bias_v / max(config.electrodes.v_dc_v, 1e-300)))
+        e = dataclasses.replace(base, v_dc_v=v, pickoff_bias_v=v * pickoff_per_drive)
         table = electrode_array(e.electrodes(config.ring.mode_number), config.ring.mode_number, e.min_gap_fraction)
         return linear.pull_in_margin(coeffs, table)
 
@@ -363,7 +364,6 @@ class RingChannel:
         # rebuild the propagator as the rate moves: split long intervals
         max_chunk = 1 << 16
         while nsteps > 0 and not self.stopped:
-            om = float(ks.io[kernel.IO_OMEGA])
             chunk = min(nsteps, max_chunk)
             if omega_dot != 0.0:
                 to_ref = OMEGA_REF_TOL_RAD_S / abs(omega_dot) / self.step_s
@@ -373,7 +373,6 @@ class RingChannel:
             if raw_sink is not None and done:
                 raw_sink(raw[:done])
             nsteps -= done
-            del om
 
     def sample(self, t_s: float, true_rate_rad_s: float) -> RingSample:
         """Close the current output interval and return the demodulated sample."""

@@ -1,0 +1,99 @@
+"""ringgyro_sim as a user runs it: resolved through the ament index like `ros2 run`."""
+import csv
+import os
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+from ament_index_python.packages import get_package_prefix
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+PARAMS = ROOT / 'config' / 'ringgyro.yaml'
+
+
+def executable(name):
+    """What `ros2 run ringgyro_ros NAME` would start: <prefix>/lib/ringgyro_ros/NAME."""
+    path = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / name
+    assert path.is_file() and os.access(path, os.X_OK), path
+    return str(path)
+
+
+def sim(*args, cwd):
+    return subprocess.run([executable('ringgyro_sim'), *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=120)
+
+
+def read(path):
+    with open(path, newline='') as f:
+        rows = list(csv.DictReader(f))
+    return rows
+
+
+@pytest.mark.parametrize('rate', [0.5, 2.0])
+def test_const_profile_settles_within_one_percent(tmp_path, rate):
+    out = tmp_path / 'out.csv'
+    res = sim('--params-file', str(PARAMS), '--profile', f'const:{rate}', '--duration', '0.5',
+              '--out', str(out), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    rows = read(out)
+    assert len(rows) == 100                       # 200 Hz for 0.5 s
+    assert list(rows[0])[:3] == ['t_s', 'true_rate_x_rad_s', 'est_rate_x_rad_s']
+    est = np.array([float(r['est_rate_z_rad_s']) for r in rows[-40:]])
+    np.testing.assert_allclose(est, rate, rtol=0.01)
+    assert {r['status_z'] for r in rows} == {'ok'}
+    assert max(abs(float(r['est_rate_x_rad_s'])) for r in rows) < 1e-6
+
+
+def test_step_profile_and_raw_output(tmp_path):
+    out, raw = tmp_path / 'o.csv', tmp_path / 'raw.csv'
+    res = sim('--profile', 'step:0.01:1.0', '--duration', '0.02', '--out', str(out), '--raw', str(raw),
+              '--param', 'axes:=[z]', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    rows = read(raw)
+    assert list(rows[0]) == ['t_s', 'axis', 'a_m', 'a_dot_m_s', 'b_m', 'b_dot_m_s']
+    t = np.array([float(r['t_s']) for r in rows])
+    assert np.all(np.diff(t) > 0) and len(rows) == pytest.approx(0.02 * 244241 / (2 * np.pi) * 16, rel=1e-3)
+    est = [float(r['est_rate_z_rad_s']) for r in read(out)]
+    assert est[0] == pytest.approx(0.0, abs=1e-6) and est[-1] > 0.1   # responding to the step
+
+
+def test_csv_profile(tmp_path):
+    prof = tmp_path / 'p.csv'
+    prof.write_text('t,wx,wy,wz\n0,0.1,0,0.3\n1,0.1,0,0.3\n')
+    out = tmp_path / 'o.csv'
+    res = sim('--profile', str(prof), '--duration', '0.1', '--out', str(out), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    last = read(out)[-1]
+    assert float(last['est_rate_x_rad_s']) == pytest.approx(0.1, rel=0.01)
+    assert float(last['est_rate_z_rad_s']) == pytest.approx(0.3, rel=0.01)
+
+
+@pytest.mark.parametrize('args, needle', [
+    (['--profile', 'wobble:1', '--duration', '1'], 'unknown profile'),
+    (['--profile', 'const:x', '--duration', '1'], 'not a number'),
+    (['--profile', 'const:1', '--duration', '-1'], '--duration'),
+    (['--profile', 'const:1', '--duration', '1', '--param', 'drive.v_dc:=1e4'], 'pull-in'),
+    (['--profile', 'const:1', '--duration', '1', '--params-file', 'missing.yaml'], 'cannot read'),
+    (['--profile', 'const:1', '--duration', '1', '--fidelity', 'magic'], 'invalid choice'),
+    (['--profile', 'const:1', '--duration', '1', '--param', 'ring.damping_ratio:=-1'], 'outside'),
+])
+def test_bad_arguments_one_line_error_no_output(tmp_path, args, needle):
+    out = tmp_path / 'out.csv'
+    res = sim(*args, '--out', str(out), cwd=tmp_path)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('ringgyro_sim: error:') and needle in lines[0], res.stderr
+    assert 'Traceback' not in res.stderr
+    assert list(tmp_path.iterdir()) == []          # nothing written, no partial file
+
+
+def test_pull_in_run_exits_one_with_warning(tmp_path):
+    out = tmp_path / 'o.csv'
+    res = sim('--profile', 'const:0.5', '--duration', '0.05', '--out', str(out), '--param', 'drive.v_dc:=450.0',
+              '--param', 'axes:=[z]', cwd=tmp_path)
+    assert res.returncode == 1
+    assert 'pull-in' in res.stderr
+    rows = read(out)
+    assert rows[-1]['status_z'] == 'pull_in'
+    assert all(np.isfinite(float(r['est_rate_z_rad_s'])) for r in rows)

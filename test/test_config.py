@@ -1,0 +1,65 @@
+"""Parameter schema and parameters-file loading (shared by the node and the tools)."""
+import pathlib
+
+import pytest
+
+from ringgyro_ros import config as cfg
+from ringgyro_ros.errors import ConfigError
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_shipped_params_file_matches_schema_defaults():
+    flat = cfg.load_params_file(ROOT / 'config' / 'ringgyro.yaml')
+    values = cfg.resolve(flat)
+    for name, value in flat.items():
+        assert cfg.SPECS[name].default == pytest.approx(value), name
+    config = cfg.sensor_config(values)
+    assert config.axes == ('x', 'y', 'z')
+
+
+def test_overrides_parse_like_ros_args():
+    assert cfg.parse_override('drive.v_dc:=1e4') == ('drive.v_dc', 1e4)
+    assert cfg.parse_override('axes:=[z]') == ('axes', ['z'])
+    assert cfg.parse_override('model.nonlinear:=false') == ('model.nonlinear', False)
+    with pytest.raises(ConfigError):
+        cfg.parse_override('drive.v_dc=3')
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('drive.v_dc', -1.0, 'outside'),
+    ('drive.v_ac', 'a lot', 'number'),
+    ('electrodes.gap_m', -5e-6, 'outside'),
+    ('ring.mode_number', 2.5, 'integer'),
+    ('axes', ['x', 'w'], 'not one of'),
+    ('model.formulation', 'other', 'not one of'),
+    ('no.such', 1, 'unknown'),
+])
+def test_bad_values_refused_with_reason(name, value, reason):
+    with pytest.raises(ConfigError, match=reason):
+        cfg.resolve({name: value})
+
+
+def test_pull_in_refused_in_config():
+    with pytest.raises(ConfigError, match='pull-in'):
+        cfg.sensor_config(cfg.resolve({'drive.v_dc': 1e4}))
+
+
+@pytest.mark.parametrize('text, reason', [
+    ('other_node:\n  ros__parameters: {a: 1}\n', 'no section'),
+    ('ring_gyro: [1, 2]\n', 'ros__parameters'),
+    ('ring_gyro:\n  ros__parameters: {drive: {v_dc: [}\n', 'not valid YAML'),
+])
+def test_bad_params_files(tmp_path, text, reason):
+    path = tmp_path / 'p.yaml'
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=reason):
+        cfg.load_params_file(path)
+
+
+def test_wildcard_section_and_missing_file(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    output_rate_hz: 100\n')
+    assert cfg.resolve(cfg.load_params_file(path))['output_rate_hz'] == 100.0
+    with pytest.raises(ConfigError, match='cannot read'):
+        cfg.load_params_file(tmp_path / 'missing.yaml')

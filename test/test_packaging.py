@@ -1,0 +1,52 @@
+"""After setup: the interface imports and every executable resolves like `ros2 run` does."""
+import os
+import pathlib
+import xml.etree.ElementTree as ET
+
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def console_scripts():
+    text = (ROOT / 'setup.py').read_text()
+    start = text.index("'console_scripts': [")
+    block = text[start:text.index(']', start)]
+    return [line.split('=')[0].strip().strip("'") for line in block.splitlines()[1:] if '=' in line]
+
+
+def test_ring_state_message_imports_with_documented_fields():
+    from ringgyro_msgs.msg import RingSample, RingState
+    msg = RingState()
+    msg.rings.append(RingSample(axis='z', a_m=1e-7, estimated_rate_rad_s=0.5, status=RingSample.STATUS_OK))
+    assert msg.rings[0].estimated_rate_rad_s == 0.5
+    fields = RingSample.get_fields_and_field_types()
+    for name in ('a_m', 'a_dot_m_s', 'b_m', 'b_dot_m_s', 'drive_amplitude_m', 'drive_phase_rad',
+                 'sense_in_phase_m', 'sense_quadrature_m', 'true_rate_rad_s', 'estimated_rate_rad_s',
+                 'drive_frequency_hz', 'min_gap_m', 'status', 'status_message', 'sensitive_axis'):
+        assert name in fields
+    assert 'header' in RingState.get_fields_and_field_types()
+
+
+def test_every_executable_resolves_through_the_ament_index():
+    prefix = pathlib.Path(get_package_prefix('ringgyro_ros'))
+    names = console_scripts()
+    assert 'ringgyro_sim' in names
+    for name in names:
+        path = prefix / 'lib' / 'ringgyro_ros' / name
+        assert path.is_file() and os.access(path, os.X_OK), path
+
+
+def test_share_has_package_xml_and_config():
+    share = pathlib.Path(get_package_share_directory('ringgyro_ros'))
+    assert (share / 'package.xml').is_file()
+    assert (share / 'config' / 'ringgyro.yaml').is_file()
+
+
+def test_package_xml_declares_runtime_dependencies():
+    root = ET.parse(ROOT / 'package.xml').getroot()
+    deps = {e.text for e in root if e.tag in ('depend', 'exec_depend')}
+    for key in ('rclpy', 'sensor_msgs', 'geometry_msgs', 'std_msgs', 'diagnostic_msgs', 'rcl_interfaces',
+                'nav_msgs', 'ringgyro_msgs', 'python3-numpy', 'python3-scipy', 'python3-yaml'):
+        assert key in deps, key
+    assert root.find('export/build_type').text == 'ament_python'
