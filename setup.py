@@ -32,6 +32,9 @@ setup(
     entry_points={
         'console_scripts': [
             'ringgyro_sim = ringgyro_ros.cli.sim:main',
+            'ringgyro_node = ringgyro_ros.ros.gyro_node:main',
+            'ringgyro_profile = ringgyro_ros.ros.profile_node:main',
+            'ringgyro_monitor = ringgyro_ros.ros.monitor_node:main',
         ],
     },
 )

@@ -432,14 +432,25 @@ class GyroSensor:
             raise ConfigError(msg)
         self.rings = [RingChannel(config, ax, float(np.dot(AXES[ax], self.omega_rad_s))) for ax in config.axes]
         self.t_s = 0.0
-        self.sample_index = 0
+        self._grid_t0_s = 0.0      # output samples at _grid_t0_s + k / output_rate_hz
+        self._grid_index = 0
 
     @property
     def output_period_s(self) -> float:
         return 1.0 / self.config.output_rate_hz
 
     def next_sample_time_s(self) -> float:
-        return (self.sample_index + 1) / self.config.output_rate_hz
+        return self._grid_t0_s + (self._grid_index + 1) / self.config.output_rate_hz
+
+    def set_output_rate(self, output_rate_hz: float) -> None:
+        """Change the output data rate [Hz]; the new grid starts at the last sample time."""
+        new = dataclasses.replace(self.config, output_rate_hz=output_rate_hz)
+        new.validate()
+        self._grid_t0_s = self._grid_t0_s + self._grid_index / self.config.output_rate_hz
+        self._grid_index = 0
+        self.config = new
+        for ring in self.rings:
+            ring.config = new
 
     def set_drive(self, v_dc_v: float | None = None, v_ac_v: float | None = None,
                   drive_frequency_hz: float | None = None) -> None:
@@ -494,5 +505,5 @@ class GyroSensor:
             rate = float(np.dot(ring.axis_vector, omega_body))
             ring.advance_to(t_s, rate, sink)
             rings.append(ring.sample(t_s, rate))
-        self.sample_index += 1
+        self._grid_index += 1
         return SensorSample(t_s, rings)

@@ -1,0 +1,1 @@
+"""The thin ROS 2 layer: nodes that translate between the graph and the physics."""

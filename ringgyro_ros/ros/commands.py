@@ -1,0 +1,110 @@
+"""Buffering of body-rate commands for the live node (pure Python, no rclpy).
+
+Commands arrive as (stamp, angular velocity) pairs; the node asks for the rate at the
+instants it integrates to. Rules (documented in README.md, "The live node"):
+
+- A stamp of zero means "unstamped": the receive time is used instead.
+- Non-finite rates are refused (not stored, not integrated); the caller warns.
+- Stamps must increase: a command not newer than the newest one kept is refused as
+  out of order (a late duplicate or a reordered packet); the caller counts it.
+- ``interpolation='linear'``: between two commands the rate is interpolated linearly;
+  ``'hold'``: the latest command at or before the instant holds. Past the newest
+  command both hold it (a live robot's next command is not known yet).
+- Stale input: when no command has been received for ``timeout_s`` (on the node's
+  clock), the rate falls back to ``stale_policy``: ``'zero'`` (the default; the body is
+  assumed at rest) or ``'hold'`` (the last command holds).
+- Before the first command the rate is zero (state ``'no_input'``).
+"""
+from __future__ import annotations
+
+import bisect
+import math
+
+INTERPOLATIONS = ('linear', 'hold')
+STALE_POLICIES = ('zero', 'hold')
+
+STATE_OK = 'ok'
+STATE_NO_INPUT = 'no_input'
+STATE_STALE = 'stale'
+
+REFUSED_NONFINITE = 'non-finite rate'
+REFUSED_OUT_OF_ORDER = 'out-of-order stamp'
+
+
+class CommandBuffer:
+    """Time-ordered body-rate commands with the node's hold/interpolate/stale rules.
+
+    Times are integer nanoseconds on the node's clock (ROS time); rates in rad/s.
+    """
+
+    def __init__(self, timeout_s: float = 0.5, stale_policy: str = 'zero', interpolation: str = 'linear',
+                 capacity: int = 1024):
+        if stale_policy not in STALE_POLICIES:
+            msg = f'stale policy must be one of {STALE_POLICIES}, got {stale_policy!r}'
+            raise ValueError(msg)
+        if interpolation not in INTERPOLATIONS:
+            msg = f'interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}'
+            raise ValueError(msg)
+        self.timeout_ns = int(timeout_s * 1e9)
+        self.stale_policy = stale_policy
+        self.interpolation = interpolation
+        self.capacity = capacity
+        self._t: list[int] = []
+        self._w: list[tuple] = []
+        self.last_receive_ns: int | None = None
+        self.refused_nonfinite = 0
+        self.refused_out_of_order = 0
+        self.accepted = 0
+
+    def push(self, stamp_ns: int, omega_rad_s, receive_ns: int) -> str | None:
+        """Add a command; return None if accepted, else the reason it was refused."""
+        w = tuple(float(v) for v in omega_rad_s)
+        if len(w) != 3 or not all(math.isfinite(v) for v in w):
+            self.refused_nonfinite += 1
+            return REFUSED_NONFINITE
+        t = int(stamp_ns) if stamp_ns > 0 else int(receive_ns)
+        if self._t and t <= self._t[-1]:
+            self.refused_out_of_order += 1
+            return REFUSED_OUT_OF_ORDER
+        self._t.append(t)
+        self._w.append(w)
+        if len(self._t) > self.capacity:
+            del self._t[0], self._w[0]
+        self.last_receive_ns = int(receive_ns)
+        self.accepted += 1
+        return None
+
+    def state(self, now_ns: int) -> str:
+        """``'ok'``, ``'no_input'`` or ``'stale'`` at the node clock time ``now_ns``."""
+        if self.last_receive_ns is None:
+            return STATE_NO_INPUT
+        if now_ns - self.last_receive_ns > self.timeout_ns:
+            return STATE_STALE
+        return STATE_OK
+
+    def rate_at(self, t_ns: int, now_ns: int):
+        """Body rate (x, y, z) [rad/s] at ``t_ns`` and the input state at ``now_ns``."""
+        state = self.state(now_ns)
+        if state == STATE_NO_INPUT or (state == STATE_STALE and self.stale_policy == 'zero'):
+            return (0.0, 0.0, 0.0), state
+        if state == STATE_STALE:
+            return self._w[-1], state
+        i = bisect.bisect_right(self._t, t_ns)
+        if i == 0:
+            return self._w[0], state
+        if i == len(self._t) or self.interpolation == 'hold':
+            return self._w[i - 1], state
+        t0, t1 = self._t[i - 1], self._t[i]
+        f = (t_ns - t0) / (t1 - t0)
+        w0, w1 = self._w[i - 1], self._w[i]
+        return tuple(a + (b - a) * f for a, b in zip(w0, w1)), state
+
+    def prune(self, t_ns: int) -> None:
+        """Forget commands no longer needed for instants at or after ``t_ns``."""
+        i = bisect.bisect_right(self._t, t_ns) - 1
+        if i > 0:
+            del self._t[:i], self._w[:i]
+
+    def clear(self) -> None:
+        self._t.clear()
+        self._w.clear()

@@ -1,0 +1,254 @@
+"""ringgyro_node: the virtual ring gyroscope in the ROS graph, in real time.
+
+Subscribes ``angular_velocity_cmd`` (the true body rate, sensor frame, rad/s; type from
+``input.type``, sensor-data QoS), integrates every ring to "now" on each timer tick
+(ROS clock: wall time, or /clock with ``use_sim_time``), and publishes the samples that
+fell due on ``imu/data_raw`` (sensor_msgs/Imu, REP-145), ``ring_state``
+(ringgyro_msgs/RingState), plus ``/diagnostics`` periodically. Publishers are reliable.
+
+The node only translates: the physics is :class:`ringgyro_ros.physics.sensor.GyroSensor`,
+the command rules are :class:`ringgyro_ros.ros.commands.CommandBuffer`, the messages
+come from :mod:`ringgyro_ros.ros.messages`.
+"""
+from __future__ import annotations
+
+import array
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import Imu
+
+from ringgyro_msgs.msg import RingState
+
+from .. import config as cfg
+from ..errors import ConfigError
+from ..physics import linear
+from ..physics.model import ModalCoefficients, electrode_array
+from ..physics.sensor import (
+    STATUS_NAMES,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_PULL_IN,
+    STATUS_SATURATED,
+    STATUS_SETTLING,
+    GyroSensor,
+)
+from . import messages
+from .commands import CommandBuffer
+from .parameters import ALL_SPECS, descriptor
+from .spin import spin_main
+
+NODE_NAME = cfg.NODE_NAME
+INPUT_TOPIC = 'angular_velocity_cmd'
+RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+INPUT_TYPES = {
+    'vector3_stamped': (Vector3Stamped, lambda m: m.vector),
+    'twist_stamped': (TwistStamped, lambda m: m.twist.angular),
+    'imu': (Imu, lambda m: m.angular_velocity),
+    'odometry': (Odometry, lambda m: m.twist.twist.angular),
+}
+DRIVE_PARAMS = ('drive.v_dc', 'drive.v_ac', 'drive.frequency_hz')
+WARN_PERIOD_S = 5.0
+
+
+def _plain(value):
+    """rclpy array parameter values -> lists (the schema's types)."""
+    return list(value) if isinstance(value, (array.array, tuple)) else value
+
+
+class RingGyroNode(Node):
+    """The virtual gyroscope node (module docstring)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        for spec in ALL_SPECS.values():
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+        self.values = {name: _plain(self.get_parameter(name).value) for name in ALL_SPECS}
+        self.sensor_config = cfg.sensor_config(cfg.resolve({k: self.values[k] for k in cfg.SPECS}))
+        self.sensor: GyroSensor | None = None
+        self.epoch_ns: int | None = None
+        self.buffer = CommandBuffer(self.values['input.timeout_s'], self.values['input.stale_policy'],
+                                    self.values['input.interpolation'])
+        self.accel = None
+        self.stats = {'samples_published': 0, 'overruns': 0, 'time_jumps': 0, 'input_timeouts': 0,
+                      'sim_s': 0.0, 'wall_s': 0.0}
+        self._last_input_state = None
+        self._last_samples = None
+        self._pull_in_margin = self._margin()
+
+        msg_type, self._extract = INPUT_TYPES[self.values['input.type']]
+        self.create_subscription(msg_type, INPUT_TOPIC, self._on_command, qos_profile_sensor_data)
+        self.imu_pub = self.create_publisher(Imu, 'imu/data_raw', RELIABLE)
+        self.state_pub = self.create_publisher(RingState, 'ring_state', RELIABLE)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
+        self.timer = self.create_timer(1.0 / self.values['output_rate_hz'], self._on_tick)
+        self.diag_timer = self.create_timer(self.values['diagnostics.period_s'], self._on_diagnostics)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        axes = ','.join(self.sensor_config.axes)
+        self.get_logger().info(
+            f'ring gyro on axes {axes}, output {self.values["output_rate_hz"]:g} Hz, input '
+            f'{self.values["input.type"]} on {self.resolve_topic_name(INPUT_TOPIC)}')
+
+    # ---- parameters ------------------------------------------------------------------
+    def _margin(self) -> float:
+        """Linearised stiffness margin to static pull-in of the current drive [-]."""
+        c = self.sensor_config
+        table = electrode_array(c.electrodes.electrodes(c.ring.mode_number), c.ring.mode_number,
+                                c.electrodes.min_gap_fraction)
+        return linear.pull_in_margin(ModalCoefficients.from_ring(c.ring), table)
+
+    def _validate_parameters(self, params) -> SetParametersResult:
+        """Refuse (with the reason) any change that would make the sensor invalid or unsafe."""
+        candidate = dict(self.values)
+        for p in params:
+            if p.name not in ALL_SPECS:
+                continue
+            value = _plain(p.value)
+            spec = ALL_SPECS[p.name]
+            if spec.choices and value not in spec.choices:
+                return SetParametersResult(successful=False,
+                                           reason=f'{p.name}: {value!r} is not one of {", ".join(spec.choices)}')
+            candidate[p.name] = value
+        try:
+            cfg.sensor_config(cfg.resolve({k: candidate[k] for k in cfg.SPECS}))
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params) -> None:
+        """Apply accepted changes (after validation)."""
+        changed = {p.name for p in params if p.name in ALL_SPECS}
+        for p in params:
+            if p.name in ALL_SPECS:
+                self.values[p.name] = _plain(p.value)
+        self.sensor_config = cfg.sensor_config(cfg.resolve({k: self.values[k] for k in cfg.SPECS}))
+        if self.sensor is not None and changed & set(DRIVE_PARAMS):
+            e = self.sensor_config.electrodes
+            self.sensor.set_drive(e.v_dc_v, e.v_ac_v, self.sensor_config.drive_frequency_hz)
+            self._pull_in_margin = self._margin()
+        if 'output_rate_hz' in changed:
+            if self.sensor is not None:
+                self.sensor.set_output_rate(self.values['output_rate_hz'])
+            self.timer.cancel()
+            self.destroy_timer(self.timer)
+            self.timer = self.create_timer(1.0 / self.values['output_rate_hz'], self._on_tick)
+        if changed & {'input.timeout_s', 'input.stale_policy', 'input.interpolation'}:
+            self.buffer.timeout_ns = int(self.values['input.timeout_s'] * 1e9)
+            self.buffer.stale_policy = self.values['input.stale_policy']
+            self.buffer.interpolation = self.values['input.interpolation']
+
+    # ---- input -----------------------------------------------------------------------
+    def _on_command(self, msg) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        stamp = msg.header.stamp
+        stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        w = self._extract(msg)
+        refused = self.buffer.push(stamp_ns, (w.x, w.y, w.z), now_ns)
+        if refused:
+            self.get_logger().warning(f'command refused ({refused}); not integrated',
+                                      throttle_duration_sec=WARN_PERIOD_S)
+            return
+        if isinstance(msg, Imu) and self.values['input.pass_linear_acceleration']:
+            self.accel = (msg.linear_acceleration, list(msg.linear_acceleration_covariance))
+
+    # ---- integration -----------------------------------------------------------------
+    def _start(self, now_ns: int) -> None:
+        omega, _ = self.buffer.rate_at(now_ns, now_ns)
+        self.sensor = GyroSensor(self.sensor_config, omega)
+        self.epoch_ns = now_ns
+        self._pull_in_margin = self._margin()
+
+    def _on_tick(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns <= 0:
+            return  # use_sim_time and no /clock yet
+        if self.sensor is None:
+            self._start(now_ns)
+            return
+        t_s = (now_ns - self.epoch_ns) * 1e-9
+        dt = t_s - self.sensor.t_s
+        if dt < 0.0 or dt > self.values['max_catchup_s']:
+            self.stats['time_jumps'] += 1
+            self.get_logger().error(
+                f'clock jumped by {dt:+.3f} s (limit {self.values["max_catchup_s"]:g} s): rings restarted '
+                'on their steady orbit at the current rate', throttle_duration_sec=WARN_PERIOD_S)
+            self._start(now_ns)
+            return
+        omega, state = self.buffer.rate_at(now_ns, now_ns)
+        if state != self._last_input_state:
+            if state == 'stale':
+                self.stats['input_timeouts'] += 1
+                self.get_logger().warning(
+                    f'no command on {INPUT_TOPIC} for {self.values["input.timeout_s"]:g} s: input stale, rate '
+                    f'{"held" if self.buffer.stale_policy == "hold" else "zero"}')
+            self._last_input_state = state
+        wall0 = time.perf_counter()
+        samples = self.sensor.advance_to(t_s, omega)
+        wall = time.perf_counter() - wall0
+        self.stats['sim_s'] += dt
+        self.stats['wall_s'] += wall
+        if wall > self.timer.timer_period_ns * 1e-9:
+            self.stats['overruns'] += 1
+        self.buffer.prune(now_ns - int(1e9))
+        accel = self.accel if (self.values['input.type'] == 'imu' and state == 'ok') else None
+        variance = self.values['imu.angular_velocity_stddev_rad_s'] ** 2
+        for sample in samples:
+            stamp_ns = self.epoch_ns + round(sample.t_s * 1e9)
+            self.imu_pub.publish(messages.imu_message(stamp_ns, self.values['frame_id'], sample, variance, accel))
+            self.state_pub.publish(messages.ring_state_message(stamp_ns, self.values['frame_id'], sample))
+            self.stats['samples_published'] += 1
+        if samples:
+            self._last_samples = samples[-1]
+
+    # ---- diagnostics -----------------------------------------------------------------
+    def _on_diagnostics(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        hw = self.values['hardware_id']
+        state = self.buffer.state(now_ns)
+        s = self.stats
+        rtf = s['sim_s'] / s['wall_s'] if s['wall_s'] > 0 else 0.0
+        level, message = messages.OK, 'running'
+        if self.sensor is None:
+            level, message = messages.WARN, 'waiting for the clock'
+        elif state != 'ok':
+            level, message = messages.WARN, {'no_input': 'no input yet', 'stale': 'input timeout'}[state]
+        if s['time_jumps']:
+            level, message = messages.ERROR, 'clock jumped: rings restarted'
+        statuses = [messages.diagnostic_status(
+            f'{self.get_name()}: sensor', hw, level, message,
+            {'input_state': state, 'commands_accepted': self.buffer.accepted,
+             'refused_nonfinite': self.buffer.refused_nonfinite,
+             'refused_out_of_order': self.buffer.refused_out_of_order, 'input_timeouts': s['input_timeouts'],
+             'samples_published': s['samples_published'], 'overruns': s['overruns'], 'time_jumps': s['time_jumps'],
+             'real_time_factor': rtf, 'pull_in_margin': self._pull_in_margin,
+             'output_rate_hz': self.values['output_rate_hz']})]
+        s['time_jumps'] = 0
+        if self._last_samples is not None:
+            for r in self._last_samples.rings:
+                rlevel = {STATUS_OK: messages.OK, STATUS_SETTLING: messages.WARN, STATUS_SATURATED: messages.WARN,
+                          STATUS_PULL_IN: messages.ERROR, STATUS_NONFINITE: messages.ERROR}[r.status]
+                statuses.append(messages.diagnostic_status(
+                    f'{self.get_name()}: {r.axis} ring', hw, rlevel, r.status_message or STATUS_NAMES[r.status],
+                    {'status': STATUS_NAMES[r.status], 'settling': r.status == STATUS_SETTLING,
+                     'saturated': r.status == STATUS_SATURATED, 'estimated_rate_rad_s': r.estimated_rate_rad_s,
+                     'true_rate_rad_s': r.true_rate_rad_s, 'drive_amplitude_m': r.drive_amplitude_m,
+                     'drive_frequency_hz': r.drive_frequency_hz, 'sense_quadrature_m': r.sense_quadrature_m,
+                     'min_gap_m': r.min_gap_m}))
+        self.diag_pub.publish(messages.diagnostic_array(now_ns, statuses))
+
+
+def main(args=None) -> int:
+    """Entry point of ``ringgyro_node``."""
+    return spin_main(RingGyroNode, 'ringgyro_node', args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

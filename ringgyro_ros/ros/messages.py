@@ -1,0 +1,112 @@
+"""Building the node's messages from sensor samples (message types only, no rclpy).
+
+- ``sensor_msgs/Imu`` per REP-145 (raw gyro: ``imu/data_raw``): angular_velocity from the
+  rings; orientation_covariance[0] = -1 (no orientation estimate) and, unless an input
+  Imu's linear acceleration is passed through, linear_acceleration_covariance[0] = -1.
+  Axes without a ring report 0 rad/s with variance UNMEASURED_VARIANCE.
+- ``ringgyro_msgs/RingState``: every ring's raw state and demodulator.
+- ``diagnostic_msgs/DiagnosticArray`` in diagnostic_updater's conventions (name
+  "node: part", hardware_id, OK/WARN/ERROR levels, key/value pairs as strings).
+"""
+from __future__ import annotations
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3
+from sensor_msgs.msg import Imu
+
+from ringgyro_msgs.msg import RingSample, RingState
+
+from ..physics.sensor import AXES
+
+AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
+UNMEASURED_VARIANCE = 1e6
+"""Variance [(rad/s)^2] reported for a body axis that carries no ring."""
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+
+
+def time_msg(ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    ns = int(ns)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def imu_message(stamp_ns: int, frame_id: str, sample, variance_rad2_s2: float, accel=None) -> Imu:
+    """REP-145 raw Imu from a :class:`SensorSample`.
+
+    Parameters
+    ----------
+    variance_rad2_s2 : float
+        Diagonal of angular_velocity_covariance for measured axes [(rad/s)^2]; 0 leaves the
+        matrix all zeros ("covariance unknown", sensor_msgs convention).
+    accel : tuple of (Vector3, sequence of 9 float), optional
+        Linear acceleration [m/s^2] and covariance passed through from an input Imu.
+    """
+    msg = Imu()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = frame_id
+    omega = [0.0, 0.0, 0.0]
+    measured = set()
+    for ring in sample.rings:
+        i = AXIS_INDEX[ring.axis]
+        omega[i] = ring.estimated_rate_rad_s
+        measured.add(i)
+    msg.angular_velocity = Vector3(x=omega[0], y=omega[1], z=omega[2])
+    cov = [0.0] * 9
+    for i in range(3):
+        if i not in measured:
+            cov[4 * i] = UNMEASURED_VARIANCE
+        elif variance_rad2_s2 > 0.0:
+            cov[4 * i] = variance_rad2_s2
+    msg.angular_velocity_covariance = cov
+    msg.orientation_covariance = [-1.0] + [0.0] * 8
+    if accel is None:
+        msg.linear_acceleration_covariance = [-1.0] + [0.0] * 8
+    else:
+        msg.linear_acceleration = accel[0]
+        msg.linear_acceleration_covariance = [float(v) for v in accel[1]]
+    return msg
+
+
+def ring_state_message(stamp_ns: int, frame_id: str, sample) -> RingState:
+    """ringgyro_msgs/RingState from a :class:`SensorSample`."""
+    msg = RingState()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = frame_id
+    for r in sample.rings:
+        ax = AXES[r.axis]
+        msg.rings.append(RingSample(
+            axis=r.axis, sensitive_axis=Vector3(x=ax[0], y=ax[1], z=ax[2]),
+            a_m=r.a_m, a_dot_m_s=r.a_dot_m_s, b_m=r.b_m, b_dot_m_s=r.b_dot_m_s,
+            drive_amplitude_m=r.drive_amplitude_m, drive_phase_rad=r.drive_phase_rad,
+            sense_in_phase_m=r.sense_in_phase_m, sense_quadrature_m=r.sense_quadrature_m,
+            true_rate_rad_s=r.true_rate_rad_s, estimated_rate_rad_s=r.estimated_rate_rad_s,
+            drive_frequency_hz=r.drive_frequency_hz, min_gap_m=r.min_gap_m,
+            status=r.status, status_message=r.status_message,
+        ))
+    return msg
+
+
+def diagnostic_status(name: str, hardware_id: str, level: int, message: str, values: dict) -> DiagnosticStatus:
+    """One DiagnosticStatus; values are formatted as strings (diagnostic_updater style)."""
+    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id)
+    status.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+    return status
+
+
+def diagnostic_array(stamp_ns: int, statuses) -> DiagnosticArray:
+    msg = DiagnosticArray()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.status = list(statuses)
+    return msg
+
+
+def _fmt(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return f'{value:.6g}'
+    return str(value)
