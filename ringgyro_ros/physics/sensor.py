@@ -365,9 +365,10 @@ class RingChannel:
         max_chunk = 1 << 16
         while nsteps > 0 and not self.stopped:
             chunk = min(nsteps, max_chunk)
-            if omega_dot != 0.0:
-                to_ref = OMEGA_REF_TOL_RAD_S / abs(omega_dot) / self.step_s
-                chunk = max(1, min(chunk, int(to_ref)))
+            # keep the rate within OMEGA_REF_TOL_RAD_S of the propagator's reference per chunk
+            drift = abs(omega_dot) * self.step_s * chunk
+            if drift > OMEGA_REF_TOL_RAD_S:
+                chunk = max(1, int(chunk * OMEGA_REF_TOL_RAD_S / drift))
             raw = np.empty((chunk, 5)) if raw_sink is not None else None
             done = self._run(chunk, omega_dot, raw)
             if raw_sink is not None and done:

@@ -83,3 +83,12 @@ def test_non_finite_rate_refused():
     sensor = GyroSensor(make(axes=['z']))
     with pytest.raises(ConfigError):
         sensor.advance_to(0.01, (0.0, 0.0, float('nan')))
+
+
+@pytest.mark.parametrize('delta', [5e-324, 1e-300, 1e-17, 50.0])
+def test_any_rate_slope_is_integrated(delta):
+    """Tiny (subnormal) and large rate changes between calls both integrate."""
+    sensor = GyroSensor(make(axes=['z']), (0.0, 0.0, 0.5))
+    sensor.advance_to(0.005, (0.0, 0.0, 0.5))
+    samples = sensor.advance_to(0.010, (0.0, 0.0, 0.5 + delta))
+    assert len(samples) == 1 and math.isfinite(samples[0].rings[0].estimated_rate_rad_s)

@@ -1,0 +1,71 @@
+"""The node's pieces in-process: descriptors, parameter validation and application
+(private Context, parameter_overrides, spin_once; no other process)."""
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from ringgyro_ros.config import SCHEMA
+from ringgyro_ros.ros.gyro_node import RingGyroNode
+from ringgyro_ros.ros.parameters import NODE_SCHEMA
+
+
+def make_node(**overrides):
+    ctx = Context()
+    rclpy.init(context=ctx)
+    params = [Parameter(k, value=v) for k, v in overrides.items()]
+    node = RingGyroNode(context=ctx, parameter_overrides=params)
+    return ctx, node
+
+
+def close(ctx, node):
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
+
+
+def test_every_parameter_declared_with_a_descriptor():
+    ctx, node = make_node()
+    try:
+        for spec in (*SCHEMA, *NODE_SCHEMA):
+            d = node.describe_parameter(spec.name)
+            assert d.description, spec.name
+            assert d.read_only == spec.read_only, spec.name
+            if isinstance(spec.default, float) and spec.range:
+                assert d.floating_point_range[0].from_value == spec.range[0], spec.name
+        assert node.describe_parameter('ring.radius_m').read_only
+        assert not node.describe_parameter('drive.v_ac').read_only
+    finally:
+        close(ctx, node)
+
+
+def test_unsafe_and_invalid_values_refused_and_old_kept():
+    ctx, node = make_node(**{'axes': ['z']})
+    try:
+        result = node.set_parameters([Parameter('drive.v_dc', value=1e4)])[0]
+        assert not result.successful and 'pull-in' in result.reason
+        assert node.get_parameter('drive.v_dc').value == 5.0
+        result = node.set_parameters([Parameter('drive.v_dc', value=-3.0)])[0]
+        assert not result.successful
+        result = node.set_parameters([Parameter('input.stale_policy', value='guess')])[0]
+        assert not result.successful and 'not one of' in result.reason
+        result = node.set_parameters([Parameter('ring.radius_m', value=1e-3)])[0]
+        assert not result.successful  # read-only
+    finally:
+        close(ctx, node)
+
+
+def test_drive_change_applied_to_the_running_sensor():
+    ctx, node = make_node(**{'axes': ['z'], 'output_rate_hz': 500.0})
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        while node.sensor is None:
+            executor.spin_once(timeout_sec=0.1)
+        assert node.set_parameters([Parameter('drive.v_ac', value=0.05)])[0].successful
+        assert node.sensor.config.electrodes.v_ac_v == 0.05
+        assert node.set_parameters([Parameter('output_rate_hz', value=1000.0)])[0].successful
+        assert node.sensor.config.output_rate_hz == 1000.0
+        assert abs(node.timer.timer_period_ns - 1_000_000) < 10
+    finally:
+        executor.shutdown()
+        close(ctx, node)

@@ -1,0 +1,57 @@
+"""Message building: REP-145 fields of the raw Imu, RingState, diagnostics (no graph)."""
+import math
+
+import pytest
+from geometry_msgs.msg import Vector3
+
+from ringgyro_ros.physics.sensor import RingSample, SensorSample
+from ringgyro_ros.ros import messages
+
+
+def ring(axis, rate):
+    return RingSample(axis, 1e-8, 0.1, 2e-10, 0.0, 5e-8, 0.1, 1e-10, 1e-17, rate, rate * 0.999, 38872.0, 4.95e-6,
+                      0, '')
+
+
+def sample(axes=('x', 'y', 'z')):
+    return SensorSample(0.005, [ring(a, 0.1 * (i + 1)) for i, a in enumerate(axes)])
+
+
+def test_imu_rep145_raw_gyro():
+    msg = messages.imu_message(1_500_000_000_123, 'imu_link', sample(), 0.0)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1500, 123)
+    assert msg.header.frame_id == 'imu_link'
+    assert msg.orientation_covariance[0] == -1.0
+    assert msg.linear_acceleration_covariance[0] == -1.0
+    assert list(msg.angular_velocity_covariance) == [0.0] * 9          # unknown (no noise model yet)
+    assert (msg.angular_velocity.x, msg.angular_velocity.z) == pytest.approx((0.1 * 0.999, 0.3 * 0.999), rel=1e-12)
+
+
+def test_imu_covariance_override_and_unmeasured_axes():
+    msg = messages.imu_message(0, 'f', sample(('z',)), 1e-6)
+    cov = msg.angular_velocity_covariance
+    assert cov[8] == 1e-6 and cov[0] == cov[4] == messages.UNMEASURED_VARIANCE
+    assert msg.angular_velocity.x == 0.0
+
+
+def test_imu_passes_linear_acceleration_through():
+    accel = (Vector3(x=0.0, y=0.0, z=9.81), [0.01] + [0.0] * 7 + [0.01])
+    msg = messages.imu_message(0, 'f', sample(), 0.0, accel)
+    assert msg.linear_acceleration.z == 9.81 and msg.linear_acceleration_covariance[0] == 0.01
+    assert msg.orientation_covariance[0] == -1.0
+
+
+def test_ring_state_carries_every_ring():
+    msg = messages.ring_state_message(42, 'imu_link', sample())
+    assert [r.axis for r in msg.rings] == ['x', 'y', 'z']
+    assert msg.rings[2].sensitive_axis.z == 1.0 and msg.rings[2].true_rate_rad_s == pytest.approx(0.3)
+    assert all(math.isfinite(r.estimated_rate_rad_s) for r in msg.rings)
+
+
+def test_diagnostics_conventions():
+    st = messages.diagnostic_status('ring_gyro: sensor', 'ringgyro', messages.WARN, 'input timeout',
+                                    {'overruns': 3, 'real_time_factor': 2.5, 'settling': False})
+    arr = messages.diagnostic_array(10, [st])
+    kv = {v.key: v.value for v in arr.status[0].values}
+    assert kv == {'overruns': '3', 'real_time_factor': '2.5', 'settling': 'false'}
+    assert arr.status[0].hardware_id == 'ringgyro' and arr.status[0].level == messages.WARN
