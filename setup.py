@@ -15,7 +15,7 @@ setup(
         Extension(
             PACKAGE + '.kernel._ringkernel',
             sources=[PACKAGE + '/kernel/ringkernel.c'],
-            extra_compile_args=['-O2', '-std=c99'],
+            extra_compile_args=['-O3', '-std=c99'],
         ),
     ],
     data_files=[

@@ -84,17 +84,16 @@ static inline void matvec(const double *m, const double *x, double *y)
 
 /*
  * Full right-hand side f(x) minus L x, at drive phase (cph, sph) and rate omega,
- * angular acceleration omega_dot. Returns the smallest gap; *margin (if not NULL)
- * receives the smallest (gap - pull-in threshold) over the electrodes.
+ * angular acceleration omega_dot. Returns the smallest gap.
  */
 static double rg_remainder(const double *x, double cph, double sph, double omega, double omega_dot,
                            const double *p, const double *el, Py_ssize_t ne, const double *lmat,
-                           double *out, double *margin)
+                           double *out)
 {
     const double A = x[0], Ad = x[1], B = x[2], Bd = x[3];
     const double kappa = p[P_KAPPA];
     const double q2 = A * A + B * B;
-    double qa = 0.0, qb = 0.0, gmin = INFINITY, mmin = INFINITY;
+    double qa = 0.0, qb = 0.0, gmin = INFINITY;
 
     for (Py_ssize_t i = 0; i < ne; ++i) {
         const double *e = el + i * E_NCOL;
@@ -114,11 +113,7 @@ static double rg_remainder(const double *x, double cph, double sph, double omega
         qb += f * (e[E_S] - kappa * B);
         if (g < gmin)
             gmin = g;
-        if (g - e[E_GMIN] < mmin)
-            mmin = g - e[E_GMIN];
     }
-    if (margin)
-        *margin = mmin;
     if (p[P_QB] == 0.0)
         qb = 0.0;
 
@@ -161,37 +156,46 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
     int status = ST_OK;
     Py_ssize_t k;
 
+    /* drive reference by rotation: cos/sin once per call, then exact-angle rotations by
+     * omega h / 2, renormalised every step (no trigonometric calls in the loop) */
+    const double cr = cos(dphi_half), sr = sin(dphi_half);
+    double c0 = cos(phase), s0 = sin(phase);
+
     for (k = 0; k < nsteps; ++k) {
         const double t = t_start + (double)k * h;
         const double om0 = omega_start + omega_dot * (t - t_start);
         const double omh = om0 + omega_dot * 0.5 * h;
         const double om1 = om0 + omega_dot * h;
-        const double c0 = cos(phase), s0 = sin(phase);
-        const double ch = cos(phase + dphi_half), sh = sin(phase + dphi_half);
+        const double ch = c0 * cr - s0 * sr, sh = s0 * cr + c0 * sr;
+        double c1 = ch * cr - sh * sr, s1 = sh * cr + ch * sr;
+        {
+            const double norm = 0.5 * (3.0 - (c1 * c1 + s1 * s1));
+            c1 *= norm;
+            s1 *= norm;
+        }
         double next_phase = phase + 2.0 * dphi_half;
         if (next_phase >= TWO_PI)
             next_phase -= TWO_PI;
-        const double c1 = cos(next_phase), s1 = sin(next_phase);
 
         double nx[4], na[4], nb[4], nc[4], a[4], b[4], c[4], e2x[4], tmp[4], tmp2[4], xn[4];
         double g, margin;
-        rg_remainder(x, c0, s0, om0, omega_dot, p, el, ne, L, nx, NULL);
+        rg_remainder(x, c0, s0, om0, omega_dot, p, el, ne, L, nx);
         matvec(E2, x, e2x);
         matvec(Q, nx, tmp);
         for (int i = 0; i < 4; ++i)
             a[i] = e2x[i] + tmp[i];
-        rg_remainder(a, ch, sh, omh, omega_dot, p, el, ne, L, na, NULL);
+        rg_remainder(a, ch, sh, omh, omega_dot, p, el, ne, L, na);
         matvec(Q, na, tmp);
         for (int i = 0; i < 4; ++i)
             b[i] = e2x[i] + tmp[i];
-        rg_remainder(b, ch, sh, omh, omega_dot, p, el, ne, L, nb, NULL);
+        rg_remainder(b, ch, sh, omh, omega_dot, p, el, ne, L, nb);
         matvec(E2, a, c);
         for (int i = 0; i < 4; ++i)
             tmp2[i] = 2.0 * nb[i] - nx[i];
         matvec(Q, tmp2, tmp);
         for (int i = 0; i < 4; ++i)
             c[i] += tmp[i];
-        rg_remainder(c, c1, s1, om1, omega_dot, p, el, ne, L, nc, NULL);
+        rg_remainder(c, c1, s1, om1, omega_dot, p, el, ne, L, nc);
 
         matvec(E, x, xn);
         matvec(F1, nx, tmp);
@@ -210,10 +214,24 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
             status = ST_NONFINITE;
             break;
         }
-        /* gaps at the new state (the derivative output is discarded) */
-        g = rg_remainder(xn, c1, s1, om1, omega_dot, p, el, ne, L, tmp, &margin);
+        /* gaps at the new state */
+        g = INFINITY;
+        margin = INFINITY;
+        {
+            const double q2n = xn[0] * xn[0] + xn[2] * xn[2];
+            for (Py_ssize_t i = 0; i < ne; ++i) {
+                const double *e = el + i * E_NCOL;
+                const double gi = e[E_GAP] - (xn[0] * e[E_C] + xn[2] * e[E_S] - 0.5 * p[P_KAPPA] * q2n);
+                if (gi < g)
+                    g = gi;
+                if (gi - e[E_GMIN] < margin)
+                    margin = gi - e[E_GMIN];
+            }
+        }
         memcpy(x, xn, sizeof xn);
         phase = next_phase;
+        c0 = c1;
+        s0 = s1;
         if (g < mingap)
             mingap = g;
 

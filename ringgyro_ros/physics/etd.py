@@ -83,9 +83,12 @@ def reference_run(x, t_s, step_s, drive_omega_rad_s, phase_rad, omega_rad_s, ome
     out = np.empty((nsteps, 4))
     dphi_half = 0.5 * drive_omega_rad_s * step_s
     two_pi = 2.0 * math.pi
+    # the drive reference by renormalised rotation, as the kernel does it
+    cr, sr = math.cos(dphi_half), math.sin(dphi_half)
+    c0, s0 = math.cos(phase_rad), math.sin(phase_rad)
 
-    def n_of(state, phase, om):
-        f, _ = rhs(state, phase, om, omega_dot_rad_s2, coeffs, electrodes)
+    def n_of(state, c, s, om):
+        f, _ = rhs(state, (c, s), om, omega_dot_rad_s2, coeffs, electrodes)
         return f - lmat @ state
 
     for k in range(nsteps):
@@ -93,18 +96,23 @@ def reference_run(x, t_s, step_s, drive_omega_rad_s, phase_rad, omega_rad_s, ome
         om0 = omega_rad_s + omega_dot_rad_s2 * (t - t_s)
         omh = om0 + omega_dot_rad_s2 * 0.5 * step_s
         om1 = om0 + omega_dot_rad_s2 * step_s
+        ch, sh = c0 * cr - s0 * sr, s0 * cr + c0 * sr
+        c1, s1 = ch * cr - sh * sr, sh * cr + ch * sr
+        norm = 0.5 * (3.0 - (c1 * c1 + s1 * s1))
+        c1, s1 = c1 * norm, s1 * norm
         next_phase = phase_rad + 2.0 * dphi_half
         if next_phase >= two_pi:
             next_phase -= two_pi
-        nx = n_of(x, phase_rad, om0)
+        nx = n_of(x, c0, s0, om0)
         e2x = e_half @ x
         a = e2x + q @ nx
-        na = n_of(a, phase_rad + dphi_half, omh)
+        na = n_of(a, ch, sh, omh)
         b = e2x + q @ na
-        nb = n_of(b, phase_rad + dphi_half, omh)
+        nb = n_of(b, ch, sh, omh)
         c = e_half @ a + q @ (2.0 * nb - nx)
-        nc = n_of(c, next_phase, om1)
+        nc = n_of(c, c1, s1, om1)
         x = e_full @ x + f1 @ nx + 2.0 * (f2 @ (na + nb)) + f3 @ nc
         out[k] = x
         phase_rad = next_phase
+        c0, s0 = c1, s1
     return out, phase_rad

@@ -247,8 +247,8 @@ def rhs(x, drive_phase_rad, omega_rad_s, omega_dot_rad_s2, coeffs: ModalCoeffici
     ----------
     x : array_like, shape (4,)
         State (A [m], dA/dt [m/s], B [m], dB/dt [m/s]).
-    drive_phase_rad : float
-        Drive phase phi [rad]; electrode i sees cos(phi + phase_i).
+    drive_phase_rad : float or (float, float)
+        Drive phase phi [rad], or its (cos, sin); electrode i sees cos(phi + phase_i).
     omega_rad_s, omega_dot_rad_s2 : float
         Input rate about the ring axis [rad/s] and its time derivative [rad/s^2].
     coeffs : ModalCoefficients
@@ -270,7 +270,10 @@ def rhs(x, drive_phase_rad, omega_rad_s, omega_dot_rad_s2, coeffs: ModalCoeffici
         e = electrodes
         ur = a * e[:, 0] + b * e[:, 1] - 0.5 * kappa * q2
         g = e[:, 2] - ur
-        cph, sph = math.cos(drive_phase_rad), math.sin(drive_phase_rad)
+        if isinstance(drive_phase_rad, tuple):
+            cph, sph = drive_phase_rad
+        else:
+            cph, sph = math.cos(drive_phase_rad), math.sin(drive_phase_rad)
         cv = cph * e[:, 7] - sph * e[:, 8]
         if coeffs.physical_force:
             w = (e[:, 5] + e[:, 6] * cv) ** 2

@@ -88,7 +88,7 @@ class RingGyroNode(Node):
         self.imu_pub = self.create_publisher(Imu, 'imu/data_raw', RELIABLE)
         self.state_pub = self.create_publisher(RingState, 'ring_state', RELIABLE)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
-        self.timer = self.create_timer(1.0 / self.values['output_rate_hz'], self._on_tick)
+        self.timer = self.create_timer(self._tick_period_s(), self._on_tick)
         self.diag_timer = self.create_timer(self.values['diagnostics.period_s'], self._on_diagnostics)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -98,6 +98,9 @@ class RingGyroNode(Node):
             f'{self.values["input.type"]} on {self.resolve_topic_name(INPUT_TOPIC)}')
 
     # ---- parameters ------------------------------------------------------------------
+    def _tick_period_s(self) -> float:
+        return 1.0 / min(self.values['tick_rate_hz'], self.values['output_rate_hz'])
+
     def _margin(self) -> float:
         """Linearised stiffness margin to static pull-in of the current drive [-]."""
         c = self.sensor_config
@@ -134,12 +137,12 @@ class RingGyroNode(Node):
             e = self.sensor_config.electrodes
             self.sensor.set_drive(e.v_dc_v, e.v_ac_v, self.sensor_config.drive_frequency_hz)
             self._pull_in_margin = self._margin()
-        if 'output_rate_hz' in changed:
-            if self.sensor is not None:
-                self.sensor.set_output_rate(self.values['output_rate_hz'])
+        if 'output_rate_hz' in changed and self.sensor is not None:
+            self.sensor.set_output_rate(self.values['output_rate_hz'])
+        if changed & {'output_rate_hz', 'tick_rate_hz'}:
             self.timer.cancel()
             self.destroy_timer(self.timer)
-            self.timer = self.create_timer(1.0 / self.values['output_rate_hz'], self._on_tick)
+            self.timer = self.create_timer(self._tick_period_s(), self._on_tick)
         if changed & {'input.timeout_s', 'input.stale_policy', 'input.interpolation'}:
             self.buffer.timeout_ns = int(self.values['input.timeout_s'] * 1e9)
             self.buffer.stale_policy = self.values['input.stale_policy']

@@ -33,6 +33,10 @@ NODE_SCHEMA = (
     ParamSpec('imu.angular_velocity_stddev_rad_s', 0.0,
               'REP-145 override: angular_velocity_covariance diagonal = stddev^2 [rad/s]; 0 = unknown (zeros)',
               (0.0, 10.0), read_only=False),
+    ParamSpec('tick_rate_hz', 200.0,
+              'Integration ticks per second [Hz] (at most output_rate_hz); samples due between ticks are '
+              'published together with exact stamps. Higher: lower latency, more CPU', (1.0, 10000.0),
+              read_only=False),
     ParamSpec('diagnostics.period_s', 1.0, 'Period of /diagnostics [s]', (0.05, 60.0)),
     ParamSpec('max_catchup_s', 1.0,
               'A clock jump longer than this [s] restarts the rings instead of integrating it (reported)',

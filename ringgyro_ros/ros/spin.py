@@ -20,7 +20,11 @@ from ..errors import RinggyroError
 
 def spin_main(factory, prog: str, args=None) -> int:
     """Run the node built by ``factory()`` until shutdown; return the exit code."""
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except _rclpy.RCLError as exc:
+        print(f'{prog}: error: invalid ROS arguments: {str(exc).splitlines()[0]}', file=sys.stderr)
+        return 2
     node = None
     code = 0
     try:

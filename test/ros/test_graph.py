@@ -196,7 +196,8 @@ def test_nan_input_survived(graph):
 
 def test_diagnostics(graph):
     h, _ = graph
-    assert h.spin_until(lambda: len(h.diags) >= 2, 5.0)
+    h.diags.clear()
+    assert h.spin_until(lambda: len(h.diags) >= 1, 5.0)
     names = {s.name: s for s in h.diags[-1].status}
     sensor = names['ring_gyro: sensor']
     values = {kv.key: kv.value for kv in sensor.values}

@@ -65,6 +65,8 @@ def test_drive_change_applied_to_the_running_sensor():
         assert node.sensor.config.electrodes.v_ac_v == 0.05
         assert node.set_parameters([Parameter('output_rate_hz', value=1000.0)])[0].successful
         assert node.sensor.config.output_rate_hz == 1000.0
+        assert abs(node.timer.timer_period_ns - 5_000_000) < 10     # tick_rate_hz 200 caps the ticks
+        assert node.set_parameters([Parameter('tick_rate_hz', value=1000.0)])[0].successful
         assert abs(node.timer.timer_period_ns - 1_000_000) < 10
     finally:
         executor.shutdown()

@@ -1,0 +1,137 @@
+"""Benchmark of the live node: CPU use, integration real-time factor, command latency.
+
+Run (after scripts/setup):
+
+    scripts/env python bench/node_bench.py [--seconds 10]
+
+For 1 and 3 axes at 200 Hz and 1 kHz output it starts ``ringgyro_node`` (resolved like
+``ros2 run``), feeds it 100 Hz Vector3Stamped commands for ``--seconds``, and reports:
+
+- CPU: the node process's user + system time over the window divided by wall time
+  (1.0 = one full core), from /proc/PID/stat;
+- RTF: simulated seconds per second of integration wall time, from /diagnostics;
+- latency: from publishing a rate step (0 -> 1 rad/s on every axis) to receiving the
+  first Imu whose z reading moved by 1% of the step (median of 5 steps).
+
+Prints a Markdown table (the one in docs/performance.md).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import signal
+import statistics
+import subprocess
+import time
+
+import rclpy
+from ament_index_python.packages import get_package_prefix
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3, Vector3Stamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+class Driver:
+    def __init__(self):
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = Node('ringgyro_bench', context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.imu = []
+        self.rtf = None
+        self.node.create_subscription(Imu, 'imu/data_raw', lambda m: self.imu.append((time.monotonic(), m)), qos)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diag, qos)
+        self.pub = self.node.create_publisher(Vector3Stamped, 'angular_velocity_cmd', 10)
+        self.value = 0.0
+        self.node.create_timer(0.01, self.publish)
+
+    def _diag(self, msg):
+        for s in msg.status:
+            for kv in s.values:
+                if kv.key == 'real_time_factor':
+                    self.rtf = float(kv.value)
+
+    def publish(self):
+        m = Vector3Stamped()
+        m.header.stamp = self.node.get_clock().now().to_msg()
+        m.vector = Vector3(x=self.value, y=self.value, z=self.value)
+        self.pub.publish(m)
+
+    def spin(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.005)
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+def measure(axes, rate_hz, seconds):
+    exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_node'
+    axes_arg = '[' + ','.join(f'"{a}"' for a in axes) + ']'  # a bare y is a YAML boolean
+    proc = subprocess.Popen([str(exe), '--ros-args', '--params-file', str(ROOT / 'config' / 'ringgyro.yaml'),
+                             '-p', f'axes:={axes_arg}', '-p', f'output_rate_hz:={rate_hz}', '--log-level', 'warn'])
+    d = Driver()
+    try:
+        d.spin(3.0)  # discovery and start-up
+        c0, w0 = cpu_seconds(proc.pid), time.monotonic()
+        d.spin(seconds)
+        cpu = (cpu_seconds(proc.pid) - c0) / (time.monotonic() - w0)
+        latencies = []
+        for k in range(5):
+            target = 1.0 if k % 2 == 0 else 0.0
+            base = d.imu[-1][1].angular_velocity.z
+            d.value = target
+            t_pub = time.monotonic()
+            d.publish()
+            start = len(d.imu)
+            end = t_pub + 1.0
+            hit = None
+            while hit is None and time.monotonic() < end:
+                d.ex.spin_once(timeout_sec=0.001)
+                for t_rx, m in d.imu[start:]:
+                    if abs(m.angular_velocity.z - base) > 0.01:
+                        hit = t_rx
+                        break
+            if hit is not None:
+                latencies.append(hit - t_pub)
+            d.spin(0.5)
+        return cpu, d.rtf, statistics.median(latencies) if latencies else float('nan')
+    finally:
+        d.close()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=10)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--seconds', type=float, default=10.0)
+    args = ap.parse_args()
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    print('| rings | output | node CPU (cores) | integration RTF | command-to-Imu latency |')
+    print('|---|---|---|---|---|')
+    for axes in (['z'], ['x', 'y', 'z']):
+        for rate in (200.0, 1000.0):
+            cpu, rtf, lat = measure(axes, rate, args.seconds)
+            print(f'| {len(axes)} | {rate:g} Hz | {cpu:.2f} | {rtf:.2f}x | {lat * 1e3:.1f} ms |', flush=True)
+
+
+if __name__ == '__main__':
+    main()
