@@ -6,7 +6,7 @@ import pytest
 
 from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.errors import ConfigError
-from ringgyro_ros.physics.sensor import STATUS_OK, STATUS_PULL_IN, STATUS_SETTLING, GyroSensor
+from ringgyro_ros.physics.sensor import STATUS_OK, STATUS_PULL_IN, STATUS_SATURATED, STATUS_SETTLING, GyroSensor
 
 
 def make(**over):
@@ -92,3 +92,11 @@ def test_any_rate_slope_is_integrated(delta):
     sensor.advance_to(0.005, (0.0, 0.0, 0.5))
     samples = sensor.advance_to(0.010, (0.0, 0.0, 0.5 + delta))
     assert len(samples) == 1 and math.isfinite(samples[0].rings[0].estimated_rate_rad_s)
+
+
+def test_rate_beyond_range_saturates_with_status():
+    sensor = GyroSensor(make(**{'axes': ['z'], 'sense.range_rad_s': 1.0}), (0.0, 0.0, 2.0))
+    samples = run(sensor, 0.05, (0.0, 0.0, 2.0))
+    ring = samples[-1].rings[0]
+    assert ring.status == STATUS_SATURATED and ring.estimated_rate_rad_s == 1.0
+    assert 'range' in ring.status_message
