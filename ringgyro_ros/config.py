@@ -96,7 +96,43 @@ SCHEMA = (
     ParamSpec('start.steady_state', True,
               'Start each ring on its steady drive orbit (false: from rest, reported as settling)'),
 )
-SPECS = {spec.name: spec for spec in SCHEMA}
+INPUT_TYPES = ('vector3_stamped', 'twist_stamped', 'imu', 'odometry')
+INTERPOLATIONS = ('linear', 'hold')
+STALE_POLICIES = ('zero', 'hold')
+
+# Parameters of the live node (and of ringgyro_bag, which runs the node's input rules
+# offline); they live in the same parameters file, so every tool accepts them.
+NODE_SCHEMA = (
+    ParamSpec('frame_id', 'imu_link', 'header.frame_id of imu/data_raw and ring_state', read_only=False),
+    ParamSpec('hardware_id', 'ringgyro', 'hardware_id in /diagnostics'),
+    ParamSpec('input.type', 'vector3_stamped',
+              'Message type on angular_velocity_cmd: geometry_msgs Vector3Stamped or TwistStamped '
+              '(twist.angular), sensor_msgs Imu (angular_velocity) or nav_msgs Odometry (twist.twist.angular); '
+              'rad/s in the sensor frame', choices=INPUT_TYPES),
+    ParamSpec('input.timeout_s', 0.5, 'No command for this long [s] makes the input stale', (0.001, 3600.0),
+              read_only=False),
+    ParamSpec('input.stale_policy', 'zero', 'Rate used while the input is stale: zero or hold (the last command)',
+              read_only=False, choices=STALE_POLICIES),
+    ParamSpec('input.interpolation', 'linear', 'Rate between commands: linear or hold', read_only=False,
+              choices=INTERPOLATIONS),
+    ParamSpec('input.pass_linear_acceleration', True,
+              'With input.type imu: copy its linear_acceleration and covariance into imu/data_raw',
+              read_only=False),
+    ParamSpec('imu.angular_velocity_stddev_rad_s', 0.0,
+              'REP-145 override: angular_velocity_covariance diagonal = stddev^2 [rad/s]; 0 = unknown (zeros)',
+              (0.0, 10.0), read_only=False),
+    ParamSpec('tick_rate_hz', 200.0,
+              'Integration ticks per second [Hz] (at most output_rate_hz); samples due between ticks are '
+              'published together with exact stamps. Higher: lower latency, more CPU', (1.0, 10000.0),
+              read_only=False),
+    ParamSpec('diagnostics.period_s', 1.0, 'Period of /diagnostics [s]', (0.05, 60.0)),
+    ParamSpec('max_catchup_s', 1.0,
+              'A clock jump longer than this [s] restarts the rings instead of integrating it (reported)',
+              (0.01, 60.0), read_only=False),
+)
+
+SPECS = {spec.name: spec for spec in (*SCHEMA, *NODE_SCHEMA)}
+SENSOR_SPECS = {spec.name for spec in SCHEMA}
 
 
 def flatten(tree: dict, prefix: str = '') -> dict:
@@ -221,8 +257,8 @@ def coerce(name: str, value):
 def resolve(flat: dict, overrides=(), strict: bool = True) -> dict:
     """Defaults, then ``flat`` (from a file), then ``overrides``; each checked by :func:`coerce`.
 
-    Unknown names are an error when ``strict`` (the offline tools); the node passes
-    ``strict=False`` for its own ROS-only parameters.
+    Unknown names are an error when ``strict``; ``strict=False`` skips them (e.g. a
+    parameters file that also configures other nodes' wildcard entries).
     """
     values = {spec.name: spec.default for spec in SCHEMA}
     for source in (flat, dict(overrides)):

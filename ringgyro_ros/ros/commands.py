@@ -20,8 +20,7 @@ from __future__ import annotations
 import bisect
 import math
 
-INTERPOLATIONS = ('linear', 'hold')
-STALE_POLICIES = ('zero', 'hold')
+from ..config import INTERPOLATIONS, STALE_POLICIES
 
 STATE_OK = 'ok'
 STATE_NO_INPUT = 'no_input'

@@ -41,7 +41,7 @@ from ..physics.sensor import (
 )
 from . import messages
 from .commands import CommandBuffer
-from .parameters import ALL_SPECS, descriptor
+from .parameters import descriptor
 from .spin import spin_main
 
 NODE_NAME = cfg.NODE_NAME
@@ -68,10 +68,10 @@ class RingGyroNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        for spec in ALL_SPECS.values():
+        for spec in cfg.SPECS.values():
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
-        self.values = {name: _plain(self.get_parameter(name).value) for name in ALL_SPECS}
-        self.sensor_config = cfg.sensor_config(cfg.resolve({k: self.values[k] for k in cfg.SPECS}))
+        self.values = {name: _plain(self.get_parameter(name).value) for name in cfg.SPECS}
+        self.sensor_config = cfg.sensor_config(cfg.resolve(self.values))
         self.sensor: GyroSensor | None = None
         self.epoch_ns: int | None = None
         self.buffer = CommandBuffer(self.values['input.timeout_s'], self.values['input.stale_policy'],
@@ -112,27 +112,22 @@ class RingGyroNode(Node):
         """Refuse (with the reason) any change that would make the sensor invalid or unsafe."""
         candidate = dict(self.values)
         for p in params:
-            if p.name not in ALL_SPECS:
+            if p.name not in cfg.SPECS:
                 continue
-            value = _plain(p.value)
-            spec = ALL_SPECS[p.name]
-            if spec.choices and value not in spec.choices:
-                return SetParametersResult(successful=False,
-                                           reason=f'{p.name}: {value!r} is not one of {", ".join(spec.choices)}')
-            candidate[p.name] = value
+            candidate[p.name] = _plain(p.value)
         try:
-            cfg.sensor_config(cfg.resolve({k: candidate[k] for k in cfg.SPECS}))
+            cfg.sensor_config(cfg.resolve(candidate))
         except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params) -> None:
         """Apply accepted changes (after validation)."""
-        changed = {p.name for p in params if p.name in ALL_SPECS}
+        changed = {p.name for p in params if p.name in cfg.SPECS}
         for p in params:
-            if p.name in ALL_SPECS:
+            if p.name in cfg.SPECS:
                 self.values[p.name] = _plain(p.value)
-        self.sensor_config = cfg.sensor_config(cfg.resolve({k: self.values[k] for k in cfg.SPECS}))
+        self.sensor_config = cfg.sensor_config(cfg.resolve(self.values))
         if self.sensor is not None and changed & set(DRIVE_PARAMS):
             e = self.sensor_config.electrodes
             self.sensor.set_drive(e.v_dc_v, e.v_ac_v, self.sensor_config.drive_frequency_hz)

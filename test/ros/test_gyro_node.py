@@ -6,9 +6,8 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from ringgyro_ros.config import SCHEMA
+from ringgyro_ros.config import NODE_SCHEMA, SCHEMA
 from ringgyro_ros.ros.gyro_node import RingGyroNode
-from ringgyro_ros.ros.parameters import NODE_SCHEMA
 
 
 def make_node(**overrides):
