@@ -35,6 +35,7 @@ setup(
             'ringgyro_node = ringgyro_ros.ros.gyro_node:main',
             'ringgyro_profile = ringgyro_ros.ros.profile_node:main',
             'ringgyro_monitor = ringgyro_ros.ros.monitor_node:main',
+            'ringgyro_bag = ringgyro_ros.cli.bag:main',
         ],
     },
 )

@@ -260,7 +260,7 @@ def resolve(flat: dict, overrides=(), strict: bool = True) -> dict:
     Unknown names are an error when ``strict``; ``strict=False`` skips them (e.g. a
     parameters file that also configures other nodes' wildcard entries).
     """
-    values = {spec.name: spec.default for spec in SCHEMA}
+    values = {spec.name: spec.default for spec in SPECS.values()}
     for source in (flat, dict(overrides)):
         for name, value in source.items():
             if name not in SPECS:

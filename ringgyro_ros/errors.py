@@ -15,3 +15,7 @@ class ConfigError(RinggyroError):
 
 class ProfileError(RinggyroError):
     """A body-rate profile specification or profile file cannot be used."""
+
+
+class BagError(RinggyroError):
+    """A rosbag2 input or output cannot be used (missing, corrupt, wrong topic or type)."""

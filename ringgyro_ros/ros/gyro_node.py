@@ -17,8 +17,6 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -48,12 +46,6 @@ NODE_NAME = cfg.NODE_NAME
 INPUT_TOPIC = 'angular_velocity_cmd'
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
-INPUT_TYPES = {
-    'vector3_stamped': (Vector3Stamped, lambda m: m.vector),
-    'twist_stamped': (TwistStamped, lambda m: m.twist.angular),
-    'imu': (Imu, lambda m: m.angular_velocity),
-    'odometry': (Odometry, lambda m: m.twist.twist.angular),
-}
 DRIVE_PARAMS = ('drive.v_dc', 'drive.v_ac', 'drive.frequency_hz')
 WARN_PERIOD_S = 5.0
 
@@ -83,7 +75,7 @@ class RingGyroNode(Node):
         self._last_samples = None
         self._pull_in_margin = self._margin()
 
-        msg_type, self._extract = INPUT_TYPES[self.values['input.type']]
+        _, msg_type, self._extract = messages.INPUT_MESSAGES[self.values['input.type']]
         self.create_subscription(msg_type, INPUT_TOPIC, self._on_command, qos_profile_sensor_data)
         self.imu_pub = self.create_publisher(Imu, 'imu/data_raw', RELIABLE)
         self.state_pub = self.create_publisher(RingState, 'ring_state', RELIABLE)
@@ -146,10 +138,8 @@ class RingGyroNode(Node):
     # ---- input -----------------------------------------------------------------------
     def _on_command(self, msg) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        stamp = msg.header.stamp
-        stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
         w = self._extract(msg)
-        refused = self.buffer.push(stamp_ns, (w.x, w.y, w.z), now_ns)
+        refused = self.buffer.push(messages.stamp_ns(msg), (w.x, w.y, w.z), now_ns)
         if refused:
             self.get_logger().warning(f'command refused ({refused}); not integrated',
                                       throttle_duration_sec=WARN_PERIOD_S)

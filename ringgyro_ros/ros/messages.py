@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Vector3
+from geometry_msgs.msg import TwistStamped, Vector3, Vector3Stamped
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
 
 from ringgyro_msgs.msg import RingSample, RingState
@@ -23,9 +24,26 @@ AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
 UNMEASURED_VARIANCE = 1e6
 """Variance [(rad/s)^2] reported for a body axis that carries no ring."""
 
+INPUT_MESSAGES = {
+    # input.type: (ROS type name, message class, accessor of the angular velocity [rad/s])
+    'vector3_stamped': ('geometry_msgs/msg/Vector3Stamped', Vector3Stamped, lambda m: m.vector),
+    'twist_stamped': ('geometry_msgs/msg/TwistStamped', TwistStamped, lambda m: m.twist.angular),
+    'imu': ('sensor_msgs/msg/Imu', Imu, lambda m: m.angular_velocity),
+    'odometry': ('nav_msgs/msg/Odometry', Odometry, lambda m: m.twist.twist.angular),
+}
+INPUT_BY_TYPE_NAME = {v[0]: k for k, v in INPUT_MESSAGES.items()}
+
+IMU_TYPE = 'sensor_msgs/msg/Imu'
+RING_STATE_TYPE = 'ringgyro_msgs/msg/RingState'
+
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
+
+
+def stamp_ns(msg) -> int:
+    """header.stamp of ``msg`` in integer nanoseconds."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def time_msg(ns: int) -> Time:

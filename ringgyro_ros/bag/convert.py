@@ -1,0 +1,189 @@
+"""Convert recorded body rates to what the virtual gyro would have reported.
+
+The sensor runs on the recording's own timeline: each input message sits at its
+``header.stamp``, or at the bag's receive timestamp where the stamp is zero. The output's
+epoch is the first input time, and its samples fall at epoch + k / output_rate_hz
+exactly. Between messages the rate follows the node's rules (README "Commands"):
+- linear interpolation (``input.interpolation: linear``) or a step at the next message
+  (``hold``);
+- a gap longer than ``input.timeout_s`` holds the last rate for the timeout, then falls to
+  zero (``input.stale_policy: zero``) or holds it (``hold``); gaps are counted and
+  reported;
+- non-finite rates and stamps that do not increase are refused and counted.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+from rclpy.serialization import deserialize_message, serialize_message
+
+from .. import config as cfg
+from ..errors import BagError
+from ..physics.sensor import STATUS_NAMES, GyroSensor
+from ..ros import messages
+from . import bagio
+
+STEP_RAMP_NS = 1_000_000
+"""A rate step (stale fall-back, hold interpolation) is a 1 ms ramp: the sensor's input is
+piecewise linear."""
+
+IMU_TOPIC = '/imu/data_raw'
+RING_STATE_TOPIC = '/ring_state'
+
+
+@dataclasses.dataclass
+class Summary:
+    """What a conversion did (printed by ``ringgyro_bag convert``)."""
+
+    messages_in: int = 0
+    refused_nonfinite: int = 0
+    refused_out_of_order: int = 0
+    gaps: int = 0
+    gap_s: float = 0.0
+    samples_out: int = 0
+    recorded_s: float = 0.0
+    wall_s: float = 0.0
+    worst_status: int = 0
+    warnings: set = dataclasses.field(default_factory=set)
+
+    @property
+    def speedup(self) -> float:
+        return self.recorded_s / self.wall_s if self.wall_s > 0 else math.inf
+
+
+def _normalise(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
+class _Output:
+    def __init__(self, writer, values, summary):
+        self.writer = writer
+        self.frame_id = values['frame_id']
+        self.variance = values['imu.angular_velocity_stddev_rad_s'] ** 2
+        self.summary = summary
+        self.epoch_ns = 0
+        self.accel = None
+
+    def write(self, samples):
+        for sample in samples:
+            stamp = self.epoch_ns + round(sample.t_s * 1e9)
+            imu = messages.imu_message(stamp, self.frame_id, sample, self.variance, self.accel)
+            self.writer.write(IMU_TOPIC, messages.IMU_TYPE, stamp, serialize_message(imu))
+            state = messages.ring_state_message(stamp, self.frame_id, sample)
+            self.writer.write(RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamp, serialize_message(state))
+            self.summary.samples_out += 1
+            for ring in sample.rings:
+                if ring.status > self.summary.worst_status:
+                    self.summary.worst_status = ring.status
+                if ring.status >= 2 and ring.status_message:
+                    self.summary.warnings.add(ring.status_message)
+
+
+def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3', copy_input: bool = False,
+            force: bool = False, progress=None) -> Summary:
+    """Run the sensor over ``topic`` of the bag ``in_path`` and write ``out_path``.
+
+    Parameters
+    ----------
+    values : dict
+        Resolved parameters (:func:`ringgyro_ros.config.resolve`).
+    progress : callable, optional
+        ``progress(recorded_s_done, recorded_s_total, wall_s)``, called about twice a second.
+
+    Raises
+    ------
+    BagError, ConfigError
+        With a one-line message; nothing is left at ``out_path`` then.
+    """
+    config = cfg.sensor_config(values)
+    timeout_ns = int(values['input.timeout_s'] * 1e9)
+    hold_when_stale = values['input.stale_policy'] == 'hold'
+    linear = values['input.interpolation'] == 'linear'
+    store = bagio.typestore()
+    topic = _normalise(topic)
+    summary = Summary()
+    wall0 = time.perf_counter()
+    with bagio.open_reader(in_path) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        if not conns:
+            have = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+            msg = f'topic {topic} is not in bag {in_path} (topics: {have})'
+            raise BagError(msg)
+        msgtype = conns[0].msgtype
+        kind = messages.INPUT_BY_TYPE_NAME.get(msgtype)
+        if kind is None:
+            supported = ', '.join(messages.INPUT_BY_TYPE_NAME)
+            msg = f'topic {topic} has type {msgtype}, not one of {supported}'
+            raise BagError(msg)
+        _, msg_class, extract = messages.INPUT_MESSAGES[kind]
+        total_s = reader.duration * 1e-9 if reader.message_count else 0.0
+        writer = bagio.AtomicBagWriter(out_path, storage, force, store)
+        try:
+            out = _Output(writer, values, summary)
+            sensor = None
+            prev_t = prev_w = None
+            last_progress = wall0
+            for _conn, bag_ns, raw in bagio.iter_messages(reader, conns, in_path):
+                try:
+                    msg = deserialize_message(bytes(raw), msg_class)
+                except RuntimeError:  # rclpy's RMWError on malformed CDR
+                    text = f'bag {in_path}: a message on {topic} cannot be decoded (corrupt data)'
+                    raise BagError(text) from None
+                if copy_input:
+                    writer.write(topic, msgtype, bag_ns, raw)
+                stamp = messages.stamp_ns(msg)
+                t = stamp if stamp > 0 else int(bag_ns)
+                v = extract(msg)
+                w = (v.x, v.y, v.z)
+                if not all(math.isfinite(c) for c in w):
+                    summary.refused_nonfinite += 1
+                    continue
+                if prev_t is not None and t <= prev_t:
+                    summary.refused_out_of_order += 1
+                    continue
+                summary.messages_in += 1
+                if sensor is None:
+                    out.epoch_ns = t
+                    sensor = GyroSensor(config, w)
+                else:
+                    for tp, wp in _segment(prev_t, prev_w, t, w, timeout_ns, hold_when_stale, linear, summary):
+                        out.write(sensor.advance_to((tp - out.epoch_ns) * 1e-9, wp))
+                if kind == 'imu' and values['input.pass_linear_acceleration']:
+                    out.accel = (msg.linear_acceleration, list(msg.linear_acceleration_covariance))
+                prev_t, prev_w = t, w
+                now = time.perf_counter()
+                if progress is not None and now - last_progress > 0.5:
+                    progress((t - out.epoch_ns) * 1e-9, total_s, now - wall0)
+                    last_progress = now
+            if sensor is None:
+                msg = f'topic {topic} in bag {in_path} has no usable message'
+                raise BagError(msg)
+            summary.recorded_s = (prev_t - out.epoch_ns) * 1e-9
+            writer.commit()
+        except BaseException:
+            writer.discard()
+            raise
+    summary.wall_s = time.perf_counter() - wall0
+    if summary.gaps:
+        summary.warnings.add(f'{summary.gaps} input gaps longer than input.timeout_s, {summary.gap_s:.3f} s in all')
+    return summary
+
+
+def _segment(t0, w0, t1, w1, timeout_ns, hold_when_stale, linear, summary):
+    """Break points (t [ns], rate) of the piecewise-linear input from (t0, w0) to (t1, w1)."""
+    ramp = min(STEP_RAMP_NS, (t1 - t0) // 4)
+    if t1 - t0 > timeout_ns:
+        summary.gaps += 1
+        summary.gap_s += (t1 - t0 - timeout_ns) * 1e-9
+        fallback = w0 if hold_when_stale else (0.0, 0.0, 0.0)
+        points = [(t0 + timeout_ns, w0), (t0 + timeout_ns + ramp, fallback), (t1 - ramp, fallback), (t1, w1)]
+        return [p for i, p in enumerate(points) if i == len(points) - 1 or t0 < p[0] < points[i + 1][0]]
+    if linear:
+        return [(t1, w1)]
+    return [(t1 - ramp, w0), (t1, w1)]
+
+
+def status_name(code: int) -> str:
+    return STATUS_NAMES.get(code, str(code))

@@ -1,0 +1,80 @@
+"""``ringgyro_bag play``: publish a recorded body-rate topic into the graph on its timeline.
+
+Messages are published with their recorded header stamps at the pace of their bag
+timestamps (times ``rate``), reliable QoS (reaches sensor-data subscribers as well). With
+``clock`` the bag time is published on /clock too, so a node with ``use_sim_time``
+lives on the recording's timeline. On a real install ``ros2 bag play IN --topics TOPIC
+[--clock]`` does the same. The player exits 0 when the topic is exhausted.
+"""
+from __future__ import annotations
+
+import time
+
+from builtin_interfaces.msg import Time
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+
+from ..bag import bagio
+from ..errors import BagError
+from . import messages
+from .spin import spin_main
+
+TICK_S = 0.005
+
+
+class BagPlayer(Node):
+    """Publishes ``topic`` of the bag at ``path``; see the module docstring."""
+
+    def __init__(self, path, topic: str, rate: float, clock: bool):
+        super().__init__('ringgyro_bag_player')
+        topic = topic if topic.startswith('/') else '/' + topic
+        self._reader_cm = bagio.open_reader(path)
+        reader = self._reader_cm.__enter__()
+        conns = [c for c in reader.connections if c.topic == topic]
+        if not conns:
+            self._reader_cm.__exit__(None, None, None)
+            msg = f'topic {topic} is not in bag {path}'
+            raise BagError(msg)
+        kind = messages.INPUT_BY_TYPE_NAME.get(conns[0].msgtype)
+        if kind is None:
+            self._reader_cm.__exit__(None, None, None)
+            msg = f'topic {topic} has type {conns[0].msgtype}, which the gyro does not take'
+            raise BagError(msg)
+        self.msg_class = messages.INPUT_MESSAGES[kind][1]
+        self.pub = self.create_publisher(self.msg_class, topic, QoSProfile(depth=100,
+                                                                           reliability=ReliabilityPolicy.RELIABLE))
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10) if clock else None
+        self.messages = bagio.iter_messages(reader, conns, path)
+        self.pending = next(self.messages, None)
+        self.rate = rate
+        self.bag_start = self.pending[1] if self.pending else 0
+        self.wall_start = None
+        self.published = 0
+        self.create_timer(TICK_S, self._tick)
+        self.get_logger().info(f'playing {topic} ({conns[0].msgcount} messages) at {rate:g}x'
+                               f'{" with /clock" if clock else ""}')
+
+    def _tick(self):
+        if self.wall_start is None:
+            self.wall_start = time.monotonic()
+        bag_now = self.bag_start + int((time.monotonic() - self.wall_start) * self.rate * 1e9)
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=Time(sec=bag_now // 10**9, nanosec=bag_now % 10**9)))
+        while self.pending is not None and self.pending[1] <= bag_now:
+            self.pub.publish(deserialize_message(bytes(self.pending[2]), self.msg_class))
+            self.published += 1
+            self.pending = next(self.messages, None)
+        if self.pending is None:
+            self.get_logger().info(f'done: {self.published} messages')
+            self.context.try_shutdown()
+
+    def destroy_node(self):
+        self._reader_cm.__exit__(None, None, None)
+        return super().destroy_node()
+
+
+def play(path, topic: str, rate: float, clock: bool) -> int:
+    """Run the player until the topic is exhausted or Ctrl-C; return the exit code."""
+    return spin_main(lambda: BagPlayer(path, topic, rate, clock), 'ringgyro_bag', args=[])

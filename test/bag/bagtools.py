@@ -1,0 +1,46 @@
+"""Writing test bags with rosbags (the way a user's recording would look)."""
+import numpy as np
+from geometry_msgs.msg import TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rclpy.serialization import serialize_message
+from rosbags.rosbag2 import StoragePlugin, Writer
+from sensor_msgs.msg import Imu
+
+from ringgyro_ros.bag.bagio import typestore
+
+T0_NS = 1_700_000_000_000_000_000
+TYPES = {
+    'vector3_stamped': ('geometry_msgs/msg/Vector3Stamped', Vector3Stamped, lambda m: m.vector),
+    'twist_stamped': ('geometry_msgs/msg/TwistStamped', TwistStamped, lambda m: m.twist.angular),
+    'imu': ('sensor_msgs/msg/Imu', Imu, lambda m: m.angular_velocity),
+    'odometry': ('nav_msgs/msg/Odometry', Odometry, lambda m: m.twist.twist.angular),
+}
+
+
+def slow_profile(t):
+    """Body rate about z [rad/s]: slow enough for the 41 ms open-loop response."""
+    return 0.5 + 0.2 * np.sin(2 * np.pi * 0.1 * t)
+
+
+def write_bag(path, kind='vector3_stamped', storage='sqlite3', duration_s=3.0, rate_hz=100.0, topic='/body_rate',
+              profile=slow_profile, zero_stamps=False, skip=None):
+    """A rosbag2 of body rates; ``skip(t)`` true drops a message (to make gaps)."""
+    type_name, cls, field = TYPES[kind]
+    ts = typestore()
+    n = int(round(duration_s * rate_hz))
+    with Writer(path, version=9, storage_plugin=getattr(StoragePlugin, storage.upper())) as w:
+        conn = w.add_connection(topic, type_name, typestore=ts)
+        for k in range(n):
+            t = k / rate_hz
+            if skip is not None and skip(t):
+                continue
+            t_ns = T0_NS + round(t * 1e9)
+            msg = cls()
+            if not zero_stamps:
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+            field(msg).z = profile(t)
+            if kind == 'imu':
+                msg.linear_acceleration.z = 9.81
+                msg.linear_acceleration_covariance[0] = 0.01
+            w.write(conn, t_ns, serialize_message(msg))
+    return n

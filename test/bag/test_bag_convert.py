@@ -1,0 +1,153 @@
+"""ringgyro_bag convert/info as a user runs them (installed executable), on bags
+written by the tests with rosbags, read back with rosbags' own deserialiser."""
+import os
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+from ament_index_python.packages import get_package_prefix
+from bagtools import T0_NS, slow_profile, write_bag
+
+from ringgyro_ros.bag.bagio import typestore
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def bag_cli(*args, cwd):
+    exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_bag'
+    return subprocess.run([str(exe), *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def read(path):
+    """{topic: [(bag_ns, message)]} deserialised by rosbags (independent of rclpy)."""
+    from rosbags.rosbag2 import Reader
+    ts = typestore()
+    out = {}
+    with Reader(path) as reader:
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, ts.deserialize_cdr(raw, conn.msgtype)))
+    return out
+
+
+def stamp(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+@pytest.mark.parametrize('kind', ['vector3_stamped', 'twist_stamped', 'imu', 'odometry'])
+def test_convert_follows_recorded_profile(tmp_path, kind, storage):
+    write_bag(tmp_path / 'in', kind, storage, duration_s=3.0)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--storage', storage,
+                  '--params-file', ROOT / 'config' / 'ringgyro.yaml', '--param', 'axes:=["z"]', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    data = read(tmp_path / 'out')
+    imu = data['/imu/data_raw']
+    stamps = np.array([stamp(m) for _, m in imu])
+    # output rate 200 Hz on the input's own epoch: T0 + k * 5 ms, k = 1 .. floor(2.99 s * 200)
+    np.testing.assert_array_equal(stamps, T0_NS + 5_000_000 * np.arange(1, 599))
+    assert all(t == s for (t, _), s in zip(imu, stamps))            # bag time = sample time
+    t = (stamps - T0_NS) * 1e-9
+    est = np.array([m.angular_velocity.z for _, m in imu])
+    settled = t > 0.3
+    rms = np.sqrt(np.mean((est[settled] - slow_profile(t[settled])) ** 2))
+    assert rms < 0.01, rms
+    m = imu[-1][1]
+    assert m.orientation_covariance[0] == -1.0 and m.header.frame_id == 'imu_link'
+    if kind == 'imu':
+        assert m.linear_acceleration.z == 9.81 and m.linear_acceleration_covariance[0] == 0.01
+    else:
+        assert m.linear_acceleration_covariance[0] == -1.0
+    states = data['/ring_state']
+    assert len(states) == len(imu)
+    ring = states[-1][1].rings[0]
+    assert ring.axis == 'z' and ring.status == 0
+    assert ring.drive_amplitude_m == pytest.approx(5.15e-8, rel=0.01)
+    assert ring.true_rate_rad_s == pytest.approx(slow_profile(t[-1]), abs=0.01)
+
+
+def test_zero_stamps_use_bag_time_and_copy_input(tmp_path):
+    write_bag(tmp_path / 'in', zero_stamps=True, duration_s=1.0)
+    res = bag_cli('convert', 'in', 'out', '--topic', 'body_rate', '--copy-input', '--param', 'axes:=["z"]',
+                  cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    data = read(tmp_path / 'out')
+    assert stamp(data['/imu/data_raw'][0][1]) == T0_NS + 5_000_000
+    assert len(data['/body_rate']) == 100
+
+
+def test_gap_is_handled_and_reported(tmp_path):
+    write_bag(tmp_path / 'in', duration_s=4.0, profile=lambda t: 1.0, skip=lambda t: 1.0 <= t < 3.0)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--param', 'axes:=["z"]', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert 'gap' in res.stderr
+    imu = read(tmp_path / 'out')['/imu/data_raw']
+    t = np.array([(stamp(m) - T0_NS) * 1e-9 for _, m in imu])
+    est = np.array([m.angular_velocity.z for _, m in imu])
+    assert np.all(np.diff(t) > 0)
+    assert abs(est[np.argmin(abs(t - 0.95))] - 1.0) < 0.01      # before the gap
+    assert abs(est[np.argmin(abs(t - 2.9))]) < 0.01              # stale -> zero (input.stale_policy)
+    assert abs(est[-1] - 1.0) < 0.01                             # recovered
+
+
+def test_info(tmp_path):
+    write_bag(tmp_path / 'in', storage='mcap', duration_s=1.0)
+    res = bag_cli('info', 'in', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert 'mcap' in res.stdout and '/body_rate | geometry_msgs/msg/Vector3Stamped | 100 messages' in res.stdout
+
+
+@pytest.mark.parametrize('storage, suffix', [('sqlite3', '.db3'), ('mcap', '.mcap')])
+def test_truncated_bag_refused_without_output(tmp_path, storage, suffix):
+    write_bag(tmp_path / 'in', storage=storage, duration_s=2.0)
+    data_file = next((tmp_path / 'in').glob('*' + suffix))
+    size = data_file.stat().st_size
+    with open(data_file, 'r+b') as f:
+        f.truncate(size // 2)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('ringgyro_bag: error:'), res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['in']     # no OUT, no partial directory
+
+
+@pytest.mark.parametrize('args, needle', [
+    (['convert', 'in', 'out', '--topic', '/missing'], 'not in bag'),
+    (['convert', 'nope', 'out', '--topic', '/body_rate'], 'does not exist'),
+    (['convert', 'in', 'out', '--topic', '/body_rate', '--param', 'drive.v_dc:=1e4'], 'pull-in'),
+    (['convert', 'in', 'out', '--topic', '/body_rate', '--storage', 'tape'], 'invalid choice'),
+    (['info', 'nope'], 'does not exist'),
+])
+def test_bad_input_one_line_no_output(tmp_path, args, needle):
+    write_bag(tmp_path / 'in', duration_s=0.5)
+    res = bag_cli(*args, cwd=tmp_path)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['in']
+
+
+def test_unsupported_type_refused(tmp_path):
+    from rosbags.rosbag2 import Writer
+    ts = typestore()
+    with Writer(tmp_path / 'in', version=9) as w:
+        c = w.add_connection('/chatter', 'std_msgs/msg/String', typestore=ts)
+        w.write(c, T0_NS, ts.serialize_cdr(ts.types['std_msgs/msg/String'](data='hi'), 'std_msgs/msg/String'))
+    res = bag_cli('convert', 'in', 'out', '--topic', '/chatter', cwd=tmp_path)
+    assert res.returncode == 2 and 'std_msgs/msg/String' in res.stderr
+    assert not (tmp_path / 'out').exists()
+
+
+def test_force_respected(tmp_path):
+    write_bag(tmp_path / 'in', duration_s=0.5)
+    (tmp_path / 'out').mkdir()
+    (tmp_path / 'out' / 'keep.txt').write_text('mine')
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', cwd=tmp_path)
+    assert res.returncode == 2 and '--force' in res.stderr
+    assert (tmp_path / 'out' / 'keep.txt').read_text() == 'mine'
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--force', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert not (tmp_path / 'out' / 'keep.txt').exists()
+    assert len(read(tmp_path / 'out')['/imu/data_raw']) == 98
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['in', 'out']
+    assert os.access(tmp_path / 'out' / 'metadata.yaml', os.R_OK)

@@ -1,0 +1,34 @@
+"""ringgyro_bag play into a live ringgyro_node: the node's Imu follows the bag's profile."""
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+from ament_index_python.packages import get_package_prefix
+from test_graph import Harness, start_node, stop
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'bag'))
+from bagtools import write_bag  # noqa: E402
+
+
+def test_play_drives_the_node(tmp_path):
+    write_bag(tmp_path / 'in', duration_s=3.0, topic='/angular_velocity_cmd',
+              profile=lambda t: 0.3 if t < 1.5 else 0.8)
+    node = start_node()
+    h = Harness('bag_play_test')
+    h.publishing = False
+    try:
+        assert h.spin_until(lambda: len(h.imu) > 10, 20.0)
+        exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_bag'
+        player = subprocess.Popen([str(exe), 'play', str(tmp_path / 'in'), '--topic', '/angular_velocity_cmd'],
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        h.imu.clear()
+        assert h.spin_until(lambda: player.poll() is not None, 30.0)
+        out = player.stdout.read()
+        assert player.returncode == 0, out
+        z = np.array([m.angular_velocity.z for _, m in h.imu])
+        assert np.any(np.abs(z - 0.3) < 0.01), z[::20]        # the first level, settled
+        assert abs(z[-1] - 0.8) < 0.016, z[-20:]               # the second level at the end (2%)
+    finally:
+        h.close()
+        assert stop(node) == 0
