@@ -28,7 +28,9 @@ class Ring:
 
     def mats(self):
         lin = linear.linear_model(self.coeffs, self.electrodes, self.omega_ref)
-        return etd.etd_matrices(lin.state_matrix(), self.step, self.omega0)
+        force = linear.drive_force_phasor(self.coeffs, self.electrodes) / self.coeffs.m0
+        return etd.etd_matrices(lin.state_matrix(), self.step, self.omega0,
+                                np.array([0.0, force[0], 0.0, force[1]]), self.drive_omega)
 
     def run(self, x0, nsteps, omega=0.0, omega_dot=0.0, phase=0.0, spc=SPC):
         """Run the C kernel from x0; return (raw steps (n, 5), status, state)."""

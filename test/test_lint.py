@@ -3,12 +3,17 @@ import pathlib
 import shutil
 import subprocess
 
+import pytest
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def test_ruff_clean():
     ruff = shutil.which('ruff')
-    assert ruff, 'ruff is installed by scripts/setup'
+    if ruff is None:
+        # scripts/setup always installs it (scripts/requirements.lock); a plain apt + colcon
+        # workspace may not have it
+        pytest.skip('ruff is not installed (pip install ruff==0.17.5)')
     res = subprocess.run([ruff, 'check', '--no-cache', 'ringgyro_ros', 'test', 'bench', 'setup.py'], cwd=ROOT,
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr

@@ -9,7 +9,8 @@ exactly. Between messages the rate follows the node's rules (README "Commands"):
 - a gap longer than ``input.timeout_s`` holds the last rate for the timeout, then falls to
   zero (``input.stale_policy: zero``) or holds it (``hold``); gaps are counted and
   reported;
-- non-finite rates and stamps that do not increase are refused and counted.
+- non-finite rates, rates beyond +-1000 rad/s and stamps that do not increase are
+  refused and counted.
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from .. import config as cfg
 from ..errors import BagError
-from ..physics.sensor import STATUS_NAMES, GyroSensor
+from ..physics.sensor import MAX_INPUT_RATE_RAD_S, STATUS_NAMES, GyroSensor
 from ..ros import messages
 from . import bagio
 
@@ -137,7 +138,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
                 t = stamp if stamp > 0 else int(bag_ns)
                 v = extract(msg)
                 w = (v.x, v.y, v.z)
-                if not all(math.isfinite(c) for c in w):
+                if not all(math.isfinite(c) and abs(c) <= MAX_INPUT_RATE_RAD_S for c in w):
                     summary.refused_nonfinite += 1
                     continue
                 if prev_t is not None and t <= prev_t:

@@ -17,7 +17,7 @@ import sys
 
 from .. import config as cfg
 from ..errors import RinggyroError
-from .sim import CliError, _Parser
+from .sim import CliError, _Parser, interrupt_on_sigterm
 
 PROG = 'ringgyro_bag'
 
@@ -99,8 +99,11 @@ def _play(args) -> int:
 def main(argv=None) -> int:
     """Entry point of ``ringgyro_bag``; 0 ok, 1 a ring faulted (pull-in), 2 error."""
     parser = build_parser()
+    args = None
     try:
         args = parser.parse_args(argv)
+        if args.command != 'play':
+            interrupt_on_sigterm()
         return {'convert': _convert, 'info': _info, 'play': _play}[args.command](args)
     except RinggyroError as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)

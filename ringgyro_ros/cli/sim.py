@@ -14,6 +14,7 @@ import argparse
 import math
 import os
 import pathlib
+import signal
 import sys
 import tempfile
 import time
@@ -44,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
                    help='override one parameter (repeatable), value in YAML syntax')
     p.add_argument('--profile', required=True,
-                   help='const:W | sine:AMP:FREQ_HZ[:OFFSET] | step:T:W | FILE.csv (t,wx,wy,wz), rad/s')
+                   help='const:W | sine:AMP:FREQ_HZ[:OFFSET] | step:T:W | demo | FILE.csv (t,wx,wy,wz), rad/s')
     p.add_argument('--duration', type=float, help='simulated time [s] (required unless --live)')
     p.add_argument('--out', type=pathlib.Path, help='output CSV, one row per output sample')
     p.add_argument('--live', action='store_true',
@@ -83,13 +84,25 @@ class _AtomicFile:
         if not directory.is_dir():
             msg = f'output directory {directory} does not exist'
             raise CliError(msg)
-        fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.part', dir=directory)
+        if path.is_dir():
+            msg = f'output {path} is a directory'
+            raise CliError(msg)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.part', dir=directory)
+        except OSError as exc:
+            msg = f'cannot write in {directory}: {exc.strerror}'
+            raise CliError(msg) from None
         self.tmp = pathlib.Path(tmp)
         self.handle = os.fdopen(fd, 'w', newline='')
 
     def commit(self):
         self.handle.close()
-        os.replace(self.tmp, self.path)
+        try:
+            os.replace(self.tmp, self.path)
+        except OSError as exc:
+            self.discard()
+            msg = f'cannot write {self.path}: {exc.strerror}'
+            raise CliError(msg) from None
 
     def discard(self):
         if not self.handle.closed:
@@ -139,6 +152,9 @@ def run(args) -> dict:
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         msg = f'--duration must be a positive number of seconds, got {args.duration!r}'
         raise CliError(msg)
+    if args.raw is not None and args.raw.resolve() == args.out.resolve():
+        msg = '--raw and --out must be different files'
+        raise CliError(msg)
     config, profile, sensor = _sensor(args)
 
     files = []
@@ -182,8 +198,16 @@ def run(args) -> dict:
             'messages': sorted(messages), 'rings': len(config.axes)}
 
 
+def interrupt_on_sigterm() -> None:
+    """Treat SIGTERM like Ctrl-C, so a terminated run cleans up its temporary files too."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, handler)
+
+
 def main(argv=None) -> int:
     """Entry point of ``ringgyro_sim``; returns the exit code (0 ok, 1 sensor fault, 2 error)."""
+    interrupt_on_sigterm()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -13,6 +13,7 @@ from . import _ringkernel
 NPARAM = _ringkernel.NPARAM
 ECOLS = _ringkernel.ECOLS
 NIO = _ringkernel.NIO
+MATS_LEN = 7 * 16 + 3 * 8
 
 # io slots (enum IO_* in ringkernel.c)
 IO_T, IO_H, IO_WD, IO_PHASE, IO_OMEGA, IO_OMEGA_DOT, IO_RINGPOS, IO_MINGAP = range(8)
@@ -79,7 +80,7 @@ def run(state: KernelState, params: np.ndarray, electrodes: np.ndarray, mats: np
     params : ndarray, shape (NPARAM,)
         :meth:`ModalCoefficients.as_array`.
     electrodes : ndarray, shape (n_electrodes, ECOLS)
-    mats : ndarray, shape (7, 4, 4)
+    mats : ndarray, shape (MATS_LEN,)
         :func:`ringgyro_ros.physics.etd.etd_matrices`.
     nsteps : int
     raw : ndarray, shape (>= nsteps, 5), optional
@@ -97,7 +98,7 @@ def run(state: KernelState, params: np.ndarray, electrodes: np.ndarray, mats: np
     if electrodes.ndim != 2 or electrodes.shape[1] != ECOLS:
         msg = f'electrodes must have shape (n, {ECOLS}), got {electrodes.shape}'
         raise ValueError(msg)
-    _check('mats', mats, (7, 4, 4))
+    _check('mats', mats, (MATS_LEN,))
     if raw is not None:
         _check('raw', raw)
         if raw.ndim != 2 or raw.shape[1] != 5 or raw.shape[0] < nsteps:

@@ -5,13 +5,16 @@
  * Eq. 15, see docs/model.md) with an exponential time-differencing Runge-Kutta scheme of
  * order 4 (ETDRK4, Cox & Matthews, J. Comput. Phys. 176 (2002) 430-455):
  *
- *     dx/dt = L x + N(x, t),     N(x, t) = f(x, t) - L x,
+ *     dx/dt = L x + u(t) + N(x, t),     N = f(x, t) - L x - u(t),
  *
  * where L is the linearised oscillator (mass, damping, stiffness, mean electrostatic
- * stiffness, Coriolis at a reference rate) whose exponential and phi-functions are
- * precomputed in Python, and f is the full right-hand side. The linear part is thus
- * propagated exactly (no numerical damping of Q, energy held), and only the small
- * nonlinear, electrostatic and forcing remainder is treated explicitly.
+ * stiffness, Coriolis at a reference rate) and u(t) = B (cos phi, sin phi) the first
+ * harmonic of the drive force at q = 0; f is the full right-hand side. The forced linear
+ * oscillator x' = L x + u is propagated exactly (matrix exponentials of L and of the
+ * system augmented with the drive oscillator, precomputed in Python): no numerical
+ * damping of Q, energy held, no quadrature error on the drive. Only the small remainder
+ * (geometric nonlinearity, electrostatic nonlinearity and parametric terms, Coriolis
+ * away from the reference rate) is treated by the explicit ETDRK4 stages.
  *
  * After every step the sense and drive coordinates are mixed with the drive reference
  * (cos, sin of the drive phase) and passed through a one-drive-cycle boxcar (exact
@@ -69,8 +72,11 @@ enum {
     IO_COUNT = IO_ACC + 4, /* number of accumulated samples */
     IO_N
 };
-/* matrices, each 4x4 row-major */
+/* matrices, each 4x4 row-major, then three 4x2 row-major blocks (offsets in doubles):
+ * B: the drive force u(t) = B (cos phi, sin phi) that is propagated exactly;
+ * P, P2: its exact forced response over h and h/2 from phase phi: P (cos phi, sin phi) */
 enum { MAT_L = 0, MAT_E, MAT_E2, MAT_Q, MAT_F1, MAT_F2, MAT_F3, MAT_N };
+enum { OFF_B = 16 * MAT_N, OFF_P = OFF_B + 8, OFF_P2 = OFF_P + 8, MATS_LEN = OFF_P2 + 8 };
 
 enum { ST_OK = 0, ST_PULL_IN = 3, ST_NONFINITE = 4 };
 
@@ -80,6 +86,13 @@ static inline void matvec(const double *m, const double *x, double *y)
 {
     for (int i = 0; i < 4; ++i)
         y[i] = m[4 * i] * x[0] + m[4 * i + 1] * x[1] + m[4 * i + 2] * x[2] + m[4 * i + 3] * x[3];
+}
+
+/* y += m (c, s) for a 4x2 row-major block m */
+static inline void add_forced(const double *m, double c, double s, double *y)
+{
+    for (int i = 0; i < 4; ++i)
+        y[i] += m[2 * i] * c + m[2 * i + 1] * s;
 }
 
 /*
@@ -128,11 +141,12 @@ static double rg_remainder(const double *x, double cph, double sph, double omega
     const double bdd = ((m0 + kv * A * A) * rb - kv * A * B * ra) / det;
 
     double lx[4];
+    const double *bf = lmat + OFF_B; /* mats: L first, the force block at OFF_B */
     matvec(lmat, x, lx);
-    out[0] = Ad - lx[0];
-    out[1] = add - lx[1];
-    out[2] = Bd - lx[2];
-    out[3] = bdd - lx[3];
+    out[0] = Ad - lx[0] - (bf[0] * cph + bf[1] * sph);
+    out[1] = add - lx[1] - (bf[2] * cph + bf[3] * sph);
+    out[2] = Bd - lx[2] - (bf[4] * cph + bf[5] * sph);
+    out[3] = bdd - lx[3] - (bf[6] * cph + bf[7] * sph);
     return gmin;
 }
 
@@ -145,7 +159,7 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
 {
     const double *L = mats + 16 * MAT_L, *E = mats + 16 * MAT_E, *E2 = mats + 16 * MAT_E2;
     const double *Q = mats + 16 * MAT_Q, *F1 = mats + 16 * MAT_F1, *F2 = mats + 16 * MAT_F2;
-    const double *F3 = mats + 16 * MAT_F3;
+    const double *F3 = mats + 16 * MAT_F3, *P = mats + OFF_P, *P2 = mats + OFF_P2;
     const double h = io[IO_H], wd = io[IO_WD], omega_dot = io[IO_OMEGA_DOT];
     const double t_start = io[IO_T], omega_start = io[IO_OMEGA];
     double phase = io[IO_PHASE];
@@ -181,6 +195,7 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
         double g, margin;
         rg_remainder(x, c0, s0, om0, omega_dot, p, el, ne, L, nx);
         matvec(E2, x, e2x);
+        add_forced(P2, c0, s0, e2x);
         matvec(Q, nx, tmp);
         for (int i = 0; i < 4; ++i)
             a[i] = e2x[i] + tmp[i];
@@ -190,6 +205,7 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
             b[i] = e2x[i] + tmp[i];
         rg_remainder(b, ch, sh, omh, omega_dot, p, el, ne, L, nb);
         matvec(E2, a, c);
+        add_forced(P2, ch, sh, c);
         for (int i = 0; i < 4; ++i)
             tmp2[i] = 2.0 * nb[i] - nx[i];
         matvec(Q, tmp2, tmp);
@@ -198,6 +214,7 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
         rg_remainder(c, c1, s1, om1, omega_dot, p, el, ne, L, nc);
 
         matvec(E, x, xn);
+        add_forced(P, c0, s0, xn);
         matvec(F1, nx, tmp);
         for (int i = 0; i < 4; ++i)
             xn[i] += tmp[i];
@@ -329,7 +346,7 @@ static PyObject *py_run(PyObject *self, PyObject *args)
         ++nb;
     }
     if (b[0].len != 4 * 8 || b[1].len != IO_N * 8 || b[2].len != P_NPARAM * 8 ||
-        b[3].len % (E_NCOL * 8) != 0 || b[4].len != MAT_N * 16 * 8 || b[5].len % (4 * 8) != 0 ||
+        b[3].len % (E_NCOL * 8) != 0 || b[4].len != MATS_LEN * 8 || b[5].len % (4 * 8) != 0 ||
         b[5].len < 8 * 8 || nsteps < 0 || (nb == 7 && b[6].len < nsteps * 5 * 8)) {
         PyErr_SetString(PyExc_ValueError, "ringkernel.run: buffer sizes do not match the layout");
         goto cleanup;

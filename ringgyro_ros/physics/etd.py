@@ -1,12 +1,14 @@
 """ETDRK4 matrices and the NumPy reference stepper of the C kernel.
 
 The scheme (Cox & Matthews, J. Comput. Phys. 176 (2002) 430; Kassam & Trefethen, SIAM
-J. Sci. Comput. 26 (2005) 1214) for dx/dt = L x + N(x, t):
+J. Sci. Comput. 26 (2005) 1214) for dx/dt = L x + u(t) + N(x, t), where the forced linear
+part x' = L x + u with u = B (cos phi, sin phi) is propagated exactly (S(dt) below):
 
-    a   = E2 x + Q N(x, t)
-    b   = E2 x + Q N(a, t + h/2)
-    c   = E2 a + Q (2 N(b, t + h/2) - N(x, t))
-    x'  = E x + F1 N(x) + 2 F2 (N(a) + N(b)) + F3 N(c)
+    S(dt) x = e^{L dt} x + P(dt) (cos phi, sin phi)      (P from the augmented exponential)
+    a   = S(h/2) x + Q N(x, t)
+    b   = S(h/2) x + Q N(a, t + h/2)
+    c   = S(h/2) a + Q (2 N(b, t + h/2) - N(x, t))
+    x'  = S(h) x + F1 N(x) + 2 F2 (N(a) + N(b)) + F3 N(c)
 
 with E = e^{Lh}, E2 = e^{Lh/2}, Q = (h/2) phi1(Lh/2), F1 = h (phi1 - 3 phi2 + 4 phi3),
 F2 = h (phi2 - 2 phi3), F3 = h (4 phi3 - phi2), phi_k evaluated at Lh. The phi-functions
@@ -38,8 +40,24 @@ def _phi_functions(a: np.ndarray):
     return ex[:n, :n], ex[:n, n:2 * n], ex[:n, 2 * n:3 * n], ex[:n, 3 * n:]
 
 
-def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float) -> np.ndarray:
-    """The kernel's matrix block, shape (7, 4, 4): L, E, E2, Q, F1, F2, F3.
+MATS_LEN = 7 * 16 + 3 * 8
+
+
+def _forced_response(ly: np.ndarray, by: np.ndarray, omega: float, dt: float) -> np.ndarray:
+    """Exact response over dt of y' = Ly y + By (cos phi, sin phi), phi' = omega, from y = 0:
+    the (4, 2) block P with y(dt) = P (cos phi0, sin phi0) (augmented exponential)."""
+    aug = np.zeros((6, 6))
+    aug[:4, :4] = ly
+    aug[:4, 4:] = by
+    aug[4, 5] = -omega
+    aug[5, 4] = omega
+    return scipy.linalg.expm(aug * dt)[:4, 4:]
+
+
+def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float, force=None,
+                 drive_omega_rad_s: float = 0.0) -> np.ndarray:
+    """The kernel's matrix buffer, shape (MATS_LEN,): L, E, E2, Q, F1, F2, F3 (4x4 each),
+    then B, P, P2 (4x2 each).
 
     Parameters
     ----------
@@ -49,6 +67,11 @@ def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float) -> np.ndar
         Step h [s].
     scale_rad_s : float
         Frequency used to scale velocities for conditioning (e.g. omega0) [rad/s].
+    force : ndarray, complex, shape (4,), optional
+        First harmonic of the drive as acceleration: u(t) = Re(force e^{i phi(t)})
+        [m/s, m/s^2, ...]; propagated exactly with the linear part. None: no drive.
+    drive_omega_rad_s : float
+        d phi / dt [rad/s].
     """
     s = np.diag([1.0, 1.0 / scale_rad_s, 1.0, 1.0 / scale_rad_s])
     sinv = np.diag([1.0, scale_rad_s, 1.0, scale_rad_s])
@@ -59,16 +82,31 @@ def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float) -> np.ndar
     def back(m):
         return sinv @ m @ s
 
-    mats = np.stack([
-        lmat,
-        back(e_full),
-        back(e_half),
-        back(0.5 * step_s * p1h),
-        back(step_s * (p1 - 3.0 * p2 + 4.0 * p3)),
-        back(step_s * (p2 - 2.0 * p3)),
-        back(step_s * (4.0 * p3 - p2)),
+    force = np.zeros(4, dtype=complex) if force is None else np.asarray(force, dtype=complex)
+    bmat = np.stack([force.real, -force.imag], axis=1)   # Re(F e^{i phi}) = Re F cos - Im F sin
+    by = s @ bmat
+    mats = np.concatenate([
+        np.stack([
+            lmat,
+            back(e_full),
+            back(e_half),
+            back(0.5 * step_s * p1h),
+            back(step_s * (p1 - 3.0 * p2 + 4.0 * p3)),
+            back(step_s * (p2 - 2.0 * p3)),
+            back(step_s * (4.0 * p3 - p2)),
+        ]).ravel(),
+        bmat.ravel(),
+        (sinv @ _forced_response(ly, by, drive_omega_rad_s, step_s)).ravel(),
+        (sinv @ _forced_response(ly, by, drive_omega_rad_s, 0.5 * step_s)).ravel(),
     ])
     return np.ascontiguousarray(mats)
+
+
+def unpack(mats: np.ndarray):
+    """(L, E, E2, Q, F1, F2, F3, B, P, P2) views of a matrix buffer."""
+    square = mats[:7 * 16].reshape(7, 4, 4)
+    blocks = mats[7 * 16:].reshape(3, 4, 2)
+    return (*square, *blocks)
 
 
 def reference_run(x, t_s, step_s, drive_omega_rad_s, phase_rad, omega_rad_s, omega_dot_rad_s2,
@@ -78,7 +116,7 @@ def reference_run(x, t_s, step_s, drive_omega_rad_s, phase_rad, omega_rad_s, ome
 
     Returns the array of states after each step, shape (nsteps, 4), and the final phase.
     """
-    lmat, e_full, e_half, q, f1, f2, f3 = mats
+    lmat, e_full, e_half, q, f1, f2, f3, bmat, pf, pf2 = unpack(mats)
     x = np.array(x, dtype=np.float64)
     out = np.empty((nsteps, 4))
     dphi_half = 0.5 * drive_omega_rad_s * step_s
@@ -89,7 +127,7 @@ def reference_run(x, t_s, step_s, drive_omega_rad_s, phase_rad, omega_rad_s, ome
 
     def n_of(state, c, s, om):
         f, _ = rhs(state, (c, s), om, omega_dot_rad_s2, coeffs, electrodes)
-        return f - lmat @ state
+        return f - lmat @ state - bmat @ (c, s)
 
     for k in range(nsteps):
         t = t_s + k * step_s
@@ -104,14 +142,14 @@ def reference_run(x, t_s, step_s, drive_omega_rad_s, phase_rad, omega_rad_s, ome
         if next_phase >= two_pi:
             next_phase -= two_pi
         nx = n_of(x, c0, s0, om0)
-        e2x = e_half @ x
+        e2x = e_half @ x + pf2 @ (c0, s0)
         a = e2x + q @ nx
         na = n_of(a, ch, sh, omh)
         b = e2x + q @ na
         nb = n_of(b, ch, sh, omh)
-        c = e_half @ a + q @ (2.0 * nb - nx)
+        c = e_half @ a + pf2 @ (ch, sh) + q @ (2.0 * nb - nx)
         nc = n_of(c, c1, s1, om1)
-        x = e_full @ x + f1 @ nx + 2.0 * (f2 @ (na + nb)) + f3 @ nc
+        x = e_full @ x + pf @ (c0, s0) + f1 @ nx + 2.0 * (f2 @ (na + nb)) + f3 @ nc
         out[k] = x
         phase_rad = next_phase
         c0, s0 = c1, s1

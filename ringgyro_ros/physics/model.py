@@ -1,8 +1,8 @@
 """Ring gyroscope model: parameters, electrodes, modal coefficients, right-hand side.
 
-The model is the two-mode (n-th flexural pair) ring of Gebrel & Asokanthan, "Influence of
-System and Actuator Nonlinearities on the Dynamics of Ring-Type MEMS Gyroscopes"
-(``shared/paper``), Eqs. 2, 12, 13 and 15, with the corrections of docs/model.md:
+The model is the two-mode (n-th flexural pair) ring of I. F. Gebrel and S. F. Asokanthan,
+"Influence of System and Actuator Nonlinearities on the Dynamics of Ring-Type MEMS
+Gyroscopes", Eqs. 2, 12, 13 and 15, with the corrections of docs/model.md:
 
     M(q) q'' + c q' + [k + k_cf Omega^2 + k3 |q|^2 + kv |q'|^2] q
         + g1 Omega J q' + g2 Omega' J q = Q(q, t),       q = (A, B),  J = [[0, -1], [1, 0]]

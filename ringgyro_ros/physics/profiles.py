@@ -8,7 +8,7 @@ A profile maps time [s] to the body angular velocity (x, y, z) [rad/s]. Specific
 - ``step:T:W``                  0 before T seconds, W rad/s about z from T on
 - ``demo``                      the built-in default of ``scripts/run``: slow manoeuvres on
   all three axes (z: 0.5 + 0.3 sin(2 pi 0.1 t), x: 0.2 sin(2 pi 0.05 t),
-  y: steps of +-0.3 every 10 s)
+  y: +0.3 / -0.3 rad/s, switching every 4 s)
 - a CSV file with columns ``t,wx,wy,wz`` (s, rad/s; header line optional), linearly
   interpolated and held at its ends.
 """
@@ -72,13 +72,13 @@ def parse_profile(spec: str) -> Profile:
     path = pathlib.Path(spec)
     if path.suffix.lower() == '.csv' or path.exists():
         return load_csv_profile(path)
-    msg = f'unknown profile {spec!r}: use const:W, sine:AMP:FREQ_HZ[:OFFSET], step:T:W or a CSV file'
+    msg = f'unknown profile {spec!r}: use const:W, sine:AMP:FREQ_HZ[:OFFSET], step:T:W, demo or a CSV file'
     raise ProfileError(msg)
 
 
 def _demo(t):
     return (0.2 * math.sin(2.0 * math.pi * 0.05 * t),
-            0.3 if int(t // 10.0) % 2 == 1 else (-0.3 if int(t // 10.0) % 4 == 2 else 0.0),
+            0.3 if int(t // 4.0) % 2 == 0 else -0.3,
             0.5 + 0.3 * math.sin(2.0 * math.pi * 0.1 * t))
 
 

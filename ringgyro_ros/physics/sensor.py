@@ -46,9 +46,15 @@ STATUS_NAMES = {STATUS_OK: 'ok', STATUS_SETTLING: 'settling', STATUS_SATURATED: 
 AXES = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, 1.0)}
 LAYOUTS = ('push_pull', 'drive_only', 'custom')
 
-OMEGA_REF_TOL_RAD_S = 0.5
+OMEGA_REF_TOL_RAD_S = 2.0
 """Rebuild the exact linear propagator when the rate moves this far from its reference.
 The Coriolis difference is treated by the explicit ETD stages in between (docs/model.md)."""
+
+MAX_INPUT_RATE_RAD_S = 1000.0
+"""Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):
+larger values are refused as non-physical instead of overflowing the model."""
+
+MATS_CACHE_SIZE = 256
 
 SETTLE_DECADES = 4.0
 """A transient is over when it has decayed by 10^-4 (ln(1e4) amplitude time constants)."""
@@ -162,34 +168,38 @@ class SensorConfig:
         if not (math.isfinite(self.range_rad_s) and self.range_rad_s > 0.0):
             msg = f'sense.range_rad_s must be > 0, got {self.range_rad_s!r}'
             raise ConfigError(msg)
-        coeffs = ModalCoefficients.from_ring(self.ring)
-        table = electrode_array(self.electrodes.electrodes(self.ring.mode_number), self.ring.mode_number,
-                                self.electrodes.min_gap_fraction)
-        margin = linear.pull_in_margin(coeffs, table)
+        margin = self.pull_in_margin()
         if margin <= 0.0:
             msg = (f'electrode voltages beyond pull-in for gap {self.electrodes.gap_m:.3g} m: the electrostatic '
                    f'softening exceeds the ring stiffness (margin {margin:.3g}; '
                    f'pull-in bias about {pull_in_bias_v(self):.4g} V)')
             raise ConfigError(msg)
-        if self.drive_frequency_hz > 0.0:
-            if 2.0 * math.pi * self.drive_frequency_hz > 2.0 * self.ring.omega0_rad_s:
-                msg = (f'drive.frequency_hz = {self.drive_frequency_hz:.6g} Hz is more than twice the '
-                       f'ring frequency ({self.ring.omega0_rad_s / (2 * math.pi):.6g} Hz)')
-                raise ConfigError(msg)
+        f0_hz = self.ring.omega0_rad_s / (2.0 * math.pi)
+        if self.drive_frequency_hz > 0.0 and abs(self.drive_frequency_hz / f0_hz - 1.0) > 0.5:
+            msg = (f'drive.frequency_hz = {self.drive_frequency_hz:.6g} Hz is not within 50% of the ring '
+                   f'frequency {f0_hz:.6g} Hz (0 = drive at resonance)')
+            raise ConfigError(msg)
+
+
+    def pull_in_margin(self) -> float:
+        """Linearised stiffness margin to static pull-in of this drive [-] (1: no electrodes)."""
+        coeffs = ModalCoefficients.from_ring(self.ring)
+        n = self.ring.mode_number
+        table = electrode_array(self.electrodes.electrodes(n), n, self.electrodes.min_gap_fraction)
+        return linear.pull_in_margin(coeffs, table)
 
 
 def pull_in_bias_v(config: SensorConfig) -> float:
     """The drive bias V_dc at which the linearised stiffness of a mode vanishes [V].
 
-    The pickoff bias is scaled with V_dc; found by bisection on :func:`linear.pull_in_margin`
-    so it holds for any layout (used in the refusal message).
+    Other voltages are held; found by bisection on :func:`linear.pull_in_margin` so it holds
+    for any layout (used in the refusal message).
     """
     coeffs = ModalCoefficients.from_ring(config.ring)
     base = config.electrodes
-    pickoff_per_drive = base.pickoff_bias_v / base.v_dc_v if base.v_dc_v > 0.0 else 1.0
 
     def margin(v):
-        e = dataclasses.replace(base, v_dc_v=v, pickoff_bias_v=v * pickoff_per_drive)
+        e = dataclasses.replace(base, v_dc_v=v)
         table = electrode_array(e.electrodes(config.ring.mode_number), config.ring.mode_number, e.min_gap_fraction)
         return linear.pull_in_margin(coeffs, table)
 
@@ -273,16 +283,19 @@ class RingChannel:
         self.kstate.io[kernel.IO_H] = self.step_s
         self.kstate.io[kernel.IO_WD] = wd
         self.gain, self.r0 = linear.rate_transfer(self.coeffs, self.electrodes, wd, self.point)
+        phasor = linear.drive_force_phasor(self.coeffs, self.electrodes) / self.coeffs.m0
+        self.force = np.array([0.0, phasor[0], 0.0, phasor[1]], dtype=complex)
         self._mats_cache.clear()
 
     def _matrices(self, omega_rad_s: float) -> np.ndarray:
         key = round(omega_rad_s / OMEGA_REF_TOL_RAD_S)
         mats = self._mats_cache.get(key)
         if mats is None:
-            if len(self._mats_cache) > 64:
+            if len(self._mats_cache) >= MATS_CACHE_SIZE:
                 self._mats_cache.clear()
             lin = linear.linear_model(self.coeffs, self.electrodes, key * OMEGA_REF_TOL_RAD_S)
-            mats = etd.etd_matrices(lin.state_matrix(), self.step_s, self.omega0_rad_s)
+            mats = etd.etd_matrices(lin.state_matrix(), self.step_s, self.omega0_rad_s, self.force,
+                                    self.drive_omega_rad_s)
             self._mats_cache[key] = mats
         return mats
 
@@ -316,7 +329,6 @@ class RingChannel:
         self._run(spc, 0.0)
         ks.io[kernel.IO_T] = 0.0
         ks.take_accumulated()
-        self.t_last_sample_s = 0.0
 
     @property
     def settle_time_s(self) -> float:
@@ -407,10 +419,18 @@ class RingChannel:
             status, message = STATUS_SATURATED, f'{self.axis} ring: rate beyond the {rng:.4g} rad/s range'
         if t_s < self.settled_after_s:
             status, message = STATUS_SETTLING, f'{self.axis} ring: settling until t = {self.settled_after_s:.3f} s'
-        self.t_last_sample_s = t_s
         return RingSample(self.axis, float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(amp),
                           float(np.angle(a)), float(in_phase), float(quadrature), true_rate_rad_s,
                           float(estimate), wd_hz, min_gap, status, message)
+
+
+def check_rate(omega_body_rad_s) -> np.ndarray:
+    """The body rate as a (3,) array; ConfigError unless finite and within MAX_INPUT_RATE_RAD_S."""
+    w = np.asarray(omega_body_rad_s, dtype=float)
+    if w.shape != (3,) or not np.all(np.isfinite(w)) or np.any(np.abs(w) > MAX_INPUT_RATE_RAD_S):
+        msg = f'the body rate must be three finite numbers within +-{MAX_INPUT_RATE_RAD_S:g} rad/s'
+        raise ConfigError(msg)
+    return w
 
 
 class GyroSensor:
@@ -427,18 +447,11 @@ class GyroSensor:
     def __init__(self, config: SensorConfig, omega_initial_rad_s=(0.0, 0.0, 0.0)):
         config.validate()
         self.config = config
-        self.omega_rad_s = np.array(omega_initial_rad_s, dtype=float)
-        if self.omega_rad_s.shape != (3,) or not np.all(np.isfinite(self.omega_rad_s)):
-            msg = 'the initial body rate must be three finite numbers (rad/s)'
-            raise ConfigError(msg)
+        self.omega_rad_s = check_rate(omega_initial_rad_s)
         self.rings = [RingChannel(config, ax, float(np.dot(AXES[ax], self.omega_rad_s))) for ax in config.axes]
         self.t_s = 0.0
         self._grid_t0_s = 0.0      # output samples at _grid_t0_s + k / output_rate_hz
         self._grid_index = 0
-
-    @property
-    def output_period_s(self) -> float:
-        return 1.0 / self.config.output_rate_hz
 
     def next_sample_time_s(self) -> float:
         return self._grid_t0_s + (self._grid_index + 1) / self.config.output_rate_hz
@@ -466,6 +479,11 @@ class GyroSensor:
         for ring in self.rings:
             ring.config = new
             ring.configure_drive(e, f)
+            if ring.stopped:
+                # a ring that pulled in restarts on its (new) steady orbit, at the current time
+                t_now = ring.time_s
+                ring.reset(float(np.dot(ring.axis_vector, self.omega_rad_s)))
+                ring.kstate.io[kernel.IO_T] = t_now
 
     def advance_to(self, t_s: float, omega_body_rad_s, raw_sink=None) -> list[SensorSample]:
         """Integrate every ring to ``t_s`` and return the samples that fell due.
@@ -479,10 +497,7 @@ class GyroSensor:
         raw_sink : callable, optional
             ``raw_sink(axis, steps)`` receives every integrator step, steps (n, 5).
         """
-        omega_end = np.asarray(omega_body_rad_s, dtype=float)
-        if omega_end.shape != (3,) or not np.all(np.isfinite(omega_end)):
-            msg = 'the body rate must be three finite numbers (rad/s)'
-            raise ConfigError(msg)
+        omega_end = check_rate(omega_body_rad_s)
         out = []
         t_start, omega_start = self.t_s, self.omega_rad_s
         if t_s <= t_start:

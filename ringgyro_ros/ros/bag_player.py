@@ -5,6 +5,10 @@ timestamps (times ``rate``), reliable QoS (reaches sensor-data subscribers as we
 ``clock`` the bag time is published on /clock too, so a node with ``use_sim_time``
 lives on the recording's timeline. On a real install ``ros2 bag play IN --topics TOPIC
 [--clock]`` does the same. The player exits 0 when the topic is exhausted.
+
+Playback starts once a subscriber has matched (at most WAIT_FOR_SUBSCRIBER_S later):
+DDS discovery of a new process can take seconds, and messages published before it
+completes are lost.
 """
 from __future__ import annotations
 
@@ -22,6 +26,7 @@ from . import messages
 from .spin import spin_main
 
 TICK_S = 0.005
+WAIT_FOR_SUBSCRIBER_S = 10.0
 
 
 class BagPlayer(Node):
@@ -51,6 +56,7 @@ class BagPlayer(Node):
         self.rate = rate
         self.bag_start = self.pending[1] if self.pending else 0
         self.wall_start = None
+        self.created = time.monotonic()
         self.published = 0
         self.create_timer(TICK_S, self._tick)
         self.get_logger().info(f'playing {topic} ({conns[0].msgcount} messages) at {rate:g}x'
@@ -58,6 +64,11 @@ class BagPlayer(Node):
 
     def _tick(self):
         if self.wall_start is None:
+            waited = time.monotonic() - self.created
+            if self.pub.get_subscription_count() == 0 and waited < WAIT_FOR_SUBSCRIBER_S:
+                return
+            if waited >= WAIT_FOR_SUBSCRIBER_S:
+                self.get_logger().warning(f'no subscriber after {WAIT_FOR_SUBSCRIBER_S:g} s; playing anyway')
             self.wall_start = time.monotonic()
         bag_now = self.bag_start + int((time.monotonic() - self.wall_start) * self.rate * 1e9)
         if self.clock_pub is not None:

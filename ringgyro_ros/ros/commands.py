@@ -4,7 +4,10 @@ Commands arrive as (stamp, angular velocity) pairs; the node asks for the rate a
 instants it integrates to. Rules (documented in README.md, "The live node"):
 
 - A stamp of zero means "unstamped": the receive time is used instead.
-- Non-finite rates are refused (not stored, not integrated); the caller warns.
+- Non-finite rates and rates beyond +-MAX_INPUT_RATE_RAD_S are refused (not stored, not
+  integrated); the caller warns.
+- A stamp more than ``timeout_s`` ahead of the receive time is refused as from the
+  future (it would otherwise block every later command as out of order).
 - Stamps must increase: a command not newer than the newest one kept is refused as
   out of order (a late duplicate or a reordered packet); the caller counts it.
 - ``interpolation='linear'``: between two commands the rate is interpolated linearly;
@@ -21,13 +24,15 @@ import bisect
 import math
 
 from ..config import INTERPOLATIONS, STALE_POLICIES
+from ..physics.sensor import MAX_INPUT_RATE_RAD_S
 
 STATE_OK = 'ok'
 STATE_NO_INPUT = 'no_input'
 STATE_STALE = 'stale'
 
-REFUSED_NONFINITE = 'non-finite rate'
+REFUSED_NONFINITE = f'non-finite rate or beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s'
 REFUSED_OUT_OF_ORDER = 'out-of-order stamp'
+REFUSED_FUTURE = 'stamp in the future'
 
 
 class CommandBuffer:
@@ -53,15 +58,19 @@ class CommandBuffer:
         self.last_receive_ns: int | None = None
         self.refused_nonfinite = 0
         self.refused_out_of_order = 0
+        self.refused_future = 0
         self.accepted = 0
 
     def push(self, stamp_ns: int, omega_rad_s, receive_ns: int) -> str | None:
         """Add a command; return None if accepted, else the reason it was refused."""
         w = tuple(float(v) for v in omega_rad_s)
-        if len(w) != 3 or not all(math.isfinite(v) for v in w):
+        if len(w) != 3 or not all(math.isfinite(v) and abs(v) <= MAX_INPUT_RATE_RAD_S for v in w):
             self.refused_nonfinite += 1
             return REFUSED_NONFINITE
         t = int(stamp_ns) if stamp_ns > 0 else int(receive_ns)
+        if t > receive_ns + self.timeout_ns:
+            self.refused_future += 1
+            return REFUSED_FUTURE
         if self._t and t <= self._t[-1]:
             self.refused_out_of_order += 1
             return REFUSED_OUT_OF_ORDER

@@ -26,8 +26,6 @@ from ringgyro_msgs.msg import RingState
 
 from .. import config as cfg
 from ..errors import ConfigError
-from ..physics import linear
-from ..physics.model import ModalCoefficients, electrode_array
 from ..physics.sensor import (
     STATUS_NAMES,
     STATUS_NONFINITE,
@@ -94,11 +92,7 @@ class RingGyroNode(Node):
         return 1.0 / min(self.values['tick_rate_hz'], self.values['output_rate_hz'])
 
     def _margin(self) -> float:
-        """Linearised stiffness margin to static pull-in of the current drive [-]."""
-        c = self.sensor_config
-        table = electrode_array(c.electrodes.electrodes(c.ring.mode_number), c.ring.mode_number,
-                                c.electrodes.min_gap_fraction)
-        return linear.pull_in_margin(ModalCoefficients.from_ring(c.ring), table)
+        return self.sensor_config.pull_in_margin()
 
     def _validate_parameters(self, params) -> SetParametersResult:
         """Refuse (with the reason) any change that would make the sensor invalid or unsafe."""
@@ -149,7 +143,11 @@ class RingGyroNode(Node):
 
     # ---- integration -----------------------------------------------------------------
     def _start(self, now_ns: int) -> None:
+        """(Re)start the rings at ``now_ns`` on the current rate; a restart after a clock jump
+        also forgets the commands, whose stamps belong to the old timeline."""
         omega, _ = self.buffer.rate_at(now_ns, now_ns)
+        if self.sensor is not None:
+            self.buffer.clear()
         self.sensor = GyroSensor(self.sensor_config, omega)
         self.epoch_ns = now_ns
         self._pull_in_margin = self._margin()
@@ -214,7 +212,8 @@ class RingGyroNode(Node):
             f'{self.get_name()}: sensor', hw, level, message,
             {'input_state': state, 'commands_accepted': self.buffer.accepted,
              'refused_nonfinite': self.buffer.refused_nonfinite,
-             'refused_out_of_order': self.buffer.refused_out_of_order, 'input_timeouts': s['input_timeouts'],
+             'refused_out_of_order': self.buffer.refused_out_of_order,
+             'refused_future': self.buffer.refused_future, 'input_timeouts': s['input_timeouts'],
              'samples_published': s['samples_published'], 'overruns': s['overruns'], 'time_jumps': s['time_jumps'],
              'real_time_factor': rtf, 'pull_in_margin': self._pull_in_margin,
              'output_rate_hz': self.values['output_rate_hz']})]

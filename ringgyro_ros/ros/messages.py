@@ -3,7 +3,8 @@
 - ``sensor_msgs/Imu`` per REP-145 (raw gyro: ``imu/data_raw``): angular_velocity from the
   rings; orientation_covariance[0] = -1 (no orientation estimate) and, unless an input
   Imu's linear acceleration is passed through, linear_acceleration_covariance[0] = -1.
-  Axes without a ring report 0 rad/s with variance UNMEASURED_VARIANCE.
+  Axes without a ring, and axes whose ring has stopped (pull-in, non-finite state),
+  report 0 rad/s with variance UNMEASURED_VARIANCE, so estimators disregard them.
 - ``ringgyro_msgs/RingState``: every ring's raw state and demodulator.
 - ``diagnostic_msgs/DiagnosticArray`` in diagnostic_updater's conventions (name
   "node: part", hardware_id, OK/WARN/ERROR levels, key/value pairs as strings).
@@ -18,7 +19,9 @@ from sensor_msgs.msg import Imu
 
 from ringgyro_msgs.msg import RingSample, RingState
 
-from ..physics.sensor import AXES
+from ..physics.sensor import AXES, STATUS_NONFINITE, STATUS_PULL_IN
+
+STOPPED = (STATUS_PULL_IN, STATUS_NONFINITE)
 
 AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
 UNMEASURED_VARIANCE = 1e6
@@ -69,6 +72,8 @@ def imu_message(stamp_ns: int, frame_id: str, sample, variance_rad2_s2: float, a
     omega = [0.0, 0.0, 0.0]
     measured = set()
     for ring in sample.rings:
+        if ring.status in STOPPED:
+            continue
         i = AXIS_INDEX[ring.axis]
         omega[i] = ring.estimated_rate_rad_s
         measured.add(i)

@@ -77,6 +77,8 @@ def test_csv_profile(tmp_path):
     (['--profile', 'const:1', '--duration', '1', '--params-file', 'missing.yaml'], 'cannot read'),
     (['--profile', 'const:1', '--duration', '1', '--fidelity', 'magic'], 'invalid choice'),
     (['--profile', 'const:1', '--duration', '1', '--param', 'ring.damping_ratio:=-1'], 'outside'),
+    (['--profile', 'const:1e300', '--duration', '1'], '1000 rad/s'),
+    (['--profile', 'const:1', '--duration', '1', '--raw', 'out.csv'], 'different files'),
 ])
 def test_bad_arguments_one_line_error_no_output(tmp_path, args, needle):
     out = tmp_path / 'out.csv'
@@ -97,3 +99,22 @@ def test_pull_in_run_exits_one_with_warning(tmp_path):
     rows = read(out)
     assert rows[-1]['status_z'] == 'pull_in'
     assert all(np.isfinite(float(r['est_rate_z_rad_s'])) for r in rows)
+
+
+def test_output_onto_a_directory_refused(tmp_path):
+    (tmp_path / 'd').mkdir()
+    res = sim('--profile', 'const:1', '--duration', '0.01', '--out', 'd', cwd=tmp_path)
+    assert res.returncode == 2 and 'is a directory' in res.stderr and 'Traceback' not in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['d']
+
+
+def test_sigterm_leaves_no_partial_file(tmp_path):
+    import signal
+    import time
+    proc = subprocess.Popen([executable('ringgyro_sim'), '--profile', 'const:1', '--duration', '600', '--out',
+                             'long.csv'], cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=30)
+    assert proc.returncode != 0 and 'no output written' in proc.stderr.read()
+    assert list(tmp_path.iterdir()) == []

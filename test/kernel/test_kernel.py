@@ -51,3 +51,5 @@ def test_wrapper_checks_buffers():
         kernel.run(st, ring.coeffs.as_array().astype(np.float32), ring.electrodes, ring.mats(), 1)
     with pytest.raises(ValueError):
         kernel.run(st, ring.coeffs.as_array(), ring.electrodes, ring.mats(), 5, raw=np.empty((2, 5)))
+    with pytest.raises(ValueError):
+        kernel.run(st, ring.coeffs.as_array(), ring.electrodes, ring.mats()[:-1].copy(), 1)

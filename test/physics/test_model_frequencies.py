@@ -40,6 +40,9 @@ def test_split_frequencies_against_eigenproblem(omega, formulation):
 
 
 def test_split_at_two_pi_and_the_papers_quoted_values():
+    coeffs = ModalCoefficients.from_ring(RingParameters())
+    np.testing.assert_allclose(linear.natural_frequencies(coeffs, np.zeros((0, 9)), 2.0 * math.pi),
+                               [244248.96, 244255.25], atol=0.02)
     w1, w2 = paper_eigenfrequencies(2.0 * math.pi)
     # model-notes section 1: 244 248.96 and 244 255.25 rad/s (rounded to 0.01)
     assert w1 == pytest.approx(244248.96, abs=0.02)

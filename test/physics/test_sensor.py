@@ -100,3 +100,33 @@ def test_rate_beyond_range_saturates_with_status():
     ring = samples[-1].rings[0]
     assert ring.status == STATUS_SATURATED and ring.estimated_rate_rad_s == 1.0
     assert 'range' in ring.status_message
+
+
+def test_pulled_in_ring_restarts_on_a_safe_drive_change():
+    sensor = GyroSensor(make(**{'axes': ['z'], 'drive.v_dc': 450.0}))
+    run(sensor, 0.05, (0, 0, 0.5))
+    assert sensor.rings[0].stopped
+    sensor.set_drive(v_dc_v=5.0)
+    samples = run(sensor, 0.1, (0, 0, 0.5))
+    assert samples[-1].t_s == pytest.approx(0.1)
+    assert samples[-1].rings[0].status == STATUS_OK
+    assert samples[-1].rings[0].estimated_rate_rad_s == pytest.approx(0.5, rel=0.01)
+
+
+@pytest.mark.parametrize('rate', [1e300, -1000.5])
+def test_non_physical_rate_refused(rate):
+    sensor = GyroSensor(make(axes=['z']))
+    with pytest.raises(ConfigError, match='1000'):
+        sensor.advance_to(0.01, (0.0, 0.0, rate))
+
+
+def test_large_rate_step_integrates():
+    sensor = GyroSensor(make(axes=['z']))
+    samples = sensor.advance_to(0.005, (0.0, 0.0, 1000.0))
+    assert len(samples) == 1 and samples[0].rings[0].status == 2   # saturated at the range, not stalled
+
+
+@pytest.mark.parametrize('freq', [1.0, 1e6])
+def test_far_off_drive_frequency_refused(freq):
+    with pytest.raises(ConfigError, match='50%'):
+        make(**{'drive.frequency_hz': freq})

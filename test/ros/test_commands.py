@@ -4,6 +4,7 @@ import math
 import pytest
 
 from ringgyro_ros.ros.commands import (
+    REFUSED_FUTURE,
     REFUSED_NONFINITE,
     REFUSED_OUT_OF_ORDER,
     STATE_NO_INPUT,
@@ -69,3 +70,13 @@ def test_prune_keeps_the_sample_in_force():
         buf.push(k * S, (0, 0, float(k)), k * S)
     buf.prune(int(5.5 * S))
     assert buf.rate_at(int(5.5 * S), 9 * S)[0][2] == pytest.approx(5.5)
+
+
+def test_non_physical_rate_and_future_stamp_refused():
+    buf = CommandBuffer(timeout_s=0.5)
+    assert buf.push(1 * S, (0, 0, 1e308), 1 * S) == REFUSED_NONFINITE
+    assert buf.push(1 * S, (0, 0, -1001.0), 1 * S) == REFUSED_NONFINITE
+    assert buf.push(1 * S + 10**9 * 3600, (0, 0, 1.0), 1 * S) == REFUSED_FUTURE   # an hour ahead
+    assert buf.push(int(1.2 * S), (0, 0, 1.0), 1 * S) is None                   # 0.2 s ahead: clock skew
+    assert buf.push(2 * S, (0, 0, 2.0), 2 * S) is None                          # later commands still taken
+    assert (buf.refused_nonfinite, buf.refused_future, buf.accepted) == (2, 1, 2)

@@ -106,3 +106,15 @@ def test_imu_input_passes_linear_acceleration_through():
         executor.shutdown()
         peer.destroy_node()
         close(ctx, node)
+
+
+def test_restart_after_clock_jump_forgets_old_timeline():
+    ctx, node = make_node(**{'axes': ['z']})
+    try:
+        now = 10**18
+        node._start(now)
+        assert node.buffer.push(now + 10**8, (0, 0, 0.5), now + 10**8) is None
+        node._start(now - 5 * 10**9)                  # the clock went back (bag loop)
+        assert node.buffer.push(now - 5 * 10**9 + 10**7, (0, 0, -1.0), now - 5 * 10**9) is None
+    finally:
+        close(ctx, node)

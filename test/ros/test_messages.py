@@ -1,6 +1,4 @@
 """Message building: REP-145 fields of the raw Imu, RingState, diagnostics (no graph)."""
-import math
-
 import pytest
 from geometry_msgs.msg import Vector3
 
@@ -45,7 +43,7 @@ def test_ring_state_carries_every_ring():
     msg = messages.ring_state_message(42, 'imu_link', sample())
     assert [r.axis for r in msg.rings] == ['x', 'y', 'z']
     assert msg.rings[2].sensitive_axis.z == 1.0 and msg.rings[2].true_rate_rad_s == pytest.approx(0.3)
-    assert all(math.isfinite(r.estimated_rate_rad_s) for r in msg.rings)
+    assert msg.rings[1].estimated_rate_rad_s == pytest.approx(0.2 * 0.999)
 
 
 def test_diagnostics_conventions():
@@ -55,3 +53,12 @@ def test_diagnostics_conventions():
     kv = {v.key: v.value for v in arr.status[0].values}
     assert kv == {'overruns': '3', 'real_time_factor': '2.5', 'settling': 'false'}
     assert arr.status[0].hardware_id == 'ringgyro' and arr.status[0].level == messages.WARN
+
+
+def test_stopped_ring_axis_is_unmeasured():
+    from ringgyro_ros.physics.sensor import STATUS_PULL_IN
+    smp = sample()
+    smp.rings[2].status = STATUS_PULL_IN
+    msg = messages.imu_message(0, 'f', smp, 1e-6)
+    assert msg.angular_velocity.z == 0.0 and msg.angular_velocity_covariance[8] == messages.UNMEASURED_VARIANCE
+    assert msg.angular_velocity_covariance[0] == 1e-6
