@@ -33,6 +33,6 @@ ring_gyro:
       pickoff_bias_v: 5.0
       range_rad_s: 5.235987755982989   # 300 deg/s
     integrator:
-      steps_per_cycle: 16
+      steps_per_cycle: 8             # rate error 2e-6, amplitude 3e-8 at the default drive (docs/performance.md)
     start:
       steady_state: true

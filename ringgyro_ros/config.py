@@ -92,7 +92,7 @@ SCHEMA = (
               (0.0, 1e5)),
     ParamSpec('sense.range_rad_s', math.radians(300.0), 'Full-scale range [rad/s]; beyond it the output saturates',
               (1e-3, 1e3)),
-    ParamSpec('integrator.steps_per_cycle', 16, 'Integrator steps per drive period [-]', (8, 1024)),
+    ParamSpec('integrator.steps_per_cycle', 8, 'Integrator steps per drive period [-]', (8, 1024)),
     ParamSpec('start.steady_state', True,
               'Start each ring on its steady drive orbit (false: from rest, reported as settling)'),
 )

@@ -143,7 +143,7 @@ class SensorConfig:
     ring: RingParameters = RingParameters()
     electrodes: ElectrodeConfig = ElectrodeConfig()
     drive_frequency_hz: float = 0.0     # 0: the drive-mode resonance (softening included)
-    steps_per_cycle: int = 16
+    steps_per_cycle: int = 8
     output_rate_hz: float = 200.0
     axes: tuple = ('x', 'y', 'z')
     range_rad_s: float = math.radians(300.0)

@@ -53,7 +53,8 @@ def test_step_profile_and_raw_output(tmp_path):
     rows = read(raw)
     assert list(rows[0]) == ['t_s', 'axis', 'a_m', 'a_dot_m_s', 'b_m', 'b_dot_m_s']
     t = np.array([float(r['t_s']) for r in rows])
-    assert np.all(np.diff(t) > 0) and len(rows) == pytest.approx(0.02 * 244241 / (2 * np.pi) * 16, rel=1e-3)
+    # default 8 steps per drive cycle at the 38.87 kHz drive
+    assert np.all(np.diff(t) > 0) and len(rows) == pytest.approx(0.02 * 244241 / (2 * np.pi) * 8, rel=1e-3)
     est = [float(r['est_rate_z_rad_s']) for r in read(out)]
     assert est[0] == pytest.approx(0.0, abs=1e-6) and est[-1] > 0.1   # responding to the step
 
