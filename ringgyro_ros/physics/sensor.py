@@ -46,9 +46,14 @@ STATUS_NAMES = {STATUS_OK: 'ok', STATUS_SETTLING: 'settling', STATUS_SATURATED: 
 AXES = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, 1.0)}
 LAYOUTS = ('push_pull', 'drive_only', 'custom')
 
-OMEGA_REF_TOL_RAD_S = 2.0
-"""Rebuild the exact linear propagator when the rate moves this far from its reference.
-The Coriolis difference is treated by the explicit ETD stages in between (docs/model.md)."""
+OMEGA_GRID_RAD_S = 2.0
+"""The exact propagator (which includes the Coriolis coupling) is computed on a grid of rates
+this far apart and interpolated linearly to each kernel call's mid-interval rate: the
+interpolation error is second order in the spacing (about 1e-13 of the step matrices)."""
+
+CHUNK_RATE_CHANGE_RAD_S = 0.1
+"""Largest change of the input rate within one kernel call; the difference from the
+call's mid-interval rate is treated by the explicit ETD stages (docs/model.md §6)."""
 
 MAX_INPUT_RATE_RAD_S = 1000.0
 """Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):
@@ -287,17 +292,26 @@ class RingChannel:
         self.force = np.array([0.0, phasor[0], 0.0, phasor[1]], dtype=complex)
         self._mats_cache.clear()
 
-    def _matrices(self, omega_rad_s: float) -> np.ndarray:
-        key = round(omega_rad_s / OMEGA_REF_TOL_RAD_S)
+    def _grid_matrices(self, key: int) -> np.ndarray:
         mats = self._mats_cache.get(key)
         if mats is None:
             if len(self._mats_cache) >= MATS_CACHE_SIZE:
                 self._mats_cache.clear()
-            lin = linear.linear_model(self.coeffs, self.electrodes, key * OMEGA_REF_TOL_RAD_S)
+            lin = linear.linear_model(self.coeffs, self.electrodes, key * OMEGA_GRID_RAD_S)
             mats = etd.etd_matrices(lin.state_matrix(), self.step_s, self.omega0_rad_s, self.force,
                                     self.drive_omega_rad_s)
             self._mats_cache[key] = mats
         return mats
+
+    def _matrices(self, omega_rad_s: float) -> np.ndarray:
+        """Propagator at ``omega_rad_s``, linear between the grid rates around it."""
+        pos = omega_rad_s / OMEGA_GRID_RAD_S
+        key = math.floor(pos)
+        w = pos - key
+        lo = self._grid_matrices(key)
+        if w == 0.0:
+            return lo
+        return lo + w * (self._grid_matrices(key + 1) - lo)
 
     def reset(self, omega_initial_rad_s: float = 0.0) -> None:
         """Restart at t = 0: from the linear steady drive state (or rest), demodulator primed."""
@@ -347,7 +361,8 @@ class RingChannel:
     def _run(self, nsteps: int, omega_dot: float, raw=None) -> int:
         ks = self.kstate
         ks.io[kernel.IO_OMEGA_DOT] = omega_dot
-        mats = self._matrices(float(ks.io[kernel.IO_OMEGA]))
+        mid_rate = float(ks.io[kernel.IO_OMEGA]) + 0.5 * omega_dot * nsteps * self.step_s
+        mats = self._matrices(mid_rate)
         status, done = kernel.run(ks, self.params, self.electrodes, mats, nsteps, raw)
         if status == kernel.STATUS_PULL_IN:
             self.status = STATUS_PULL_IN
@@ -377,10 +392,10 @@ class RingChannel:
         max_chunk = 1 << 16
         while nsteps > 0 and not self.stopped:
             chunk = min(nsteps, max_chunk)
-            # keep the rate within OMEGA_REF_TOL_RAD_S of the propagator's reference per chunk
+            # at most CHUNK_RATE_CHANGE_RAD_S of rate change per kernel call
             drift = abs(omega_dot) * self.step_s * chunk
-            if drift > OMEGA_REF_TOL_RAD_S:
-                chunk = max(1, int(chunk * OMEGA_REF_TOL_RAD_S / drift))
+            if drift > CHUNK_RATE_CHANGE_RAD_S:
+                chunk = max(1, int(chunk * CHUNK_RATE_CHANGE_RAD_S / drift))
             raw = np.empty((chunk, 5)) if raw_sink is not None else None
             done = self._run(chunk, omega_dot, raw)
             if raw_sink is not None and done:
