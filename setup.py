@@ -36,6 +36,7 @@ setup(
             'ringgyro_profile = ringgyro_ros.ros.profile_node:main',
             'ringgyro_monitor = ringgyro_ros.ros.monitor_node:main',
             'ringgyro_bag = ringgyro_ros.cli.bag:main',
+            'ringgyro_analyze = ringgyro_ros.cli.analyze:main',
         ],
     },
 )

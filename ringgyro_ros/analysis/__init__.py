@@ -1,0 +1,1 @@
+"""Reproduction of the paper's section 4 results (data, figures, report)."""

@@ -1,0 +1,91 @@
+"""Figures of the analysis tools (matplotlib, Agg backend: files only, no display)."""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+
+DPI = 110
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def frequencies(path, table, sim, model_label):
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(table[:, 0], table[:, 1], color='tab:brown', label=r'$\omega_1$ (eigenproblem)')
+    ax.plot(table[:, 0], table[:, 2], color='tab:blue', label=r'$\omega_2$ (eigenproblem)')
+    ax.plot(sim[:, 0], sim[:, 1], 'o', mfc='none', color='tab:brown', label=r'$\omega_1$ (free vibration, simulated)')
+    ax.plot(sim[:, 0], sim[:, 2], 's', mfc='none', color='tab:blue', label=r'$\omega_2$ (free vibration, simulated)')
+    ax.set_xlabel(r'input rate $\Omega$ [rad/s]')
+    ax.set_ylabel('natural frequency [rad/s]')
+    ax.set_title(f'Fig. 4: natural frequencies of the rotating ring\n({model_label}, linearised, no electrodes)')
+    ax.ticklabel_format(axis='y', useOffset=False)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    _save(fig, path)
+
+
+def amplitude_ratio(path, sweep, omega0, drive_w0, model_label, omega_rad_s):
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(sweep[:, 0], sweep[:, 2], '-', color='tab:gray', label='linearised model (analytic)')
+    ax.plot(sweep[:, 0], sweep[:, 1], 'o', ms=4, color='tab:red', label='simulated to steady state')
+    ax.axvline(omega0, ls=':', color='k', label=fr'mechanical $\omega_0$ = {omega0:.1f} rad/s')
+    ax.axvline(drive_w0, ls='--', color='tab:green', label=f'drive-mode resonance {drive_w0:.1f} rad/s')
+    ax.set_xlabel(r'drive frequency $\omega$ [rad/s]')
+    ax.set_ylabel(r'$|B_n / A_n|$ [-]')
+    ax.set_title(f'Fig. 5: amplitude ratio at $\\Omega$ = {omega_rad_s:.4g} rad/s\n({model_label})')
+    ax.ticklabel_format(axis='x', useOffset=False)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    _save(fig, path)
+
+
+def time_response(path, runs, coordinate, title):
+    """runs: list of (label, t, x); coordinate 0 (A) or 2 (B)."""
+    fig, axes = plt.subplots(len(runs), 1, figsize=(7, 2.3 * len(runs)), sharex=True)
+    axes = [axes] if len(runs) == 1 else axes
+    name = 'A_n' if coordinate == 0 else 'B_n'
+    for ax, (label, t, x) in zip(axes, runs):
+        ax.plot(t * 1e3, x[:, coordinate] * 1e6, lw=0.4)
+        ax.set_ylabel(f'${name}$ [µm]')
+        ax.set_title(label, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel('time [ms]')
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+
+
+def phase_portraits(path, runs, coordinate, title):
+    fig, axes = plt.subplots(1, len(runs), figsize=(3.6 * len(runs), 3.6))
+    axes = [axes] if len(runs) == 1 else axes
+    name = 'A_n' if coordinate == 0 else 'B_n'
+    for ax, (label, _t, x) in zip(axes, runs):
+        ax.plot(x[:, coordinate] * 1e6, x[:, coordinate + 1], lw=0.5)
+        ax.locator_params(nbins=5)
+        ax.set_xlabel(f'${name}$ [µm]')
+        ax.set_ylabel(f'$\\dot {name}$ [m/s]')
+        ax.set_title(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+
+
+def poincare(path, sections, coordinate, title):
+    """sections: list of (label, points (n, 4), spread); panels share their axes, so a
+    periodic (converged) section shows as the single point it is."""
+    fig, axes = plt.subplots(1, len(sections), figsize=(3.6 * len(sections), 3.6), sharex=True, sharey=True)
+    axes = [axes] if len(sections) == 1 else axes
+    name = 'A_n' if coordinate == 0 else 'B_n'
+    for ax, (label, pts, spread) in zip(axes, sections):
+        ax.plot(pts[:, coordinate] * 1e6, pts[:, coordinate + 1], '.', ms=3)
+        ax.set_xlabel(f'${name}$ [µm]')
+        ax.set_ylabel(f'$\\dot {name}$ [m/s]')
+        ax.set_title(f'{label}\nspread {spread:.1e}', fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)

@@ -1,0 +1,216 @@
+"""Subcommands of ``ringgyro_analyze``: compute, write CSV and PNG, return a summary.
+
+Drives (the paper gives no voltages, gap or area; docs/model.md):
+
+- ``default``: the configured sensor (about 52 nm of drive, the linear regime);
+- ``large``: gap 20 um, V_dc 40 V (pickoffs 40 V), V_ac 20 V, driven at the linear
+  drive-mode resonance: 5.3 um of drive with gamma = 0, where the geometric
+  nonlinearity (8.1e9 X^2 of the stiffness) is plainly visible when gamma is on.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import pathlib
+
+import numpy as np
+
+from ..physics import linear
+from ..physics.model import ModalCoefficients, electrode_array
+from . import compute, figures
+
+PAPER_RATE_RAD_S = 2.0 * math.pi
+FIGURE_STEPS_PER_CYCLE = 64
+"""Trajectories for figures are integrated (and drawn) at 64 points per drive cycle."""
+LARGE_DRIVE = {'gap_m': 20e-6, 'v_dc_v': 40.0, 'pickoff_bias_v': 40.0, 'v_ac_v': 20.0}
+
+
+def model_label(config, gamma=None) -> str:
+    nl = config.ring.nonlinear if gamma is None else gamma
+    return f'{config.ring.formulation} formulation, {"nonlinear" if nl else "gamma = 0"}'
+
+
+def linear_drive_omega(config) -> float:
+    coeffs = ModalCoefficients.from_ring(config.ring)
+    n = config.ring.mode_number
+    table = electrode_array(config.electrodes.electrodes(n), n, config.electrodes.min_gap_fraction)
+    return math.sqrt(linear.linear_model(coeffs, table, 0.0).stiffness[0, 0] / coeffs.m0)
+
+
+def large_drive(config, nonlinear: bool):
+    """The ``large`` drive (module docstring), at the linear drive-mode resonance."""
+    e = dataclasses.replace(config.electrodes, **LARGE_DRIVE)
+    c = dataclasses.replace(config, electrodes=e, ring=dataclasses.replace(config.ring, nonlinear=nonlinear))
+    c = dataclasses.replace(c, drive_frequency_hz=linear_drive_omega(c) / (2.0 * math.pi))
+    c.validate()
+    return c
+
+
+def write_csv(path, header, rows):
+    with open(path, 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for row in rows:
+            w.writerow([repr(v) if isinstance(v, float) else v for v in row])  # round-trip exact
+
+
+def frequencies(config, out: pathlib.Path, omega_max_rad_s: float = 100.0, sim_rates=(0.0, 2 * math.pi, 30.0, 60.0,
+                100.0)):
+    grid = sorted(set(np.round(np.arange(0.0, omega_max_rad_s + 1e-9, 2.5), 9)) | {PAPER_RATE_RAD_S})
+    table = compute.frequency_table(config, grid)
+    sim = compute.simulated_frequencies(config, list(sim_rates))
+    write_csv(out / 'frequencies.csv', ['omega_rad_s', 'omega1_rad_s', 'omega2_rad_s'], table.tolist())
+    write_csv(out / 'frequencies_simulated.csv',
+              ['omega_rad_s', 'omega1_sim_rad_s', 'omega2_sim_rad_s', 'omega1_eig_rad_s', 'omega2_eig_rad_s',
+               'resolution_rad_s'], sim.tolist())
+    figures.frequencies(out / 'frequencies.png', table, sim, model_label(config))
+    row = table[np.argmin(np.abs(table[:, 0] - PAPER_RATE_RAD_S))]
+    return {'table': table, 'sim': sim, 'at_2pi': row,
+            'at_60': compute.frequency_table(config, [60.0])[0]}
+
+
+def amplitude_ratio(config, out: pathlib.Path, points: int = 41, half_widths: float = 6.0, progress=None):
+    c = dataclasses.replace(config, axes=('z',))
+    wd = compute.GyroSensor(c).rings[0].drive_omega_rad_s
+    w0 = config.ring.omega0_rad_s
+    zeta_w0 = config.ring.damping_ratio * w0
+    freqs = wd + np.linspace(-half_widths, half_widths, points) * zeta_w0
+    sweep = compute.amplitude_ratio_sweep(c, PAPER_RATE_RAD_S, freqs, progress=progress)
+    write_csv(out / 'amplitude_ratio.csv', ['drive_omega_rad_s', 'ratio_simulated', 'ratio_linearised'],
+              sweep.tolist())
+    figures.amplitude_ratio(out / 'amplitude_ratio.png', sweep, w0, wd, model_label(config), PAPER_RATE_RAD_S)
+    peak = sweep[np.argmax(sweep[:, 1]), 0]
+    return {'sweep': sweep, 'peak_rad_s': float(peak), 'drive_resonance_rad_s': wd, 'half_bandwidth_rad_s': zeta_w0}
+
+
+def fine(config):
+    """``config`` integrated at FIGURE_STEPS_PER_CYCLE at least (smooth curves)."""
+    return dataclasses.replace(config, steps_per_cycle=max(config.steps_per_cycle, FIGURE_STEPS_PER_CYCLE))
+
+
+def _cases(config):
+    return [
+        ('default drive (52 nm), nonlinear', fine(dataclasses.replace(config, axes=('z',)))),
+        ('large drive, gamma = 0', fine(large_drive(config, False))),
+        ('large drive, nonlinear', fine(large_drive(config, True))),
+    ]
+
+
+def time_response(config, out: pathlib.Path, duration_s: float = 0.2):
+    runs, rows = [], []
+    for label, c in _cases(config):
+        t, x, _ = compute.trajectory(c, PAPER_RATE_RAD_S, duration_s)
+        stride = max(1, len(t) // 20000)
+        runs.append((label, t[::stride], x[::stride]))
+        rows += [(label, *r) for r in np.column_stack([t[::stride], x[::stride]]).tolist()]
+    write_csv(out / 'time_response.csv', ['case', 't_s', 'a_m', 'a_dot_m_s', 'b_m', 'b_dot_m_s'], rows)
+    title = f'from rest at $\\Omega$ = 2$\\pi$ rad/s ({config.ring.formulation} formulation)'
+    figures.time_response(out / 'time_response_A.png', runs, 0, 'Fig. 6: drive coordinate $A_n$ ' + title)
+    figures.time_response(out / 'time_response_B.png', runs, 2, 'Fig. 7: sense coordinate $B_n$ ' + title)
+    return {label: float(np.abs(x[:, 0]).max()) for label, _, x in runs}
+
+
+def phase(config, out: pathlib.Path, settle_s: float = 0.6, cycles: int = 40):
+    runs, rows = [], []
+    for label, c in _cases(config):
+        wd = compute._drive_omega(c)
+        t, x, _ = compute.trajectory(c, PAPER_RATE_RAD_S, settle_s + cycles * 2 * math.pi / wd, keep_from_s=settle_s)
+        runs.append((label, t, x))
+        rows += [(label, *r) for r in np.column_stack([t, x]).tolist()]
+    write_csv(out / 'phase.csv', ['case', 't_s', 'a_m', 'a_dot_m_s', 'b_m', 'b_dot_m_s'], rows)
+    figures.phase_portraits(out / 'phase_A.png', runs, 0, f'Fig. 8: steady-state phase portraits of $A_n$ '
+                            f'after {settle_s:g} s ({config.ring.formulation})')
+    figures.phase_portraits(out / 'phase_B.png', runs, 2, f'Fig. 9: steady-state phase portraits of $B_n$ '
+                            f'after {settle_s:g} s ({config.ring.formulation})')
+    return {}
+
+
+def poincare(config, out: pathlib.Path, settle_s: float = 1.0, periods: int = 2000):
+    """Sections at steady state (after ``settle_s``) and, for contrast, from the start."""
+    sections, rows = [], []
+    for gamma in (True, False):
+        c = fine(large_drive(config, gamma))
+        for settle, when in ((settle_s, f'after {settle_s:g} s'), (0.0, 'from rest (transient)')):
+            pts, spread = compute.poincare_section(c, PAPER_RATE_RAD_S, settle, periods)
+            label = f'{"nonlinear" if gamma else "gamma = 0"}, {when}'
+            sections.append((label, pts, spread))
+            rows += [(label, k, *p) for k, p in enumerate(pts.tolist())]
+    write_csv(out / 'poincare.csv', ['case', 'period', 'a_m', 'a_dot_m_s', 'b_m', 'b_dot_m_s'], rows)
+    write_csv(out / 'poincare_spread.csv', ['case', 'spread'], [(label, s) for label, _, s in sections])
+    title = f'large drive, $\\Omega$ = 2$\\pi$ rad/s, {periods} drive periods'
+    by = {label: (label, p, s) for label, p, s in sections}
+    nl = [v for k, v in by.items() if k.startswith('nonlinear')]
+    lin = [v for k, v in by.items() if k.startswith('gamma')]
+    figures.poincare(out / 'poincare_nonlinear_A.png', nl, 0, 'Fig. 10: Poincaré map of $A_n$, nonlinear, ' + title)
+    figures.poincare(out / 'poincare_nonlinear_B.png', nl, 2, 'Fig. 11: Poincaré map of $B_n$, nonlinear, ' + title)
+    figures.poincare(out / 'poincare_linear_A.png', lin, 0, 'Fig. 12: Poincaré map of $A_n$, gamma = 0, ' + title)
+    figures.poincare(out / 'poincare_linear_B.png', lin, 2, 'Fig. 13: Poincaré map of $B_n$, gamma = 0, ' + title)
+    return {label: s for label, _, s in sections}
+
+
+PERIODIC_SPREAD = 1e-6
+"""A section spread below this (relative to the motion's amplitude) reads as periodic."""
+
+
+def report(config, out: pathlib.Path, results: dict) -> pathlib.Path:
+    f = results['frequencies']
+    a = results['amplitude_ratio']
+    p = results['poincare']
+    w0 = config.ring.omega0_rad_s
+    lines = [
+        '# ringgyro: the paper\'s section 4 reproduced from its equations',
+        '',
+        f'Model: {model_label(config)}; parameters of paper §4.1 (r = 500 µm, h = 12.5 µm, b = 30 µm, '
+        'E = 210 GPa, ρ = 8800 kg/m³, ζ = 1e-4, n = 2). Electrode drives (the paper gives none): '
+        '**default** = the sensor\'s configuration (gap 5 µm, 5 V DC ± 0.1 V AC push-pull, about 52 nm of '
+        'drive, the linear regime); **large** = gap 20 µm, 40 V DC ± 20 V AC at the linear drive-mode '
+        'resonance (5.3 µm of drive with γ = 0).',
+        '',
+        '## The paper\'s numbers beside the model\'s',
+        '',
+        '| quantity | paper | model (its equations) | reading |',
+        '|---|---|---|---|',
+        f'| ω0 | 2.4425e5 rad/s | {w0:.1f} rad/s | the paper rounds |',
+        f'| f0 | 38 873.59 Hz | {w0 / (2 * math.pi):.2f} Hz | the paper\'s Hz is its rounded rad/s over 2π |',
+        f'| ω1, ω2 at Ω = 2π rad/s | 2.4422e5, 2.4428e5 rad/s | {f["at_2pi"][1]:.2f}, {f["at_2pi"][2]:.2f} '
+        f'rad/s (split {f["at_2pi"][2] - f["at_2pi"][1]:.3f} = 2Ω/n) | the paper\'s values are Ω = 60 '
+        f'rad/s: {f["at_60"][1]:.2f}, {f["at_60"][2]:.2f} (60 rpm entered as 60 rad/s) |',
+        f'| \\|B/A\\| peak | at ω0 | at {a["peak_rad_s"]:.1f} rad/s; drive-mode resonance '
+        f'{a["drive_resonance_rad_s"]:.1f} (half bandwidth {a["half_bandwidth_rad_s"]:.1f}) | electrostatic '
+        f'softening lowers it {w0 - a["drive_resonance_rad_s"]:.1f} rad/s below the mechanical ω0 |',
+        f'| Poincaré, γ = 0 | quasi-periodic | spread {p["gamma = 0, after 1 s"]:.1e} after 1 s | '
+        'periodic: one point |',
+        f'| Poincaré, nonlinear | multiple equilibria | spread {p["nonlinear, after 1 s"]:.1e} after 1 s | periodic: '
+        'one point; the paper\'s sections look like start-up transients |',
+        '',
+        'Discrepancies (docs/model.md §7): per-area Eqs. 12-13 with a force in N (6.7e7 too weak a drive as '
+        'printed), damping without mass (ζ 2.9e-4 effective), a sign-changing V² cos ωt force, flipped gap '
+        'signs in Eq. 16. The simulated Poincaré spread is the RMS distance of the section points from their '
+        f'mean over the RMS amplitude; below {PERIODIC_SPREAD:g} reads as periodic.',
+        '',
+        '## Figures',
+        '',
+    ]
+    readings = [
+        ('frequencies.png', 'ω1, ω2 split linearly as ω0 ∓ Ω/n; simulated free vibration (markers) sits on '
+         'the eigenproblem (lines) to within 1e-3 rad/s.'),
+        ('amplitude_ratio.png', f'|B/A| at Ω = 2π peaks at {a["peak_rad_s"]:.1f} rad/s, within a half bandwidth '
+         'of the softened drive-mode resonance; simulation follows the linearised curve.'),
+        ('time_response_A.png', 'From rest: the default drive builds up exponentially (41 ms); the large drive '
+         'reaches µm with γ = 0 but beats at a fraction of it when γ is on (Duffing detuning).'),
+        ('time_response_B.png', 'The Coriolis-excited sense coordinate follows the drive envelope.'),
+        ('phase_A.png', 'Steady state: closed ellipses; with γ the large-drive orbit is smaller (off its '
+         'backbone), still a single closed curve.'),
+        ('phase_B.png', 'Sense-mode orbits: closed curves (periodic motion).'),
+        ('poincare_nonlinear_A.png', 'After 1 s the nonlinear section is one point (periodic); from rest it '
+         'spirals in (the transient).'),
+        ('poincare_nonlinear_B.png', 'Same for the sense coordinate.'),
+        ('poincare_linear_A.png', 'γ = 0: one point at steady state; the transient spiral from rest.'),
+        ('poincare_linear_B.png', 'Same for the sense coordinate.'),
+    ]
+    for name, reading in readings:
+        lines += [f'![{name}]({name})', '', reading, '']
+    path = out / 'report.md'
+    path.write_text('\n'.join(lines))
+    return path
