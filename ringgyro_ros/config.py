@@ -125,6 +125,9 @@ NODE_SCHEMA = (
               'Integration ticks per second [Hz] (at most output_rate_hz); samples due between ticks are '
               'published together with exact stamps. Higher: lower latency, more CPU', (1.0, 10000.0),
               read_only=False),
+    ParamSpec('ring_state_rate_hz', 200.0,
+              'Rate of ring_state [Hz]: every k-th sample, k = round(output_rate_hz / ring_state_rate_hz) >= 1; '
+              'imu/data_raw always carries every sample', (1.0, 10000.0), read_only=False),
     ParamSpec('diagnostics.period_s', 1.0, 'Period of /diagnostics [s]', (0.05, 60.0)),
     ParamSpec('max_catchup_s', 1.0,
               'A clock jump longer than this [s] restarts the rings instead of integrating it (reported)',

@@ -109,3 +109,9 @@ def run(state: KernelState, params: np.ndarray, electrodes: np.ndarray, mats: np
         msg = f'nsteps must be >= 0, got {nsteps}'
         raise ValueError(msg)
     return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps)
+
+
+def run_trusted(state: KernelState, params, electrodes, mats, nsteps: int, raw=None):
+    """:func:`run` without the Python-side checks, for buffers this package allocated itself
+    (the C side still checks every size and dtype)."""
+    return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps)

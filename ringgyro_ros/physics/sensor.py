@@ -287,7 +287,9 @@ class RingChannel:
         self.step_s = 2.0 * math.pi / (wd * self.config.steps_per_cycle)
         self.kstate.io[kernel.IO_H] = self.step_s
         self.kstate.io[kernel.IO_WD] = wd
+        self._last_mats = None
         self.gain, self.r0 = linear.rate_transfer(self.coeffs, self.electrodes, wd, self.point)
+        self._gain_conj, self._inv_gain2 = self.gain.conjugate(), 1.0 / abs(self.gain) ** 2
         phasor = linear.drive_force_phasor(self.coeffs, self.electrodes) / self.coeffs.m0
         self.force = np.array([0.0, phasor[0], 0.0, phasor[1]], dtype=complex)
         self._mats_cache.clear()
@@ -305,6 +307,13 @@ class RingChannel:
 
     def _matrices(self, omega_rad_s: float) -> np.ndarray:
         """Propagator at ``omega_rad_s``, linear between the grid rates around it."""
+        if self._last_mats is not None and self._last_mats[0] == omega_rad_s:
+            return self._last_mats[1]
+        mats = self._interpolated(omega_rad_s)
+        self._last_mats = (omega_rad_s, mats)
+        return mats
+
+    def _interpolated(self, omega_rad_s: float) -> np.ndarray:
         pos = omega_rad_s / OMEGA_GRID_RAD_S
         key = math.floor(pos)
         w = pos - key
@@ -363,7 +372,7 @@ class RingChannel:
         ks.io[kernel.IO_OMEGA_DOT] = omega_dot
         mid_rate = float(ks.io[kernel.IO_OMEGA]) + 0.5 * omega_dot * nsteps * self.step_s
         mats = self._matrices(mid_rate)
-        status, done = kernel.run(ks, self.params, self.electrodes, mats, nsteps, raw)
+        status, done = kernel.run_trusted(ks, self.params, self.electrodes, mats, nsteps, raw)
         if status == kernel.STATUS_PULL_IN:
             self.status = STATUS_PULL_IN
             self.status_message = (f'{self.axis} ring: an electrode gap fell below '
@@ -404,27 +413,29 @@ class RingChannel:
 
     def sample(self, t_s: float, true_rate_rad_s: float) -> RingSample:
         """Close the current output interval and return the demodulated sample."""
-        ks = self.kstate
-        acc, count = ks.take_accumulated()
-        x = ks.x
+        io = self.kstate.io
+        count = io[kernel.IO_COUNT]
+        x0, x1, x2, x3 = self.kstate.x.tolist()
         wd_hz = self.drive_omega_rad_s / (2.0 * math.pi)
-        min_gap = float(ks.io[kernel.IO_MINGAP])
-        ks.io[kernel.IO_MINGAP] = math.inf
+        min_gap = float(io[kernel.IO_MINGAP])
+        io[kernel.IO_MINGAP] = math.inf
         if self.stopped or count == 0:
+            self.kstate.take_accumulated()
             status = self.status if self.stopped else STATUS_SETTLING
             message = self.status_message if self.stopped else 'no integrator step in this output interval'
-            return RingSample(self.axis, float(x[0]), float(x[1]), float(x[2]), float(x[3]), 0.0, 0.0, 0.0, 0.0,
-                              true_rate_rad_s, 0.0, wd_hz, min_gap if math.isfinite(min_gap) else 0.0,
-                              status, message)
-        a = 2.0 * acc[0] - 2.0j * acc[1]
-        b = 2.0 * acc[2] - 2.0j * acc[3]
+            return RingSample(self.axis, x0, x1, x2, x3, 0.0, 0.0, 0.0, 0.0, true_rate_rad_s, 0.0, wd_hz,
+                              min_gap if math.isfinite(min_gap) else 0.0, status, message)
+        ac, as_, bc, bs = (io[kernel.IO_ACC:kernel.IO_ACC + 4] / count).tolist()
+        io[kernel.IO_ACC:kernel.IO_ACC + 4] = 0.0
+        io[kernel.IO_COUNT] = 0.0
+        a = complex(2.0 * ac, -2.0 * as_)
+        b = complex(2.0 * bc, -2.0 * bs)
         amp = abs(a)
         if amp > 0.0:
-            ratio = b / a
-            estimate = ((ratio - self.r0) * self.gain.conjugate()).real / abs(self.gain) ** 2
-            unit = self.gain * a / abs(self.gain * a)
-            in_phase = (b * unit.conjugate()).real
-            quadrature = (b * unit.conjugate()).imag
+            estimate = ((b / a - self.r0) * self._gain_conj).real * self._inv_gain2
+            unit = self.gain * a
+            unit_conj = unit.conjugate() / abs(unit)
+            in_phase, quadrature = (b * unit_conj).real, (b * unit_conj).imag
         else:
             estimate = in_phase = quadrature = 0.0
         status, message = STATUS_OK, ''
@@ -434,9 +445,8 @@ class RingChannel:
             status, message = STATUS_SATURATED, f'{self.axis} ring: rate beyond the {rng:.4g} rad/s range'
         if t_s < self.settled_after_s:
             status, message = STATUS_SETTLING, f'{self.axis} ring: settling until t = {self.settled_after_s:.3f} s'
-        return RingSample(self.axis, float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(amp),
-                          float(np.angle(a)), float(in_phase), float(quadrature), true_rate_rad_s,
-                          float(estimate), wd_hz, min_gap, status, message)
+        return RingSample(self.axis, x0, x1, x2, x3, amp, math.atan2(a.imag, a.real), in_phase, quadrature,
+                          true_rate_rad_s, estimate, wd_hz, min_gap, status, message)
 
 
 def check_rate(omega_body_rad_s) -> np.ndarray:

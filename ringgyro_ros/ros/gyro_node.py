@@ -186,10 +186,12 @@ class RingGyroNode(Node):
         self.buffer.prune(now_ns - int(1e9))
         accel = self.accel if (self.values['input.type'] == 'imu' and state == 'ok') else None
         variance = self.values['imu.angular_velocity_stddev_rad_s'] ** 2
+        every = max(1, round(self.values['output_rate_hz'] / self.values['ring_state_rate_hz']))
         for sample in samples:
             stamp_ns = self.epoch_ns + round(sample.t_s * 1e9)
             self.imu_pub.publish(messages.imu_message(stamp_ns, self.values['frame_id'], sample, variance, accel))
-            self.state_pub.publish(messages.ring_state_message(stamp_ns, self.values['frame_id'], sample))
+            if self.stats['samples_published'] % every == 0:
+                self.state_pub.publish(messages.ring_state_message(stamp_ns, self.values['frame_id'], sample))
             self.stats['samples_published'] += 1
         if samples:
             self._last_samples = samples[-1]
