@@ -20,6 +20,7 @@ import tempfile
 import time
 
 from .. import config as cfg
+from ..display import rates_header, rates_row
 from ..errors import RinggyroError
 from ..physics.profiles import parse_profile
 from ..physics.sensor import STATUS_NAMES, GyroSensor
@@ -126,8 +127,7 @@ LIVE_PRINT_PERIOD_S = 0.25
 def run_live(args) -> None:
     """Paced run: integrate to the wall clock, print true vs measured rate per axis."""
     config, profile, sensor = _sensor(args)
-    header = '  '.join(f'{ax}: true / measured [rad/s]' for ax in config.axes)
-    print(f'{"t [s]":>8}  {header}    ({profile.description}; Ctrl-C to stop)', flush=True)
+    print(f'{"t [s]":>8}  {rates_header(config.axes)}    ({profile.description}; Ctrl-C to stop)', flush=True)
     start = time.monotonic()
     next_print = 0.0
     while args.duration is None or sensor.t_s < args.duration:
@@ -138,9 +138,7 @@ def run_live(args) -> None:
         samples = sensor.advance_to(t, profile(t))
         if samples and samples[-1].t_s >= next_print:
             s = samples[-1]
-            cols = '  '.join(f'{r.true_rate_rad_s:+9.5f} / {r.estimated_rate_rad_s:+9.5f}'
-                             f'{"" if r.status == 0 else " " + STATUS_NAMES[r.status]:<9}' for r in s.rings)
-            print(f'{s.t_s:8.2f}  {cols}', flush=True)
+            print(f'{s.t_s:8.2f}  {rates_row(s.rings)}', flush=True)
             next_print = s.t_s + LIVE_PRINT_PERIOD_S
 
 

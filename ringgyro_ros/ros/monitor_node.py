@@ -9,7 +9,7 @@ from rclpy.qos import qos_profile_sensor_data
 
 from ringgyro_msgs.msg import RingState
 
-from ..physics.sensor import STATUS_NAMES
+from ..display import rates_header, rates_row
 from .spin import spin_main
 
 
@@ -34,13 +34,10 @@ class MonitorNode(Node):
         if msg is None:
             return
         if not self.header_done:
-            cols = '  '.join(f'{r.axis}: true / measured [rad/s]' for r in msg.rings)
-            print(f'{"stamp [s]":>14}  {cols}', flush=True)
+            print(f'{"stamp [s]":>14}  {rates_header(r.axis for r in msg.rings)}', flush=True)
             self.header_done = True
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        cols = '  '.join(f'{r.true_rate_rad_s:+9.5f} / {r.estimated_rate_rad_s:+9.5f}'
-                         f'{"" if r.status == 0 else " " + STATUS_NAMES[r.status]:<9}' for r in msg.rings)
-        print(f'{t:14.3f}  {cols}', flush=True)
+        print(f'{t:14.3f}  {rates_row(msg.rings)}', flush=True)
 
 
 def main(args=None) -> int:

@@ -62,3 +62,8 @@ def test_stopped_ring_axis_is_unmeasured():
     msg = messages.imu_message(0, 'f', smp, 1e-6)
     assert msg.angular_velocity.z == 0.0 and msg.angular_velocity_covariance[8] == messages.UNMEASURED_VARIANCE
     assert msg.angular_velocity_covariance[0] == 1e-6
+
+
+def test_input_types_of_schema_and_messages_agree():
+    from ringgyro_ros.config import INPUT_TYPES
+    assert tuple(messages.INPUT_MESSAGES) == INPUT_TYPES
