@@ -18,15 +18,14 @@ import time
 
 from .. import config as cfg
 from ..analysis import run
-from ..errors import RinggyroError
-from .sim import CliError, _Parser, interrupt_on_sigterm
+from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_analyze'
 SUBCOMMANDS = ('frequencies', 'amplitude-ratio', 'time-response', 'phase', 'poincare', 'reproduce')
 
 
 def build_parser():
-    p = _Parser(prog=PROG, description="Reproduce the paper's section 4 results from the model.")
+    p = Parser(prog=PROG, description="Reproduce the paper's section 4 results from the model.")
     p.add_argument('command', choices=SUBCOMMANDS)
     p.add_argument('--params-file', type=pathlib.Path, help='ROS 2 parameters file of ring_gyro')
     p.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE', help='override a parameter')
@@ -86,23 +85,16 @@ def execute(command, config, out: pathlib.Path, progress: Progress) -> dict:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def main(argv=None) -> int:
-    """Entry point of ``ringgyro_analyze``; 0 ok, 2 error."""
-    interrupt_on_sigterm()
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-        flat = cfg.load_params_file(args.params_file) if args.params_file else {}
-        config = cfg.sensor_config(cfg.resolve(flat, [cfg.parse_override(t) for t in args.param]))
-        execute(args.command, config, args.out, Progress(sys.stderr.isatty()))
-    except RinggyroError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f'{PROG}: interrupted; nothing written', file=sys.stderr)
-        return 130
+def _body(args) -> int:
+    config = cfg.sensor_config(resolved_values(args))
+    execute(args.command, config, args.out, Progress(sys.stderr.isatty()))
     print(f'{PROG}: {args.command} -> {args.out}', file=sys.stderr)
     return 0
+
+
+def main(argv=None) -> int:
+    """Entry point of ``ringgyro_analyze``; 0 ok, 2 error."""
+    return run_main(PROG, build_parser(), _body, argv, interrupted='nothing written')
 
 
 if __name__ == '__main__':

@@ -15,16 +15,14 @@ import math
 import pathlib
 import sys
 
-from .. import config as cfg
-from ..errors import RinggyroError
-from .sim import CliError, _Parser, interrupt_on_sigterm
+from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_bag'
 
 
 def build_parser():
-    p = _Parser(prog=PROG, description='Rosbag2 pipeline of the ring gyroscope.')
-    sub = p.add_subparsers(dest='command', required=True, parser_class=_Parser)
+    p = Parser(prog=PROG, description='Rosbag2 pipeline of the ring gyroscope.')
+    sub = p.add_subparsers(dest='command', required=True, parser_class=Parser)
     c = sub.add_parser('convert', help='simulate the gyro over recorded body rates')
     c.add_argument('input', type=pathlib.Path, help='input rosbag2 (directory)')
     c.add_argument('output', type=pathlib.Path, help='output rosbag2 (directory; must not exist without --force)')
@@ -58,11 +56,7 @@ def _progress(done_s, total_s, wall_s):
 def _convert(args) -> int:
     from ..bag.convert import convert, status_name
 
-    flat = cfg.load_params_file(args.params_file) if args.params_file else {}
-    overrides = [cfg.parse_override(t) for t in args.param]
-    if args.fidelity:
-        overrides.append(('fidelity', args.fidelity))
-    values = cfg.resolve(flat, overrides)
+    values = resolved_values(args)
     show = not args.quiet and sys.stderr.isatty()
     summary = convert(args.input, args.output, args.topic, values, args.storage, args.copy_input, args.force,
                       _progress if show else None)
@@ -98,21 +92,8 @@ def _play(args) -> int:
 
 def main(argv=None) -> int:
     """Entry point of ``ringgyro_bag``; 0 ok, 1 a ring faulted (pull-in), 2 error."""
-    parser = build_parser()
-    args = None
-    try:
-        args = parser.parse_args(argv)
-        if args.command != 'play':
-            interrupt_on_sigterm()
-        return {'convert': _convert, 'info': _info, 'play': _play}[args.command](args)
-    except RinggyroError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f'{PROG}: interrupted; no output written', file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # e.g. `ringgyro_bag info IN | head`
-        return 0
+    commands = {'convert': _convert, 'info': _info, 'play': _play}
+    return run_main(PROG, build_parser(), lambda args: commands[args.command](args), argv)
 
 
 if __name__ == '__main__':

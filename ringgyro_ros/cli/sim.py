@@ -14,33 +14,23 @@ import argparse
 import math
 import os
 import pathlib
-import signal
 import sys
 import tempfile
 import time
 
 from .. import config as cfg
 from ..display import rates_header, rates_row
-from ..errors import RinggyroError
 from ..physics.profiles import parse_profile
 from ..physics.sensor import STATUS_NAMES, GyroSensor
+from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_sim'
 INPUT_STEP_MAX_S = 1e-3
 """The profile is sampled at least every millisecond (linear in between)."""
 
 
-class CliError(RinggyroError):
-    """A usage error of the command line."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise CliError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description='Simulate the ring gyroscope offline on a body-rate profile.')
+    p = Parser(prog=PROG, description='Simulate the ring gyroscope offline on a body-rate profile.')
     p.add_argument('--params-file', type=pathlib.Path,
                    help='ROS 2 parameters file of the node ring_gyro (e.g. config/ringgyro.yaml)')
     p.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
@@ -112,11 +102,7 @@ class _AtomicFile:
 
 
 def _sensor(args):
-    flat = cfg.load_params_file(args.params_file) if args.params_file else {}
-    overrides = [cfg.parse_override(text) for text in args.param]
-    if args.fidelity:
-        overrides.append(('fidelity', args.fidelity))
-    config = cfg.sensor_config(cfg.resolve(flat, overrides))
+    config = cfg.sensor_config(resolved_values(args))
     profile = parse_profile(args.profile)
     return config, profile, GyroSensor(config, profile(0.0))
 
@@ -196,31 +182,14 @@ def run(args) -> dict:
             'messages': sorted(messages), 'rings': len(config.axes)}
 
 
-def interrupt_on_sigterm() -> None:
-    """Treat SIGTERM like Ctrl-C, so a terminated run cleans up its temporary files too."""
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, handler)
-
-
-def main(argv=None) -> int:
-    """Entry point of ``ringgyro_sim``; returns the exit code (0 ok, 1 sensor fault, 2 error)."""
-    interrupt_on_sigterm()
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-        if args.live:
+def _body(args) -> int:
+    if args.live:
+        try:
             run_live(args)
-            return 0
-        summary = run(args)
-    except RinggyroError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        if args.live:
-            return 0
-        print(f'{PROG}: interrupted; no output written', file=sys.stderr)
-        return 130
+        except KeyboardInterrupt:
+            pass
+        return 0
+    summary = run(args)
     if not args.quiet:
         rtf = summary['sim_s'] / summary['wall_s'] if summary['wall_s'] > 0 else float('inf')
         print(f'{PROG}: {summary["samples"]} samples, {summary["sim_s"]:g} s simulated in '
@@ -229,6 +198,11 @@ def main(argv=None) -> int:
         for message in summary['messages']:
             print(f'{PROG}: warning: {message}', file=sys.stderr)
     return 1 if summary['worst_status'] >= 3 else 0
+
+
+def main(argv=None) -> int:
+    """Entry point of ``ringgyro_sim``; returns the exit code (0 ok, 1 sensor fault, 2 error)."""
+    return run_main(PROG, build_parser(), _body, argv)
 
 
 if __name__ == '__main__':
