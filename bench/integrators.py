@@ -58,6 +58,13 @@ def phasors(t, x, wd):
     return np.array(out)
 
 
+def estimate(v_ac, ab):
+    """The sensor's rate estimate Re((b/a) conj G) / |G|^2 from phasors (a, b) [rad/s]."""
+    coeffs, table, wd = setup(v_ac)
+    gain, r0 = linear.rate_transfer(coeffs, table, wd, linear.operating_point(coeffs, table))
+    return (((ab[1] / ab[0]) - r0) * gain.conjugate()).real / abs(gain) ** 2
+
+
 def reference(v_ac, duration, cache_dir):
     cache = cache_dir / f'dop853-vac{v_ac:g}-T{duration:g}.npz'
     if cache.exists():
@@ -115,22 +122,27 @@ def main():
     ap.add_argument('--duration', type=float, default=0.5)
     ap.add_argument('--out', type=pathlib.Path, default=ROOT / 'docs' / 'integrators.png')
     args = ap.parse_args()
-    print('| case | method | steps/cycle | RTF (one ring) | drive phasor error | sense phasor error |')
-    print('|---|---|---|---|---|---|')
+    print('| case | method | steps/cycle | RTF (one ring) | drive phasor error | sense phasor error | '
+          'drive / sense amplitude error | rate estimate error |')
+    print('|---|---|---|---|---|---|---|---|')
     points = {}
     for v_ac, label in ((0.1, 'default drive'), (1.0, 'large drive')):
         t_ref, x_ref, ref_wall = reference(v_ac, args.duration, ROOT / 'bench' / '.cache')
         _, _, wd = setup(v_ac)
         ref = phasors(t_ref, x_ref, wd)
-        print(f'| {label} | DOP853 rtol 1e-12 (reference) | - | {args.duration / ref_wall:.2g}x | 0 | 0 |')
-        print(f'| {label} | RK45, Python RHS (the paper\'s ode45) | adaptive | {rk45_rtf(v_ac):.2g}x | - | - |')
+        est_ref = estimate(v_ac, ref)
+        print(f'| {label} | DOP853 rtol 1e-12 (reference) | - | {args.duration / ref_wall:.2g}x | 0 | 0 | 0 | 0 |')
+        print(f'| {label} | RK45, Python RHS (the paper\'s ode45) | adaptive | {rk45_rtf(v_ac):.2g}x | - | - | - '
+              '| - |')
         for spc in (6, 8, 12, 16, 32):
             t, x, rtf = kernel_run(v_ac, args.duration, spc)
             got = phasors(t, x, wd)
             err = np.abs(got - ref) / np.abs(ref)
+            rate_err = abs(estimate(v_ac, got) / est_ref - 1.0)
+            amp_err = np.abs(np.abs(got) / np.abs(ref) - 1.0)
             points.setdefault(label, []).append((rtf, max(err)))
             print(f'| {label} | C kernel, ETDRK4 + exact forced linear part | {spc} | {rtf:.1f}x | {err[0]:.1e} | '
-                  f'{err[1]:.1e} |', flush=True)
+                  f'{err[1]:.1e} | {amp_err[0]:.1e} / {amp_err[1]:.1e} | {rate_err:.1e} |', flush=True)
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
