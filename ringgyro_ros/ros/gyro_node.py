@@ -181,7 +181,10 @@ class RingGyroNode(Node):
         wall = time.perf_counter() - wall0
         self.stats['sim_s'] += dt
         self.stats['wall_s'] += wall
-        if wall > self.timer.timer_period_ns * 1e-9:
+        period_s = self.timer.timer_period_ns * 1e-9
+        if wall > period_s or dt > 2.0 * period_s:
+            # the integration took longer than a tick, or this tick came late: the whole interval
+            # was still integrated (simulated time never slips), and it is reported
             self.stats['overruns'] += 1
         self.buffer.prune(now_ns - int(1e9))
         accel = self.accel if (self.values['input.type'] == 'imu' and state == 'ok') else None

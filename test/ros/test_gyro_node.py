@@ -2,6 +2,7 @@
 (private Context, parameter_overrides, spin_once; no other process)."""
 import rclpy
 import rclpy.node
+import rclpy.time
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -116,5 +117,25 @@ def test_restart_after_clock_jump_forgets_old_timeline():
         assert node.buffer.push(now + 10**8, (0, 0, 0.5), now + 10**8) is None
         node._start(now - 5 * 10**9)                  # the clock went back (bag loop)
         assert node.buffer.push(now - 5 * 10**9 + 10**7, (0, 0, -1.0), now - 5 * 10**9) is None
+    finally:
+        close(ctx, node)
+
+
+def test_late_tick_integrates_the_whole_interval_and_counts_an_overrun():
+    ctx, node = make_node(**{'axes': ['z']})
+    try:
+        now = 10**18
+        node._start(now)
+        class LateClock:
+            """The node's clock read 50 ms after the start (the tick period is 5 ms)."""
+
+            def now(self):
+                return rclpy.time.Time(nanoseconds=now + 50_000_000)
+
+        node.get_clock = LateClock
+        node._on_tick()
+        assert node.stats['overruns'] == 1
+        assert node.sensor.t_s == 0.05                    # the whole interval integrated
+        assert node.stats['samples_published'] == 10      # 200 Hz for 50 ms
     finally:
         close(ctx, node)
