@@ -153,19 +153,38 @@ PERIODIC_SPREAD = 1e-6
 """A section spread below this (relative to the motion's amplitude) reads as periodic."""
 
 
+def _length(x_m: float) -> str:
+    for unit, scale in (('µm', 1e-6), ('nm', 1e-9), ('pm', 1e-12)):
+        if abs(x_m) >= scale:
+            return f'{x_m / scale:.3g} {unit}'
+    return f'{x_m:.3g} m'
+
+
+def _verdict(spread: float) -> str:
+    return 'periodic: one point' if spread < PERIODIC_SPREAD else f'not periodic (spread {spread:.1e})'
+
+
 def report(config, out: pathlib.Path, results: dict) -> pathlib.Path:
     f = results['frequencies']
     a = results['amplitude_ratio']
     p = results['poincare']
+    amps = list(results['time_response'].values())   # default, large gamma = 0, large nonlinear
     w0 = config.ring.omega0_rad_s
+    coeffs = ModalCoefficients.from_ring(config.ring)
+    tau_ms = 1e3 * 2.0 * coeffs.m0 / coeffs.c
+    e = config.electrodes
     lines = [
         '# ringgyro: the paper\'s section 4 reproduced from its equations',
         '',
-        f'Model: {model_label(config)}; parameters of paper §4.1 (r = 500 µm, h = 12.5 µm, b = 30 µm, '
-        'E = 210 GPa, ρ = 8800 kg/m³, ζ = 1e-4, n = 2). Electrode drives (the paper gives none): '
-        '**default** = the sensor\'s configuration (gap 5 µm, 5 V DC ± 0.1 V AC push-pull, about 52 nm of '
-        'drive, the linear regime); **large** = gap 20 µm, 40 V DC ± 20 V AC at the linear drive-mode '
-        'resonance (5.3 µm of drive with γ = 0).',
+        f'Model: {model_label(config)}; ring r = {config.ring.radius_m * 1e6:.4g} µm, '
+        f'h = {config.ring.thickness_m * 1e6:.4g} µm, b = {config.ring.height_m * 1e6:.4g} µm, '
+        f'E = {config.ring.youngs_modulus_pa / 1e9:.4g} GPa, ρ = {config.ring.density_kg_m3:.4g} kg/m³, '
+        f'ζ = {config.ring.damping_ratio:g}, n = {config.ring.mode_number} (paper §4.1 by default). '
+        'Electrode drives (the paper gives none): '
+        f'**default** = the configured sensor (gap {e.gap_m * 1e6:.3g} µm, {e.v_dc_v:g} V DC ± {e.v_ac_v:g} V AC, '
+        f'{_length(amps[0])} of drive); **large** = gap 20 µm, 40 V DC ± 20 V AC at the linear drive-mode '
+        f'resonance ({_length(amps[1])} of drive with γ = 0, {_length(amps[2])} with γ). '
+        f'Amplitude time constant 2m/c = {tau_ms:.3g} ms.',
         '',
         '## The paper\'s numbers beside the model\'s',
         '',
@@ -180,9 +199,10 @@ def report(config, out: pathlib.Path, results: dict) -> pathlib.Path:
         f'{a["drive_resonance_rad_s"]:.1f} (half bandwidth {a["half_bandwidth_rad_s"]:.1f}) | electrostatic '
         f'softening lowers it {w0 - a["drive_resonance_rad_s"]:.1f} rad/s below the mechanical ω0 |',
         f'| Poincaré, γ = 0 | quasi-periodic | spread {p["gamma = 0, after 1 s"]:.1e} after 1 s | '
-        'periodic: one point |',
-        f'| Poincaré, nonlinear | multiple equilibria | spread {p["nonlinear, after 1 s"]:.1e} after 1 s | periodic: '
-        'one point; the paper\'s sections look like start-up transients |',
+        f'{_verdict(p["gamma = 0, after 1 s"])} |',
+        f'| Poincaré, nonlinear | multiple equilibria | spread {p["nonlinear, after 1 s"]:.1e} after 1 s | '
+        f'{_verdict(p["nonlinear, after 1 s"])}; from rest (the transient) the spread is '
+        f'{p["nonlinear, from rest (transient)"]:.1e} |',
         '',
         'Discrepancies (docs/model.md §7): per-area Eqs. 12-13 with a force in N (6.7e7 too weak a drive as '
         'printed), damping without mass (ζ 2.9e-4 effective), a sign-changing V² cos ωt force, flipped gap '
@@ -193,20 +213,24 @@ def report(config, out: pathlib.Path, results: dict) -> pathlib.Path:
         '',
     ]
     readings = [
-        ('frequencies.png', 'ω1, ω2 split linearly as ω0 ∓ Ω/n; simulated free vibration (markers) sits on '
-         'the eigenproblem (lines) to within 1e-3 rad/s.'),
-        ('amplitude_ratio.png', f'|B/A| at Ω = 2π peaks at {a["peak_rad_s"]:.1f} rad/s, within a half bandwidth '
-         'of the softened drive-mode resonance; simulation follows the linearised curve.'),
-        ('time_response_A.png', 'From rest: the default drive builds up exponentially (41 ms); the large drive '
-         'reaches µm with γ = 0 but beats at a fraction of it when γ is on (Duffing detuning).'),
+        ('frequencies.png', 'ω1, ω2 split as ω0 ∓ Ω/n; simulated free vibration (markers) against the '
+         f'eigenproblem (lines): largest difference '
+         f'{max(abs(f["sim"][:, 1] - f["sim"][:, 3]).max(), abs(f["sim"][:, 2] - f["sim"][:, 4]).max()):.1e} '
+         'rad/s.'),
+        ('amplitude_ratio.png', f'|B/A| at Ω = 2π peaks at {a["peak_rad_s"]:.1f} rad/s; the drive-mode '
+         f'resonance is {a["drive_resonance_rad_s"]:.1f} rad/s; markers are simulation, the line the '
+         'linearised model.'),
+        ('time_response_A.png', f'From rest: the default drive builds up to {_length(amps[0])} with the '
+         f'{tau_ms:.3g} ms time constant; the large drive reaches {_length(amps[1])} with γ = 0 and '
+         f'{_length(amps[2])} when γ is on.'),
         ('time_response_B.png', 'The Coriolis-excited sense coordinate follows the drive envelope.'),
-        ('phase_A.png', 'Steady state: closed ellipses; with γ the large-drive orbit is smaller (off its '
-         'backbone), still a single closed curve.'),
+        ('phase_A.png', 'Steady-state orbits of the drive coordinate for the three cases.'),
         ('phase_B.png', 'Sense-mode orbits: closed curves (periodic motion).'),
-        ('poincare_nonlinear_A.png', 'After 1 s the nonlinear section is one point (periodic); from rest it '
-         'spirals in (the transient).'),
+        ('poincare_nonlinear_A.png', f'Nonlinear, after 1 s: {_verdict(p["nonlinear, after 1 s"])}; from rest '
+         'the section traces the transient.'),
         ('poincare_nonlinear_B.png', 'Same for the sense coordinate.'),
-        ('poincare_linear_A.png', 'γ = 0: one point at steady state; the transient spiral from rest.'),
+        ('poincare_linear_A.png', f'γ = 0, after 1 s: {_verdict(p["gamma = 0, after 1 s"])}; from rest the '
+         'section traces the transient.'),
         ('poincare_linear_B.png', 'Same for the sense coordinate.'),
     ]
     for name, reading in readings:

@@ -27,7 +27,8 @@ except ImportError:  # pragma: no cover - exercised only where rosbags is missin
 
 STORAGES = {'sqlite3': 'SQLITE3', 'mcap': 'MCAP'}
 BAG_VERSION = 9
-READ_ERRORS = (OSError, sqlite3.Error, struct.error, EOFError, ValueError, KeyError, IndexError, UnicodeError)
+READ_ERRORS = (OSError, sqlite3.Error, struct.error, EOFError, ValueError, KeyError, IndexError, UnicodeError,
+               OverflowError)
 
 
 def _require():
@@ -62,11 +63,11 @@ def open_reader(path):
     if not path.exists():
         msg = f'bag {path} does not exist'
         raise BagError(msg)
-    reader = Reader(path)
     try:
+        reader = Reader(path)
         reader.open()
     except (ReaderError, *READ_ERRORS) as exc:
-        msg = f'cannot read bag {path}: {exc}'
+        msg = f'cannot read bag {path}: {_first_line(exc)}'
         raise BagError(msg) from None
     try:
         yield reader
@@ -80,8 +81,13 @@ def iter_messages(reader, connections, path):
     try:
         yield from reader.messages(connections=connections)
     except (ReaderError, *READ_ERRORS) as exc:
-        msg = f'bag {path} is corrupt or truncated: {exc}'
+        msg = f'bag {path} is corrupt or truncated: {_first_line(exc)}'
         raise BagError(msg) from None
+
+
+def _first_line(exc) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def info_lines(path) -> list[str]:
@@ -120,9 +126,15 @@ class AtomicBagWriter:
     complete. On failure the temporary directory is removed: no partial OUT is left.
     """
 
-    def __init__(self, out, storage: str, force: bool, store):
+    def __init__(self, out, storage: str, force: bool, store, protect=()):
         _require()
         self.out = pathlib.Path(out)
+        for p in protect:
+            p = pathlib.Path(p).resolve()
+            o = self.out.resolve()
+            if o == p or p in o.parents or o in p.parents:
+                msg = f'output {self.out} would overwrite or nest with the input {p}'
+                raise BagError(msg)
         if storage not in STORAGES:
             msg = f'--storage must be one of {", ".join(STORAGES)}, got {storage!r}'
             raise BagError(msg)
@@ -133,9 +145,13 @@ class AtomicBagWriter:
         if not parent.is_dir():
             msg = f'output directory {parent} does not exist'
             raise BagError(msg)
-        self.tmp = parent / f'.{self.out.name}.partial-{os.getpid()}'
-        if self.tmp.exists():
-            shutil.rmtree(self.tmp)
+        # a private directory beside OUT; the bag inside it carries OUT's own name, so its
+        # storage files are named like OUT's (rosbags names them after the bag directory)
+        self.tmp_root = parent / f'.{self.out.name}.partial-{os.getpid()}'
+        if self.tmp_root.exists():
+            shutil.rmtree(self.tmp_root)
+        self.tmp_root.mkdir()
+        self.tmp = self.tmp_root / self.out.name
         self.store = store
         self.writer = Writer(self.tmp, version=BAG_VERSION, storage_plugin=getattr(StoragePlugin, STORAGES[storage]))
         self.writer.open()
@@ -161,10 +177,14 @@ class AtomicBagWriter:
             backup = self.out.parent / f'.{self.out.name}.old-{os.getpid()}'
             os.replace(self.out, backup)
         os.replace(self.tmp, self.out)
+        shutil.rmtree(self.tmp_root, ignore_errors=True)
         if backup is not None:
-            shutil.rmtree(backup, ignore_errors=True)
+            if backup.is_dir():
+                shutil.rmtree(backup, ignore_errors=True)
+            else:
+                backup.unlink(missing_ok=True)
 
     def discard(self) -> None:
         with contextlib.suppress(WriterError, OSError):
             self.writer.close()
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        shutil.rmtree(self.tmp_root, ignore_errors=True)

@@ -120,7 +120,10 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
             raise BagError(msg)
         _, msg_class, extract = messages.INPUT_MESSAGES[kind]
         total_s = reader.duration * 1e-9 if reader.message_count else 0.0
-        writer = bagio.AtomicBagWriter(out_path, storage, force, store)
+        if copy_input and topic in (IMU_TOPIC, RING_STATE_TOPIC):
+            msg = f'--copy-input: the input topic {topic} is also an output topic; rename it when recording'
+            raise BagError(msg)
+        writer = bagio.AtomicBagWriter(out_path, storage, force, store, protect=[in_path])
         try:
             out = _Output(writer, values, summary)
             sensor = None

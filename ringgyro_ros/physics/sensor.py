@@ -49,7 +49,13 @@ LAYOUTS = ('push_pull', 'drive_only', 'custom')
 OMEGA_GRID_RAD_S = 2.0
 """The exact propagator (which includes the Coriolis coupling) is computed on a grid of rates
 this far apart and interpolated linearly to each kernel call's mid-interval rate: the
-interpolation error is second order in the spacing (about 1e-13 of the step matrices)."""
+interpolation error is second order in the spacing (measured 2e-11 to 3e-11 of the step
+matrices; at most 1.4e-7 rad/s on the rate estimate)."""
+
+DRIVE_LOST_FRACTION = 0.5
+"""A settled drive amplitude outside [f, 1/f] times the operating point's means the ring has
+left its operating point (e.g. jumped to the lower Duffing branch): the sample is then
+reported as settling, not as a measurement."""
 
 CHUNK_RATE_CHANGE_RAD_S = 0.1
 """Largest change of the input rate within one kernel call; the difference from the
@@ -445,6 +451,10 @@ class RingChannel:
             status, message = STATUS_SATURATED, f'{self.axis} ring: rate beyond the {rng:.4g} rad/s range'
         if t_s < self.settled_after_s:
             status, message = STATUS_SETTLING, f'{self.axis} ring: settling until t = {self.settled_after_s:.3f} s'
+        elif not DRIVE_LOST_FRACTION <= amp / self.point.drive_amplitude_m <= 1.0 / DRIVE_LOST_FRACTION:
+            status = STATUS_SETTLING
+            message = (f'{self.axis} ring: drive amplitude {amp:.3g} m is off its operating point '
+                       f'{self.point.drive_amplitude_m:.3g} m (e.g. a Duffing jump); estimate not valid')
         return RingSample(self.axis, x0, x1, x2, x3, amp, math.atan2(a.imag, a.real), in_phase, quadrature,
                           true_rate_rad_s, estimate, wd_hz, min_gap, status, message)
 
@@ -482,10 +492,11 @@ class GyroSensor:
         return self._grid_t0_s + (self._grid_index + 1) / self.config.output_rate_hz
 
     def set_output_rate(self, output_rate_hz: float) -> None:
-        """Change the output data rate [Hz]; the new grid starts at the last sample time."""
+        """Change the output data rate [Hz]; the new grid starts at the current time, so the
+        next sample closes the interval since the last one (nothing is emitted late)."""
         new = dataclasses.replace(self.config, output_rate_hz=output_rate_hz)
         new.validate()
-        self._grid_t0_s = self._grid_t0_s + self._grid_index / self.config.output_rate_hz
+        self._grid_t0_s = self.t_s
         self._grid_index = 0
         self.config = new
         for ring in self.rings:
@@ -504,11 +515,15 @@ class GyroSensor:
         for ring in self.rings:
             ring.config = new
             ring.configure_drive(e, f)
+            t_now = ring.time_s
             if ring.stopped:
                 # a ring that pulled in restarts on its (new) steady orbit, at the current time
-                t_now = ring.time_s
                 ring.reset(float(np.dot(ring.axis_vector, self.omega_rad_s)))
                 ring.kstate.io[kernel.IO_T] = t_now
+                ring.settled_after_s += t_now
+            else:
+                # the ring moves to its new orbit with the mode's time constant
+                ring.settled_after_s = t_now + ring.settle_time_s
 
     def advance_to(self, t_s: float, omega_body_rad_s, raw_sink=None) -> list[SensorSample]:
         """Integrate every ring to ``t_s`` and return the samples that fell due.

@@ -74,7 +74,12 @@ class BagPlayer(Node):
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=Time(sec=bag_now // 10**9, nanosec=bag_now % 10**9)))
         while self.pending is not None and self.pending[1] <= bag_now:
-            self.pub.publish(deserialize_message(bytes(self.pending[2]), self.msg_class))
+            try:
+                msg = deserialize_message(bytes(self.pending[2]), self.msg_class)
+            except RuntimeError:  # rclpy's RMWError on malformed CDR; ends the run with one line
+                text = f'a message on {self.pub.topic_name} cannot be decoded (corrupt data)'
+                raise BagError(text) from None
+            self.pub.publish(msg)
             self.published += 1
             self.pending = next(self.messages, None)
         if self.pending is None:

@@ -151,3 +151,37 @@ def test_force_respected(tmp_path):
     assert len(read(tmp_path / 'out')['/imu/data_raw']) == 98
     assert sorted(p.name for p in tmp_path.iterdir()) == ['in', 'out']
     assert os.access(tmp_path / 'out' / 'metadata.yaml', os.R_OK)
+
+
+def test_output_onto_the_input_refused_even_with_force(tmp_path):
+    write_bag(tmp_path / 'in', duration_s=0.5)
+    before = sorted(p.name for p in (tmp_path / 'in').iterdir())
+    res = bag_cli('convert', 'in', 'in', '--topic', '/body_rate', '--force', cwd=tmp_path)
+    assert res.returncode == 2 and 'input' in res.stderr
+    assert sorted(p.name for p in (tmp_path / 'in').iterdir()) == before
+    assert len(read(tmp_path / 'in')['/body_rate']) == 50
+
+
+def test_bag_without_metadata_refused_in_one_line(tmp_path):
+    write_bag(tmp_path / 'in', duration_s=0.5)
+    (tmp_path / 'in' / 'metadata.yaml').unlink()
+    for args in (['convert', 'in', 'out', '--topic', '/body_rate'], ['info', 'in']):
+        res = bag_cli(*args, cwd=tmp_path)
+        assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+        assert 'Traceback' not in res.stderr
+    assert not (tmp_path / 'out').exists()
+
+
+def test_copy_input_onto_an_output_topic_refused(tmp_path):
+    write_bag(tmp_path / 'in', kind='imu', duration_s=0.5, topic='/imu/data_raw')
+    res = bag_cli('convert', 'in', 'out', '--topic', '/imu/data_raw', '--copy-input', cwd=tmp_path)
+    assert res.returncode == 2 and 'output topic' in res.stderr
+    res = bag_cli('convert', 'in', 'out', '--topic', '/imu/data_raw', cwd=tmp_path)   # without copying: fine
+    assert res.returncode == 0, res.stderr
+
+
+def test_output_storage_files_carry_the_output_name(tmp_path):
+    write_bag(tmp_path / 'in', duration_s=0.5)
+    assert bag_cli('convert', 'in', 'out', '--topic', '/body_rate', cwd=tmp_path).returncode == 0
+    names = sorted(p.name for p in (tmp_path / 'out').iterdir())
+    assert 'metadata.yaml' in names and all(not n.startswith('.') for n in names), names

@@ -144,3 +144,34 @@ def test_settled_scale_factor_is_exact_to_1e5(rate, nonlinear, tol):
     sensor = GyroSensor(make(**{'axes': ['z'], 'model.nonlinear': nonlinear}), (0.0, 0.0, rate))
     samples = run(sensor, 0.3, (0.0, 0.0, rate))
     assert samples[-1].rings[0].estimated_rate_rad_s == pytest.approx(rate, rel=tol)
+
+
+def test_output_rate_change_emits_nothing_late():
+    sensor = GyroSensor(make(**{'axes': ['z'], 'output_rate_hz': 2.0}), (0.0, 0.0, 0.5))
+    run(sensor, 0.9, (0.0, 0.0, 0.5), step=0.1)
+    sensor.set_output_rate(100.0)
+    samples = sensor.advance_to(1.0, (0.0, 0.0, 0.5))
+    t = [s.t_s for s in samples]
+    assert t[0] == pytest.approx(0.91) and len(samples) == 10       # from now on, every 10 ms
+    assert all(s.rings[0].status == STATUS_OK for s in samples)
+    assert all(s.rings[0].estimated_rate_rad_s == pytest.approx(0.5, rel=1e-3) for s in samples)
+
+
+def test_drive_change_is_reported_as_settling():
+    sensor = GyroSensor(make(axes=['z']), (0.0, 0.0, 0.5))
+    run(sensor, 0.1, (0.0, 0.0, 0.5))
+    sensor.set_drive(v_ac_v=0.3)
+    soon = run(sensor, 0.2, (0.0, 0.0, 0.5))
+    assert all(s.rings[0].status == STATUS_SETTLING for s in soon)
+    later = run(sensor, 0.6, (0.0, 0.0, 0.5))
+    assert later[-1].rings[0].status == STATUS_OK
+    assert later[-1].rings[0].estimated_rate_rad_s == pytest.approx(0.5, rel=0.01)
+
+
+def test_drive_off_its_operating_point_is_not_a_measurement():
+    """A large drive from its linear start jumps to the lower Duffing branch (4.2 um -> 7 nm)."""
+    sensor = GyroSensor(make(**{'axes': ['z'], 'electrodes.gap_m': 20e-6, 'drive.v_dc': 40.0,
+                                'sense.pickoff_bias_v': 40.0, 'drive.v_ac': 20.0}), (0.0, 0.0, 0.5))
+    samples = run(sensor, 0.6, (0.0, 0.0, 0.5))
+    last = samples[-1].rings[0]
+    assert last.status == STATUS_SETTLING and 'operating point' in last.status_message

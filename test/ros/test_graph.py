@@ -23,7 +23,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
-from ringgyro_msgs.msg import RingState
+from ringgyro_msgs.msg import RingSample, RingState
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PARAMS = ROOT / 'config' / 'ringgyro.yaml'
@@ -179,7 +179,9 @@ def test_unsafe_voltage_refused_with_reason(graph):
     result = h.set_parameter('drive.v_dc', 1e4)
     assert not result.successful and 'pull-in' in result.reason
     h.spin_for(0.2)
-    assert all(r.status == 0 for r in h.states[-1].rings)
+    # the refused value had no effect: no pull-in, the drive where it was
+    assert all(r.status != RingSample.STATUS_PULL_IN for r in h.states[-1].rings)
+    assert h.states[-1].rings[2].drive_amplitude_m == pytest.approx(5.15e-8, rel=0.02)
 
 
 def test_nan_input_survived(graph):
