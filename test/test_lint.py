@@ -14,6 +14,6 @@ def test_ruff_clean():
         # scripts/setup always installs it (scripts/requirements.lock); a plain apt + colcon
         # workspace may not have it
         pytest.skip('ruff is not installed (pip install ruff==0.17.5)')
-    res = subprocess.run([ruff, 'check', '--no-cache', 'ringgyro_ros', 'test', 'bench', 'setup.py'], cwd=ROOT,
+    res = subprocess.run([ruff, 'check', '--no-cache', 'ringgyro_ros', 'test', 'bench', 'launch', 'setup.py'], cwd=ROOT,
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr

@@ -50,3 +50,20 @@ def test_package_xml_declares_runtime_dependencies():
                 'nav_msgs', 'ringgyro_msgs', 'python3-numpy', 'python3-scipy', 'python3-yaml'):
         assert key in deps, key
     assert root.find('export/build_type').text == 'ament_python'
+
+
+def test_launch_file_installed_and_names_real_executables():
+    """launch_ros is not on PyPI, so the file is checked statically: it parses, is installed,
+    and every executable and file it names exists."""
+    import ast
+    share = pathlib.Path(get_package_share_directory('ringgyro_ros'))
+    path = share / 'launch' / 'ringgyro.launch.py'
+    tree = ast.parse(path.read_text())
+    names = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+    assert 'generate_launch_description' in names
+    executables = {kw.value.value for n in ast.walk(tree) if isinstance(n, ast.Call)
+                   for kw in n.keywords if kw.arg == 'executable'}
+    assert executables == {'ringgyro_node', 'ringgyro_profile'}
+    for exe in executables:
+        assert exe in console_scripts()
+    assert "'config', 'ringgyro.yaml'" in path.read_text() and (share / 'config' / 'ringgyro.yaml').is_file()
