@@ -111,7 +111,12 @@ def run(state: KernelState, params: np.ndarray, electrodes: np.ndarray, mats: np
     return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps)
 
 
-def run_trusted(state: KernelState, params, electrodes, mats, nsteps: int, raw=None):
+def run_trusted(state: KernelState, params, electrodes, mats, nsteps: int, raw=None, marks=None, snaps=None):
     """:func:`run` without the Python-side checks, for buffers this package allocated itself
-    (the C side still checks every size and dtype)."""
-    return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps)
+    (the C side still checks every size and dtype). ``marks`` (float64 step counts, increasing,
+    within 1..nsteps) make the kernel write a demodulator snapshot per mark into ``snaps``
+    (shape (len(marks), 10): the 4 accumulated sums, their count, the state, the smallest
+    gap) and reset the accumulators there."""
+    if marks is None or len(marks) == 0:
+        return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps)
+    return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps, marks, snaps)

@@ -80,6 +80,11 @@ enum { OFF_B = 16 * MAT_N, OFF_P = OFF_B + 8, OFF_P2 = OFF_P + 8, MATS_LEN = OFF
 
 enum { ST_OK = 0, ST_PULL_IN = 3, ST_NONFINITE = 4 };
 
+/* a snapshot row of the demodulator, taken after the step count given in marks:
+ * the 4 accumulated boxcar sums, their count, the state (4) and the smallest gap since the
+ * last snapshot; the accumulators and the gap are then reset */
+enum { SNAP_COLS = 10 };
+
 #define TWO_PI 6.283185307179586476925286766559
 
 static inline void matvec(const double *m, const double *x, double *y)
@@ -155,8 +160,10 @@ static double rg_remainder(const double *x, double cph, double sph, double omega
  */
 static int run_steps(double *x, double *io, const double *p, const double *el, Py_ssize_t ne,
                      const double *mats, double *ring, Py_ssize_t spc, double *raw,
-                     Py_ssize_t nsteps, Py_ssize_t *done)
+                     Py_ssize_t nsteps, const double *marks, Py_ssize_t nmarks, double *snaps,
+                     Py_ssize_t *done)
 {
+    Py_ssize_t mi = 0;
     const double *L = mats + 16 * MAT_L, *E = mats + 16 * MAT_E, *E2 = mats + 16 * MAT_E2;
     const double *Q = mats + 16 * MAT_Q, *F1 = mats + 16 * MAT_F1, *F2 = mats + 16 * MAT_F2;
     const double *F3 = mats + 16 * MAT_F3, *P = mats + OFF_P, *P2 = mats + OFF_P2;
@@ -274,6 +281,19 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
                 io[IO_ACC + i] += sum[i] / (double)spc;
             io[IO_COUNT] += 1.0;
         }
+        if (mi < nmarks && (double)(k + 1) == marks[mi]) {
+            double *row = snaps + SNAP_COLS * mi;
+            for (int i = 0; i < 4; ++i) {
+                row[i] = io[IO_ACC + i];
+                io[IO_ACC + i] = 0.0;
+                row[5 + i] = x[i];
+            }
+            row[4] = io[IO_COUNT];
+            row[9] = mingap;
+            io[IO_COUNT] = 0.0;
+            mingap = INFINITY;
+            ++mi;
+        }
         if (raw) {
             double *r = raw + 5 * k;
             r[0] = t + h;
@@ -313,21 +333,22 @@ static int get_f64(PyObject *obj, Py_buffer *view, int writable, const char *nam
 }
 
 PyDoc_STRVAR(run_doc,
-"run(state, io, params, electrodes, mats, ring, raw, nsteps) -> (status, steps_done)\n\n"
+"run(state, io, params, electrodes, mats, ring, raw, nsteps[, marks, snaps]) -> (status, steps_done)\n\n"
 "Advance one ring by nsteps fixed steps (ETDRK4). All arrays are float64 and C-contiguous;\n"
 "shapes are checked by ringgyro_ros.kernel, which is the supported entry point.");
 
 static PyObject *py_run(PyObject *self, PyObject *args)
 {
-    PyObject *o_state, *o_io, *o_p, *o_el, *o_m, *o_ring, *o_raw;
+    PyObject *o_state, *o_io, *o_p, *o_el, *o_m, *o_ring, *o_raw, *o_marks = Py_None, *o_snaps = Py_None;
     Py_ssize_t nsteps, done = 0;
-    Py_buffer b[7];
+    Py_buffer b[9];
+    int i_raw = -1, i_marks = -1, i_snaps = -1;
     int nb = 0, status = 0;
     PyObject *result = NULL;
     (void)self;
 
-    if (!PyArg_ParseTuple(args, "OOOOOOOn", &o_state, &o_io, &o_p, &o_el, &o_m, &o_ring, &o_raw,
-                          &nsteps))
+    if (!PyArg_ParseTuple(args, "OOOOOOOn|OO", &o_state, &o_io, &o_p, &o_el, &o_m, &o_ring, &o_raw,
+                          &nsteps, &o_marks, &o_snaps))
         return NULL;
     if (get_f64(o_state, &b[nb], 1, "state") < 0) goto cleanup;
     ++nb;
@@ -343,18 +364,38 @@ static PyObject *py_run(PyObject *self, PyObject *args)
     ++nb;
     if (o_raw != Py_None) {
         if (get_f64(o_raw, &b[nb], 1, "raw") < 0) goto cleanup;
-        ++nb;
+        i_raw = nb++;
+    }
+    if (o_marks != Py_None) {
+        if (get_f64(o_marks, &b[nb], 0, "marks") < 0) goto cleanup;
+        i_marks = nb++;
+        if (o_snaps == Py_None) {
+            PyErr_SetString(PyExc_ValueError, "ringkernel.run: marks need a snaps buffer");
+            goto cleanup;
+        }
+        if (get_f64(o_snaps, &b[nb], 1, "snaps") < 0) goto cleanup;
+        i_snaps = nb++;
     }
     if (b[0].len != 4 * 8 || b[1].len != IO_N * 8 || b[2].len != P_NPARAM * 8 ||
         b[3].len % (E_NCOL * 8) != 0 || b[4].len != MATS_LEN * 8 || b[5].len % (4 * 8) != 0 ||
-        b[5].len < 8 * 8 || nsteps < 0 || (nb == 7 && b[6].len < nsteps * 5 * 8)) {
+        b[5].len < 8 * 8 || nsteps < 0 || (i_raw >= 0 && b[i_raw].len < nsteps * 5 * 8) ||
+        (i_marks >= 0 && b[i_snaps].len < (b[i_marks].len / 8) * SNAP_COLS * 8)) {
         PyErr_SetString(PyExc_ValueError, "ringkernel.run: buffer sizes do not match the layout");
         goto cleanup;
     }
     {
         const Py_ssize_t ne = b[3].len / (E_NCOL * 8);
         const Py_ssize_t spc = b[5].len / (4 * 8) - 1;
-        double *raw = nb == 7 ? (double *)b[6].buf : NULL;
+        double *raw = i_raw >= 0 ? (double *)b[i_raw].buf : NULL;
+        const double *marks = i_marks >= 0 ? (const double *)b[i_marks].buf : NULL;
+        double *snaps = i_snaps >= 0 ? (double *)b[i_snaps].buf : NULL;
+        const Py_ssize_t nmarks = i_marks >= 0 ? b[i_marks].len / 8 : 0;
+        for (Py_ssize_t j = 0; j < nmarks; ++j) {
+            if (!(marks[j] >= 1.0 && marks[j] <= (double)nsteps && (j == 0 || marks[j] > marks[j - 1]))) {
+                PyErr_SetString(PyExc_ValueError, "ringkernel.run: marks must increase within 1..nsteps");
+                goto cleanup;
+            }
+        }
         const double pos = ((double *)b[1].buf)[IO_RINGPOS];
         if (!(pos >= 0.0 && pos < (double)spc)) {
             PyErr_SetString(PyExc_ValueError, "ringkernel.run: ring position out of range");
@@ -363,7 +404,7 @@ static PyObject *py_run(PyObject *self, PyObject *args)
         Py_BEGIN_ALLOW_THREADS
         status = run_steps((double *)b[0].buf, (double *)b[1].buf, (const double *)b[2].buf,
                            (const double *)b[3].buf, ne, (const double *)b[4].buf,
-                           (double *)b[5].buf, spc, raw, nsteps, &done);
+                           (double *)b[5].buf, spc, raw, nsteps, marks, nmarks, snaps, &done);
         Py_END_ALLOW_THREADS
     }
     result = Py_BuildValue("in", status, done);

@@ -373,12 +373,12 @@ class RingChannel:
         return self.status in (STATUS_PULL_IN, STATUS_NONFINITE)
 
     # ---- stepping ------------------------------------------------------------------
-    def _run(self, nsteps: int, omega_dot: float, raw=None) -> int:
+    def _run(self, nsteps: int, omega_dot: float, raw=None, marks=None, snaps=None) -> int:
         ks = self.kstate
         ks.io[kernel.IO_OMEGA_DOT] = omega_dot
         mid_rate = float(ks.io[kernel.IO_OMEGA]) + 0.5 * omega_dot * nsteps * self.step_s
         mats = self._matrices(mid_rate)
-        status, done = kernel.run_trusted(ks, self.params, self.electrodes, mats, nsteps, raw)
+        status, done = kernel.run_trusted(ks, self.params, self.electrodes, mats, nsteps, raw, marks, snaps)
         if status == kernel.STATUS_PULL_IN:
             self.status = STATUS_PULL_IN
             self.status_message = (f'{self.axis} ring: an electrode gap fell below '
@@ -389,51 +389,30 @@ class RingChannel:
             self.status_message = f'{self.axis} ring: non-finite state at t = {self.time_s:.6f} s; ring stopped'
         return done
 
-    def advance_to(self, t_s: float, omega_rad_s: float, raw_sink=None) -> None:
-        """Integrate to the last step at or before ``t_s``, the rate linear to ``omega_rad_s``.
-
-        ``raw_sink``, if given, is called with an (n, 5) array (t, A, A', B, B') of the steps.
-        """
-        ks = self.kstate
-        t0 = self.time_s
-        dt = t_s - t0
-        if self.stopped or dt <= 0.0:
-            if self.stopped:
-                ks.io[kernel.IO_T] = max(t0, t_s)
-            return
-        omega_dot = (omega_rad_s - float(ks.io[kernel.IO_OMEGA])) / dt
-        nsteps = int(math.floor(dt / self.step_s + 1e-9))
-        # rebuild the propagator as the rate moves: split long intervals
-        max_chunk = 1 << 16
-        while nsteps > 0 and not self.stopped:
-            chunk = min(nsteps, max_chunk)
-            # at most CHUNK_RATE_CHANGE_RAD_S of rate change per kernel call
-            drift = abs(omega_dot) * self.step_s * chunk
-            if drift > CHUNK_RATE_CHANGE_RAD_S:
-                chunk = max(1, int(chunk * CHUNK_RATE_CHANGE_RAD_S / drift))
-            raw = np.empty((chunk, 5)) if raw_sink is not None else None
-            done = self._run(chunk, omega_dot, raw)
-            if raw_sink is not None and done:
-                raw_sink(raw[:done])
-            nsteps -= done
-
     def sample(self, t_s: float, true_rate_rad_s: float) -> RingSample:
-        """Close the current output interval and return the demodulated sample."""
+        """Close the current output interval (from the kernel's io) and return the sample."""
         io = self.kstate.io
-        count = io[kernel.IO_COUNT]
-        x0, x1, x2, x3 = self.kstate.x.tolist()
-        wd_hz = self.drive_omega_rad_s / (2.0 * math.pi)
+        acc = io[kernel.IO_ACC:kernel.IO_ACC + 4].tolist()
+        count = float(io[kernel.IO_COUNT])
         min_gap = float(io[kernel.IO_MINGAP])
-        io[kernel.IO_MINGAP] = math.inf
-        if self.stopped or count == 0:
-            self.kstate.take_accumulated()
-            status = self.status if self.stopped else STATUS_SETTLING
-            message = self.status_message if self.stopped else 'no integrator step in this output interval'
-            return RingSample(self.axis, x0, x1, x2, x3, 0.0, 0.0, 0.0, 0.0, true_rate_rad_s, 0.0, wd_hz,
-                              min_gap if math.isfinite(min_gap) else 0.0, status, message)
-        ac, as_, bc, bs = (io[kernel.IO_ACC:kernel.IO_ACC + 4] / count).tolist()
         io[kernel.IO_ACC:kernel.IO_ACC + 4] = 0.0
         io[kernel.IO_COUNT] = 0.0
+        io[kernel.IO_MINGAP] = math.inf
+        return self._sample_from(acc, count, self.kstate.x.tolist(), min_gap, t_s, true_rate_rad_s)
+
+    def _sample_from(self, acc, count, x, min_gap, t_s, true_rate_rad_s, before_stop=False) -> RingSample:
+        """The demodulated sample from accumulated boxcar sums ``acc`` (A cos, A sin, B cos,
+        B sin) over ``count`` steps, the state ``x`` and the smallest gap. ``before_stop``:
+        the interval ended before the step at which the ring stopped (not a stopped sample)."""
+        x0, x1, x2, x3 = x
+        wd_hz = self.drive_omega_rad_s / (2.0 * math.pi)
+        stopped = self.stopped and not before_stop
+        if count == 0:
+            status = self.status if stopped else STATUS_SETTLING
+            message = self.status_message if stopped else 'no integrator step in this output interval'
+            return RingSample(self.axis, x0, x1, x2, x3, 0.0, 0.0, 0.0, 0.0, true_rate_rad_s, 0.0, wd_hz,
+                              min_gap if math.isfinite(min_gap) else 0.0, status, message)
+        ac, as_, bc, bs = (v / count for v in acc)
         a = complex(2.0 * ac, -2.0 * as_)
         b = complex(2.0 * bc, -2.0 * bs)
         amp = abs(a)
@@ -449,7 +428,9 @@ class RingChannel:
         if abs(estimate) > rng:
             estimate = math.copysign(rng, estimate)
             status, message = STATUS_SATURATED, f'{self.axis} ring: rate beyond the {rng:.4g} rad/s range'
-        if t_s < self.settled_after_s:
+        if stopped:
+            status, message = self.status, self.status_message
+        elif t_s < self.settled_after_s:
             status, message = STATUS_SETTLING, f'{self.axis} ring: settling until t = {self.settled_after_s:.3f} s'
         elif not DRIVE_LOST_FRACTION <= amp / self.point.drive_amplitude_m <= 1.0 / DRIVE_LOST_FRACTION:
             status = STATUS_SETTLING
@@ -458,6 +439,52 @@ class RingChannel:
         return RingSample(self.axis, x0, x1, x2, x3, amp, math.atan2(a.imag, a.real), in_phase, quadrature,
                           true_rate_rad_s, estimate, wd_hz, min_gap, status, message)
 
+    def advance_marked(self, t_s: float, omega_rad_s: float, sample_times, true_rates, raw_sink=None):
+        """Integrate to ``t_s`` (rate linear to ``omega_rad_s``) and return the samples at
+        ``sample_times`` (increasing, within the interval), in as few kernel calls as the
+        rate's change allows: the kernel snapshots the demodulator at each sample's step."""
+        ks = self.kstate
+        t0 = self.time_s
+        dt = t_s - t0
+        samples = [None] * len(sample_times)
+        if self.stopped or dt <= 0.0:
+            if self.stopped:
+                ks.io[kernel.IO_T] = max(t0, t_s)
+            return [self.sample(t, w) for t, w in zip(sample_times, true_rates)]
+        h = self.step_s
+        omega_dot = (omega_rad_s - float(ks.io[kernel.IO_OMEGA])) / dt
+        total = int(math.floor(dt / h + 1e-9))
+        marks = [int(math.floor((t - t0) / h + 1e-9)) for t in sample_times]
+        j = 0
+        while j < len(marks) and marks[j] <= 0:       # a sample due before the next step
+            samples[j] = self.sample(sample_times[j], true_rates[j])
+            j += 1
+        done_total = 0
+        while done_total < total and not self.stopped:
+            chunk = min(total - done_total, 1 << 16)
+            drift = abs(omega_dot) * h * chunk
+            if drift > CHUNK_RATE_CHANGE_RAD_S:
+                chunk = max(1, int(chunk * CHUNK_RATE_CHANGE_RAD_S / drift))
+            k = j
+            while k < len(marks) and marks[k] <= done_total + chunk:
+                k += 1
+            rel = np.array(marks[j:k], dtype=np.float64) - done_total
+            snaps = np.empty((k - j, 10))
+            raw = np.empty((chunk, 5)) if raw_sink is not None else None
+            done = self._run(chunk, omega_dot, raw, rel, snaps)
+            if raw_sink is not None and done:
+                raw_sink(raw[:done])
+            for i in range(j, k):
+                if marks[i] - done_total <= done:
+                    row = snaps[i - j].tolist()
+                    samples[i] = self._sample_from(row[0:4], row[4], row[5:9], row[9], sample_times[i],
+                                                   true_rates[i], before_stop=marks[i] - done_total < done)
+            j = k
+            done_total += done
+        for i, sample in enumerate(samples):           # not reached: the ring stopped
+            if sample is None:
+                samples[i] = self.sample(sample_times[i], true_rates[i])
+        return samples
 
 def check_rate(omega_body_rad_s) -> np.ndarray:
     """The body rate as a (3,) array; ConfigError unless finite and within MAX_INPUT_RATE_RAD_S."""
@@ -538,28 +565,24 @@ class GyroSensor:
             ``raw_sink(axis, steps)`` receives every integrator step, steps (n, 5).
         """
         omega_end = check_rate(omega_body_rad_s)
-        out = []
         t_start, omega_start = self.t_s, self.omega_rad_s
         if t_s <= t_start:
-            return out
+            return []
+        rate = self.config.output_rate_hz
+        times = []
         while True:
-            t_next = self.next_sample_time_s()
+            t_next = self._grid_t0_s + (self._grid_index + 1 + len(times)) / rate
             if t_next > t_s:
                 break
-            w = omega_start + (omega_end - omega_start) * ((t_next - t_start) / (t_s - t_start))
-            out.append(self._sample_at(t_next, w, raw_sink))
+            times.append(t_next)
+        bodies = [omega_start + (omega_end - omega_start) * ((t - t_start) / (t_s - t_start)) for t in times]
+        per_ring = []
         for ring in self.rings:
             sink = (lambda steps, ax=ring.axis: raw_sink(ax, steps)) if raw_sink else None
-            ring.advance_to(t_s, float(np.dot(ring.axis_vector, omega_end)), sink)
+            true_rates = [float(np.dot(ring.axis_vector, w)) for w in bodies]
+            per_ring.append(ring.advance_marked(t_s, float(np.dot(ring.axis_vector, omega_end)), times,
+                                                true_rates, sink))
+        self._grid_index += len(times)
         self.t_s, self.omega_rad_s = t_s, omega_end
-        return out
+        return [SensorSample(t, [samples[i] for samples in per_ring]) for i, t in enumerate(times)]
 
-    def _sample_at(self, t_s, omega_body, raw_sink) -> SensorSample:
-        rings = []
-        for ring in self.rings:
-            sink = (lambda steps, ax=ring.axis: raw_sink(ax, steps)) if raw_sink else None
-            rate = float(np.dot(ring.axis_vector, omega_body))
-            ring.advance_to(t_s, rate, sink)
-            rings.append(ring.sample(t_s, rate))
-        self._grid_index += 1
-        return SensorSample(t_s, rings)

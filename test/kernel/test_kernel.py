@@ -53,3 +53,41 @@ def test_wrapper_checks_buffers():
         kernel.run(st, ring.coeffs.as_array(), ring.electrodes, ring.mats(), 5, raw=np.empty((2, 5)))
     with pytest.raises(ValueError):
         kernel.run(st, ring.coeffs.as_array(), ring.electrodes, ring.mats()[:-1].copy(), 1)
+
+
+def test_marked_snapshots_equal_separate_calls():
+    """One call with marks = the same accumulators and states as calls ending at each mark."""
+    table = push_pull_table()
+    ring = make_ring(table, omega_ref=0.5)
+    marks = [37, 200, 201, 555]
+    x0 = [5e-8, 0.0, 1e-10, 0.0]
+
+    def state():
+        st = kernel.KernelState(16)
+        st.x[:] = x0
+        st.io[kernel.IO_H] = ring.step
+        st.io[kernel.IO_WD] = ring.drive_omega
+        st.io[kernel.IO_OMEGA] = 0.5
+        st.io[kernel.IO_OMEGA_DOT] = 3.0
+        return st
+
+    one = state()
+    snaps = np.empty((len(marks), 10))
+    kernel.run_trusted(one, ring.coeffs.as_array(), table, ring.mats(), 600, None,
+                       np.array(marks, dtype=np.float64), snaps)
+    sep = state()
+    done = 0
+    for k, m in enumerate(marks):
+        kernel.run(sep, ring.coeffs.as_array(), table, ring.mats(), m - done)
+        sep.io[kernel.IO_OMEGA_DOT] = 3.0
+        acc = sep.io[kernel.IO_ACC:kernel.IO_ACC + 4].copy()
+        # round-off only: separate calls re-seed the drive-reference rotation from cos(phase)
+        np.testing.assert_allclose(snaps[k, :4], acc, rtol=1e-9, atol=0)
+        assert snaps[k, 4] == sep.io[kernel.IO_COUNT] == m - done
+        np.testing.assert_allclose(snaps[k, 5:9], sep.x, rtol=1e-9, atol=1e-30)
+        sep.io[kernel.IO_ACC:kernel.IO_ACC + 4] = 0.0
+        sep.io[kernel.IO_COUNT] = 0.0
+        done = m
+    with pytest.raises(ValueError):
+        kernel.run_trusted(state(), ring.coeffs.as_array(), table, ring.mats(), 10, None,
+                           np.array([5.0, 3.0]), np.empty((2, 10)))
