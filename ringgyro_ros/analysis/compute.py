@@ -149,7 +149,7 @@ def poincare_section(config: SensorConfig, omega_rad_s: float, settle_s: float, 
     periodic motion of the drive period.
     """
     spc = config.steps_per_cycle
-    t, x, ring = trajectory(config, omega_rad_s, settle_s + (periods + 1) * 2.0 * math.pi / _drive_omega(config),
+    t, x, ring = trajectory(config, omega_rad_s, settle_s + (periods + 1) * 2.0 * math.pi / drive_omega(config),
                             keep_from_s=settle_s)
     wd = ring.drive_omega_rad_s
     # steps are an integer fraction of the drive period: every spc-th step is one period on
@@ -161,6 +161,7 @@ def poincare_section(config: SensorConfig, omega_rad_s: float, settle_s: float, 
     return pts, spread
 
 
-def _drive_omega(config: SensorConfig) -> float:
+def drive_omega(config: SensorConfig) -> float:
+    """The drive frequency the sensor uses for ``config`` [rad/s]."""
     c = dataclasses.replace(config, axes=('z',))
     return GyroSensor(c).rings[0].drive_omega_rad_s

@@ -72,7 +72,7 @@ def frequencies(config, out: pathlib.Path, omega_max_rad_s: float = 100.0, sim_r
 
 def amplitude_ratio(config, out: pathlib.Path, points: int = 41, half_widths: float = 6.0, progress=None):
     c = dataclasses.replace(config, axes=('z',))
-    wd = compute.GyroSensor(c).rings[0].drive_omega_rad_s
+    wd = compute.drive_omega(c)
     w0 = config.ring.omega0_rad_s
     zeta_w0 = config.ring.damping_ratio * w0
     freqs = wd + np.linspace(-half_widths, half_widths, points) * zeta_w0
@@ -114,7 +114,7 @@ def time_response(config, out: pathlib.Path, duration_s: float = 0.2):
 def phase(config, out: pathlib.Path, settle_s: float = 0.6, cycles: int = 40):
     runs, rows = [], []
     for label, c in _cases(config):
-        wd = compute._drive_omega(c)
+        wd = compute.drive_omega(c)
         t, x, _ = compute.trajectory(c, PAPER_RATE_RAD_S, settle_s + cycles * 2 * math.pi / wd, keep_from_s=settle_s)
         runs.append((label, t, x))
         rows += [(label, *r) for r in np.column_stack([t, x]).tolist()]
