@@ -11,6 +11,19 @@ from ringgyro_ros.physics.model import ModalCoefficients, RingParameters, electr
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+STRICT = os.environ.get('RINGGYRO_STRICT') == '1'
+"""scripts/test sets RINGGYRO_STRICT=1: there an optional tool missing is a failure, not a skip."""
+
+
+def require(module: str, why: str):
+    """Import ``module``; skip (or, under RINGGYRO_STRICT, fail) the tests needing it if absent."""
+    try:
+        return __import__(module)
+    except ImportError:
+        if STRICT:
+            raise
+        pytest.skip(f'{module} is not installed ({why})', allow_module_level=True)
+
 NO_ELECTRODES = np.zeros((0, 9))
 SPC = 16
 

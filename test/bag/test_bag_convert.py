@@ -7,9 +7,13 @@ import subprocess
 import numpy as np
 import pytest
 from ament_index_python.packages import get_package_prefix
-from bagtools import T0_NS, slow_profile, write_bag
 
-from ringgyro_ros.bag.bagio import typestore
+from conftest import require
+
+require('rosbags', 'pip install rosbags==0.11.9; scripts/setup installs it')
+from bagtools import T0_NS, slow_profile, write_bag  # noqa: E402
+
+from ringgyro_ros.bag.bagio import typestore  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 

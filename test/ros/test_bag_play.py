@@ -7,6 +7,9 @@ import numpy as np
 from ament_index_python.packages import get_package_prefix
 from test_graph import Harness, start_node, stop
 
+from conftest import require
+
+require('rosbags', 'pip install rosbags==0.11.9; scripts/setup installs it')
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / 'bag'))
 from bagtools import write_bag  # noqa: E402
 
