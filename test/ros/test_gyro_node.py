@@ -1,5 +1,6 @@
 """The node's pieces in-process: descriptors, parameter validation and application
 (private Context, parameter_overrides, spin_once; no other process)."""
+import pytest
 import rclpy
 import rclpy.node
 import rclpy.time
@@ -138,4 +139,44 @@ def test_late_tick_integrates_the_whole_interval_and_counts_an_overrun():
         assert node.sensor.t_s == 0.05                    # the whole interval integrated
         assert node.stats['samples_published'] == 10      # 200 Hz for 50 ms
     finally:
+        close(ctx, node)
+
+
+@pytest.mark.parametrize('kind', ['vector3_stamped', 'twist_stamped', 'odometry', 'imu'])
+def test_every_input_type_drives_the_ring(kind):
+    import time
+
+    from geometry_msgs.msg import TwistStamped, Vector3Stamped
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu
+
+    cls, set_rate = {
+        'vector3_stamped': (Vector3Stamped, lambda m, w: setattr(m.vector, 'z', w)),
+        'twist_stamped': (TwistStamped, lambda m, w: setattr(m.twist.angular, 'z', w)),
+        'odometry': (Odometry, lambda m, w: setattr(m.twist.twist.angular, 'z', w)),
+        'imu': (Imu, lambda m, w: setattr(m.angular_velocity, 'z', w)),
+    }[kind]
+    ctx, node = make_node(**{'axes': ['z'], 'input.type': kind})
+    peer = rclpy.node.Node('rate_source', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    executor.add_node(peer)
+    got = []
+    peer.create_subscription(Imu, 'imu/data_raw', got.append,
+                             QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE))
+    pub = peer.create_publisher(cls, 'angular_velocity_cmd', 10)
+    try:
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end and not (got and abs(got[-1].angular_velocity.z - 0.4) < 0.004):
+            m = cls()
+            m.header.stamp = peer.get_clock().now().to_msg()
+            set_rate(m, 0.4)
+            pub.publish(m)
+            for _ in range(3):
+                executor.spin_once(timeout_sec=0.003)
+        assert got and abs(got[-1].angular_velocity.z - 0.4) < 0.004      # within 1 %
+    finally:
+        executor.shutdown()
+        peer.destroy_node()
         close(ctx, node)
