@@ -52,12 +52,17 @@ class KernelState:
         return self.ring.shape[0] - 1
 
     def take_accumulated(self):
-        """Mean boxcar products since the last call (A cos, A sin, B cos, B sin) and count."""
-        count = self.io[IO_COUNT]
-        acc = self.io[IO_ACC:IO_ACC + 4] / count if count > 0 else np.full(4, np.nan)
-        self.io[IO_ACC:IO_ACC + 4] = 0.0
-        self.io[IO_COUNT] = 0.0
-        return acc, int(count)
+        """Close the demodulator interval, as a kernel snapshot row does: return the summed
+        boxcar products (A cos, A sin, B cos, B sin) as a list, their count and the smallest
+        gap since the last call [m], and reset all three."""
+        io = self.io
+        acc = io[IO_ACC:IO_ACC + 4].tolist()
+        count = float(io[IO_COUNT])
+        min_gap = float(io[IO_MINGAP])
+        io[IO_ACC:IO_ACC + 4] = 0.0
+        io[IO_COUNT] = 0.0
+        io[IO_MINGAP] = np.inf
+        return acc, count, min_gap
 
 
 def _check(name, arr, shape=None):

@@ -391,13 +391,7 @@ class RingChannel:
 
     def sample(self, t_s: float, true_rate_rad_s: float) -> RingSample:
         """Close the current output interval (from the kernel's io) and return the sample."""
-        io = self.kstate.io
-        acc = io[kernel.IO_ACC:kernel.IO_ACC + 4].tolist()
-        count = float(io[kernel.IO_COUNT])
-        min_gap = float(io[kernel.IO_MINGAP])
-        io[kernel.IO_ACC:kernel.IO_ACC + 4] = 0.0
-        io[kernel.IO_COUNT] = 0.0
-        io[kernel.IO_MINGAP] = math.inf
+        acc, count, min_gap = self.kstate.take_accumulated()
         return self._sample_from(acc, count, self.kstate.x.tolist(), min_gap, t_s, true_rate_rad_s)
 
     def _sample_from(self, acc, count, x, min_gap, t_s, true_rate_rad_s, before_stop=False) -> RingSample:
