@@ -75,41 +75,6 @@ def test_drive_change_applied_to_the_running_sensor():
         close(ctx, node)
 
 
-def test_imu_input_passes_linear_acceleration_through():
-    from geometry_msgs.msg import Vector3
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import Imu
-
-    ctx, node = make_node(**{'axes': ['z'], 'input.type': 'imu'})
-    peer = rclpy.node.Node('imu_source', context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    executor.add_node(peer)
-    got = []
-    peer.create_subscription(Imu, 'imu/data_raw', got.append, QoSProfile(depth=100,
-                                                                         reliability=ReliabilityPolicy.RELIABLE))
-    pub = peer.create_publisher(Imu, 'angular_velocity_cmd', 10)
-    try:
-        import time
-        end = time.monotonic() + 5.0
-        while time.monotonic() < end and len(got) < 20:
-            m = Imu()
-            m.header.stamp = peer.get_clock().now().to_msg()
-            m.angular_velocity = Vector3(z=0.2)
-            m.linear_acceleration = Vector3(z=9.81)
-            m.linear_acceleration_covariance = [0.04] + [0.0] * 8
-            pub.publish(m)
-            executor.spin_once(timeout_sec=0.01)
-        assert len(got) >= 20
-        last = got[-1]
-        assert last.linear_acceleration.z == 9.81 and last.linear_acceleration_covariance[0] == 0.04
-        assert last.orientation_covariance[0] == -1.0
-    finally:
-        executor.shutdown()
-        peer.destroy_node()
-        close(ctx, node)
-
-
 def test_restart_after_clock_jump_forgets_old_timeline():
     ctx, node = make_node(**{'axes': ['z']})
     try:
@@ -172,10 +137,19 @@ def test_every_input_type_drives_the_ring(kind):
             m = cls()
             m.header.stamp = peer.get_clock().now().to_msg()
             set_rate(m, 0.4)
+            if kind == 'imu':
+                m.linear_acceleration.z = 9.81
+                m.linear_acceleration_covariance = [0.04] + [0.0] * 8
             pub.publish(m)
             for _ in range(3):
                 executor.spin_once(timeout_sec=0.003)
         assert got and abs(got[-1].angular_velocity.z - 0.4) < 0.004      # within 1 %
+        last = got[-1]
+        assert last.orientation_covariance[0] == -1.0
+        if kind == 'imu':   # input.pass_linear_acceleration (default true) copies the accelerometer
+            assert last.linear_acceleration.z == 9.81 and last.linear_acceleration_covariance[0] == 0.04
+        else:
+            assert last.linear_acceleration_covariance[0] == -1.0
     finally:
         executor.shutdown()
         peer.destroy_node()
