@@ -13,7 +13,7 @@ from . import _ringkernel
 NPARAM = _ringkernel.NPARAM
 ECOLS = _ringkernel.ECOLS
 NIO = _ringkernel.NIO
-MATS_LEN = 7 * 16 + 3 * 8
+MATS_LEN = 7 * 16 + 3 * 8 + 2 * 3 * 8
 OFF_B = 7 * 16
 
 # envelope model (enum S_*, R_* in ringkernel.c)
@@ -23,7 +23,36 @@ ENV_K = _ringkernel.ENV_K
 """Quadrature nodes per drive cycle of the envelope model's first-harmonic projection."""
 ENV_K_MAX = _ringkernel.ENV_K_MAX
 ENV_S_A0, ENV_S_K1OK, ENV_S_ACC, ENV_S_SPAN, ENV_S_GMIN, ENV_S_NOISE, ENV_S_RNG, ENV_S_K = 4, 10, 11, 15, 16, 17, 18, 22
-ENV_R_SPAN, ENV_R_GMIN, ENV_R_STATE = 4, 5, 6
+ENV_S_PHASE = 23
+ENV_R_SPAN, ENV_R_GMIN, ENV_R_STATE, ENV_R_PHASE, ENV_R_OUT, ENV_R_OUT_T, ENV_R_LOCK, ENV_R_SAT = (
+    4, 5, 6, 12, 13, 17, 18, 19)
+
+# carrier snapshot rows (enum SNAP_* in ringkernel.c)
+SNAP_COLS = _ringkernel.SNAP_COLS
+SNAP_OUT, SNAP_OUT_T, SNAP_LOCK, SNAP_SAT = 10, 14, 15, 16
+
+# the controller buffer of the closed loops (enum C_* in ringkernel.c; docs/model.md section 11)
+_CTRL_NAMES = (
+    'DRIVE_ON', 'SENSE_ON', 'TICK_S', 'TICK_STEPS', 'TICK_POS', 'T_NEXT', 'ACC', None, None, None, 'ACC_T',
+    'WD', 'WC', 'WRANGE', 'PLL_KP', 'PLL_KI', 'PLL_I', 'FC', 'FS', 'A_SET', 'AGC_KP', 'AGC_KI', 'AGC_I', 'V0',
+    'VAC', 'VAC_REF', 'VAC_MAX', 'FTR_KP', 'FTR_KI', 'FTR_I', None, 'R', None, 'U', None, 'KC', 'G1M', 'KF',
+    'UMAX', 'DRIVE_MASK', 'FORCER_MASK', 'LOCK_PHASE', 'LOCK_AMP', 'LOCK_HOLD_S', 'LOCK_TIME', 'LOCKED',
+    'T_LOCKED', 'PHERR', 'AMPERR', 'SAT', 'OUT', None, None, None, 'OUT_T')
+CTRL = {name: i for i, name in enumerate(_CTRL_NAMES) if name is not None}
+"""Index of each slot of the controller buffer by name (C_<name> in ringkernel.c)."""
+NCTRL = _ringkernel.NCTRL
+if len(_CTRL_NAMES) != NCTRL or SNAP_COLS != 17 or ENV_NROW != 20 or ENV_NSTATE != 24:
+    raise ImportError('ringgyro_ros.kernel: the buffer layouts do not match the compiled _ringkernel; rebuild it')
+SAT_AGC, SAT_FORCER, SAT_PLL = 1, 2, 4
+
+
+def controller(drive_omega_rad_s: float) -> np.ndarray:
+    """A controller buffer with every loop off and the drive at ``drive_omega_rad_s`` [rad/s]."""
+    ctrl = np.zeros(NCTRL)
+    ctrl[CTRL['WD']] = ctrl[CTRL['WC']] = drive_omega_rad_s
+    ctrl[CTRL['T_NEXT']] = np.inf
+    ctrl[CTRL['T_LOCKED']] = -1.0
+    return ctrl
 
 # io slots (enum IO_* in ringkernel.c)
 IO_T, IO_H, IO_WD, IO_PHASE, IO_OMEGA, IO_OMEGA_DOT, IO_RINGPOS, IO_MINGAP = range(8)
@@ -139,15 +168,18 @@ def run(state: KernelState, params: np.ndarray, electrodes: np.ndarray, mats: np
     return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps)
 
 
-def run_trusted(state: KernelState, params, electrodes, mats, nsteps: int, raw=None, marks=None, snaps=None):
+def run_trusted(state: KernelState, params, electrodes, mats, nsteps: int, raw=None, marks=None, snaps=None,
+                ctrl=None):
     """:func:`run` without the Python-side checks, for buffers this package allocated itself
     (the C side still checks every size and dtype). ``marks`` (float64 step counts, increasing,
     within 1..nsteps) make the kernel write a demodulator snapshot per mark into ``snaps``
-    (shape (len(marks), 10): the 4 accumulated sums, their count, the state, the smallest
-    gap) and reset the accumulators there."""
+    (shape (len(marks), SNAP_COLS): the 4 accumulated sums, their count, the state, the smallest
+    gap, then the controller's outputs) and reset the accumulators there. ``ctrl`` (a
+    :func:`controller` buffer) runs the closed loops and sets the drive frequency."""
     if marks is None or len(marks) == 0:
-        return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps)
-    return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps, marks, snaps)
+        return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps, None, None,
+                               ctrl)
+    return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps, marks, snaps, ctrl)
 
 
 def envelope_state() -> np.ndarray:
@@ -159,7 +191,7 @@ def envelope_state() -> np.ndarray:
     return state
 
 
-def envelope_run(state: np.ndarray, params: np.ndarray, electrodes: np.ndarray, drive_omega_rad_s: float,
+def envelope_run(state: np.ndarray, params: np.ndarray, electrodes: np.ndarray, drive,
                  t0_s: float, hs: np.ndarray, rates: np.ndarray, marks: np.ndarray, rows: np.ndarray | None = None):
     """Advance the averaged (envelope) model of one ring by ``len(hs)`` RK4 steps in C.
 
@@ -169,8 +201,10 @@ def envelope_run(state: np.ndarray, params: np.ndarray, electrodes: np.ndarray, 
         :func:`envelope_state`, updated in place.
     params, electrodes : ndarray
         As for :func:`run`.
-    drive_omega_rad_s : float
-        Drive angular frequency w [rad/s] (> 0); the envelopes are relative to phase w t.
+    drive : float or ndarray, shape (NCTRL,)
+        Drive angular frequency w [rad/s] (> 0; the envelopes are relative to the drive phase,
+        slot ENV_S_PHASE, which advances by w), or a :func:`controller` buffer that holds it and
+        the closed loops (updated in place).
     t0_s : float
         Time at the start [s].
     hs : ndarray, shape (n,)
@@ -213,8 +247,10 @@ def envelope_run(state: np.ndarray, params: np.ndarray, electrodes: np.ndarray, 
         if rows.ndim != 2 or rows.shape[1] != ENV_NROW or rows.shape[0] < marks.shape[0]:
             msg = f'rows must have shape (>= {marks.shape[0]}, {ENV_NROW}), got {rows.shape}'
             raise ValueError(msg)
-    status, done, marks_done = _ringkernel.envelope_run(state, params, electrodes, float(drive_omega_rad_s),
-                                                        float(t0_s), hs, rates, marks, rows)
+    ctrl = drive if isinstance(drive, np.ndarray) else controller(float(drive))
+    _check('ctrl', ctrl, (NCTRL,))
+    status, done, marks_done = _ringkernel.envelope_run(state, params, electrodes, ctrl, float(t0_s), hs, rates,
+                                                        marks, rows)
     return status, done, marks_done, rows
 
 

@@ -81,14 +81,21 @@ enum {
  * B: the drive force u(t) = B (cos phi, sin phi) that is propagated exactly;
  * P, P2: its exact forced response over h and h/2 from phase phi: P (cos phi, sin phi) */
 enum { MAT_L = 0, MAT_E, MAT_E2, MAT_Q, MAT_F1, MAT_F2, MAT_F3, MAT_N };
-enum { OFF_B = 16 * MAT_N, OFF_P = OFF_B + 8, OFF_P2 = OFF_P + 8, MATS_LEN = OFF_P2 + 8 };
+enum { OFF_B = 16 * MAT_N, OFF_P = OFF_B + 8, OFF_P2 = OFF_P + 8, OFF_UR = OFF_P2 + 8, OFF_UI = OFF_UR + 24,
+       MATS_LEN = OFF_UI + 24 };
+/* OFF_UR, OFF_UI: the same three blocks (B, P, P2) for a unit force phasor on B, real and
+ * imaginary (0, 0, 0, 1) and (0, 0, 0, i): the forcer's force k_f u is propagated exactly too,
+ * as k_f (Re u [UR] + Im u [UI]) added to the drive's blocks (scaled by V_ac / V_ac_ref) */
 
 enum { ST_OK = 0, ST_PULL_IN = 3, ST_NONFINITE = 4 };
 
 /* a snapshot row of the demodulator, taken after the step count given in marks:
  * the 4 accumulated boxcar sums, their count, the state (4) and the smallest gap since the
  * last snapshot; the accumulators and the gap are then reset */
-enum { SNAP_COLS = 10 };
+enum { SNAP_OUT = 10, SNAP_LOCK = 15, SNAP_SAT = 16, SNAP_COLS = 17 };
+/* with a controller: columns SNAP_OUT.. hold the integrals of the rebalance command (rate,
+ * quadrature) [rad], of V_ac [V s] and of the drive frequency [rad] since the last snapshot and
+ * their span [s]; then the lock flag and the saturation bits at the snapshot */
 
 #define TWO_PI 6.283185307179586476925286766559
 
@@ -235,25 +242,232 @@ static inline void matvec13(const double *m, const double *n, double *y)
         y[i] = m[4 * i + 1] * n[0] + m[4 * i + 3] * n[1];
 }
 
+/* ---- closed loops: drive PLL and AGC, force-to-rebalance (docs/model.md section 11) ------ */
 /*
- * Advance nsteps. Returns the status; *done receives the number of completed steps.
+ * One controller per ring, shared by both fidelities. Every control interval (an integer
+ * number of drive cycles) the integrator hands it the mean complex envelopes a, b of A and B
+ * over the interval (A = Re(a e^{i phi})); it updates, for the next interval (zero-order hold):
+ *   PLL:  phase error eps = arg(i a conj(F)) (0 when the pickoff lags the drive force F by
+ *         90 degrees, i.e. at resonance), wd = wc + I + Kp eps, I += Ki eps T;
+ *   AGC:  relative amplitude error ea = (A_set - |a|) / A_set, V_ac = V0 (I + Kp ea), I += Ki ea T;
+ *   FTR:  e = -(b / a) / kc (kc = g1 / (2 m0)), the rebalance command r = I + Kp e, I += Ki e T
+ *         (complex: rate and quadrature), applied as the forcer voltage phasor
+ *         u = i wd (g1 / m0) r a / kf, so that the forcer's first-harmonic force on B cancels the
+ *         Coriolis force when r equals the rate.
+ * Limits: the PLL range, V_ac in [0, V_ac_max], |u| <= u_max; an output at its limit freezes
+ * its integrator (conditional integration, no windup) and sets a bit of C_SAT.
  */
-static int run_steps(double *x, double *io, const double *p, const double *el, Py_ssize_t ne,
-                     const double *mats, double *ring, Py_ssize_t spc, double *raw,
+enum {
+    C_DRIVE_ON = 0,   /* 1: PLL and AGC run */
+    C_SENSE_ON,       /* 1: force-to-rebalance runs */
+    C_TICK_S,         /* control interval T [s] */
+    C_TICK_STEPS,     /* carrier: integrator steps per interval */
+    C_TICK_POS,       /* carrier: steps into the current interval */
+    C_T_NEXT,         /* envelope: time of the next update [s] (inf: no loop runs) */
+    C_ACC,            /* 4: integral of a (re, im), b (re, im) over the interval [m s] */
+    C_ACC_T = C_ACC + 4, /* its span [s] */
+    C_WD,             /* drive frequency now [rad/s] (the PLL's output; fixed open loop) */
+    C_WC,             /* PLL centre frequency [rad/s] */
+    C_WRANGE,         /* PLL range |wd - wc| [rad/s] */
+    C_PLL_KP,         /* [rad/s per rad] */
+    C_PLL_KI,         /* [rad/s^2 per rad] */
+    C_PLL_I,          /* integrator [rad/s] */
+    C_FC, C_FS,       /* cos, sin of the argument of the drive force phasor on A */
+    C_A_SET,          /* drive amplitude set point [m] */
+    C_AGC_KP,         /* [-] */
+    C_AGC_KI,         /* [1/s] */
+    C_AGC_I,          /* integrator [-] */
+    C_V0,             /* V_ac that holds A_set by the design [V] */
+    C_VAC,            /* drive AC amplitude now [V] */
+    C_VAC_REF,        /* the V_ac the carrier's exactly propagated force assumes [V] */
+    C_VAC_MAX,        /* [V] */
+    C_FTR_KP,         /* [1/s] */
+    C_FTR_KI,         /* [1/s^2] */
+    C_FTR_I,          /* 2: integrator (rate, quadrature) [rad/s] */
+    C_R = C_FTR_I + 2, /* 2: rebalance command (rate, quadrature) [rad/s] */
+    C_U = C_R + 2,    /* 2: forcer voltage phasor (re, im) [V]: v = Re(u e^{i phi}) */
+    C_KC = C_U + 2,   /* g1 / (2 m0) [-] */
+    C_G1M,            /* g1 / m0 [-] */
+    C_KF,             /* forcer gain: B acceleration per forcer volt [m/s^2/V] */
+    C_UMAX,           /* forcer AC amplitude limit [V] */
+    C_DRIVE_MASK,     /* bit i: electrode row i is a drive electrode */
+    C_FORCER_MASK,    /* bit i: electrode row i is a forcer */
+    C_LOCK_PHASE,     /* lock: |eps| below this [rad] ... */
+    C_LOCK_AMP,       /* ... and |ea| below this ... */
+    C_LOCK_HOLD_S,    /* ... for this long [s] */
+    C_LOCK_TIME,      /* time in lock so far [s] */
+    C_LOCKED,         /* 1 while locked */
+    C_T_LOCKED,       /* time the lock was last acquired [s] (-1: not yet) */
+    C_PHERR,          /* last phase error [rad] */
+    C_AMPERR,         /* last relative amplitude error [-] */
+    C_SAT,            /* bits: 1 AGC at its limit, 2 forcer at its limit, 4 PLL at its range */
+    C_OUT,            /* 4: integrals since the last sample: r (re, im) [rad], V_ac [V s], wd [rad] */
+    C_OUT_T = C_OUT + 4, /* their span [s] */
+    C_N
+};
+/* the PLL measures a phase only once the drive amplitude exceeds this fraction of the set point */
+#define PLL_MIN_AMPLITUDE 1e-3
+
+/* write the loops' outputs (drive V_ac, forcer phasor) into a working electrode table */
+static void ctrl_apply(const double *c, double *el, Py_ssize_t ne)
+{
+    const uint64_t dm = (uint64_t)c[C_DRIVE_MASK], fm = (uint64_t)c[C_FORCER_MASK];
+    const double ur = c[C_U], ui = c[C_U + 1], mag = hypot(ur, ui);
+    for (Py_ssize_t i = 0; i < ne && i < 64; ++i) {
+        double *e = el + i * E_NCOL;
+        if (c[C_DRIVE_ON] != 0.0 && (dm >> i & 1u))
+            e[E_VAC] = c[C_VAC];
+        if (c[C_SENSE_ON] != 0.0 && (fm >> i & 1u)) {
+            e[E_VAC] = mag;
+            e[E_CPH] = mag > 0.0 ? ur / mag : 1.0;
+            e[E_SPH] = mag > 0.0 ? ui / mag : 0.0;
+        }
+    }
+}
+
+/* 1 if the controller buffer is usable: loops off, or intervals, set point and gains set up */
+static int ctrl_ok(const double *c, int carrier)
+{
+    if (!(c[C_WD] > 0.0 && isfinite(c[C_WD])))
+        return 0;
+    if (c[C_DRIVE_ON] == 0.0 && c[C_SENSE_ON] == 0.0)
+        return 1;
+    return c[C_TICK_S] > 0.0 && (!carrier || c[C_TICK_STEPS] >= 1.0) && c[C_A_SET] > 0.0 && c[C_VAC_REF] > 0.0 &&
+           c[C_KC] != 0.0 && c[C_KF] != 0.0 && (carrier || isfinite(c[C_T_NEXT]));
+}
+
+/* one control update from the interval's accumulators (see the block comment above) */
+static void ctrl_update(double *c, double *el, Py_ssize_t ne, double t_end)
+{
+    const double T = c[C_ACC_T];
+    if (!(T > 0.0))
+        return;
+    const double ar = c[C_ACC] / T, ai = c[C_ACC + 1] / T, br = c[C_ACC + 2] / T, bi = c[C_ACC + 3] / T;
+    for (int i = 0; i < 4; ++i)
+        c[C_ACC + i] = 0.0;
+    c[C_ACC_T] = 0.0;
+    const double amp = hypot(ar, ai);
+    int sat = 0;
+    if (c[C_DRIVE_ON] != 0.0) {
+        const double aset = c[C_A_SET];
+        const double ea = (aset - amp) / aset;
+        double eps = 0.0;
+        if (amp > PLL_MIN_AMPLITUDE * aset) {
+            /* i a conj(F) = i (xr + i xi) = -xi + i xr */
+            const double xr = ar * c[C_FC] + ai * c[C_FS], xi = ai * c[C_FC] - ar * c[C_FS];
+            eps = atan2(xr, -xi);
+            const double integ = c[C_PLL_I] + c[C_PLL_KI] * eps * T;
+            double wd = c[C_WC] + integ + c[C_PLL_KP] * eps;
+            const double lim = c[C_WRANGE];
+            if (wd > c[C_WC] + lim || wd < c[C_WC] - lim) {
+                wd = wd > c[C_WC] ? c[C_WC] + lim : c[C_WC] - lim;
+                sat |= 4;
+            } else {
+                c[C_PLL_I] = integ;
+            }
+            c[C_WD] = wd;
+        } else {
+            eps = M_PI; /* no phase to measure yet */
+        }
+        double ia = c[C_AGC_I] + c[C_AGC_KI] * ea * T;
+        double v = c[C_V0] * (ia + c[C_AGC_KP] * ea);
+        if (v > c[C_VAC_MAX]) {
+            v = c[C_VAC_MAX];
+            sat |= 1;
+            if (ea > 0.0)
+                ia = c[C_AGC_I];
+        } else if (v < 0.0) {
+            v = 0.0;
+            sat |= 1;
+            if (ea < 0.0)
+                ia = c[C_AGC_I];
+        }
+        c[C_AGC_I] = ia;
+        c[C_VAC] = v;
+        c[C_PHERR] = eps;
+        c[C_AMPERR] = ea;
+        if (fabs(eps) < c[C_LOCK_PHASE] && fabs(ea) < c[C_LOCK_AMP]) {
+            c[C_LOCK_TIME] += T;
+            if (c[C_LOCKED] == 0.0 && c[C_LOCK_TIME] >= c[C_LOCK_HOLD_S]) {
+                c[C_LOCKED] = 1.0;
+                c[C_T_LOCKED] = t_end;
+            }
+        } else {
+            c[C_LOCK_TIME] = 0.0;
+            c[C_LOCKED] = 0.0;
+        }
+    }
+    if (c[C_SENSE_ON] != 0.0 && amp > 0.0) {
+        const double inv = 1.0 / (amp * amp * c[C_KC]);
+        /* e = -(b / a) / kc */
+        const double er = -(br * ar + bi * ai) * inv, ei = -(bi * ar - br * ai) * inv;
+        const double ir = c[C_FTR_I] + c[C_FTR_KI] * er * T, ii = c[C_FTR_I + 1] + c[C_FTR_KI] * ei * T;
+        double rr = ir + c[C_FTR_KP] * er, ri = ii + c[C_FTR_KP] * ei;
+        /* u = i s r a, s = wd g1m / kf: r a = (rr ar - ri ai) + i (rr ai + ri ar) */
+        const double s = c[C_WD] * c[C_G1M] / c[C_KF];
+        double ur = -s * (rr * ai + ri * ar), ui = s * (rr * ar - ri * ai);
+        const double um = hypot(ur, ui);
+        if (um > c[C_UMAX]) {
+            const double k = c[C_UMAX] / um;
+            ur *= k;
+            ui *= k;
+            rr *= k;
+            ri *= k;
+            sat |= 2;
+        } else {
+            c[C_FTR_I] = ir;
+            c[C_FTR_I + 1] = ii;
+        }
+        c[C_R] = rr;
+        c[C_R + 1] = ri;
+        c[C_U] = ur;
+        c[C_U + 1] = ui;
+    }
+    c[C_SAT] = (double)sat;
+    ctrl_apply(c, el, ne);
+}
+
+/* the exactly propagated force blocks (B, P, P2) for the loops' present outputs: the drive's
+ * scaled by V_ac / V_ac_ref, plus the forcer's k_f u */
+static void ctrl_forced_blocks(const double *c, const double *mats_in, double *mats)
+{
+    const double kd = c[C_DRIVE_ON] != 0.0 ? c[C_VAC] / c[C_VAC_REF] : 1.0;
+    const double fr = c[C_SENSE_ON] != 0.0 ? c[C_KF] * c[C_U] : 0.0;
+    const double fi = c[C_SENSE_ON] != 0.0 ? c[C_KF] * c[C_U + 1] : 0.0;
+    for (int j = 0; j < 24; ++j)
+        mats[OFF_B + j] = kd * mats_in[OFF_B + j] + fr * mats_in[OFF_UR + j] + fi * mats_in[OFF_UI + j];
+}
+
+/*
+ * Advance nsteps. Returns the status; *done receives the number of completed steps. With a
+ * controller buffer c (enum C_*, may be NULL) the loops run every C_TICK_STEPS steps.
+ */
+static int run_steps(double *x, double *io, const double *p, const double *el_in, Py_ssize_t ne,
+                     const double *mats_in, double *ring, Py_ssize_t spc, double *raw,
                      Py_ssize_t nsteps, const double *marks, Py_ssize_t nmarks, double *snaps,
-                     Py_ssize_t *done)
+                     Py_ssize_t *done, double *ctl)
 {
     Py_ssize_t mi = 0;
+    /* working copies: the loops set electrode voltages and scale the exactly propagated drive */
+    double el[(ne > 0 ? ne : 1) * E_NCOL], mats[MATS_LEN];
+    memcpy(el, el_in, sizeof(double) * (size_t)(ne * E_NCOL));
+    memcpy(mats, mats_in, sizeof mats);
+    const int loops = ctl != NULL && (ctl[C_DRIVE_ON] != 0.0 || ctl[C_SENSE_ON] != 0.0);
+    if (ctl != NULL)
+        ctrl_apply(ctl, el, ne);
+    if (loops)
+        ctrl_forced_blocks(ctl, mats_in, mats);
     const double *L = mats + 16 * MAT_L, *E = mats + 16 * MAT_E, *E2 = mats + 16 * MAT_E2;
     const double *Q = mats + 16 * MAT_Q, *F1 = mats + 16 * MAT_F1, *F2 = mats + 16 * MAT_F2;
     const double *F3 = mats + 16 * MAT_F3, *P = mats + OFF_P, *P2 = mats + OFF_P2;
-    const double h = io[IO_H], wd = io[IO_WD], omega_dot = io[IO_OMEGA_DOT];
+    const double h = io[IO_H], omega_dot = io[IO_OMEGA_DOT];
+    double wd = ctl != NULL ? ctl[C_WD] : io[IO_WD];
     const double t_start = io[IO_T], omega_start = io[IO_OMEGA];
     double phase = io[IO_PHASE];
     double mingap = io[IO_MINGAP];
     Py_ssize_t pos = (Py_ssize_t)io[IO_RINGPOS];
     double *sum = ring + 4 * spc; /* running sum of the ring buffer */
-    const double dphi_half = 0.5 * wd * h;
+    double dphi_half = 0.5 * wd * h;
     const double inv_spc = 1.0 / (double)spc;
     const double kick = io[IO_NOISE_V];
     uint64_t rng[4];
@@ -263,7 +477,7 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
 
     /* drive reference by rotation: cos/sin once per call, then exact-angle rotations by
      * omega h / 2, renormalised every step (no trigonometric calls in the loop) */
-    const double cr = cos(dphi_half), sr = sin(dphi_half);
+    double cr = cos(dphi_half), sr = sin(dphi_half);
     double c0 = cos(phase), s0 = sin(phase);
     /* electrode weights at the step's start, middle and end phase; the end's are the next
      * step's start (each computed once per step) */
@@ -382,6 +596,14 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
                 io[IO_ACC + i] += sum[i] * inv_spc;
             io[IO_COUNT] += 1.0;
         }
+        if (ctl != NULL) {
+            /* what the loops applied over this step, for the output sample */
+            ctl[C_OUT] += ctl[C_R] * h;
+            ctl[C_OUT + 1] += ctl[C_R + 1] * h;
+            ctl[C_OUT + 2] += ctl[C_VAC] * h;
+            ctl[C_OUT + 3] += wd * h;
+            ctl[C_OUT_T] += h;
+        }
         if (mi < nmarks && (double)(k + 1) == marks[mi]) {
             double *row = snaps + SNAP_COLS * mi;
             for (int i = 0; i < 4; ++i) {
@@ -393,7 +615,41 @@ static int run_steps(double *x, double *io, const double *p, const double *el, P
             row[9] = mingap;
             io[IO_COUNT] = 0.0;
             mingap = INFINITY;
+            if (ctl != NULL) {
+                for (int i = 0; i < 5; ++i) {
+                    row[SNAP_OUT + i] = ctl[C_OUT + i];
+                    ctl[C_OUT + i] = 0.0;
+                }
+                row[SNAP_LOCK] = ctl[C_LOCKED];
+                row[SNAP_SAT] = ctl[C_SAT];
+            } else {
+                for (int i = SNAP_OUT; i < SNAP_COLS; ++i)
+                    row[i] = 0.0;
+            }
             ++mi;
+        }
+        if (loops) {
+            /* the control interval: envelopes a = 2 <A (cos - i sin)>, b likewise; whole drive
+             * cycles, so the carrier cancels */
+            ctl[C_ACC] += 2.0 * x[0] * c1 * h;
+            ctl[C_ACC + 1] -= 2.0 * x[0] * s1 * h;
+            ctl[C_ACC + 2] += 2.0 * x[2] * c1 * h;
+            ctl[C_ACC + 3] -= 2.0 * x[2] * s1 * h;
+            ctl[C_ACC_T] += h;
+            ctl[C_TICK_POS] += 1.0;
+            if (ctl[C_TICK_POS] >= ctl[C_TICK_STEPS]) {
+                ctl[C_TICK_POS] = 0.0;
+                ctrl_update(ctl, el, ne, t + h);
+                ctrl_forced_blocks(ctl, mats_in, mats);
+                if (ctl[C_DRIVE_ON] != 0.0) {
+                    wd = ctl[C_WD];
+                    dphi_half = 0.5 * wd * h;
+                    cr = cos(dphi_half);
+                    sr = sin(dphi_half);
+                }
+                /* the next step starts with the new voltages */
+                electrode_weights(el, ne, c0, s0, p, w0);
+            }
         }
         if (raw) {
             double *r = raw + 5 * k;
@@ -453,13 +709,18 @@ enum { ENV_K = 6, ENV_K_MAX = 24 };  /* quadrature nodes per drive cycle: defaul
  * flag, then the demodulator's running integral of (a, b) since the last sample [m s] (4),
  * its span [s] and the smallest gap since the last sample [m] */
 enum { S_AR = 0, S_AI, S_BR, S_BI, S_A0, S_B0, S_K1, S_K1OK = S_K1 + 4, S_ACC, S_SPAN = S_ACC + 4, S_GMIN,
-       S_NOISE, S_RNG, S_K = S_RNG + 4, S_N };
+       S_NOISE, S_RNG, S_K = S_RNG + 4, S_PHASE, S_N };
 /* S_NOISE: thermomechanical noise density of each envelope component [m/sqrt(s)] (0: off);
  * S_RNG: the xoshiro256** state (uint64 bit patterns); S_K: quadrature nodes per cycle
  * (ENV_K .. ENV_K_MAX; 0 = ENV_K), more where the electrode gap nonlinearity is strong */
+/* S_PHASE: the drive phase phi [rad] in [0, 2 pi) at the state's time (it advances by the
+ * controller's drive frequency C_WD) */
 /* per-sample output row: the integral of a and b over the sample's interval [m s] (4), the
- * interval's length [s], the smallest gap in it [m], the state at the sample time (6) */
-enum { R_INT = 0, R_SPAN = 4, R_GMIN, R_STATE, R_N = R_STATE + 6 };
+ * interval's length [s], the smallest gap in it [m], the state at the sample time (6), the
+ * drive phase there [rad], then the controller's integrals over the interval as in a carrier
+ * snapshot (SNAP_OUT..: r (2) [rad], V_ac [V s], wd [rad], their span [s]), lock flag, saturation */
+enum { R_INT = 0, R_SPAN = 4, R_GMIN, R_STATE, R_PHASE = R_STATE + 6, R_OUT, R_OUT_T = R_OUT + 4, R_LOCK, R_SAT,
+       R_N };
 
 /* cos, sin of the K quadrature nodes phi_j = 2 pi j / K */
 static void env_nodes(double *cs, int K)
@@ -535,23 +796,34 @@ static inline double hermite_value(double th, double y0, double y1, double hk0, 
            (t3 - t2) * hk1;
 }
 
-static int env_steps(double *st, const double *p, const double *el, Py_ssize_t ne, double wd, double t0,
+/* the electrode weights at the K quadrature nodes (K x ne) */
+static void env_weights(const double *el, Py_ssize_t ne, const double *cs, int K, const double *p, double *wtab)
+{
+    for (int j = 0; j < K; ++j)
+        for (Py_ssize_t i = 0; i < ne; ++i)
+            wtab[j * ne + i] = electrode_weight(el + i * E_NCOL, cs[2 * j], cs[2 * j + 1], p);
+}
+
+static int env_steps(double *st, const double *p, const double *el_in, Py_ssize_t ne, double *ctl, double t0,
                      const double *hs, const double *rates, Py_ssize_t nsteps, const double *marks,
                      Py_ssize_t nmarks, double *rows, Py_ssize_t *done, Py_ssize_t *marks_done)
 {
     const int K = st[S_K] >= ENV_K && st[S_K] <= ENV_K_MAX ? (int)st[S_K] : ENV_K;
     double cs[2 * ENV_K_MAX], mean[2], g, m;
     double wtab[ENV_K_MAX * (ne > 0 ? ne : 1)];
+    double el[(ne > 0 ? ne : 1) * E_NCOL];
     int status = ST_OK;
     Py_ssize_t k, mi = 0;
     double t = t0;
     const double noise = st[S_NOISE], decay = p[P_C] / (2.0 * p[P_M0]);
+    const int loops = ctl[C_DRIVE_ON] != 0.0 || ctl[C_SENSE_ON] != 0.0;
+    double wd = ctl[C_WD], phase = st[S_PHASE];
     uint64_t rng[4];
     memcpy(rng, st + S_RNG, sizeof rng);
+    memcpy(el, el_in, sizeof(double) * (size_t)(ne * E_NCOL));
+    ctrl_apply(ctl, el, ne);
     env_nodes(cs, K);
-    for (int j = 0; j < K; ++j)
-        for (Py_ssize_t i = 0; i < ne; ++i)
-            wtab[j * ne + i] = electrode_weight(el + i * E_NCOL, cs[2 * j], cs[2 * j + 1], p);
+    env_weights(el, ne, cs, K, p, wtab);
     if (st[S_K1OK] == 0.0) {
         env_rhs(st, wd, rates[0], 0.0, p, el, ne, cs, K, wtab, st + S_K1, mean, NULL, NULL);
         st[S_K1OK] = 1.0;
@@ -599,6 +871,7 @@ static int env_steps(double *st, const double *p, const double *el, Py_ssize_t n
         /* samples inside this step: Hermite interpolation of the envelope (dense output) */
         const double t1 = t + h;
         double done_theta = 0.0, done_int[4] = {0.0, 0.0, 0.0, 0.0};
+        const double applied[4] = {ctl[C_R], ctl[C_R + 1], ctl[C_VAC], wd};
         while (mi < nmarks && marks[mi] <= t1 + 1e-6 * h) {
             double th = (marks[mi] - t) / h;
             if (th > 1.0)
@@ -620,10 +893,24 @@ static int env_steps(double *st, const double *p, const double *el, Py_ssize_t n
             st[S_GMIN] = g;
             row[R_STATE + 4] = st[S_A0];
             row[R_STATE + 5] = st[S_B0];
+            row[R_PHASE] = fmod(phase + wd * th * h, TWO_PI);
+            for (int i = 0; i < 4; ++i) {
+                row[R_OUT + i] = ctl[C_OUT + i] + applied[i] * (th - done_theta) * h;
+                ctl[C_OUT + i] = 0.0;
+            }
+            row[R_OUT_T] = ctl[C_OUT_T] + (th - done_theta) * h;
+            ctl[C_OUT_T] = 0.0;
+            row[R_LOCK] = ctl[C_LOCKED];
+            row[R_SAT] = ctl[C_SAT];
             ++mi;
         }
-        for (int i = 0; i < 4; ++i)
-            st[S_ACC + i] += 0.5 * h * (st[i] + y1[i]) + h * h / 12.0 * (k1[i] - k1n[i]) - done_int[i];
+        double step_int[4];
+        for (int i = 0; i < 4; ++i) {
+            step_int[i] = 0.5 * h * (st[i] + y1[i]) + h * h / 12.0 * (k1[i] - k1n[i]);
+            st[S_ACC + i] += step_int[i] - done_int[i];
+            ctl[C_OUT + i] += applied[i] * (1.0 - done_theta) * h;
+        }
+        ctl[C_OUT_T] += (1.0 - done_theta) * h;
         st[S_SPAN] += (1.0 - done_theta) * h;
         if (done_theta == 1.0)
             st[S_GMIN] = INFINITY;
@@ -633,6 +920,20 @@ static int env_steps(double *st, const double *p, const double *el, Py_ssize_t n
         memcpy(st, y1, sizeof y1);
         memcpy(st + S_K1, k1n, sizeof k1n);
         t = t1;
+        phase = fmod(phase + wd * h, TWO_PI);
+        if (loops) {
+            for (int i = 0; i < 4; ++i)
+                ctl[C_ACC + i] += step_int[i];
+            ctl[C_ACC_T] += h;
+            if (t1 >= ctl[C_T_NEXT] - 1e-6 * ctl[C_TICK_S]) {
+                /* a control update (the caller puts every update time on a step end) */
+                ctrl_update(ctl, el, ne, t1);
+                ctl[C_T_NEXT] += ctl[C_TICK_S];
+                wd = ctl[C_WD];
+                env_weights(el, ne, cs, K, p, wtab);
+                env_rhs(st, wd, om1, omd, p, el, ne, cs, K, wtab, st + S_K1, mean, NULL, NULL);
+            }
+        }
         if (m < 0.0) {
             status = ST_PULL_IN;
             ++k;
@@ -642,29 +943,32 @@ static int env_steps(double *st, const double *p, const double *el, Py_ssize_t n
     *done = k;
     *marks_done = mi;
     memcpy(st + S_RNG, rng, sizeof rng);
+    st[S_PHASE] = phase;
     return status;
 }
 
 PyDoc_STRVAR(envelope_run_doc,
-"envelope_run(state, params, electrodes, drive_omega, t0, hs, rates, marks, rows)\n"
+"envelope_run(state, params, electrodes, ctrl, t0, hs, rates, marks, rows)\n"
 "    -> (status, steps_done, marks_done)\n\n"
 "Advance one ring's averaged (envelope) model from time t0 [s] by len(hs) RK4 steps of the\n"
 "given lengths [s]; rates holds the input rate at the start, middle and end of every step\n"
 "(2 len(hs) + 1 values, rad/s). For every sample time in marks (increasing, within the\n"
 "steps) a row of rows (len(marks), 12) receives the envelope integral since the previous\n"
-"sample, its span, the smallest gap and the state at the sample time.");
+"sample, its span, the smallest gap, the state and drive phase at the sample time and the\n"
+"controller's outputs over the interval. ctrl (enum C_*) holds the drive frequency and the\n"
+"loops (which run at C_T_NEXT + k C_TICK_S; those times must be step ends).");
 
 static PyObject *py_envelope_run(PyObject *self, PyObject *args)
 {
-    PyObject *o_st, *o_p, *o_el, *o_hs, *o_rates, *o_marks, *o_rows;
-    double wd, t0;
-    Py_buffer b[7];
+    PyObject *o_st, *o_p, *o_el, *o_ctl, *o_hs, *o_rates, *o_marks, *o_rows;
+    double t0;
+    Py_buffer b[8];
     int nb = 0, status = 0;
     Py_ssize_t done = 0, mdone = 0;
     PyObject *result = NULL;
     (void)self;
 
-    if (!PyArg_ParseTuple(args, "OOOddOOOO", &o_st, &o_p, &o_el, &wd, &t0, &o_hs, &o_rates, &o_marks, &o_rows))
+    if (!PyArg_ParseTuple(args, "OOOOdOOOO", &o_st, &o_p, &o_el, &o_ctl, &t0, &o_hs, &o_rates, &o_marks, &o_rows))
         return NULL;
     if (get_f64(o_st, &b[nb], 1, "state") < 0) goto cleanup;
     ++nb;
@@ -680,10 +984,13 @@ static PyObject *py_envelope_run(PyObject *self, PyObject *args)
     ++nb;
     if (get_f64(o_rows, &b[nb], 1, "rows") < 0) goto cleanup;
     ++nb;
+    if (get_f64(o_ctl, &b[nb], 1, "ctrl") < 0) goto cleanup;
+    ++nb;
     {
         const Py_ssize_t nsteps = b[3].len / 8, nmarks = b[5].len / 8;
         if (b[0].len != S_N * 8 || b[1].len != P_NPARAM * 8 || b[2].len % (E_NCOL * 8) != 0 ||
-            b[4].len != (2 * nsteps + 1) * 8 || b[6].len < nmarks * R_N * 8 || !(wd > 0.0) || !isfinite(t0)) {
+            b[4].len != (2 * nsteps + 1) * 8 || b[6].len < nmarks * R_N * 8 || b[7].len != C_N * 8 ||
+            b[2].len > 64 * E_NCOL * 8 || !ctrl_ok((const double *)b[7].buf, 0) || !isfinite(t0)) {
             PyErr_SetString(PyExc_ValueError, "ringkernel.envelope_run: buffer sizes do not match the layout");
             goto cleanup;
         }
@@ -702,7 +1009,8 @@ static PyObject *py_envelope_run(PyObject *self, PyObject *args)
         }
         const Py_ssize_t ne = b[2].len / (E_NCOL * 8);
         Py_BEGIN_ALLOW_THREADS
-        status = env_steps((double *)b[0].buf, (const double *)b[1].buf, (const double *)b[2].buf, ne, wd, t0,
+        status = env_steps((double *)b[0].buf, (const double *)b[1].buf, (const double *)b[2].buf, ne,
+                           (double *)b[7].buf, t0,
                            hs, (const double *)b[4].buf, nsteps, marks, nmarks, (double *)b[6].buf, &done,
                            &mdone);
         Py_END_ALLOW_THREADS
@@ -933,15 +1241,16 @@ PyDoc_STRVAR(run_doc,
 static PyObject *py_run(PyObject *self, PyObject *args)
 {
     PyObject *o_state, *o_io, *o_p, *o_el, *o_m, *o_ring, *o_raw, *o_marks = Py_None, *o_snaps = Py_None;
+    PyObject *o_ctl = Py_None;
     Py_ssize_t nsteps, done = 0;
-    Py_buffer b[9];
-    int i_raw = -1, i_marks = -1, i_snaps = -1;
+    Py_buffer b[10];
+    int i_raw = -1, i_marks = -1, i_snaps = -1, i_ctl = -1;
     int nb = 0, status = 0;
     PyObject *result = NULL;
     (void)self;
 
-    if (!PyArg_ParseTuple(args, "OOOOOOOn|OO", &o_state, &o_io, &o_p, &o_el, &o_m, &o_ring, &o_raw,
-                          &nsteps, &o_marks, &o_snaps))
+    if (!PyArg_ParseTuple(args, "OOOOOOOn|OOO", &o_state, &o_io, &o_p, &o_el, &o_m, &o_ring, &o_raw,
+                          &nsteps, &o_marks, &o_snaps, &o_ctl))
         return NULL;
     if (get_f64(o_state, &b[nb], 1, "state") < 0) goto cleanup;
     ++nb;
@@ -969,10 +1278,15 @@ static PyObject *py_run(PyObject *self, PyObject *args)
         if (get_f64(o_snaps, &b[nb], 1, "snaps") < 0) goto cleanup;
         i_snaps = nb++;
     }
+    if (o_ctl != Py_None) {
+        if (get_f64(o_ctl, &b[nb], 1, "ctrl") < 0) goto cleanup;
+        i_ctl = nb++;
+    }
     if (b[0].len != 4 * 8 || b[1].len != IO_N * 8 || b[2].len != P_NPARAM * 8 ||
         b[3].len % (E_NCOL * 8) != 0 || b[4].len != MATS_LEN * 8 || b[5].len % (4 * 8) != 0 ||
         b[5].len < 8 * 8 || nsteps < 0 || (i_raw >= 0 && b[i_raw].len < nsteps * 5 * 8) ||
-        (i_marks >= 0 && b[i_snaps].len < (b[i_marks].len / 8) * SNAP_COLS * 8)) {
+        (i_marks >= 0 && b[i_snaps].len < (b[i_marks].len / 8) * SNAP_COLS * 8) ||
+        (i_ctl >= 0 && (b[i_ctl].len != C_N * 8 || b[3].len > 64 * E_NCOL * 8))) {
         PyErr_SetString(PyExc_ValueError, "ringkernel.run: buffer sizes do not match the layout");
         goto cleanup;
     }
@@ -982,6 +1296,11 @@ static PyObject *py_run(PyObject *self, PyObject *args)
         double *raw = i_raw >= 0 ? (double *)b[i_raw].buf : NULL;
         const double *marks = i_marks >= 0 ? (const double *)b[i_marks].buf : NULL;
         double *snaps = i_snaps >= 0 ? (double *)b[i_snaps].buf : NULL;
+        double *ctl = i_ctl >= 0 ? (double *)b[i_ctl].buf : NULL;
+        if (ctl != NULL && !ctrl_ok(ctl, 1)) {
+            PyErr_SetString(PyExc_ValueError, "ringkernel.run: controller buffer not configured");
+            goto cleanup;
+        }
         const Py_ssize_t nmarks = i_marks >= 0 ? b[i_marks].len / 8 : 0;
         for (Py_ssize_t j = 0; j < nmarks; ++j) {
             if (!(marks[j] >= 1.0 && marks[j] <= (double)nsteps && (j == 0 || marks[j] > marks[j - 1]))) {
@@ -997,7 +1316,7 @@ static PyObject *py_run(PyObject *self, PyObject *args)
         Py_BEGIN_ALLOW_THREADS
         status = run_steps((double *)b[0].buf, (double *)b[1].buf, (const double *)b[2].buf,
                            (const double *)b[3].buf, ne, (const double *)b[4].buf,
-                           (double *)b[5].buf, spc, raw, nsteps, marks, nmarks, snaps, &done);
+                           (double *)b[5].buf, spc, raw, nsteps, marks, nmarks, snaps, &done, ctl);
         Py_END_ALLOW_THREADS
     }
     result = Py_BuildValue("in", status, done);
@@ -1029,7 +1348,8 @@ PyMODINIT_FUNC PyInit__ringkernel(void)
     if (PyModule_AddIntConstant(m, "NPARAM", P_NPARAM) < 0 || PyModule_AddIntConstant(m, "ECOLS", E_NCOL) < 0 ||
         PyModule_AddIntConstant(m, "NIO", IO_N) < 0 || PyModule_AddIntConstant(m, "ENV_NSTATE", S_N) < 0 ||
         PyModule_AddIntConstant(m, "ENV_NROW", R_N) < 0 || PyModule_AddIntConstant(m, "ENV_K", ENV_K) < 0 ||
-        PyModule_AddIntConstant(m, "ENV_K_MAX", ENV_K_MAX) < 0) {
+        PyModule_AddIntConstant(m, "ENV_K_MAX", ENV_K_MAX) < 0 || PyModule_AddIntConstant(m, "NCTRL", C_N) < 0 ||
+        PyModule_AddIntConstant(m, "SNAP_COLS", SNAP_COLS) < 0) {
         Py_DECREF(m);
         return NULL;
     }

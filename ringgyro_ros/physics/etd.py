@@ -41,7 +41,7 @@ def _phi_functions(a: np.ndarray):
     return ex[:n, :n], ex[:n, n:2 * n], ex[:n, 2 * n:3 * n], ex[:n, 3 * n:]
 
 
-MATS_LEN = 7 * 16 + 3 * 8
+MATS_LEN = 7 * 16 + 3 * 8 + 2 * 3 * 8
 
 
 def _forced_response(ly: np.ndarray, by: np.ndarray, omega: float, dt: float) -> np.ndarray:
@@ -58,9 +58,11 @@ def _forced_response(ly: np.ndarray, by: np.ndarray, omega: float, dt: float) ->
 
 
 def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float, force=None,
-                 drive_omega_rad_s: float = 0.0) -> np.ndarray:
+                 drive_omega_rad_s: float = 0.0, forcer: bool = False) -> np.ndarray:
     """The kernel's matrix buffer, shape (MATS_LEN,): L, E, E2, Q, F1, F2, F3 (4x4 each),
-    then B, P, P2 (4x2 each).
+    then B, P, P2 (4x2 each) of the drive, then the same three blocks for the unit force
+    phasors (0, 0, 0, 1) and (0, 0, 0, i) on B (``forcer``; zeros otherwise), from which the
+    kernel composes the forcer's force.
 
     Parameters
     ----------
@@ -85,9 +87,17 @@ def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float, force=None
     def back(m):
         return sinv @ m @ s
 
+    def blocks(f):
+        bm = np.stack([f.real, -f.imag], axis=1)   # Re(F e^{i phi}) = Re F cos - Im F sin
+        by = s @ bm
+        return [bm.ravel(), (sinv @ _forced_response(ly, by, drive_omega_rad_s, step_s)).ravel(),
+                (sinv @ _forced_response(ly, by, drive_omega_rad_s, 0.5 * step_s)).ravel()]
+
     force = np.zeros(4, dtype=complex) if force is None else np.asarray(force, dtype=complex)
-    bmat = np.stack([force.real, -force.imag], axis=1)   # Re(F e^{i phi}) = Re F cos - Im F sin
-    by = s @ bmat
+    if forcer:
+        unit = [*blocks(np.array([0, 0, 0, 1], dtype=complex)), *blocks(np.array([0, 0, 0, 1j]))]
+    else:
+        unit = [np.zeros(8)] * 6
     mats = np.concatenate([
         np.stack([
             lmat,
@@ -98,9 +108,8 @@ def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float, force=None
             back(step_s * (p2 - 2.0 * p3)),
             back(step_s * (4.0 * p3 - p2)),
         ]).ravel(),
-        bmat.ravel(),
-        (sinv @ _forced_response(ly, by, drive_omega_rad_s, step_s)).ravel(),
-        (sinv @ _forced_response(ly, by, drive_omega_rad_s, 0.5 * step_s)).ravel(),
+        *blocks(force),
+        *unit,
     ])
     return np.ascontiguousarray(mats)
 
@@ -108,7 +117,7 @@ def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float, force=None
 def unpack(mats: np.ndarray):
     """(L, E, E2, Q, F1, F2, F3, B, P, P2) views of a matrix buffer."""
     square = mats[:7 * 16].reshape(7, 4, 4)
-    blocks = mats[7 * 16:].reshape(3, 4, 2)
+    blocks = mats[7 * 16:7 * 16 + 24].reshape(3, 4, 2)
     return (*square, *blocks)
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from .. import kernel
 from ..errors import ConfigError
-from . import etd, linear, noise
+from . import etd, linear, loops, noise
 from .model import (
     Electrode,
     ModalCoefficients,
@@ -284,11 +284,24 @@ class SensorConfig:
     imperfections: Imperfections = Imperfections()
     temperature: Temperature = Temperature()
     output: OutputConfig = OutputConfig()
+    loops: loops.LoopConfig = loops.LoopConfig()
 
     def validate(self) -> None:
         """Check the whole configuration, including the pull-in limit; raise ConfigError."""
         self.ring.validate()
         self.electrodes.validate()
+        self.loops.validate()
+        if self.loops.any_on:
+            if self.ring.formulation == 'paper':
+                msg = ('drive.mode pll_agc and sense.mode force_rebalance need model.formulation consistent '
+                       '(the paper\'s force Vac^2 cos has no linear forcer)')
+                raise ConfigError(msg)
+            if self.loops.sense_on and self.electrodes.layout != 'push_pull':
+                msg = 'sense.mode force_rebalance needs electrodes.layout push_pull (its 45/225 deg forcers)'
+                raise ConfigError(msg)
+            if self.loops.drive_on and self.electrodes.layout == 'custom':
+                msg = 'drive.mode pll_agc needs electrodes.layout push_pull or drive_only (known drive electrodes)'
+                raise ConfigError(msg)
         self.noise.validate()
         self.imperfections.validate()
         self.temperature.validate()
@@ -321,6 +334,9 @@ class SensorConfig:
             msg = f'sense.range_rad_s must be > 0, got {self.range_rad_s!r}'
             raise ConfigError(msg)
         margin = self.pull_in_margin()
+        if margin > 0.0 and self.loops.drive_on:
+            margin = dataclasses.replace(self, electrodes=dataclasses.replace(
+                self.electrodes, v_ac_v=max(self.electrodes.v_ac_v, self.loops.v_ac_max_v))).pull_in_margin()
         if margin <= 0.0:
             msg = (f'electrode voltages beyond pull-in for gap {self.electrodes.gap_m:.3g} m: the electrostatic '
                    f'softening exceeds the ring stiffness (margin {margin:.3g}; '
@@ -390,6 +406,9 @@ class RingSample:
     min_gap_m: float
     status: int
     status_message: str
+    quadrature_rate_rad_s: float = 0.0
+    drive_v_ac_v: float = 0.0
+    drive_locked: bool = False
 
 
 @dataclasses.dataclass
@@ -420,8 +439,11 @@ class SampleBlock:
     min_gap_m: np.ndarray
     status: np.ndarray             # int, STATUS_*
     kind: np.ndarray               # int, MSG_*
-    drive_frequency_hz: float
+    drive_frequency_hz: np.ndarray  # mean over the interval [Hz]
     messages: dict                 # MSG_* -> message text (drive-off: a format with {amp})
+    quadrature_rate_rad_s: np.ndarray = None   # quadrature, rate-equivalent [rad/s]
+    drive_v_ac_v: np.ndarray = None            # mean AC drive amplitude [V]
+    drive_locked: np.ndarray = None            # bool: the drive loop is locked (open loop: True)
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -437,12 +459,13 @@ class SampleBlock:
             out.append(RingSample(
                 self.axis, x0, x1, x2, x3, float(self.drive_amplitude_m[i]), float(self.drive_phase_rad[i]),
                 float(self.sense_in_phase_m[i]), float(self.sense_quadrature_m[i]),
-                float(self.true_rate_rad_s[i]), float(self.estimated_rate_rad_s[i]), self.drive_frequency_hz,
-                float(self.min_gap_m[i]), int(self.status[i]), message))
+                float(self.true_rate_rad_s[i]), float(self.estimated_rate_rad_s[i]),
+                float(self.drive_frequency_hz[i]), float(self.min_gap_m[i]), int(self.status[i]), message,
+                float(self.quadrature_rate_rad_s[i]), float(self.drive_v_ac_v[i]), bool(self.drive_locked[i])))
         return out
 
 
-MSG_NONE, MSG_NO_STEP, MSG_SETTLING, MSG_DRIVE_OFF, MSG_SATURATED, MSG_STOPPED = range(6)
+MSG_NONE, MSG_NO_STEP, MSG_SETTLING, MSG_DRIVE_OFF, MSG_SATURATED, MSG_STOPPED, MSG_UNLOCKED, MSG_FORCER = range(8)
 
 
 class _Channel:
@@ -479,6 +502,10 @@ class _Channel:
         self.status = STATUS_OK
         self.status_message = ''
         self.settled_after_s = 0.0
+        self.ctrl = None
+        """The closed loops' buffer (:func:`.kernel.controller`; docs/model.md section 11)."""
+        self.loop_gains = {}
+        """Designed (kp, ki) per loop ('pll', 'agc', 'ftr'), as :func:`.loops.design_pi` gives them."""
 
     def _configure_output(self) -> None:
         """The per-sample processes, which depend on the output rate: electronics noise (retimed on
@@ -497,6 +524,12 @@ class _Channel:
 
     def _configure_point(self, electrodes: ElectrodeConfig, drive_frequency_hz: float) -> None:
         n = self.config.ring.mode_number
+        lc = self.config.loops
+        self.pll_start_hz = drive_frequency_hz if lc.drive_on else 0.0
+        if lc.drive_on:
+            # the PLL runs at resonance; the AGC holds the set point with V0 (drive.v_ac when the set point is 0)
+            drive_frequency_hz = 0.0
+            electrodes, self.amplitude_set_m = self._agc_voltage(electrodes, lc.amplitude_m)
         self.electrode_config = electrodes
         self.electrodes = merge_equivalent_electrodes(
             electrode_array(electrodes.electrodes(n), n, electrodes.min_gap_fraction))
@@ -509,11 +542,136 @@ class _Channel:
         self.gain, self.r0 = linear.rate_transfer(self.design_coeffs, self.electrodes, design.drive_omega_rad_s,
                                                   design)
         self._gain_conj, self._inv_gain2 = self.gain.conjugate(), 1.0 / abs(self.gain) ** 2
+        if not lc.drive_on:
+            self.amplitude_set_m = self.point.drive_amplitude_m
+
+    def _agc_voltage(self, electrodes: ElectrodeConfig, amplitude_m: float):
+        """(electrodes with the V_ac that holds ``amplitude_m`` at resonance, the set point [m]);
+        amplitude 0: drive.v_ac's own amplitude. Harmonic balance, by secant-free rescaling (the
+        amplitude is nearly proportional to V_ac)."""
+        n = self.config.ring.mode_number
+
+        def amplitude(e):
+            table = merge_equivalent_electrodes(electrode_array(e.electrodes(n), n, e.min_gap_fraction))
+            return linear.operating_point(self.coeffs, table, None).drive_amplitude_m
+
+        if amplitude_m <= 0.0:
+            return electrodes, amplitude(electrodes)
+        v = electrodes.v_ac_v if electrodes.v_ac_v > 0.0 else 0.1
+        for _ in range(6):
+            v *= amplitude_m / amplitude(dataclasses.replace(electrodes, v_ac_v=v))
+        if v > self.config.loops.v_ac_max_v:
+            msg = (f'drive.amplitude_m = {amplitude_m:.4g} m needs V_ac = {v:.4g} V, beyond '
+                   f'drive.v_ac_max_v = {self.config.loops.v_ac_max_v:g} V')
+            raise ConfigError(msg)
+        return dataclasses.replace(electrodes, v_ac_v=v), amplitude_m
+
+    def _setup_loops(self, omega_rad_s: float, phasor_a, restart: bool) -> None:
+        """Fill the controller buffer from the design at the current operating point. ``restart``:
+        start the loops' state at this point (drive phasor ``phasor_a`` [m], rate ``omega_rad_s``);
+        otherwise keep it and re-reference the integrators so that the outputs do not jump."""
+        lc = self.config.loops
+        C = kernel.CTRL
+        wd_point = self.drive_omega_rad_s
+        if self.ctrl is None:
+            self.ctrl = kernel.controller(wd_point)
+            restart = True
+        c = self.ctrl
+        cycles = loops.ticks_per_interval(wd_point)
+        interval = cycles * 2.0 * math.pi / wd_point
+        lam = self.design_coeffs.c / (2.0 * self.design_coeffs.m0)
+        self.decay_rate_per_s = lam
+        c[C['DRIVE_ON']] = float(lc.drive_on)
+        c[C['SENSE_ON']] = float(lc.sense_on)
+        c[C['TICK_S']] = interval
+        c[C['TICK_STEPS']] = cycles * self.config.steps_per_cycle
+        n_rows = len(self.electrodes)
+        drive_rows = np.abs(self.electrodes[:, 0]) > 0.5 if n_rows else np.zeros(0, bool)
+        forcer_rows = self.electrodes[:, 1] > 0.5 if n_rows else np.zeros(0, bool)
+        c[C['DRIVE_MASK']] = float(sum(1 << i for i in np.flatnonzero(drive_rows)))
+        c[C['FORCER_MASK']] = float(sum(1 << i for i in np.flatnonzero(forcer_rows))) if lc.sense_on else 0.0
+        v_ac = self.electrode_config.v_ac_v
+        c[C['V0']] = c[C['VAC_REF']] = v_ac
+        c[C['VAC_MAX']] = lc.v_ac_max_v
+        c[C['A_SET']] = self.amplitude_set_m
+        force = linear.drive_force_phasor(self.coeffs, self.electrodes)[0]
+        c[C['FC']], c[C['FS']] = (force.real / abs(force), force.imag / abs(force)) if abs(force) > 0 else (1.0, 0.0)
+        m0, g1 = self.design_coeffs.m0, self.design_coeffs.g1
+        c[C['KC']] = g1 / (2.0 * m0)
+        c[C['G1M']] = g1 / m0
+        e = self.electrodes[forcer_rows] if n_rows else self.electrodes
+        kf = float(np.sum(2.0 * e[:, 4] * e[:, 5] * e[:, 1] / e[:, 2] ** 2)) / m0 if len(e) else 0.0
+        c[C['KF']] = kf if lc.sense_on else 1.0
+        c[C['UMAX']] = lc.forcer_v_max_v
+        c[C['WRANGE']] = loops.PLL_RANGE_FRACTION * wd_point
+        c[C['LOCK_PHASE']] = loops.LOCK_PHASE_RAD
+        c[C['LOCK_AMP']] = loops.LOCK_AMPLITUDE_FRACTION
+        c[C['LOCK_HOLD_S']] = loops.LOCK_HOLD_S
+        self.loop_gains = {}
+        if lc.drive_on:
+            kp, ki = loops.design_pi(lc.pll_bandwidth_hz, lam, interval)
+            c[C['PLL_KP']], c[C['PLL_KI']] = kp, ki
+            kp, ki = loops.design_pi(lc.agc_bandwidth_hz, lam, interval)
+            c[C['AGC_KP']], c[C['AGC_KI']] = kp / lam, ki / lam      # the AGC's plant gain is lam
+            self.loop_gains['pll'] = (c[C['PLL_KP']], c[C['PLL_KI']])
+            self.loop_gains['agc'] = (kp, ki)
+        if lc.sense_on:
+            c[C['FTR_KP']], c[C['FTR_KI']] = loops.design_pi(lc.bandwidth_hz, lam, interval)
+            self.loop_gains['ftr'] = (c[C['FTR_KP']], c[C['FTR_KI']])
+        if restart:
+            wd = 2.0 * math.pi * self.pll_start_hz if self.pll_start_hz > 0.0 else wd_point
+            c[C['WC']] = wd_point
+            c[C['WD']] = wd if lc.drive_on else wd_point
+            c[C['PLL_I']] = c[C['WD']] - wd_point
+            c[C['AGC_I']] = 1.0
+            c[C['VAC']] = v_ac
+            c[C['ACC']:C['ACC_T'] + 1] = 0.0
+            c[C['OUT']:C['OUT_T'] + 1] = 0.0
+            c[C['TICK_POS']] = 0.0
+            rate = complex(omega_rad_s, 0.0) if lc.sense_on else 0.0
+            c[C['FTR_I']], c[C['FTR_I'] + 1] = rate.real, rate.imag
+            c[C['R']], c[C['R'] + 1] = rate.real, rate.imag
+            u = 1j * c[C['WD']] * c[C['G1M']] * rate * complex(phasor_a) / c[C['KF']]
+            c[C['U']], c[C['U'] + 1] = u.real, u.imag
+            steady = abs(phasor_a) > 0.0 and self.pll_start_hz == 0.0
+            c[C['LOCKED']] = float(steady or not lc.drive_on)
+            c[C['LOCK_TIME']] = 0.0
+            c[C['T_LOCKED']] = 0.0 if steady or not lc.drive_on else -1.0
+            c[C['SAT']] = 0.0
+        else:
+            # bumpless: the integrators take up the change of centre and of V0
+            c[C['WC']] = wd_point
+            if lc.drive_on:
+                c[C['PLL_I']] = c[C['WD']] - wd_point
+                c[C['AGC_I']] = c[C['VAC']] / v_ac
+            else:
+                c[C['WD']] = wd_point
+                c[C['VAC']] = v_ac
+
+    def forcer_table(self) -> np.ndarray:
+        """The electrode table with the loops' present outputs applied (for steady states)."""
+        table = self.electrodes.copy()
+        if self.ctrl is None or not self.config.loops.sense_on:
+            return table
+        C = kernel.CTRL
+        u = complex(self.ctrl[C['U']], self.ctrl[C['U'] + 1])
+        rows = self.electrodes[:, 1] > 0.5
+        table[rows, 6] = abs(u)
+        table[rows, 7] = u.real / abs(u) if abs(u) > 0 else 1.0
+        table[rows, 8] = u.imag / abs(u) if abs(u) > 0 else 0.0
+        return table
 
     def _start_state(self, omega_initial_rad_s: float):
-        """Static offset and complex amplitudes to start from, and when the start has settled."""
+        """Static offset and complex amplitudes to start from, and when the start has settled; sets
+        up the loops' state for that start (with force-to-rebalance, the start includes the forcer's
+        steady force)."""
+        _, phasor, _ = self._steady_start(omega_initial_rad_s, self.electrodes)
+        self._setup_loops(omega_initial_rad_s, phasor[0], restart=True)
+        return self._steady_start(omega_initial_rad_s, self.forcer_table())
+
+    def _steady_start(self, omega_initial_rad_s: float, table: np.ndarray):
         if self.config.start_steady_state:
-            q_static, phasor = linear.steady_state(self.coeffs, self.electrodes, omega_initial_rad_s,
+            q_static, phasor = linear.steady_state(self.coeffs, table, omega_initial_rad_s,
                                                    self.drive_omega_rad_s, self.point)
             # the harmonic-balance start is close only while the amplitude-dependent
             # (Duffing) frequency shift is small against the half-power bandwidth
@@ -523,8 +681,12 @@ class _Channel:
 
     @property
     def settle_time_s(self) -> float:
-        """Time for a transient to decay by 10^-SETTLE_DECADES [s]."""
-        return SETTLE_DECADES * math.log(10.0) / (self.zeta_eff * self.omega0_rad_s)
+        """Time for a transient to decay by 10^-SETTLE_DECADES [s]: at the envelope's decay rate, or
+        with closed loops at the slowest loop's (a drive left open keeps the decay rate)."""
+        rates = [kp for kp, _ in self.loop_gains.values()]
+        if not self.config.loops.drive_on or not rates:
+            rates.append(self.zeta_eff * self.omega0_rad_s)
+        return SETTLE_DECADES * math.log(10.0) / min(rates)
 
     def angle_random_walk(self) -> tuple:
         """(thermomechanical, pickoff) angle random walk of this ring from the configured noise,
@@ -562,7 +724,7 @@ class _Channel:
             self.status_message = f'{self.axis} ring: non-finite state at t = {self.time_s:.6f} s; ring stopped'
 
     def demodulate(self, a, b, valid, x, min_gap, t_s, true_rate_rad_s, before_stop=None,
-                   span_s=None) -> SampleBlock:
+                   span_s=None, loop_rows=None) -> SampleBlock:
         """Samples from the mean complex envelopes over each output interval.
 
         Parameters
@@ -579,6 +741,10 @@ class _Channel:
         span_s : ndarray, shape (n,), optional
             Length of each interval [s]: the pickoff noise (if on) is added to a and b with
             s_x / sqrt(span) per component.
+        loop_rows : ndarray, shape (n, 7), optional
+            The controller's outputs over each interval, as the kernels write them: integrals of
+            the rebalance command (rate, quadrature) [rad], of V_ac [V s] and of the drive
+            frequency [rad], their span [s], the lock flag and the saturation bits.
 
         The estimate is Re((b/a - r0) conj(G)) / |G|^2 (module docstring); the status is,
         in this order: stopped, settling (transient), settling (drive off its operating
@@ -596,7 +762,30 @@ class _Channel:
         amp = np.abs(a)
         good = valid & (amp > 0.0)
         a_safe = np.where(good, a, 1.0)
-        est = np.where(good, ((b / a_safe - self.r0) * self._gain_conj).real * self._inv_gain2, 0.0)
+        lc = self.config.loops
+        if loop_rows is not None and len(loop_rows):
+            span = loop_rows[:, 4]
+            has = span > 0.0
+            inv = 1.0 / np.where(has, span, 1.0)
+            command = np.where(has, (loop_rows[:, 0] + 1j * loop_rows[:, 1]) * inv, 0.0)
+            v_ac = np.where(has, loop_rows[:, 2] * inv, self.electrode_config.v_ac_v)
+            drive_hz = np.where(has, loop_rows[:, 3] * inv, self.drive_omega_rad_s) / (2.0 * math.pi)
+            locked = loop_rows[:, 5] != 0.0
+            forcer_limit = (loop_rows[:, 6].astype(np.int64) & kernel.SAT_FORCER) != 0
+        else:
+            command = np.zeros(n, dtype=complex)
+            v_ac = np.full(n, self.electrode_config.v_ac_v)
+            drive_hz = np.full(n, self.drive_omega_rad_s / (2.0 * math.pi))
+            locked = np.ones(n, dtype=bool)
+            forcer_limit = np.zeros(n, dtype=bool)
+        if lc.sense_on:
+            # force-to-rebalance: the rate is the rebalance command (the forcer's force over the
+            # Coriolis force per rad/s, w g1 |a| / m0: docs/model.md section 11)
+            complex_est = np.where(good, command, 0.0)
+        else:
+            complex_est = np.where(good, (b / a_safe - self.r0) * self._gain_conj * self._inv_gain2, 0.0)
+        est = complex_est.real
+        quad_rate = complex_est.imag
         if self._electronics is not None and n:
             est = est + np.where(good, self._electronics.next(n), 0.0)   # bias instability, rate random walk
         if self._sf != 1.0 or self._bias != 0.0:
@@ -620,6 +809,11 @@ class _Channel:
         off = ~((ratio >= DRIVE_LOST_FRACTION) & (ratio <= 1.0 / DRIVE_LOST_FRACTION))
         status[off] = STATUS_SETTLING
         kind[off] = MSG_DRIVE_OFF
+        status[forcer_limit] = STATUS_SATURATED
+        kind[forcer_limit] = MSG_FORCER
+        unlocked = ~locked
+        status[unlocked] = STATUS_SETTLING
+        kind[unlocked] = MSG_UNLOCKED
         settling = t_s < self.settled_after_s
         status[settling] = STATUS_SETTLING
         kind[settling] = MSG_SETTLING
@@ -637,11 +831,14 @@ class _Channel:
                             f'{self.point.drive_amplitude_m:.3g} m (e.g. a Duffing jump); estimate not valid'),
             MSG_SATURATED: f'{self.axis} ring: rate beyond the {rng:.4g} rad/s range',
             MSG_STOPPED: self.status_message,
+            MSG_UNLOCKED: f'{self.axis} ring: drive loop not locked (acquiring)',
+            MSG_FORCER: (f'{self.axis} ring: rebalance forcer at its {lc.forcer_v_max_v:g} V limit; '
+                         'estimate not valid'),
         }
         return SampleBlock(self.axis, np.asarray(t_s, dtype=float), np.asarray(x, dtype=float), amp, phase,
                            in_phase, quadrature, np.asarray(true_rate_rad_s, dtype=float), est,
-                           np.asarray(min_gap, dtype=float), status, kind,
-                           self.drive_omega_rad_s / (2.0 * math.pi), messages)
+                           np.asarray(min_gap, dtype=float), status, kind, drive_hz, messages,
+                           np.where(good, quad_rate, 0.0), v_ac, locked)
 
 
 class RingChannel(_Channel):
@@ -680,6 +877,8 @@ class RingChannel(_Channel):
         phasor = linear.drive_force_phasor(self.coeffs, self.electrodes) / self.coeffs.m0
         self.force = np.array([0.0, phasor[0], 0.0, phasor[1]], dtype=complex)
         self._mats_cache.clear()
+        if self.ctrl is not None:
+            self._setup_loops(0.0, 0.0, restart=False)
 
     def _grid_matrices(self, key: int) -> np.ndarray:
         mats = self._mats_cache.get(key)
@@ -688,7 +887,7 @@ class RingChannel(_Channel):
                 self._mats_cache.clear()
             lin = linear.linear_model(self.coeffs, self.electrodes, key * OMEGA_GRID_RAD_S)
             mats = etd.etd_matrices(lin.state_matrix(), self.step_s, self.omega0_rad_s, self.force,
-                                    self.drive_omega_rad_s)
+                                    self.drive_omega_rad_s, self.config.loops.sense_on)
             self._mats_cache[key] = mats
         return mats
 
@@ -730,6 +929,10 @@ class RingChannel(_Channel):
         self._run(spc, 0.0)
         ks.io[kernel.IO_T] = 0.0
         ks.take_accumulated()
+        C = kernel.CTRL
+        self.ctrl[C['ACC']:C['ACC_T'] + 1] = 0.0       # the pre-roll is not a control interval
+        self.ctrl[C['OUT']:C['OUT_T'] + 1] = 0.0
+        self.ctrl[C['TICK_POS']] = 0.0
 
     def restart_at(self, t_s: float, omega_rad_s: float) -> None:
         """Restart a stopped ring on its steady orbit at time ``t_s`` [s]."""
@@ -747,7 +950,8 @@ class RingChannel(_Channel):
         ks.io[kernel.IO_OMEGA_DOT] = omega_dot
         mid_rate = float(ks.io[kernel.IO_OMEGA]) + 0.5 * omega_dot * nsteps * self.step_s
         mats = self._matrices(mid_rate)
-        status, done = kernel.run_trusted(ks, self.params, self.electrodes, mats, nsteps, raw, marks, snaps)
+        status, done = kernel.run_trusted(ks, self.params, self.electrodes, mats, nsteps, raw, marks, snaps,
+                                          self.ctrl)
         if status in (kernel.STATUS_PULL_IN, kernel.STATUS_NONFINITE):
             self._stop(STATUS_PULL_IN if status == kernel.STATUS_PULL_IN else STATUS_NONFINITE)
         return done
@@ -755,10 +959,10 @@ class RingChannel(_Channel):
     def _current_row(self) -> np.ndarray:
         """A snapshot row (as the kernel writes them) closing the interval at the current state."""
         acc, count, min_gap = self.kstate.take_accumulated()
-        return np.array([*acc, count, *self.kstate.x.tolist(), min_gap])
+        return np.array([*acc, count, *self.kstate.x.tolist(), min_gap, *_take_loop_outputs(self.ctrl)])
 
     def _block(self, rows: np.ndarray, sample_times, true_rates, before_stop) -> SampleBlock:
-        """Demodulate kernel snapshot rows (n, 10): sums, count, state, smallest gap."""
+        """Demodulate kernel snapshot rows (n, SNAP_COLS): sums, count, state, smallest gap, loops."""
         count = rows[:, 4]
         valid = count > 0.0
         mean = rows[:, 0:4] / np.where(valid, count, 1.0)[:, None]
@@ -766,7 +970,8 @@ class RingChannel(_Channel):
         b = 2.0 * (mean[:, 2] - 1j * mean[:, 3])
         min_gap = np.where(np.isfinite(rows[:, 9]) | valid, rows[:, 9], 0.0)
         return self.demodulate(a, b, valid, rows[:, 5:9], min_gap, np.asarray(sample_times, dtype=float),
-                               np.asarray(true_rates, dtype=float), before_stop, count * self.step_s)
+                               np.asarray(true_rates, dtype=float), before_stop, count * self.step_s,
+                               rows[:, kernel.SNAP_OUT:])
 
     def advance_marked(self, t_s: float, omega_rad_s: float, sample_times, true_rates, raw_sink=None,
                        rate_fn=None) -> SampleBlock:
@@ -778,7 +983,7 @@ class RingChannel(_Channel):
         ks = self.kstate
         t0 = self.time_s
         nsamp = len(sample_times)
-        rows = np.empty((nsamp, 10))
+        rows = np.empty((nsamp, kernel.SNAP_COLS))
         before_stop = np.zeros(nsamp, dtype=bool)
         filled = np.zeros(nsamp, dtype=bool)
         if self.stopped or t_s <= t0:
@@ -834,7 +1039,7 @@ class RingChannel(_Channel):
             while k < last and marks[k - base] <= done_total + chunk:
                 k += 1
             rel = np.array(marks[j - base:k - base], dtype=np.float64) - done_total
-            snaps = np.empty((k - j, 10))
+            snaps = np.empty((k - j, kernel.SNAP_COLS))
             raw = np.empty((chunk, 5)) if raw_sink is not None else None
             done = self._run(chunk, omega_dot, raw, rel, snaps)
             if raw_sink is not None and done:
@@ -883,7 +1088,6 @@ class EnvelopeChannel(_Channel):
 
     def __init__(self, config: SensorConfig, axis: str, omega_initial_rad_s: float = 0.0, seed: int = 1):
         super().__init__(config, axis, seed)
-        self._phase_ref, self._t_ref = 0.0, 0.0
         self.state = kernel.envelope_state()
         self.state[kernel.ENV_S_RNG:kernel.ENV_S_RNG + 4] = noise.xoshiro_state(
             noise.stream(seed, axis, noise.STREAM_THERMAL))
@@ -893,14 +1097,11 @@ class EnvelopeChannel(_Channel):
         self.reset(omega_initial_rad_s)
 
     def configure_drive(self, electrodes: ElectrodeConfig, drive_frequency_hz: float) -> None:
-        """Apply electrode voltages and drive frequency (keeps the motion continuous)."""
-        if hasattr(self, 'drive_omega_rad_s'):
-            # the drive phase stays continuous across a frequency change (as the carrier's): it is
-            # phi = phase_ref + w (t - t_ref), re-referenced here; the envelopes, relative to phi,
-            # are unchanged
-            self._phase_ref = float(self.drive_phase_at(self._t_s))
-            self._t_ref = self._t_s
+        """Apply electrode voltages and drive frequency (keeps the motion continuous: the drive
+        phase, state slot ENV_S_PHASE, goes on from where it is; the envelopes are relative to it)."""
         self._configure_point(electrodes, drive_frequency_hz)
+        if self.ctrl is not None:
+            self._setup_loops(0.0, 0.0, restart=False)
         self.state[kernel.ENV_S_K1OK] = 0.0
         nc = self.config.noise
         self.state[kernel.ENV_S_NOISE] = (noise.envelope_density(self.coeffs, nc.temperature_k, self.drive_omega_rad_s)
@@ -919,17 +1120,22 @@ class EnvelopeChannel(_Channel):
         kept = self.state[kernel.ENV_S_NOISE:].copy()       # the noise density and generator go on
         self.state[:] = kernel.envelope_state()
         self.state[kernel.ENV_S_NOISE:] = kept
+        self.state[kernel.ENV_S_PHASE] = 0.0
         self.state[0:6] = [phasor[0].real, phasor[0].imag, phasor[1].real, phasor[1].imag, *q_static]
         self._t_s = 0.0
         self._omega_rad_s = omega_initial_rad_s
-        self._phase_ref, self._t_ref = 0.0, 0.0
+        self._schedule_loops()
+
+    def _schedule_loops(self) -> None:
+        C = kernel.CTRL
+        self.ctrl[C['T_NEXT']] = self._t_s + self.ctrl[C['TICK_S']] if self.config.loops.any_on else math.inf
 
     def restart_at(self, t_s: float, omega_rad_s: float) -> None:
         """Restart a stopped ring on its steady orbit at time ``t_s`` [s] (drive phase 0 there,
         as the carrier's restart)."""
         self.reset(omega_rad_s)
         self._t_s = t_s
-        self._t_ref = t_s
+        self._schedule_loops()
         self.settled_after_s += t_s
 
     @property
@@ -954,15 +1160,9 @@ class EnvelopeChannel(_Channel):
         fastest = self._rate_floor + self._coriolis * omega_max_rad_s + duffing
         return ENVELOPE_STEP_PHASE_MAX / fastest
 
-    def drive_phase_at(self, t_s):
-        """The drive phase phi(t) [rad] in [0, 2 pi): phase_ref + w (t - t_ref)."""
-        w = self.drive_omega_rad_s
-        return np.fmod(self._phase_ref + w * (np.asarray(t_s, dtype=float) - self._t_ref), 2.0 * math.pi)
-
-    def coordinates(self, t_s, state) -> np.ndarray:
-        """(A, A', B, B') at times ``t_s`` (n,) from envelope states (n, 6) [m, m/s]."""
-        w = self.drive_omega_rad_s
-        phase = self.drive_phase_at(t_s)
+    def coordinates(self, phase, state) -> np.ndarray:
+        """(A, A', B, B') at drive phases ``phase`` (n,) [rad] from envelope states (n, 6) [m, m/s]."""
+        w = float(self.ctrl[kernel.CTRL['WD']])
         c, s = np.cos(phase), np.sin(phase)
         ar, ai, br, bi, a0, b0 = state.T
         return np.stack([a0 + ar * c - ai * s, -w * (ar * s + ai * c),
@@ -986,7 +1186,8 @@ class EnvelopeChannel(_Channel):
             if self.stopped:
                 self._t_s = max(t0, t_s)
             return self.demodulate(np.zeros(n, complex), np.zeros(n, complex), np.zeros(n, bool),
-                                   self.coordinates(times, np.repeat(state0[None, :], n, axis=0)),
+                                   self.coordinates(np.full(n, self.state[kernel.ENV_S_PHASE]),
+                                                    np.repeat(state0[None, :], n, axis=0)),
                                    np.zeros(n), times, true_rates)
         omega0 = self._omega_rad_s
 
@@ -1000,6 +1201,8 @@ class EnvelopeChannel(_Channel):
         steps = max(1, int(math.ceil((t_s - t0) / self.max_step_s(omega_max) - 1e-9)))
         edges = t0 + (t_s - t0) * np.arange(steps + 1) / steps
         edges[-1] = t_s
+        if self.config.loops.any_on:
+            edges = self._with_ticks(edges, t0, t_s)
         # the input must be resolved too: a step across which the rate departs from linear by more
         # than ENVELOPE_RATE_CURVATURE_RAD_S is halved (RK4 sees it at a step's ends and middle), up
         # to ENVELOPE_MAX_REFINEMENTS times (a jump in the input ends at a 1/256 step)
@@ -1018,7 +1221,7 @@ class EnvelopeChannel(_Channel):
             edges = np.sort(np.concatenate([edges, mids[split]]))
         hs = np.diff(edges)
         status, done, marks_done, rows = kernel.envelope_run(
-            self.state, self.params, self.electrodes, self.drive_omega_rad_s, t0, hs, rates, times)
+            self.state, self.params, self.electrodes, self.ctrl, t0, hs, rates, times)
         if status != kernel.STATUS_OK:
             self._t_s = float(edges[done])
             self._stop(STATUS_PULL_IN if status == kernel.STATUS_PULL_IN else STATUS_NONFINITE)
@@ -1028,20 +1231,55 @@ class EnvelopeChannel(_Channel):
         if raw_sink is not None and marks_done:
             # the step ends are not kept: report the state at the sample times instead
             ends = times[:marks_done]
-            raw_sink(np.column_stack([ends, self.coordinates(ends, rows[:marks_done, kernel.ENV_R_STATE:])]))
+            raw_sink(np.column_stack([ends, self.coordinates(rows[:marks_done, kernel.ENV_R_PHASE],
+                                                             rows[:marks_done, kernel.ENV_R_STATE:kernel.ENV_R_PHASE])]))
         reached = np.arange(n) < marks_done
         span = np.where(reached, rows[:, kernel.ENV_R_SPAN], 0.0) if n else np.zeros(0)
         valid = reached & (span > 0.0)
         mean = rows[:, 0:4] / np.where(valid, span, 1.0)[:, None]
-        states = np.where(reached[:, None], rows[:, kernel.ENV_R_STATE:], self.state[None, 0:6])
+        states = np.where(reached[:, None], rows[:, kernel.ENV_R_STATE:kernel.ENV_R_PHASE], self.state[None, 0:6])
+        phases = np.where(reached, rows[:, kernel.ENV_R_PHASE], self.state[kernel.ENV_S_PHASE])
+        loop_rows = rows[:, kernel.ENV_R_OUT:kernel.ENV_R_SAT + 1].copy()
+        if (~reached).any():
+            loop_rows[~reached] = _take_loop_outputs(self.ctrl)
         gaps = np.where(reached & np.isfinite(rows[:, kernel.ENV_R_GMIN]), rows[:, kernel.ENV_R_GMIN], 0.0)
         # a sample is before the stop when the stopping step ended after it
         before_stop = reached & (times < self._t_s) if status != kernel.STATUS_OK else None
         return self.demodulate(mean[:, 0] + 1j * mean[:, 1], mean[:, 2] + 1j * mean[:, 3], valid,
-                               self.coordinates(times, states), gaps, times, true_rates, before_stop, span)
+                               self.coordinates(phases, states), gaps, times, true_rates, before_stop, span,
+                               loop_rows)
+
+    def _with_ticks(self, edges: np.ndarray, t0: float, t1: float) -> np.ndarray:
+        """``edges`` with every control update in (t0, t1] among them (the kernel updates the loops
+        at step ends): edges within 1e-6 of an interval from an update are replaced by it."""
+        C = kernel.CTRL
+        tick, t_next = float(self.ctrl[C['TICK_S']]), float(self.ctrl[C['T_NEXT']])
+        tol = 1e-6 * tick
+        count = int(math.floor((t1 + tol - t_next) / tick)) + 1
+        if count <= 0:
+            return edges
+        ticks = t_next + tick * np.arange(count)
+        if abs(ticks[-1] - t1) <= tol:
+            ticks[-1] = t1
+        merged = np.concatenate([edges, ticks])
+        merged.sort()
+        keep = np.ones(len(merged), dtype=bool)
+        keep[1:] = np.diff(merged) > tol
+        out = merged[keep]
+        out[0], out[-1] = t0, t1
+        return out
 
 
 CHANNELS = {'carrier': RingChannel, 'envelope': EnvelopeChannel}
+
+
+def _take_loop_outputs(ctrl) -> list:
+    """The controller's output integrals since the last sample, lock flag and saturation bits (as
+    a kernel row has them), resetting the integrals."""
+    C = kernel.CTRL
+    out = [*ctrl[C['OUT']:C['OUT_T'] + 1].tolist(), float(ctrl[C['LOCKED']]), float(ctrl[C['SAT']])]
+    ctrl[C['OUT']:C['OUT_T'] + 1] = 0.0
+    return out
 
 
 def check_rate(omega_body_rad_s) -> np.ndarray:

@@ -76,7 +76,7 @@ def test_marked_snapshots_equal_separate_calls():
         return st
 
     one = state()
-    snaps = np.empty((len(marks), 10))
+    snaps = np.empty((len(marks), kernel.SNAP_COLS))
     kernel.run_trusted(one, ring.coeffs.as_array(), table, ring.mats(), 600, None,
                        np.array(marks, dtype=np.float64), snaps)
     sep = state()
@@ -94,7 +94,7 @@ def test_marked_snapshots_equal_separate_calls():
         done = m
     with pytest.raises(ValueError):
         kernel.run_trusted(state(), ring.coeffs.as_array(), table, ring.mats(), 10, None,
-                           np.array([5.0, 3.0]), np.empty((2, 10)))
+                           np.array([5.0, 3.0]), np.empty((2, kernel.SNAP_COLS)))
 
 
 def test_format_rows_matches_printf():

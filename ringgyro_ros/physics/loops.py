@@ -1,0 +1,228 @@
+"""Closed-loop operation: drive PLL and AGC, force-to-rebalance sensing (docs/model.md section 11).
+
+The loops themselves run in the C kernels (``ctrl_update`` in ringkernel.c), once per control
+interval T (an integer number of drive cycles, about :data:`CONTROL_RATE_HZ`), on the mean complex
+envelopes a, b of the drive and sense coordinates over the interval, with a zero-order hold on
+their outputs. This module configures them and holds their analytic model:
+
+* every loop sees the same reduced plant, a first-order lag at the envelope's decay rate
+  lambda = c / (2 m0) [1/s]: for the PLL the phase error eps of the pickoff against the drive
+  force, d eps/dt = -lambda eps + (w_r - w_d); for the AGC the relative amplitude error; for
+  force-to-rebalance e = -(b / a) / (g1 / (2 m0)) [rad], de/dt = -lambda e + (Omega - r);
+* each controller is a PI whose zero cancels that lag (Ki = lambda Kp), so the continuous loop is
+  the first-order low-pass Kp / (s + Kp); Kp is then tuned on the exact discrete model (sampled
+  plant, mean over the interval, one interval of delay, zero-order hold: :func:`loop_response`)
+  so that the closed loop is 3 dB down exactly at the requested bandwidth.
+
+Units: SI; rates and frequencies in rad/s unless a name ends in ``_hz``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import ConfigError
+
+CONTROL_RATE_HZ = 4000.0
+"""Target rate of the loops' updates [Hz]; the interval is the nearest whole number of drive
+cycles (10 cycles, 3887 Hz, for the default ring)."""
+
+DRIVE_MODES = ('open_loop', 'pll_agc')
+SENSE_MODES = ('open_loop', 'force_rebalance')
+
+PLL_RANGE_FRACTION = 0.02
+"""The PLL holds the drive within this fraction of its centre frequency."""
+LOCK_PHASE_RAD = 1e-3
+LOCK_AMPLITUDE_FRACTION = 1e-3
+LOCK_HOLD_S = 0.02
+"""Lock: phase error below LOCK_PHASE_RAD and amplitude within LOCK_AMPLITUDE_FRACTION of the set
+point, for LOCK_HOLD_S without a break."""
+
+BANDWIDTH_LIMITS_HZ = (1.0, 200.0)
+"""Allowed closed-loop bandwidths [Hz]: up to a twentieth of the control rate, where the
+interval's delay costs at most about 30 degrees of phase margin (docs/model.md section 11)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopConfig:
+    """The loops' settings (parameters ``drive.mode``, ``drive.amplitude_m``, ``drive.*_bandwidth_hz``,
+    ``drive.v_ac_max_v``, ``sense.mode``, ``sense.bandwidth_hz``, ``sense.forcer_v_max_v``).
+
+    Attributes
+    ----------
+    drive_mode : str
+        ``open_loop`` (fixed drive voltage and frequency, the paper's operation) or ``pll_agc``.
+    amplitude_m : float
+        AGC set point of the drive amplitude [m]; 0: the amplitude ``drive.v_ac`` gives at resonance.
+    pll_bandwidth_hz, agc_bandwidth_hz : float
+        Closed-loop bandwidths of the PLL and the AGC [Hz].
+    v_ac_max_v : float
+        Largest AC drive amplitude the AGC may apply [V].
+    sense_mode : str
+        ``open_loop`` (rate from the sense motion) or ``force_rebalance``.
+    bandwidth_hz : float
+        Closed-loop bandwidth of force-to-rebalance [Hz].
+    forcer_v_max_v : float
+        Largest AC amplitude of the forcer electrodes [V].
+    """
+
+    drive_mode: str = 'open_loop'
+    amplitude_m: float = 0.0
+    pll_bandwidth_hz: float = 20.0
+    agc_bandwidth_hz: float = 10.0
+    v_ac_max_v: float = 1.0
+    sense_mode: str = 'open_loop'
+    bandwidth_hz: float = 50.0
+    forcer_v_max_v: float = 2.0
+
+    @property
+    def drive_on(self) -> bool:
+        return self.drive_mode == 'pll_agc'
+
+    @property
+    def sense_on(self) -> bool:
+        return self.sense_mode == 'force_rebalance'
+
+    @property
+    def any_on(self) -> bool:
+        return self.drive_on or self.sense_on
+
+    def validate(self) -> None:
+        """Raise ConfigError with a one-line reason for unusable settings."""
+        if self.drive_mode not in DRIVE_MODES:
+            msg = f'drive.mode must be one of {", ".join(DRIVE_MODES)}, got {self.drive_mode!r}'
+            raise ConfigError(msg)
+        if self.sense_mode not in SENSE_MODES:
+            msg = f'sense.mode must be one of {", ".join(SENSE_MODES)}, got {self.sense_mode!r}'
+            raise ConfigError(msg)
+        lo, hi = BANDWIDTH_LIMITS_HZ
+        for name, value in (('drive.pll_bandwidth_hz', self.pll_bandwidth_hz),
+                            ('drive.agc_bandwidth_hz', self.agc_bandwidth_hz),
+                            ('sense.bandwidth_hz', self.bandwidth_hz)):
+            if not (math.isfinite(value) and lo <= value <= hi):
+                msg = f'{name} must be in [{lo:g}, {hi:g}] Hz, got {value!r}'
+                raise ConfigError(msg)
+        if not (math.isfinite(self.amplitude_m) and self.amplitude_m >= 0.0):
+            msg = f'drive.amplitude_m must be >= 0 m (0: what drive.v_ac gives), got {self.amplitude_m!r}'
+            raise ConfigError(msg)
+        for name, value in (('drive.v_ac_max_v', self.v_ac_max_v), ('sense.forcer_v_max_v', self.forcer_v_max_v)):
+            if not (math.isfinite(value) and value > 0.0):
+                msg = f'{name} must be a voltage > 0 V, got {value!r}'
+                raise ConfigError(msg)
+
+
+def ticks_per_interval(drive_omega_rad_s: float) -> int:
+    """Drive cycles per control interval: the whole number nearest f_d / CONTROL_RATE_HZ (>= 1)."""
+    return max(1, round(drive_omega_rad_s / (2.0 * math.pi * CONTROL_RATE_HZ)))
+
+
+# ---- the analytic loop model -------------------------------------------------------------------
+
+def _blocks(lam: float, interval_s: float):
+    """Sampled first-order lag over one interval: (phi, gamma, alpha, beta) with
+    e(T) = phi e(0) + gamma w and mean(e) = alpha e(0) + beta w for a constant input w."""
+    lt = lam * interval_s
+    phi = math.exp(-lt)
+    gamma = -math.expm1(-lt) / lam if lam > 0.0 else interval_s
+    alpha = gamma / interval_s
+    beta = (interval_s - gamma) / (lam * interval_s) if lam > 0.0 else 0.5 * interval_s
+    return phi, gamma, alpha, beta
+
+
+def loop_response(f_hz, lam: float, interval_s: float, kp: float, ki: float, output_interval_s: float = 0.0):
+    """Closed-loop response r / Omega of a loop of this module at frequencies ``f_hz`` (n,), complex.
+
+    The plant de/dt = -lam e + (Omega - r) is sampled exactly over each control interval T for a
+    sinusoidal Omega; the controller sees mean(e) over the interval and its PI output
+    (I += ki T mean(e), r = I + kp mean(e)) is held over the next one. The result is the
+    fundamental of the held r relative to Omega, times the output decimator's boxcar over
+    ``output_interval_s`` (0: none), referred to the sample's time.
+    """
+    f = np.atleast_1d(np.asarray(f_hz, dtype=float))
+    w = 2.0 * math.pi * f
+    t = interval_s
+    phi, gamma, alpha, beta = _blocks(lam, t)
+    out = np.empty(len(f), dtype=complex)
+    for i, om in enumerate(w):
+        z = complex(math.cos(om * t), math.sin(om * t))
+        s = 1j * om
+        decay = math.exp(-lam * t)
+        j = (z - decay) / (lam + s)
+        m = ((z - 1.0) / s - (-math.expm1(-lam * t) / lam if lam > 0 else t)) / ((lam + s) * t)
+        # unknowns E, I, R (e_k = E z^k, ...):  z E = phi E - gamma R + j
+        #   z I = I + ki t ebar,  z R = z I + kp ebar,  ebar = alpha E - beta R + m
+        a = np.array([
+            [z - phi, 0.0, gamma],
+            [-ki * t * alpha, z - 1.0, ki * t * beta],
+            [-kp * alpha, -z, z + kp * beta],
+        ], dtype=complex)
+        rhs = np.array([j, ki * t * m, kp * m], dtype=complex)
+        big_r = np.linalg.solve(a, rhs)[2]
+        zoh = (1.0 - np.exp(-s * t)) / (s * t)
+        box = (1.0 - np.exp(-s * output_interval_s)) / (s * output_interval_s) if output_interval_s > 0 else 1.0
+        out[i] = big_r * zoh * box
+    return out
+
+
+def closed_loop_poles(lam: float, interval_s: float, kp: float, ki: float) -> np.ndarray:
+    """Eigenvalues of the discrete loop (state e, I, r per interval); stable when all |z| < 1."""
+    t = interval_s
+    phi, gamma, alpha, beta = _blocks(lam, t)
+    g = ki * t + kp
+    a = np.array([[phi, 0.0, -gamma],
+                  [ki * t * alpha, 1.0, -ki * t * beta],
+                  [g * alpha, 1.0, -g * beta]])
+    return np.linalg.eigvals(a)
+
+
+def phase_margin_deg(lam: float, interval_s: float, kp: float, ki: float) -> float:
+    """Phase margin of the discrete loop [deg]: 180 + arg L at the frequency where |L| = 1, with
+    L(z) = (ki T / (z - 1) + kp / z) (alpha gamma / (z - phi) + beta) the loop gain opened at r."""
+    t = interval_s
+    phi, gamma, alpha, beta = _blocks(lam, t)
+
+    def gain(om):
+        z = complex(math.cos(om * t), math.sin(om * t))
+        return (ki * t / (z - 1.0) + kp / z) * (alpha * gamma / (z - phi) + beta)
+
+    lo, hi = 1e-3, math.pi / t
+    if abs(gain(hi)) > 1.0:
+        return 0.0
+    for _ in range(100):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if abs(gain(mid)) > 1.0 else (lo, mid)
+    return 180.0 + math.degrees(np.angle(gain(hi)))
+
+
+def design_pi(bandwidth_hz: float, lam: float, interval_s: float) -> tuple:
+    """(kp [1/s], ki [1/s^2]) of a loop with the zero on the lag (ki = lam kp) and kp such that the
+    discrete closed loop (:func:`loop_response`, no decimator) is 3 dB down at ``bandwidth_hz``."""
+    target = 1.0 / math.sqrt(2.0)
+    wb = 2.0 * math.pi * bandwidth_hz
+    lo, hi = 0.2 * wb, 5.0 * wb
+    for _ in range(80):
+        mid = math.sqrt(lo * hi)
+        mag = abs(loop_response([bandwidth_hz], lam, interval_s, mid, lam * mid)[0])
+        lo, hi = (mid, hi) if mag < target else (lo, mid)
+    kp = math.sqrt(lo * hi)
+    if max(abs(closed_loop_poles(lam, interval_s, kp, lam * kp))) >= 1.0:
+        msg = f'no stable loop reaches {bandwidth_hz:g} Hz at the control interval {interval_s:.3g} s'
+        raise ConfigError(msg)
+    return kp, lam * kp
+
+
+def minus_3db_hz(response_fn, f_max_hz: float) -> float:
+    """Lowest frequency at which ``|response_fn(f)|`` falls to 1/sqrt(2) [Hz] (bisection on a
+    log grid up to ``f_max_hz``; nan if it does not)."""
+    grid = np.geomspace(0.01, f_max_hz, 400)
+    mags = np.abs(response_fn(grid))
+    below = np.flatnonzero(mags < 1.0 / math.sqrt(2.0))
+    if len(below) == 0 or below[0] == 0:
+        return math.nan
+    lo, hi = grid[below[0] - 1], grid[below[0]]
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if abs(response_fn([mid])[0]) >= 1.0 / math.sqrt(2.0) else (lo, mid)
+    return math.sqrt(lo * hi)
