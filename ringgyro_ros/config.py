@@ -17,6 +17,7 @@ import yaml
 
 from .errors import ConfigError
 from .physics.model import RingParameters
+from .physics.loops import LoopConfig
 from .physics.noise import NoiseConfig
 from .physics.sensor import ElectrodeConfig, Imperfections, OutputConfig, SensorConfig, Temperature
 
@@ -89,8 +90,24 @@ SCHEMA = (
     ParamSpec('drive.v_dc', 5.0, 'Drive electrode DC bias [V]', (0.0, 1e5), read_only=False),
     ParamSpec('drive.v_ac', 0.1, 'Drive electrode AC amplitude [V]', (0.0, 1e4), read_only=False),
     ParamSpec('drive.frequency_hz', 0.0,
-              'Drive frequency [Hz]; 0 = the drive-mode resonance at the operating amplitude',
+              'Drive frequency [Hz]; 0 = the drive-mode resonance at the operating amplitude '
+              '(drive.mode pll_agc: the frequency the PLL starts from, 0 = the computed resonance)',
               (0.0, 1e7), read_only=False),
+    ParamSpec('drive.mode', 'pll_agc',
+              'open_loop (fixed drive voltage and frequency, the paper\'s operation) or pll_agc (a PLL keeps the '
+              'drive at resonance, an AGC holds drive.amplitude_m)', choices=('open_loop', 'pll_agc')),
+    ParamSpec('drive.amplitude_m', 0.0,
+              'AGC set point of the drive amplitude [m]; 0 = the amplitude drive.v_ac gives at resonance',
+              (0.0, 1e-3)),
+    ParamSpec('drive.pll_bandwidth_hz', 20.0, 'Closed-loop bandwidth of the drive PLL [Hz]', (1.0, 200.0)),
+    ParamSpec('drive.agc_bandwidth_hz', 10.0, 'Closed-loop bandwidth of the drive AGC [Hz]', (1.0, 200.0)),
+    ParamSpec('drive.v_ac_max_v', 1.0, 'Largest AC drive amplitude the AGC may apply [V]', (1e-3, 1e4)),
+    ParamSpec('sense.mode', 'force_rebalance',
+              'open_loop (rate from the sense motion, the paper\'s operation) or force_rebalance (forcers at '
+              '45/225 deg null the sense motion; the rate is read from the rebalance force)',
+              choices=('open_loop', 'force_rebalance')),
+    ParamSpec('sense.bandwidth_hz', 50.0, 'Closed-loop bandwidth of force-to-rebalance [Hz]', (1.0, 200.0)),
+    ParamSpec('sense.forcer_v_max_v', 2.0, 'Largest AC amplitude of the rebalance forcers [V]', (1e-3, 1e4)),
     ParamSpec('sense.pickoff_bias_v', 5.0, 'DC bias of the pickoff electrodes (push_pull layout) [V]',
               (0.0, 1e5)),
     ParamSpec('sense.range_rad_s', math.radians(300.0), 'Full-scale range [rad/s]; beyond it the output saturates',
@@ -404,6 +421,11 @@ def sensor_config(values: dict) -> SensorConfig:
         imperfections=_section(Imperfections, values, 'imperfection'),
         # the noise bath is the resonator's temperature
         noise=_section(NoiseConfig, values, 'noise', temperature_k=values['temperature.k']),
+        loops=LoopConfig(
+            drive_mode=values['drive.mode'], amplitude_m=values['drive.amplitude_m'],
+            pll_bandwidth_hz=values['drive.pll_bandwidth_hz'], agc_bandwidth_hz=values['drive.agc_bandwidth_hz'],
+            v_ac_max_v=values['drive.v_ac_max_v'], sense_mode=values['sense.mode'],
+            bandwidth_hz=values['sense.bandwidth_hz'], forcer_v_max_v=values['sense.forcer_v_max_v']),
     )
     config.validate()
     return config

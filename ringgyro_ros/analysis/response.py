@@ -17,6 +17,9 @@ import math
 
 import numpy as np
 
+from .. import kernel
+from ..physics import loops
+
 SETTLE_TIME_CONSTANTS = 12.0
 """Each frequency's run discards this many sense time constants before it measures."""
 
@@ -41,6 +44,30 @@ def open_loop_response(config, freqs_hz) -> np.ndarray:
     mech = 0.5 * (p / (p + s) + p.conjugate() / (p.conjugate() + s))
     interval = 1.0 / config.output_rate_hz
     return mech * np.sinc(f * interval) * np.exp(-0.5 * s * interval)
+
+
+def analytic_response(config, freqs_hz) -> np.ndarray:
+    """The analytic response of the configured sense mode, with the output decimator's boxcar:
+    open loop :func:`open_loop_response`; force-to-rebalance the discrete loop model
+    :func:`..physics.loops.loop_response` with the ring's designed gains."""
+    if not config.loops.sense_on:
+        return open_loop_response(config, freqs_hz)
+    ring = _sensor(config).rings[0]
+    kp, ki = ring.loop_gains['ftr']
+    return loops.loop_response(freqs_hz, ring.decay_rate_per_s, float(ring.ctrl[kernel.CTRL['TICK_S']]), kp, ki,
+                               1.0 / config.output_rate_hz)
+
+
+def analytic_bandwidth_hz(config) -> float:
+    """The analytic -3 dB frequency of the sense loop alone (no decimator) [Hz]: open loop
+    :func:`open_loop_bandwidth_hz`, force-to-rebalance that of the discrete loop model."""
+    if not config.loops.sense_on:
+        return open_loop_bandwidth_hz(config)
+    ring = _sensor(config).rings[0]
+    kp, ki = ring.loop_gains['ftr']
+    tick = float(ring.ctrl[kernel.CTRL['TICK_S']])
+    return loops.minus_3db_hz(lambda f: loops.loop_response(f, ring.decay_rate_per_s, tick, kp, ki),
+                              0.45 / tick)
 
 
 def open_loop_bandwidth_hz(config) -> float:

@@ -886,7 +886,8 @@ static int env_steps(double *st, const double *p, const double *el_in, Py_ssize_
                 st[S_ACC + i] = 0.0;
                 row[R_STATE + i] = hermite_value(th, st[i], y1[i], h * k1[i], h * k1n[i]);
             }
-            row[R_SPAN] = st[S_SPAN] + (th - done_theta) * h;
+            const double dth = th - done_theta;
+            row[R_SPAN] = st[S_SPAN] + dth * h;
             st[S_SPAN] = 0.0;
             done_theta = th;
             row[R_GMIN] = st[S_GMIN];
@@ -895,10 +896,10 @@ static int env_steps(double *st, const double *p, const double *el_in, Py_ssize_
             row[R_STATE + 5] = st[S_B0];
             row[R_PHASE] = fmod(phase + wd * th * h, TWO_PI);
             for (int i = 0; i < 4; ++i) {
-                row[R_OUT + i] = ctl[C_OUT + i] + applied[i] * (th - done_theta) * h;
+                row[R_OUT + i] = ctl[C_OUT + i] + applied[i] * dth * h;
                 ctl[C_OUT + i] = 0.0;
             }
-            row[R_OUT_T] = ctl[C_OUT_T] + (th - done_theta) * h;
+            row[R_OUT_T] = ctl[C_OUT_T] + dth * h;
             ctl[C_OUT_T] = 0.0;
             row[R_LOCK] = ctl[C_LOCKED];
             row[R_SAT] = ctl[C_SAT];

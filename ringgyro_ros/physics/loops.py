@@ -37,6 +37,8 @@ PLL_RANGE_FRACTION = 0.02
 LOCK_PHASE_RAD = 1e-3
 LOCK_AMPLITUDE_FRACTION = 1e-3
 LOCK_HOLD_S = 0.02
+DRIVE_LOOP_DAMPING = 1.0
+"""Damping ratio of the PLL's and the AGC's closed-loop poles (critically damped)."""
 """Lock: phase error below LOCK_PHASE_RAD and amplitude within LOCK_AMPLITUDE_FRACTION of the set
 point, for LOCK_HOLD_S without a break."""
 
@@ -174,6 +176,8 @@ def closed_loop_poles(lam: float, interval_s: float, kp: float, ki: float) -> np
     a = np.array([[phi, 0.0, -gamma],
                   [ki * t * alpha, 1.0, -ki * t * beta],
                   [g * alpha, 1.0, -g * beta]])
+    if ki == 0.0:
+        a = a[np.ix_([0, 2], [0, 2])]       # no integral action (an undamped ring): I is not a state
     return np.linalg.eigvals(a)
 
 
@@ -196,21 +200,42 @@ def phase_margin_deg(lam: float, interval_s: float, kp: float, ki: float) -> flo
     return 180.0 + math.degrees(np.angle(gain(hi)))
 
 
-def design_pi(bandwidth_hz: float, lam: float, interval_s: float) -> tuple:
-    """(kp [1/s], ki [1/s^2]) of a loop with the zero on the lag (ki = lam kp) and kp such that the
-    discrete closed loop (:func:`loop_response`, no decimator) is 3 dB down at ``bandwidth_hz``."""
+def _integral_gain(kp: float, lam: float, zeta: float | None, interval_s: float) -> float:
+    """ki for kp: zeta None puts the controller's zero kp / (kp + ki T) on the sampled lag's pole
+    e^{-lam T} exactly (ki = kp (e^{lam T} - 1) / T, lam kp as T -> 0); else the damping zeta."""
+    if zeta is None:
+        return kp * math.expm1(lam * interval_s) / interval_s
+    return ((kp + lam) / (2.0 * zeta)) ** 2
+
+
+def design_pi(bandwidth_hz: float, lam: float, interval_s: float, zeta: float | None = None) -> tuple:
+    """(kp [1/s], ki [1/s^2]) of a PI loop around the lag lam, with kp such that the discrete closed
+    loop (:func:`loop_response`, no decimator) is 3 dB down at ``bandwidth_hz``.
+
+    ``zeta`` None: the zero cancels the lag (ki = lam kp, exactly so for the sampled lag), the
+    closed loop is first order
+    kp / (s + kp) (force-to-rebalance: the rate enters where the command does, so its output has
+    no trace of the lag). A number: the two closed-loop poles get this damping ratio,
+    ki = ((kp + lam) / (2 zeta))^2, so that a disturbance of the plant's own state dies out with the
+    loop rather than with the lag (the PLL's phase, the AGC's amplitude); where the lag is too fast
+    for that (lam / 2 above the bandwidth) the zero cancels it instead.
+    """
     target = 1.0 / math.sqrt(2.0)
     wb = 2.0 * math.pi * bandwidth_hz
-    lo, hi = 0.2 * wb, 5.0 * wb
+    lo, hi = 1e-3 * wb, 5.0 * wb
+    if zeta is not None and abs(loop_response([bandwidth_hz], lam, interval_s, lo,
+                                              _integral_gain(lo, lam, zeta, interval_s))[0]) > target:
+        zeta = None        # the lag is faster than the loop: no slow state to speed up, cancel it
     for _ in range(80):
         mid = math.sqrt(lo * hi)
-        mag = abs(loop_response([bandwidth_hz], lam, interval_s, mid, lam * mid)[0])
+        mag = abs(loop_response([bandwidth_hz], lam, interval_s, mid, _integral_gain(mid, lam, zeta, interval_s))[0])
         lo, hi = (mid, hi) if mag < target else (lo, mid)
     kp = math.sqrt(lo * hi)
-    if max(abs(closed_loop_poles(lam, interval_s, kp, lam * kp))) >= 1.0:
+    ki = _integral_gain(kp, lam, zeta, interval_s)
+    if max(abs(closed_loop_poles(lam, interval_s, kp, ki))) >= 1.0:
         msg = f'no stable loop reaches {bandwidth_hz:g} Hz at the control interval {interval_s:.3g} s'
         raise ConfigError(msg)
-    return kp, lam * kp
+    return kp, ki
 
 
 def minus_3db_hz(response_fn, f_max_hz: float) -> float:

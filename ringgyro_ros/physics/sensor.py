@@ -609,9 +609,9 @@ class _Channel:
         c[C['LOCK_HOLD_S']] = loops.LOCK_HOLD_S
         self.loop_gains = {}
         if lc.drive_on:
-            kp, ki = loops.design_pi(lc.pll_bandwidth_hz, lam, interval)
+            kp, ki = loops.design_pi(lc.pll_bandwidth_hz, lam, interval, loops.DRIVE_LOOP_DAMPING)
             c[C['PLL_KP']], c[C['PLL_KI']] = kp, ki
-            kp, ki = loops.design_pi(lc.agc_bandwidth_hz, lam, interval)
+            kp, ki = loops.design_pi(lc.agc_bandwidth_hz, lam, interval, loops.DRIVE_LOOP_DAMPING)
             c[C['AGC_KP']], c[C['AGC_KI']] = kp / lam, ki / lam      # the AGC's plant gain is lam
             self.loop_gains['pll'] = (c[C['PLL_KP']], c[C['PLL_KI']])
             self.loop_gains['agc'] = (kp, ki)

@@ -1,0 +1,230 @@
+"""Closed loops (docs/model.md section 11): drive PLL and AGC, force-to-rebalance.
+
+Independent figures: the continuous first-order loop kp / (s + kp) that the discrete design tends
+to for a short interval; the computed resonance of the new operating point (harmonic balance)
+after a bias step; the AGC's set point; the true rate (at B = 0 the forcer's first harmonic must
+equal the Coriolis force g1 Omega w a, so the rebalance command is the rate); the analytic
+quadrature of a frequency split, (n/2) 2 pi Df sin(2n theta).
+"""
+import math
+
+import numpy as np
+import pytest
+
+from ringgyro_ros import kernel
+from ringgyro_ros.analysis import response
+from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.errors import ConfigError
+from ringgyro_ros.physics import linear, loops
+from ringgyro_ros.physics import sensor as sensor_module
+from ringgyro_ros.physics.sensor import MSG_FORCER, STATUS_OK, STATUS_SATURATED, STATUS_SETTLING, GyroSensor
+
+C = kernel.CTRL
+LAM = 244252.1 / (2 * 5000)           # the default ring's envelope decay rate c / (2 m0) [1/s]
+
+
+def config(fidelity='envelope', **over):
+    return sensor_config(resolve({}, [('fidelity', fidelity), ('axes', ['z']), ('noise.enabled', False),
+                                      *over.items()]))
+
+
+# ---- the loop model ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize('bw', [1.0, 50.0, 200.0])
+def test_the_design_is_the_continuous_first_order_loop_for_a_short_interval(bw):
+    """kp / (s + kp): kp = 2 pi f_bw as the interval goes to 0 (1e-7 s: the delay costs 1e-5)."""
+    kp, ki = loops.design_pi(bw, LAM, 1e-7)
+    assert kp == pytest.approx(2 * math.pi * bw, rel=5e-4)
+    assert ki == pytest.approx(LAM * kp, rel=1e-5)     # (e^{lam T} - 1) / T
+    f = np.array([0.1, 1.0, 10.0, 100.0]) * bw
+    h, first_order = loops.loop_response(f, LAM, 1e-7, kp, ki), kp / (kp + 2j * math.pi * f)
+    np.testing.assert_allclose(np.abs(h), np.abs(first_order), rtol=5e-4)
+    # what is left is the interval's delay (of the order of T: 3e-3 rad at 5 kHz)
+    assert np.all(np.abs(np.angle(h) - np.angle(first_order)) < 2 * 2 * math.pi * f * 1e-7)
+
+
+@pytest.mark.parametrize('zeta', [None, 1.0])
+@pytest.mark.parametrize('bw', [1.0, 20.0, 200.0])
+@pytest.mark.parametrize('lam', [0.0, LAM, 2000.0])
+def test_designed_loops_are_stable_with_margin_at_the_corners(bw, lam, zeta):
+    """Every bandwidth the descriptors allow, from an undamped ring to Q = 60, at the default
+    control interval: poles inside the unit circle, 3 dB down at the bandwidth, phase margin."""
+    interval = 10 / 38874.0
+    kp, ki = loops.design_pi(bw, lam, interval, zeta)
+    assert max(abs(loops.closed_loop_poles(lam, interval, kp, ki))) < 1.0
+    assert abs(loops.loop_response([bw], lam, interval, kp, ki)[0]) == pytest.approx(1 / math.sqrt(2), rel=1e-6)
+    assert loops.phase_margin_deg(lam, interval, kp, ki) > 45.0
+
+
+# ---- force-to-rebalance ------------------------------------------------------------------------
+
+@pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])
+def test_rebalance_reads_the_rate_at_constant_rate(fidelity):
+    """At B = 0 the forcer balances g1 Omega w a exactly: the command is the rate (3e-7 with gamma,
+    the gap's mean widening by kappa |a|^2 / 4 at the forcers)."""
+    for rate in (0.5, -3.0):
+        sensor = GyroSensor(config(fidelity), (0.0, 0.0, rate))
+        times, blocks = sensor.advance_blocks(0.1, (0.0, 0.0, rate))
+        b = blocks[0]
+        tail = slice(len(times) // 2, None)
+        assert np.all(b.status[tail] == STATUS_OK)
+        np.testing.assert_allclose(b.estimated_rate_rad_s[tail], rate, rtol=2e-6)
+        # the sense motion is nulled (what is left decays with the envelope's lag: the loop cancels it)
+        open_loop_motion = abs(rate * sensor.rings[0].gain) * b.drive_amplitude_m[tail]
+        assert np.all(np.abs(b.sense_in_phase_m[tail]) < 1e-3 * open_loop_motion)
+
+
+def test_scale_factor_nonlinearity_to_300_deg_s():
+    """The issue: under 0.1 % up to 300 deg/s with the default parameters (gamma on). Measured
+    about 3e-7 of scale-factor error, its spread over the range 3e-9."""
+    rates = np.radians([-294.0, -100.0, -10.0, 1.0, 30.0, 294.0])
+    err = response.linearity(config(), rates, settle_time_constants=4.0, average_s=0.05)
+    assert np.max(np.abs(err)) < 1e-3
+    assert np.max(np.abs(err)) < 2e-6
+    assert np.ptp(err) < 1e-7
+
+
+def test_closed_loop_bandwidth_is_the_configured_one():
+    """The issue: -3 dB within 10 % of sense.bandwidth_hz (at a 1 kHz output rate, where the
+    decimator's boxcar costs 0.4 % at 50 Hz); the simulated response follows the discrete loop
+    model to 0.05 dB and 0.3 deg from 5 to 150 Hz."""
+    c = config(output_rate_hz=1000.0)
+    f = np.array([5.0, 30.0, 45.0, 50.0, 55.0, 150.0])
+    measured = response.measured_response(c, f, periods=3)
+    analytic = response.analytic_response(c, f)
+    np.testing.assert_allclose(20 * np.log10(np.abs(measured)), 20 * np.log10(np.abs(analytic)), atol=0.05)
+    np.testing.assert_allclose(np.degrees(np.angle(measured)), np.degrees(np.angle(analytic)), atol=0.3)
+    bw = response.bandwidth_hz(f, measured)
+    assert bw == pytest.approx(50.0, rel=0.1)
+    assert bw == pytest.approx(50.0, rel=0.01)
+
+
+def test_carrier_closed_loop_response_is_the_analytic_one():
+    """The carrier takes a rate function as linear between its values RATE_FN_STEP_S apart: that
+    interpolation passes a sine's fundamental with sinc^2(f dt) and no phase, so the analytic
+    response is compared with that factor (3 % at 100 Hz)."""
+    c = config('carrier', output_rate_hz=1000.0)
+    f = np.array([20.0, 80.0])
+    measured = response.measured_response(c, f, periods=2)
+    analytic = response.analytic_response(c, f) * np.sinc(f * sensor_module.RATE_FN_STEP_S) ** 2
+    np.testing.assert_allclose(np.abs(measured), np.abs(analytic), rtol=1e-3)
+    np.testing.assert_allclose(np.angle(measured), np.angle(analytic), atol=1e-3)
+
+
+@pytest.mark.parametrize('bw', [1.0, 200.0])
+def test_rebalance_is_stable_at_the_bandwidth_corners(bw):
+    """A rate step at the loop's slowest and fastest settings: no ringing left, the rate read."""
+    sensor = GyroSensor(config(**{'sense.bandwidth_hz': bw}), (0.0, 0.0, 0.0))
+    sensor.advance_blocks(0.05, (0.0, 0.0, 0.0))
+    sensor.advance_blocks(0.05 + 1e-5, (0.0, 0.0, 2.0))                 # the step
+    times, blocks = sensor.advance_blocks(0.05 + 14.0 / (2 * math.pi * bw), (0.0, 0.0, 2.0))
+    times, blocks = sensor.advance_blocks(times[-1] + 0.1, (0.0, 0.0, 2.0))
+    np.testing.assert_allclose(blocks[0].estimated_rate_rad_s, 2.0, rtol=1e-6)
+
+
+def test_rebalance_nulls_the_quadrature_of_a_frequency_split():
+    """The quadrature loop holds the mismatch-driven motion at zero; its command is the analytic
+    quadrature (n/2) 2 pi Df sin(2n theta), and no bias appears."""
+    split, axis = 0.05, 22.5
+    c = config(**{'imperfection.frequency_split_hz': split, 'imperfection.stiffness_axis_deg': axis,
+                  'model.nonlinear': False})
+    times, blocks = GyroSensor(c).advance_blocks(0.3, (0.0, 0.0, 0.0))
+    b = blocks[0]
+    omega_q = 2 / 2 * 2 * math.pi * split * math.sin(math.radians(4 * axis))
+    assert abs(b.quadrature_rate_rad_s[-1]) == pytest.approx(omega_q, rel=0.01)
+    assert abs(b.estimated_rate_rad_s[-1]) < 1e-3 * omega_q
+    assert abs(b.sense_quadrature_m[-1]) < 1e-5 * omega_q * abs(GyroSensor(c).rings[0].gain) * b.drive_amplitude_m[-1]
+
+
+def test_forcer_limit_is_reported_as_saturation():
+    sensor = GyroSensor(config(**{'sense.forcer_v_max_v': 1e-3}), (0.0, 0.0, 0.0))
+    times, blocks = sensor.advance_blocks(0.2, (0.0, 0.0, 1.0))      # needs 4 mV of forcer
+    b = blocks[0]
+    assert b.status[-1] == STATUS_SATURATED and b.kind[-1] == MSG_FORCER
+    assert np.all(np.isfinite(b.estimated_rate_rad_s))
+    assert 'forcer' in b.messages[MSG_FORCER]
+
+
+# ---- drive loops -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])
+def test_agc_holds_the_set_point(fidelity):
+    """The issue: the amplitude to 1e-4 in steady state; here 1e-7 m, twice what drive.v_ac gives."""
+    sensor = GyroSensor(config(fidelity, **{'drive.amplitude_m': 1e-7}), (0.0, 0.0, 1.0))
+    times, blocks = sensor.advance_blocks(0.4, (0.0, 0.0, 1.0))
+    amp = blocks[0].drive_amplitude_m[times > 0.2]
+    assert np.max(np.abs(amp / 1e-7 - 1.0)) < 1e-4
+    # the voltage it settles at drives 1e-7 m by harmonic balance too
+    ring = sensor.rings[0]
+    table = ring.electrodes.copy()
+    table[np.abs(table[:, 0]) > 0.5, 6] = blocks[0].drive_v_ac_v[-1]
+    assert linear.operating_point(ring.coeffs, table).drive_amplitude_m == pytest.approx(1e-7, rel=1e-3)
+
+
+def test_pll_relocks_after_a_bias_step():
+    """V_dc 5 -> 20 V softens the drive mode by 190 rad/s (7.8 half-bandwidths): the PLL follows to
+    the new resonance (harmonic balance, to 0.1 rad/s), the lock is lost and regained within
+    0.5 s (measured 0.28 s), and the drive frequency reported is the PLL's."""
+    sensor = GyroSensor(config(**{'drive.amplitude_m': 5e-8}), (0.0, 0.0, 0.0))
+    sensor.advance_blocks(0.1, (0.0, 0.0, 0.0))
+    ring = sensor.rings[0]
+    before = ring.ctrl[C['WD']]
+    sensor.set_drive(v_dc_v=20.0)
+    times, blocks = sensor.advance_blocks(0.7, (0.0, 0.0, 0.0))
+    b = blocks[0]
+    resonance = linear.operating_point(ring.coeffs, ring.electrodes).drive_omega_rad_s
+    assert before - resonance > 150.0
+    assert ring.ctrl[C['WD']] == pytest.approx(resonance, abs=0.1)
+    assert b.drive_frequency_hz[-1] == pytest.approx(resonance / (2 * math.pi), abs=0.02)
+    assert not b.drive_locked[0] and b.status[0] == STATUS_SETTLING
+    relock = ring.ctrl[C['T_LOCKED']] - 0.1
+    assert 0.0 < relock < 0.5
+    assert np.all(b.drive_locked[times > 0.1 + relock + 0.01])
+    assert abs(b.drive_phase_rad[-1] + math.pi / 2) < loops.LOCK_PHASE_RAD       # pickoff 90 deg behind
+
+
+@pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])
+def test_acquisition_from_rest(fidelity):
+    """From rest at the computed resonance: the AGC rises at its voltage limit, the PLL locks once
+    there is a phase to measure, the lock time is reported, then the rate is read."""
+    c = config(fidelity, **{'start.steady_state': False, 'drive.amplitude_m': 5e-8})
+    sensor = GyroSensor(c, (0.0, 0.0, 1.0))
+    times, blocks = sensor.advance_blocks(0.6, (0.0, 0.0, 1.0))
+    ring, b = sensor.rings[0], blocks[0]
+    t_lock = ring.ctrl[C['T_LOCKED']]
+    assert 0.0 < t_lock < 0.5
+    assert b.status[0] == STATUS_SETTLING
+    done = times > max(t_lock, ring.settled_after_s) + 0.05
+    assert np.all(b.status[done] == STATUS_OK)
+    np.testing.assert_allclose(b.estimated_rate_rad_s[done], 1.0, rtol=1e-5)
+
+
+def test_pll_starts_from_an_offset_frequency():
+    """drive.frequency_hz is where the PLL starts: 20 Hz off resonance (3 bandwidths) it pulls in."""
+    c0 = config()
+    f0 = GyroSensor(c0).rings[0].drive_omega_rad_s / (2 * math.pi)
+    sensor = GyroSensor(config(**{'drive.frequency_hz': f0 + 20.0}))
+    times, blocks = sensor.advance_blocks(0.8, (0.0, 0.0, 0.0))
+    assert blocks[0].drive_frequency_hz[-1] == pytest.approx(f0, abs=1e-3)
+    assert blocks[0].drive_locked[-1]
+
+
+# ---- refusals ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize('over, words', [
+    ({'model.formulation': 'paper'}, 'formulation consistent'),
+    ({'electrodes.layout': 'drive_only', 'drive.mode': 'open_loop'}, 'layout push_pull'),
+    ({'drive.amplitude_m': 1e-5}, 'drive.v_ac_max_v'),
+    ({'sense.bandwidth_hz': 500.0}, 'sense.bandwidth_hz'),
+])
+def test_unusable_loop_settings_are_refused(over, words):
+    with pytest.raises(ConfigError, match=words):
+        GyroSensor(config(**over))
+
+
+def test_kernel_refuses_an_unconfigured_controller():
+    ring = GyroSensor(config('carrier')).rings[0]
+    bad = ring.ctrl.copy()
+    bad[C['A_SET']] = 0.0
+    with pytest.raises(ValueError, match='controller'):
+        kernel.run_trusted(ring.kstate, ring.params, ring.electrodes, ring._matrices(0.0), 10, ctrl=bad)
