@@ -16,8 +16,8 @@ import re
 import yaml
 
 from .errors import ConfigError
-from .physics.model import RingParameters
 from .physics.loops import LoopConfig
+from .physics.model import RingParameters
 from .physics.noise import NoiseConfig
 from .physics.sensor import ElectrodeConfig, Imperfections, OutputConfig, SensorConfig, Temperature
 

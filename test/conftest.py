@@ -24,6 +24,10 @@ def require(module: str, why: str):
             raise
         pytest.skip(f'{module} is not installed ({why})', allow_module_level=True)
 
+OPEN_LOOP = [('drive.mode', 'open_loop'), ('sense.mode', 'open_loop')]
+"""Parameter overrides of the paper's operation (no PLL/AGC, no force-to-rebalance), for tests of the
+open-loop physics against its closed forms."""
+
 NO_ELECTRODES = np.zeros((0, 9))
 SPC = 16
 

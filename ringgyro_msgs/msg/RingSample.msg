@@ -32,8 +32,14 @@ float64 sense_quadrature_m
 
 float64 true_rate_rad_s       # input rate about sensitive_axis [rad/s] (what the ring was given)
 float64 estimated_rate_rad_s  # the sensor's measurement [rad/s] (clipped to range when saturated)
-float64 drive_frequency_hz    # electrical drive frequency [Hz]
+float64 drive_frequency_hz    # electrical drive frequency, mean over the sample [Hz] (the PLL's with drive.mode pll_agc)
 float64 min_gap_m             # smallest electrode gap at the sample time [m]
+
+# Closed loops (docs/model.md section 11).
+float64 quadrature_rate_rad_s # quadrature, rate-equivalent [rad/s]: force_rebalance the quadrature loop's command,
+                              # open loop the sense quadrature over the rate scale factor
+float64 drive_v_ac_v          # AC drive amplitude, mean over the sample [V] (the AGC's output with pll_agc)
+bool drive_locked             # the drive PLL and AGC are locked (always true with drive.mode open_loop)
 
 uint8 status
 string status_message         # empty when status is STATUS_OK

@@ -15,7 +15,7 @@ ENCAPSULATION = b'\x00\x01\x00\x00'
 _STAMP = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
 _IMU_BODY = struct.Struct('<37d')          # quaternion 4, cov 9, vector 3, cov 9, vector 3, cov 9
-_RING_DOUBLES = struct.Struct('<15d')      # sensitive_axis 3 + 12 float64
+_RING_DOUBLES = struct.Struct('<17d')      # sensitive_axis 3 + 14 float64
 _ORIENTATION = (0.0, 0.0, 0.0, 1.0)        # geometry_msgs/Quaternion's default (no orientation)
 
 
@@ -51,19 +51,21 @@ def imu(stamp_ns: int, frame_id: bytes, orientation_covariance, angular_velocity
 
 
 def ring_state(stamp_ns: int, frame_id: bytes, rings) -> bytes:
-    """ringgyro_msgs/msg/RingState; ``rings`` yields (axis bytes, 15 floats, status, message bytes):
-    the floats are sensitive_axis (3), a_m, a_dot_m_s, b_m, b_dot_m_s, drive_amplitude_m,
+    """ringgyro_msgs/msg/RingState; ``rings`` yields (axis bytes, 17 floats, locked, status, message
+    bytes): the floats are sensitive_axis (3), a_m, a_dot_m_s, b_m, b_dot_m_s, drive_amplitude_m,
     drive_phase_rad, sense_in_phase_m, sense_quadrature_m, true_rate_rad_s,
-    estimated_rate_rad_s, drive_frequency_hz, min_gap_m (the .msg order)."""
+    estimated_rate_rad_s, drive_frequency_hz, min_gap_m, quadrature_rate_rad_s, drive_v_ac_v
+    (the .msg order), then drive_locked (bool)."""
     buf = bytearray(ENCAPSULATION)
     _header(buf, stamp_ns, frame_id)
     rings = list(rings)
     _align(buf, 4)
     buf += _U32.pack(len(rings))
-    for axis, doubles, status, message in rings:
+    for axis, doubles, locked, status, message in rings:
         _string(buf, axis)
         _align(buf, 8)
         buf += _RING_DOUBLES.pack(*doubles)
+        buf.append(1 if locked else 0)
         buf.append(status)
         _string(buf, message)
     return bytes(buf)

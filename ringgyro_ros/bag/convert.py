@@ -89,20 +89,21 @@ class _Output:
             table = np.column_stack([np.broadcast_to(axis_vec, (len(times), 3)), b.x, b.drive_amplitude_m,
                                      b.drive_phase_rad, b.sense_in_phase_m, b.sense_quadrature_m,
                                      b.true_rate_rad_s, b.estimated_rate_rad_s,
-                                     np.full(len(times), b.drive_frequency_hz), b.min_gap_m]).tolist()
-            per_ring.append((b, b.axis.encode(), table, b.status.tolist(), b.kind.tolist()))
+                                     np.broadcast_to(b.drive_frequency_hz, len(times)), b.min_gap_m,
+                                     b.quadrature_rate_rad_s, b.drive_v_ac_v]).tolist()
+            per_ring.append((b, b.axis.encode(), table, b.status.tolist(), b.kind.tolist(), b.drive_locked.tolist()))
         for i, t in enumerate(times.tolist()):
             stamp = self.epoch_ns + round(t * 1e9)
             omega, cov = messages.imu_rate_fields(((b.axis, row[i][12], status[i])
-                                                   for b, _, row, status, _ in per_ring), variance)
+                                                   for b, _, row, status, _, _ in per_ring), variance)
             self.writer.write(IMU_TOPIC, messages.IMU_TYPE, stamp,
                               cdr.imu(stamp, self.frame, orientation_cov, omega, cov, accel, accel_cov))
             rings = []
-            for b, axis, row, status, kind in per_ring:
+            for b, axis, row, status, kind, locked in per_ring:
                 text = b.messages.get(kind[i], '')
                 if kind[i] == MSG_DRIVE_OFF:
                     text = text.format(amp=row[i][7])
-                rings.append((axis, row[i], status[i], text.encode()))
+                rings.append((axis, row[i], locked[i], status[i], text.encode()))
                 if status[i] > self.summary.worst_status:
                     self.summary.worst_status = status[i]
             self.writer.write(RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamp,

@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import config as cfg
 from ..analysis import run
+from ..physics.loops import LoopConfig
 from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_analyze'
@@ -233,8 +234,9 @@ def _body(args) -> int:
     if args.command in ('bode', 'linearity'):
         execute_one(args.command, config, args.out)
         return 0
-    # the paper's figures are of its deterministic model: its reproduction runs noise-free
-    config = dataclasses.replace(config, noise=dataclasses.replace(config.noise, enabled=False))
+    # the paper's figures are of its deterministic model, operated as it is (drive and sense open
+    # loop, fixed drive frequencies): its reproduction runs noise-free and with the loops open
+    config = dataclasses.replace(config, noise=dataclasses.replace(config.noise, enabled=False), loops=LoopConfig())
     execute(args.command, config, args.out, Progress(sys.stderr.isatty()))
     print(f'{PROG}: {args.command} -> {args.out}', file=sys.stderr)
     return 0

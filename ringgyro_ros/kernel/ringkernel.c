@@ -303,7 +303,10 @@ enum {
     C_SAT,            /* bits: 1 AGC at its limit, 2 forcer at its limit, 4 PLL at its range */
     C_OUT,            /* 4: integrals since the last sample: r (re, im) [rad], V_ac [V s], wd [rad] */
     C_OUT_T = C_OUT + 4, /* their span [s] */
-    C_N
+    C_T_LOST,         /* time the lock was last lost (or acquisition began) [s] */
+    C_NOISE_SD,       /* readout noise of each component of the interval's mean a, b [m] (0: off) */
+    C_RNG,            /* 4: its xoshiro256** state (uint64 bit patterns) */
+    C_N = C_RNG + 4
 };
 /* the PLL measures a phase only once the drive amplitude exceeds this fraction of the set point */
 #define PLL_MIN_AMPLITUDE 1e-3
@@ -342,10 +345,23 @@ static void ctrl_update(double *c, double *el, Py_ssize_t ne, double t_end)
     const double T = c[C_ACC_T];
     if (!(T > 0.0))
         return;
-    const double ar = c[C_ACC] / T, ai = c[C_ACC + 1] / T, br = c[C_ACC + 2] / T, bi = c[C_ACC + 3] / T;
+    double ar = c[C_ACC] / T, ai = c[C_ACC + 1] / T, br = c[C_ACC + 2] / T, bi = c[C_ACC + 3] / T;
     for (int i = 0; i < 4; ++i)
         c[C_ACC + i] = 0.0;
     c[C_ACC_T] = 0.0;
+    if (c[C_NOISE_SD] > 0.0) {
+        /* the loops read the pickoffs, readout noise included */
+        uint64_t rng[4];
+        double z1, z2, z3, z4;
+        memcpy(rng, c + C_RNG, sizeof rng);
+        normal_pair(rng, &z1, &z2);
+        normal_pair(rng, &z3, &z4);
+        memcpy(c + C_RNG, rng, sizeof rng);
+        ar += c[C_NOISE_SD] * z1;
+        ai += c[C_NOISE_SD] * z2;
+        br += c[C_NOISE_SD] * z3;
+        bi += c[C_NOISE_SD] * z4;
+    }
     const double amp = hypot(ar, ai);
     int sat = 0;
     if (c[C_DRIVE_ON] != 0.0) {
@@ -393,6 +409,8 @@ static void ctrl_update(double *c, double *el, Py_ssize_t ne, double t_end)
                 c[C_T_LOCKED] = t_end;
             }
         } else {
+            if (c[C_LOCKED] != 0.0)
+                c[C_T_LOST] = t_end;
             c[C_LOCK_TIME] = 0.0;
             c[C_LOCKED] = 0.0;
         }

@@ -25,9 +25,10 @@ import numpy as np
 
 from ..errors import ConfigError
 
-CONTROL_RATE_HZ = 4000.0
+CONTROL_RATE_HZ = 2000.0
 """Target rate of the loops' updates [Hz]; the interval is the nearest whole number of drive
-cycles (10 cycles, 3887 Hz, for the default ring)."""
+cycles (19 cycles, 2046 Hz, for the default ring). It sets the envelope fidelity's step with the
+loops closed (about 460x real time per ring, against 3500x open loop)."""
 
 DRIVE_MODES = ('open_loop', 'pll_agc')
 SENSE_MODES = ('open_loop', 'force_rebalance')
@@ -133,6 +134,43 @@ def _blocks(lam: float, interval_s: float):
     return phi, gamma, alpha, beta
 
 
+def _held_command(f_hz, lam: float, interval_s: float, kp: float, ki: float, measurement: bool) -> np.ndarray:
+    """R(f): the command per interval for an input e^{i w t} (rate, or ``measurement`` noise
+    e^{i w k T} added to the interval's mean of e), from the sampled loop (see loop_response)."""
+    f = np.atleast_1d(np.asarray(f_hz, dtype=float))
+    w = 2.0 * math.pi * f
+    t = interval_s
+    phi, gamma, alpha, beta = _blocks(lam, t)
+    z = np.exp(1j * w * t)
+    if measurement:
+        j, m = np.zeros_like(z), np.ones_like(z)
+    else:
+        s = 1j * w
+        j = (z - math.exp(-lam * t)) / (lam + s)
+        m = ((z - 1.0) / s - (-math.expm1(-lam * t) / lam if lam > 0 else t)) / ((lam + s) * t)
+    # unknowns E, I, R (e_k = E z^k, ...):  z E = phi E - gamma R + j
+    #   z I = I + ki t ebar,  z R = z I + kp ebar,  ebar = alpha E - beta R + m
+    a = np.zeros((len(f), 3, 3), dtype=complex)
+    a[:, 0, 0] = z - phi
+    a[:, 0, 2] = gamma
+    a[:, 1, 0] = -ki * t * alpha
+    a[:, 1, 1] = z - 1.0
+    a[:, 1, 2] = ki * t * beta
+    a[:, 2, 0] = -kp * alpha
+    a[:, 2, 1] = -z
+    a[:, 2, 2] = z + kp * beta
+    rhs = np.stack([j, ki * t * m, kp * m], axis=1)
+    return np.linalg.solve(a, rhs[..., None])[:, 2, 0]
+
+
+def _hold_and_boxcar(f, interval_s: float, output_interval_s: float) -> np.ndarray:
+    s = 2j * math.pi * f
+    out = np.sinc(f * interval_s) * np.exp(-0.5 * s * interval_s)
+    if output_interval_s > 0.0:
+        out = out * np.sinc(f * output_interval_s) * np.exp(-0.5 * s * output_interval_s)
+    return out
+
+
 def loop_response(f_hz, lam: float, interval_s: float, kp: float, ki: float, output_interval_s: float = 0.0):
     """Closed-loop response r / Omega of a loop of this module at frequencies ``f_hz`` (n,), complex.
 
@@ -143,29 +181,29 @@ def loop_response(f_hz, lam: float, interval_s: float, kp: float, ki: float, out
     ``output_interval_s`` (0: none), referred to the sample's time.
     """
     f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-    w = 2.0 * math.pi * f
-    t = interval_s
-    phi, gamma, alpha, beta = _blocks(lam, t)
-    out = np.empty(len(f), dtype=complex)
-    for i, om in enumerate(w):
-        z = complex(math.cos(om * t), math.sin(om * t))
-        s = 1j * om
-        decay = math.exp(-lam * t)
-        j = (z - decay) / (lam + s)
-        m = ((z - 1.0) / s - (-math.expm1(-lam * t) / lam if lam > 0 else t)) / ((lam + s) * t)
-        # unknowns E, I, R (e_k = E z^k, ...):  z E = phi E - gamma R + j
-        #   z I = I + ki t ebar,  z R = z I + kp ebar,  ebar = alpha E - beta R + m
-        a = np.array([
-            [z - phi, 0.0, gamma],
-            [-ki * t * alpha, z - 1.0, ki * t * beta],
-            [-kp * alpha, -z, z + kp * beta],
-        ], dtype=complex)
-        rhs = np.array([j, ki * t * m, kp * m], dtype=complex)
-        big_r = np.linalg.solve(a, rhs)[2]
-        zoh = (1.0 - np.exp(-s * t)) / (s * t)
-        box = (1.0 - np.exp(-s * output_interval_s)) / (s * output_interval_s) if output_interval_s > 0 else 1.0
-        out[i] = big_r * zoh * box
-    return out
+    return _held_command(f, lam, interval_s, kp, ki, False) * _hold_and_boxcar(f, interval_s, output_interval_s)
+
+
+def sample_variance(arw_rad_s: float, e_noise_sd_rad: float, lam: float, interval_s: float, kp: float, ki: float,
+                    output_interval_s: float) -> float:
+    """Variance of one output sample of a rebalance loop's rate [(rad/s)^2].
+
+    ``arw_rad_s``: white rate-equivalent noise N at the plant's input (the Brownian force), two-sided
+    PSD N^2, seen through :func:`loop_response`; ``e_noise_sd_rad``: white noise of the interval's
+    measured e (the readout), standard deviation per interval, seen through the loop's response
+    to it (PSD sd^2 T, periodic in the interval rate). Integrated numerically over frequency up to
+    400 output rates (what the boxcar passes beyond is below 3e-4 of the total).
+    """
+    t_o = output_interval_s
+    df = 0.05 / t_o
+    f = (np.arange(int(400.0 / (t_o * df))) + 0.5) * df
+    hold = _hold_and_boxcar(f, interval_s, t_o)
+    power = np.zeros_like(f)
+    if arw_rad_s > 0.0:
+        power += arw_rad_s ** 2 * np.abs(_held_command(f, lam, interval_s, kp, ki, False) * hold) ** 2
+    if e_noise_sd_rad > 0.0:
+        power += e_noise_sd_rad ** 2 * interval_s * np.abs(_held_command(f, lam, interval_s, kp, ki, True) * hold) ** 2
+    return 2.0 * float(np.sum(power)) * df
 
 
 def closed_loop_poles(lam: float, interval_s: float, kp: float, ki: float) -> np.ndarray:

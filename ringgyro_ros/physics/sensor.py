@@ -575,6 +575,8 @@ class _Channel:
         wd_point = self.drive_omega_rad_s
         if self.ctrl is None:
             self.ctrl = kernel.controller(wd_point)
+            stream = noise.stream(self.seed, self.axis, noise.STREAM_LOOP)
+            self.ctrl[C['RNG']:C['RNG'] + 4] = noise.xoshiro_state(stream)
             restart = True
         c = self.ctrl
         cycles = loops.ticks_per_interval(wd_point)
@@ -585,6 +587,9 @@ class _Channel:
         c[C['SENSE_ON']] = float(lc.sense_on)
         c[C['TICK_S']] = interval
         c[C['TICK_STEPS']] = cycles * self.config.steps_per_cycle
+        nc = self.config.noise
+        # the loops read the pickoffs with their readout noise (as the demodulator does)
+        c[C['NOISE_SD']] = nc.pickoff_density_m_rthz / math.sqrt(interval) if nc.pickoff_on and lc.any_on else 0.0
         n_rows = len(self.electrodes)
         drive_rows = np.abs(self.electrodes[:, 0]) > 0.5 if n_rows else np.zeros(0, bool)
         forcer_rows = self.electrodes[:, 1] > 0.5 if n_rows else np.zeros(0, bool)
@@ -637,6 +642,7 @@ class _Channel:
             c[C['LOCKED']] = float(steady or not lc.drive_on)
             c[C['LOCK_TIME']] = 0.0
             c[C['T_LOCKED']] = 0.0 if steady or not lc.drive_on else -1.0
+            c[C['T_LOST']] = 0.0
             c[C['SAT']] = 0.0
         else:
             # bumpless: the integrators take up the change of centre and of V0
@@ -647,6 +653,16 @@ class _Channel:
             else:
                 c[C['WD']] = wd_point
                 c[C['VAC']] = v_ac
+
+    def lock_status(self) -> tuple:
+        """(locked, time to lock [s]): the drive loop's lock and how long its last acquisition took,
+        from the start or the moment the lock was lost (nan while acquiring); (True, 0) open loop."""
+        if not self.config.loops.drive_on:
+            return True, 0.0
+        C = kernel.CTRL
+        c = self.ctrl
+        locked, t_locked, t_lost = bool(c[C['LOCKED']]), float(c[C['T_LOCKED']]), float(c[C['T_LOST']])
+        return locked, (t_locked - t_lost) if locked and t_locked >= t_lost else math.nan
 
     def forcer_table(self) -> np.ndarray:
         """The electrode table with the loops' present outputs applied (for steady states)."""
@@ -667,7 +683,12 @@ class _Channel:
         steady force)."""
         _, phasor, _ = self._steady_start(omega_initial_rad_s, self.electrodes)
         self._setup_loops(omega_initial_rad_s, phasor[0], restart=True)
-        return self._steady_start(omega_initial_rad_s, self.forcer_table())
+        q_static, phasor, settle = self._steady_start(omega_initial_rad_s, self.forcer_table())
+        if self.config.loops.sense_on:
+            # the rebalanced orbit: the loop holds b at zero (the linear start with the forcer's force
+            # leaves 1e-4 of the open-loop motion, which the loop's gain turned into a 6e-4 transient)
+            phasor = np.array([phasor[0], 0.0], dtype=complex)
+        return q_static, phasor, settle
 
     def _steady_start(self, omega_initial_rad_s: float, table: np.ndarray):
         if self.config.start_steady_state:
@@ -701,6 +722,14 @@ class _Channel:
     def sample_variance(self, interval_s: float) -> float:
         """Variance of one rate sample over an output interval [(rad/s)^2] (the Imu covariance)."""
         thermal, pickoff = self.angle_random_walk()
+        if self.config.loops.sense_on:
+            # force-to-rebalance: the Brownian force through the loop, the readout noise on the
+            # loop's measurement e = -(b / a) / kc (per component s_x / sqrt(T) / (|a| kc))
+            C = kernel.CTRL
+            kp, ki = self.loop_gains['ftr']
+            tick = float(self.ctrl[C['TICK_S']])
+            e_sd = float(self.ctrl[C['NOISE_SD']]) / (self.amplitude_set_m * float(self.ctrl[C['KC']]))
+            return loops.sample_variance(thermal, e_sd, self.decay_rate_per_s, tick, kp, ki, interval_s)
         pole = self.sense_pole()
         return noise.sample_rate_variance(thermal, pickoff, pole.real, interval_s, pole.imag)
 
@@ -1231,8 +1260,8 @@ class EnvelopeChannel(_Channel):
         if raw_sink is not None and marks_done:
             # the step ends are not kept: report the state at the sample times instead
             ends = times[:marks_done]
-            raw_sink(np.column_stack([ends, self.coordinates(rows[:marks_done, kernel.ENV_R_PHASE],
-                                                             rows[:marks_done, kernel.ENV_R_STATE:kernel.ENV_R_PHASE])]))
+            states = rows[:marks_done, kernel.ENV_R_STATE:kernel.ENV_R_PHASE]
+            raw_sink(np.column_stack([ends, self.coordinates(rows[:marks_done, kernel.ENV_R_PHASE], states)]))
         reached = np.arange(n) < marks_done
         span = np.where(reached, rows[:, kernel.ENV_R_SPAN], 0.0) if n else np.zeros(0)
         valid = reached & (span > 0.0)

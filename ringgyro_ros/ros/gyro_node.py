@@ -237,7 +237,9 @@ class RingGyroNode(Node):
              'output_rate_hz': self.values['output_rate_hz']})]
         s['time_jumps'] = 0
         if self._last_samples is not None:
+            channels = {ring.axis: ring for ring in self.sensor.rings} if self.sensor is not None else {}
             for r in self._last_samples.rings:
+                loops = self._loop_values(channels.get(r.axis))
                 rlevel = {STATUS_OK: messages.OK, STATUS_SETTLING: messages.WARN, STATUS_SATURATED: messages.WARN,
                           STATUS_PULL_IN: messages.ERROR, STATUS_NONFINITE: messages.ERROR}[r.status]
                 statuses.append(messages.diagnostic_status(
@@ -246,8 +248,18 @@ class RingGyroNode(Node):
                      'saturated': r.status == STATUS_SATURATED, 'estimated_rate_rad_s': r.estimated_rate_rad_s,
                      'true_rate_rad_s': r.true_rate_rad_s, 'drive_amplitude_m': r.drive_amplitude_m,
                      'drive_frequency_hz': r.drive_frequency_hz, 'sense_quadrature_m': r.sense_quadrature_m,
-                     'min_gap_m': r.min_gap_m}))
+                     'min_gap_m': r.min_gap_m, 'drive_locked': bool(r.drive_locked), 'drive_v_ac_v': r.drive_v_ac_v,
+                     'quadrature_rate_rad_s': r.quadrature_rate_rad_s, **loops}))
         self.diag_pub.publish(messages.diagnostic_array(now_ns, statuses))
+
+
+    def _loop_values(self, ring) -> dict:
+        """The closed loops' diagnostics of one ring: modes, time to lock [s] (nan while acquiring)."""
+        cfg = self.sensor_config.loops
+        out = {'drive_mode': cfg.drive_mode, 'sense_mode': cfg.sense_mode}
+        if ring is not None:
+            out['time_to_lock_s'] = ring.lock_status()[1]
+        return out
 
 
 def main(args=None) -> int:

@@ -116,6 +116,8 @@ def ring_state_message(stamp_ns: int, frame_id: str, sample) -> RingState:
             sense_in_phase_m=r.sense_in_phase_m, sense_quadrature_m=r.sense_quadrature_m,
             true_rate_rad_s=r.true_rate_rad_s, estimated_rate_rad_s=r.estimated_rate_rad_s,
             drive_frequency_hz=r.drive_frequency_hz, min_gap_m=r.min_gap_m,
+            quadrature_rate_rad_s=r.quadrature_rate_rad_s, drive_v_ac_v=r.drive_v_ac_v,
+            drive_locked=bool(r.drive_locked),
             status=r.status, status_message=r.status_message,
         ))
     return msg

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from ament_index_python.packages import get_package_prefix
 
+from conftest import OPEN_LOOP
 from ringgyro_ros.analysis import response
 from ringgyro_ros.config import resolve, sensor_config
 
@@ -16,7 +17,7 @@ from ringgyro_ros.config import resolve, sensor_config
 def test_open_loop_frequency_response_is_the_analytic_one(fidelity, db, deg):
     """H = lambda / (lambda + j w) times the decimator's sinc(f T) e^{-j w T / 2}, from 1 to 60 Hz.
     Measured: the envelope within 4e-5 dB and 2e-4 deg, the carrier within 0.1 dB and 0.3 deg."""
-    config = sensor_config(resolve({}, [('fidelity', fidelity)]))
+    config = sensor_config(resolve({}, [*OPEN_LOOP, ('fidelity', fidelity)]))
     f = np.array([1.0, 4.0, 20.0, 60.0])
     measured = response.measured_response(config, f, periods=3)
     analytic = response.open_loop_response(config, f)
@@ -26,7 +27,7 @@ def test_open_loop_frequency_response_is_the_analytic_one(fidelity, db, deg):
 
 def test_open_loop_bandwidth_is_the_mechanical_one():
     """The issue: within 10 % of the analytic mechanical bandwidth zeta w0 / (2 pi) = 3.9 Hz."""
-    config = sensor_config(resolve({}, [('fidelity', 'envelope')]))
+    config = sensor_config(resolve({}, [*OPEN_LOOP, ('fidelity', 'envelope')]))
     f = np.logspace(math.log10(1.0), math.log10(10.0), 25)
     bw = response.bandwidth_hz(f, response.measured_response(config, f, periods=3))
     zeta_w0 = 1e-4 * config.ring.omega0_rad_s
@@ -39,10 +40,10 @@ def test_scale_factor_linearity_to_the_full_range():
     """gamma = 0: linear to 1e-6 up to 300 deg/s; with gamma: the sense motion's own amplitude
     (b = G Omega a, a tenth of a at full scale) shifts the harmonic-balance stiffness, 4e-5 at the
     ends of the range (a finding; under the issue's 0.1 %)."""
-    config = sensor_config(resolve({}, [('fidelity', 'envelope'), ('axes', ['z'])]))
+    config = sensor_config(resolve({}, [*OPEN_LOOP, ('fidelity', 'envelope'), ('axes', ['z'])]))
     rates = np.array([-5.1, -1.0, 0.3, 2.0, 5.1])
-    linear = response.linearity(sensor_config(resolve({}, [('fidelity', 'envelope'), ('model.nonlinear', False)])),
-                                rates)
+    linear = response.linearity(sensor_config(resolve({}, [*OPEN_LOOP, ('fidelity', 'envelope'),
+                                                             ('model.nonlinear', False)])), rates)
     nonlinear = response.linearity(config, rates)
     assert np.max(np.abs(linear)) < 1e-6
     assert np.max(np.abs(nonlinear)) < 1e-3

@@ -1,5 +1,6 @@
 """ringgyro_bag convert/info as a user runs them (installed executable), on bags
 written by the tests with rosbags, read back with rosbags' own deserialiser."""
+import math
 import os
 import pathlib
 import subprocess
@@ -55,8 +56,12 @@ def test_convert_follows_recorded_profile(tmp_path, kind, storage):
     est = np.array([m.angular_velocity.z for _, m in imu])
     settled = t > 0.3
     rms = np.sqrt(np.mean((est[settled] - slow_profile(t[settled])) ** 2))
-    assert rms < 0.01, rms
     m = imu[-1][1]
+    # the profile is followed to within the sensor's own noise (the covariance it reports: 50 Hz of
+    # force-to-rebalance bandwidth passes more of it per sample than the open loop's 3.9 Hz)
+    sigma = math.sqrt(m.angular_velocity_covariance[8])
+    assert 0.0 < sigma < 0.02
+    assert rms < 1.2 * sigma + 1e-3, (rms, sigma)
     assert m.orientation_covariance[0] == -1.0 and m.header.frame_id == 'imu_link'
     if kind == 'imu':
         assert m.linear_acceleration.z == 9.81 and m.linear_acceleration_covariance[0] == 0.01
@@ -98,7 +103,8 @@ def test_zero_stamps_use_bag_time_and_copy_input(tmp_path):
 
 def test_gap_is_handled_and_reported(tmp_path):
     write_bag(tmp_path / 'in', duration_s=4.0, profile=lambda t: 1.0, skip=lambda t: 1.0 <= t < 3.0)
-    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--param', 'axes:=["z"]', cwd=tmp_path)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--param', 'axes:=["z"]',
+                  '--param', 'noise.enabled:=false', cwd=tmp_path)         # single samples are compared
     assert res.returncode == 0, res.stderr
     assert 'gap' in res.stderr
     imu = read(tmp_path / 'out')['/imu/data_raw']

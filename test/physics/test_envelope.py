@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import OPEN_LOOP
 from ringgyro_ros import kernel
 from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.physics import linear
@@ -20,7 +21,7 @@ NO_ELECTRODES = np.zeros((0, 9))
 
 def make(fidelity, **over):
     """One z ring, noise off (these tests compare deterministic dynamics)."""
-    return sensor_config(resolve({}, [('fidelity', fidelity), ('axes', ['z']), ('noise.enabled', False),
+    return sensor_config(resolve({}, [*OPEN_LOOP, ('fidelity', fidelity), ('axes', ['z']), ('noise.enabled', False),
                                       *over.items()]))
 
 

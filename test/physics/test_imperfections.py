@@ -14,15 +14,21 @@ import math
 import numpy as np
 import pytest
 
+from conftest import OPEN_LOOP
 from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.physics.sensor import STATUS_OK, GyroSensor
 
 N_MODE = 2
 
 
+def resolve_open(values, over=()):
+    """The open-loop sensor these closed forms are of (force-to-rebalance: test_loops.py)."""
+    return resolve(values, [*OPEN_LOOP, *over])
+
+
 def settled(fidelity, **over):
-    values = resolve({}, [('fidelity', fidelity), ('axes', ['z']), ('noise.enabled', False), ('model.nonlinear', False),
-                          *over.items()])
+    values = resolve_open({}, [('fidelity', fidelity), ('axes', ['z']), ('noise.enabled', False),
+                               ('model.nonlinear', False), *over.items()])
     sensor = GyroSensor(sensor_config(values))
     samples = sensor.advance_to(0.8, (0.0, 0.0, 0.0))         # 19 time constants: settled
     r = samples[-1].rings[0]
@@ -67,8 +73,8 @@ def test_imperfections_refused_when_not_finite_negative_or_undamping():
         with pytest.raises(ConfigError, match='imperfection'):
             bad.validate()
     with pytest.raises(ConfigError, match='negative damping'):     # 1/tau = 24.4 /s at the defaults
-        sensor_config(resolve({}, [('imperfection.damping_split_per_s', 50.0)]))
-    np.testing.assert_equal(sensor_config(resolve({})).imperfections.frequency_split_hz, 0.0)
+        sensor_config(resolve_open({}, [('imperfection.damping_split_per_s', 50.0)]))
+    np.testing.assert_equal(sensor_config(resolve_open({})).imperfections.frequency_split_hz, 0.0)
 
 
 def test_pull_in_margin_is_the_operating_ring_s():
@@ -77,7 +83,7 @@ def test_pull_in_margin_is_the_operating_ring_s():
     from ringgyro_ros.errors import ConfigError
 
     hot = [('temperature.k', 400.0), ('temperature.modulus_coefficient_per_k', -1e-3), ('axes', ['x', 'z'])]
-    sensor = GyroSensor(sensor_config(resolve({}, hot)))
+    sensor = GyroSensor(sensor_config(resolve_open({}, hot)))
     before = [r.drive_omega_rad_s for r in sensor.rings]
     with pytest.raises(ConfigError, match='pull-in'):
         sensor.set_drive(v_dc_v=484.0)                         # 98 % of the reference ring's pull-in
@@ -91,7 +97,7 @@ def test_with_gamma_quadrature_leaks_into_bias_as_harmonic_balance_predicts():
     resonance by delta and 5 % of the quadrature appears as bias: b/a = -K_BA / (delta + i w c)."""
     from ringgyro_ros.physics import linear
 
-    values = resolve({}, [('fidelity', 'envelope'), ('axes', ['z']), ('noise.enabled', False),
+    values = resolve_open({}, [('fidelity', 'envelope'), ('axes', ['z']), ('noise.enabled', False),
                           ('imperfection.frequency_split_hz', 0.05), ('imperfection.stiffness_axis_deg', 22.5)])
     sensor = GyroSensor(sensor_config(values))
     est = sensor.advance_to(0.8, (0.0, 0.0, 0.0))[-1].rings[0].estimated_rate_rad_s
@@ -110,8 +116,8 @@ def test_temperature_moves_w0_by_half_the_modulus_coefficient():
     by sqrt(1 - 3e-3) exactly; the resonance-tracking drive moves with it to 2e-5 (the electrostatic
     softening does not scale with E)."""
     base = [('axes', ['z']), ('noise.enabled', False)]
-    cold = GyroSensor(sensor_config(resolve({}, base))).rings[0]
-    hot = GyroSensor(sensor_config(resolve({}, [*base, ('temperature.k', 350.0)]))).rings[0]
+    cold = GyroSensor(sensor_config(resolve_open({}, base))).rings[0]
+    hot = GyroSensor(sensor_config(resolve_open({}, [*base, ('temperature.k', 350.0)]))).rings[0]
     assert hot.omega0_rad_s / cold.omega0_rad_s == pytest.approx(math.sqrt(1.0 - 60e-6 * 50.0), rel=1e-12)
     assert hot.drive_omega_rad_s / cold.drive_omega_rad_s == pytest.approx(math.sqrt(1.0 - 60e-6 * 50.0), rel=2e-5)
 
@@ -124,7 +130,7 @@ def test_electronics_tempcos_and_the_physical_scale_factor_shift(fidelity):
     sqrt(1 + alpha dT), so s_phys = 1/sqrt(1 - 2.4e-3) = 1 + 1.2e-3."""
     over = {'temperature.k': 340.0, 'temperature.bias_coefficient_rad_s_per_k': 1e-4,
             'temperature.scale_factor_coefficient_per_k': 1e-4, 'model.nonlinear': False}
-    values = resolve({}, [('fidelity', fidelity), ('axes', ['z']), ('noise.enabled', False), *over.items()])
+    values = resolve_open({}, [('fidelity', fidelity), ('axes', ['z']), ('noise.enabled', False), *over.items()])
     sensor = GyroSensor(sensor_config(values), (0.0, 0.0, 0.5))
     est = sensor.advance_to(0.3, (0.0, 0.0, 0.5))[-1].rings[0].estimated_rate_rad_s
     s_phys = 1.0 / math.sqrt(1.0 - 60e-6 * 40.0)
@@ -136,7 +142,7 @@ def test_damping_split_on_the_drive_axis_sets_the_drive_amplitude():
     """A damping split on the drive axis (theta_tau = 0) changes the drive mode's damping: the
     operating point (and with it the reported noise) must use it (review: 4.5e-7 reported against
     2.95e-7 simulated on the rate-grade ring)."""
-    values = resolve({}, [('fidelity', 'envelope'), ('axes', ['z']), ('noise.enabled', False),
+    values = resolve_open({}, [('fidelity', 'envelope'), ('axes', ['z']), ('noise.enabled', False),
                           ('imperfection.damping_split_per_s', 20.0), ('imperfection.damping_axis_deg', 0.0)])
     sensor = GyroSensor(sensor_config(values))
     amp = sensor.advance_to(0.8, (0.0, 0.0, 0.0))[-1].rings[0].drive_amplitude_m

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import OPEN_LOOP
 from ringgyro_ros.analysis import allan
 from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.physics import noise
@@ -20,7 +21,7 @@ RATE_HZ = 200.0
 
 def static_run(fidelity, duration_s, settle_s=0.5, **over):
     """Rate estimates of a z ring at rest (after the thermal noise has built up)."""
-    values = resolve({}, [('fidelity', fidelity), ('axes', ['z']), ('noise.seed', 11), *over.items()])
+    values = resolve({}, [*OPEN_LOOP, ('fidelity', fidelity), ('axes', ['z']), ('noise.seed', 11), *over.items()])
     sensor = GyroSensor(sensor_config(values))
     t, est = [], []
     step = 0.5

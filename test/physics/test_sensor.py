@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import OPEN_LOOP
 from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.errors import ConfigError
 from ringgyro_ros.physics.sensor import STATUS_OK, STATUS_PULL_IN, STATUS_SATURATED, STATUS_SETTLING, GyroSensor
@@ -132,7 +133,11 @@ def test_non_physical_rate_refused(rate, fidelity):
 def test_large_rate_step_integrates(fidelity):
     sensor = GyroSensor(make(fidelity, axes=['z']))
     samples = sensor.advance_to(0.005, (0.0, 0.0, 1000.0))
-    assert len(samples) == 1 and samples[0].rings[0].status == 2   # saturated at the range, not stalled
+    r = samples[0].rings[0]
+    # not stalled: saturated at the range (closed loop the forcer's limit also throws the drive off its
+    # lock, which is reported first)
+    assert len(samples) == 1 and r.status in (STATUS_SATURATED, STATUS_SETTLING)
+    assert math.isfinite(r.estimated_rate_rad_s) and abs(r.estimated_rate_rad_s) <= math.radians(300.0)
 
 
 @pytest.mark.parametrize('freq', [1.0, 1e6])
@@ -180,7 +185,7 @@ def test_drive_change_is_reported_as_settling(fidelity):
 def test_drive_off_its_operating_point_is_not_a_measurement(fidelity):
     """A large drive from its linear start jumps to the lower Duffing branch (4.2 um -> 7 nm)."""
     sensor = GyroSensor(make(fidelity, **{'axes': ['z'], 'electrodes.gap_m': 20e-6, 'drive.v_dc': 40.0,
-                                'sense.pickoff_bias_v': 40.0, 'drive.v_ac': 20.0}), (0.0, 0.0, 0.5))
+                                'sense.pickoff_bias_v': 40.0, 'drive.v_ac': 20.0, **dict(OPEN_LOOP)}), (0.0, 0.0, 0.5))
     samples = run(sensor, 0.6, (0.0, 0.0, 0.5))
     last = samples[-1].rings[0]
     assert last.status == STATUS_SETTLING and 'operating point' in last.status_message
