@@ -122,23 +122,27 @@ def allan(path, curves, fits, analytic=None, title=''):
     _save(fig, path)
 
 
-def bode(path, freqs_hz, measured, analytic, bandwidth_hz, title):
+def bode(path, curves, title):
+    """``curves``: (label, freqs [Hz], measured, analytic, -3 dB [Hz]) per sense mode."""
     import numpy as np
 
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    ax1.semilogx(freqs_hz, 20 * np.log10(np.abs(analytic)), '-', color='tab:gray', label='analytic (open loop)')
-    ax1.semilogx(freqs_hz, 20 * np.log10(np.abs(measured)), 'o', color='tab:blue', label='simulated')
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    for (label, freqs_hz, measured, analytic, bandwidth_hz), color in zip(curves, ('tab:blue', 'tab:red')):
+        ax1.semilogx(freqs_hz, 20 * np.log10(np.abs(analytic)), '-', color=color, lw=0.9, alpha=0.6,
+                     label=f'{label}: analytic')
+        ax1.semilogx(freqs_hz, 20 * np.log10(np.abs(measured)), 'o', color=color, ms=4,
+                     label=f'{label}: simulated, -3 dB at {bandwidth_hz:.3g} Hz')
+        ax1.axvline(bandwidth_hz, ls=':', color=color, lw=0.8)
+        ax2.semilogx(freqs_hz, np.degrees(np.unwrap(np.angle(analytic))), '-', color=color, lw=0.9, alpha=0.6)
+        ax2.semilogx(freqs_hz, np.degrees(np.unwrap(np.angle(measured))), 'o', color=color, ms=4)
     ax1.axhline(-3.0103, ls=':', color='k', lw=0.8)
-    ax1.axvline(bandwidth_hz, ls=':', color='tab:blue', lw=0.8, label=f'-3 dB at {bandwidth_hz:.3g} Hz (simulated)')
     ax1.set_ylabel('gain [dB]')
-    ax1.legend(fontsize=8)
+    ax1.legend(fontsize=7)
     ax1.grid(alpha=0.3, which='both')
-    ax2.semilogx(freqs_hz, np.degrees(np.unwrap(np.angle(analytic))), '-', color='tab:gray')
-    ax2.semilogx(freqs_hz, np.degrees(np.unwrap(np.angle(measured))), 'o', color='tab:blue')
     ax2.set_xlabel('input rate frequency [Hz]')
     ax2.set_ylabel('phase [deg]')
     ax2.grid(alpha=0.3, which='both')
-    ax1.set_title(title, fontsize=9)
+    ax1.set_title(title, fontsize=8)
     _save(fig, path)
 
 

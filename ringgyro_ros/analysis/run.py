@@ -274,42 +274,77 @@ def allan(out: pathlib.Path, tau0_s: float, data: dict, analytic=None, title: st
     return fits
 
 
-def bode(config, out: pathlib.Path, points: int = 15, f_min_hz: float = 0.2, f_max_hz: float = 60.0) -> dict:
-    """Frequency response of the rate output, simulated and analytic (open loop): bode.csv, bode.png."""
+def sense_modes(config) -> list:
+    """(mode, config) for each sense mode this configuration can run: open loop always,
+    force-to-rebalance where the formulation and layout allow it."""
+    from ..errors import ConfigError
+
+    out = []
+    for mode in ('open_loop', 'force_rebalance'):
+        c = dataclasses.replace(config, loops=dataclasses.replace(config.loops, sense_mode=mode))
+        try:
+            c.validate()
+        except ConfigError:
+            continue
+        out.append((mode, c))
+    return out
+
+
+def bode(config, out: pathlib.Path, points: int = 15, f_min_hz: float = 0.2, f_max_hz: float | None = None) -> dict:
+    """Frequency response of the rate output in both sense modes, simulated and analytic (the
+    open-loop sense pole; the sampled rebalance loop), with the output decimator: bode.csv, bode.png.
+    The summary has each mode's -3 dB frequency of the output and of the loop alone (decimator
+    divided out; what ``sense.bandwidth_hz`` sets), the analytic loop's and the group delay."""
     from . import response
 
-    freqs = np.logspace(math.log10(f_min_hz), math.log10(f_max_hz), points)
-    measured = response.measured_response(config, freqs)
-    analytic = response.open_loop_response(config, freqs)
-    bw, bw_analytic = response.bandwidth_hz(freqs, measured), response.open_loop_bandwidth_hz(config)
-    delay = response.group_delay_s(freqs, measured)
-    write_csv(out / 'bode.csv', ['frequency_hz', 'gain_db', 'phase_deg', 'group_delay_s', 'analytic_gain_db',
-                                 'analytic_phase_deg'],
-              [[float(f), float(20 * np.log10(abs(m))), float(np.degrees(np.angle(m))), float(d),
-                float(20 * np.log10(abs(a))), float(np.degrees(np.angle(a)))]
-               for f, m, d, a in zip(freqs, measured, delay, analytic)])
-    figures.bode(out / 'bode.png', freqs, measured, analytic, bw,
-                 f'Rate frequency response, open loop ({config.fidelity} fidelity, {model_label(config)})\n'
-                 f'-3 dB: simulated {bw:.3g} Hz, analytic {bw_analytic:.3g} Hz; '
-                 f'group delay at {freqs[0]:.2g} Hz {delay[0] * 1e3:.1f} ms')
-    return {'bandwidth_hz': bw, 'analytic_bandwidth_hz': bw_analytic, 'group_delay_s': float(delay[0])}
+    rows, curves, summary = [], [], {}
+    for mode, c in sense_modes(config):
+        top = f_max_hz or min(0.45 * c.output_rate_hz, max(60.0, 4.0 * c.loops.bandwidth_hz if c.loops.sense_on
+                                                                else 60.0))
+        freqs = np.logspace(math.log10(f_min_hz), math.log10(top), points)
+        measured = response.measured_response(c, freqs)
+        analytic = response.analytic_response(c, freqs)
+        bw, bw_analytic = response.bandwidth_hz(freqs, measured), response.analytic_bandwidth_hz(c)
+        # the sense loop alone: the output decimator's boxcar divided out (at 200 Hz it costs 0.9 dB at 50 Hz)
+        interval = 1.0 / c.output_rate_hz
+        loop = measured / (np.sinc(freqs * interval) * np.exp(-1j * math.pi * freqs * interval))
+        bw_loop = response.bandwidth_hz(freqs, loop)
+        delay = response.group_delay_s(freqs, measured)
+        rows += [[mode, float(f), float(20 * np.log10(abs(m))), float(np.degrees(np.angle(m))), float(d),
+                  float(20 * np.log10(abs(a))), float(np.degrees(np.angle(a)))]
+                 for f, m, d, a in zip(freqs, measured, delay, analytic)]
+        curves.append((mode, freqs, measured, analytic, bw))
+        summary.update({f'{mode}_bandwidth_hz': bw, f'{mode}_loop_bandwidth_hz': bw_loop,
+                        f'{mode}_analytic_bandwidth_hz': bw_analytic, f'{mode}_group_delay_s': float(delay[0])})
+    write_csv(out / 'bode.csv', ['sense_mode', 'frequency_hz', 'gain_db', 'phase_deg', 'group_delay_s',
+                                 'analytic_gain_db', 'analytic_phase_deg'], rows)
+    lines = '\n'.join(f'{m}: -3 dB {summary[m + "_bandwidth_hz"]:.3g} Hz, loop alone '
+                      f'{summary[m + "_loop_bandwidth_hz"]:.3g} '
+                      f'(analytic {summary[m + "_analytic_bandwidth_hz"]:.3g}), '
+                      f'delay {summary[m + "_group_delay_s"] * 1e3:.1f} ms' for m, *_ in curves)
+    figures.bode(out / 'bode.png', curves,
+                 f'Rate frequency response ({config.fidelity} fidelity, {model_label(config)}, output '
+                 f'{config.output_rate_hz:g} Hz)\n{lines}')
+    return summary
 
 
 def linearity(config, out: pathlib.Path, points: int = 13) -> dict:
-    """Scale-factor error against rate up to the range, with and without gamma: linearity.csv/.png."""
+    """Scale-factor error against rate up to the range, both sense modes, with and without gamma:
+    linearity.csv/.png."""
     from . import response
 
     rates = np.linspace(-config.range_rad_s, config.range_rad_s, points) * 0.98
     rates = rates[rates != 0.0]
-    curves = {}
-    for nonlinear in (True, False):
-        c = dataclasses.replace(config, ring=dataclasses.replace(config.ring, nonlinear=nonlinear))
-        curves[model_label(c)] = response.linearity(c, rates)
+    curves, names = {}, []
+    for mode, cm in sense_modes(config):
+        for nonlinear in (True, False):
+            c = dataclasses.replace(cm, ring=dataclasses.replace(cm.ring, nonlinear=nonlinear))
+            curves[f'{mode}, {model_label(c)}'] = response.linearity(c, rates)
+            names.append(f'sf_error_{mode}_{"gamma" if nonlinear else "linear"}')
     labels = list(curves)
-    names = [f'sf_error_{"gamma" if "nonlinear" in k else "linear"}' for k in labels]
     write_csv(out / 'linearity.csv', ['rate_rad_s', 'rate_deg_s', *names],
               [[float(r), float(np.degrees(r)), *[float(curves[k][i]) for k in labels]] for i, r in enumerate(rates)])
     figures.linearity(out / 'linearity.png', np.degrees(rates), curves,
-                      f'Scale-factor error against rate, open loop ({config.fidelity} fidelity), to '
+                      f'Scale-factor error against rate ({config.fidelity} fidelity), to '
                       f'{np.degrees(config.range_rad_s):.0f} deg/s')
     return {k: float(np.max(np.abs(v))) for k, v in curves.items()}

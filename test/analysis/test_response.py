@@ -59,5 +59,11 @@ def test_cli_writes_bode_and_linearity(tmp_path):
         assert (tmp_path / command / f'{command}.png').stat().st_size > 10_000
     with open(tmp_path / 'bode' / 'bode.csv', newline='') as f:
         rows = list(csv.DictReader(f))
-    assert float(rows[0]['gain_db']) == pytest.approx(0.0, abs=0.1)
-    assert float(rows[-1]['gain_db']) < -20.0
+    for mode, top_db in (('open_loop', -20.0), ('force_rebalance', -6.0)):
+        curve = [r for r in rows if r['sense_mode'] == mode]
+        assert len(curve) == 15
+        assert float(curve[0]['gain_db']) == pytest.approx(0.0, abs=0.1)
+        assert float(curve[-1]['gain_db']) < top_db                # open loop to 60 Hz, FTR to 4 x 50 Hz
+    with open(tmp_path / 'linearity' / 'linearity.csv', newline='') as f:
+        header = next(csv.reader(f))
+    assert 'sf_error_force_rebalance_gamma' in header and 'sf_error_open_loop_linear' in header

@@ -81,6 +81,41 @@ def test_sample_variance_follows_the_sense_pole(layout):
     assert measured == pytest.approx(ring.sample_variance(1.0 / RATE_HZ), rel=0.05)
 
 
+REBALANCE = {'drive.mode': 'pll_agc', 'sense.mode': 'force_rebalance'}
+
+
+def test_rebalance_sample_variance_matches_its_covariance():
+    """Force-to-rebalance passes the Brownian noise through its 50 Hz loop and the readout noise
+    through the loop's response to its measurement: the covariance from the sampled loop model
+    against the scatter of three 200 s runs (0.0099 rad/s per sample, 2.9x the open loop's)."""
+    runs = [static_run('envelope', 200.0, **REBALANCE, **{'noise.seed': s}) for s in (1, 2, 3)]
+    ring = runs[0][1]
+    assert ring.config.loops.sense_on
+    measured = np.mean([np.var(r) for r, _ in runs])
+    assert measured == pytest.approx(ring.sample_variance(1.0 / RATE_HZ), rel=0.05)
+
+
+@pytest.mark.parametrize('source, over', [
+    ('thermal', {'noise.pickoff_density_m_rthz': 0.0}),
+    ('pickoff', {'noise.thermomechanical': False, 'noise.pickoff_density_m_rthz': 1e-12}),
+])
+def test_rebalance_keeps_the_open_loop_angle_random_walk(source, over):
+    """The loop reads the rate from the force: at low frequency the Brownian and the readout ARW are
+    the open-loop closed forms (n/(2 A0)) sqrt(4 k_B T/(m w0 Q)) and s_x / (|G| A0), measured as the
+    two-sided rate PSD from 0.05 to 0.5 Hz (N^2). Above the sense pole the readout noise rises with
+    frequency up to the loop's bandwidth, which puts sigma(1 s) 34 % above N (a finding: such a
+    part's ARW is read at longer tau)."""
+    rate, ring = static_run('envelope', 400.0, **REBALANCE, **over)
+    thermal, pickoff = ring.angle_random_walk()
+    expected = thermal if source == 'thermal' else pickoff
+    assert expected > 0.0
+    x = rate - rate.mean()
+    psd = np.abs(np.fft.rfft(x)) ** 2 / (RATE_HZ * len(x))          # two-sided [(rad/s)^2/Hz]
+    f = np.fft.rfftfreq(len(x), 1.0 / RATE_HZ)
+    band = (f >= 0.05) & (f <= 0.5)
+    assert math.sqrt(np.mean(psd[band])) == pytest.approx(expected, rel=0.1)
+
+
 @pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])
 def test_pickoff_arw_matches_the_readout_limit(fidelity):
     """Readout noise only (thermal off), at 1e-12 m/sqrt(Hz): sigma(1 s) = s_x / (|G| A0); white per
