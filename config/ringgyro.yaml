@@ -28,8 +28,16 @@ ring_gyro:
     drive:
       v_dc: 5.0                   # V
       v_ac: 0.1                   # V: about 52 nm drive amplitude, linear regime
-      frequency_hz: 0.0           # 0 = drive-mode resonance at the operating amplitude
+      frequency_hz: 0.0           # 0 = drive-mode resonance at the operating amplitude (pll_agc: the PLL's start)
+      mode: pll_agc               # or: open_loop (fixed V_ac and frequency, the paper's operation)
+      amplitude_m: 0.0            # AGC set point [m]; 0 = what v_ac gives (about 52 nm)
+      pll_bandwidth_hz: 20.0
+      agc_bandwidth_hz: 10.0
+      v_ac_max_v: 1.0             # the AGC's limit [V]
     sense:
+      mode: force_rebalance       # or: open_loop (rate from the sense motion, 3.9 Hz bandwidth)
+      bandwidth_hz: 50.0          # closed-loop bandwidth of force-to-rebalance (docs/model.md section 11)
+      forcer_v_max_v: 2.0         # forcer AC limit [V] (300 deg/s needs 21 mV)
       pickoff_bias_v: 5.0
       range_rad_s: 5.235987755982989   # 300 deg/s
     integrator:
