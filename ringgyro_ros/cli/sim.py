@@ -54,21 +54,22 @@ def _columns(axes):
     for ax in axes:
         cols += [f'true_rate_{ax}_rad_s', f'est_rate_{ax}_rad_s', f'a_{ax}_m', f'b_{ax}_m',
                  f'drive_amplitude_{ax}_m', f'sense_i_{ax}_m', f'sense_q_{ax}_m', f'min_gap_{ax}_m',
-                 f'status_{ax}']
+                 f'quadrature_rate_{ax}_rad_s', f'drive_v_ac_{ax}_v', f'drive_frequency_{ax}_hz', f'status_{ax}']
     return cols
 
 
 STATUS_TABLE = tuple(STATUS_NAMES[k] for k in range(len(STATUS_NAMES)))
-RING_FORMATS = [kernel.FMT_SIG9] * 8 + [kernel.FMT_NAME]
+RING_COLUMNS = 12
+RING_FORMATS = [kernel.FMT_SIG9] * 10 + [kernel.FMT_FIXED9] + [kernel.FMT_NAME]   # the drive frequency to 1e-9 Hz
 
 
 def _block_text(times, blocks) -> bytes:
     """CSV lines of one advance's samples (columns of :func:`_columns`)."""
     n = len(times)
-    values = np.empty((n, 1 + 9 * len(blocks)))
+    values = np.empty((n, 1 + RING_COLUMNS * len(blocks)))
     values[:, 0] = times
     for j, b in enumerate(blocks):
-        c = 1 + 9 * j
+        c = 1 + RING_COLUMNS * j
         values[:, c] = b.true_rate_rad_s
         values[:, c + 1] = b.estimated_rate_rad_s
         values[:, c + 2] = b.x[:, 0]
@@ -77,7 +78,10 @@ def _block_text(times, blocks) -> bytes:
         values[:, c + 5] = b.sense_in_phase_m
         values[:, c + 6] = b.sense_quadrature_m
         values[:, c + 7] = b.min_gap_m
-        values[:, c + 8] = b.status
+        values[:, c + 8] = b.quadrature_rate_rad_s
+        values[:, c + 9] = b.drive_v_ac_v
+        values[:, c + 10] = b.drive_frequency_hz
+        values[:, c + 11] = b.status
     formats = [kernel.FMT_FIXED9] + RING_FORMATS * len(blocks)
     return kernel.format_rows(values, formats, STATUS_TABLE)
 

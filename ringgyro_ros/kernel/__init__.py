@@ -37,8 +37,8 @@ _CTRL_NAMES = (
     'WD', 'WC', 'WRANGE', 'PLL_KP', 'PLL_KI', 'PLL_I', 'FC', 'FS', 'A_SET', 'AGC_KP', 'AGC_KI', 'AGC_I', 'V0',
     'VAC', 'VAC_REF', 'VAC_MAX', 'FTR_KP', 'FTR_KI', 'FTR_I', None, 'R', None, 'U', None, 'KC', 'G1M', 'KF',
     'UMAX', 'DRIVE_MASK', 'FORCER_MASK', 'LOCK_PHASE', 'LOCK_AMP', 'LOCK_HOLD_S', 'LOCK_TIME', 'LOCKED',
-    'T_LOCKED', 'PHERR', 'AMPERR', 'SAT', 'OUT', None, None, None, 'OUT_T', 'T_LOST', 'NOISE_SD',
-    'RNG', None, None, None)
+    'T_LOCKED', 'PHERR', 'AMPERR', 'SAT', 'OUT', None, None, None, 'OUT_T', 'T_LOST', 'PHERR_F', 'AMPERR_F',
+    'NOISE_SD', 'RNG', None, None, None)
 CTRL = {name: i for i, name in enumerate(_CTRL_NAMES) if name is not None}
 """Index of each slot of the controller buffer by name (C_<name> in ringkernel.c)."""
 NCTRL = _ringkernel.NCTRL

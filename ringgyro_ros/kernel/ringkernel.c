@@ -304,6 +304,8 @@ enum {
     C_OUT,            /* 4: integrals since the last sample: r (re, im) [rad], V_ac [V s], wd [rad] */
     C_OUT_T = C_OUT + 4, /* their span [s] */
     C_T_LOST,         /* time the lock was last lost (or acquisition began) [s] */
+    C_PHERR_F,        /* the phase error low-passed over C_LOCK_HOLD_S / 4: what the lock detector sees */
+    C_AMPERR_F,       /* the amplitude error, likewise */
     C_NOISE_SD,       /* readout noise of each component of the interval's mean a, b [m] (0: off) */
     C_RNG,            /* 4: its xoshiro256** state (uint64 bit patterns) */
     C_N = C_RNG + 4
@@ -376,8 +378,12 @@ static void ctrl_update(double *c, double *el, Py_ssize_t ne, double t_end)
             double wd = c[C_WC] + integ + c[C_PLL_KP] * eps;
             const double lim = c[C_WRANGE];
             if (wd > c[C_WC] + lim || wd < c[C_WC] - lim) {
-                wd = wd > c[C_WC] ? c[C_WC] + lim : c[C_WC] - lim;
+                const int high = wd > c[C_WC];
+                wd = high ? c[C_WC] + lim : c[C_WC] - lim;
                 sat |= 4;
+                /* at the range: the integrator may only move back into it */
+                if ((high && integ < c[C_PLL_I]) || (!high && integ > c[C_PLL_I]))
+                    c[C_PLL_I] = integ;
             } else {
                 c[C_PLL_I] = integ;
             }
@@ -402,7 +408,11 @@ static void ctrl_update(double *c, double *el, Py_ssize_t ne, double t_end)
         c[C_VAC] = v;
         c[C_PHERR] = eps;
         c[C_AMPERR] = ea;
-        if (fabs(eps) < c[C_LOCK_PHASE] && fabs(ea) < c[C_LOCK_AMP]) {
+        /* the lock detector looks at the errors low-passed (readout noise scatters single intervals) */
+        const double kf = fmin(1.0, 4.0 * T / c[C_LOCK_HOLD_S]);
+        c[C_PHERR_F] += kf * (eps - c[C_PHERR_F]);
+        c[C_AMPERR_F] += kf * (ea - c[C_AMPERR_F]);
+        if (fabs(c[C_PHERR_F]) < c[C_LOCK_PHASE] && fabs(c[C_AMPERR_F]) < c[C_LOCK_AMP]) {
             c[C_LOCK_TIME] += T;
             if (c[C_LOCKED] == 0.0 && c[C_LOCK_TIME] >= c[C_LOCK_HOLD_S]) {
                 c[C_LOCKED] = 1.0;

@@ -44,8 +44,8 @@ DRIVE_LOOP_DAMPING = 1.0
 point, for LOCK_HOLD_S without a break."""
 
 BANDWIDTH_LIMITS_HZ = (1.0, 200.0)
-"""Allowed closed-loop bandwidths [Hz]: up to a twentieth of the control rate, where the
-interval's delay costs at most about 30 degrees of phase margin (docs/model.md section 11)."""
+"""Allowed closed-loop bandwidths [Hz]: up to about a tenth of the control rate, where the
+designed loops keep 59 degrees of phase margin or more (docs/model.md section 11)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -299,6 +299,10 @@ class SensorConfig:
             if self.loops.sense_on and self.electrodes.layout != 'push_pull':
                 msg = 'sense.mode force_rebalance needs electrodes.layout push_pull (its 45/225 deg forcers)'
                 raise ConfigError(msg)
+            if self.loops.sense_on and not self.electrodes.pickoff_bias_v > 0.0:
+                msg = ('sense.mode force_rebalance needs sense.pickoff_bias_v > 0 V: the forcers\' force is '
+                       'linear in their AC voltage through that bias')
+                raise ConfigError(msg)
             if self.loops.drive_on and self.electrodes.layout == 'custom':
                 msg = 'drive.mode pll_agc needs electrodes.layout push_pull or drive_only (known drive electrodes)'
                 raise ConfigError(msg)
@@ -555,9 +559,16 @@ class _Channel:
             table = merge_equivalent_electrodes(electrode_array(e.electrodes(n), n, e.min_gap_fraction))
             return linear.operating_point(self.coeffs, table, None).drive_amplitude_m
 
+        probe = electrodes if amplitude_m <= 0.0 else dataclasses.replace(
+            electrodes, v_ac_v=electrodes.v_ac_v if electrodes.v_ac_v > 0.0 else 0.1)
+        a0 = amplitude(probe)
+        if not (math.isfinite(a0) and a0 > 0.0):
+            msg = ('drive.mode pll_agc needs a drive to hold: drive.v_dc > 0 and, with drive.amplitude_m 0, '
+                   'drive.v_ac > 0 (use drive.mode open_loop for a ring at rest)')
+            raise ConfigError(msg)
         if amplitude_m <= 0.0:
-            return electrodes, amplitude(electrodes)
-        v = electrodes.v_ac_v if electrodes.v_ac_v > 0.0 else 0.1
+            return electrodes, a0
+        v = probe.v_ac_v
         for _ in range(6):
             v *= amplitude_m / amplitude(dataclasses.replace(electrodes, v_ac_v=v))
         if v > self.config.loops.v_ac_max_v:
@@ -643,16 +654,27 @@ class _Channel:
             c[C['LOCK_TIME']] = 0.0
             c[C['T_LOCKED']] = 0.0 if steady or not lc.drive_on else -1.0
             c[C['T_LOST']] = 0.0
+            c[C['PHERR_F']], c[C['AMPERR_F']] = (0.0, 0.0) if steady or not lc.drive_on else (math.pi, 1.0)
             c[C['SAT']] = 0.0
         else:
             # bumpless: the integrators take up the change of centre and of V0
             c[C['WC']] = wd_point
             if lc.drive_on:
-                c[C['PLL_I']] = c[C['WD']] - wd_point
+                # within the PLL's range about its new centre (a frequency beyond it starts at its edge)
+                span = c[C['WRANGE']]
+                c[C['PLL_I']] = min(max(c[C['WD']] - wd_point, -span), span)
+                c[C['WD']] = wd_point + c[C['PLL_I']]
                 c[C['AGC_I']] = c[C['VAC']] / v_ac
             else:
                 c[C['WD']] = wd_point
                 c[C['VAC']] = v_ac
+
+    def _loop_clock_at(self, t_s: float) -> None:
+        """A restart at ``t_s``: the acquisition (and a steady start's lock) dates from then."""
+        C = kernel.CTRL
+        self.ctrl[C['T_LOST']] = t_s
+        if self.ctrl[C['T_LOCKED']] >= 0.0:
+            self.ctrl[C['T_LOCKED']] = t_s
 
     def lock_status(self) -> tuple:
         """(locked, time to lock [s]): the drive loop's lock and how long its last acquisition took,
@@ -704,9 +726,16 @@ class _Channel:
     def settle_time_s(self) -> float:
         """Time for a transient to decay by 10^-SETTLE_DECADES [s]: at the envelope's decay rate, or
         with closed loops at the slowest loop's (a drive left open keeps the decay rate)."""
-        rates = [kp for kp, _ in self.loop_gains.values()]
-        if not self.config.loops.drive_on or not rates:
-            rates.append(self.zeta_eff * self.omega0_rad_s)
+        lc = self.config.loops
+        rates = [self.zeta_eff * self.omega0_rad_s] if not (lc.sense_on and self.loop_gains) else []
+        if self.ctrl is not None and self.loop_gains:
+            tick = float(self.ctrl[kernel.CTRL['TICK_S']])
+            if lc.sense_on:
+                rates.append(self.loop_gains['ftr'][0])      # kp / (s + kp): the lag is cancelled
+            for name in ('pll', 'agc') if lc.drive_on else ():
+                kp, ki = self.loop_gains[name]
+                poles = loops.closed_loop_poles(self.decay_rate_per_s, tick, kp, ki)
+                rates.append(-math.log(float(np.max(np.abs(poles)))) / tick)
         return SETTLE_DECADES * math.log(10.0) / min(rates)
 
     def angle_random_walk(self) -> tuple:
@@ -955,18 +984,17 @@ class RingChannel(_Channel):
         # one drive cycle of pre-roll fills the demodulator's boxcar, ending at t = 0
         ks.io[kernel.IO_T] = -spc * self.step_s
         ks.io[kernel.IO_MINGAP] = math.inf
+        loops_before = self.ctrl.copy()
         self._run(spc, 0.0)
         ks.io[kernel.IO_T] = 0.0
         ks.take_accumulated()
-        C = kernel.CTRL
-        self.ctrl[C['ACC']:C['ACC_T'] + 1] = 0.0       # the pre-roll is not a control interval
-        self.ctrl[C['OUT']:C['OUT_T'] + 1] = 0.0
-        self.ctrl[C['TICK_POS']] = 0.0
+        self.ctrl[:] = loops_before        # the pre-roll is not a control interval (nor an update)
 
     def restart_at(self, t_s: float, omega_rad_s: float) -> None:
         """Restart a stopped ring on its steady orbit at time ``t_s`` [s]."""
         self.reset(omega_rad_s)
         self.kstate.io[kernel.IO_T] = t_s
+        self._loop_clock_at(t_s)
         self.settled_after_s += t_s
 
     @property
@@ -1165,6 +1193,7 @@ class EnvelopeChannel(_Channel):
         self.reset(omega_rad_s)
         self._t_s = t_s
         self._schedule_loops()
+        self._loop_clock_at(t_s)
         self.settled_after_s += t_s
 
     @property
@@ -1189,9 +1218,10 @@ class EnvelopeChannel(_Channel):
         fastest = self._rate_floor + self._coriolis * omega_max_rad_s + duffing
         return ENVELOPE_STEP_PHASE_MAX / fastest
 
-    def coordinates(self, phase, state) -> np.ndarray:
-        """(A, A', B, B') at drive phases ``phase`` (n,) [rad] from envelope states (n, 6) [m, m/s]."""
-        w = float(self.ctrl[kernel.CTRL['WD']])
+    def coordinates(self, phase, state, w=None) -> np.ndarray:
+        """(A, A', B, B') at drive phases ``phase`` (n,) [rad] from envelope states (n, 6) [m, m/s];
+        ``w`` (n,) the drive frequency there [rad/s] (default: the present one)."""
+        w = float(self.ctrl[kernel.CTRL['WD']]) if w is None else w
         c, s = np.cos(phase), np.sin(phase)
         ar, ai, br, bi, a0, b0 = state.T
         return np.stack([a0 + ar * c - ai * s, -w * (ar * s + ai * c),
@@ -1275,8 +1305,14 @@ class EnvelopeChannel(_Channel):
         # a sample is before the stop when the stopping step ended after it
         before_stop = reached & (times < self._t_s) if status != kernel.STATUS_OK else None
         return self.demodulate(mean[:, 0] + 1j * mean[:, 1], mean[:, 2] + 1j * mean[:, 3], valid,
-                               self.coordinates(phases, states), gaps, times, true_rates, before_stop, span,
-                               loop_rows)
+                               self.coordinates(phases, states, self._sample_drive(loop_rows)), gaps, times,
+                               true_rates, before_stop, span, loop_rows)
+
+    def _sample_drive(self, loop_rows):
+        """The drive frequency over each sample's interval from the loop rows [rad/s]."""
+        span = loop_rows[:, 4]
+        return np.where(span > 0.0, loop_rows[:, 3] / np.where(span > 0.0, span, 1.0),
+                        float(self.ctrl[kernel.CTRL['WD']]))
 
     def _with_ticks(self, edges: np.ndarray, t0: float, t1: float) -> np.ndarray:
         """``edges`` with every control update in (t0, t1] among them (the kernel updates the loops
@@ -1379,6 +1415,8 @@ class GyroSensor:
         table = merge_equivalent_electrodes(electrode_array(e.electrodes(n), n, e.min_gap_fraction))
         for ring in self.rings:
             linear.operating_point(ring.coeffs, table, 2.0 * math.pi * f if f > 0.0 else None)
+            if new.loops.drive_on:
+                ring._agc_voltage(e, new.loops.amplitude_m)        # refuses a set point out of reach
         self.config = new
         for ring in self.rings:
             ring.config = new

@@ -228,3 +228,68 @@ def test_kernel_refuses_an_unconfigured_controller():
     bad[C['A_SET']] = 0.0
     with pytest.raises(ValueError, match='controller'):
         kernel.run_trusted(ring.kstate, ring.params, ring.electrodes, ring._matrices(0.0), 10, ctrl=bad)
+
+
+def test_lock_holds_under_readout_noise():
+    """The lock detector reads the errors low-passed over 5 ms: at 1e-12 m/sqrt(Hz) a single
+    interval's phase scatters by 9e-4 rad, and the lock still holds (review finding)."""
+    sensor = GyroSensor(config(**{'noise.enabled': True, 'noise.seed': 3, 'noise.pickoff_density_m_rthz': 1e-12}))
+    times, blocks = sensor.advance_blocks(2.0, (0.0, 0.0, 0.0))
+    assert np.all(blocks[0].drive_locked) and np.all(blocks[0].status == STATUS_OK)
+
+
+def test_pll_recovers_from_a_shift_beyond_its_range():
+    """V_dc 5 -> 200 V moves the resonance by 8.6 %, beyond the 2 % range about the old centre: the PLL
+    re-centres on the new computed resonance, starts at the edge of its range and pulls in."""
+    sensor = GyroSensor(config(**{'drive.amplitude_m': 5e-8}))
+    sensor.advance_blocks(0.05, (0.0, 0.0, 0.0))
+    sensor.set_drive(v_dc_v=200.0)
+    sensor.advance_blocks(1.5, (0.0, 0.0, 0.0))
+    ring = sensor.rings[0]
+    resonance = linear.operating_point(ring.coeffs, ring.electrodes).drive_omega_rad_s
+    # at 200 V the harmonic balance's resonance is 3 rad/s (0.13 half-bandwidths) off the model's own
+    assert ring.ctrl[C['WD']] == pytest.approx(resonance, abs=0.2 * LAM)
+    assert ring.lock_status()[0]
+
+
+def test_refusals_leave_the_sensor_as_it_was():
+    """A drive the AGC cannot hold is refused with a reason, before anything changes."""
+    with pytest.raises(ConfigError, match='needs a drive to hold'):
+        GyroSensor(config(**{'drive.v_ac': 0.0}))
+    with pytest.raises(ConfigError, match='pickoff_bias_v > 0'):
+        GyroSensor(config(**{'sense.pickoff_bias_v': 0.0}))
+    sensor = GyroSensor(config(**{'drive.amplitude_m': 5e-8}))
+    before = sensor.config
+    for change in ({'v_dc_v': 0.3}, {'v_dc_v': 0.0}):
+        with pytest.raises(ConfigError):
+            sensor.set_drive(**change)
+        assert sensor.config == before
+    times, blocks = sensor.advance_blocks(0.1, (0.0, 0.0, 1.0))
+    assert blocks[0].status[-1] == STATUS_OK
+
+
+def test_time_to_lock_counts_from_a_restart():
+    sensor = GyroSensor(config(**{'start.steady_state': False, 'drive.amplitude_m': 5e-8}))
+    sensor.advance_blocks(0.6, (0.0, 0.0, 0.0))
+    ring = sensor.rings[0]
+    first = ring.lock_status()[1]
+    ring.restart_at(1.0, 0.0)
+    times = np.linspace(1.005, 1.6, 120)
+    ring.advance_marked(1.6, 0.0, times, np.zeros(len(times)))
+    assert ring.lock_status()[1] == pytest.approx(first, abs=1e-3)
+
+
+def test_settled_samples_carry_no_drive_transient():
+    """pll_agc with the sense open: after a bias step the samples reported ok have settled to 1e-3
+    (the settle time takes the open sense mode's lag and the drive loops' slowest poles)."""
+    c = config(**{'sense.mode': 'open_loop', 'drive.amplitude_m': 5e-8})
+    sensor = GyroSensor(c, (0.0, 0.0, 1.0))
+    sensor.advance_blocks(0.2, (0.0, 0.0, 1.0))
+    sensor.set_drive(v_dc_v=7.0)
+    times, blocks = sensor.advance_blocks(1.5, (0.0, 0.0, 1.0))
+    ok = blocks[0].status == STATUS_OK
+    assert ok.any()
+    # (the settled value itself is 2 % off: 7 V on the drive and 5 V on the pickoffs split the modes,
+    # and the open-loop scale factor is sensitive to that)
+    settled = blocks[0].estimated_rate_rad_s[-1]
+    assert np.max(np.abs(blocks[0].estimated_rate_rad_s[ok] - settled)) < 1e-3 * abs(settled)

@@ -134,10 +134,14 @@ def test_large_rate_step_integrates(fidelity):
     sensor = GyroSensor(make(fidelity, axes=['z']))
     samples = sensor.advance_to(0.005, (0.0, 0.0, 1000.0))
     r = samples[0].rings[0]
-    # not stalled: saturated at the range (closed loop the forcer's limit also throws the drive off its
-    # lock, which is reported first)
+    # not stalled: a sample, not a measurement. Closed loop the forcer hits its limit and the Coriolis
+    # force at 1000 rad/s throws the drive off its lock (reported first, as settling); open loop the
+    # estimate saturates at the range
     assert len(samples) == 1 and r.status in (STATUS_SATURATED, STATUS_SETTLING)
-    assert math.isfinite(r.estimated_rate_rad_s) and abs(r.estimated_rate_rad_s) <= math.radians(300.0)
+    assert math.isfinite(r.estimated_rate_rad_s)
+    open_loop = GyroSensor(make(fidelity, axes=['z'], **dict(OPEN_LOOP))).advance_to(0.005, (0.0, 0.0, 1000.0))
+    assert open_loop[0].rings[0].status == STATUS_SATURATED
+    assert open_loop[0].rings[0].estimated_rate_rad_s == pytest.approx(math.radians(300.0))
 
 
 @pytest.mark.parametrize('freq', [1.0, 1e6])
