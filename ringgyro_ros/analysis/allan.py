@@ -99,8 +99,9 @@ ARW_SLOPE_TOLERANCE = 0.1
 def fit_figures(taus_s, adev_rad_s, slope_tolerance: float = 0.15, duration_s: float | None = None) -> NoiseFigures:
     """N, B and K from a sigma(tau) curve (IEEE Std 952 slope method).
 
-    N: the line sigma = N / sqrt(tau) fitted to the points whose local log-log slope is within
-    ``slope_tolerance`` of -1/2. B: the median sigma on the floor (points whose local slope
+    N: sigma^2 tau = N^2 + c / tau fitted on the falling part of the curve (WHITE_FIT_SLOPES;
+    without three such points, the line sigma = N / sqrt(tau) through the points whose local
+    log-log slope is within ARW_SLOPE_TOLERANCE of -1/2). B: the median sigma on the floor (points whose local slope
     is within the tolerance of 0; at least two) over 0.664 (IEEE Std 952 reads the minimum of
     the true curve; the minimum of an estimate is biased low). K: the line K sqrt(tau / 3)
     fitted to slope +1/2 points beyond the overall minimum (a rise at short tau is the
@@ -123,8 +124,10 @@ def fit_figures(taus_s, adev_rad_s, slope_tolerance: float = 0.15, duration_s: f
         # sigma = C tau^target: C from the mean of log(sigma) - target log(tau)
         return float(10.0 ** np.mean(logs[sel] - target * logt[sel]))
 
-    near = np.abs(slope + 0.5) < ARW_SLOPE_TOLERANCE
-    n_coef = line(-0.5, near)                                  # sigma(1 s) of the -1/2 line
+    n_coef = _white_coefficient(tau, sig, slope, i_min)
+    if not math.isfinite(n_coef):
+        near = np.abs(slope + 0.5) < ARW_SLOPE_TOLERANCE
+        n_coef = line(-0.5, near)                              # sigma(1 s) of the -1/2 line
     # K beyond the overall minimum and past the sensor's bandwidth rise (a short record's
     # minimum can sit at its first point)
     k_line = line(0.5, (np.arange(len(tau)) > i_min) & (np.arange(len(tau)) >= _floor_search_start(
@@ -142,6 +145,43 @@ def fit_figures(taus_s, adev_rad_s, slope_tolerance: float = 0.15, duration_s: f
         b_coef = math.nan
     return NoiseFigures(n_coef, b_coef, k_line * math.sqrt(3.0) if math.isfinite(k_line) else math.nan,
                         float(tau[i_min]))
+
+
+WHITE_FIT_SLOPES = (-1.25, -0.42)
+"""The white-noise coefficient N is fitted on the falling part of the curve, local slopes in this
+range: sigma^2 tau = N^2 + c / tau. The c / tau term takes up what the sensor's bandwidth does near
+the -1/2 line. Open loop the sense pole puts sigma below the line (c < 0). Under
+force-to-rebalance the readout noise, rising up to the loop's bandwidth, puts it above (c > 0, as
+IEEE 952's quantisation term does). There a slope window about -1/2 read N 60 % high for a ring
+whose sense pole is at 1.5 Hz."""
+WHITE_FIT_MIN_POINTS = 3
+BLUE_SLOPE = -0.7
+
+
+def _white_coefficient(tau, sig, slope, i_min) -> float:
+    """N from sigma^2 tau = N^2 + c / tau on the falling part before the minimum (nan without it)."""
+    lo, hi = WHITE_FIT_SLOPES
+    idx = np.arange(len(tau))
+    sel = (slope >= lo) & (slope <= hi) & (idx <= i_min)
+    falling = np.flatnonzero(slope <= hi)
+    if len(falling):
+        # the first falling stretch: where it holds a blue part (slope below BLUE_SLOPE, readout noise
+        # under force-to-rebalance) the model holds only past that part's steepest point
+        start = falling[0]
+        end = start
+        while end + 1 < len(slope) and slope[end + 1] <= hi:
+            end += 1
+        steepest = start + int(np.argmin(slope[start:end + 1]))
+        if slope[steepest] < BLUE_SLOPE:
+            sel &= idx >= steepest
+    if sel.sum() < WHITE_FIT_MIN_POINTS:
+        return math.nan
+    y = sig[sel] ** 2 * tau[sel]
+    basis = np.column_stack([np.ones(sel.sum()), 1.0 / tau[sel]])
+    # relative residuals, weighted by the estimate's confidence (its relative scatter grows as sqrt(tau))
+    w = 1.0 / (y * np.sqrt(tau[sel]))
+    (n2, _), *_ = np.linalg.lstsq(basis * w[:, None], y * w, rcond=None)
+    return math.sqrt(n2) if n2 > 0.0 else math.nan
 
 
 FLOOR_ABOVE_WHITE = 1.3
