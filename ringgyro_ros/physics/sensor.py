@@ -337,6 +337,9 @@ class SensorConfig:
         if not (math.isfinite(self.range_rad_s) and self.range_rad_s > 0.0):
             msg = f'sense.range_rad_s must be > 0, got {self.range_rad_s!r}'
             raise ConfigError(msg)
+        if self.loops.drive_on:
+            agc_voltage(self.operating_coefficients(), self.electrodes, self.ring.mode_number,
+                        self.loops.amplitude_m, self.loops.v_ac_max_v)        # a drive the AGC can hold
         margin = self.pull_in_margin()
         if margin > 0.0 and self.loops.drive_on:
             margin = dataclasses.replace(self, electrodes=dataclasses.replace(
@@ -366,6 +369,37 @@ class SensorConfig:
         n = self.ring.mode_number
         table = electrode_array(self.electrodes.electrodes(n), n, self.electrodes.min_gap_fraction)
         return linear.pull_in_margin(coeffs, table)
+
+
+def agc_voltage(coeffs: ModalCoefficients, electrodes: ElectrodeConfig, mode_number: int, amplitude_m: float,
+                v_ac_max_v: float):
+    """(electrodes with the V_ac that holds ``amplitude_m`` at resonance, the set point [m]) for the
+    AGC; amplitude 0: drive.v_ac's own amplitude. Harmonic balance, by rescaling (the amplitude is
+    nearly proportional to V_ac). ConfigError when there is no drive to hold or the set point needs
+    more than ``v_ac_max_v``."""
+    n = mode_number
+
+    def amplitude(e):
+        table = merge_equivalent_electrodes(electrode_array(e.electrodes(n), n, e.min_gap_fraction))
+        return linear.operating_point(coeffs, table, None).drive_amplitude_m
+
+    probe = electrodes if amplitude_m <= 0.0 else dataclasses.replace(
+        electrodes, v_ac_v=electrodes.v_ac_v if electrodes.v_ac_v > 0.0 else 0.1)
+    a0 = amplitude(probe)
+    if not (math.isfinite(a0) and a0 > 0.0):
+        msg = ('drive.mode pll_agc needs a drive to hold: drive.v_dc > 0 and, with drive.amplitude_m 0, '
+               'drive.v_ac > 0 (use drive.mode open_loop for a ring at rest)')
+        raise ConfigError(msg)
+    if amplitude_m <= 0.0:
+        return electrodes, a0
+    v = probe.v_ac_v
+    for _ in range(6):
+        v *= amplitude_m / amplitude(dataclasses.replace(electrodes, v_ac_v=v))
+    if v > v_ac_max_v:
+        msg = (f'drive.amplitude_m = {amplitude_m:.4g} m needs V_ac = {v:.4g} V, beyond '
+               f'drive.v_ac_max_v = {v_ac_max_v:g} V')
+        raise ConfigError(msg)
+    return dataclasses.replace(electrodes, v_ac_v=v), amplitude_m
 
 
 def pull_in_bias_v(config: SensorConfig) -> float:
@@ -550,32 +584,9 @@ class _Channel:
             self.amplitude_set_m = self.point.drive_amplitude_m
 
     def _agc_voltage(self, electrodes: ElectrodeConfig, amplitude_m: float):
-        """(electrodes with the V_ac that holds ``amplitude_m`` at resonance, the set point [m]);
-        amplitude 0: drive.v_ac's own amplitude. Harmonic balance, by secant-free rescaling (the
-        amplitude is nearly proportional to V_ac)."""
-        n = self.config.ring.mode_number
-
-        def amplitude(e):
-            table = merge_equivalent_electrodes(electrode_array(e.electrodes(n), n, e.min_gap_fraction))
-            return linear.operating_point(self.coeffs, table, None).drive_amplitude_m
-
-        probe = electrodes if amplitude_m <= 0.0 else dataclasses.replace(
-            electrodes, v_ac_v=electrodes.v_ac_v if electrodes.v_ac_v > 0.0 else 0.1)
-        a0 = amplitude(probe)
-        if not (math.isfinite(a0) and a0 > 0.0):
-            msg = ('drive.mode pll_agc needs a drive to hold: drive.v_dc > 0 and, with drive.amplitude_m 0, '
-                   'drive.v_ac > 0 (use drive.mode open_loop for a ring at rest)')
-            raise ConfigError(msg)
-        if amplitude_m <= 0.0:
-            return electrodes, a0
-        v = probe.v_ac_v
-        for _ in range(6):
-            v *= amplitude_m / amplitude(dataclasses.replace(electrodes, v_ac_v=v))
-        if v > self.config.loops.v_ac_max_v:
-            msg = (f'drive.amplitude_m = {amplitude_m:.4g} m needs V_ac = {v:.4g} V, beyond '
-                   f'drive.v_ac_max_v = {self.config.loops.v_ac_max_v:g} V')
-            raise ConfigError(msg)
-        return dataclasses.replace(electrodes, v_ac_v=v), amplitude_m
+        """:func:`agc_voltage` for this ring."""
+        return agc_voltage(self.coeffs, electrodes, self.config.ring.mode_number, amplitude_m,
+                           self.config.loops.v_ac_max_v)
 
     def _setup_loops(self, omega_rad_s: float, phasor_a, restart: bool) -> None:
         """Fill the controller buffer from the design at the current operating point. ``restart``:

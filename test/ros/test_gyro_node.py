@@ -156,3 +156,28 @@ def test_every_input_type_drives_the_ring(kind, fidelity):
         executor.shutdown()
         peer.destroy_node()
         close(ctx, node)
+
+
+def test_closed_loops_by_default_and_a_drive_they_cannot_hold_refused():
+    """The node runs the PLL/AGC and force-to-rebalance; a drive voltage of 0 under pll_agc is refused
+    at the parameter (the AGC would have nothing to hold), with the reason, and the old value kept."""
+    ctx, node = make_node(**{'axes': ['z']})
+    try:
+        loops = node.sensor_config.loops
+        assert loops.drive_mode == 'pll_agc' and loops.sense_mode == 'force_rebalance'
+        result = node.set_parameters([Parameter('drive.v_ac', value=0.0)])[0]
+        assert not result.successful and 'needs a drive to hold' in result.reason
+        assert node.get_parameter('drive.v_ac').value == 0.1
+        assert node.set_parameters([Parameter('drive.v_ac', value=0.05)])[0].successful
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        while node._last_samples is None:
+            executor.spin_once(timeout_sec=0.1)
+        ring = node._last_samples.rings[0]
+        values = node._loop_values(node.sensor.rings[0])
+        assert values['drive_mode'] == 'pll_agc' and values['sense_mode'] == 'force_rebalance'
+        assert ring.drive_v_ac_v > 0.0 and isinstance(ring.drive_locked, bool)
+        node._on_diagnostics()
+        executor.shutdown()
+    finally:
+        close(ctx, node)
