@@ -1,7 +1,6 @@
 # Rate-grade ring gyro: the class of digital closed-loop silicon ring gyros for automotive and
 # robotics (e.g. the Silicon Sensing CRG20 family, ~55 Hz bandwidth). Targets: ARW 0.3 deg/sqrt(h),
-# bias instability 10 deg/h: representative of the class, not one datasheet. The open-loop
-# bandwidth here is the sense mode's (time constant 2Q/w0 = 0.11 s: 1.5 Hz); closed loops are issue 8.
+# bias instability 10 deg/h: representative of the class, not one datasheet.
 #
 # The ring: 6 mm diameter silicon (E 169 GPa, rho 2330 kg/m^3), 100 um x 100 um section, Q 5000,
 # 15.06 kHz; 10 V bias, 1 V drive on a 10 um gap: 450 nm of drive, linear regime.
@@ -9,6 +8,11 @@
 # the flicker by noise.bias_instability_rad_s; both chosen by `ringgyro_analyze match`, whose
 # verification run is recorded below. Use: ros2 run ringgyro_ros ringgyro_node --ros-args
 # --params-file <this file>, or ringgyro_sim --params-file <this file>.
+#
+# Loops: the drive runs its PLL and AGC; the sense is open loop (its 1.5 Hz bandwidth), as the
+# noise was matched. Under sense.mode force_rebalance the white level is the same, but the readout
+# noise, which carries most of it here, rises up to the loop's bandwidth: sigma(1 s) then reads
+# about twice N (docs/model.md section 11): this ring's sense pole is low for that readout.
 #
 # ringgyro_analyze match --arw 0.3 --bias-instability 10 --rrw 0
 # measured on static simulations (envelope, seed 1): N = 0.3031 deg/sqrt(h) over 600 s at 200 Hz, B = 10.17 deg/h over 22027 s at 10 Hz
@@ -41,10 +45,12 @@ ring_gyro:
         v_ac_v: [0.0]
         phase_deg: [0.0]
     drive:
+      mode: "pll_agc"
       v_dc: 10.0
       v_ac: 1.0
       frequency_hz: 0.0
     sense:
+      mode: "open_loop"
       pickoff_bias_v: 10.0
       range_rad_s: 5.235987755982989
     integrator:

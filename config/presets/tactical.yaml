@@ -9,6 +9,11 @@
 # verification run is recorded below. Use: ros2 run ringgyro_ros ringgyro_node --ros-args
 # --params-file <this file>, or ringgyro_sim --params-file <this file>.
 #
+# Loops: the drive runs its PLL and AGC; the sense is open loop (its 1.5 Hz bandwidth), as the
+# noise was matched. Under sense.mode force_rebalance the white level is the same, but the readout
+# noise, which carries most of it here, rises up to the loop's bandwidth: sigma(1 s) then reads
+# about twice N (docs/model.md section 11): this ring's sense pole is low for that readout.
+#
 # ringgyro_analyze match --arw 0.12 --bias-instability 1 --rrw 0
 # measured on static simulations (envelope, seed 1): N = 0.1194 deg/sqrt(h) over 600 s at 200 Hz, B = 1.024 deg/h over 172800 s at 10 Hz
 # thermomechanical floor of this ring: 0.09641 deg/sqrt(h)
@@ -40,10 +45,12 @@ ring_gyro:
         v_ac_v: [0.0]
         phase_deg: [0.0]
     drive:
+      mode: "pll_agc"
       v_dc: 10.0
       v_ac: 1.0
       frequency_hz: 0.0
     sense:
+      mode: "open_loop"
       pickoff_bias_v: 10.0
       range_rad_s: 5.235987755982989
     integrator:

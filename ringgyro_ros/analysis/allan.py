@@ -99,9 +99,10 @@ ARW_SLOPE_TOLERANCE = 0.1
 def fit_figures(taus_s, adev_rad_s, slope_tolerance: float = 0.15, duration_s: float | None = None) -> NoiseFigures:
     """N, B and K from a sigma(tau) curve (IEEE Std 952 slope method).
 
-    N: sigma^2 tau = N^2 + c / tau fitted on the falling part of the curve (WHITE_FIT_SLOPES;
-    without three such points, the line sigma = N / sqrt(tau) through the points whose local
-    log-log slope is within ARW_SLOPE_TOLERANCE of -1/2). B: the median sigma on the floor (points whose local slope
+    N: the line sigma = N / sqrt(tau) through the points whose local log-log slope is within
+    ARW_SLOPE_TOLERANCE of -1/2; where a blue part falls faster than that (force-to-rebalance's
+    readout noise), sigma^2 tau = N^2 + c / tau + d tau fitted past it (:func:`_white_coefficient`).
+    B: the median sigma on the floor (points whose local slope
     is within the tolerance of 0; at least two) over 0.664 (IEEE Std 952 reads the minimum of
     the true curve; the minimum of an estimate is biased low). K: the line K sqrt(tau / 3)
     fitted to slope +1/2 points beyond the overall minimum (a rise at short tau is the
@@ -148,39 +149,42 @@ def fit_figures(taus_s, adev_rad_s, slope_tolerance: float = 0.15, duration_s: f
 
 
 WHITE_FIT_SLOPES = (-1.25, -0.42)
-"""The white-noise coefficient N is fitted on the falling part of the curve, local slopes in this
-range: sigma^2 tau = N^2 + c / tau. The c / tau term takes up what the sensor's bandwidth does near
-the -1/2 line. Open loop the sense pole puts sigma below the line (c < 0). Under
-force-to-rebalance the readout noise, rising up to the loop's bandwidth, puts it above (c > 0, as
-IEEE 952's quantisation term does). There a slope window about -1/2 read N 60 % high for a ring
-whose sense pole is at 1.5 Hz."""
+"""Where the curve holds a blue part, N is fitted on its falling part, local slopes in this range:
+sigma^2 tau = N^2 + c / tau + d tau (IEEE 952's white, quantisation-like and flicker-floor terms).
+Under force-to-rebalance the readout noise rises up to the loop's bandwidth and puts sigma above the
+-1/2 line for decades: there the slope window read N 60 % high for a ring whose sense pole is at
+1.5 Hz; the fit reads it within 3 %."""
 WHITE_FIT_MIN_POINTS = 3
 BLUE_SLOPE = -0.7
+"""A falling stretch with a local slope below this holds a blue part."""
+BLUE_SKIP = 1.0
+"""Past a blue part, the fit starts this factor in tau beyond its steepest point."""
 
 
 def _white_coefficient(tau, sig, slope, i_min) -> float:
-    """N from sigma^2 tau = N^2 + c / tau on the falling part before the minimum (nan without it)."""
+    """N where the curve's falling part holds a blue part (a local slope below BLUE_SLOPE, as the
+    readout noise under force-to-rebalance makes): sigma^2 tau = N^2 + c / tau + d tau fitted past
+    its steepest point and before the minimum. nan otherwise (the -1/2 window then reads N)."""
     lo, hi = WHITE_FIT_SLOPES
     idx = np.arange(len(tau))
-    sel = (slope >= lo) & (slope <= hi) & (idx <= i_min)
     falling = np.flatnonzero(slope <= hi)
-    if len(falling):
-        # the first falling stretch: where it holds a blue part (slope below BLUE_SLOPE, readout noise
-        # under force-to-rebalance) the model holds only past that part's steepest point
-        start = falling[0]
-        end = start
-        while end + 1 < len(slope) and slope[end + 1] <= hi:
-            end += 1
-        steepest = start + int(np.argmin(slope[start:end + 1]))
-        if slope[steepest] < BLUE_SLOPE:
-            sel &= idx >= steepest
+    if not len(falling):
+        return math.nan
+    start = end = falling[0]
+    while end + 1 < len(slope) and slope[end + 1] <= hi:
+        end += 1
+    steepest = start + int(np.argmin(slope[start:end + 1]))
+    if slope[steepest] >= BLUE_SLOPE:
+        return math.nan
+    sel = (slope >= lo) & (slope <= hi) & (idx <= i_min) & (tau >= BLUE_SKIP * tau[steepest])
     if sel.sum() < WHITE_FIT_MIN_POINTS:
         return math.nan
     y = sig[sel] ** 2 * tau[sel]
-    basis = np.column_stack([np.ones(sel.sum()), 1.0 / tau[sel]])
+    # IEEE 952's terms there: N^2 / tau, a quantisation-like c / tau^2 and the floor's (2 ln 2 / pi) B^2
+    basis = np.column_stack([np.ones(sel.sum()), 1.0 / tau[sel], tau[sel]])
     # relative residuals, weighted by the estimate's confidence (its relative scatter grows as sqrt(tau))
     w = 1.0 / (y * np.sqrt(tau[sel]))
-    (n2, _), *_ = np.linalg.lstsq(basis * w[:, None], y * w, rcond=None)
+    (n2, _, _), *_ = np.linalg.lstsq(basis * w[:, None], y * w, rcond=None)
     return math.sqrt(n2) if n2 > 0.0 else math.nan
 
 
