@@ -28,6 +28,9 @@ from ringgyro_ros import config as cfg
 from ringgyro_ros.bag.bagio import typestore
 from ringgyro_ros.bag.convert import convert
 
+LOOPS = {'closed': ('pll_agc', 'force_rebalance'), 'open': ('open_loop', 'open_loop')}
+"""--loops: (drive.mode, sense.mode); closed is the default configuration."""
+
 
 def record(path, seconds):
     ts = typestore()
@@ -48,6 +51,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--minutes', type=float, default=1.0)
     ap.add_argument('--fidelity', nargs='+', default=['carrier', 'envelope'])
+    ap.add_argument('--loops', choices=sorted(LOOPS), default='closed')
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
@@ -57,7 +61,8 @@ def main():
         for fidelity in args.fidelity:
             for axes in (['z'], ['x', 'y', 'z']):
                 for storage in ('sqlite3', 'mcap'):
-                    values = cfg.resolve({'axes': axes, 'fidelity': fidelity})
+                    values = cfg.resolve({'axes': axes, 'fidelity': fidelity, 'drive.mode': LOOPS[args.loops][0],
+                                          'sense.mode': LOOPS[args.loops][1]})
                     out = tmp / f'out-{fidelity}-{len(axes)}-{storage}'
                     t0 = time.perf_counter()
                     s = convert(tmp / 'in', out, '/body_rate', values, storage)

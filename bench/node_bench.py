@@ -84,16 +84,22 @@ class Driver:
 
 
 LATENCY_THRESHOLD_RAD_S = 0.05
-"""The latency ends at the first Imu that moved by 5 % of the 1 rad/s step: 15 times the
-per-sample noise of the default sensor (3.4e-3 rad/s), so noise does not end it early."""
+"""The latency ends at the first Imu that moved by 5 % of the 1 rad/s step: 5 times the per-sample
+noise of the default (force-to-rebalance) sensor, 0.0099 rad/s (15 times the open loop's 3.4e-3), so
+noise does not end it early."""
 
 
-def measure(axes, rate_hz, seconds, fidelity):
+LOOPS = {'closed': ('pll_agc', 'force_rebalance'), 'open': ('open_loop', 'open_loop')}
+"""--loops: (drive.mode, sense.mode); closed is the default configuration."""
+
+
+def measure(axes, rate_hz, seconds, fidelity, loops='closed'):
     exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_node'
     axes_arg = '[' + ','.join(f'"{a}"' for a in axes) + ']'  # a bare y is a YAML boolean
     proc = subprocess.Popen([str(exe), '--ros-args', '--params-file', str(ROOT / 'config' / 'ringgyro.yaml'),
                              '-p', f'axes:={axes_arg}', '-p', f'output_rate_hz:={rate_hz}',
-                             '-p', f'fidelity:={fidelity}', '--log-level', 'warn'])
+                             '-p', f'fidelity:={fidelity}', '-p', f'drive.mode:={LOOPS[loops][0]}',
+                             '-p', f'sense.mode:={LOOPS[loops][1]}', '--log-level', 'warn'])
     d = Driver()
     try:
         d.spin(3.0)  # discovery and start-up
@@ -130,6 +136,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seconds', type=float, default=10.0)
     ap.add_argument('--fidelity', nargs='+', default=['carrier', 'envelope'])
+    ap.add_argument('--loops', choices=sorted(LOOPS), default='closed')
     args = ap.parse_args()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     print('| fidelity | rings | output | node CPU (cores) | integration RTF | command-to-Imu latency |')
@@ -137,7 +144,7 @@ def main():
     for fidelity in args.fidelity:
         for axes in (['z'], ['x', 'y', 'z']):
             for rate in (200.0, 1000.0):
-                cpu, rtf, lat = measure(axes, rate, args.seconds, fidelity)
+                cpu, rtf, lat = measure(axes, rate, args.seconds, fidelity, args.loops)
                 print(f'| {fidelity} | {len(axes)} | {rate:g} Hz | {cpu:.2f} | {rtf:.2f}x | {lat * 1e3:.1f} ms |',
                       flush=True)
 

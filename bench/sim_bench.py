@@ -22,16 +22,20 @@ from ament_index_python.packages import get_package_prefix
 
 AXES = {1: '["z"]', 2: '["x","y"]', 3: '["x","y","z"]'}
 DEFAULT_CASES = ['carrier:1:2', 'carrier:1:10', 'envelope:1:10', 'envelope:3:10', 'envelope:3:60']
+LOOPS = {'closed': ('pll_agc', 'force_rebalance'), 'open': ('open_loop', 'open_loop')}
+"""--loops: (drive.mode, sense.mode); closed is the default configuration."""
 
 
-def run_case(exe, fidelity, rings, minutes):
+def run_case(exe, fidelity, rings, minutes, loops='closed'):
     with tempfile.TemporaryDirectory() as tmp:
         out = pathlib.Path(tmp) / 'out.csv'
         t0 = time.perf_counter()
         pid = os.fork()
         if pid == 0:  # child: exec the simulator so its rusage is its own
             os.execv(str(exe), [str(exe), '--profile', 'demo', '--duration', str(minutes * 60), '--out',
-                                str(out), '--param', f'axes:={AXES[rings]}', '--fidelity', fidelity, '--quiet'])
+                                str(out), '--param', f'axes:={AXES[rings]}', '--fidelity', fidelity, '--quiet',
+                                '--param', f'drive.mode:={LOOPS[loops][0]}',
+                                '--param', f'sense.mode:={LOOPS[loops][1]}'])
         _, status, usage = os.wait4(pid, 0)
         wall = time.perf_counter() - t0
         with open(out, 'rb') as f:
@@ -43,6 +47,7 @@ def run_case(exe, fidelity, rings, minutes):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--cases', nargs='+', default=DEFAULT_CASES, metavar='FIDELITY:RINGS:MINUTES')
+    ap.add_argument('--loops', choices=sorted(LOOPS), default='closed')
     args = ap.parse_args()
     exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_sim'
     print('| fidelity | rings | simulated | samples | CSV | wall (process start included) | RTF per ring | '
@@ -51,7 +56,7 @@ def main():
     for case in args.cases:
         fidelity, rings, minutes = case.split(':')
         rings, minutes = int(rings), float(minutes)
-        wall, rows, size_mb, rss, status = run_case(exe, fidelity, rings, minutes)
+        wall, rows, size_mb, rss, status = run_case(exe, fidelity, rings, minutes, args.loops)
         if status != 0:
             print(f'| {fidelity} | {rings} | {minutes:g} min | failed (status {status}) | | | | |')
             continue
