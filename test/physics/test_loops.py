@@ -293,3 +293,20 @@ def test_settled_samples_carry_no_drive_transient():
     # and the open-loop scale factor is sensitive to that)
     settled = blocks[0].estimated_rate_rad_s[-1]
     assert np.max(np.abs(blocks[0].estimated_rate_rad_s[ok] - settled)) < 1e-3 * abs(settled)
+
+
+@pytest.mark.parametrize('pll_hz, agc_hz', [(1.0, 1.0), (200.0, 200.0), (1.0, 200.0), (200.0, 1.0)])
+def test_drive_loops_are_stable_at_the_bandwidth_corners(pll_hz, agc_hz):
+    """A bias step at the drive loops' slowest and fastest settings: both settle at the new
+    resonance and the set point, and lock."""
+    c = config(**{'drive.pll_bandwidth_hz': pll_hz, 'drive.agc_bandwidth_hz': agc_hz, 'drive.amplitude_m': 5e-8})
+    sensor = GyroSensor(c)
+    sensor.advance_blocks(0.05, (0.0, 0.0, 0.0))
+    sensor.set_drive(v_dc_v=6.0)
+    slowest = min(pll_hz, agc_hz)
+    times, blocks = sensor.advance_blocks(0.05 + 3.0 / slowest + 0.5, (0.0, 0.0, 0.0))
+    ring = sensor.rings[0]
+    resonance = linear.operating_point(ring.coeffs, ring.electrodes).drive_omega_rad_s
+    assert ring.ctrl[C['WD']] == pytest.approx(resonance, abs=0.05)
+    assert blocks[0].drive_amplitude_m[-1] == pytest.approx(5e-8, rel=1e-4)
+    assert ring.lock_status()[0]
