@@ -23,7 +23,7 @@ ENV_K = _ringkernel.ENV_K
 """Quadrature nodes per drive cycle of the envelope model's first-harmonic projection."""
 ENV_K_MAX = _ringkernel.ENV_K_MAX
 ENV_S_A0, ENV_S_K1OK, ENV_S_ACC, ENV_S_SPAN, ENV_S_GMIN, ENV_S_NOISE, ENV_S_RNG, ENV_S_K = 4, 10, 11, 15, 16, 17, 18, 22
-ENV_S_PHASE = 23
+ENV_S_PHASE, ENV_S_OMD = 23, 24
 ENV_R_SPAN, ENV_R_GMIN, ENV_R_STATE, ENV_R_PHASE, ENV_R_OUT, ENV_R_OUT_T, ENV_R_LOCK, ENV_R_SAT = (
     4, 5, 6, 12, 13, 17, 18, 19)
 
@@ -42,7 +42,7 @@ _CTRL_NAMES = (
 CTRL = {name: i for i, name in enumerate(_CTRL_NAMES) if name is not None}
 """Index of each slot of the controller buffer by name (C_<name> in ringkernel.c)."""
 NCTRL = _ringkernel.NCTRL
-if len(_CTRL_NAMES) != NCTRL or SNAP_COLS != 17 or ENV_NROW != 20 or ENV_NSTATE != 24:
+if len(_CTRL_NAMES) != NCTRL or SNAP_COLS != 17 or ENV_NROW != 20 or ENV_NSTATE != 25:
     raise ImportError('ringgyro_ros.kernel: the buffer layouts do not match the compiled _ringkernel; rebuild it')
 SAT_AGC, SAT_FORCER, SAT_PLL = 1, 2, 4
 

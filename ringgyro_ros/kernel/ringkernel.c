@@ -737,12 +737,14 @@ enum { ENV_K = 6, ENV_K_MAX = 24 };  /* quadrature nodes per drive cycle: defaul
  * flag, then the demodulator's running integral of (a, b) since the last sample [m s] (4),
  * its span [s] and the smallest gap since the last sample [m] */
 enum { S_AR = 0, S_AI, S_BR, S_BI, S_A0, S_B0, S_K1, S_K1OK = S_K1 + 4, S_ACC, S_SPAN = S_ACC + 4, S_GMIN,
-       S_NOISE, S_RNG, S_K = S_RNG + 4, S_PHASE, S_N };
+       S_NOISE, S_RNG, S_K = S_RNG + 4, S_PHASE, S_OMD, S_N };
 /* S_NOISE: thermomechanical noise density of each envelope component [m/sqrt(s)] (0: off);
  * S_RNG: the xoshiro256** state (uint64 bit patterns); S_K: quadrature nodes per cycle
  * (ENV_K .. ENV_K_MAX; 0 = ENV_K), more where the electrode gap nonlinearity is strong */
 /* S_PHASE: the drive phase phi [rad] in [0, 2 pi) at the state's time (it advances by the
- * controller's drive frequency C_WD) */
+ * controller's drive frequency C_WD); S_OMD: the angular acceleration [rad/s^2] the cached slope
+ * S_K1 was taken with (the slope holds the angular-acceleration (Euler) force, which jumps where the
+ * input's slope does: a step's first slope is corrected to its own) */
 /* per-sample output row: the integral of a and b over the sample's interval [m s] (4), the
  * interval's length [s], the smallest gap in it [m], the state at the sample time (6), the
  * drive phase there [rad], then the controller's integrals over the interval as in a carrier
@@ -855,11 +857,23 @@ static int env_steps(double *st, const double *p, const double *el_in, Py_ssize_
     if (st[S_K1OK] == 0.0) {
         env_rhs(st, wd, rates[0], 0.0, p, el, ne, cs, K, wtab, st + S_K1, mean, NULL, NULL);
         st[S_K1OK] = 1.0;
+        st[S_OMD] = 0.0;
     }
     for (k = 0; k < nsteps; ++k) {
         const double h = hs[k];
         const double om0 = rates[2 * k], omh = rates[2 * k + 1], om1 = rates[2 * k + 2];
         const double omd = (om1 - om0) / h;
+        if (omd != st[S_OMD]) {
+            /* the Euler force's part of the cached slope, to this step's angular acceleration: it
+             * projects as d(a, b)/dt += g (b_i, -b_r, -a_i, a_r), g = G2 d(omega') / (2 m0 w) (the
+             * state-dependent mass coupling is left out: of order (kappa q)^2 of this) */
+            const double g = p[P_G2] * (omd - st[S_OMD]) / (2.0 * p[P_M0] * wd);
+            st[S_K1] += g * st[S_BI];
+            st[S_K1 + 1] -= g * st[S_BR];
+            st[S_K1 + 2] -= g * st[S_AI];
+            st[S_K1 + 3] += g * st[S_AR];
+            st[S_OMD] = omd;
+        }
         const double *k1 = st + S_K1;
         double y[6], k2[4], k3[4], k4[4], y1[6], k1n[4];
         memcpy(y, st, sizeof y);
@@ -948,6 +962,7 @@ static int env_steps(double *st, const double *p, const double *el_in, Py_ssize_
         y1[S_B0] += mean[1] / (wd * wd);
         memcpy(st, y1, sizeof y1);
         memcpy(st + S_K1, k1n, sizeof k1n);
+        st[S_OMD] = omd;
         t = t1;
         phase = fmod(phase + wd * h, TWO_PI);
         if (loops) {

@@ -1088,6 +1088,10 @@ class RingChannel(_Channel):
             return j
         omega_dot = (omega_end - float(ks.io[kernel.IO_OMEGA])) / dt
         total = int(math.floor(dt / h + 1e-9))
+        if total == 0:
+            # no step fits before t_end: the rate there is taken now (at most one step early), not
+            # spread over the next call as a ramp (a jump given as two calls 1 ns apart)
+            ks.io[kernel.IO_OMEGA] = omega_end
         last = j
         while last < nsamp and sample_times[last] <= t_end:
             last += 1

@@ -310,3 +310,43 @@ def test_drive_loops_are_stable_at_the_bandwidth_corners(pll_hz, agc_hz):
     assert ring.ctrl[C['WD']] == pytest.approx(resonance, abs=0.05)
     assert blocks[0].drive_amplitude_m[-1] == pytest.approx(5e-8, rel=1e-4)
     assert ring.lock_status()[0]
+
+
+def _reference_step_response(lam, interval, kp, ki, jump_tick, ticks, sub=400):
+    """The sampled loop integrated tick by tick (exact lag over sub-intervals): r over each interval
+    for a unit rate step at the start of interval ``jump_tick``."""
+    e = integ = r = 0.0
+    out = []
+    dt = interval / sub
+    decay = math.exp(-lam * dt)
+    for k in range(ticks):
+        omega = 1.0 if k >= jump_tick else 0.0
+        acc = 0.0
+        for _ in range(sub):
+            e1 = e * decay + (1.0 - decay) / lam * (omega - r)
+            acc += 0.5 * (e + e1) * dt
+            e = e1
+        out.append(r)
+        ebar = acc / interval
+        integ += ki * interval * ebar
+        r = integ + kp * ebar
+    return np.array(out)
+
+
+@pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])
+def test_rate_step_response_is_the_sampled_loops(fidelity):
+    """A rate jump given as two calls 1 ns apart (as a node sees a new command): the rebalance
+    command interval by interval against the tick-by-tick reference of the sampled loop, to 1e-3.
+    (The envelope model's first slope of a step once kept the 1 ns ramp's Euler force: 17 % low.)"""
+    probe = GyroSensor(config(fidelity)).rings[0]
+    interval = float(probe.ctrl[C['TICK_S']])
+    sensor = GyroSensor(config(fidelity, output_rate_hz=1.0 / interval))
+    jump = 200 * interval
+    sensor.advance_blocks(jump, (0.0, 0.0, 0.0))
+    sensor.advance_blocks(jump + 1e-9, (0.0, 0.0, 1.0))
+    times, blocks = sensor.advance_blocks(jump + 12 * interval, (0.0, 0.0, 1.0))
+    ring = sensor.rings[0]
+    kp, ki = ring.loop_gains['ftr']
+    ref = _reference_step_response(ring.decay_rate_per_s, interval, kp, ki, 200, 212)[200:]
+    # sample k closes interval 200 + k, whose command was set at the end of the interval before
+    np.testing.assert_allclose(blocks[0].estimated_rate_rad_s[:12], ref, atol=1e-3)
