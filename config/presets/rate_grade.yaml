@@ -9,8 +9,8 @@
 # verification run is recorded below. Use: ros2 run ringgyro_ros ringgyro_node --ros-args
 # --params-file <this file>, or ringgyro_sim --params-file <this file>.
 #
-# Loops: the drive runs its PLL and AGC; the sense is open loop (its 1.5 Hz bandwidth), as the
-# noise was matched. Under sense.mode force_rebalance the white level is the same, but the readout
+# Loops: the drive runs its PLL and AGC; the sense is open loop (its 1.5 Hz bandwidth). The noise was
+# matched before the loops existed (drive open too); with the PLL/AGC sigma(1 s) agrees within 0.5 %. Under sense.mode force_rebalance the white level is the same, but the readout
 # noise, which carries most of it here, rises up to the loop's bandwidth: sigma(1 s) then reads
 # about twice N (docs/model.md section 11): this ring's sense pole is low for that readout.
 #

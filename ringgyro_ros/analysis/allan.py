@@ -154,9 +154,12 @@ sigma^2 tau = N^2 + c / tau + d tau (IEEE 952's white, quantisation-like and fli
 Under force-to-rebalance the readout noise rises up to the loop's bandwidth and puts sigma above the
 -1/2 line for decades: there the slope window read N 60 % high for a ring whose sense pole is at
 1.5 Hz; the fit reads it within 3 %."""
-WHITE_FIT_MIN_POINTS = 3
+WHITE_FIT_MIN_POINTS = 6
+"""Two points per parameter of the fit."""
 BLUE_SLOPE = -0.7
-"""A falling stretch with a local slope below this holds a blue part."""
+"""A falling stretch with a local slope below this, within BANDWIDTH_PEAK_DECADES of the shortest tau
+(where a loop's bandwidth shapes the curve), holds a blue part; the same slope further out is the
+estimate's scatter."""
 BLUE_SKIP = 1.0
 """Past a blue part, the fit starts this factor in tau beyond its steepest point."""
 
@@ -167,11 +170,12 @@ def _white_coefficient(tau, sig, slope, i_min) -> float:
     its steepest point and before the minimum. nan otherwise (the -1/2 window then reads N)."""
     lo, hi = WHITE_FIT_SLOPES
     idx = np.arange(len(tau))
-    falling = np.flatnonzero(slope <= hi)
+    early = np.log10(tau) <= np.log10(tau[0]) + BANDWIDTH_PEAK_DECADES
+    falling = np.flatnonzero((slope <= hi) & early)
     if not len(falling):
         return math.nan
     start = end = falling[0]
-    while end + 1 < len(slope) and slope[end + 1] <= hi:
+    while end + 1 < len(slope) and slope[end + 1] <= hi and early[end + 1]:
         end += 1
     steepest = start + int(np.argmin(slope[start:end + 1]))
     if slope[steepest] >= BLUE_SLOPE:

@@ -38,6 +38,9 @@ PLL_RANGE_FRACTION = 0.02
 LOCK_PHASE_RAD = 1e-3
 LOCK_AMPLITUDE_FRACTION = 1e-3
 LOCK_HOLD_S = 0.02
+LOCK_NOISE_MARGIN = 6.0
+"""With readout noise the lock thresholds rise to this many standard deviations of the low-passed
+errors (a single interval's phase scatters by s_x / (sqrt(T) |a|))."""
 DRIVE_LOOP_DAMPING = 1.0
 """Damping ratio of the PLL's and the AGC's closed-loop poles (critically damped)."""
 """Lock: phase error below LOCK_PHASE_RAD and amplitude within LOCK_AMPLITUDE_FRACTION of the set

@@ -337,9 +337,6 @@ class SensorConfig:
         if not (math.isfinite(self.range_rad_s) and self.range_rad_s > 0.0):
             msg = f'sense.range_rad_s must be > 0, got {self.range_rad_s!r}'
             raise ConfigError(msg)
-        if self.loops.drive_on:
-            agc_voltage(self.operating_coefficients(), self.electrodes, self.ring.mode_number,
-                        self.loops.amplitude_m, self.loops.v_ac_max_v)        # a drive the AGC can hold
         margin = self.pull_in_margin()
         if margin > 0.0 and self.loops.drive_on:
             margin = dataclasses.replace(self, electrodes=dataclasses.replace(
@@ -349,6 +346,14 @@ class SensorConfig:
                    f'softening exceeds the ring stiffness (margin {margin:.3g}; '
                    f'pull-in bias about {pull_in_bias_v(self):.4g} V)')
             raise ConfigError(msg)
+        # the perfect ring at the reference temperature (the rate scaling's design) must have a drive too
+        n = self.ring.mode_number
+        table = merge_equivalent_electrodes(electrode_array(self.electrodes.electrodes(n), n,
+                                                            self.electrodes.min_gap_fraction))
+        linear.operating_point(ModalCoefficients.from_ring(self.ring), table, None)
+        if self.loops.drive_on:
+            agc_voltage(self.operating_coefficients(), self.electrodes, n, self.loops.amplitude_m,
+                        self.loops.v_ac_max_v)        # a drive the AGC can hold
         f0_hz = self.ring.omega0_rad_s / (2.0 * math.pi)
         if self.drive_frequency_hz > 0.0 and abs(self.drive_frequency_hz / f0_hz - 1.0) > 0.5:
             msg = (f'drive.frequency_hz = {self.drive_frequency_hz:.6g} Hz is not within 50% of the ring '
@@ -395,7 +400,7 @@ def agc_voltage(coeffs: ModalCoefficients, electrodes: ElectrodeConfig, mode_num
     v = probe.v_ac_v
     for _ in range(6):
         v *= amplitude_m / amplitude(dataclasses.replace(electrodes, v_ac_v=v))
-    if v > v_ac_max_v:
+    if not v <= v_ac_max_v:
         msg = (f'drive.amplitude_m = {amplitude_m:.4g} m needs V_ac = {v:.4g} V, beyond '
                f'drive.v_ac_max_v = {v_ac_max_v:g} V')
         raise ConfigError(msg)
@@ -631,8 +636,12 @@ class _Channel:
         c[C['KF']] = kf if lc.sense_on else 1.0
         c[C['UMAX']] = lc.forcer_v_max_v
         c[C['WRANGE']] = loops.PLL_RANGE_FRACTION * wd_point
-        c[C['LOCK_PHASE']] = loops.LOCK_PHASE_RAD
-        c[C['LOCK_AMP']] = loops.LOCK_AMPLITUDE_FRACTION
+        # the detector's thresholds stand LOCK_NOISE_MARGIN filtered standard deviations of the readout
+        # noise above zero, and no lower than LOCK_PHASE_RAD, LOCK_AMPLITUDE_FRACTION
+        kf = min(1.0, 4.0 * interval / loops.LOCK_HOLD_S)
+        filtered = c[C['NOISE_SD']] / self.amplitude_set_m * math.sqrt(kf / (2.0 - kf))
+        c[C['LOCK_PHASE']] = max(loops.LOCK_PHASE_RAD, loops.LOCK_NOISE_MARGIN * filtered)
+        c[C['LOCK_AMP']] = max(loops.LOCK_AMPLITUDE_FRACTION, loops.LOCK_NOISE_MARGIN * filtered)
         c[C['LOCK_HOLD_S']] = loops.LOCK_HOLD_S
         self.loop_gains = {}
         if lc.drive_on:
@@ -738,7 +747,9 @@ class _Channel:
         """Time for a transient to decay by 10^-SETTLE_DECADES [s]: at the envelope's decay rate, or
         with closed loops at the slowest loop's (a drive left open keeps the decay rate)."""
         lc = self.config.loops
-        rates = [self.zeta_eff * self.omega0_rad_s] if not (lc.sense_on and self.loop_gains) else []
+        # the lag stays where a loop is open: the sense's (the estimate) or the drive's (its amplitude)
+        closed = lc.sense_on and lc.drive_on and self.loop_gains
+        rates = [] if closed else [self.zeta_eff * self.omega0_rad_s]
         if self.ctrl is not None and self.loop_gains:
             tick = float(self.ctrl[kernel.CTRL['TICK_S']])
             if lc.sense_on:
@@ -1306,7 +1317,8 @@ class EnvelopeChannel(_Channel):
             # the step ends are not kept: report the state at the sample times instead
             ends = times[:marks_done]
             states = rows[:marks_done, kernel.ENV_R_STATE:kernel.ENV_R_PHASE]
-            raw_sink(np.column_stack([ends, self.coordinates(rows[:marks_done, kernel.ENV_R_PHASE], states)]))
+            w = self._sample_drive(rows[:marks_done, kernel.ENV_R_OUT:kernel.ENV_R_SAT + 1])
+            raw_sink(np.column_stack([ends, self.coordinates(rows[:marks_done, kernel.ENV_R_PHASE], states, w)]))
         reached = np.arange(n) < marks_done
         span = np.where(reached, rows[:, kernel.ENV_R_SPAN], 0.0) if n else np.zeros(0)
         valid = reached & (span > 0.0)
@@ -1428,10 +1440,15 @@ class GyroSensor:
         # every ring's new operating point first, so that a refusal changes nothing
         n = new.ring.mode_number
         table = merge_equivalent_electrodes(electrode_array(e.electrodes(n), n, e.min_gap_fraction))
+        fixed = 2.0 * math.pi * f if f > 0.0 and not new.loops.drive_on else None
         for ring in self.rings:
-            linear.operating_point(ring.coeffs, table, 2.0 * math.pi * f if f > 0.0 else None)
+            linear.operating_point(ring.coeffs, table, fixed)
+            linear.operating_point(ring.design_coeffs, table, fixed)
             if new.loops.drive_on:
-                ring._agc_voltage(e, new.loops.amplitude_m)        # refuses a set point out of reach
+                agc_e, _ = ring._agc_voltage(e, new.loops.amplitude_m)        # refuses a set point out of reach
+                agc_table = merge_equivalent_electrodes(electrode_array(agc_e.electrodes(n), n, e.min_gap_fraction))
+                linear.operating_point(ring.coeffs, agc_table, None)
+                linear.operating_point(ring.design_coeffs, agc_table, None)
         self.config = new
         for ring in self.rings:
             ring.config = new

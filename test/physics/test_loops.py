@@ -230,12 +230,18 @@ def test_kernel_refuses_an_unconfigured_controller():
         kernel.run_trusted(ring.kstate, ring.params, ring.electrodes, ring._matrices(0.0), 10, ctrl=bad)
 
 
-def test_lock_holds_under_readout_noise():
-    """The lock detector reads the errors low-passed over 5 ms: at 1e-12 m/sqrt(Hz) a single
-    interval's phase scatters by 9e-4 rad, and the lock still holds (review finding)."""
-    sensor = GyroSensor(config(**{'noise.enabled': True, 'noise.seed': 3, 'noise.pickoff_density_m_rthz': 1e-12}))
-    times, blocks = sensor.advance_blocks(2.0, (0.0, 0.0, 0.0))
-    assert np.all(blocks[0].drive_locked) and np.all(blocks[0].status == STATUS_OK)
+@pytest.mark.parametrize('density', [1e-12, 5e-12, 2e-11])
+def test_lock_holds_under_readout_noise(density):
+    """The lock detector reads the errors low-passed over 5 ms, against thresholds 6 filtered
+    standard deviations of the readout noise above zero: at 1e-12 m/sqrt(Hz) a single interval's
+    phase scatters by 9e-4 rad, at 2e-11 by 0.018 rad (review findings: no lock ever, then none
+    beyond 3e-12)."""
+    for seed in (1, 3):
+        sensor = GyroSensor(config(**{'noise.enabled': True, 'noise.seed': seed,
+                                      'noise.pickoff_density_m_rthz': density}))
+        times, blocks = sensor.advance_blocks(2.0, (0.0, 0.0, 0.0))
+        # (at 2e-11 the readout's blue noise reaches the 300 deg/s range now and then: saturated)
+        assert np.all(blocks[0].drive_locked) and not np.any(blocks[0].status == STATUS_SETTLING)
 
 
 def test_pll_recovers_from_a_shift_beyond_its_range():
@@ -250,6 +256,17 @@ def test_pll_recovers_from_a_shift_beyond_its_range():
     # at 200 V the harmonic balance's resonance is 3 rad/s (0.13 half-bandwidths) off the model's own
     assert ring.ctrl[C['WD']] == pytest.approx(resonance, abs=0.2 * LAM)
     assert ring.lock_status()[0]
+
+
+def test_a_refused_drive_change_changes_no_ring():
+    """Cold (100 K) with weak pickoff bias, 495 V pulls in the perfect design ring (at the reference
+    temperature) but not the operating one: refused before any ring changes (review finding)."""
+    sensor = GyroSensor(config(**{'temperature.k': 100.0, 'sense.pickoff_bias_v': 0.5, 'axes': ['x', 'y', 'z']}))
+    before = sensor.config
+    with pytest.raises(ConfigError):
+        sensor.set_drive(v_dc_v=495.36)
+    assert sensor.config == before
+    assert all(ring.electrode_config.v_dc_v == 5.0 and ring.config == before for ring in sensor.rings)
 
 
 def test_refusals_leave_the_sensor_as_it_was():
@@ -279,10 +296,11 @@ def test_time_to_lock_counts_from_a_restart():
     assert ring.lock_status()[1] == pytest.approx(first, abs=1e-3)
 
 
-def test_settled_samples_carry_no_drive_transient():
-    """pll_agc with the sense open: after a bias step the samples reported ok have settled to 1e-3
-    (the settle time takes the open sense mode's lag and the drive loops' slowest poles)."""
-    c = config(**{'sense.mode': 'open_loop', 'drive.amplitude_m': 5e-8})
+@pytest.mark.parametrize('drive, sense', [('pll_agc', 'open_loop'), ('open_loop', 'force_rebalance')])
+def test_settled_samples_carry_no_drive_transient(drive, sense):
+    """One loop open: after a bias step the samples reported ok have settled to 1e-3 (the settle
+    time keeps the open sense mode's lag, or the open drive's, and the closed loops' slowest poles)."""
+    c = config(**{'sense.mode': sense, 'drive.mode': drive, 'drive.amplitude_m': 5e-8 if drive == 'pll_agc' else 0.0})
     sensor = GyroSensor(c, (0.0, 0.0, 1.0))
     sensor.advance_blocks(0.2, (0.0, 0.0, 1.0))
     sensor.set_drive(v_dc_v=7.0)

@@ -156,6 +156,15 @@ def test_noise_off_is_deterministic_and_zero_variance():
     np.testing.assert_allclose(blocks[0].estimated_rate_rad_s, 0.5, rtol=1e-4)
 
 
+def test_white_noise_reads_its_arw_on_every_seed():
+    """The N fit on pure white noise over 30 seeds, within 5 % each: no scattered slope at long tau
+    may pass for a blue part (review finding: 0.50 on seed 4 with the first joint fit)."""
+    for seed in range(30):
+        white = np.random.default_rng(seed).standard_normal(400_000) * 0.2
+        figures = allan.fit_figures(*allan.overlapping_adev(white, 0.01)[:2])
+        assert figures.arw_rad_s_rthz == pytest.approx(0.2 * math.sqrt(0.01), rel=0.05), seed
+
+
 def test_allan_deviation_of_known_sequences():
     """The estimator itself: white noise of variance s^2 at tau0 gives sigma(tau) = s sqrt(tau0 / tau);
     a random walk of rate increments q per sample gives K = q / sqrt(tau0) on the +1/2 line."""

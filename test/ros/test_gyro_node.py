@@ -1,5 +1,7 @@
 """The node's pieces in-process: descriptors, parameter validation and application
 (private Context, parameter_overrides, spin_once; no other process)."""
+import time
+
 import pytest
 import rclpy
 import rclpy.node
@@ -171,8 +173,10 @@ def test_closed_loops_by_default_and_a_drive_they_cannot_hold_refused():
         assert node.set_parameters([Parameter('drive.v_ac', value=0.05)])[0].successful
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
-        while node._last_samples is None:
+        deadline = time.monotonic() + 20.0
+        while node._last_samples is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
+        assert node._last_samples is not None, 'no sample within 20 s'
         ring = node._last_samples.rings[0]
         values = node._loop_values(node.sensor.rings[0])
         assert values['drive_mode'] == 'pll_agc' and values['sense_mode'] == 'force_rebalance'
