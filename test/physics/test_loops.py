@@ -368,3 +368,21 @@ def test_rate_step_response_is_the_sampled_loops(fidelity):
     ref = _reference_step_response(ring.decay_rate_per_s, interval, kp, ki, 200, 212)[200:]
     # sample k closes interval 200 + k, whose command was set at the end of the interval before
     np.testing.assert_allclose(blocks[0].estimated_rate_rad_s[:12], ref, atol=1e-3)
+
+
+def test_rebalance_removes_the_quadrature_to_bias_conversion_of_gamma():
+    """With gamma the open-loop sense motion in quadrature sees another stiffness than the motion in
+    phase, so quadrature turns into bias: at 1 V of drive a 0.05 Hz split gives -2.96 rad/s of bias
+    open loop. Held at b = 0 the sense stiffness no longer matters: the bias is gone (1e-9 rad/s)
+    and the quadrature command is the analytic (n/2) 2 pi Df sin(2n theta)."""
+    over = {'imperfection.frequency_split_hz': 0.05, 'imperfection.stiffness_axis_deg': 22.5, 'drive.v_ac': 1.0,
+            'drive.mode': 'open_loop'}
+    omega_q = 2 / 2 * 2 * math.pi * 0.05
+    biases = {}
+    for mode in ('open_loop', 'force_rebalance'):
+        times, blocks = GyroSensor(config(**over, **{'sense.mode': mode})).advance_blocks(0.8, (0.0, 0.0, 0.0))
+        biases[mode] = blocks[0].estimated_rate_rad_s[-1]
+        if mode == 'force_rebalance':
+            assert abs(blocks[0].quadrature_rate_rad_s[-1]) == pytest.approx(omega_q, rel=0.01)
+    assert abs(biases['open_loop']) > omega_q
+    assert abs(biases['force_rebalance']) < 1e-6 * omega_q
