@@ -125,6 +125,12 @@ class ElectrodeConfig:
                 for a, vdc, vac, ph in zip(self.custom_angle_deg, self.custom_v_dc_v,
                                            self.custom_v_ac_v, self.custom_phase_deg)]
 
+    def table(self, mode_number: int) -> np.ndarray:
+        """The kernel's electrode table of this configuration, equivalent electrodes merged
+        (:func:`.model.merge_equivalent_electrodes`)."""
+        return merge_equivalent_electrodes(electrode_array(self.electrodes(mode_number), mode_number,
+                                                           self.min_gap_fraction))
+
     def validate(self) -> None:
         """Raise ConfigError with a one-line reason for an unusable layout."""
         if self.layout not in LAYOUTS:
@@ -348,9 +354,7 @@ class SensorConfig:
             raise ConfigError(msg)
         # the perfect ring at the reference temperature (the rate scaling's design) must have a drive too
         n = self.ring.mode_number
-        table = merge_equivalent_electrodes(electrode_array(self.electrodes.electrodes(n), n,
-                                                            self.electrodes.min_gap_fraction))
-        linear.operating_point(ModalCoefficients.from_ring(self.ring), table, None)
+        linear.operating_point(ModalCoefficients.from_ring(self.ring), self.electrodes.table(n), None)
         if self.loops.drive_on:
             agc_voltage(self.operating_coefficients(), self.electrodes, n, self.loops.amplitude_m,
                         self.loops.v_ac_max_v)        # a drive the AGC can hold
@@ -385,8 +389,7 @@ def agc_voltage(coeffs: ModalCoefficients, electrodes: ElectrodeConfig, mode_num
     n = mode_number
 
     def amplitude(e):
-        table = merge_equivalent_electrodes(electrode_array(e.electrodes(n), n, e.min_gap_fraction))
-        return linear.operating_point(coeffs, table, None).drive_amplitude_m
+        return linear.operating_point(coeffs, e.table(n), None).drive_amplitude_m
 
     probe = electrodes if amplitude_m <= 0.0 else dataclasses.replace(
         electrodes, v_ac_v=electrodes.v_ac_v if electrodes.v_ac_v > 0.0 else 0.1)
@@ -574,8 +577,7 @@ class _Channel:
             drive_frequency_hz = 0.0
             electrodes, self.amplitude_set_m = self._agc_voltage(electrodes, lc.amplitude_m)
         self.electrode_config = electrodes
-        self.electrodes = merge_equivalent_electrodes(
-            electrode_array(electrodes.electrodes(n), n, electrodes.min_gap_fraction))
+        self.electrodes = electrodes.table(n)
         fixed = 2.0 * math.pi * drive_frequency_hz if drive_frequency_hz > 0.0 else None
         self.point = linear.operating_point(self.coeffs, self.electrodes, fixed)
         self.drive_omega_rad_s = self.point.drive_omega_rad_s
@@ -1439,14 +1441,14 @@ class GyroSensor:
         new.validate()
         # every ring's new operating point first, so that a refusal changes nothing
         n = new.ring.mode_number
-        table = merge_equivalent_electrodes(electrode_array(e.electrodes(n), n, e.min_gap_fraction))
+        table = e.table(n)
         fixed = 2.0 * math.pi * f if f > 0.0 and not new.loops.drive_on else None
         for ring in self.rings:
             linear.operating_point(ring.coeffs, table, fixed)
             linear.operating_point(ring.design_coeffs, table, fixed)
             if new.loops.drive_on:
                 agc_e, _ = ring._agc_voltage(e, new.loops.amplitude_m)        # refuses a set point out of reach
-                agc_table = merge_equivalent_electrodes(electrode_array(agc_e.electrodes(n), n, e.min_gap_fraction))
+                agc_table = agc_e.table(n)
                 linear.operating_point(ring.coeffs, agc_table, None)
                 linear.operating_point(ring.design_coeffs, agc_table, None)
         self.config = new
