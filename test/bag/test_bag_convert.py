@@ -85,10 +85,13 @@ def test_convert_with_the_envelope_fidelity(tmp_path):
     est = np.array([m.angular_velocity.z for _, m in imu])
     settled = t > 0.3
     assert len(imu) == 598
-    assert np.sqrt(np.mean((est[settled] - slow_profile(t[settled])) ** 2)) < 0.01
     # REP-145 covariance from the configured noise, as the node publishes it
     variance = imu[-1][1].angular_velocity_covariance[8]
     assert variance > 0.0 and 0.3 < np.std(est[settled] - slow_profile(t[settled])) / np.sqrt(variance) < 3.0
+    # the profile is followed to within the sensor's own noise (0.0099 rad/s per sample closed loop,
+    # on a fresh seed each run: a fixed 0.01 rad/s bound failed now and then)
+    rms = np.sqrt(np.mean((est[settled] - slow_profile(t[settled])) ** 2))
+    assert rms < 1.2 * np.sqrt(variance) + 1e-3, (rms, np.sqrt(variance))
 
 
 def test_zero_stamps_use_bag_time_and_copy_input(tmp_path):

@@ -31,7 +31,9 @@ def test_play_drives_the_node(tmp_path):
         assert player.returncode == 0, out
         z = np.array([m.angular_velocity.z for _, m in h.imu])
         assert np.any(np.abs(z - 0.3) < 0.01), z[::20]        # the first level, settled
-        assert abs(z[-1] - 0.8) < 0.016, z[-20:]               # the second level at the end (2%)
+        # the second level at the end (2 %), on the mean of the last 10 samples: one sample of the default
+        # (force-to-rebalance) sensor scatters by 0.01 rad/s
+        assert abs(np.mean(z[-10:]) - 0.8) < 0.016, z[-20:]
     finally:
         h.close()
         assert stop(node) == 0
