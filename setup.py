@@ -4,6 +4,7 @@ from glob import glob
 from setuptools import Extension, find_packages, setup
 
 PACKAGE = 'ringgyro_ros'
+KERNEL_SOURCES = ('binding', 'rg_carrier', 'rg_envelope', 'rg_controller', 'rg_input', 'rg_csv')
 
 setup(
     name=PACKAGE,
@@ -14,7 +15,8 @@ setup(
         # --symlink-install (which builds from the build directory) finds them.
         Extension(
             PACKAGE + '.kernel._ringkernel',
-            sources=[PACKAGE + '/kernel/ringkernel.c'],
+            sources=[f'{PACKAGE}/kernel/{name}.c' for name in KERNEL_SOURCES],
+            depends=glob(PACKAGE + '/kernel/*.h'),
             extra_compile_args=['-O3', '-std=c99'],
         ),
     ],

@@ -36,9 +36,9 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ringgyro_ros import kernel
 from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.physics import etd, linear
+from ringgyro_ros.physics.carrier import run_fixed
 from ringgyro_ros.physics.model import ModalCoefficients, electrode_array, merge_equivalent_electrodes, rhs
 from ringgyro_ros.physics.sensor import GyroSensor
 
@@ -99,18 +99,12 @@ def kernel_run(v_ac, duration, spc):
     force = linear.drive_force_phasor(coeffs, table) / coeffs.m0
     mats = etd.etd_matrices(lin.state_matrix(), step, math.sqrt(coeffs.k / coeffs.m0),
                             np.array([0, force[0], 0, force[1]]), wd)
-    st = kernel.KernelState(spc)
-    st.io[kernel.IO_H] = step
-    st.io[kernel.IO_WD] = wd
-    st.io[kernel.IO_OMEGA] = OMEGA_RAD_S
     n = int(round(duration / step))
-    tail = 10 * spc
     t0 = time.perf_counter()
-    kernel.run(st, coeffs.as_array(), table, mats, n - tail)
-    raw = np.empty((tail, 5))
-    kernel.run(st, coeffs.as_array(), table, mats, tail, raw)
+    run = run_fixed(coeffs, table, mats, step, wd, [0.0, 0.0, 0.0, 0.0], n, OMEGA_RAD_S, steps_per_cycle=spc)
     wall = time.perf_counter() - t0
-    return raw[:, 0], raw[:, 1:], duration / wall
+    tail = run.steps[-10 * spc:]
+    return tail[:, 0], tail[:, 1:], duration / wall
 
 
 def envelope_bench(v_ac, duration):
@@ -121,8 +115,8 @@ def envelope_bench(v_ac, duration):
     t0 = time.perf_counter()
     sensor.advance_blocks(duration, (0.0, 0.0, OMEGA_RAD_S))
     wall = time.perf_counter() - t0
-    st = sensor.rings[0].state
-    return np.array([st[0] + 1j * st[1], st[2] + 1j * st[3]]), duration / wall
+    st = sensor.bank.state
+    return np.array([st.ar[0] + 1j * st.ai[0], st.br[0] + 1j * st.bi[0]]), duration / wall
 
 
 def three_ring_rtf(fidelity, span=0.5, tick=0.005):

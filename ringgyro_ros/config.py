@@ -16,10 +16,11 @@ import re
 import yaml
 
 from .errors import ConfigError
-from .physics.loops import LoopConfig
+from .physics.config import ElectrodeConfig, Imperfections, LoopConfig, OutputConfig, SensorConfig, Temperature
+from .physics.drive_modes import DRIVE_MODES
 from .physics.model import RingParameters
 from .physics.noise import NoiseConfig
-from .physics.sensor import ElectrodeConfig, Imperfections, OutputConfig, SensorConfig, Temperature
+from .physics.sense_modes import SENSE_MODES
 
 NODE_NAME = 'ring_gyro'
 
@@ -95,7 +96,7 @@ SCHEMA = (
               (0.0, 1e7), read_only=False),
     ParamSpec('drive.mode', 'pll_agc',
               'open_loop (fixed drive voltage and frequency, the paper\'s operation) or pll_agc (a PLL keeps the '
-              'drive at resonance, an AGC holds drive.amplitude_m)', choices=('open_loop', 'pll_agc')),
+              'drive at resonance, an AGC holds drive.amplitude_m)', choices=tuple(DRIVE_MODES)),
     ParamSpec('drive.amplitude_m', 0.0,
               'AGC set point of the drive amplitude [m]; 0 = the amplitude drive.v_ac gives at resonance',
               (0.0, 1e-3)),
@@ -105,7 +106,7 @@ SCHEMA = (
     ParamSpec('sense.mode', 'force_rebalance',
               'open_loop (rate from the sense motion, the paper\'s operation) or force_rebalance (forcers at '
               '45/225 deg null the sense motion; the rate is read from the rebalance force)',
-              choices=('open_loop', 'force_rebalance')),
+              choices=tuple(SENSE_MODES)),
     ParamSpec('sense.bandwidth_hz', 50.0, 'Closed-loop bandwidth of force-to-rebalance [Hz]', (1.0, 200.0)),
     ParamSpec('sense.forcer_v_max_v', 2.0, 'Largest AC amplitude of the rebalance forcers [V]', (1e-3, 1e4)),
     ParamSpec('sense.pickoff_bias_v', 5.0, 'DC bias of the pickoff electrodes (push_pull layout) [V]',

@@ -5,9 +5,15 @@ import os
 import numpy as np
 import pytest
 
-from ringgyro_ros import kernel
 from ringgyro_ros.physics import etd, linear
-from ringgyro_ros.physics.model import ModalCoefficients, RingParameters, electrode_array, push_pull_layout
+from ringgyro_ros.physics.carrier import run_fixed
+from ringgyro_ros.physics.model import (
+    ELECTRODE_COLUMNS,
+    ModalCoefficients,
+    RingParameters,
+    electrode_array,
+    push_pull_layout,
+)
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
@@ -28,7 +34,7 @@ OPEN_LOOP = [('drive.mode', 'open_loop'), ('sense.mode', 'open_loop')]
 """Parameter overrides of the paper's operation (no PLL/AGC, no force-to-rebalance), for tests of the
 open-loop physics against its closed forms."""
 
-NO_ELECTRODES = np.zeros((0, 9))
+NO_ELECTRODES = np.zeros((0, len(ELECTRODE_COLUMNS)))
 SPC = 16
 
 
@@ -49,18 +55,12 @@ class Ring:
         return etd.etd_matrices(lin.state_matrix(), self.step, self.omega0,
                                 np.array([0.0, force[0], 0.0, force[1]]), self.drive_omega)
 
-    def run(self, x0, nsteps, omega=0.0, omega_dot=0.0, phase=0.0, spc=SPC):
-        """Run the C kernel from x0; return (raw steps (n, 5), status, state)."""
-        st = kernel.KernelState(spc)
-        st.x[:] = x0
-        st.io[kernel.IO_H] = self.step
-        st.io[kernel.IO_WD] = self.drive_omega
-        st.io[kernel.IO_PHASE] = phase
-        st.io[kernel.IO_OMEGA] = omega
-        st.io[kernel.IO_OMEGA_DOT] = omega_dot
-        raw = np.empty((nsteps, 5))
-        status, done = kernel.run(st, self.coeffs.as_array(), self.electrodes, self.mats(), nsteps, raw)
-        return raw[:done], status, st
+    def run(self, x0, nsteps, omega=0.0, omega_dot=0.0, phase=0.0, spc=SPC, marks=()):
+        """Run the C kernel from x0 with this ring's fixed propagator; return (raw steps (n, 5), why it
+        stopped (``'running'``: it did not), the :class:`FixedRun`)."""
+        run = run_fixed(self.coeffs, self.electrodes, self.mats(), self.step, self.drive_omega, x0, nsteps, omega,
+                        omega_dot, phase, spc, marks)
+        return run.steps, run.stop, run
 
 
 def make_ring(electrodes=None, spc=SPC, omega_ref=0.0, **ring_kw):

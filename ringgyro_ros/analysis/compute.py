@@ -22,12 +22,13 @@ import math
 
 import numpy as np
 
-from .. import kernel
 from ..physics import etd, linear
-from ..physics.model import ModalCoefficients
-from ..physics.sensor import GyroSensor, SensorConfig
+from ..physics.carrier import run_fixed
+from ..physics.config import SensorConfig
+from ..physics.model import ELECTRODE_COLUMNS, ModalCoefficients
+from ..physics.sensor import GyroSensor
 
-NO_ELECTRODES = np.zeros((0, 9))
+NO_ELECTRODES = np.zeros((0, len(ELECTRODE_COLUMNS)))
 
 
 def frequency_table(config: SensorConfig, omegas_rad_s) -> np.ndarray:
@@ -50,15 +51,9 @@ def free_vibration(config: SensorConfig, omega_rad_s: float, duration_s: float, 
     step = 2.0 * math.pi / (w0 * steps_per_cycle)
     lin = linear.linear_model(coeffs, NO_ELECTRODES, omega_rad_s)
     mats = etd.etd_matrices(lin.state_matrix(), step, w0)
-    st = kernel.KernelState(steps_per_cycle)
-    st.x[:] = [amplitude_m, 0.0, 0.0, 0.0]
-    st.io[kernel.IO_H] = step
-    st.io[kernel.IO_WD] = w0
-    st.io[kernel.IO_OMEGA] = omega_rad_s
-    n = int(duration_s / step)
-    raw = np.empty((n, 5))
-    _, done = kernel.run(st, coeffs.as_array(), NO_ELECTRODES, mats, n, raw)
-    return raw[:done, 0], raw[:done, 1:]
+    run = run_fixed(coeffs, NO_ELECTRODES, mats, step, w0, [amplitude_m, 0.0, 0.0, 0.0], int(duration_s / step),
+                    omega_rad_s, steps_per_cycle=steps_per_cycle)
+    return run.steps[:, 0], run.steps[:, 1:]
 
 
 def _component_frequency(t, z, guess_rad_s, window_cycles, w0):
@@ -105,7 +100,7 @@ def amplitude_ratio_sweep(config: SensorConfig, omega_rad_s: float, frequencies_
     for k, wd in enumerate(frequencies_rad_s):
         c = dataclasses.replace(config, drive_frequency_hz=wd / (2.0 * math.pi), axes=('z',))
         sensor = GyroSensor(c, (0.0, 0.0, omega_rad_s))
-        ring = sensor.rings[0]
+        ring = sensor.designs[0]
         samples = []
         t = 0.0
         while t < settle_s - 1e-12:
@@ -113,7 +108,7 @@ def amplitude_ratio_sweep(config: SensorConfig, omega_rad_s: float, frequencies_
             samples += sensor.advance_to(t, (0.0, 0.0, omega_rad_s))
         r = samples[-1].rings[0]
         sim = math.hypot(r.sense_in_phase_m, r.sense_quadrature_m) / r.drive_amplitude_m
-        _, phasor = linear.steady_state(coeffs, ring.electrodes, omega_rad_s, wd)
+        _, phasor = linear.steady_state(coeffs, ring.table, omega_rad_s, wd)
         rows.append((wd, sim, abs(phasor[1] / phasor[0])))
         if progress is not None:
             progress(k + 1, len(frequencies_rad_s))
@@ -138,7 +133,7 @@ def trajectory(config: SensorConfig, omega_rad_s: float, duration_s: float, keep
         t = min(t + 0.01, duration_s)
         sensor.advance_to(t, (0.0, 0.0, omega_rad_s), sink)
     data = np.concatenate(chunks) if chunks else np.empty((0, 5))
-    return data[:, 0], data[:, 1:], sensor.rings[0]
+    return data[:, 0], data[:, 1:], sensor.designs[0]
 
 
 def poincare_section(config: SensorConfig, omega_rad_s: float, settle_s: float, periods: int):
@@ -153,7 +148,7 @@ def poincare_section(config: SensorConfig, omega_rad_s: float, settle_s: float, 
                             keep_from_s=settle_s)
     wd = ring.drive_omega_rad_s
     # steps are an integer fraction of the drive period: every spc-th step is one period on
-    first = (spc - (int(round(t[0] / ring.step_s)) % spc)) % spc
+    first = (spc - (int(round(t[0] / ring.carrier_step_s)) % spc)) % spc
     pts = x[first::spc][:periods]
     a = np.column_stack([pts[:, 0], pts[:, 1] / wd])
     scale = math.sqrt(np.mean(x[:, 0] ** 2 + (x[:, 1] / wd) ** 2))
@@ -164,4 +159,4 @@ def poincare_section(config: SensorConfig, omega_rad_s: float, settle_s: float, 
 def drive_omega(config: SensorConfig) -> float:
     """The drive frequency the sensor uses for ``config`` [rad/s]."""
     c = dataclasses.replace(config, axes=('z',))
-    return GyroSensor(c).rings[0].drive_omega_rad_s
+    return GyroSensor(c).designs[0].drive_omega_rad_s

@@ -93,7 +93,7 @@ def match(config, arw_deg_rt_h: float, bias_deg_h: float, rrw_deg_h_rt_h: float 
     n_t, b_t, k_t = arw_rad(arw_deg_rt_h), bias_rad(bias_deg_h), rrw_rad(rrw_deg_h_rt_h)
     base = dataclasses.replace(config, axes=('z',), fidelity='envelope',
                                noise=dataclasses.replace(config.noise, enabled=True, thermomechanical=True, seed=seed))
-    ring = GyroSensor(base).rings[0]
+    ring = GyroSensor(base).designs[0]
     thermal, _ = ring.angle_random_walk()
     if n_t <= thermal * 1.001:
         msg = (f'the target ARW {arw_deg_rt_h:g} deg/sqrt(h) is below this ring\'s thermomechanical limit '

@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 
-from .. import kernel
 from ..physics import loops
 
 SETTLE_TIME_CONSTANTS = 12.0
@@ -35,7 +34,7 @@ def _sensor(config, omega0=(0.0, 0.0, 0.0)):
 def open_loop_response(config, freqs_hz) -> np.ndarray:
     """Analytic H(j 2 pi f) of the open-loop sensor (module docstring) times the output decimator's
     boxcar over one output interval T, sinc(f T) e^{-j w T / 2}; complex, shape (n,)."""
-    ring = _sensor(config).rings[0]
+    ring = _sensor(config).designs[0]
     p = ring.sense_pole()
     f = np.asarray(freqs_hz, dtype=float)
     s = 2j * math.pi * f
@@ -50,22 +49,22 @@ def analytic_response(config, freqs_hz) -> np.ndarray:
     """The analytic response of the configured sense mode, with the output decimator's boxcar:
     open loop :func:`open_loop_response`; force-to-rebalance the discrete loop model
     :func:`..physics.loops.loop_response` with the ring's designed gains."""
-    if not config.loops.sense_on:
+    if not config.loops.sense_mode == 'force_rebalance':
         return open_loop_response(config, freqs_hz)
-    ring = _sensor(config).rings[0]
+    ring = _sensor(config).designs[0]
     kp, ki = ring.loop_gains['ftr']
-    return loops.loop_response(freqs_hz, ring.decay_rate_per_s, float(ring.ctrl[kernel.CTRL['TICK_S']]), kp, ki,
+    return loops.loop_response(freqs_hz, ring.decay_rate_per_s, ring.interval_s, kp, ki,
                                1.0 / config.output_rate_hz)
 
 
 def analytic_bandwidth_hz(config) -> float:
     """The analytic -3 dB frequency of the sense loop alone (no decimator) [Hz]: open loop
     :func:`open_loop_bandwidth_hz`, force-to-rebalance that of the discrete loop model."""
-    if not config.loops.sense_on:
+    if not config.loops.sense_mode == 'force_rebalance':
         return open_loop_bandwidth_hz(config)
-    ring = _sensor(config).rings[0]
+    ring = _sensor(config).designs[0]
     kp, ki = ring.loop_gains['ftr']
-    tick = float(ring.ctrl[kernel.CTRL['TICK_S']])
+    tick = ring.interval_s
     return loops.minus_3db_hz(lambda f: loops.loop_response(f, ring.decay_rate_per_s, tick, kp, ki),
                               0.45 / tick)
 
@@ -73,7 +72,7 @@ def analytic_bandwidth_hz(config) -> float:
 def open_loop_bandwidth_hz(config) -> float:
     """The analytic -3 dB frequency of the sense mode alone, lambda / (2 pi) for matched modes [Hz]
     (the boxcar lowers it by 0.05 % at 200 Hz output)."""
-    p = _sensor(config).rings[0].sense_pole()
+    p = _sensor(config).designs[0].sense_pole()
     return abs(p) / (2.0 * math.pi) if p.imag == 0.0 else p.real / (2.0 * math.pi)
 
 
@@ -83,7 +82,7 @@ def measured_response(config, freqs_hz, amplitude_rad_s: float = 0.1, periods: i
     out = []
     for f in np.asarray(freqs_hz, dtype=float):
         sensor = _sensor(config)
-        ring = sensor.rings[0]
+        ring = sensor.designs[0]
         settle = SETTLE_TIME_CONSTANTS / ring.sense_pole().real
         t_end = settle + periods / f
         w = 2.0 * math.pi * f
@@ -130,7 +129,7 @@ def linearity(config, rates_rad_s, settle_time_constants: float = 12.0, average_
     out = []
     for r in np.asarray(rates_rad_s, dtype=float):
         sensor = _sensor(config, (0.0, 0.0, r))
-        ring = sensor.rings[0]
+        ring = sensor.designs[0]
         settle = settle_time_constants / ring.sense_pole().real
         times, blocks = sensor.advance_blocks(settle + average_s, (0.0, 0.0, r))
         est = blocks[0].estimated_rate_rad_s[times > settle]

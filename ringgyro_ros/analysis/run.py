@@ -299,8 +299,8 @@ def bode(config, out: pathlib.Path, points: int = 15, f_min_hz: float = 0.2, f_m
 
     rows, curves, summary = [], [], {}
     for mode, c in sense_modes(config):
-        top = f_max_hz or min(0.45 * c.output_rate_hz, max(60.0, 4.0 * c.loops.bandwidth_hz if c.loops.sense_on
-                                                                else 60.0))
+        rebalanced = c.loops.sense_mode == 'force_rebalance'
+        top = f_max_hz or min(0.45 * c.output_rate_hz, max(60.0, 4.0 * c.loops.bandwidth_hz if rebalanced else 60.0))
         freqs = np.logspace(math.log10(f_min_hz), math.log10(top), points)
         measured = response.measured_response(c, freqs)
         analytic = response.analytic_response(c, freqs)

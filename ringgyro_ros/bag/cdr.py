@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import struct
 
+from ..physics.samples import FIELDS
+
 ENCAPSULATION = b'\x00\x01\x00\x00'
 _STAMP = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
 _IMU_BODY = struct.Struct('<37d')          # quaternion 4, cov 9, vector 3, cov 9, vector 3, cov 9
-_RING_DOUBLES = struct.Struct('<17d')      # sensitive_axis 3 + 14 float64
 _ORIENTATION = (0.0, 0.0, 0.0, 1.0)        # geometry_msgs/Quaternion's default (no orientation)
 
 
@@ -50,22 +51,46 @@ def imu(stamp_ns: int, frame_id: bytes, orientation_covariance, angular_velocity
     return bytes(buf)
 
 
+def _ring_sample_layout():
+    """RingSample's CDR layout from the output fields (:data:`ringgyro_ros.physics.samples.FIELDS`): runs
+    of consecutive float64 values (a Vector3 is three) packed by one Struct, the other fields one by one."""
+    layout = []
+    for f in FIELDS:
+        width = _DOUBLES.get(f.msg_type)
+        if width is not None:
+            if layout and layout[-1][0] == 'doubles':
+                layout[-1][1] += width
+            else:
+                layout.append(['doubles', width])
+        else:
+            layout.append([f.msg_type, 1])
+    return [(kind, struct.Struct(f'<{count}d') if kind == 'doubles' else None, count) for kind, count in layout]
+
+
+_DOUBLES = {'float64': 1, 'geometry_msgs/Vector3': 3}
+RING_SAMPLE_LAYOUT = _ring_sample_layout()
+RING_SAMPLE_WIDTH = sum(count for _, _, count in RING_SAMPLE_LAYOUT)
+"""How many values a ring sample has for :func:`ring_state` (a Vector3 counts three)."""
+
+
 def ring_state(stamp_ns: int, frame_id: bytes, rings) -> bytes:
-    """ringgyro_msgs/msg/RingState; ``rings`` yields (axis bytes, 17 floats, locked, status, message
-    bytes): the floats are sensitive_axis (3), a_m, a_dot_m_s, b_m, b_dot_m_s, drive_amplitude_m,
-    drive_phase_rad, sense_in_phase_m, sense_quadrature_m, true_rate_rad_s,
-    estimated_rate_rad_s, drive_frequency_hz, min_gap_m, quadrature_rate_rad_s, drive_v_ac_v
-    (the .msg order), then drive_locked (bool)."""
+    """ringgyro_msgs/msg/RingState; ``rings`` yields each ring's values in the order of the output fields
+    (:data:`ringgyro_ros.physics.samples.FIELDS`): strings as bytes, a Vector3 as three floats, bools and
+    uint8 as ints."""
     buf = bytearray(ENCAPSULATION)
     _header(buf, stamp_ns, frame_id)
     rings = list(rings)
     _align(buf, 4)
     buf += _U32.pack(len(rings))
-    for axis, doubles, locked, status, message in rings:
-        _string(buf, axis)
-        _align(buf, 8)
-        buf += _RING_DOUBLES.pack(*doubles)
-        buf.append(1 if locked else 0)
-        buf.append(status)
-        _string(buf, message)
+    for values in rings:
+        k = 0
+        for kind, packer, count in RING_SAMPLE_LAYOUT:
+            if kind == 'doubles':
+                _align(buf, 8)
+                buf += packer.pack(*values[k:k + count])
+            elif kind == 'string':
+                _string(buf, values[k])
+            else:   # bool, uint8
+                buf.append(int(values[k]))
+            k += count
     return bytes(buf)

@@ -23,7 +23,9 @@ from rclpy.serialization import deserialize_message
 
 from .. import config as cfg
 from ..errors import BagError
-from ..physics.sensor import MAX_INPUT_RATE_RAD_S, MSG_DRIVE_OFF, STATUS_NAMES, GyroSensor
+from ..physics.config import MAX_INPUT_RATE_RAD_S
+from ..physics.samples import FIELDS, STATUS_NAMES
+from ..physics.sensor import GyroSensor
 from ..ros import messages
 from . import bagio, cdr
 
@@ -83,32 +85,34 @@ class _Output:
             accel = (self.accel[0].x, self.accel[0].y, self.accel[0].z)
             accel_cov = [float(v) for v in self.accel[1]]
         orientation_cov = [-1.0] + [0.0] * 8
-        per_ring = []
-        for b in blocks:
-            axis_vec = messages.AXES[b.axis]
-            table = np.column_stack([np.broadcast_to(axis_vec, (len(times), 3)), b.x, b.drive_amplitude_m,
-                                     b.drive_phase_rad, b.sense_in_phase_m, b.sense_quadrature_m,
-                                     b.true_rate_rad_s, b.estimated_rate_rad_s,
-                                     np.broadcast_to(b.drive_frequency_hz, len(times)), b.min_gap_m,
-                                     b.quadrature_rate_rad_s, b.drive_v_ac_v]).tolist()
-            per_ring.append((b, b.axis.encode(), table, b.status.tolist(), b.kind.tolist(), b.drive_locked.tolist()))
+        per_ring = [(b, sample_values(b), b.estimated_rate_rad_s.tolist(), b.status.tolist()) for b in blocks]
         for i, t in enumerate(times.tolist()):
             stamp = self.epoch_ns + round(t * 1e9)
-            omega, cov = messages.imu_rate_fields(((b.axis, row[i][12], status[i])
-                                                   for b, _, row, status, _, _ in per_ring), variance)
+            omega, cov = messages.imu_rate_fields(((b.axis, est[i], status[i]) for b, _, est, status in per_ring),
+                                                  variance)
             self.writer.write(IMU_TOPIC, messages.IMU_TYPE, stamp,
                               cdr.imu(stamp, self.frame, orientation_cov, omega, cov, accel, accel_cov))
-            rings = []
-            for b, axis, row, status, kind, locked in per_ring:
-                text = b.messages.get(kind[i], '')
-                if kind[i] == MSG_DRIVE_OFF:
-                    text = text.format(amp=row[i][7])
-                rings.append((axis, row[i], locked[i], status[i], text.encode()))
-                if status[i] > self.summary.worst_status:
-                    self.summary.worst_status = status[i]
             self.writer.write(RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamp,
-                              cdr.ring_state(stamp, self.frame, rings))
+                              cdr.ring_state(stamp, self.frame, (values[i] for _, values, _, _ in per_ring)))
             self.summary.samples_out += 1
+        for b in blocks:
+            if len(b.status):
+                self.summary.worst_status = max(self.summary.worst_status, int(b.status.max()))
+
+
+def sample_values(block) -> list:
+    """A ring's samples as :func:`.cdr.ring_state` takes them: per sample the values of every output field
+    (:data:`ringgyro_ros.physics.samples.FIELDS`), strings encoded, a Vector3 as three floats."""
+    columns = []
+    for f in FIELDS:
+        values = block.values(f.name)
+        if f.msg_type == 'string':
+            columns.append([text.encode() for text in values])
+        elif f.msg_type == 'geometry_msgs/Vector3':
+            columns.extend(np.asarray(values, dtype=float).T.tolist())
+        else:
+            columns.append(np.asarray(values).tolist())
+    return [list(row) for row in zip(*columns)]
 
 
 CHUNK_NS = 1_000_000_000

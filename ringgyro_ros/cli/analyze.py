@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import config as cfg
 from ..analysis import run
-from ..physics.loops import LoopConfig
+from ..physics.config import LoopConfig
 from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_analyze'
@@ -109,7 +109,7 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
             raise CliError(msg)
         config = dataclasses.replace(config, fidelity=args.allan_fidelity)
         tau0, data, sensor = allan.simulate_static(config, args.duration)
-        ring = sensor.rings[0]
+        ring = sensor.designs[0]
         thermal, pickoff = ring.angle_random_walk()
         taus = allan.tau_grid(len(next(iter(data.values()))), tau0)
         pole = ring.sense_pole()

@@ -24,7 +24,8 @@ from .. import config as cfg
 from .. import kernel
 from ..display import rates_header, rates_row
 from ..physics.profiles import parse_profile
-from ..physics.sensor import STATUS_NAMES, GyroSensor
+from ..physics.samples import Status, csv_columns, csv_fields
+from ..physics.sensor import GyroSensor
 from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_sim'
@@ -49,41 +50,19 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _columns(axes):
-    cols = ['t_s']
-    for ax in axes:
-        cols += [f'true_rate_{ax}_rad_s', f'est_rate_{ax}_rad_s', f'a_{ax}_m', f'b_{ax}_m',
-                 f'drive_amplitude_{ax}_m', f'sense_i_{ax}_m', f'sense_q_{ax}_m', f'min_gap_{ax}_m',
-                 f'quadrature_rate_{ax}_rad_s', f'drive_v_ac_{ax}_v', f'drive_frequency_{ax}_hz', f'status_{ax}']
-    return cols
-
-
-STATUS_TABLE = tuple(STATUS_NAMES[k] for k in range(len(STATUS_NAMES)))
-RING_COLUMNS = 12
-RING_FORMATS = [kernel.FMT_SIG9] * 10 + [kernel.FMT_FIXED9] + [kernel.FMT_NAME]   # the drive frequency to 1e-9 Hz
-
-
 def _block_text(times, blocks) -> bytes:
-    """CSV lines of one advance's samples (columns of :func:`_columns`)."""
-    n = len(times)
-    values = np.empty((n, 1 + RING_COLUMNS * len(blocks)))
+    """CSV lines of one advance's samples (columns of :func:`ringgyro_ros.physics.samples.csv_columns`)."""
+    fields = csv_fields()
+    values = np.empty((len(times), 1 + len(fields) * len(blocks)))
     values[:, 0] = times
     for j, b in enumerate(blocks):
-        c = 1 + RING_COLUMNS * j
-        values[:, c] = b.true_rate_rad_s
-        values[:, c + 1] = b.estimated_rate_rad_s
-        values[:, c + 2] = b.x[:, 0]
-        values[:, c + 3] = b.x[:, 2]
-        values[:, c + 4] = b.drive_amplitude_m
-        values[:, c + 5] = b.sense_in_phase_m
-        values[:, c + 6] = b.sense_quadrature_m
-        values[:, c + 7] = b.min_gap_m
-        values[:, c + 8] = b.quadrature_rate_rad_s
-        values[:, c + 9] = b.drive_v_ac_v
-        values[:, c + 10] = b.drive_frequency_hz
-        values[:, c + 11] = b.status
-    formats = [kernel.FMT_FIXED9] + RING_FORMATS * len(blocks)
+        for k, f in enumerate(fields):
+            values[:, 1 + len(fields) * j + k] = b.values(f.name)
+    formats = [kernel.FMT_FIXED9] + [f.csv_format for f in fields] * len(blocks)
     return kernel.format_rows(values, formats, STATUS_TABLE)
+
+
+STATUS_TABLE = tuple(s.label for s in Status)
 
 
 class _AtomicFile:
@@ -165,7 +144,7 @@ def run(args) -> dict:
     try:
         out = _AtomicFile(args.out)
         files.append(out)
-        out.handle.write((','.join(_columns(config.axes)) + '\n').encode())
+        out.handle.write((','.join(csv_columns(config.axes)) + '\n').encode())
         raw_sink = None
         if args.raw:
             raw = _AtomicFile(args.raw)

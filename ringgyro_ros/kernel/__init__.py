@@ -1,8 +1,16 @@
-"""Thin wrapper of the C integration kernel (``_ringkernel``, built by setup.py).
+"""Thin wrapper of the C kernel (``_ringkernel``, built by setup.py from the files beside this one).
 
-Python owns every buffer: this module allocates them with the right dtype and shape,
-checks what callers pass, and hands the C code nothing but contiguous float64 buffers
-and scalars. Buffer layouts mirror the enums at the top of ``ringkernel.c``.
+Python owns every buffer: this module allocates them with the right dtype and shape, checks what
+callers pass once, and hands the C code nothing but contiguous float64 buffers and scalars. Every
+layout comes from the kernel itself (``rg_fields.h``, exported by name): a struct of N rings is a
+:class:`Fields` owner over a ``(nfields, N)`` array whose rows are named like the C struct's fields
+(``ctrl.wd`` is the drive frequency of every ring, ``ctrl.wd[i]`` ring i's). No offset is written here.
+
+- :class:`Params` (``rg_params``): a ring's modal coefficients and input axis.
+- :class:`Controller` (``rg_ctrl``): the closed loops (docs/model.md section 11).
+- :class:`CarrierState` (``rg_carrier``), :class:`EnvelopeState` (``rg_envelope``): the steppers' states.
+- :class:`Rows` (``rg_row``): what both steppers write per output sample, (N, nmarks) per field.
+- :func:`carrier_advance`, :func:`envelope_advance`: N rings to a common time in one call.
 """
 from __future__ import annotations
 
@@ -10,256 +18,242 @@ import numpy as np
 
 from . import _ringkernel
 
-NPARAM = _ringkernel.NPARAM
-ECOLS = _ringkernel.ECOLS
-NIO = _ringkernel.NIO
-MATS_LEN = 7 * 16 + 3 * 8 + 2 * 3 * 8
-OFF_B = 7 * 16
-
-# envelope model (enum S_*, R_* in ringkernel.c)
-ENV_NSTATE = _ringkernel.ENV_NSTATE
-ENV_NROW = _ringkernel.ENV_NROW
-ENV_K = _ringkernel.ENV_K
-"""Quadrature nodes per drive cycle of the envelope model's first-harmonic projection."""
-ENV_K_MAX = _ringkernel.ENV_K_MAX
-ENV_S_A0, ENV_S_K1OK, ENV_S_ACC, ENV_S_SPAN, ENV_S_GMIN, ENV_S_NOISE, ENV_S_RNG, ENV_S_K = 4, 10, 11, 15, 16, 17, 18, 22
-ENV_S_PHASE, ENV_S_OMD = 23, 24
-ENV_R_SPAN, ENV_R_GMIN, ENV_R_STATE, ENV_R_PHASE, ENV_R_OUT, ENV_R_OUT_T, ENV_R_LOCK, ENV_R_SAT = (
-    4, 5, 6, 12, 13, 17, 18, 19)
-
-# carrier snapshot rows (enum SNAP_* in ringkernel.c)
-SNAP_COLS = _ringkernel.SNAP_COLS
-SNAP_OUT, SNAP_OUT_T, SNAP_LOCK, SNAP_SAT = 10, 14, 15, 16
-
-# the controller buffer of the closed loops (enum C_* in ringkernel.c; docs/model.md section 11)
-_CTRL_NAMES = (
-    'DRIVE_ON', 'SENSE_ON', 'TICK_S', 'TICK_STEPS', 'TICK_POS', 'T_NEXT', 'ACC', None, None, None, 'ACC_T',
-    'WD', 'WC', 'WRANGE', 'PLL_KP', 'PLL_KI', 'PLL_I', 'FC', 'FS', 'A_SET', 'AGC_KP', 'AGC_KI', 'AGC_I', 'V0',
-    'VAC', 'VAC_REF', 'VAC_MAX', 'FTR_KP', 'FTR_KI', 'FTR_I', None, 'R', None, 'U', None, 'KC', 'G1M', 'KF',
-    'UMAX', 'DRIVE_MASK', 'FORCER_MASK', 'LOCK_PHASE', 'LOCK_AMP', 'LOCK_HOLD_S', 'LOCK_TIME', 'LOCKED',
-    'T_LOCKED', 'PHERR', 'AMPERR', 'SAT', 'OUT', None, None, None, 'OUT_T', 'T_LOST', 'PHERR_F', 'AMPERR_F',
-    'NOISE_SD', 'RNG', None, None, None)
-CTRL = {name: i for i, name in enumerate(_CTRL_NAMES) if name is not None}
-"""Index of each slot of the controller buffer by name (C_<name> in ringkernel.c)."""
-NCTRL = _ringkernel.NCTRL
-if len(_CTRL_NAMES) != NCTRL or SNAP_COLS != 17 or ENV_NROW != 20 or ENV_NSTATE != 25:
-    raise ImportError('ringgyro_ros.kernel: the buffer layouts do not match the compiled _ringkernel; rebuild it')
-SAT_AGC, SAT_FORCER, SAT_PLL = 1, 2, 4
-
-
-def controller(drive_omega_rad_s: float) -> np.ndarray:
-    """A controller buffer with every loop off and the drive at ``drive_omega_rad_s`` [rad/s]."""
-    ctrl = np.zeros(NCTRL)
-    ctrl[CTRL['WD']] = ctrl[CTRL['WC']] = drive_omega_rad_s
-    ctrl[CTRL['T_NEXT']] = np.inf
-    ctrl[CTRL['T_LOCKED']] = -1.0
-    return ctrl
-
-# io slots (enum IO_* in ringkernel.c)
-IO_T, IO_H, IO_WD, IO_PHASE, IO_OMEGA, IO_OMEGA_DOT, IO_RINGPOS, IO_MINGAP = range(8)
-IO_ACC = 8
-IO_COUNT = 12
-IO_NOISE_V = 13
-IO_RNG = 14
+DRIVE_MODES = dict(_ringkernel.DRIVE_MODES)
+"""Drive mode name -> the kernel's enum value (rg_drive_mode)."""
+SENSE_MODES = dict(_ringkernel.SENSE_MODES)
+"""Sense mode name -> the kernel's enum value (rg_sense_mode)."""
+STOPS = dict(_ringkernel.STOPS)
+"""Why a ring stopped (rg_stop): running, pull_in, nonfinite."""
+SAT_BITS = dict(_ringkernel.SAT_BITS)
+"""The controller's saturation bits: agc, forcer, pll."""
+MATS = dict(_ringkernel.MATS)
+"""Offsets of the carrier's propagator blocks in one rate's matrix buffer, and its ``length``."""
+MATS_LEN = MATS['length']
+CHUNK_RATE_CHANGE_RAD_S = _ringkernel.CHUNK_RATE_CHANGE_RAD_S
+"""Largest change of the input rate within one carrier propagator [rad/s] (docs/model.md section 6)."""
 
 FMT_SIG9, FMT_FIXED9, FMT_NAME = 0.0, 1.0, 2.0
-"""Column formats of :func:`format_rows`: 9 significant digits (as %.9g), 9 decimals
-(as %.9f), or a name from a table indexed by the value."""
-
-STATUS_OK = 0
-STATUS_PULL_IN = 3
-STATUS_NONFINITE = 4
+"""Column formats of :func:`format_rows`: 9 significant digits (as %.9g), 9 decimals (as %.9f), or a
+name from a table indexed by the value."""
 
 
-class KernelState:
-    """The buffers one ring carries between kernel calls.
+class Fields:
+    """Named rows of a struct-of-arrays buffer ``data`` of shape (nfields, n): ``obj.<field>`` is the
+    (n,) view of that field over the rings. Subclasses are made by :func:`_layout` from the kernel's
+    name tables."""
 
-    Attributes
-    ----------
-    x : ndarray, shape (4,)
-        (A [m], A' [m/s], B [m], B' [m/s]).
-    io : ndarray, shape (NIO,)
-        Time, step, drive frequency and phase, rate, demodulator accumulators, the
-        thermal velocity kick per step (IO_NOISE_V, 0 = off) and the generator's state
-        (IO_RNG, 4 uint64 words as float64 bit patterns).
-    ring : ndarray, shape (steps_per_cycle + 1, 4)
-        One drive cycle of mixed products and, in the last row, their running sum.
-    """
+    NAMES: tuple = ()
+    INDEX: dict = {}
 
-    def __init__(self, steps_per_cycle: int):
-        if steps_per_cycle < 2:
-            msg = f'steps_per_cycle must be >= 2, got {steps_per_cycle}'
+    def __init__(self, n: int = 1, data: np.ndarray | None = None):
+        if data is None:
+            data = np.zeros((len(self.NAMES), int(n)))
+        if data.dtype != np.float64 or data.ndim != 2 or data.shape[0] != len(self.NAMES) or \
+                not data.flags.c_contiguous:
+            msg = f'{type(self).__name__} needs a C-contiguous float64 array ({len(self.NAMES)}, n), got {data.shape}'
             raise ValueError(msg)
-        self.x = np.zeros(4)
-        self.io = np.zeros(NIO)
-        self.ring = np.zeros((steps_per_cycle + 1, 4))
-        self.io[IO_MINGAP] = np.inf
+        self.data = data
 
     @property
-    def steps_per_cycle(self) -> int:
-        return self.ring.shape[0] - 1
+    def n(self) -> int:
+        return self.data.shape[1]
 
-    def take_accumulated(self):
-        """Close the demodulator interval, as a kernel snapshot row does: return the summed
-        boxcar products (A cos, A sin, B cos, B sin) as a list, their count and the smallest
-        gap since the last call [m], and reset all three."""
-        io = self.io
-        acc = io[IO_ACC:IO_ACC + 4].tolist()
-        count = float(io[IO_COUNT])
-        min_gap = float(io[IO_MINGAP])
-        io[IO_ACC:IO_ACC + 4] = 0.0
-        io[IO_COUNT] = 0.0
-        io[IO_MINGAP] = np.inf
-        return acc, count, min_gap
+    def column(self, i: int) -> dict:
+        """Ring ``i``'s fields as a dict (name -> float)."""
+        return dict(zip(self.NAMES, self.data[:, i].tolist()))
+
+    def set_rng(self, first: str, i: int, words: np.ndarray) -> None:
+        """Ring ``i``'s xoshiro256** state: four uint64 words (as float64 bit patterns) from field ``first``."""
+        k = self.INDEX[first]
+        self.data[k:k + 4, i] = words
+
+    def take(self, index) -> Fields:
+        """The rings ``index`` (a list or slice) as a new owner (a copy)."""
+        return type(self)(data=np.ascontiguousarray(self.data[:, index]))
+
+    def put(self, index, other: Fields) -> None:
+        """Write ``other``'s rings back into the rings ``index``."""
+        self.data[:, index] = other.data
 
 
-def _check(name, arr, shape=None):
+def _layout(cls_name: str, table, doc: str):
+    names = tuple(name for name, _ in table)
+    attrs = {'NAMES': names, 'INDEX': {name: i for i, name in enumerate(names)}, '__doc__': doc}
+    for i, (name, text) in enumerate(table):
+        def get(self, i=i):
+            return self.data[i]
+
+        def set_(self, value, i=i):
+            self.data[i] = value
+
+        attrs[name] = property(get, set_, doc=text or None)
+    return type(cls_name, (Fields,), attrs)
+
+
+Params = _layout('Params', _ringkernel.PARAM_FIELDS, 'Modal coefficients and input axis per ring (rg_params).')
+Controller = _layout('Controller', _ringkernel.CTRL_FIELDS, 'The closed loops of each ring (rg_ctrl).')
+CarrierState = _layout('CarrierState', _ringkernel.CARRIER_FIELDS, 'The carrier stepper per ring (rg_carrier).')
+EnvelopeState = _layout('EnvelopeState', _ringkernel.ENVELOPE_FIELDS,
+                        'The envelope stepper per ring (rg_envelope).')
+ELECTRODE_FIELDS = tuple(name for name, _ in _ringkernel.ELECTRODE_FIELDS)
+"""The columns of an electrode table (rg_electrode), in order."""
+ELECTRODE_COLUMN = {name: i for i, name in enumerate(ELECTRODE_FIELDS)}
+ROW_FIELDS = tuple(name for name, _ in _ringkernel.ROW_FIELDS)
+ROW_COLUMN = {name: i for i, name in enumerate(ROW_FIELDS)}
+
+
+class Rows:
+    """What the steppers wrote per output sample: ``rows.<field>`` is an (N, nmarks) array
+    (rg_row; units in :data:`ROW_FIELDS`' C descriptions)."""
+
+    def __init__(self, n: int, nmarks: int):
+        self.data = np.zeros((int(n), int(nmarks), len(ROW_FIELDS)))
+
+    def __getattr__(self, name):
+        try:
+            return self.data[:, :, ROW_COLUMN[name]]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def ring(self, i: int) -> np.ndarray:
+        """Ring ``i``'s rows, (nmarks, NROW)."""
+        return self.data[i]
+
+
+def new_controller(n: int, drive_omega_rad_s) -> Controller:
+    """Controllers with every loop open (modes open_loop) and the drive at ``drive_omega_rad_s`` [rad/s]."""
+    c = Controller(n)
+    c.wd = c.wc = drive_omega_rad_s
+    c.t_next = np.inf
+    c.t_locked = -1.0
+    c.locked = 1.0
+    c.kf = 1.0
+    return c
+
+
+def _check(name, arr, shape):
     if not isinstance(arr, np.ndarray) or arr.dtype != np.float64 or not arr.flags.c_contiguous:
         msg = f'{name} must be a C-contiguous float64 ndarray'
         raise TypeError(msg)
-    if shape is not None and arr.shape != shape:
+    if arr.shape != shape:
         msg = f'{name} has shape {arr.shape}, expected {shape}'
         raise ValueError(msg)
 
 
-def run(state: KernelState, params: np.ndarray, electrodes: np.ndarray, mats: np.ndarray,
-        nsteps: int, raw: np.ndarray | None = None):
-    """Advance ``state`` by ``nsteps`` ETDRK4 steps in C.
+def _input(input_t, input_w):
+    t = np.ascontiguousarray(input_t, dtype=np.float64)
+    w = np.ascontiguousarray(input_w, dtype=np.float64)
+    if t.ndim != 1 or w.shape != (t.shape[0], 3):
+        msg = f'input_w must have shape ({t.shape[0]}, 3) for {t.shape[0]} breakpoints, got {w.shape}'
+        raise ValueError(msg)
+    return t, w
+
+
+def check_electrodes(electrodes: np.ndarray, n: int) -> int:
+    """The electrode count of an (n, ne, NELECTRODE) table (TypeError / ValueError otherwise)."""
+    if not isinstance(electrodes, np.ndarray) or electrodes.dtype != np.float64 or not electrodes.flags.c_contiguous:
+        msg = 'electrodes must be a C-contiguous float64 ndarray'
+        raise TypeError(msg)
+    if electrodes.ndim != 3 or electrodes.shape[0] != n or electrodes.shape[2] != len(ELECTRODE_FIELDS):
+        msg = f'electrodes must have shape ({n}, ne, {len(ELECTRODE_FIELDS)}), got {electrodes.shape}'
+        raise ValueError(msg)
+    return electrodes.shape[1]
+
+
+def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState, boxcar: np.ndarray,
+                    ctrl: Controller, mats: np.ndarray, input_t, input_w, t_end_s: float, marks_s,
+                    raw: np.ndarray | None = None) -> tuple[Rows, np.ndarray | None]:
+    """Advance N carrier rings to ``t_end_s`` (ETDRK4, docs/model.md section 6).
 
     Parameters
     ----------
-    state : KernelState
-        Updated in place (x, io time/phase/rate, demodulator buffers).
-    params : ndarray, shape (NPARAM,)
-        :meth:`ModalCoefficients.as_array`.
-    electrodes : ndarray, shape (n_electrodes, ECOLS)
-    mats : ndarray, shape (MATS_LEN,)
-        :func:`ringgyro_ros.physics.etd.etd_matrices`.
-    nsteps : int
-    raw : ndarray, shape (>= nsteps, 5), optional
-        Receives (t [s], A, A', B, B') after every step.
+    params, state, ctrl : Params, CarrierState, Controller
+        N rings each; ``state`` and ``ctrl`` are updated in place.
+    electrodes : ndarray, shape (N, ne, NELECTRODE)
+    boxcar : ndarray, shape (N, steps_per_cycle + 1, 4)
+        One drive cycle of demodulator products and, in the last row, their running sum.
+    mats : ndarray, shape (N, nkey, MATS_LEN)
+        Ring i's propagators at the rates (state.key0[i] + j) * state.spacing[i], j < state.nkey[i]
+        (:func:`ringgyro_ros.physics.etd.etd_matrices`); they must cover every rate of the call.
+    input_t, input_w : array_like, shapes (m,), (m, 3)
+        Body-rate breakpoints [s], [rad/s]: linear between them; from each ring's time the rate runs
+        linearly from its present one to the next breakpoint after it.
+    t_end_s : float
+    marks_s : array_like, shape (k,)
+        Sample times [s], non-decreasing, at most ``t_end_s``.
+    raw : ndarray, shape (N, cap, 5), optional
+        Receives (t, A, A', B, B') after every step.
 
     Returns
     -------
-    status : int
-        STATUS_OK, STATUS_PULL_IN or STATUS_NONFINITE (the state is left at the last good step).
-    done : int
-        Steps completed.
+    rows : Rows
+    raw_count : ndarray, shape (N,), or None
+        Steps written into ``raw`` per ring.
     """
-    _check('params', params, (NPARAM,))
-    _check('electrodes', electrodes)
-    if electrodes.ndim != 2 or electrodes.shape[1] != ECOLS:
-        msg = f'electrodes must have shape (n, {ECOLS}), got {electrodes.shape}'
+    n = params.n
+    check_electrodes(electrodes, n)
+    for name, owner in (('state', state), ('ctrl', ctrl)):
+        if owner.n != n:
+            msg = f'{name} holds {owner.n} rings, params {n}'
+            raise ValueError(msg)
+    if boxcar.ndim != 3 or boxcar.shape[0] != n or boxcar.shape[2] != 4:
+        msg = f'boxcar must have shape ({n}, steps_per_cycle + 1, 4), got {boxcar.shape}'
         raise ValueError(msg)
-    _check('mats', mats, (MATS_LEN,))
-    lmat, force = mats[:16].reshape(4, 4), mats[OFF_B:OFF_B + 8].reshape(4, 2)
-    if lmat[0].tolist() != [0.0, 1.0, 0.0, 0.0] or lmat[2].tolist() != [0.0, 0.0, 0.0, 1.0] or force[[0, 2]].any():
+    _check('boxcar', boxcar, boxcar.shape)
+    if mats.ndim != 3 or mats.shape[0] != n or mats.shape[2] != MATS_LEN:
+        msg = f'mats must have shape ({n}, nkey, {MATS_LEN}), got {mats.shape}'
+        raise ValueError(msg)
+    _check('mats', mats, mats.shape)
+    lmat = mats[:, :, :16].reshape(n, -1, 4, 4)
+    force = mats[:, :, MATS['B']:MATS['B'] + 8].reshape(n, -1, 4, 2)
+    if (lmat[:, :, 0] != (0.0, 1.0, 0.0, 0.0)).any() or (lmat[:, :, 2] != (0.0, 0.0, 0.0, 1.0)).any() or \
+            force[:, :, [0, 2]].any():
         msg = ('mats: rows 0 and 2 of L must be (0, 1, 0, 0) and (0, 0, 0, 1) and the drive force must act on '
                'the velocities only (the kernel relies on it)')
         raise ValueError(msg)
+    t, w = _input(input_t, input_w)
+    marks = np.ascontiguousarray(marks_s, dtype=np.float64)
+    rows = Rows(n, len(marks))
+    raw_n = None
     if raw is not None:
-        _check('raw', raw)
-        if raw.ndim != 2 or raw.shape[1] != 5 or raw.shape[0] < nsteps:
-            msg = f'raw must have shape (>= {nsteps}, 5), got {raw.shape}'
+        if raw.ndim != 3 or raw.shape[0] != n or raw.shape[2] != 5:
+            msg = f'raw must have shape ({n}, cap, 5), got {raw.shape}'
             raise ValueError(msg)
-    nsteps = int(nsteps)
-    if nsteps < 0:
-        msg = f'nsteps must be >= 0, got {nsteps}'
-        raise ValueError(msg)
-    return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps)
+        _check('raw', raw, raw.shape)
+        raw_n = np.zeros(n)
+    _ringkernel.carrier_advance(params.data, electrodes, state.data, boxcar, ctrl.data, mats, t, w, float(t_end_s),
+                                marks, rows.data, raw, raw_n)
+    return rows, raw_n
 
 
-def run_trusted(state: KernelState, params, electrodes, mats, nsteps: int, raw=None, marks=None, snaps=None,
-                ctrl=None):
-    """:func:`run` without the Python-side checks, for buffers this package allocated itself
-    (the C side still checks every size and dtype). ``marks`` (float64 step counts, increasing,
-    within 1..nsteps) make the kernel write a demodulator snapshot per mark into ``snaps``
-    (shape (len(marks), SNAP_COLS): the 4 accumulated sums, their count, the state, the smallest
-    gap, then the controller's outputs) and reset the accumulators there. ``ctrl`` (a
-    :func:`controller` buffer) runs the closed loops and sets the drive frequency."""
-    if marks is None or len(marks) == 0:
-        return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps, None, None,
-                               ctrl)
-    return _ringkernel.run(state.x, state.io, params, electrodes, mats, state.ring, raw, nsteps, marks, snaps, ctrl)
+def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeState, ctrl: Controller,
+                     input_t, input_w, t_end_s: float, marks_s, steps: np.ndarray | None = None) -> Rows:
+    """Advance N envelope rings to ``t_end_s`` (docs/model.md section 8).
 
-
-def envelope_state() -> np.ndarray:
-    """A fresh envelope state buffer: a (re, im), b (re, im) [m], offsets A0, B0 [m], the
-    kernel's cached slope (clear slot ENV_S_K1OK after changing anything else), and the
-    demodulator's integral since the last sample (slots ENV_S_ACC..ENV_S_GMIN)."""
-    state = np.zeros(ENV_NSTATE)
-    state[ENV_S_GMIN] = np.inf
-    return state
-
-
-def envelope_run(state: np.ndarray, params: np.ndarray, electrodes: np.ndarray, drive,
-                 t0_s: float, hs: np.ndarray, rates: np.ndarray, marks: np.ndarray, rows: np.ndarray | None = None):
-    """Advance the averaged (envelope) model of one ring by ``len(hs)`` RK4 steps in C.
-
-    Parameters
-    ----------
-    state : ndarray, shape (ENV_NSTATE,)
-        :func:`envelope_state`, updated in place.
-    params, electrodes : ndarray
-        As for :func:`run`.
-    drive : float or ndarray, shape (NCTRL,)
-        Drive angular frequency w [rad/s] (> 0; the envelopes are relative to the drive phase,
-        slot ENV_S_PHASE, which advances by w), or a :func:`controller` buffer that holds it and
-        the closed loops (updated in place).
-    t0_s : float
-        Time at the start [s].
-    hs : ndarray, shape (n,)
-        Step lengths [s], each > 0.
-    rates : ndarray, shape (2 n + 1,)
-        Input rate at the start, middle and end of every step [rad/s].
-    marks : ndarray, shape (m,)
-        Sample times [s], non-decreasing, from ``t0_s`` to the end of the last step.
-    rows : ndarray, shape (>= m, ENV_NROW), optional
-        Receives per sample: the integral of (Re a, Im a, Re b, Im b) since the previous
-        sample [m s], the interval's length [s], its smallest gap [m], and the state at the
-        sample time (6; dense output by cubic Hermite interpolation).
-
-    Returns
-    -------
-    status : int
-        STATUS_OK, STATUS_PULL_IN or STATUS_NONFINITE.
-    done : int
-        Steps completed.
-    marks_done : int
-        Rows written.
-    rows : ndarray
+    Parameters as for :func:`carrier_advance`; the input is evaluated at every RK4 node. ``steps``
+    (N,) receives the number of steps each ring took.
     """
-    _check('state', state, (ENV_NSTATE,))
-    _check('params', params, (NPARAM,))
-    _check('electrodes', electrodes)
-    if electrodes.ndim != 2 or electrodes.shape[1] != ECOLS:
-        msg = f'electrodes must have shape (n, {ECOLS}), got {electrodes.shape}'
-        raise ValueError(msg)
-    hs = np.ascontiguousarray(hs, dtype=np.float64)
-    rates = np.ascontiguousarray(rates, dtype=np.float64)
-    marks = np.ascontiguousarray(marks, dtype=np.float64)
-    if hs.ndim != 1 or rates.shape != (2 * hs.shape[0] + 1,):
-        msg = f'rates must have shape ({2 * hs.shape[0] + 1},) for {hs.shape[0]} steps, got {rates.shape}'
-        raise ValueError(msg)
-    if rows is None:
-        rows = np.empty((marks.shape[0], ENV_NROW))
-    else:
-        _check('rows', rows)
-        if rows.ndim != 2 or rows.shape[1] != ENV_NROW or rows.shape[0] < marks.shape[0]:
-            msg = f'rows must have shape (>= {marks.shape[0]}, {ENV_NROW}), got {rows.shape}'
+    n = params.n
+    check_electrodes(electrodes, n)
+    for name, owner in (('state', state), ('ctrl', ctrl)):
+        if owner.n != n:
+            msg = f'{name} holds {owner.n} rings, params {n}'
             raise ValueError(msg)
-    ctrl = drive if isinstance(drive, np.ndarray) else controller(float(drive))
-    _check('ctrl', ctrl, (NCTRL,))
-    status, done, marks_done = _ringkernel.envelope_run(state, params, electrodes, ctrl, float(t0_s), hs, rates,
-                                                        marks, rows)
-    return status, done, marks_done, rows
+    t, w = _input(input_t, input_w)
+    marks = np.ascontiguousarray(marks_s, dtype=np.float64)
+    rows = Rows(n, len(marks))
+    if steps is not None:
+        _check('steps', steps, (n,))
+    _ringkernel.envelope_advance(params.data, electrodes, state.data, ctrl.data, t, w, float(t_end_s), marks,
+                                 rows.data, steps)
+    return rows
 
 
 def format_rows(values, formats, names=()) -> bytes:
-    """CSV text of ``values`` (n, m), one line per row, in C (about 60 ns per value).
+    """CSV text of ``values`` (n, m), one line per row, in C (about 45 ns per value).
 
-    ``formats`` (m,) gives each column's format (``FMT_*``); ``names`` (tuple of str) the
-    table of ``FMT_NAME`` columns (an index outside it is written as ``?``).
+    ``formats`` (m,) gives each column's format (``FMT_*``); ``names`` (tuple of str) the table of
+    ``FMT_NAME`` columns (an index outside it is written as ``?``).
     """
     values = np.ascontiguousarray(values, dtype=np.float64)
     formats = np.ascontiguousarray(formats, dtype=np.float64)

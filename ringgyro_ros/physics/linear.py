@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
-from .model import ModalCoefficients
+from .model import COL, ModalCoefficients
 
 J = np.array([[0.0, -1.0], [1.0, 0.0]])
 
@@ -30,7 +30,7 @@ def mean_square_voltage(electrodes: np.ndarray, physical_force: bool) -> np.ndar
     """
     if not physical_force:
         return np.zeros(electrodes.shape[0])
-    return electrodes[:, 5] ** 2 + 0.5 * electrodes[:, 6] ** 2
+    return electrodes[:, COL['vdc']] ** 2 + 0.5 * electrodes[:, COL['vac']] ** 2
 
 
 def electrostatic_stiffness(coeffs: ModalCoefficients, electrodes: np.ndarray) -> np.ndarray:
@@ -43,7 +43,7 @@ def electrostatic_stiffness(coeffs: ModalCoefficients, electrodes: np.ndarray) -
     if electrodes.shape[0] == 0:
         return np.zeros((2, 2))
     w = mean_square_voltage(electrodes, coeffs.physical_force)
-    ci, si, d, coef = electrodes[:, 0], electrodes[:, 1], electrodes[:, 2], electrodes[:, 4]
+    ci, si, d, coef = (electrodes[:, COL[k]] for k in ('c', 's', 'gap', 'coef'))
     s3 = 2.0 * coef * w / d**3
     s2 = coef * w / d**2
     k = np.array([
@@ -60,8 +60,8 @@ def mean_force(coeffs: ModalCoefficients, electrodes: np.ndarray) -> np.ndarray:
     if electrodes.shape[0] == 0:
         return np.zeros(2)
     w = mean_square_voltage(electrodes, coeffs.physical_force)
-    f = electrodes[:, 4] * w / electrodes[:, 2] ** 2
-    out = np.array([np.sum(f * electrodes[:, 0]), np.sum(f * electrodes[:, 1])])
+    f = electrodes[:, COL['coef']] * w / electrodes[:, COL['gap']] ** 2
+    out = np.array([np.sum(f * electrodes[:, COL['c']]), np.sum(f * electrodes[:, COL['s']])])
     if not coeffs.project_b:
         out[1] = 0.0
     return out
@@ -75,13 +75,13 @@ def drive_force_phasor(coeffs: ModalCoefficients, electrodes: np.ndarray) -> np.
     """
     if electrodes.shape[0] == 0:
         return np.zeros(2, dtype=complex)
-    ph = electrodes[:, 7] + 1j * electrodes[:, 8]  # e^{i phase_i}
+    ph = electrodes[:, COL['cph']] + 1j * electrodes[:, COL['sph']]  # e^{i phase_i}
     if coeffs.physical_force:
-        amp = 2.0 * electrodes[:, 5] * electrodes[:, 6]
+        amp = 2.0 * electrodes[:, COL['vdc']] * electrodes[:, COL['vac']]
     else:
-        amp = electrodes[:, 6] ** 2
-    f = electrodes[:, 4] * amp / electrodes[:, 2] ** 2 * ph
-    out = np.array([np.sum(f * electrodes[:, 0]), np.sum(f * electrodes[:, 1])], dtype=complex)
+        amp = electrodes[:, COL['vac']] ** 2
+    f = electrodes[:, COL['coef']] * amp / electrodes[:, COL['gap']] ** 2 * ph
+    out = np.array([np.sum(f * electrodes[:, COL['c']]), np.sum(f * electrodes[:, COL['s']])], dtype=complex)
     if not coeffs.project_b:
         out[1] = 0.0
     return out

@@ -1,9 +1,10 @@
 """Closed-loop operation: drive PLL and AGC, force-to-rebalance sensing (docs/model.md section 11).
 
-The loops themselves run in the C kernels (``ctrl_update`` in ringkernel.c), once per control
-interval T (an integer number of drive cycles, about :data:`CONTROL_RATE_HZ`), on the mean complex
-envelopes a, b of the drive and sense coordinates over the interval, with a zero-order hold on
-their outputs. This module configures them and holds their analytic model:
+The loops themselves run in the C kernel (``rg_ctrl_update`` in kernel/rg_controller.c), once per
+control interval T (an integer number of drive cycles, about :data:`CONTROL_RATE_HZ`), on the mean
+complex envelopes a, b of the drive and sense coordinates over the interval, with a zero-order hold on
+their outputs; the modes (:mod:`.drive_modes`, :mod:`.sense_modes`) set them up. This module holds
+their constants and analytic model:
 
 * every loop sees the same reduced plant, a first-order lag at the envelope's decay rate
   lambda = c / (2 m0) [1/s]: for the PLL the phase error eps of the pickoff against the drive
@@ -18,7 +19,6 @@ Units: SI; rates and frequencies in rad/s unless a name ends in ``_hz``.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -30,9 +30,6 @@ CONTROL_RATE_HZ = 2000.0
 cycles (19 cycles, 2046 Hz, for the default ring). It sets the envelope fidelity's step with the
 loops closed (about 460x real time per ring, against 3500x open loop)."""
 
-DRIVE_MODES = ('open_loop', 'pll_agc')
-SENSE_MODES = ('open_loop', 'force_rebalance')
-
 PLL_RANGE_FRACTION = 0.02
 """The PLL holds the drive within this fraction of its centre frequency."""
 LOCK_PHASE_RAD = 1e-3
@@ -41,82 +38,10 @@ LOCK_HOLD_S = 0.02
 LOCK_NOISE_MARGIN = 6.0
 """With readout noise the lock thresholds rise to this many standard deviations of the low-passed
 errors (a single interval's phase scatters by s_x / (sqrt(T) |a|))."""
-DRIVE_LOOP_DAMPING = 1.0
-"""Damping ratio of the PLL's and the AGC's closed-loop poles (critically damped)."""
 """Lock: phase error below LOCK_PHASE_RAD and amplitude within LOCK_AMPLITUDE_FRACTION of the set
 point, for LOCK_HOLD_S without a break."""
-
-BANDWIDTH_LIMITS_HZ = (1.0, 200.0)
-"""Allowed closed-loop bandwidths [Hz]: up to about a tenth of the control rate, where the
-designed loops keep 59 degrees of phase margin or more (docs/model.md section 11)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class LoopConfig:
-    """The loops' settings (parameters ``drive.mode``, ``drive.amplitude_m``, ``drive.*_bandwidth_hz``,
-    ``drive.v_ac_max_v``, ``sense.mode``, ``sense.bandwidth_hz``, ``sense.forcer_v_max_v``).
-
-    Attributes
-    ----------
-    drive_mode : str
-        ``open_loop`` (fixed drive voltage and frequency, the paper's operation) or ``pll_agc``.
-    amplitude_m : float
-        AGC set point of the drive amplitude [m]; 0: the amplitude ``drive.v_ac`` gives at resonance.
-    pll_bandwidth_hz, agc_bandwidth_hz : float
-        Closed-loop bandwidths of the PLL and the AGC [Hz].
-    v_ac_max_v : float
-        Largest AC drive amplitude the AGC may apply [V].
-    sense_mode : str
-        ``open_loop`` (rate from the sense motion) or ``force_rebalance``.
-    bandwidth_hz : float
-        Closed-loop bandwidth of force-to-rebalance [Hz].
-    forcer_v_max_v : float
-        Largest AC amplitude of the forcer electrodes [V].
-    """
-
-    drive_mode: str = 'open_loop'
-    amplitude_m: float = 0.0
-    pll_bandwidth_hz: float = 20.0
-    agc_bandwidth_hz: float = 10.0
-    v_ac_max_v: float = 1.0
-    sense_mode: str = 'open_loop'
-    bandwidth_hz: float = 50.0
-    forcer_v_max_v: float = 2.0
-
-    @property
-    def drive_on(self) -> bool:
-        return self.drive_mode == 'pll_agc'
-
-    @property
-    def sense_on(self) -> bool:
-        return self.sense_mode == 'force_rebalance'
-
-    @property
-    def any_on(self) -> bool:
-        return self.drive_on or self.sense_on
-
-    def validate(self) -> None:
-        """Raise ConfigError with a one-line reason for unusable settings."""
-        if self.drive_mode not in DRIVE_MODES:
-            msg = f'drive.mode must be one of {", ".join(DRIVE_MODES)}, got {self.drive_mode!r}'
-            raise ConfigError(msg)
-        if self.sense_mode not in SENSE_MODES:
-            msg = f'sense.mode must be one of {", ".join(SENSE_MODES)}, got {self.sense_mode!r}'
-            raise ConfigError(msg)
-        lo, hi = BANDWIDTH_LIMITS_HZ
-        for name, value in (('drive.pll_bandwidth_hz', self.pll_bandwidth_hz),
-                            ('drive.agc_bandwidth_hz', self.agc_bandwidth_hz),
-                            ('sense.bandwidth_hz', self.bandwidth_hz)):
-            if not (math.isfinite(value) and lo <= value <= hi):
-                msg = f'{name} must be in [{lo:g}, {hi:g}] Hz, got {value!r}'
-                raise ConfigError(msg)
-        if not (math.isfinite(self.amplitude_m) and self.amplitude_m >= 0.0):
-            msg = f'drive.amplitude_m must be >= 0 m (0: what drive.v_ac gives), got {self.amplitude_m!r}'
-            raise ConfigError(msg)
-        for name, value in (('drive.v_ac_max_v', self.v_ac_max_v), ('sense.forcer_v_max_v', self.forcer_v_max_v)):
-            if not (math.isfinite(value) and value > 0.0):
-                msg = f'{name} must be a voltage > 0 V, got {value!r}'
-                raise ConfigError(msg)
+DRIVE_LOOP_DAMPING = 1.0
+"""Damping ratio of the PLL's and the AGC's closed-loop poles (critically damped)."""
 
 
 def ticks_per_interval(drive_omega_rad_s: float) -> int:

@@ -198,14 +198,14 @@ class ModalCoefficients:
         """These coefficients without the imperfections (what the sensor's design assumes)."""
         return dataclasses.replace(self, dk_c=0.0, dk_s=0.0, dc_c=0.0, dc_s=0.0)
 
-    def as_array(self) -> np.ndarray:
-        """The kernel's parameter vector (layout of ringkernel.c, enum P_*)."""
-        return np.array(
-            [self.m0, self.c, self.k, self.kcf, self.k3, self.kv, self.g1, self.g2, self.kappa,
-             1.0 if self.physical_force else 0.0, 1.0 if self.project_b else 0.0,
-             self.dk_c, self.dk_s, self.dc_c, self.dc_s],
-            dtype=np.float64,
-        )
+    def kernel_values(self, input_axis=(0.0, 0.0, 1.0)) -> dict:
+        """These coefficients under the kernel's names (rg_params), with the ring's input axis: the rate
+        about the ring's axis per body rate about x, y, z [-]."""
+        return {'m0': self.m0, 'c': self.c, 'k': self.k, 'kcf': self.kcf, 'k3': self.k3, 'kv': self.kv,
+                'g1': self.g1, 'g2': self.g2, 'kappa': self.kappa,
+                'physical': 1.0 if self.physical_force else 0.0, 'project_b': 1.0 if self.project_b else 0.0,
+                'dk_c': self.dk_c, 'dk_s': self.dk_s, 'dc_c': self.dc_c, 'dc_s': self.dc_s,
+                'input_x': float(input_axis[0]), 'input_y': float(input_axis[1]), 'input_z': float(input_axis[2])}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -226,20 +226,36 @@ class Electrode:
     role: str = 'drive'   # 'drive' or 'pickoff' (documentation and diagnostics only)
 
 
-ELECTRODE_COLUMNS = 9
+ELECTRODE_COLUMNS = ('c', 's', 'gap', 'gmin', 'coef', 'vdc', 'vac', 'cph', 'sph', 'role')
+"""The columns of the kernel's electrode table (rg_electrode in kernel/rg_fields.h; a test holds them
+equal): cos(n theta) and sin(n theta) [-], nominal and pull-in gap [m], eps0 area / 2 [F m], V_dc and
+V_ac [V], cos and sin of the AC phase [-], and the role the loops give it (ROLE_*)."""
+ROLE_FIXED, ROLE_DRIVE, ROLE_FORCER = 0.0, 1.0, 2.0
+"""Which electrodes the closed loops set: none, the drive mode's (V_ac) or the sense mode's (the forcer's
+AC phasor); see ringgyro_ros.physics.drive_modes and sense_modes."""
+COL = {name: i for i, name in enumerate(ELECTRODE_COLUMNS)}
 
 
 def electrode_array(electrodes, mode_number: int, min_gap_fraction: float) -> np.ndarray:
-    """Pack electrodes into the kernel's (n_electrodes, 9) float64 table (enum E_*)."""
+    """Pack electrodes into the kernel's (n_electrodes, len(ELECTRODE_COLUMNS)) float64 table (role fixed)."""
     rows = []
     for e in electrodes:
         rows.append([
             math.cos(mode_number * e.angle_rad), math.sin(mode_number * e.angle_rad),
             e.gap_m, min_gap_fraction * e.gap_m, 0.5 * EPSILON0_F_M * e.area_m2,
-            e.v_dc_v, e.v_ac_v, math.cos(e.phase_rad), math.sin(e.phase_rad),
+            e.v_dc_v, e.v_ac_v, math.cos(e.phase_rad), math.sin(e.phase_rad), ROLE_FIXED,
         ])
-    table = np.array(rows, dtype=np.float64).reshape(-1, ELECTRODE_COLUMNS)
+    table = np.array(rows, dtype=np.float64).reshape(-1, len(ELECTRODE_COLUMNS))
     return np.ascontiguousarray(table)
+
+
+def electrode_gaps(a_m, b_m, table: np.ndarray, kappa_1_m: float) -> np.ndarray:
+    """Every electrode's gap d_i - u_r(theta_i) at modal coordinates (A, B) [m] (Eq. 2; the kernel's
+    rg_gap). ``a_m``, ``b_m`` scalars or arrays (n,): the result is (n_electrodes,) or (n, n_electrodes)."""
+    a = np.asarray(a_m, dtype=float)[..., None]
+    b = np.asarray(b_m, dtype=float)[..., None]
+    ur = a * table[:, COL['c']] + b * table[:, COL['s']] - 0.5 * kappa_1_m * (a * a + b * b)
+    return table[:, COL['gap']] - ur
 
 
 EQUIVALENT_TOL = 1e-12
@@ -249,7 +265,7 @@ to the modal model (:func:`merge_equivalent_electrodes`)."""
 
 def merge_equivalent_electrodes(table: np.ndarray) -> np.ndarray:
     """Merge electrodes the two-mode model cannot tell apart: equal cos(n theta), sin(n theta),
-    gap, pull-in gap and voltages (e.g. the electrodes at theta and theta + pi for n = 2).
+    gap, pull-in gap, voltages and role (e.g. the electrodes at theta and theta + pi for n = 2).
 
     Their forces share one gap and one voltage, so they add: one row with the summed
     eps0 a / 2 replaces them. Exact up to rounding; it halves the kernel's electrode work for
@@ -264,7 +280,7 @@ def merge_equivalent_electrodes(table: np.ndarray) -> np.ndarray:
                 break
         else:
             keep.append(row.copy())
-    return np.ascontiguousarray(np.array(keep, dtype=np.float64).reshape(-1, ELECTRODE_COLUMNS))
+    return np.ascontiguousarray(np.array(keep, dtype=np.float64).reshape(-1, len(ELECTRODE_COLUMNS)))
 
 
 def push_pull_layout(gap_m: float, area_m2: float, v_dc_v: float, v_ac_v: float,
@@ -304,7 +320,7 @@ def rhs(x, drive_phase_rad, omega_rad_s, omega_dot_rad_s2, coeffs: ModalCoeffici
     omega_rad_s, omega_dot_rad_s2 : float
         Input rate about the ring axis [rad/s] and its time derivative [rad/s^2].
     coeffs : ModalCoefficients
-    electrodes : ndarray, shape (n_electrodes, 9)
+    electrodes : ndarray, shape (n_electrodes, len(ELECTRODE_COLUMNS))
         Table from :func:`electrode_array`.
 
     Returns
@@ -320,20 +336,19 @@ def rhs(x, drive_phase_rad, omega_rad_s, omega_dot_rad_s2, coeffs: ModalCoeffici
     gmin = math.inf
     if electrodes.shape[0]:
         e = electrodes
-        ur = a * e[:, 0] + b * e[:, 1] - 0.5 * kappa * q2
-        g = e[:, 2] - ur
+        g = electrode_gaps(a, b, e, kappa)
         if isinstance(drive_phase_rad, tuple):
             cph, sph = drive_phase_rad
         else:
             cph, sph = math.cos(drive_phase_rad), math.sin(drive_phase_rad)
-        cv = cph * e[:, 7] - sph * e[:, 8]
+        cv = cph * e[:, COL['cph']] - sph * e[:, COL['sph']]
         if coeffs.physical_force:
-            w = (e[:, 5] + e[:, 6] * cv) ** 2
+            w = (e[:, COL['vdc']] + e[:, COL['vac']] * cv) ** 2
         else:
-            w = e[:, 6] ** 2 * cv
-        f = e[:, 4] * w / (g * g)
-        qa = float(np.sum(f * (e[:, 0] - kappa * a)))
-        qb = float(np.sum(f * (e[:, 1] - kappa * b))) if coeffs.project_b else 0.0
+            w = e[:, COL['vac']] ** 2 * cv
+        f = e[:, COL['coef']] * w / (g * g)
+        qa = float(np.sum(f * (e[:, COL['c']] - kappa * a)))
+        qb = float(np.sum(f * (e[:, COL['s']] - kappa * b))) if coeffs.project_b else 0.0
         gmin = float(np.min(g))
     kl = coeffs.k + coeffs.kcf * omega_rad_s**2
     knl = coeffs.k3 * q2 + coeffs.kv * (ad * ad + bd * bd)

@@ -24,7 +24,7 @@ import bisect
 import math
 
 from ..config import INTERPOLATIONS, STALE_POLICIES
-from ..physics.sensor import MAX_INPUT_RATE_RAD_S
+from ..physics.config import MAX_INPUT_RATE_RAD_S
 
 STATE_OK = 'ok'
 STATE_NO_INPUT = 'no_input'

@@ -27,15 +27,8 @@ from ringgyro_msgs.msg import RingState
 
 from .. import config as cfg
 from ..errors import ConfigError
-from ..physics.sensor import (
-    STATUS_NAMES,
-    STATUS_NONFINITE,
-    STATUS_OK,
-    STATUS_PULL_IN,
-    STATUS_SATURATED,
-    STATUS_SETTLING,
-    GyroSensor,
-)
+from ..physics.samples import STATUS_NAMES, Status
+from ..physics.sensor import GyroSensor
 from . import messages
 from .commands import CommandBuffer
 from .parameters import descriptor
@@ -237,15 +230,14 @@ class RingGyroNode(Node):
              'output_rate_hz': self.values['output_rate_hz']})]
         s['time_jumps'] = 0
         if self._last_samples is not None:
-            channels = {ring.axis: ring for ring in self.sensor.rings} if self.sensor is not None else {}
+            views = {view.axis: view for view in self.sensor.status()} if self.sensor is not None else {}
             for r in self._last_samples.rings:
-                loops = self._loop_values(channels.get(r.axis))
-                rlevel = {STATUS_OK: messages.OK, STATUS_SETTLING: messages.WARN, STATUS_SATURATED: messages.WARN,
-                          STATUS_PULL_IN: messages.ERROR, STATUS_NONFINITE: messages.ERROR}[r.status]
+                loops = self._loop_values(views.get(r.axis))
+                rlevel = messages.LEVELS[Status(r.status)]
                 statuses.append(messages.diagnostic_status(
                     f'{self.get_name()}: {r.axis} ring', hw, rlevel, r.status_message or STATUS_NAMES[r.status],
-                    {'status': STATUS_NAMES[r.status], 'settling': r.status == STATUS_SETTLING,
-                     'saturated': r.status == STATUS_SATURATED, 'estimated_rate_rad_s': r.estimated_rate_rad_s,
+                    {'status': STATUS_NAMES[r.status], 'settling': r.status == Status.SETTLING,
+                     'saturated': r.status == Status.SATURATED, 'estimated_rate_rad_s': r.estimated_rate_rad_s,
                      'true_rate_rad_s': r.true_rate_rad_s, 'drive_amplitude_m': r.drive_amplitude_m,
                      'drive_frequency_hz': r.drive_frequency_hz, 'sense_quadrature_m': r.sense_quadrature_m,
                      'min_gap_m': r.min_gap_m, 'drive_locked': bool(r.drive_locked), 'drive_v_ac_v': r.drive_v_ac_v,
@@ -253,12 +245,13 @@ class RingGyroNode(Node):
         self.diag_pub.publish(messages.diagnostic_array(now_ns, statuses))
 
 
-    def _loop_values(self, ring) -> dict:
-        """The closed loops' diagnostics of one ring: modes, time to lock [s] (nan while acquiring)."""
-        cfg = self.sensor_config.loops
-        out = {'drive_mode': cfg.drive_mode, 'sense_mode': cfg.sense_mode}
-        if ring is not None:
-            out['time_to_lock_s'] = ring.lock_status()[1]
+    def _loop_values(self, view) -> dict:
+        """The closed loops' diagnostics of one ring (a :class:`RingStatus`): modes, time to lock [s] (nan
+        while acquiring)."""
+        loops = self.sensor_config.loops
+        out = {'drive_mode': loops.drive_mode, 'sense_mode': loops.sense_mode}
+        if view is not None:
+            out['time_to_lock_s'] = view.time_to_lock_s
         return out
 
 

@@ -19,9 +19,10 @@ from sensor_msgs.msg import Imu
 
 from ringgyro_msgs.msg import RingSample, RingState
 
-from ..physics.sensor import AXES, STATUS_NONFINITE, STATUS_PULL_IN
+from ..physics.config import AXES
+from ..physics.samples import FIELDS, Status
 
-STOPPED = (STATUS_PULL_IN, STATUS_NONFINITE)
+STOPPED = tuple(s for s in Status if s.stopped)
 
 AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
 UNMEASURED_VARIANCE = 1e6
@@ -42,6 +43,9 @@ RING_STATE_TYPE = 'ringgyro_msgs/msg/RingState'
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
+LEVELS = {Status.OK: OK, Status.SETTLING: WARN, Status.SATURATED: WARN, Status.PULL_IN: ERROR,
+          Status.NONFINITE: ERROR}
+"""The diagnostics level of each ring status."""
 
 
 def stamp_ns(msg) -> int:
@@ -108,19 +112,21 @@ def ring_state_message(stamp_ns: int, frame_id: str, sample) -> RingState:
     msg.header.stamp = time_msg(stamp_ns)
     msg.header.frame_id = frame_id
     for r in sample.rings:
-        ax = AXES[r.axis]
-        msg.rings.append(RingSample(
-            axis=r.axis, sensitive_axis=Vector3(x=ax[0], y=ax[1], z=ax[2]),
-            a_m=r.a_m, a_dot_m_s=r.a_dot_m_s, b_m=r.b_m, b_dot_m_s=r.b_dot_m_s,
-            drive_amplitude_m=r.drive_amplitude_m, drive_phase_rad=r.drive_phase_rad,
-            sense_in_phase_m=r.sense_in_phase_m, sense_quadrature_m=r.sense_quadrature_m,
-            true_rate_rad_s=r.true_rate_rad_s, estimated_rate_rad_s=r.estimated_rate_rad_s,
-            drive_frequency_hz=r.drive_frequency_hz, min_gap_m=r.min_gap_m,
-            quadrature_rate_rad_s=r.quadrature_rate_rad_s, drive_v_ac_v=r.drive_v_ac_v,
-            drive_locked=bool(r.drive_locked),
-            status=r.status, status_message=r.status_message,
-        ))
+        msg.rings.append(ring_sample_message(r))
     return msg
+
+
+def ring_sample_message(r) -> RingSample:
+    """ringgyro_msgs/RingSample from a :class:`ringgyro_ros.physics.samples.RingSample`, field by field of
+    :data:`ringgyro_ros.physics.samples.FIELDS`."""
+    values = {}
+    for f in FIELDS:
+        if f.name == 'sensitive_axis':
+            ax = AXES[r.axis]
+            values[f.name] = Vector3(x=ax[0], y=ax[1], z=ax[2])
+        else:
+            values[f.name] = getattr(r, f.name)
+    return RingSample(**values)
 
 
 def diagnostic_status(name: str, hardware_id: str, level: int, message: str, values: dict) -> DiagnosticStatus:

@@ -23,7 +23,7 @@ def figures(path):
 
 def analytic_arw():
     """N of the default ring's thermomechanical + pickoff noise (independent closed forms)."""
-    ring = GyroSensor(sensor_config(resolve({}, [('axes', ['z'])]))).rings[0]
+    ring = GyroSensor(sensor_config(resolve({}, [('axes', ['z'])]))).designs[0]
     thermal, pickoff = ring.angle_random_walk()
     return math.hypot(thermal, pickoff)
 

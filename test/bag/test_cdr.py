@@ -49,7 +49,7 @@ def test_ring_state_bytes_equal_rclpy():
                 sense_quadrature_m=v[10], true_rate_rad_s=v[11], estimated_rate_rad_s=v[12],
                 drive_frequency_hz=v[13], min_gap_m=v[14], quadrature_rate_rad_s=v[15], drive_v_ac_v=v[16],
                 drive_locked=locked, status=status, status_message=text))
-            rings.append((axis.encode(), v, locked, status, text.encode()))
+            rings.append([axis.encode(), *v, locked, status, text.encode()])   # the fields in .msg order
         ours = cdr.ring_state(stamp, frame.encode(), rings)
         assert len(ours) == len(serialize_message(m)), (n_rings, frame)
         assert deserialize_message(ours, RingState) == m, (n_rings, frame)

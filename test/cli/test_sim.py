@@ -116,7 +116,9 @@ def test_sigterm_leaves_no_partial_file(tmp_path):
     import time
     proc = subprocess.Popen([executable('ringgyro_sim'), '--profile', 'const:1', '--duration', '600', '--out',
                              'long.csv'], cwd=tmp_path, stderr=subprocess.PIPE, text=True)
-    time.sleep(2.0)
+    deadline = time.monotonic() + 60.0
+    while not any(p.name.endswith('.part') for p in tmp_path.iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.02)             # until it writes: the partial file is there
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=30)
     assert proc.returncode != 0 and 'no output written' in proc.stderr.read()

@@ -1,4 +1,8 @@
-"""The C kernel against its NumPy twin (round-off) and a tight DOP853 reference."""
+"""The C kernel against its NumPy twin (round-off), a tight DOP853 reference, and its own layouts."""
+import math
+import pathlib
+import re
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -6,7 +10,10 @@ from scipy.integrate import solve_ivp
 from conftest import make_ring, push_pull_table
 from ringgyro_ros import kernel
 from ringgyro_ros.physics import etd
-from ringgyro_ros.physics.model import rhs
+from ringgyro_ros.physics.inputs import BodyInput
+from ringgyro_ros.physics.model import ELECTRODE_COLUMNS, rhs
+
+KERNEL_DIR = pathlib.Path(__file__).resolve().parents[2] / 'ringgyro_ros' / 'kernel'
 
 
 @pytest.mark.parametrize('formulation', ['consistent', 'paper'])
@@ -14,13 +21,13 @@ def test_kernel_equals_numpy_reference(formulation):
     table = push_pull_table(v_ac=1.0)
     ring = make_ring(table, omega_ref=1.0, formulation=formulation)
     x0 = [3e-7, 0.01, 1e-8, 0.0]
-    raw, status, st = ring.run(x0, 400, omega=1.0, omega_dot=10.0, phase=0.3)
-    assert status == kernel.STATUS_OK
+    raw, status, run = ring.run(x0, 400, omega=1.0, omega_dot=10.0, phase=0.3)
+    assert status == 'running'
     ref, phase = etd.reference_run(x0, 0.0, ring.step, ring.drive_omega, 0.3, 1.0, 10.0,
                                    ring.coeffs, table, ring.mats(), 400)
     scale = np.abs(ref).max(axis=0)
     assert np.abs(raw[:, 1:] - ref).max(axis=0) / scale == pytest.approx(np.zeros(4), abs=1e-13)
-    assert st.io[kernel.IO_PHASE] == pytest.approx(phase, abs=1e-12)
+    assert run.state.phase[0] == pytest.approx(phase, abs=1e-12)
 
 
 def test_kernel_against_dop853_reference():
@@ -42,59 +49,126 @@ def test_kernel_against_dop853_reference():
     assert err.max() < 1e-5   # measured 1.8e-6
 
 
-def test_wrapper_checks_buffers():
-    ring = make_ring()
-    st = kernel.KernelState(16)
-    with pytest.raises(ValueError):
-        kernel.run(st, ring.coeffs.as_array()[:-1], ring.electrodes, ring.mats(), 1)
-    with pytest.raises(TypeError):
-        kernel.run(st, ring.coeffs.as_array().astype(np.float32), ring.electrodes, ring.mats(), 1)
-    with pytest.raises(ValueError):
-        kernel.run(st, ring.coeffs.as_array(), ring.electrodes, ring.mats(), 5, raw=np.empty((2, 5)))
-    with pytest.raises(ValueError):
-        kernel.run(st, ring.coeffs.as_array(), ring.electrodes, ring.mats()[:-1].copy(), 1)
-    bad = ring.mats()
-    bad[2] = 1e-3      # L[0, 2]: the kernel assumes dA/dt = A' exactly
-    with pytest.raises(ValueError, match='rows 0 and 2'):
-        kernel.run(st, ring.coeffs.as_array(), ring.electrodes, bad, 1)
-
-
-def test_marked_snapshots_equal_separate_calls():
-    """One call with marks = the same accumulators and states as calls ending at each mark."""
+def test_demodulator_rows_are_the_boxcar_means_of_the_steps():
+    """The rows the kernel writes at sample times: per interval the mean over its steps of the
+    one-cycle boxcar of (A cos phi, A sin phi, B cos phi, B sin phi), a = 2 (<A cos> - i <A sin>),
+    computed here from the steps themselves; samples at a step boundary, inside one, and two in one."""
     table = push_pull_table()
     ring = make_ring(table, omega_ref=0.5)
-    marks = [37, 200, 201, 555]
-    x0 = [5e-8, 0.0, 1e-10, 0.0]
+    spc = 16
+    marks = np.array([37.0, 200.0, 200.5, 555.25]) * ring.step
+    raw, status, run = ring.run([5e-8, 0.0, 1e-10, 0.0], 600, omega=0.5, omega_dot=3.0, spc=spc, marks=marks)
+    assert status == 'running'
+    k = np.arange(1, 601)
+    phi = k * ring.drive_omega * ring.step
+    prod = np.column_stack([raw[:, 1] * np.cos(phi), raw[:, 1] * np.sin(phi), raw[:, 3] * np.cos(phi),
+                            raw[:, 3] * np.sin(phi)])
+    csum = np.vstack([np.zeros(4), np.cumsum(prod, axis=0)])
+    boxcar = (csum[k] - csum[np.maximum(k - spc, 0)]) / spc       # the buffer starts empty
+    edges = [0] + [int(math.floor(m / ring.step + 1e-9)) for m in marks]
+    rows = run.rows.ring(0)
+    C = kernel.ROW_COLUMN
+    for j in range(len(marks)):
+        lo, hi = edges[j], edges[j + 1]
+        assert rows[j, C['span']] == pytest.approx((hi - lo) * ring.step, rel=1e-12)
+        if hi == lo:
+            assert rows[j, C['a_re']] == 0.0
+            continue
+        mean = boxcar[lo:hi].mean(axis=0)
+        got = [rows[j, C['a_re']], -rows[j, C['a_im']], rows[j, C['b_re']], -rows[j, C['b_im']]]
+        np.testing.assert_allclose(got, 2.0 * mean, rtol=1e-9, atol=1e-22)
+        np.testing.assert_allclose(rows[j, [C['x0'], C['x1'], C['x2'], C['x3']]], raw[hi - 1, 1:], rtol=1e-12)
 
-    def state():
-        st = kernel.KernelState(16)
-        st.x[:] = x0
-        st.io[kernel.IO_H] = ring.step
-        st.io[kernel.IO_WD] = ring.drive_omega
-        st.io[kernel.IO_OMEGA] = 0.5
-        st.io[kernel.IO_OMEGA_DOT] = 3.0
-        return st
 
-    one = state()
-    snaps = np.empty((len(marks), kernel.SNAP_COLS))
-    kernel.run_trusted(one, ring.coeffs.as_array(), table, ring.mats(), 600, None,
-                       np.array(marks, dtype=np.float64), snaps)
-    sep = state()
-    done = 0
-    for k, m in enumerate(marks):
-        kernel.run(sep, ring.coeffs.as_array(), table, ring.mats(), m - done)
-        sep.io[kernel.IO_OMEGA_DOT] = 3.0
-        acc = sep.io[kernel.IO_ACC:kernel.IO_ACC + 4].copy()
-        # round-off only: separate calls re-seed the drive-reference rotation from cos(phase)
-        np.testing.assert_allclose(snaps[k, :4], acc, rtol=1e-9, atol=0)
-        assert snaps[k, 4] == sep.io[kernel.IO_COUNT] == m - done
-        np.testing.assert_allclose(snaps[k, 5:9], sep.x, rtol=1e-9, atol=1e-30)
-        sep.io[kernel.IO_ACC:kernel.IO_ACC + 4] = 0.0
-        sep.io[kernel.IO_COUNT] = 0.0
-        done = m
-    with pytest.raises(ValueError):
-        kernel.run_trusted(state(), ring.coeffs.as_array(), table, ring.mats(), 10, None,
-                           np.array([5.0, 3.0]), np.empty((2, kernel.SNAP_COLS)))
+def _buffers(n=1, ne=4, spc=16):
+    ring = make_ring(push_pull_table())
+    params = kernel.Params(n)
+    for name, value in ring.coeffs.kernel_values().items():
+        getattr(params, name)[:] = value
+    state = kernel.CarrierState(n)
+    state.h = ring.step
+    state.mingap = np.inf
+    state.key0, state.nkey, state.spacing = -1.0, 3.0, 1e9
+    ctrl = kernel.new_controller(n, ring.drive_omega)
+    mats = np.repeat(ring.mats()[None, None, :], 3, axis=1).repeat(n, axis=0).copy()
+    el = np.repeat(push_pull_table()[None], n, axis=0).copy()[:, :ne]
+    return params, el, state, np.zeros((n, spc + 1, 4)), ctrl, mats
+
+
+def test_wrapper_checks_buffers():
+    params, el, state, boxcar, ctrl, mats = _buffers()
+    body = BodyInput.points([1e-4], [(0.0, 0.0, 0.0)])
+
+    def run(**over):
+        args = dict(params=params, electrodes=el, state=state, boxcar=boxcar, ctrl=ctrl, mats=mats,
+                    input_t=body.t_s, input_w=body.w_rad_s, t_end_s=1e-4, marks_s=[], raw=None)
+        args.update(over)
+        return kernel.carrier_advance(**args)
+
+    run()
+    with pytest.raises(ValueError, match='electrodes'):
+        run(electrodes=el[:, :, :-1].copy())
+    with pytest.raises(TypeError):
+        run(electrodes=el.astype(np.float32))
+    with pytest.raises(ValueError, match='raw'):
+        run(raw=np.empty((1, 2, 4)))
+    with pytest.raises(ValueError, match='mats'):
+        run(mats=mats[:, :, :-1].copy())
+    bad = mats.copy()
+    bad[:, :, 2] = 1e-3      # L[0, 2]: the kernel assumes dA/dt = A' exactly
+    with pytest.raises(ValueError, match='rows 0 and 2'):
+        run(mats=bad)
+    with pytest.raises(ValueError, match='marks'):
+        run(marks_s=[5e-5, 2e-5])
+    with pytest.raises(ValueError, match='breakpoints'):
+        run(input_t=np.array([2e-5, 1e-5]), input_w=np.zeros((2, 3)))
+
+
+def test_kernel_refuses_an_unconfigured_controller():
+    """A drive loop without a set point (or a mode the kernel does not know) is refused, not run."""
+    params, el, state, boxcar, ctrl, mats = _buffers()
+    body = BodyInput.points([1e-4], [(0.0, 0.0, 0.0)])
+    ctrl.drive_mode = kernel.DRIVE_MODES['pll_agc']
+    ctrl.tick_s, ctrl.tick_steps = 1e-3, 152.0
+    ctrl.a_set = 0.0
+    with pytest.raises(ValueError, match='out of its range'):
+        kernel.carrier_advance(params, el, state, boxcar, ctrl, mats, body.t_s, body.w_rad_s, 1e-4, [])
+    ctrl.drive_mode = 7.0
+    with pytest.raises(ValueError, match='out of its range'):
+        kernel.carrier_advance(params, el, state, boxcar, ctrl, mats, body.t_s, body.w_rad_s, 1e-4, [])
+
+
+def test_a_rate_beyond_the_propagators_is_refused():
+    params, el, state, boxcar, ctrl, mats = _buffers()
+    state.key0, state.nkey, state.spacing = 0.0, 2.0, 2.0      # covers 0 .. 2 rad/s
+    body = BodyInput.points([1e-4], [(0.0, 0.0, 5.0)])
+    with pytest.raises(ValueError, match='propagators'):
+        kernel.carrier_advance(params, el, state, boxcar, ctrl, mats[:, :2].copy(), body.t_s, body.w_rad_s, 1e-4, [])
+
+
+def _c_fields(macro):
+    """The field names of an X-macro list in rg_fields.h, read from the header itself."""
+    text = (KERNEL_DIR / 'rg_fields.h').read_text()
+    start = text.index(f'#define {macro}(X)')
+    body = text[start:text.index('\n\n', start)]
+    return re.findall(r'X\((\w+),', body)
+
+
+@pytest.mark.parametrize('owner, macro', [(kernel.Params, 'RG_PARAM_FIELDS'), (kernel.Controller, 'RG_CTRL_FIELDS'),
+                                          (kernel.CarrierState, 'RG_CARRIER_FIELDS'),
+                                          (kernel.EnvelopeState, 'RG_ENVELOPE_FIELDS')])
+def test_python_owners_have_the_c_structs_fields_by_name(owner, macro):
+    names = _c_fields(macro)
+    assert owner.NAMES == tuple(names)
+    o = owner(2)
+    for k, name in enumerate(names):
+        getattr(o, name)[1] = k + 0.5
+    assert o.data[:, 1].tolist() == [k + 0.5 for k in range(len(names))]
+
+
+def test_electrode_and_row_columns_match_the_kernel():
+    assert kernel.ELECTRODE_FIELDS == tuple(_c_fields('RG_ELECTRODE_FIELDS')) == ELECTRODE_COLUMNS
+    assert kernel.ROW_FIELDS == tuple(_c_fields('RG_ROW_FIELDS'))
 
 
 def test_format_rows_matches_printf():

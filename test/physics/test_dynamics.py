@@ -5,14 +5,13 @@ import numpy as np
 import pytest
 
 from conftest import NO_ELECTRODES, make_ring, push_pull_table
-from ringgyro_ros import kernel
 from ringgyro_ros.physics.model import mechanical_energy
 
 
 def test_ring_down_q():
     ring = make_ring(damping_ratio=1e-4)
     raw, status, _ = ring.run([1e-8, 0.0, 0.0, 0.0], int(0.1 / ring.step))
-    assert status == kernel.STATUS_OK
+    assert status == 'running'
     envelope = np.hypot(raw[:, 1], raw[:, 2] / ring.omega0)
     slope = np.polyfit(raw[:, 0], np.log(envelope), 1)[0]
     q_eff = ring.omega0 / (-2.0 * slope)
@@ -27,7 +26,7 @@ def test_energy_held_over_1e5_cycles(nonlinear, tol):
     ring = make_ring(damping_ratio=0.0, nonlinear=nonlinear, omega_ref=3.0)
     x0 = [1e-7, 0.0, 2e-8, 0.0]
     raw, status, _ = ring.run(x0, 16 * 100_000, omega=3.0)
-    assert status == kernel.STATUS_OK
+    assert status == 'running'
     e0 = mechanical_energy(x0, ring.coeffs, 3.0)
     e1 = mechanical_energy(raw[-1, 1:], ring.coeffs, 3.0)
     assert abs(e1 - e0) / e0 < tol
@@ -80,32 +79,37 @@ def test_pull_in_is_reported_without_nan():
     table = push_pull_table(v_dc=450.0, v_ac=0.1)
     ring = make_ring(table)
     raw, status, st = ring.run([3e-6, 0, 0, 0], 200_000)  # displaced 3 um toward a 5 um gap
-    assert status == kernel.STATUS_PULL_IN
+    assert status == 'pull_in'
     assert len(raw) < 200_000
-    assert np.all(np.isfinite(raw)) and np.all(np.isfinite(st.x))
+    assert np.all(np.isfinite(raw)) and np.all(np.isfinite(st.state.data))
 
 
 def test_no_electrodes_table_is_accepted():
     ring = make_ring(NO_ELECTRODES)
     raw, status, _ = ring.run([1e-9, 0, 0, 0], 10)
-    assert status == kernel.STATUS_OK and raw.shape == (10, 5)
+    assert status == 'running' and raw.shape == (10, 5)
 
 
 def test_equivalent_electrodes_merge_without_changing_the_motion():
     """For n = 2 the electrodes at theta and theta + pi are one electrode to the modal model:
     the merged table (4 rows for the default 8) drives the same trajectory, to rounding."""
     from ringgyro_ros.physics import linear
-    from ringgyro_ros.physics.model import electrode_array, merge_equivalent_electrodes, push_pull_layout
+    from ringgyro_ros.physics.model import (
+        ELECTRODE_COLUMNS,
+        electrode_array,
+        merge_equivalent_electrodes,
+        push_pull_layout,
+    )
 
     full = push_pull_table(v_dc=20.0, v_ac=2.0)
     merged = merge_equivalent_electrodes(full)
-    assert merged.shape == (4, 9)
+    assert merged.shape == (4, len(ELECTRODE_COLUMNS))
     ring = make_ring(full)
     x0 = [3e-7, 0.0, 1e-8, 0.0]
     raw_full, status, _ = ring.run(x0, 5000, omega=1.0)
     ring.electrodes = merged
     raw_merged, status_m, _ = ring.run(x0, 5000, omega=1.0)
-    assert status == status_m == kernel.STATUS_OK
+    assert status == status_m == 'running'
     scale = np.max(np.abs(raw_full[:, 1:]), axis=0)
     assert np.max(np.abs(raw_merged[:, 1:] - raw_full[:, 1:]) / scale) < 1e-12
     coeffs = ring.coeffs
@@ -115,4 +119,4 @@ def test_equivalent_electrodes_merge_without_changing_the_motion():
     # different voltages at theta and theta + pi stay apart
     layout = push_pull_layout(5e-6, 4.5e-9, 5.0, 0.1, 5.0)
     layout[2] = layout[2].__class__(layout[2].angle_rad, 5e-6, 4.5e-9, 6.0, 0.1, 0.0, 'drive')
-    assert merge_equivalent_electrodes(electrode_array(layout, 2, 0.1)).shape == (5, 9)
+    assert merge_equivalent_electrodes(electrode_array(layout, 2, 0.1)).shape == (5, len(ELECTRODE_COLUMNS))

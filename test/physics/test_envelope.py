@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 
 from conftest import OPEN_LOOP
-from ringgyro_ros import kernel
 from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.physics import linear
-from ringgyro_ros.physics.model import ModalCoefficients, RingParameters
+from ringgyro_ros.physics.envelope import run_fixed
+from ringgyro_ros.physics.model import ELECTRODE_COLUMNS, ModalCoefficients, RingParameters
 from ringgyro_ros.physics.profiles import parse_profile
-from ringgyro_ros.physics.sensor import STATUS_OK, GyroSensor
+from ringgyro_ros.physics.samples import Status
+from ringgyro_ros.physics.sensor import GyroSensor
 
-NO_ELECTRODES = np.zeros((0, 9))
+NO_ELECTRODES = np.zeros((0, len(ELECTRODE_COLUMNS)))
 
 
 def make(fidelity, **over):
@@ -64,7 +65,7 @@ def test_rate_estimate_agrees_with_the_carrier_model(profile, over):
     _, est_e, amp_e, st_e = series('envelope', profile, 0.6, **over)
     settled = t > 0.3
     scale = max(np.max(np.abs(est_c[settled])), 0.1)
-    assert np.all(st_c[settled] == STATUS_OK) and np.all(st_e[settled] == STATUS_OK)
+    assert np.all(st_c[settled] == Status.OK) and np.all(st_e[settled] == Status.OK)
     assert np.max(np.abs(est_e[settled] - est_c[settled])) < 5e-4 * scale
     np.testing.assert_allclose(amp_e[settled], amp_c[settled], rtol=1e-5)
 
@@ -83,8 +84,8 @@ def test_duffing_response_curve_agrees_with_carrier_and_harmonic_balance(detune_
     assert amp_e[-1] == pytest.approx(amp_c[-1], rel=0.02)
     assert amp_e[-1] == pytest.approx(amp_c[-1], rel=1e-3)
     config = make('envelope', **over)
-    ring = GyroSensor(config).rings[0]
-    point = linear.operating_point(ring.coeffs, ring.electrodes, 2.0 * math.pi * (F0_HZ + detune_hz))
+    ring = GyroSensor(config).designs[0]
+    point = linear.operating_point(ring.coeffs, ring.table, 2.0 * math.pi * (F0_HZ + detune_hz))
     assert amp_e[-1] == pytest.approx(point.drive_amplitude_m, rel=0.02)
 
 
@@ -98,16 +99,15 @@ def test_large_drive_jumps_to_the_same_lower_branch_as_the_carrier():
 
 
 def _free_envelope(amplitude_m, drive_omega, duration_s, steps, **ring_kw):
-    """Run the bare envelope kernel (no electrodes) from a = amplitude; return a(t) samples."""
+    """Run the bare envelope kernel (no electrodes) from a = amplitude, in steps of duration / steps;
+    return a(t) at the step ends, recovered from the state there: a e^{i phi} = A - i A' / w."""
     coeffs = ModalCoefficients.from_ring(RingParameters(**ring_kw))
-    st = kernel.envelope_state()
-    st[0] = amplitude_m
     h = duration_s / steps
     marks = h * np.arange(1, steps + 1)
-    status, done, nmarks, rows = kernel.envelope_run(st, coeffs.as_array(), NO_ELECTRODES, drive_omega, 0.0,
-                                                     np.full(steps, h), np.zeros(2 * steps + 1), marks)
-    assert (status, done, nmarks) == (kernel.STATUS_OK, steps, steps)
-    a = rows[:, kernel.ENV_R_STATE] + 1j * rows[:, kernel.ENV_R_STATE + 1]
+    rows, state = run_fixed(coeffs, NO_ELECTRODES, drive_omega, [amplitude_m, 0, 0, 0, 0, 0], duration_s, marks,
+                            1.0001 * h)
+    assert state.stop[0] == 0
+    a = (rows.x0[0] - 1j * rows.x1[0] / drive_omega) * np.exp(-1j * drive_omega * marks)
     return marks, a, coeffs
 
 
@@ -173,16 +173,13 @@ def test_vectorised_profile_path_matches_linear_interpolation():
 
 
 def test_bad_buffers_refused():
-    st = kernel.envelope_state()
-    coeffs = ModalCoefficients.from_ring(RingParameters()).as_array()
-    with pytest.raises(ValueError, match='rates'):
-        kernel.envelope_run(st, coeffs, NO_ELECTRODES, 1e5, 0.0, np.full(3, 1e-3), np.zeros(5), np.zeros(0))
-    with pytest.raises(ValueError, match='positive'):
-        kernel.envelope_run(st, coeffs, NO_ELECTRODES, 1e5, 0.0, np.array([-1e-3]), np.zeros(3), np.zeros(0))
+    coeffs = ModalCoefficients.from_ring(RingParameters())
     with pytest.raises(ValueError, match='marks'):
-        kernel.envelope_run(st, coeffs, NO_ELECTRODES, 1e5, 1.0, np.array([1e-3]), np.zeros(3), np.array([0.5]))
-    with pytest.raises(ValueError, match='layout'):
-        kernel.envelope_run(st, coeffs, NO_ELECTRODES, -1.0, 0.0, np.array([1e-3]), np.zeros(3), np.zeros(0))
+        run_fixed(coeffs, NO_ELECTRODES, 1e5, np.zeros(6), 1.0, [0.5, 0.2], 1e-3)
+    with pytest.raises(ValueError, match='marks'):
+        run_fixed(coeffs, NO_ELECTRODES, 1e5, np.zeros(6), 1.0, [2.0], 1e-3)
+    with pytest.raises(ValueError, match='out of its range'):
+        run_fixed(coeffs, NO_ELECTRODES, -1.0, np.zeros(6), 1.0, [], 1e-3)
 
 
 @pytest.mark.parametrize('t_change', [0.7, 1.28])

@@ -16,7 +16,8 @@ import pytest
 
 from conftest import OPEN_LOOP
 from ringgyro_ros.config import resolve, sensor_config
-from ringgyro_ros.physics.sensor import STATUS_OK, GyroSensor
+from ringgyro_ros.physics.samples import Status
+from ringgyro_ros.physics.sensor import GyroSensor
 
 N_MODE = 2
 
@@ -32,8 +33,8 @@ def settled(fidelity, **over):
     sensor = GyroSensor(sensor_config(values))
     samples = sensor.advance_to(0.8, (0.0, 0.0, 0.0))         # 19 time constants: settled
     r = samples[-1].rings[0]
-    ring = sensor.rings[0]
-    assert r.status == STATUS_OK
+    ring = sensor.designs[0]
+    assert r.status == Status.OK
     return r.estimated_rate_rad_s, r.sense_quadrature_m / (abs(ring.gain) * r.drive_amplitude_m)
 
 
@@ -66,7 +67,7 @@ def test_demodulator_phase_error_turns_quadrature_into_bias():
 
 def test_imperfections_refused_when_not_finite_negative_or_undamping():
     from ringgyro_ros.errors import ConfigError
-    from ringgyro_ros.physics.sensor import Imperfections
+    from ringgyro_ros.physics.config import Imperfections
 
     for bad in (Imperfections(frequency_split_hz=float('nan')), Imperfections(frequency_split_hz=-1.0),
                 Imperfections(damping_split_per_s=-0.1)):
@@ -84,10 +85,10 @@ def test_pull_in_margin_is_the_operating_ring_s():
 
     hot = [('temperature.k', 400.0), ('temperature.modulus_coefficient_per_k', -1e-3), ('axes', ['x', 'z'])]
     sensor = GyroSensor(sensor_config(resolve_open({}, hot)))
-    before = [r.drive_omega_rad_s for r in sensor.rings]
+    before = [r.drive_omega_rad_s for r in sensor.designs]
     with pytest.raises(ConfigError, match='pull-in'):
         sensor.set_drive(v_dc_v=484.0)                         # 98 % of the reference ring's pull-in
-    assert [r.drive_omega_rad_s for r in sensor.rings] == before
+    assert [r.drive_omega_rad_s for r in sensor.designs] == before
     assert sensor.config.electrodes.v_dc_v == 5.0
 
 
@@ -101,9 +102,9 @@ def test_with_gamma_quadrature_leaks_into_bias_as_harmonic_balance_predicts():
                           ('imperfection.frequency_split_hz', 0.05), ('imperfection.stiffness_axis_deg', 22.5)])
     sensor = GyroSensor(sensor_config(values))
     est = sensor.advance_to(0.8, (0.0, 0.0, 0.0))[-1].rings[0].estimated_rate_rad_s
-    ring = sensor.rings[0]
+    ring = sensor.designs[0]
     c, a, w = ring.coeffs, ring.point.drive_amplitude_m, ring.drive_omega_rad_s
-    lin = linear.linear_model(c, ring.electrodes, 0.0)
+    lin = linear.linear_model(c, ring.table, 0.0)
     delta = lin.stiffness[1, 1] + c.k3 * a * a / 4 - c.m0 * (1 - c.kappa**2 * a * a) * w * w
     ba = -lin.stiffness[1, 0] / (delta + 1j * w * c.c)
     predicted = ((ba - ring.r0) * ring.gain.conjugate()).real / abs(ring.gain) ** 2
@@ -116,8 +117,8 @@ def test_temperature_moves_w0_by_half_the_modulus_coefficient():
     by sqrt(1 - 3e-3) exactly; the resonance-tracking drive moves with it to 2e-5 (the electrostatic
     softening does not scale with E)."""
     base = [('axes', ['z']), ('noise.enabled', False)]
-    cold = GyroSensor(sensor_config(resolve_open({}, base))).rings[0]
-    hot = GyroSensor(sensor_config(resolve_open({}, [*base, ('temperature.k', 350.0)]))).rings[0]
+    cold = GyroSensor(sensor_config(resolve_open({}, base))).designs[0]
+    hot = GyroSensor(sensor_config(resolve_open({}, [*base, ('temperature.k', 350.0)]))).designs[0]
     assert hot.omega0_rad_s / cold.omega0_rad_s == pytest.approx(math.sqrt(1.0 - 60e-6 * 50.0), rel=1e-12)
     assert hot.drive_omega_rad_s / cold.drive_omega_rad_s == pytest.approx(math.sqrt(1.0 - 60e-6 * 50.0), rel=2e-5)
 
@@ -146,4 +147,4 @@ def test_damping_split_on_the_drive_axis_sets_the_drive_amplitude():
                           ('imperfection.damping_split_per_s', 20.0), ('imperfection.damping_axis_deg', 0.0)])
     sensor = GyroSensor(sensor_config(values))
     amp = sensor.advance_to(0.8, (0.0, 0.0, 0.0))[-1].rings[0].drive_amplitude_m
-    assert sensor.rings[0].point.drive_amplitude_m == pytest.approx(amp, rel=1e-3)
+    assert sensor.designs[0].point.drive_amplitude_m == pytest.approx(amp, rel=1e-3)

@@ -11,15 +11,14 @@ import math
 import numpy as np
 import pytest
 
-from ringgyro_ros import kernel
 from ringgyro_ros.analysis import response
 from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.errors import ConfigError
-from ringgyro_ros.physics import linear, loops
-from ringgyro_ros.physics import sensor as sensor_module
-from ringgyro_ros.physics.sensor import MSG_FORCER, STATUS_OK, STATUS_SATURATED, STATUS_SETTLING, GyroSensor
+from ringgyro_ros.physics import carrier, linear, loops
+from ringgyro_ros.physics.model import COL, ROLE_DRIVE
+from ringgyro_ros.physics.samples import Message, Status
+from ringgyro_ros.physics.sensor import GyroSensor
 
-C = kernel.CTRL
 LAM = 244252.1 / (2 * 5000)           # the default ring's envelope decay rate c / (2 m0) [1/s]
 
 
@@ -67,10 +66,10 @@ def test_rebalance_reads_the_rate_at_constant_rate(fidelity):
         times, blocks = sensor.advance_blocks(0.1, (0.0, 0.0, rate))
         b = blocks[0]
         tail = slice(len(times) // 2, None)
-        assert np.all(b.status[tail] == STATUS_OK)
+        assert np.all(b.status[tail] == Status.OK)
         np.testing.assert_allclose(b.estimated_rate_rad_s[tail], rate, rtol=2e-6)
         # the sense motion is nulled (what is left decays with the envelope's lag: the loop cancels it)
-        open_loop_motion = abs(rate * sensor.rings[0].gain) * b.drive_amplitude_m[tail]
+        open_loop_motion = abs(rate * sensor.designs[0].gain) * b.drive_amplitude_m[tail]
         assert np.all(np.abs(b.sense_in_phase_m[tail]) < 1e-3 * open_loop_motion)
 
 
@@ -106,7 +105,7 @@ def test_carrier_closed_loop_response_is_the_analytic_one():
     c = config('carrier', output_rate_hz=1000.0)
     f = np.array([20.0, 80.0])
     measured = response.measured_response(c, f, periods=2)
-    analytic = response.analytic_response(c, f) * np.sinc(f * sensor_module.RATE_FN_STEP_S) ** 2
+    analytic = response.analytic_response(c, f) * np.sinc(f * carrier.RATE_FN_STEP_S) ** 2
     np.testing.assert_allclose(np.abs(measured), np.abs(analytic), rtol=1e-3)
     np.testing.assert_allclose(np.angle(measured), np.angle(analytic), atol=1e-3)
 
@@ -133,16 +132,16 @@ def test_rebalance_nulls_the_quadrature_of_a_frequency_split():
     omega_q = 2 / 2 * 2 * math.pi * split * math.sin(math.radians(4 * axis))
     assert abs(b.quadrature_rate_rad_s[-1]) == pytest.approx(omega_q, rel=0.01)
     assert abs(b.estimated_rate_rad_s[-1]) < 1e-3 * omega_q
-    assert abs(b.sense_quadrature_m[-1]) < 2e-3 * omega_q * abs(GyroSensor(c).rings[0].gain) * b.drive_amplitude_m[-1]
+    assert abs(b.sense_quadrature_m[-1]) < 2e-3 * omega_q * abs(GyroSensor(c).designs[0].gain) * b.drive_amplitude_m[-1]
 
 
 def test_forcer_limit_is_reported_as_saturation():
     sensor = GyroSensor(config(**{'sense.forcer_v_max_v': 1e-3}), (0.0, 0.0, 0.0))
     times, blocks = sensor.advance_blocks(0.2, (0.0, 0.0, 1.0))      # needs 4 mV of forcer
     b = blocks[0]
-    assert b.status[-1] == STATUS_SATURATED and b.kind[-1] == MSG_FORCER
+    assert b.status[-1] == Status.SATURATED and b.kind[-1] == Message.FORCER
     assert np.all(np.isfinite(b.estimated_rate_rad_s))
-    assert 'forcer' in b.messages[MSG_FORCER]
+    assert 'forcer' in b.messages[Message.FORCER]
 
 
 # ---- drive loops -------------------------------------------------------------------------------
@@ -155,10 +154,10 @@ def test_agc_holds_the_set_point(fidelity):
     amp = blocks[0].drive_amplitude_m[times > 0.2]
     assert np.max(np.abs(amp / 1e-7 - 1.0)) < 1e-4
     # the voltage it settles at drives 1e-7 m by harmonic balance too
-    ring = sensor.rings[0]
-    table = ring.electrodes.copy()
-    table[np.abs(table[:, 0]) > 0.5, 6] = blocks[0].drive_v_ac_v[-1]
-    assert linear.operating_point(ring.coeffs, table).drive_amplitude_m == pytest.approx(1e-7, rel=1e-3)
+    design = sensor.designs[0]
+    table = design.table.copy()
+    table[table[:, COL['role']] == ROLE_DRIVE, COL['vac']] = blocks[0].drive_v_ac_v[-1]
+    assert linear.operating_point(design.coeffs, table).drive_amplitude_m == pytest.approx(1e-7, rel=1e-3)
 
 
 def test_pll_relocks_after_a_bias_step():
@@ -166,19 +165,19 @@ def test_pll_relocks_after_a_bias_step():
     the new resonance (harmonic balance, to 0.1 rad/s), the lock is lost and regained within
     0.5 s (measured 0.28 s), and the drive frequency reported is the PLL's."""
     sensor = GyroSensor(config(**{'drive.amplitude_m': 5e-8}), (0.0, 0.0, 0.0))
-    sensor.advance_blocks(0.1, (0.0, 0.0, 0.0))
-    ring = sensor.rings[0]
-    before = ring.ctrl[C['WD']]
+    _, blocks = sensor.advance_blocks(0.1, (0.0, 0.0, 0.0))
+    before = 2 * math.pi * blocks[0].drive_frequency_hz[-1]
     sensor.set_drive(v_dc_v=20.0)
     times, blocks = sensor.advance_blocks(0.7, (0.0, 0.0, 0.0))
     b = blocks[0]
-    resonance = linear.operating_point(ring.coeffs, ring.electrodes).drive_omega_rad_s
+    design = sensor.designs[0]
+    resonance = linear.operating_point(design.coeffs, design.table).drive_omega_rad_s
     assert before - resonance > 150.0
-    assert ring.ctrl[C['WD']] == pytest.approx(resonance, abs=0.1)
     assert b.drive_frequency_hz[-1] == pytest.approx(resonance / (2 * math.pi), abs=0.02)
-    assert not b.drive_locked[0] and b.status[0] == STATUS_SETTLING
-    relock = ring.ctrl[C['T_LOCKED']] - 0.1
-    assert 0.0 < relock < 0.5
+    assert not b.drive_locked[0] and b.status[0] == Status.SETTLING
+    view = sensor.status()[0]
+    relock = view.time_to_lock_s      # from the loss of lock (one interval after the step)
+    assert view.drive_locked and 0.0 < relock < 0.5
     assert np.all(b.drive_locked[times > 0.1 + relock + 0.01])
     assert abs(b.drive_phase_rad[-1] + math.pi / 2) < loops.LOCK_PHASE_RAD       # pickoff 90 deg behind
 
@@ -190,19 +189,19 @@ def test_acquisition_from_rest(fidelity):
     c = config(fidelity, **{'start.steady_state': False, 'drive.amplitude_m': 5e-8})
     sensor = GyroSensor(c, (0.0, 0.0, 1.0))
     times, blocks = sensor.advance_blocks(0.6, (0.0, 0.0, 1.0))
-    ring, b = sensor.rings[0], blocks[0]
-    t_lock = ring.ctrl[C['T_LOCKED']]
+    view, b = sensor.status()[0], blocks[0]
+    t_lock = view.time_to_lock_s      # acquisition began at t = 0
     assert 0.0 < t_lock < 0.5
-    assert b.status[0] == STATUS_SETTLING
-    done = times > max(t_lock, ring.settled_after_s) + 0.05
-    assert np.all(b.status[done] == STATUS_OK)
+    assert b.status[0] == Status.SETTLING
+    done = times > max(t_lock, view.settled_after_s) + 0.05
+    assert np.all(b.status[done] == Status.OK)
     np.testing.assert_allclose(b.estimated_rate_rad_s[done], 1.0, rtol=1e-5)
 
 
 def test_pll_starts_from_an_offset_frequency():
     """drive.frequency_hz is where the PLL starts: 20 Hz off resonance (3 bandwidths) it pulls in."""
     c0 = config()
-    f0 = GyroSensor(c0).rings[0].drive_omega_rad_s / (2 * math.pi)
+    f0 = GyroSensor(c0).designs[0].drive_omega_rad_s / (2 * math.pi)
     sensor = GyroSensor(config(**{'drive.frequency_hz': f0 + 20.0}))
     times, blocks = sensor.advance_blocks(0.8, (0.0, 0.0, 0.0))
     assert blocks[0].drive_frequency_hz[-1] == pytest.approx(f0, abs=1e-3)
@@ -222,14 +221,6 @@ def test_unusable_loop_settings_are_refused(over, words):
         GyroSensor(config(**over))
 
 
-def test_kernel_refuses_an_unconfigured_controller():
-    ring = GyroSensor(config('carrier')).rings[0]
-    bad = ring.ctrl.copy()
-    bad[C['A_SET']] = 0.0
-    with pytest.raises(ValueError, match='controller'):
-        kernel.run_trusted(ring.kstate, ring.params, ring.electrodes, ring._matrices(0.0), 10, ctrl=bad)
-
-
 @pytest.mark.parametrize('density', [1e-12, 5e-12, 2e-11])
 def test_lock_holds_under_readout_noise(density):
     """The lock detector reads the errors low-passed over 5 ms, against thresholds 6 filtered
@@ -241,7 +232,7 @@ def test_lock_holds_under_readout_noise(density):
                                       'noise.pickoff_density_m_rthz': density}))
         times, blocks = sensor.advance_blocks(2.0, (0.0, 0.0, 0.0))
         # (at 2e-11 the readout's blue noise reaches the 300 deg/s range now and then: saturated)
-        assert np.all(blocks[0].drive_locked) and not np.any(blocks[0].status == STATUS_SETTLING)
+        assert np.all(blocks[0].drive_locked) and not np.any(blocks[0].status == Status.SETTLING)
 
 
 def test_pll_recovers_from_a_shift_beyond_its_range():
@@ -250,12 +241,12 @@ def test_pll_recovers_from_a_shift_beyond_its_range():
     sensor = GyroSensor(config(**{'drive.amplitude_m': 5e-8}))
     sensor.advance_blocks(0.05, (0.0, 0.0, 0.0))
     sensor.set_drive(v_dc_v=200.0)
-    sensor.advance_blocks(1.5, (0.0, 0.0, 0.0))
-    ring = sensor.rings[0]
-    resonance = linear.operating_point(ring.coeffs, ring.electrodes).drive_omega_rad_s
+    _, blocks = sensor.advance_blocks(1.5, (0.0, 0.0, 0.0))
+    design = sensor.designs[0]
+    resonance = linear.operating_point(design.coeffs, design.table).drive_omega_rad_s
     # at 200 V the harmonic balance's resonance is 3 rad/s (0.13 half-bandwidths) off the model's own
-    assert ring.ctrl[C['WD']] == pytest.approx(resonance, abs=0.2 * LAM)
-    assert ring.lock_status()[0]
+    assert 2 * math.pi * blocks[0].drive_frequency_hz[-1] == pytest.approx(resonance, abs=0.2 * LAM)
+    assert sensor.status()[0].drive_locked
 
 
 def test_a_refused_drive_change_changes_no_ring():
@@ -266,7 +257,7 @@ def test_a_refused_drive_change_changes_no_ring():
     with pytest.raises(ConfigError):
         sensor.set_drive(v_dc_v=495.36)
     assert sensor.config == before
-    assert all(ring.electrode_config.v_dc_v == 5.0 and ring.config == before for ring in sensor.rings)
+    assert all(d.electrode_config.v_dc_v == 5.0 and d.config == before for d in sensor.designs)
 
 
 def test_refusals_leave_the_sensor_as_it_was():
@@ -282,18 +273,17 @@ def test_refusals_leave_the_sensor_as_it_was():
             sensor.set_drive(**change)
         assert sensor.config == before
     times, blocks = sensor.advance_blocks(0.1, (0.0, 0.0, 1.0))
-    assert blocks[0].status[-1] == STATUS_OK
+    assert blocks[0].status[-1] == Status.OK
 
 
 def test_time_to_lock_counts_from_a_restart():
     sensor = GyroSensor(config(**{'start.steady_state': False, 'drive.amplitude_m': 5e-8}))
     sensor.advance_blocks(0.6, (0.0, 0.0, 0.0))
-    ring = sensor.rings[0]
-    first = ring.lock_status()[1]
-    ring.restart_at(1.0, 0.0)
-    times = np.linspace(1.005, 1.6, 120)
-    ring.advance_marked(1.6, 0.0, times, np.zeros(len(times)))
-    assert ring.lock_status()[1] == pytest.approx(first, abs=1e-3)
+    first = sensor.status()[0].time_to_lock_s
+    sensor.bank.restart_at(0, 1.0, (0.0, 0.0, 0.0))          # as a drive change restarts a stopped ring
+    sensor.advance_blocks(1.6, (0.0, 0.0, 0.0))
+    view = sensor.status()[0]
+    assert view.drive_locked and view.time_to_lock_s == pytest.approx(first, abs=1e-3)
 
 
 @pytest.mark.parametrize('drive, sense', [('pll_agc', 'open_loop'), ('open_loop', 'force_rebalance')])
@@ -305,7 +295,7 @@ def test_settled_samples_carry_no_drive_transient(drive, sense):
     sensor.advance_blocks(0.2, (0.0, 0.0, 1.0))
     sensor.set_drive(v_dc_v=7.0)
     times, blocks = sensor.advance_blocks(1.5, (0.0, 0.0, 1.0))
-    ok = blocks[0].status == STATUS_OK
+    ok = blocks[0].status == Status.OK
     assert ok.any()
     # (the settled value itself is 2 % off: 7 V on the drive and 5 V on the pickoffs split the modes,
     # and the open-loop scale factor is sensitive to that)
@@ -323,11 +313,11 @@ def test_drive_loops_are_stable_at_the_bandwidth_corners(pll_hz, agc_hz):
     sensor.set_drive(v_dc_v=6.0)
     slowest = min(pll_hz, agc_hz)
     times, blocks = sensor.advance_blocks(0.05 + 3.0 / slowest + 0.5, (0.0, 0.0, 0.0))
-    ring = sensor.rings[0]
-    resonance = linear.operating_point(ring.coeffs, ring.electrodes).drive_omega_rad_s
-    assert ring.ctrl[C['WD']] == pytest.approx(resonance, abs=0.05)
+    design = sensor.designs[0]
+    resonance = linear.operating_point(design.coeffs, design.table).drive_omega_rad_s
+    assert 2 * math.pi * blocks[0].drive_frequency_hz[-1] == pytest.approx(resonance, abs=0.05)
     assert blocks[0].drive_amplitude_m[-1] == pytest.approx(5e-8, rel=1e-4)
-    assert ring.lock_status()[0]
+    assert sensor.status()[0].drive_locked
 
 
 def _reference_step_response(lam, interval, kp, ki, jump_tick, ticks, sub=400):
@@ -356,16 +346,15 @@ def test_rate_step_response_is_the_sampled_loops(fidelity):
     """A rate jump given as two calls 1 ns apart (as a node sees a new command): the rebalance
     command interval by interval against the tick-by-tick reference of the sampled loop, to 1e-3.
     (The envelope model's first slope of a step once kept the 1 ns ramp's Euler force: 17 % low.)"""
-    probe = GyroSensor(config(fidelity)).rings[0]
-    interval = float(probe.ctrl[C['TICK_S']])
+    interval = GyroSensor(config(fidelity)).designs[0].interval_s
     sensor = GyroSensor(config(fidelity, output_rate_hz=1.0 / interval))
     jump = 200 * interval
     sensor.advance_blocks(jump, (0.0, 0.0, 0.0))
     sensor.advance_blocks(jump + 1e-9, (0.0, 0.0, 1.0))
     times, blocks = sensor.advance_blocks(jump + 12 * interval, (0.0, 0.0, 1.0))
-    ring = sensor.rings[0]
-    kp, ki = ring.loop_gains['ftr']
-    ref = _reference_step_response(ring.decay_rate_per_s, interval, kp, ki, 200, 212)[200:]
+    design = sensor.designs[0]
+    kp, ki = design.loop_gains['ftr']
+    ref = _reference_step_response(design.decay_rate_per_s, interval, kp, ki, 200, 212)[200:]
     # sample k closes interval 200 + k, whose command was set at the end of the interval before
     np.testing.assert_allclose(blocks[0].estimated_rate_rad_s[:12], ref, atol=1e-3)
 

@@ -32,7 +32,7 @@ def static_run(fidelity, duration_s, settle_s=0.5, **over):
         t.append(times)
         est.append(blocks[0].estimated_rate_rad_s)
     t, est = np.concatenate(t), np.concatenate(est)
-    return est[t > settle_s], sensor.rings[0]
+    return est[t > settle_s], sensor.designs[0]
 
 
 def sigma_at(rate, tau_s):
@@ -90,7 +90,7 @@ def test_rebalance_sample_variance_matches_its_covariance():
     against the scatter of three 200 s runs (0.0099 rad/s per sample, 2.9x the open loop's)."""
     runs = [static_run('envelope', 200.0, **REBALANCE, **{'noise.seed': s}) for s in (1, 2, 3)]
     ring = runs[0][1]
-    assert ring.config.loops.sense_on
+    assert ring.config.loops.sense_mode == 'force_rebalance'
     measured = np.mean([np.var(r) for r, _ in runs])
     assert measured == pytest.approx(ring.sample_variance(1.0 / RATE_HZ), rel=0.05)
 

@@ -2,8 +2,8 @@
 
 Every case of :mod:`reference_cases` is replayed and compared sample by sample with the recording
 made on main before the redesign (``data/reference_outputs.npz``; its commit is stored in it): rates
-to 1e-6 rad/s (carrier) and 1e-5 rad/s (envelope), the other fields to matching relative
-tolerances, statuses and lock flags identical.
+to 1e-6 rad/s (carrier) and 1e-5 rad/s (envelope), the other fields to the same relative tolerance on
+their physical scale, statuses and lock flags identical.
 """
 import numpy as np
 import pytest
@@ -12,10 +12,26 @@ import reference_cases as ref
 RATE_TOL = {'carrier': 1e-6, 'envelope': 1e-5}
 """Largest difference of any rate field [rad/s] (issue 13's bound)."""
 REL_TOL = {'carrier': 1e-6, 'envelope': 1e-5}
-"""Relative tolerance of the amplitudes, phases, frequencies and voltages (scaled by each field's range)."""
+"""Tolerance of the other fields relative to their physical scale (:func:`scale`)."""
 
 RATE_FIELDS = ('true_rate_rad_s', 'estimated_rate_rad_s', 'quadrature_rate_rad_s')
 EXACT_FIELDS = ('status', 'drive_locked')
+DRIVE_SCALED = ('drive_amplitude_m', 'sense_in_phase_m', 'sense_quadrature_m')
+"""Displacements compared on the drive amplitude's scale (the sense motion is nulled to round-off by
+force-to-rebalance, so its own size is no scale)."""
+
+
+def scale(recorded, name, axis, field):
+    """The scale a field's differences are measured on: the drive's amplitude (and velocity) for the
+    displacements, one radian for the phase, the field's own largest value otherwise."""
+    if field in DRIVE_SCALED:
+        return np.max(np.abs(recorded[f'{name}/{axis}.drive_amplitude_m']))
+    if field == 'x':
+        x = np.abs(recorded[f'{name}/{axis}.x'])
+        return np.array([x[:, 0].max(), x[:, 1].max(), x[:, 0].max(), x[:, 1].max()])
+    if field == 'drive_phase_rad':
+        return 1.0
+    return np.max(np.abs(recorded[f'{name}/{axis}.{field}']))
 
 
 @pytest.fixture(scope='module')
@@ -32,14 +48,16 @@ def test_replay_matches_recording(name, recorded):
     assert sorted(got) == keys
     np.testing.assert_allclose(got['t'], recorded[f'{name}/t'], rtol=0, atol=1e-12)
     for key in keys:
+        if key == 't':
+            continue
         want, have = recorded[f'{name}/{key}'], got[key]
         assert have.shape == want.shape, key
-        field = key.split('.', 1)[-1]
+        axis, field = key.split('.', 1)
         if field in EXACT_FIELDS:
             np.testing.assert_array_equal(have, want, err_msg=f'{name}: {key}')
         elif field in RATE_FIELDS:
             np.testing.assert_allclose(have, want, rtol=0, atol=RATE_TOL[fidelity], err_msg=f'{name}: {key}')
-        else:
-            scale = np.max(np.abs(want)) if want.size else 0.0
-            np.testing.assert_allclose(have, want, rtol=0, atol=REL_TOL[fidelity] * max(scale, 1e-300),
-                                       err_msg=f'{name}: {key}')
+        elif want.size:
+            tol = REL_TOL[fidelity] * np.maximum(scale(recorded, name, axis, field), 1e-300)
+            worst = float(np.max(np.abs(have - want) / tol))
+            assert worst <= 1.0, f'{name}: {key}: largest difference {worst:.3g} times the tolerance'

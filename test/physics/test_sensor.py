@@ -10,7 +10,8 @@ import pytest
 from conftest import OPEN_LOOP
 from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.errors import ConfigError
-from ringgyro_ros.physics.sensor import STATUS_OK, STATUS_PULL_IN, STATUS_SATURATED, STATUS_SETTLING, GyroSensor
+from ringgyro_ros.physics.samples import Status
+from ringgyro_ros.physics.sensor import GyroSensor
 
 
 @pytest.fixture(params=['carrier', 'envelope'])
@@ -39,7 +40,7 @@ def test_estimate_equals_true_rate_after_settling(rate, nonlinear, fidelity):
     samples = run(sensor, 0.6, (0.0, 0.0, rate))     # step from 0 at t = 0: 14 time constants
     last = samples[-20:]
     est = np.array([s.rings[0].estimated_rate_rad_s for s in last])
-    assert all(s.rings[0].status == STATUS_OK for s in last)
+    assert all(s.rings[0].status == Status.OK for s in last)
     np.testing.assert_allclose(est, rate, rtol=0.01)
 
 
@@ -52,14 +53,14 @@ def test_samples_on_the_output_grid_and_no_transient_at_start(fidelity):
     # started on the steady orbit at the initial rate: the first sample is a measurement
     first = samples[0]
     for ring, w in zip(first.rings, (0.1, 0.2, 0.3)):
-        assert ring.status == STATUS_OK
+        assert ring.status == Status.OK
         assert ring.estimated_rate_rad_s == pytest.approx(w, rel=0.01)
 
 
 def test_start_from_rest_reports_settling(fidelity):
     sensor = GyroSensor(make(fidelity, **{'axes': ['z'], 'start.steady_state': False}))
     samples = run(sensor, 0.05, (0.0, 0.0, 0.5))
-    assert all(s.rings[0].status == STATUS_SETTLING for s in samples)
+    assert all(s.rings[0].status == Status.SETTLING for s in samples)
 
 
 def test_drive_voltage_change_while_running(fidelity):
@@ -82,7 +83,7 @@ def test_dynamic_pull_in_reported_and_outputs_finite(fidelity):
     sensor = GyroSensor(make(fidelity, **{'axes': ['z'], 'drive.v_dc': 450.0}))
     samples = run(sensor, 0.05, (0, 0, 0.5))
     ring = samples[-1].rings[0]
-    assert ring.status == STATUS_PULL_IN and 'pull-in' in ring.status_message
+    assert ring.status == Status.PULL_IN and 'pull-in' in ring.status_message
     for s in samples:
         r = s.rings[0]
         values = [r.a_m, r.b_m, r.estimated_rate_rad_s, r.drive_amplitude_m, r.min_gap_m]
@@ -108,18 +109,18 @@ def test_rate_beyond_range_saturates_with_status(fidelity):
     sensor = GyroSensor(make(fidelity, **{'axes': ['z'], 'sense.range_rad_s': 1.0}), (0.0, 0.0, 2.0))
     samples = run(sensor, 0.05, (0.0, 0.0, 2.0))
     ring = samples[-1].rings[0]
-    assert ring.status == STATUS_SATURATED and ring.estimated_rate_rad_s == 1.0
+    assert ring.status == Status.SATURATED and ring.estimated_rate_rad_s == 1.0
     assert 'range' in ring.status_message
 
 
 def test_pulled_in_ring_restarts_on_a_safe_drive_change(fidelity):
     sensor = GyroSensor(make(fidelity, **{'axes': ['z'], 'drive.v_dc': 450.0}))
     run(sensor, 0.05, (0, 0, 0.5))
-    assert sensor.rings[0].stopped
+    assert sensor.status()[0].stopped is not None
     sensor.set_drive(v_dc_v=5.0)
     samples = run(sensor, 0.1, (0, 0, 0.5))
     assert samples[-1].t_s == pytest.approx(0.1)
-    assert samples[-1].rings[0].status == STATUS_OK
+    assert samples[-1].rings[0].status == Status.OK
     assert samples[-1].rings[0].estimated_rate_rad_s == pytest.approx(0.5, rel=0.01)
 
 
@@ -137,10 +138,10 @@ def test_large_rate_step_integrates(fidelity):
     # not stalled: a sample, not a measurement. Closed loop the forcer hits its limit and the Coriolis
     # force at 1000 rad/s throws the drive off its lock (reported first, as settling); open loop the
     # estimate saturates at the range
-    assert len(samples) == 1 and r.status in (STATUS_SATURATED, STATUS_SETTLING)
+    assert len(samples) == 1 and r.status in (Status.SATURATED, Status.SETTLING)
     assert math.isfinite(r.estimated_rate_rad_s)
     open_loop = GyroSensor(make(fidelity, axes=['z'], **dict(OPEN_LOOP))).advance_to(0.005, (0.0, 0.0, 1000.0))
-    assert open_loop[0].rings[0].status == STATUS_SATURATED
+    assert open_loop[0].rings[0].status == Status.SATURATED
     assert open_loop[0].rings[0].estimated_rate_rad_s == pytest.approx(math.radians(300.0))
 
 
@@ -171,7 +172,7 @@ def test_output_rate_change_emits_nothing_late(fidelity):
     samples = sensor.advance_to(1.0, (0.0, 0.0, 0.5))
     t = [s.t_s for s in samples]
     assert t[0] == pytest.approx(0.91) and len(samples) == 10       # from now on, every 10 ms
-    assert all(s.rings[0].status == STATUS_OK for s in samples)
+    assert all(s.rings[0].status == Status.OK for s in samples)
     assert all(s.rings[0].estimated_rate_rad_s == pytest.approx(0.5, rel=1e-3) for s in samples)
 
 
@@ -180,9 +181,9 @@ def test_drive_change_is_reported_as_settling(fidelity):
     run(sensor, 0.1, (0.0, 0.0, 0.5))
     sensor.set_drive(v_ac_v=0.3)
     soon = run(sensor, 0.2, (0.0, 0.0, 0.5))
-    assert all(s.rings[0].status == STATUS_SETTLING for s in soon)
+    assert all(s.rings[0].status == Status.SETTLING for s in soon)
     later = run(sensor, 0.6, (0.0, 0.0, 0.5))
-    assert later[-1].rings[0].status == STATUS_OK
+    assert later[-1].rings[0].status == Status.OK
     assert later[-1].rings[0].estimated_rate_rad_s == pytest.approx(0.5, rel=0.01)
 
 
@@ -192,5 +193,5 @@ def test_drive_off_its_operating_point_is_not_a_measurement(fidelity):
                                 'sense.pickoff_bias_v': 40.0, 'drive.v_ac': 20.0, **dict(OPEN_LOOP)}), (0.0, 0.0, 0.5))
     samples = run(sensor, 0.6, (0.0, 0.0, 0.5))
     last = samples[-1].rings[0]
-    assert last.status == STATUS_SETTLING and 'operating point' in last.status_message
+    assert last.status == Status.SETTLING and 'operating point' in last.status_message
 

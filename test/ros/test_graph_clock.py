@@ -1,7 +1,5 @@
 """Graph tests of the node's clock and process lifecycle: /clock with use_sim_time,
 SIGINT. Separate from test_graph.py so that no other ring_gyro runs meanwhile."""
-import time
-
 import pytest
 from test_graph import RATE_HZ, Harness, start_node, stop
 
@@ -28,6 +26,11 @@ def test_use_sim_time_follows_clock():
 
 
 def test_sigint_exits_zero():
+    """SIGINT once the node is running (it publishes): a clean exit with code 0."""
     proc = start_node()
-    time.sleep(1.5)
+    h = Harness('gyro_sigint_watcher')
+    try:
+        assert h.spin_until(lambda: len(h.imu) > 0, 20.0), 'the node never published'
+    finally:
+        h.close()
     assert stop(proc) == 0

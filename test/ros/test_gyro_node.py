@@ -178,10 +178,55 @@ def test_closed_loops_by_default_and_a_drive_they_cannot_hold_refused():
             executor.spin_once(timeout_sec=0.1)
         assert node._last_samples is not None, 'no sample within 20 s'
         ring = node._last_samples.rings[0]
-        values = node._loop_values(node.sensor.rings[0])
+        values = node._loop_values(node.sensor.status()[0])
         assert values['drive_mode'] == 'pll_agc' and values['sense_mode'] == 'force_rebalance'
         assert ring.drive_v_ac_v > 0.0 and isinstance(ring.drive_locked, bool)
         node._on_diagnostics()
         executor.shutdown()
     finally:
+        close(ctx, node)
+
+
+def test_per_ring_diagnostics_report_status_lock_and_time_to_lock():
+    """Every ring has its own /diagnostics status with its modes, lock and time to lock: acquiring from
+    rest the lock time is nan, then the acquisition's duration (0.25 s at the defaults, docs/model.md
+    section 11); the levels follow the ring's status (settling: WARN)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    ctx, node = make_node(**{'axes': ['x', 'z'], 'fidelity': 'envelope', 'start.steady_state': False,
+                             'diagnostics.period_s': 0.05})
+    listener = rclpy.node.Node('diag_listener', context=ctx)
+    got = []
+    listener.create_subscription(DiagnosticArray, '/diagnostics', got.append, 50)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    executor.add_node(listener)
+
+    def rings(msg):
+        return {s.name.rsplit(': ', 1)[1]: (s.level, {kv.key: kv.value for kv in s.values}) for s in msg.status
+                if s.name.endswith(' ring')}
+
+    try:
+        deadline = time.monotonic() + 30.0
+        acquiring = locked = None
+        while time.monotonic() < deadline and locked is None:
+            executor.spin_once(timeout_sec=0.05)
+            while got:
+                per_ring = rings(got.pop(0))
+                if set(per_ring) != {'x ring', 'z ring'}:
+                    continue
+                values = [v for _, v in per_ring.values()]
+                if acquiring is None and all(v['drive_locked'] == 'false' for v in values):
+                    acquiring = per_ring
+                if all(v['drive_locked'] == 'true' and v['status'] == 'ok' for v in values):
+                    locked = per_ring
+        assert acquiring is not None and locked is not None, 'no diagnostics of an acquisition and a lock'
+        for level, v in acquiring.values():
+            assert v['time_to_lock_s'] == 'nan' and level == DiagnosticStatus.WARN and v['status'] == 'settling'
+            assert v['drive_mode'] == 'pll_agc' and v['sense_mode'] == 'force_rebalance'
+        for level, v in locked.values():
+            assert 0.15 < float(v['time_to_lock_s']) < 0.4 and level == DiagnosticStatus.OK
+    finally:
+        executor.shutdown()
+        listener.destroy_node()
         close(ctx, node)

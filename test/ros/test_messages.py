@@ -2,13 +2,15 @@
 import pytest
 from geometry_msgs.msg import Vector3
 
-from ringgyro_ros.physics.sensor import RingSample, SensorSample
+from ringgyro_ros.physics.samples import RingSample, SensorSample, Status
 from ringgyro_ros.ros import messages
 
 
 def ring(axis, rate):
-    return RingSample(axis, 1e-8, 0.1, 2e-10, 0.0, 5e-8, 0.1, 1e-10, 1e-17, rate, rate * 0.999, 38872.0, 4.95e-6,
-                      0, '')
+    return RingSample(axis=axis, a_m=1e-8, a_dot_m_s=0.1, b_m=2e-10, b_dot_m_s=0.0, drive_amplitude_m=5e-8,
+                      drive_phase_rad=0.1, sense_in_phase_m=1e-10, sense_quadrature_m=1e-17, true_rate_rad_s=rate,
+                      estimated_rate_rad_s=rate * 0.999, drive_frequency_hz=38872.0, min_gap_m=4.95e-6,
+                      quadrature_rate_rad_s=0.0, drive_v_ac_v=0.1, drive_locked=True, status=0, status_message='')
 
 
 def sample(axes=('x', 'y', 'z')):
@@ -56,9 +58,8 @@ def test_diagnostics_conventions():
 
 
 def test_stopped_ring_axis_is_unmeasured():
-    from ringgyro_ros.physics.sensor import STATUS_PULL_IN
     smp = sample()
-    smp.rings[2].status = STATUS_PULL_IN
+    smp.rings[2].status = Status.PULL_IN
     msg = messages.imu_message(0, 'f', smp, 1e-6)
     assert msg.angular_velocity.z == 0.0 and msg.angular_velocity_covariance[8] == messages.UNMEASURED_VARIANCE
     assert msg.angular_velocity_covariance[0] == 1e-6

@@ -1,0 +1,378 @@
+/*
+ * binding.c -- the Python module _ringkernel: buffers in, numerics out, nothing else.
+ *
+ * The numerics (rg_carrier.c, rg_envelope.c, rg_controller.c, rg_csv.c) take only C buffers and
+ * scalars; this file turns Python buffers into them, checks every size once against the layouts of
+ * rg_fields.h, releases the GIL while the steppers run, and exports the layouts by name (field name
+ * tables, enum values) so that Python never writes an offset (ringgyro_ros.kernel reads them).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <string.h>
+
+#include "rg_csv.h"
+#include "rg_fields.h"
+#include "rg_steppers.h"
+
+/* ---- buffers ---------------------------------------------------------------------------------- */
+
+typedef struct {
+    Py_buffer views[16];
+    int n;
+} buffers;
+
+static void release(buffers *b)
+{
+    while (b->n > 0)
+        PyBuffer_Release(&b->views[--b->n]);
+}
+
+/* a C-contiguous float64 buffer of obj, or NULL (with the exception set); length in *len (doubles) */
+static double *get_f64(buffers *b, PyObject *obj, int writable, const char *name, Py_ssize_t *len)
+{
+    Py_buffer *view = &b->views[b->n];
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) != 0)
+        return NULL;
+    ++b->n;
+    if (view->itemsize != 8 || !view->format || strcmp(view->format, "d") != 0) {
+        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous float64 buffer", name);
+        return NULL;
+    }
+    *len = view->len / 8;
+    return (double *)view->buf;
+}
+
+static int size_error(const char *what)
+{
+    PyErr_Format(PyExc_ValueError, "_ringkernel: %s does not match the layout", what);
+    return -1;
+}
+
+static PyObject *status_result(int status)
+{
+    switch (status) {
+    case 0:
+        Py_RETURN_NONE;
+    case RG_ERR_PROPAGATOR:
+        PyErr_SetString(PyExc_ValueError, "_ringkernel: a ring's rate left the propagators it was given");
+        return NULL;
+    case RG_ERR_INPUT:
+        PyErr_SetString(PyExc_ValueError, "_ringkernel: input breakpoints must be finite and non-decreasing");
+        return NULL;
+    default:
+        PyErr_SetString(PyExc_ValueError, "_ringkernel: a stepper or controller state is out of its range");
+        return NULL;
+    }
+}
+
+/* ---- carrier ---------------------------------------------------------------------------------- */
+
+PyDoc_STRVAR(carrier_advance_doc,
+             "carrier_advance(params, electrodes, state, boxcar, ctrl, mats, input_t, input_w, t_end, marks, rows,\n"
+             "                raw, raw_n)\n\n"
+             "Advance N carrier rings to t_end (rg_steppers.h). params (NPARAM, N), electrodes (N, ne, NELECTRODE),\n"
+             "state (NCARRIER, N), boxcar (N, spc + 1, 4), ctrl (NCTRL, N), mats (N, nkey, MATS_LEN), input_t (m,),\n"
+             "input_w (m, 3), marks (k,), rows (N, k, NROW); raw (N, cap, 5) and raw_n (N,) or None.");
+
+static PyObject *py_carrier_advance(PyObject *self, PyObject *args)
+{
+    PyObject *o[13];
+    double t_end;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOdOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &t_end,
+                          &o[8], &o[9], &o[10], &o[11]))
+        return NULL;
+    buffers b = {.n = 0};
+    PyObject *result = NULL;
+    Py_ssize_t lp, le, ls, lb, lc, lm, lt, lw, lk, lr, lraw = 0, lrn = 0;
+    double *params = get_f64(&b, o[0], 0, "params", &lp);
+    double *el = params ? get_f64(&b, o[1], 0, "electrodes", &le) : NULL;
+    double *state = el ? get_f64(&b, o[2], 1, "state", &ls) : NULL;
+    double *boxcar = state ? get_f64(&b, o[3], 1, "boxcar", &lb) : NULL;
+    double *ctrl = boxcar ? get_f64(&b, o[4], 1, "ctrl", &lc) : NULL;
+    double *mats = ctrl ? get_f64(&b, o[5], 0, "mats", &lm) : NULL;
+    double *in_t = mats ? get_f64(&b, o[6], 0, "input_t", &lt) : NULL;
+    double *in_w = in_t ? get_f64(&b, o[7], 0, "input_w", &lw) : NULL;
+    double *marks = in_w ? get_f64(&b, o[8], 0, "marks", &lk) : NULL;
+    double *rows = marks ? get_f64(&b, o[9], 1, "rows", &lr) : NULL;
+    double *raw = NULL, *raw_n = NULL;
+    if (rows == NULL)
+        goto done;
+    if (o[10] != Py_None) {
+        if ((raw = get_f64(&b, o[10], 1, "raw", &lraw)) == NULL ||
+            (raw_n = get_f64(&b, o[11], 1, "raw_n", &lrn)) == NULL)
+            goto done;
+    }
+    {
+        const Py_ssize_t n = lp / RG_NPARAM;
+        if (n < 1 || lp != n * RG_NPARAM) {
+            size_error("params");
+            goto done;
+        }
+        const Py_ssize_t ne = le / (n * RG_NELECTRODE);
+        const Py_ssize_t spc = lb / (n * 4) - 1;
+        const Py_ssize_t nkey = lm / (n * RG_MATS_LEN);
+        const Py_ssize_t raw_cap = raw ? lraw / (n * 5) : 0;
+        if (le != n * ne * RG_NELECTRODE) { size_error("electrodes"); goto done; }
+        if (ls != n * RG_NCARRIER) { size_error("state"); goto done; }
+        if (spc < 2 || lb != n * (spc + 1) * 4) { size_error("boxcar"); goto done; }
+        if (lc != n * RG_NCTRL) { size_error("ctrl"); goto done; }
+        if (nkey < 1 || lm != n * nkey * RG_MATS_LEN) { size_error("mats"); goto done; }
+        if (lw != 3 * lt) { size_error("input_w"); goto done; }
+        if (lr != n * lk * RG_NROW) { size_error("rows"); goto done; }
+        if (raw && (lraw != n * raw_cap * 5 || lrn != n)) { size_error("raw"); goto done; }
+        for (Py_ssize_t k = 0; k < lk; ++k) {
+            if (!(isfinite(marks[k]) && (k == 0 || marks[k] >= marks[k - 1]) && marks[k] <= t_end)) {
+                PyErr_SetString(PyExc_ValueError, "_ringkernel: marks must increase up to t_end");
+                goto done;
+            }
+        }
+        if (!isfinite(t_end)) { size_error("t_end"); goto done; }
+        rg_input input = {in_t, in_w, lt};
+        rg_marks mk = {marks, lk};
+        int status;
+        Py_BEGIN_ALLOW_THREADS
+        status = rg_carrier_advance(n, params, el, ne, state, boxcar, spc, ctrl, mats, nkey, input, t_end, mk, rows,
+                                    raw, raw_cap, raw_n);
+        Py_END_ALLOW_THREADS
+        result = status_result(status);
+    }
+done:
+    release(&b);
+    return result;
+}
+
+/* ---- envelope --------------------------------------------------------------------------------- */
+
+PyDoc_STRVAR(envelope_advance_doc,
+             "envelope_advance(params, electrodes, state, ctrl, input_t, input_w, t_end, marks, rows, steps)\n\n"
+             "Advance N envelope rings to t_end (rg_steppers.h). params (NPARAM, N), electrodes (N, ne, NELECTRODE),\n"
+             "state (NENVELOPE, N), ctrl (NCTRL, N), input_t (m,), input_w (m, 3), marks (k,), rows (N, k, NROW);\n"
+             "steps (N,) receives the number of steps taken, or None.");
+
+static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
+{
+    PyObject *o[9];
+    double t_end;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOOOOOdOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &t_end, &o[6], &o[7],
+                          &o[8]))
+        return NULL;
+    buffers b = {.n = 0};
+    PyObject *result = NULL;
+    Py_ssize_t lp, le, ls, lc, lt, lw, lk, lr, lsd = 0;
+    double *params = get_f64(&b, o[0], 0, "params", &lp);
+    double *el = params ? get_f64(&b, o[1], 0, "electrodes", &le) : NULL;
+    double *state = el ? get_f64(&b, o[2], 1, "state", &ls) : NULL;
+    double *ctrl = state ? get_f64(&b, o[3], 1, "ctrl", &lc) : NULL;
+    double *in_t = ctrl ? get_f64(&b, o[4], 0, "input_t", &lt) : NULL;
+    double *in_w = in_t ? get_f64(&b, o[5], 0, "input_w", &lw) : NULL;
+    double *marks = in_w ? get_f64(&b, o[6], 0, "marks", &lk) : NULL;
+    double *rows = marks ? get_f64(&b, o[7], 1, "rows", &lr) : NULL;
+    double *steps = NULL;
+    if (rows == NULL)
+        goto done;
+    if (o[8] != Py_None && (steps = get_f64(&b, o[8], 1, "steps", &lsd)) == NULL)
+        goto done;
+    {
+        const Py_ssize_t n = lp / RG_NPARAM;
+        if (n < 1 || lp != n * RG_NPARAM) { size_error("params"); goto done; }
+        const Py_ssize_t ne = le / (n * RG_NELECTRODE);
+        if (le != n * ne * RG_NELECTRODE) { size_error("electrodes"); goto done; }
+        if (ls != n * RG_NENVELOPE) { size_error("state"); goto done; }
+        if (lc != n * RG_NCTRL) { size_error("ctrl"); goto done; }
+        if (lw != 3 * lt) { size_error("input_w"); goto done; }
+        if (lr != n * lk * RG_NROW) { size_error("rows"); goto done; }
+        if (steps && lsd != n) { size_error("steps"); goto done; }
+        for (Py_ssize_t k = 0; k < lk; ++k) {
+            if (!(isfinite(marks[k]) && (k == 0 || marks[k] >= marks[k - 1]) && marks[k] <= t_end)) {
+                PyErr_SetString(PyExc_ValueError, "_ringkernel: marks must increase up to t_end");
+                goto done;
+            }
+        }
+        if (!isfinite(t_end)) { size_error("t_end"); goto done; }
+        rg_input input = {in_t, in_w, lt};
+        rg_marks mk = {marks, lk};
+        int status;
+        Py_BEGIN_ALLOW_THREADS
+        status = rg_envelope_advance(n, params, el, ne, state, ctrl, input, t_end, mk, rows, steps);
+        Py_END_ALLOW_THREADS
+        result = status_result(status);
+    }
+done:
+    release(&b);
+    return result;
+}
+
+/* ---- CSV -------------------------------------------------------------------------------------- */
+
+PyDoc_STRVAR(format_rows_doc,
+             "format_rows(values, formats, names) -> bytes\n\n"
+             "CSV text of values (n, m) float64, one line per row: column j as formats[j] says\n"
+             "(0: 9 significant digits like %.9g; 1: 9 decimals like %.9f; 2: names[int(value)]).");
+
+static PyObject *py_format_rows(PyObject *self, PyObject *args)
+{
+    PyObject *o_v, *o_f, *o_names, *result = NULL;
+    const char **names = NULL;
+    Py_ssize_t *name_len = NULL, nnames = 0, lv, lf;
+    buffers b = {.n = 0};
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OOO!", &o_v, &o_f, &PyTuple_Type, &o_names))
+        return NULL;
+    double *v = get_f64(&b, o_v, 0, "values", &lv);
+    double *f = v ? get_f64(&b, o_f, 0, "formats", &lf) : NULL;
+    if (f == NULL)
+        goto cleanup;
+    nnames = PyTuple_GET_SIZE(o_names);
+    names = PyMem_Malloc(sizeof(char *) * (size_t)(nnames + 1));
+    name_len = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(nnames + 1));
+    if (!names || !name_len) {
+        PyErr_NoMemory();
+        goto cleanup;
+    }
+    Py_ssize_t longest = 0;
+    for (Py_ssize_t i = 0; i < nnames; ++i) {
+        names[i] = PyUnicode_AsUTF8AndSize(PyTuple_GET_ITEM(o_names, i), &name_len[i]);
+        if (!names[i])
+            goto cleanup;
+        if (name_len[i] > longest)
+            longest = name_len[i];
+    }
+    {
+        const Py_ssize_t m = lf;
+        if (m == 0 || lv % m != 0) {
+            PyErr_SetString(PyExc_ValueError, "format_rows: values must have as many columns as formats");
+            goto cleanup;
+        }
+        const Py_ssize_t n = lv / m;
+        for (Py_ssize_t j = 0; j < m; ++j) {
+            if (!(f[j] == RG_FMT_SIG9 || f[j] == RG_FMT_FIXED9 || f[j] == RG_FMT_NAME)) {
+                PyErr_SetString(PyExc_ValueError, "format_rows: unknown column format");
+                goto cleanup;
+            }
+        }
+        const Py_ssize_t per = 32 > longest + 2 ? 32 : longest + 2;
+        result = PyBytes_FromStringAndSize(NULL, n * m * per + 1);
+        if (!result)
+            goto cleanup;
+        char *o = PyBytes_AS_STRING(result);
+        for (Py_ssize_t r = 0; r < n; ++r) {
+            for (Py_ssize_t j = 0; j < m; ++j) {
+                if (j)
+                    *o++ = ',';
+                o = rg_csv_value(o, v[r * m + j], (int)f[j], names, name_len, nnames);
+            }
+            *o++ = '\n';
+        }
+        if (_PyBytes_Resize(&result, o - PyBytes_AS_STRING(result)) < 0)
+            result = NULL;
+    }
+cleanup:
+    PyMem_Free(names);
+    PyMem_Free(name_len);
+    release(&b);
+    return result;
+}
+
+/* ---- the module: functions, and every layout by name ------------------------------------------ */
+
+static PyMethodDef methods[] = {
+    {"carrier_advance", py_carrier_advance, METH_VARARGS, carrier_advance_doc},
+    {"envelope_advance", py_envelope_advance, METH_VARARGS, envelope_advance_doc},
+    {"format_rows", py_format_rows, METH_VARARGS, format_rows_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_ringkernel",
+    "C numerics of the ring gyroscope: the carrier and envelope steppers and the loops (see ringgyro_ros.kernel).",
+    -1, methods, NULL, NULL, NULL, NULL,
+};
+
+/* a tuple of (name, description) pairs */
+#define RG_NAME_PAIR(name, doc) #name, doc,
+static int add_fields(PyObject *m, const char *attr, const char *const *pairs, size_t n, size_t expect)
+{
+    if (n != expect) {
+        PyErr_Format(PyExc_ImportError, "_ringkernel: %s has %zu names for %zu fields", attr, n, expect);
+        return -1;
+    }
+    PyObject *t = PyTuple_New((Py_ssize_t)n);
+    if (!t)
+        return -1;
+    for (size_t i = 0; i < n; ++i) {
+        PyObject *item = Py_BuildValue("(ss)", pairs[2 * i], pairs[2 * i + 1]);
+        if (!item) {
+            Py_DECREF(t);
+            return -1;
+        }
+        PyTuple_SET_ITEM(t, (Py_ssize_t)i, item);
+    }
+    return PyModule_AddObject(m, attr, t) < 0 ? (Py_DECREF(t), -1) : 0;
+}
+
+#define RG_ENUM_PAIR(name, value) #name, (long)value,
+static int add_enum(PyObject *m, const char *attr, const char *const *names, const long *values, size_t n)
+{
+    PyObject *d = PyDict_New();
+    if (!d)
+        return -1;
+    for (size_t i = 0; i < n; ++i) {
+        PyObject *v = PyLong_FromLong(values[i]);
+        if (!v || PyDict_SetItemString(d, names[i], v) < 0) {
+            Py_XDECREF(v);
+            Py_DECREF(d);
+            return -1;
+        }
+        Py_DECREF(v);
+    }
+    return PyModule_AddObject(m, attr, d) < 0 ? (Py_DECREF(d), -1) : 0;
+}
+
+#define RG_ENUM_NAME(name, value) #name,
+#define RG_ENUM_VALUE(name, value) value,
+#define FIELDS(list, attr, type)                                                                          \
+    do {                                                                                                  \
+        static const char *const pairs[] = {list(RG_NAME_PAIR)};                                          \
+        if (add_fields(m, attr, pairs, sizeof pairs / sizeof pairs[0] / 2, RG_COUNT_FIELDS(type)) < 0)     \
+            goto fail;                                                                                    \
+    } while (0)
+#define ENUM(list, attr)                                                                                  \
+    do {                                                                                                  \
+        static const char *const names[] = {list(RG_ENUM_NAME)};                                          \
+        static const long values[] = {list(RG_ENUM_VALUE)};                                               \
+        if (add_enum(m, attr, names, values, sizeof names / sizeof names[0]) < 0)                         \
+            goto fail;                                                                                    \
+    } while (0)
+#define RG_SAT_LIST(X) X(agc, RG_SAT_AGC) X(forcer, RG_SAT_FORCER) X(pll, RG_SAT_PLL)
+#define RG_MAT_LIST(X)                                                                                    \
+    X(L, 16 * RG_MAT_L) X(E, 16 * RG_MAT_E) X(E2, 16 * RG_MAT_E2) X(Q, 16 * RG_MAT_Q) X(F1, 16 * RG_MAT_F1)     \
+    X(F2, 16 * RG_MAT_F2) X(F3, 16 * RG_MAT_F3) X(B, RG_OFF_B) X(P, RG_OFF_P) X(P2, RG_OFF_P2)                \
+    X(UR, RG_OFF_UR) X(UI, RG_OFF_UI) X(length, RG_MATS_LEN)
+
+PyMODINIT_FUNC PyInit__ringkernel(void)
+{
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL)
+        return NULL;
+    rg_csv_init();
+    FIELDS(RG_PARAM_FIELDS, "PARAM_FIELDS", rg_params);
+    FIELDS(RG_ELECTRODE_FIELDS, "ELECTRODE_FIELDS", rg_electrode);
+    FIELDS(RG_CTRL_FIELDS, "CTRL_FIELDS", rg_ctrl);
+    FIELDS(RG_CARRIER_FIELDS, "CARRIER_FIELDS", rg_carrier);
+    FIELDS(RG_ENVELOPE_FIELDS, "ENVELOPE_FIELDS", rg_envelope);
+    FIELDS(RG_ROW_FIELDS, "ROW_FIELDS", rg_row);
+    ENUM(RG_DRIVE_MODES, "DRIVE_MODES");
+    ENUM(RG_SENSE_MODES, "SENSE_MODES");
+    ENUM(RG_STOPS, "STOPS");
+    ENUM(RG_SAT_LIST, "SAT_BITS");
+    ENUM(RG_MAT_LIST, "MATS");
+    if (PyModule_AddObject(m, "CHUNK_RATE_CHANGE_RAD_S", PyFloat_FromDouble(RG_CHUNK_RATE_CHANGE)) < 0)
+        goto fail;
+    return m;
+fail:
+    Py_DECREF(m);
+    return NULL;
+}

@@ -1,0 +1,34 @@
+/*
+ * rg_controller.h -- the closed loops of one ring, shared by both steppers (docs/model.md section 11).
+ *
+ * Every control interval (an integer number of drive cycles) a stepper hands the controller the mean
+ * complex envelopes a, b of A and B over the interval (A = Re(a e^{i phi})), accumulated in the
+ * controller's acc_* fields; rg_ctrl_update then runs the drive mode and the sense mode for the next
+ * interval (zero-order hold). Modes are strategies: each drive mode (rg_drive_mode) and each sense mode
+ * (rg_sense_mode) is one set of functions in rg_controller.c, chosen by one switch per family.
+ */
+#ifndef RG_CONTROLLER_H
+#define RG_CONTROLLER_H
+
+#include "rg_fields.h"
+
+/* one control update from the interval's accumulators, ending at t_end [s] */
+void rg_ctrl_update(rg_ctrl *c, double t_end);
+
+/* the loops' present outputs (drive V_ac, forcer phasor) written into a working electrode table */
+void rg_ctrl_apply(const rg_ctrl *c, rg_electrode *el, int ne);
+
+/* the exactly propagated forcing of the carrier for the present outputs: the drive's blocks scaled by
+ * *drive, plus the unit forcer blocks scaled by (*forcer_re, *forcer_im) */
+void rg_ctrl_forcing(const rg_ctrl *c, double *drive, double *forcer_re, double *forcer_im);
+
+/* 1 if the controller is usable by a stepper (carrier: 1 for the carrier, 0 for the envelope) */
+int rg_ctrl_ok(const rg_ctrl *c, int carrier);
+
+/* 1 if any loop runs (a mode other than open loop) */
+static inline int rg_ctrl_active(const rg_ctrl *c)
+{
+    return c->drive_mode != RG_DRIVE_open_loop || c->sense_mode != RG_SENSE_open_loop;
+}
+
+#endif

@@ -1,0 +1,526 @@
+/*
+ * rg_envelope.c -- the averaged (envelope) stepper (fidelity "envelope"; docs/model.md section 8).
+ *
+ * With A = A0 + Re(a e^{i phi}), A' = Re(i w a e^{i phi}) (phi the drive phase, w its rate) and the
+ * same for B, averaging Eqs. 12-13 over one drive cycle gives
+ *
+ *     da/dt = (f1_A + w^2 a) / (2 i w),      db/dt = (f1_B + w^2 b) / (2 i w),
+ *
+ * f1 = (2/K) sum_j f(q(phi_j), q'(phi_j), phi_j) e^{-i phi_j} the first harmonic of the full
+ * acceleration (rg_accel) by K-point quadrature over the cycle (every force of the carrier model,
+ * electrodes of any layout included). The static offsets (A0, B0) are quasi-static: after every step
+ * they move by the mean acceleration over w^2 (a Newton step of <f> = 0). Stepped by classical RK4
+ * with the last slope reused (FSAL); the envelope's integral over each step (the demodulator's input)
+ * is the fourth-order Hermite rule, and samples inside a step come from its cubic Hermite interpolant.
+ *
+ * The steps: at most STEP_PHASE_MAX over the fastest rate of the envelope, ending at every control
+ * update, and halved (up to MAX_REFINEMENTS times) where the input departs from linear across a step
+ * by more than RATE_CURVATURE (RK4 sees the input at a step's ends and middle).
+ */
+#include <math.h>
+#include <string.h>
+
+#include "rg_controller.h"
+#include "rg_model.h"
+#include "rg_rng.h"
+#include "rg_steppers.h"
+
+#define MAX_ELECTRODES 64
+#define NODES_DEFAULT 6
+#define NODES_MAX 24
+/* the envelope's RK4 step is at most this over its fastest rate (decay, detuning, Coriolis, Duffing)
+ * [rad]: the local error is then about 0.3^5 / 120 = 2e-5 of the change per step */
+#define STEP_PHASE_MAX 0.3
+/* largest departure of the input rate from linear across one step [rad/s]: a fast input (e.g. a
+ * 60 Hz sine) refines the steps, so the envelope follows it as the carrier does */
+#define RATE_CURVATURE 1e-5
+#define MAX_REFINEMENTS 8
+
+/* (excursion / gap below, nodes per cycle): the first-harmonic error of the electrode forces is
+ * (u/d)^(K-2)-like: K = 6 at the default drive (u/d = 0.01), 12 and 24 toward pull-in (at u/d = 0.65,
+ * K = 6 was off by 30 %, 12 by 3e-4) */
+static const double NODE_LIMITS[3] = {0.1, 0.35, INFINITY};
+static const int NODE_COUNTS[3] = {6, 12, 24};
+
+/* cos, sin of the K quadrature nodes phi_j = 2 pi j / K */
+static void env_nodes(double *cs, int K)
+{
+    for (int j = 0; j < K; ++j) {
+        cs[2 * j] = cos(RG_TWO_PI * j / K);
+        cs[2 * j + 1] = sin(RG_TWO_PI * j / K);
+    }
+}
+
+/* the electrode weights at the K quadrature nodes (K x ne) */
+static void env_weights(const rg_electrode *el, int ne, const double *cs, int K, double physical, double *wtab)
+{
+    for (int j = 0; j < K; ++j)
+        rg_weights(el, ne, cs[2 * j], cs[2 * j + 1], physical, wtab + j * ne);
+}
+
+/* slope of (a, b) at the envelope state y = (ar, ai, br, bi, a0, b0); mean acceleration to *mean (2) */
+static void env_rhs(const double *y, double wd, double omega, double omega_dot, const rg_params *p,
+                    const rg_electrode *el, int ne, const double *cs, int K, const double *wtab, double *dy,
+                    double *mean)
+{
+    double far = 0.0, fai = 0.0, fbr = 0.0, fbi = 0.0, ma = 0.0, mb = 0.0;
+    for (int j = 0; j < K; ++j) {
+        const double c = cs[2 * j], s = cs[2 * j + 1];
+        double x[4], acc[2];
+        x[0] = y[4] + y[0] * c - y[1] * s;
+        x[1] = -wd * (y[0] * s + y[1] * c);
+        x[2] = y[5] + y[2] * c - y[3] * s;
+        x[3] = -wd * (y[2] * s + y[3] * c);
+        rg_accel(x, wtab + j * ne, omega, omega_dot, p, el, ne, acc);
+        far += acc[0] * c;
+        fai -= acc[0] * s;
+        fbr += acc[1] * c;
+        fbi -= acc[1] * s;
+        ma += acc[0];
+        mb += acc[1];
+    }
+    const double k2 = 2.0 / K, w2 = wd * wd, inv = 1.0 / (2.0 * wd);
+    /* (f1 + w^2 a) / (2 i w) = -i z / (2 w): real part z_i / (2 w), imaginary -z_r / (2 w) */
+    dy[0] = (k2 * fai + w2 * y[1]) * inv;
+    dy[1] = -(k2 * far + w2 * y[0]) * inv;
+    dy[2] = (k2 * fbi + w2 * y[3]) * inv;
+    dy[3] = -(k2 * fbr + w2 * y[2]) * inv;
+    mean[0] = ma / K;
+    mean[1] = mb / K;
+}
+
+/* the smallest gap over the cycle of state y and its margin to pull-in (rg_gap_cycle_min) */
+static void env_gaps(const double *y, const rg_electrode *el, int ne, double *gmin, double *margin)
+{
+    double g = INFINITY, m = INFINITY;
+    for (int i = 0; i < ne; ++i) {
+        const double gi = rg_gap_cycle_min(el + i, y[4], y[5], y[0], y[1], y[2], y[3]);
+        if (gi < g)
+            g = gi;
+        if (gi - el[i].gmin < m)
+            m = gi - el[i].gmin;
+    }
+    *gmin = g;
+    *margin = m;
+}
+
+/* integral from 0 to theta h of the cubic Hermite interpolant of y over a step h with end values y0,
+ * y1 and slopes k0, k1 (component i), divided by h */
+static inline double hermite_integral(double th, double y0, double y1, double hk0, double hk1)
+{
+    const double t2 = th * th, t3 = t2 * th, t4 = t3 * th;
+    return (0.5 * t4 - t3 + th) * y0 + (0.25 * t4 - 2.0 * t3 / 3.0 + 0.5 * t2) * hk0 + (t3 - 0.5 * t4) * y1 +
+           (0.25 * t4 - t3 / 3.0) * hk1;
+}
+
+static inline double hermite_value(double th, double y0, double y1, double hk0, double hk1)
+{
+    const double t2 = th * th, t3 = t2 * th;
+    return (2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + th) * hk0 + (3.0 * t2 - 2.0 * t3) * y1 +
+           (t3 - t2) * hk1;
+}
+
+/* one ring's working set during a call */
+typedef struct {
+    rg_envelope *st;
+    rg_ctrl *c;
+    const rg_params *p;
+    rg_electrode el[MAX_ELECTRODES];
+    int ne, K, loops;
+    double cs[2 * NODES_MAX];
+    double wtab[NODES_MAX * MAX_ELECTRODES];
+    double wd;
+    uint64_t rng[4];
+    const rg_marks *mk;
+    rg_row *rows;
+    ptrdiff_t mi;   /* next sample */
+    ptrdiff_t nsteps;
+} env_ring;
+
+/* the state (A, A', B, B') at drive phase phi from envelope state y, drive frequency w */
+static void coordinates(const double *y, double phi, double w, rg_row *row)
+{
+    const double c = cos(phi), s = sin(phi);
+    row->x0 = y[4] + y[0] * c - y[1] * s;
+    row->x1 = -w * (y[0] * s + y[1] * c);
+    row->x2 = y[5] + y[2] * c - y[3] * s;
+    row->x3 = -w * (y[2] * s + y[3] * c);
+}
+
+/* a sample's loop means from the controller's integrals (which then restart) and its coordinates */
+static void finish_row(env_ring *r, rg_row *row, const double *y, double phi, double before_stop)
+{
+    rg_ctrl *c = r->c;
+    const double span = c->out_t;
+    row->loop_span = span;
+    row->r_re = span > 0.0 ? c->out_r_re / span : 0.0;
+    row->r_im = span > 0.0 ? c->out_r_im / span : 0.0;
+    row->vac = span > 0.0 ? c->out_vac / span : 0.0;
+    row->wd = span > 0.0 ? c->out_wd / span : 0.0;
+    c->out_r_re = c->out_r_im = c->out_vac = c->out_wd = c->out_t = 0.0;
+    row->locked = c->locked;
+    row->sat = c->sat;
+    row->before_stop = before_stop;
+    coordinates(y, phi, span > 0.0 ? row->wd : c->wd, row);
+}
+
+/* RK4 over [t, t + h] at rates om0, omh, om1 (start, middle, end); 0, or the stop reason */
+static int env_step(env_ring *r, double t, double h, double om0, double omh, double om1)
+{
+    rg_envelope *st = r->st;
+    rg_ctrl *c = r->c;
+    const rg_params *p = r->p;
+    const int ne = r->ne, K = r->K;
+    const double decay = p->c / (2.0 * p->m0);
+    double *stv = &st->ar; /* ar, ai, br, bi, a0, b0 */
+    double *k1 = &st->k1_0;
+    const double omd = (om1 - om0) / h;
+    double mean[2];
+    if (omd != st->omd) {
+        /* the Euler force's part of the cached slope, to this step's angular acceleration: it projects
+         * as d(a, b)/dt += g (b_i, -b_r, -a_i, a_r), g = G2 d(omega') / (2 m0 w) (the state-dependent
+         * mass coupling is left out: of order (kappa q)^2 of this) */
+        const double g = p->g2 * (omd - st->omd) / (2.0 * p->m0 * r->wd);
+        k1[0] += g * st->bi;
+        k1[1] -= g * st->br;
+        k1[2] -= g * st->ai;
+        k1[3] += g * st->ar;
+        st->omd = omd;
+    }
+    double y[6], k2[4], k3[4], k4[4], y1[6], k1n[4];
+    memcpy(y, stv, sizeof y);
+    memcpy(y1, stv, sizeof y1);
+    for (int i = 0; i < 4; ++i)
+        y[i] = stv[i] + 0.5 * h * k1[i];
+    env_rhs(y, r->wd, omh, omd, p, r->el, ne, r->cs, K, r->wtab, k2, mean);
+    for (int i = 0; i < 4; ++i)
+        y[i] = stv[i] + 0.5 * h * k2[i];
+    env_rhs(y, r->wd, omh, omd, p, r->el, ne, r->cs, K, r->wtab, k3, mean);
+    for (int i = 0; i < 4; ++i)
+        y[i] = stv[i] + h * k3[i];
+    env_rhs(y, r->wd, om1, omd, p, r->el, ne, r->cs, K, r->wtab, k4, mean);
+    for (int i = 0; i < 4; ++i)
+        y1[i] = stv[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+    if (st->noise > 0.0) {
+        /* thermomechanical noise projected on the envelopes: complex white, each component of density
+         * st->noise; the increment over the step has the exact variance of the decaying envelope,
+         * noise^2 (1 - e^{-2 lambda h}) / (2 lambda) */
+        const double var = decay > 0.0 ? -expm1(-2.0 * decay * h) / (2.0 * decay) : h;
+        const double sd = st->noise * sqrt(var);
+        double z1, z2, z3, z4;
+        rg_normal_pair(r->rng, &z1, &z2);
+        rg_normal_pair(r->rng, &z3, &z4);
+        y1[0] += sd * z1;
+        y1[1] += sd * z2;
+        y1[2] += sd * z3;
+        y1[3] += sd * z4;
+    }
+    double g, m;
+    env_rhs(y1, r->wd, om1, omd, p, r->el, ne, r->cs, K, r->wtab, k1n, mean);
+    env_gaps(y1, r->el, ne, &g, &m);
+    if (!isfinite(y1[0] + y1[1] + y1[2] + y1[3] + k1n[0] + k1n[1] + k1n[2] + k1n[3] + mean[0] + mean[1]))
+        return RG_STOP_nonfinite;
+    if (g < st->gmin)
+        st->gmin = g;
+    /* samples inside this step: Hermite interpolation of the envelope (dense output) */
+    const double t1 = t + h;
+    double done_theta = 0.0, done_int[4] = {0.0, 0.0, 0.0, 0.0};
+    const double applied[4] = {c->r_re, c->r_im, c->vac, r->wd};
+    double *acc = &st->acc0;
+    double *out = &c->out_r_re; /* out_r_re, out_r_im, out_vac, out_wd */
+    while (r->mi < r->mk->n && r->mk->t[r->mi] <= t1 + 1e-6 * h) {
+        double th = (r->mk->t[r->mi] - t) / h;
+        if (th > 1.0)
+            th = 1.0;
+        if (th < 0.0)
+            th = 0.0;
+        rg_row *row = r->rows + r->mi;
+        double ys[6];
+        double integral[4];
+        for (int i = 0; i < 4; ++i) {
+            const double ii = h * hermite_integral(th, stv[i], y1[i], h * k1[i], h * k1n[i]);
+            integral[i] = acc[i] + ii - done_int[i];
+            done_int[i] = ii;
+            acc[i] = 0.0;
+            ys[i] = hermite_value(th, stv[i], y1[i], h * k1[i], h * k1n[i]);
+        }
+        ys[4] = st->a0;
+        ys[5] = st->b0;
+        const double dth = th - done_theta;
+        const double span = st->span + dth * h;
+        st->span = 0.0;
+        done_theta = th;
+        row->span = span;
+        row->a_re = span > 0.0 ? integral[0] / span : 0.0;
+        row->a_im = span > 0.0 ? integral[1] / span : 0.0;
+        row->b_re = span > 0.0 ? integral[2] / span : 0.0;
+        row->b_im = span > 0.0 ? integral[3] / span : 0.0;
+        row->min_gap = st->gmin;
+        st->gmin = g;
+        for (int i = 0; i < 4; ++i)
+            out[i] += applied[i] * dth * h;
+        c->out_t += dth * h;
+        finish_row(r, row, ys, fmod(st->phase + r->wd * th * h, RG_TWO_PI), 1.0);
+        ++r->mi;
+    }
+    double step_int[4];
+    for (int i = 0; i < 4; ++i) {
+        step_int[i] = 0.5 * h * (stv[i] + y1[i]) + h * h / 12.0 * (k1[i] - k1n[i]);
+        acc[i] += step_int[i] - done_int[i];
+        out[i] += applied[i] * (1.0 - done_theta) * h;
+    }
+    c->out_t += (1.0 - done_theta) * h;
+    st->span += (1.0 - done_theta) * h;
+    if (done_theta == 1.0)
+        st->gmin = INFINITY;
+    /* quasi-static offsets: one Newton step of <f>(A0, B0) = 0 per step */
+    y1[4] += mean[0] / (r->wd * r->wd);
+    y1[5] += mean[1] / (r->wd * r->wd);
+    memcpy(stv, y1, sizeof y1);
+    memcpy(k1, k1n, sizeof k1n);
+    st->omd = omd;
+    st->phase = fmod(st->phase + r->wd * h, RG_TWO_PI);
+    st->t = t1;
+    st->omega = om1;
+    ++r->nsteps;
+    if (r->loops) {
+        c->acc_ar += step_int[0];
+        c->acc_ai += step_int[1];
+        c->acc_br += step_int[2];
+        c->acc_bi += step_int[3];
+        c->acc_t += h;
+        if (t1 >= c->t_next - 1e-6 * c->tick_s) {
+            /* a control update (every update time is a step end) */
+            rg_ctrl_update(c, t1);
+            c->t_next += c->tick_s;
+            r->wd = c->wd;
+            rg_ctrl_apply(c, r->el, ne);
+            env_weights(r->el, ne, r->cs, K, p->physical, r->wtab);
+            env_rhs(stv, r->wd, om1, omd, p, r->el, ne, r->cs, K, r->wtab, k1, mean);
+        }
+    }
+    if (m < 0.0)
+        return RG_STOP_pull_in;
+    return RG_STOP_running;
+}
+
+/* the body rate about the ring's axis at t */
+static inline double axis_rate(const rg_params *p, const rg_input *in, double t, ptrdiff_t *hint)
+{
+    double w[3];
+    rg_input_at(in, t, hint, w);
+    return rg_axis_rate(p, w);
+}
+
+/* one step [ta, tb], halved where the input departs from linear (depth-first, at most MAX_REFINEMENTS
+ * halvings); 0 or the stop reason */
+static int refined_step(env_ring *r, const rg_input *in, double ta, double tb, ptrdiff_t *hint)
+{
+    double lo[MAX_REFINEMENTS + 2], hi[MAX_REFINEMENTS + 2];
+    int depth[MAX_REFINEMENTS + 2], top = 0;
+    lo[0] = ta;
+    hi[0] = tb;
+    depth[0] = 0;
+    while (top >= 0) {
+        const double a = lo[top], b = hi[top];
+        const int d = depth[top];
+        --top;
+        const double mid = 0.5 * (a + b);
+        const double ra = axis_rate(r->p, in, a, hint), rm = axis_rate(r->p, in, mid, hint);
+        const double rb = axis_rate(r->p, in, b, hint);
+        if (d < MAX_REFINEMENTS && fabs(rm - 0.5 * (ra + rb)) > RATE_CURVATURE) {
+            /* the second half first onto the stack, so that the first half runs next */
+            ++top;
+            lo[top] = mid, hi[top] = b, depth[top] = d + 1;
+            ++top;
+            lo[top] = a, hi[top] = mid, depth[top] = d + 1;
+            continue;
+        }
+        const int stop = env_step(r, a, b - a, ra, rm, rb);
+        if (stop != RG_STOP_running)
+            return stop;
+    }
+    return RG_STOP_running;
+}
+
+/* quadrature nodes per cycle from the largest excursion over the gap (NODE_LIMITS) */
+static void choose_nodes(rg_envelope *st, const rg_electrode *el, int ne)
+{
+    double gap = INFINITY;
+    for (int i = 0; i < ne; ++i)
+        if (el[i].gap < gap)
+            gap = el[i].gap;
+    const double excursion = fabs(st->ar) + fabs(st->ai) + fabs(st->br) + fabs(st->bi) + fabs(st->a0) +
+                             fabs(st->b0);
+    const double ratio = excursion / gap;
+    int k = NODE_COUNTS[2];
+    for (int i = 0; i < 3; ++i) {
+        if (ratio < NODE_LIMITS[i]) {
+            k = NODE_COUNTS[i];
+            break;
+        }
+    }
+    if (st->nodes != (double)k) {
+        st->nodes = (double)k;
+        st->k1ok = 0.0;
+    }
+}
+
+/* rows for samples a stopped ring (or one with nothing to do) does not reach: no step, the state now */
+static void fill_unreached(env_ring *r, double before_stop)
+{
+    rg_envelope *st = r->st;
+    while (r->mi < r->mk->n) {
+        rg_row *row = r->rows + r->mi++;
+        row->a_re = row->a_im = row->b_re = row->b_im = 0.0;
+        row->span = 0.0;
+        row->min_gap = INFINITY;
+        finish_row(r, row, &st->ar, st->phase, before_stop);
+    }
+}
+
+static int advance_ring(env_ring *r, const rg_input *in, double t_end)
+{
+    rg_envelope *st = r->st;
+    rg_ctrl *c = r->c;
+    const rg_params *p = r->p;
+    const double t0 = st->t;
+    if (st->stop != RG_STOP_running || !(t_end > t0)) {
+        if (st->stop != RG_STOP_running && t_end > t0)
+            st->t = t_end; /* a stopped ring's clock goes on */
+        fill_unreached(r, st->stop == RG_STOP_running ? 1.0 : 0.0);
+        return 0;
+    }
+    choose_nodes(st, r->el, r->ne);
+    r->K = (int)st->nodes;
+    env_nodes(r->cs, r->K);
+    env_weights(r->el, r->ne, r->cs, r->K, p->physical, r->wtab);
+    ptrdiff_t hint = 0;
+    if (st->k1ok == 0.0) {
+        double mean[2];
+        env_rhs(&st->ar, r->wd, axis_rate(p, in, t0, &hint), 0.0, p, r->el, r->ne, r->cs, r->K, r->wtab,
+                &st->k1_0, mean);
+        st->k1ok = 1.0;
+        st->omd = 0.0;
+    }
+    /* the longest step for the fastest rate of the call */
+    double omega_max = fmax(fabs(axis_rate(p, in, t0, &hint)), fabs(axis_rate(p, in, t_end, &hint)));
+    for (ptrdiff_t k = 0; k < in->n; ++k) {
+        if (in->t[k] > t0 && in->t[k] < t_end) {
+            const double a = fabs(rg_axis_rate(p, in->w + 3 * k));
+            if (a > omega_max)
+                omega_max = a;
+        }
+    }
+    const double amp2 = st->ar * st->ar + st->ai * st->ai + st->br * st->br + st->bi * st->bi;
+    const double hmax = STEP_PHASE_MAX / (st->rate_floor + st->coriolis * omega_max + st->duffing * amp2);
+    double nuni = ceil((t_end - t0) / hmax - 1e-9);
+    if (nuni < 1.0)
+        nuni = 1.0;
+    /* the step ends: nuni uniform edges and every control update in (t0, t_end] (the loops update at
+     * step ends), merged where two lie within tol of each other; the last is t_end */
+    const double tick = c->tick_s, tol = 1e-6 * tick, t_next0 = c->t_next;
+    double nticks = 0.0;
+    if (r->loops) {
+        nticks = floor((t_end + tol - t_next0) / tick) + 1.0;
+        if (nticks < 0.0)
+            nticks = 0.0;
+    }
+    double ku = 1.0, kt = 0.0, last_merged = t0, prev = t0, pending = t0;
+    int have_pending = 0, stop = RG_STOP_running;
+    hint = 0;
+    for (;;) {
+        const double tu = ku < nuni ? t0 + (t_end - t0) * ku / nuni : (ku == nuni ? t_end : INFINITY);
+        double tt = INFINITY;
+        if (kt < nticks) {
+            tt = t_next0 + tick * kt;
+            if (kt == nticks - 1.0 && fabs(tt - t_end) <= tol)
+                tt = t_end;
+        }
+        if (!(tu < INFINITY) && !(tt < INFINITY))
+            break;
+        double e;
+        if (tt < tu) {
+            e = tt;
+            kt += 1.0;
+        } else {
+            e = tu;
+            ku += 1.0;
+        }
+        const int keep = e - last_merged > tol;
+        last_merged = e;
+        if (!keep)
+            continue;
+        if (have_pending) {
+            stop = refined_step(r, in, prev, pending, &hint);
+            if (stop != RG_STOP_running)
+                break;
+            prev = pending;
+        }
+        pending = e;
+        have_pending = 1;
+    }
+    if (stop == RG_STOP_running && have_pending)
+        stop = refined_step(r, in, prev, t_end, &hint); /* the last edge is t_end */
+    if (stop != RG_STOP_running) {
+        st->stop = stop;
+        st->t_stop = st->t;
+        /* a sample at or after the end of the step at which the ring stopped lies after the stop */
+        for (ptrdiff_t j = 0; j < r->mi; ++j)
+            if (r->mk->t[j] >= st->t_stop)
+                r->rows[j].before_stop = 0.0;
+    }
+    if (st->stop == RG_STOP_running) {
+        st->t = t_end;
+        st->omega = axis_rate(p, in, t_end, &hint);
+    }
+    fill_unreached(r, st->stop == RG_STOP_running ? 1.0 : 0.0);
+    return 0;
+}
+
+int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
+                        double *state, double *ctrl, rg_input input, double t_end, rg_marks marks,
+                        double *rows, double *steps_done)
+{
+    if (ne > MAX_ELECTRODES)
+        return RG_ERR_STATE;
+    for (ptrdiff_t k = 0; k < input.n; ++k) {
+        if (!(isfinite(input.t[k]) && (k == 0 || input.t[k] >= input.t[k - 1])))
+            return RG_ERR_INPUT;
+    }
+    int status = 0;
+    for (ptrdiff_t i = 0; i < n && status == 0; ++i) {
+        rg_params p;
+        rg_envelope st;
+        rg_ctrl c;
+        rg_load((double *)&p, params, RG_NPARAM, (size_t)n, (size_t)i);
+        rg_load((double *)&st, state, RG_NENVELOPE, (size_t)n, (size_t)i);
+        rg_load((double *)&c, ctrl, RG_NCTRL, (size_t)n, (size_t)i);
+        if (!rg_ctrl_ok(&c, 0) || !(st.nodes == 0.0 || (st.nodes >= NODES_DEFAULT && st.nodes <= NODES_MAX))) {
+            status = RG_ERR_STATE;
+            break;
+        }
+        env_ring r;
+        r.st = &st;
+        r.c = &c;
+        r.p = &p;
+        r.ne = (int)ne;
+        r.loops = rg_ctrl_active(&c);
+        memcpy(r.el, electrodes + i * ne * RG_NELECTRODE, sizeof(rg_electrode) * (size_t)ne);
+        rg_ctrl_apply(&c, r.el, r.ne);
+        r.wd = c.wd;
+        r.K = NODES_DEFAULT;
+        r.mk = &marks;
+        r.rows = (rg_row *)rows + i * marks.n;
+        r.mi = 0;
+        r.nsteps = 0;
+        rg_rng_get(r.rng, &st.rng0);
+        status = advance_ring(&r, &input, t_end);
+        rg_rng_put(r.rng, &st.rng0);
+        if (steps_done != NULL)
+            steps_done[i] = (double)r.nsteps;
+        rg_store((const double *)&st, state, RG_NENVELOPE, (size_t)n, (size_t)i);
+        rg_store((const double *)&c, ctrl, RG_NCTRL, (size_t)n, (size_t)i);
+    }
+    return status;
+}

@@ -1,0 +1,78 @@
+/*
+ * rg_steppers.h -- the two steppers' entry points: N rings per call, struct-of-arrays buffers
+ * (rg_fields.h), one shared piecewise-linear body-rate input and one shared list of sample times.
+ *
+ * The input is a list of breakpoints (t_k, w_k), w_k the body rate (x, y, z) [rad/s], linear between
+ * them, held beyond the last; two breakpoints with the same time are a jump (the later value holds
+ * from that time on). Each ring senses rg_axis_rate of it.
+ *
+ * Every ring is advanced from its own time to t_end; for every sample time in marks it writes one
+ * rg_row (rows: n rings x nmarks rows), including samples that fall after the ring stopped (then
+ * before_stop = 0). Functions return 0, or a negative RG_ERR_* code for inconsistent buffers.
+ */
+#ifndef RG_STEPPERS_H
+#define RG_STEPPERS_H
+
+#include <stddef.h>
+
+#include "rg_fields.h"
+
+/* the carrier's exactly propagated matrices (docs/model.md section 6), MATS_LEN doubles per rate:
+ * L, E, E2, Q, F1, F2, F3 (4x4 row-major each), then three 4x2 blocks B, P, P2 of the drive force
+ * (u(t) = B (cos phi, sin phi) and its exact forced response over h and h/2), then the same three
+ * blocks for the unit force phasors (0, 0, 0, 1) and (0, 0, 0, i) on B (the forcer's, scaled by k_f u) */
+enum { RG_MAT_L = 0, RG_MAT_E, RG_MAT_E2, RG_MAT_Q, RG_MAT_F1, RG_MAT_F2, RG_MAT_F3, RG_MAT_N };
+enum {
+    RG_OFF_B = 16 * RG_MAT_N,
+    RG_OFF_P = RG_OFF_B + 8,
+    RG_OFF_P2 = RG_OFF_P + 8,
+    RG_OFF_UR = RG_OFF_P2 + 8,
+    RG_OFF_UI = RG_OFF_UR + 24,
+    RG_MATS_LEN = RG_OFF_UI + 24
+};
+
+enum {
+    RG_ERR_PROPAGATOR = -1, /* a ring's rate left the propagators it was given */
+    RG_ERR_INPUT = -2,      /* breakpoints not ordered, or not finite */
+    RG_ERR_STATE = -3,      /* a stepper or controller state out of its range */
+};
+
+/* the largest change of the input rate within one carrier propagator [rad/s] (docs/model.md
+ * section 6): a change inside it is treated by the explicit ETD stages */
+#define RG_CHUNK_RATE_CHANGE 0.1
+
+typedef struct {
+    const double *t; /* (n,) breakpoint times [s], non-decreasing */
+    const double *w; /* (n, 3) body rates there [rad/s] */
+    ptrdiff_t n;
+} rg_input;
+
+typedef struct {
+    const double *t; /* (n,) sample times [s], increasing */
+    ptrdiff_t n;
+} rg_marks;
+
+/*
+ * Carrier (one step per 1 / steps_per_cycle of the drive period, ETDRK4). Per ring i:
+ * params, state, ctrl: SoA (fields, n); electrodes (n, ne) rows; boxcar (n, spc + 1, 4) the one-cycle
+ * demodulator buffer; mats (n, nkey_max, RG_MATS_LEN) the propagators at the rates
+ * (state.key0 + j) * state.spacing, j < state.nkey; rows (n, marks.n). raw (optional, n x raw_cap x 5)
+ * receives (t, A, A', B, B') after every step, raw_n (n) how many.
+ */
+int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
+                       double *state, double *boxcar, ptrdiff_t spc, double *ctrl, const double *mats,
+                       ptrdiff_t nkey_max, rg_input input, double t_end, rg_marks marks, double *rows,
+                       double *raw, ptrdiff_t raw_cap, double *raw_n);
+
+/*
+ * Envelope (cycle-averaged amplitude equations, RK4). Per ring i: params, state, ctrl: SoA; electrodes
+ * (n, ne) rows; rows (n, marks.n). With a nonzero raw_steps the step ends are counted there (n).
+ */
+int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
+                        double *state, double *ctrl, rg_input input, double t_end, rg_marks marks,
+                        double *rows, double *steps_done);
+
+/* the body rate at t (x, y, z) from the breakpoints, starting the search at *hint (updated) */
+void rg_input_at(const rg_input *in, double t, ptrdiff_t *hint, double *w);
+
+#endif

@@ -1,0 +1,389 @@
+"""What a sensor is: every setting of a :class:`SensorConfig` and the checks that make it safe.
+
+Built from the parameters file by :mod:`ringgyro_ros.config` (the schema); validated on construction of
+a sensor, and by the node before it accepts a parameter. Each section is a frozen dataclass with its
+own ``validate``; the modes (:mod:`.drive_modes`, :mod:`.sense_modes`) check what they need.
+Units are SI and stated in every name. No ROS imports.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import ConfigError
+from . import linear, noise
+from .drive_modes import DRIVE_MODES
+from .model import (
+    Electrode,
+    ModalCoefficients,
+    RingParameters,
+    electrode_array,
+    merge_equivalent_electrodes,
+    push_pull_layout,
+)
+from .pull_in import pull_in_hint
+from .sense_modes import SENSE_MODES
+
+AXES = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, 1.0)}
+LAYOUTS = ('push_pull', 'drive_only', 'custom')
+FIDELITIES = ('carrier', 'envelope')
+"""``carrier`` resolves every drive cycle (C ETDRK4); ``envelope`` steps the cycle-averaged
+amplitude equations (docs/model.md section 8)."""
+
+MAX_INPUT_RATE_RAD_S = 1000.0
+"""Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):
+larger values are refused as non-physical instead of overflowing the model."""
+
+BANDWIDTH_LIMITS_HZ = (1.0, 200.0)
+"""Allowed closed-loop bandwidths [Hz]: up to about a tenth of the control rate, where the
+designed loops keep 59 degrees of phase margin or more (docs/model.md section 11)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopConfig:
+    """The loops' settings (parameters ``drive.mode``, ``drive.amplitude_m``, ``drive.*_bandwidth_hz``,
+    ``drive.v_ac_max_v``, ``sense.mode``, ``sense.bandwidth_hz``, ``sense.forcer_v_max_v``).
+
+    Attributes
+    ----------
+    drive_mode : str
+        ``open_loop`` (fixed drive voltage and frequency, the paper's operation) or ``pll_agc``.
+    amplitude_m : float
+        AGC set point of the drive amplitude [m]; 0: the amplitude ``drive.v_ac`` gives at resonance.
+    pll_bandwidth_hz, agc_bandwidth_hz : float
+        Closed-loop bandwidths of the PLL and the AGC [Hz].
+    v_ac_max_v : float
+        Largest AC drive amplitude the AGC may apply [V].
+    sense_mode : str
+        ``open_loop`` (rate from the sense motion) or ``force_rebalance``.
+    bandwidth_hz : float
+        Closed-loop bandwidth of force-to-rebalance [Hz].
+    forcer_v_max_v : float
+        Largest AC amplitude of the forcer electrodes [V].
+    """
+
+    drive_mode: str = 'open_loop'
+    amplitude_m: float = 0.0
+    pll_bandwidth_hz: float = 20.0
+    agc_bandwidth_hz: float = 10.0
+    v_ac_max_v: float = 1.0
+    sense_mode: str = 'open_loop'
+    bandwidth_hz: float = 50.0
+    forcer_v_max_v: float = 2.0
+
+    @property
+    def drive(self):
+        """The drive mode (:mod:`.drive_modes`)."""
+        return DRIVE_MODES[self.drive_mode]
+
+    @property
+    def sense(self):
+        """The sense mode (:mod:`.sense_modes`)."""
+        return SENSE_MODES[self.sense_mode]
+
+    def validate(self) -> None:
+        """Raise ConfigError with a one-line reason for unusable settings."""
+        if self.drive_mode not in DRIVE_MODES:
+            msg = f'drive.mode must be one of {", ".join(DRIVE_MODES)}, got {self.drive_mode!r}'
+            raise ConfigError(msg)
+        if self.sense_mode not in SENSE_MODES:
+            msg = f'sense.mode must be one of {", ".join(SENSE_MODES)}, got {self.sense_mode!r}'
+            raise ConfigError(msg)
+        lo, hi = BANDWIDTH_LIMITS_HZ
+        for name, value in (('drive.pll_bandwidth_hz', self.pll_bandwidth_hz),
+                            ('drive.agc_bandwidth_hz', self.agc_bandwidth_hz),
+                            ('sense.bandwidth_hz', self.bandwidth_hz)):
+            if not (math.isfinite(value) and lo <= value <= hi):
+                msg = f'{name} must be in [{lo:g}, {hi:g}] Hz, got {value!r}'
+                raise ConfigError(msg)
+        if not (math.isfinite(self.amplitude_m) and self.amplitude_m >= 0.0):
+            msg = f'drive.amplitude_m must be >= 0 m (0: what drive.v_ac gives), got {self.amplitude_m!r}'
+            raise ConfigError(msg)
+        for name, value in (('drive.v_ac_max_v', self.v_ac_max_v), ('sense.forcer_v_max_v', self.forcer_v_max_v)):
+            if not (math.isfinite(value) and value > 0.0):
+                msg = f'{name} must be a voltage > 0 V, got {value!r}'
+                raise ConfigError(msg)
+
+
+@dataclasses.dataclass(frozen=True)
+class ElectrodeConfig:
+    """Electrode layout and voltages (docs/model.md, "Electrodes").
+
+    Attributes
+    ----------
+    layout : str
+        ``push_pull`` (4 push-pull drive + 4 biased pickoffs), ``drive_only`` (the
+        paper's four drive electrodes) or ``custom`` (the ``custom_*`` lists).
+    gap_m, area_m2 : float
+        Nominal gap d [m] and overlap area a [m^2] of every electrode.
+    v_dc_v, v_ac_v : float
+        Drive bias and drive amplitude [V].
+    pickoff_bias_v : float
+        DC bias of the pickoff electrodes (``push_pull``) [V].
+    min_gap_fraction : float
+        Pull-in is declared when a gap falls below this fraction of its nominal value.
+    custom_angle_deg, custom_v_dc_v, custom_v_ac_v, custom_phase_deg : tuple of float
+        One entry per electrode for ``custom``; drive voltages do not apply there.
+    """
+
+    layout: str = 'push_pull'
+    gap_m: float = 5e-6
+    area_m2: float = 30e-6 * 150e-6
+    v_dc_v: float = 5.0
+    v_ac_v: float = 0.1
+    pickoff_bias_v: float = 5.0
+    min_gap_fraction: float = 0.1
+    custom_angle_deg: tuple = ()
+    custom_v_dc_v: tuple = ()
+    custom_v_ac_v: tuple = ()
+    custom_phase_deg: tuple = ()
+
+    def electrodes(self, mode_number: int) -> list[Electrode]:
+        """The electrode list this configuration describes."""
+        if self.layout == 'push_pull':
+            return push_pull_layout(self.gap_m, self.area_m2, self.v_dc_v, self.v_ac_v,
+                                    self.pickoff_bias_v, mode_number)
+        if self.layout == 'drive_only':
+            return push_pull_layout(self.gap_m, self.area_m2, self.v_dc_v, self.v_ac_v, None, mode_number)
+        return [Electrode(math.radians(a), self.gap_m, self.area_m2, vdc, vac, math.radians(ph), 'custom')
+                for a, vdc, vac, ph in zip(self.custom_angle_deg, self.custom_v_dc_v,
+                                           self.custom_v_ac_v, self.custom_phase_deg)]
+
+    def table(self, mode_number: int) -> np.ndarray:
+        """The kernel's electrode table of this configuration, equivalent electrodes merged
+        (:func:`.model.merge_equivalent_electrodes`)."""
+        return merge_equivalent_electrodes(electrode_array(self.electrodes(mode_number), mode_number,
+                                                           self.min_gap_fraction))
+
+    def validate(self) -> None:
+        """Raise ConfigError with a one-line reason for an unusable layout."""
+        if self.layout not in LAYOUTS:
+            msg = f'electrodes.layout must be one of {", ".join(LAYOUTS)}, got {self.layout!r}'
+            raise ConfigError(msg)
+        for name in ('gap_m', 'area_m2'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                msg = f'electrodes.{name} must be a positive finite number, got {value!r}'
+                raise ConfigError(msg)
+        for name, value in (('drive.v_dc', self.v_dc_v), ('drive.v_ac', self.v_ac_v),
+                            ('sense.pickoff_bias_v', self.pickoff_bias_v)):
+            if not (math.isfinite(value) and value >= 0.0):
+                msg = f'{name} must be a finite voltage >= 0 V, got {value!r}'
+                raise ConfigError(msg)
+        if not 0.0 < self.min_gap_fraction < 1.0:
+            msg = f'electrodes.min_gap_fraction must be in (0, 1), got {self.min_gap_fraction!r}'
+            raise ConfigError(msg)
+        if self.layout == 'custom':
+            lengths = {len(self.custom_angle_deg), len(self.custom_v_dc_v), len(self.custom_v_ac_v),
+                       len(self.custom_phase_deg)}
+            if len(lengths) != 1 or 0 in lengths:
+                msg = ('electrodes.custom.* must be non-empty lists of equal length '
+                       '(angle_deg, v_dc_v, v_ac_v, phase_deg)')
+                raise ConfigError(msg)
+            values = (*self.custom_angle_deg, *self.custom_v_dc_v, *self.custom_v_ac_v, *self.custom_phase_deg)
+            if not all(math.isfinite(v) for v in values):
+                msg = 'electrodes.custom.* must contain finite numbers only'
+                raise ConfigError(msg)
+
+
+def _require_finite(section, prefix: str) -> None:
+    """ConfigError unless every field of the dataclass ``section`` is finite (named prefix.field)."""
+    for field in dataclasses.fields(section):
+        value = getattr(section, field.name)
+        if not math.isfinite(value):
+            msg = f'{prefix}.{field.name} must be finite, got {value!r}'
+            raise ConfigError(msg)
+
+
+@dataclasses.dataclass(frozen=True)
+class Imperfections:
+    """Manufacturing imperfections of the ring and the readout (docs/model.md section 10).
+
+    The sensor's rate scaling is designed for the perfect ring: these show in its output as
+    quadrature and bias, as in a real ring gyro before trimming.
+
+    Attributes
+    ----------
+    frequency_split_hz : float
+        Split Df between the two modes' natural frequencies [Hz].
+    stiffness_axis_deg : float
+        Physical angle of the stiffer principal axis from the drive axis [deg].
+    damping_split_per_s : float
+        Split Delta(1/tau) of the modes' amplitude decay rates [1/s].
+    damping_axis_deg : float
+        Physical angle of the damping principal axis [deg].
+    demodulator_phase_error_rad : float
+        Phase error of the sense demodulator's reference [rad].
+    """
+
+    frequency_split_hz: float = 0.0
+    stiffness_axis_deg: float = 0.0
+    damping_split_per_s: float = 0.0
+    damping_axis_deg: float = 0.0
+    demodulator_phase_error_rad: float = 0.0
+
+    def validate(self) -> None:
+        _require_finite(self, 'imperfection')
+        if self.frequency_split_hz < 0.0 or self.damping_split_per_s < 0.0:
+            msg = 'imperfection.frequency_split_hz and damping_split_per_s must be >= 0 (the axis angle sets the sign)'
+            raise ConfigError(msg)
+
+    def apply(self, coeffs: ModalCoefficients, mode_number: int) -> ModalCoefficients:
+        return coeffs.with_imperfections(self.frequency_split_hz, math.radians(self.stiffness_axis_deg),
+                                         self.damping_split_per_s, math.radians(self.damping_axis_deg), mode_number)
+
+
+@dataclasses.dataclass(frozen=True)
+class OutputConfig:
+    """The digital output of a real part: ``lowpass_hz`` a second-order Butterworth corner at the
+    output rate [Hz] (0 = off), ``lsb_rad_s`` the quantisation step [rad/s] (0 = off)."""
+
+    lowpass_hz: float = 0.0
+    lsb_rad_s: float = 0.0
+
+    def validate(self, output_rate_hz: float) -> None:
+        if not (math.isfinite(self.lowpass_hz) and 0.0 <= self.lowpass_hz < 0.5 * output_rate_hz):
+            msg = (f'output.lowpass_hz must be in [0, output_rate_hz / 2) = [0, {0.5 * output_rate_hz:g}) Hz, '
+                   f'got {self.lowpass_hz!r}')
+            raise ConfigError(msg)
+        if not (math.isfinite(self.lsb_rad_s) and self.lsb_rad_s >= 0.0):
+            msg = f'output.lsb_rad_s must be >= 0 rad/s, got {self.lsb_rad_s!r}'
+            raise ConfigError(msg)
+
+
+@dataclasses.dataclass(frozen=True)
+class Temperature:
+    """The resonator's temperature and what it does (docs/model.md section 10).
+
+    Attributes
+    ----------
+    k : float
+        Operating temperature [K] (also the bath of the thermomechanical noise).
+    reference_k : float
+        Temperature the sensor was designed and calibrated at: the ring parameters given are
+        this temperature's, and so is the rate scaling [K].
+    modulus_coefficient_per_k : float
+        Temperature coefficient of Young's modulus, dE/(E dT) [1/K]: w0 moves by half of it.
+    bias_coefficient_rad_s_per_k : float
+        Bias tempco of the electronics [rad/s/K].
+    scale_factor_coefficient_per_k : float
+        Scale-factor tempco of the electronics [1/K].
+    """
+
+    k: float = 300.0
+    reference_k: float = 300.0
+    modulus_coefficient_per_k: float = -60e-6
+    bias_coefficient_rad_s_per_k: float = 0.0
+    scale_factor_coefficient_per_k: float = 0.0
+
+    @property
+    def delta_k(self) -> float:
+        return self.k - self.reference_k
+
+    def validate(self) -> None:
+        _require_finite(self, 'temperature')
+        if self.k <= 0.0 or self.reference_k <= 0.0:
+            msg = 'temperature.k and temperature.reference_k must be > 0 K'
+            raise ConfigError(msg)
+        if not 1.0 + self.modulus_coefficient_per_k * self.delta_k > 0.1:
+            msg = (f'temperature.modulus_coefficient_per_k x (k - reference_k) = '
+                   f'{self.modulus_coefficient_per_k * self.delta_k:.3g} leaves no stiffness')
+            raise ConfigError(msg)
+
+    def ring(self, ring: RingParameters) -> RingParameters:
+        """``ring`` (given at the reference temperature) at the operating temperature."""
+        factor = 1.0 + self.modulus_coefficient_per_k * self.delta_k
+        return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor)
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorConfig:
+    """Everything a :class:`GyroSensor` needs (built from the parameters file by
+    :mod:`ringgyro_ros.config`)."""
+
+    ring: RingParameters = RingParameters()
+    electrodes: ElectrodeConfig = ElectrodeConfig()
+    drive_frequency_hz: float = 0.0     # 0: the drive-mode resonance (softening included)
+    steps_per_cycle: int = 8
+    output_rate_hz: float = 200.0
+    axes: tuple = ('x', 'y', 'z')
+    range_rad_s: float = math.radians(300.0)
+    start_steady_state: bool = True
+    fidelity: str = 'carrier'
+    noise: noise.NoiseConfig = noise.NoiseConfig()
+    imperfections: Imperfections = Imperfections()
+    temperature: Temperature = Temperature()
+    output: OutputConfig = OutputConfig()
+    loops: LoopConfig = LoopConfig()
+
+    def validate(self) -> None:
+        """Check the whole configuration, including the pull-in limit; raise ConfigError."""
+        self.ring.validate()
+        self.electrodes.validate()
+        self.loops.validate()
+        drive, sense = self.loops.drive, self.loops.sense
+        drive.validate(self)
+        sense.validate(self)
+        self.noise.validate()
+        self.imperfections.validate()
+        self.temperature.validate()
+        decay = self.ring.damping_ratio * self.ring.omega0_rad_s if self.ring.formulation == 'consistent' else math.inf
+        if self.imperfections.damping_split_per_s >= 2.0 * decay:
+            msg = (f'imperfection.damping_split_per_s = {self.imperfections.damping_split_per_s:g} 1/s is at least '
+                   f'twice the decay rate 1/tau = {decay:.4g} 1/s: one mode would have negative damping')
+            raise ConfigError(msg)
+        self.output.validate(self.output_rate_hz)
+        if self.ring.formulation == 'paper' and self.noise.enabled:
+            msg = ('noise needs model.formulation consistent: the paper\'s per-area equations have no physical '
+                   'mass or damping to set it (set noise.enabled false)')
+            raise ConfigError(msg)
+        if not (math.isfinite(self.drive_frequency_hz) and self.drive_frequency_hz >= 0.0):
+            msg = f'drive.frequency_hz must be >= 0 (0 = resonance), got {self.drive_frequency_hz!r}'
+            raise ConfigError(msg)
+        if self.fidelity not in FIDELITIES:
+            msg = f'fidelity must be one of {", ".join(FIDELITIES)}, got {self.fidelity!r}'
+            raise ConfigError(msg)
+        if int(self.steps_per_cycle) != self.steps_per_cycle or not 8 <= self.steps_per_cycle <= 1024:
+            msg = f'integrator.steps_per_cycle must be an integer in [8, 1024], got {self.steps_per_cycle!r}'
+            raise ConfigError(msg)
+        if not (math.isfinite(self.output_rate_hz) and 1.0 <= self.output_rate_hz <= 10000.0):
+            msg = f'output_rate_hz must be in [1, 10000] Hz, got {self.output_rate_hz!r}'
+            raise ConfigError(msg)
+        if not self.axes or len(set(self.axes)) != len(self.axes) or any(a not in AXES for a in self.axes):
+            msg = f'axes must be distinct entries of x, y, z, got {list(self.axes)!r}'
+            raise ConfigError(msg)
+        if not (math.isfinite(self.range_rad_s) and self.range_rad_s > 0.0):
+            msg = f'sense.range_rad_s must be > 0, got {self.range_rad_s!r}'
+            raise ConfigError(msg)
+        margin = self.pull_in_margin()
+        if margin <= 0.0:
+            msg = (f'electrode voltages beyond pull-in for gap {self.electrodes.gap_m:.3g} m: the electrostatic '
+                   f'softening exceeds the ring stiffness (margin {margin:.3g}; {pull_in_hint(self)})')
+            raise ConfigError(msg)
+        # the perfect ring at the reference temperature (the rate scaling's design) must have a drive too
+        n = self.ring.mode_number
+        linear.operating_point(ModalCoefficients.from_ring(self.ring), self.electrodes.table(n), None)
+        drive.validate_operating(self)
+        sense.validate_operating(self)
+        f0_hz = self.ring.omega0_rad_s / (2.0 * math.pi)
+        if self.drive_frequency_hz > 0.0 and abs(self.drive_frequency_hz / f0_hz - 1.0) > 0.5:
+            msg = (f'drive.frequency_hz = {self.drive_frequency_hz:.6g} Hz is not within 50% of the ring '
+                   f'frequency {f0_hz:.6g} Hz (0 = drive at resonance)')
+            raise ConfigError(msg)
+
+
+    def operating_coefficients(self) -> ModalCoefficients:
+        """The modal coefficients of the ring as simulated: at the operating temperature, with its
+        imperfections (the ``ring.*`` values are the reference temperature's, perfect ring)."""
+        coeffs = ModalCoefficients.from_ring(self.temperature.ring(self.ring))
+        return self.imperfections.apply(coeffs, self.ring.mode_number)
+
+    def pull_in_margin(self) -> float:
+        """Linearised stiffness margin to static pull-in of this drive [-] (1: no electrodes), for
+        the ring as simulated (temperature and imperfections included)."""
+        coeffs = self.operating_coefficients()
+        n = self.ring.mode_number
+        table = electrode_array(self.electrodes.electrodes(n), n, self.electrodes.min_gap_fraction)
+        return linear.pull_in_margin(coeffs, table)

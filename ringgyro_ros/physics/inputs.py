@@ -1,0 +1,86 @@
+"""Body-rate inputs as the steppers take them: piecewise-linear breakpoints (docs/model.md section 5).
+
+The kernel takes the true body rate as breakpoints (t_k [s], w_k (x, y, z) [rad/s]), linear between
+them; two breakpoints at the same time are a jump. This module turns what callers have into that form:
+a linear ramp between two calls (the node), or a vectorised rate function (a ``ringgyro_sim`` profile,
+the bag converter's piecewise-linear recording), sampled uniformly or adaptively to a tolerance.
+No ROS imports.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+ADAPTIVE_BASE_STEP_S = 1e-3
+"""Adaptive sampling starts from breakpoints this far apart [s] and halves where the function departs
+from linear between two of them (:func:`sample_adaptive`)."""
+ADAPTIVE_MIN_STEP_S = 1e-12
+"""... down to this spacing [s]: a departure still above the tolerance there is a jump, kept as one."""
+
+
+@dataclasses.dataclass(frozen=True)
+class BodyInput:
+    """Breakpoints of a piecewise-linear body rate: times ``t_s`` (m,) [s], non-decreasing, and rates
+    ``w_rad_s`` (m, 3) [rad/s]."""
+
+    t_s: np.ndarray
+    w_rad_s: np.ndarray
+
+    @classmethod
+    def points(cls, times, rates) -> BodyInput:
+        t = np.ascontiguousarray(np.atleast_1d(np.asarray(times, dtype=float)))
+        w = np.ascontiguousarray(np.asarray(rates, dtype=float).reshape(len(t), 3))
+        return cls(t, w)
+
+    def about(self, axis_vector) -> np.ndarray:
+        """The rate about an axis at every breakpoint (m,) [rad/s]."""
+        return self.w_rad_s @ np.asarray(axis_vector, dtype=float)
+
+
+def sample_uniform(rate_fn, t0_s: float, t1_s: float, step_s: float, include_start: bool) -> BodyInput:
+    """``rate_fn`` at whole fractions of (t0, t1] no more than ``step_s`` apart (and at t0 if asked):
+    ``rate_fn(t) -> (3, len(t))`` [rad/s], vectorised."""
+    n = max(1, int(np.ceil((t1_s - t0_s) / step_s - 1e-9)))
+    k = np.arange(0 if include_start else 1, n + 1)
+    t = t0_s + (t1_s - t0_s) * k / n
+    t[-1] = t1_s
+    return BodyInput.points(t, np.asarray(rate_fn(t), dtype=float).reshape(3, -1).T)
+
+
+def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> BodyInput:
+    """Breakpoints of ``rate_fn`` on [t0, t1] whose linear interpolation is within ``tol_rad_s`` of it at
+    every interval's midpoint: from ADAPTIVE_BASE_STEP_S, intervals are halved where the midpoint departs
+    by more; what still departs at ADAPTIVE_MIN_STEP_S is a jump (kept as its two sides, that close)."""
+    n = max(1, int(np.ceil((t1_s - t0_s) / ADAPTIVE_BASE_STEP_S - 1e-9)))
+    t = t0_s + (t1_s - t0_s) * np.arange(n + 1) / n
+    t[-1] = t1_s
+    w = np.asarray(rate_fn(t), dtype=float).reshape(3, -1).T
+    todo = np.ones(n, dtype=bool)          # intervals [t_k, t_k+1] not yet checked
+    while todo.any():
+        todo &= np.diff(t) > ADAPTIVE_MIN_STEP_S
+        idx = np.flatnonzero(todo)
+        if not len(idx):
+            break
+        mid = 0.5 * (t[idx] + t[idx + 1])
+        wm = np.asarray(rate_fn(mid), dtype=float).reshape(3, -1).T
+        split = np.max(np.abs(wm - 0.5 * (w[idx] + w[idx + 1])), axis=1) > tol_rad_s
+        todo[:] = False
+        if not split.any():
+            break
+        where = idx[split]
+        t = np.insert(t, where + 1, mid[split])
+        w = np.insert(w, where + 1, wm[split], axis=0)
+        # both halves of every split interval are checked next
+        todo = np.zeros(len(t) - 1, dtype=bool)
+        shifted = where + np.arange(len(where))
+        todo[shifted] = True
+        todo[shifted + 1] = True
+    return BodyInput.points(t, w)
+
+
+def linear_ramp(t0_s: float, w0_rad_s, t1_s: float, w1_rad_s, include_start: bool) -> BodyInput:
+    """The rate linear from ``w0`` at t0 to ``w1`` at t1 (only the end point unless ``include_start``)."""
+    if include_start:
+        return BodyInput.points([t0_s, t1_s], [w0_rad_s, w1_rad_s])
+    return BodyInput.points([t1_s], [w1_rad_s])

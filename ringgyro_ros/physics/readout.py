@@ -1,0 +1,158 @@
+"""The readout of one ring: from the steppers' demodulated rows to samples (docs/model.md sections 4-5, 9-10).
+
+Per sample the kernel gives the mean complex envelopes a, b of A and B over the output interval and
+the loops' means (:class:`ringgyro_ros.kernel.Rows`). The readout adds what the electronics do after
+the resonator, in this order: the pickoff (readout) noise on a and b, the sense demodulator's phase
+error, the rate estimate of the sense mode, the electronics' bias instability and rate random walk,
+their temperature coefficients, saturation at the range, the part's digital low-pass and LSB; then it
+classifies each sample (:func:`classify`) and names why. No ROS imports.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import kernel
+from . import noise
+from .samples import Message, SampleBlock, Status
+
+DRIVE_LOST_FRACTION = 0.5
+"""A settled drive amplitude outside [f, 1/f] times the operating point's means the ring has left its
+operating point (e.g. jumped to the lower Duffing branch): the sample is then reported as settling,
+not as a measurement."""
+
+
+class Readout:
+    """The electronics of one ring (its own noise streams of the run's ``seed``; docs/model.md section 9).
+
+    Parameters
+    ----------
+    design : RingDesign
+    seed : int
+    """
+
+    def __init__(self, design, seed: int):
+        self.design = design
+        self.seed = seed
+        config = design.config
+        nc = config.noise
+        self._pickoff = (np.random.default_rng(noise.stream(seed, design.axis, noise.STREAM_PICKOFF))
+                         if nc.pickoff_on else None)
+        self._electronics = None
+        self._output = None
+        self.configure_output(config.output_rate_hz)
+        dt = config.temperature.delta_k
+        self._sf = 1.0 + config.temperature.scale_factor_coefficient_per_k * dt
+        self._bias = config.temperature.bias_coefficient_rad_s_per_k * dt
+        phase_error = config.imperfections.demodulator_phase_error_rad
+        self._demod_turn = complex(math.cos(phase_error), -math.sin(phase_error))
+
+    def configure_output(self, output_rate_hz: float) -> None:
+        """The per-sample processes, which depend on the output rate: electronics noise (retimed on a rate
+        change, its state kept) and the output stage (rebuilt: its filter restarts primed)."""
+        config = self.design.config
+        nc = config.noise
+        if self._electronics is not None:
+            self._electronics.retime(1.0 / output_rate_hz)   # the processes go on
+        elif nc.electronics_on:
+            self._electronics = noise.ElectronicsNoise(
+                nc, 1.0 / output_rate_hz, noise.stream(self.seed, self.design.axis, noise.STREAM_ELECTRONICS))
+        out = config.output
+        self._output = (noise.OutputStage(out.lowpass_hz, out.lsb_rad_s, output_rate_hz)
+                        if out.lowpass_hz > 0.0 or out.lsb_rad_s > 0.0 else None)
+
+    def block(self, rows: np.ndarray, t_s, true_rate_rad_s, stopped: Status | None, stop_message: str,
+              settled_after_s: float) -> SampleBlock:
+        """Samples from one ring's kernel rows (nmarks, NROW) at times ``t_s`` (n,) [s].
+
+        ``stopped``: the ring's status if it has stopped (PULL_IN, NONFINITE), with its message; rows whose
+        ``before_stop`` is 0 carry it. The estimate is the sense mode's; the status is the first that
+        applies of: stopped, no step in the interval, settling (a transient), drive loop not locked,
+        forcer at its limit, drive off its operating point, saturated, ok (:func:`classify`).
+        """
+        design = self.design
+        config = design.config
+        C = kernel.ROW_COLUMN
+        n = len(t_s)
+        t_s = np.asarray(t_s, dtype=float)
+        span = rows[:, C['span']]
+        valid = span > 0.0
+        a = rows[:, C['a_re']] + 1j * rows[:, C['a_im']]
+        b = rows[:, C['b_re']] + 1j * rows[:, C['b_im']]
+        if self._pickoff is not None and n:
+            sd = config.noise.pickoff_density_m_rthz / np.sqrt(np.where(valid, span, 1.0))
+            z = self._pickoff.standard_normal((n, 4)).T     # sample by sample: any call pattern
+            a = a + np.where(valid, sd * (z[0] + 1j * z[1]), 0.0)
+            b = b + np.where(valid, sd * (z[2] + 1j * z[3]), 0.0)
+        if self._demod_turn != 1.0:
+            b = b * self._demod_turn          # the sense demodulator's reference is off by its phase error
+        amp = np.abs(a)
+        good = valid & (amp > 0.0)
+        a_safe = np.where(good, a, 1.0)
+        loop_span = rows[:, C['loop_span']]
+        has = loop_span > 0.0
+        command = np.where(has, rows[:, C['r_re']] + 1j * rows[:, C['r_im']], 0.0)
+        v_ac = np.where(has, rows[:, C['vac']], design.electrode_config.v_ac_v)
+        drive_hz = np.where(has, rows[:, C['wd']], design.drive_omega_rad_s) / (2.0 * math.pi)
+        locked = rows[:, C['locked']] != 0.0
+        forcer_limit = (rows[:, C['sat']].astype(np.int64) & kernel.SAT_BITS['forcer']) != 0
+        complex_est = np.where(good, design.sense.estimate(design, a, b, a_safe, command), 0.0)
+        est = complex_est.real
+        quad_rate = complex_est.imag
+        if self._electronics is not None and n:
+            est = est + np.where(good, self._electronics.next(n), 0.0)   # bias instability, rate random walk
+        if self._sf != 1.0 or self._bias != 0.0:
+            est = np.where(good, est * self._sf + self._bias, 0.0)       # electronics tempcos
+        unit = design.gain * a_safe
+        proj = b * unit.conjugate() / np.abs(unit)
+        in_phase = np.where(good, proj.real, 0.0)
+        quadrature = np.where(good, proj.imag, 0.0)
+        phase = np.where(valid, np.arctan2(a.imag, a.real), 0.0)
+        amp = np.where(valid, amp, 0.0)
+        rng = config.range_rad_s
+        saturated = np.abs(est) > rng
+        est = np.clip(est, -rng, rng)
+        if self._output is not None and n:
+            est = self._output.apply(est, good)       # the part's digital low-pass and LSB
+        min_gap = rows[:, C['min_gap']]
+        min_gap = np.where(np.isfinite(min_gap) | valid, min_gap, 0.0)
+        before_stop = rows[:, C['before_stop']] != 0.0
+        status, kind = classify(n, saturated, amp / design.point.drive_amplitude_m, forcer_limit, locked,
+                                t_s < settled_after_s, valid, None if stopped is None else ~before_stop,
+                                stopped)
+        ax = design.axis
+        messages = {
+            Message.NO_STEP: 'no integrator step in this output interval',
+            Message.SETTLING: f'{ax} ring: settling until t = {settled_after_s:.3f} s',
+            Message.DRIVE_OFF: (f'{ax} ring: drive amplitude {{amp:.3g}} m is off its operating point '
+                                f'{design.point.drive_amplitude_m:.3g} m (e.g. a Duffing jump); estimate not valid'),
+            Message.SATURATED: f'{ax} ring: rate beyond the {rng:.4g} rad/s range',
+            Message.STOPPED: stop_message,
+            Message.UNLOCKED: f'{ax} ring: drive loop not locked (acquiring)',
+            Message.FORCER: (f'{ax} ring: rebalance forcer at its {config.loops.forcer_v_max_v:g} V limit; '
+                             'estimate not valid'),
+        }
+        x = np.ascontiguousarray(rows[:, [C['x0'], C['x1'], C['x2'], C['x3']]])
+        return SampleBlock(ax, design.axis_vector, t_s, x, amp, phase, in_phase, quadrature,
+                           np.asarray(true_rate_rad_s, dtype=float), est, min_gap, status, kind, drive_hz, messages,
+                           np.where(good, quad_rate, 0.0), v_ac, locked)
+
+
+def classify(n, saturated, amplitude_ratio, forcer_limit, locked, settling, valid, stopped_rows, stopped):
+    """(status (n,), message kind (n,)) of the samples; a later condition overrides an earlier one."""
+    status = np.zeros(n, dtype=np.int64)
+    kind = np.zeros(n, dtype=np.int64)
+    off = ~((amplitude_ratio >= DRIVE_LOST_FRACTION) & (amplitude_ratio <= 1.0 / DRIVE_LOST_FRACTION))
+    for mask, code, message in ((saturated, Status.SATURATED, Message.SATURATED),
+                                (off, Status.SETTLING, Message.DRIVE_OFF),
+                                (forcer_limit, Status.SATURATED, Message.FORCER),
+                                (~locked, Status.SETTLING, Message.UNLOCKED),
+                                (settling, Status.SETTLING, Message.SETTLING),
+                                (~valid, Status.SETTLING, Message.NO_STEP)):
+        status[mask] = code
+        kind[mask] = message
+    if stopped is not None:
+        status[stopped_rows] = stopped
+        kind[stopped_rows] = Message.STOPPED
+    return status, kind

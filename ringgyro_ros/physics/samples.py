@@ -1,0 +1,204 @@
+"""What the sensor puts out per ring and sample: the output fields and the status codes, declared once.
+
+:data:`FIELDS` is the single table of a ring's output sample. Everything that writes one follows from it:
+the interface ``ringgyro_msgs/msg/RingSample.msg`` (a test holds the two equal, name, type and order),
+the Python sample :class:`RingSample`, the ROS message builder (:mod:`ringgyro_ros.ros.messages`), the
+CDR writer of the bag converter (:mod:`ringgyro_ros.bag.cdr`) and the CSV columns of ``ringgyro_sim``
+(:func:`csv_columns`). :class:`Status` is the single table of status codes (the .msg constants follow
+it, held by the same test).
+
+A :class:`SampleBlock` is one ring's samples of one call as arrays (what writers of many samples use);
+:meth:`SampleBlock.ring_samples` turns it into :class:`RingSample` objects. No ROS imports.
+"""
+from __future__ import annotations
+
+import dataclasses
+import enum
+
+import numpy as np
+
+FMT_SIG9, FMT_FIXED9, FMT_NAME = 0.0, 1.0, 2.0
+"""CSV formats (the kernel's format_rows): 9 significant digits, 9 decimals, a name."""
+
+
+class Status(enum.IntEnum):
+    """A ring's status at a sample; the worst condition wins (RingSample.msg's STATUS_* constants)."""
+
+    OK = 0
+    """a measurement"""
+    SETTLING = 1
+    """a transient, a drive off its operating point or a loop not locked: the estimate is not yet a measurement"""
+    SATURATED = 2
+    """the rate beyond the configured range, or a rebalance forcer at its limit: the estimate is clipped"""
+    PULL_IN = 3
+    """an electrode gap collapsed below the safe fraction: the ring stopped"""
+    NONFINITE = 4
+    """the integrator produced a non-finite state: the ring stopped"""
+
+    @property
+    def label(self) -> str:
+        """The lower-case name used in CSV files and diagnostics."""
+        return self.name.lower()
+
+    @property
+    def stopped(self) -> bool:
+        return self in (Status.PULL_IN, Status.NONFINITE)
+
+
+STATUS_NAMES = {s.value: s.label for s in Status}
+"""Status code -> label (``ok``, ``settling``, ...)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Field:
+    """One output field of a ring sample.
+
+    ``name`` and ``msg_type`` as in RingSample.msg; ``doc`` with the unit (the .msg comment); ``block``
+    reads the field's values of a :class:`SampleBlock` (n,); ``csv`` is its ``ringgyro_sim`` column
+    (``{axis}`` for the ring's axis) and ``csv_order`` the column's place, or None if not written there.
+    """
+
+    name: str
+    msg_type: str
+    doc: str
+    block: object
+    csv: str | None = None
+    csv_order: int = 0
+    csv_format: float = FMT_SIG9
+
+
+def _x(k):
+    return lambda b: b.x[:, k]
+
+
+def _attr(name):
+    return lambda b: getattr(b, name)
+
+
+FIELDS = (
+    Field('axis', 'string', 'which body axis the ring senses ("x", "y" or "z")', lambda b: [b.axis] * len(b)),
+    Field('sensitive_axis', 'geometry_msgs/Vector3', 'its unit vector in the sensor frame [-]',
+          lambda b: np.broadcast_to(b.axis_vector, (len(b), 3))),
+    Field('a_m', 'float64', 'drive coordinate A_n at the sample time [m]', _x(0), 'a_{axis}_m', 2),
+    Field('a_dot_m_s', 'float64', 'dA_n/dt [m/s]', _x(1)),
+    Field('b_m', 'float64', 'sense coordinate B_n [m]', _x(2), 'b_{axis}_m', 3),
+    Field('b_dot_m_s', 'float64', 'dB_n/dt [m/s]', _x(3)),
+    Field('drive_amplitude_m', 'float64', 'drive demodulator: amplitude of A [m]', _attr('drive_amplitude_m'),
+          'drive_amplitude_{axis}_m', 4),
+    Field('drive_phase_rad', 'float64', 'drive demodulator: phase of A against the drive reference [rad]',
+          _attr('drive_phase_rad')),
+    Field('sense_in_phase_m', 'float64', 'sense demodulator: B in the direction that rate produces [m]',
+          _attr('sense_in_phase_m'), 'sense_i_{axis}_m', 5),
+    Field('sense_quadrature_m', 'float64', 'sense demodulator: B 90 degrees from it [m]',
+          _attr('sense_quadrature_m'), 'sense_q_{axis}_m', 6),
+    Field('true_rate_rad_s', 'float64', 'input rate about sensitive_axis [rad/s]', _attr('true_rate_rad_s'),
+          'true_rate_{axis}_rad_s', 0),
+    Field('estimated_rate_rad_s', 'float64', "the sensor's measurement [rad/s] (clipped to range when saturated)",
+          _attr('estimated_rate_rad_s'), 'est_rate_{axis}_rad_s', 1),
+    Field('drive_frequency_hz', 'float64', 'electrical drive frequency, mean over the sample [Hz]',
+          _attr('drive_frequency_hz'), 'drive_frequency_{axis}_hz', 10, FMT_FIXED9),
+    Field('min_gap_m', 'float64', 'smallest electrode gap in the sample interval [m]', _attr('min_gap_m'),
+          'min_gap_{axis}_m', 7),
+    Field('quadrature_rate_rad_s', 'float64', 'quadrature, rate-equivalent [rad/s]',
+          _attr('quadrature_rate_rad_s'), 'quadrature_rate_{axis}_rad_s', 8),
+    Field('drive_v_ac_v', 'float64', 'AC drive amplitude, mean over the sample [V]', _attr('drive_v_ac_v'),
+          'drive_v_ac_{axis}_v', 9),
+    Field('drive_locked', 'bool', 'the drive loops are locked (always true open loop)', _attr('drive_locked')),
+    Field('status', 'uint8', 'Status', _attr('status'), 'status_{axis}', 11, FMT_NAME),
+    Field('status_message', 'string', 'why, when the status is not OK', lambda b: b.status_messages()),
+)
+"""Every field of a ring sample, in RingSample.msg's order."""
+FIELD = {f.name: f for f in FIELDS}
+
+_PY_TYPES = {'string': str, 'float64': float, 'bool': bool, 'uint8': int}
+
+RingSample = dataclasses.make_dataclass(
+    'RingSample', [(f.name, _PY_TYPES[f.msg_type]) for f in FIELDS if f.msg_type in _PY_TYPES],
+    namespace={'__doc__': 'One ring at one output sample: the fields of :data:`FIELDS` (SI units; '
+               'sensitive_axis follows from axis).'})
+
+
+def csv_fields():
+    """The fields ``ringgyro_sim`` writes per ring, in column order."""
+    return sorted((f for f in FIELDS if f.csv), key=lambda f: f.csv_order)
+
+
+def csv_columns(axes) -> list:
+    """The ``ringgyro_sim`` CSV header: ``t_s``, then every CSV field per axis."""
+    return ['t_s'] + [f.csv.format(axis=axis) for axis in axes for f in csv_fields()]
+
+
+@dataclasses.dataclass
+class SensorSample:
+    """All rings at one output instant ``t_s`` [s since sensor start]."""
+
+    t_s: float
+    rings: list
+
+
+class Message(enum.IntEnum):
+    """Which status message a sample carries (:meth:`SampleBlock.status_messages`)."""
+
+    NONE = 0
+    NO_STEP = 1
+    SETTLING = 2
+    DRIVE_OFF = 3
+    SATURATED = 4
+    STOPPED = 5
+    UNLOCKED = 6
+    FORCER = 7
+
+
+@dataclasses.dataclass
+class SampleBlock:
+    """One ring's samples of one call as arrays (n samples; SI units, :data:`FIELDS`).
+
+    ``kind`` says which message of ``messages`` applies per sample (:class:`Message`; the drive-off
+    message is a format with ``{amp}``).
+    """
+
+    axis: str
+    axis_vector: np.ndarray        # (3,)
+    t_s: np.ndarray
+    x: np.ndarray                  # (n, 4): A [m], A' [m/s], B [m], B' [m/s] at t_s
+    drive_amplitude_m: np.ndarray
+    drive_phase_rad: np.ndarray
+    sense_in_phase_m: np.ndarray
+    sense_quadrature_m: np.ndarray
+    true_rate_rad_s: np.ndarray
+    estimated_rate_rad_s: np.ndarray
+    min_gap_m: np.ndarray
+    status: np.ndarray             # int, Status
+    kind: np.ndarray               # int, Message
+    drive_frequency_hz: np.ndarray  # mean over the interval [Hz]
+    messages: dict                 # Message -> text
+    quadrature_rate_rad_s: np.ndarray
+    drive_v_ac_v: np.ndarray       # mean AC drive amplitude [V]
+    drive_locked: np.ndarray       # bool
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    def values(self, name: str):
+        """The values of field ``name`` over the block (n,), or (n, 3) for sensitive_axis."""
+        return FIELD[name].block(self)
+
+    def status_messages(self) -> list:
+        """The status message of every sample (empty where the status is OK)."""
+        out = []
+        for i, kind in enumerate(self.kind.tolist()):
+            text = self.messages.get(kind, '')
+            if kind == Message.DRIVE_OFF:
+                text = text.format(amp=float(self.drive_amplitude_m[i]))
+            out.append(text)
+        return out
+
+    def ring_samples(self) -> list:
+        """The samples as :class:`RingSample` objects."""
+        names = [f.name for f in FIELDS if f.msg_type in _PY_TYPES]
+        columns = []
+        for name in names:
+            values = self.values(name)
+            columns.append(values.tolist() if isinstance(values, np.ndarray) else list(values))
+        kinds = [_PY_TYPES[FIELD[name].msg_type] for name in names]
+        return [RingSample(*(kind(col[i]) for kind, col in zip(kinds, columns))) for i in range(len(self))]

@@ -1,0 +1,64 @@
+"""The output fields and status codes are declared once (physics/samples.py): the ROS interface, the
+Python sample, the CSV columns and the writers all follow that table."""
+import pathlib
+import re
+
+import numpy as np
+
+from ringgyro_ros.physics import samples
+from ringgyro_ros.physics.samples import FIELDS, RingSample, Status
+
+MSG = pathlib.Path(__file__).resolve().parents[2] / 'ringgyro_msgs' / 'msg' / 'RingSample.msg'
+
+
+def msg_fields_and_constants():
+    """(fields [(type, name)], constants {name: value}) of RingSample.msg, read as rosidl does."""
+    fields, constants = [], {}
+    for line in MSG.read_text().splitlines():
+        line = line.split('#', 1)[0].strip()
+        if not line:
+            continue
+        m = re.fullmatch(r'(\S+)\s+(\w+)\s*=\s*(\S+)', line)
+        if m:
+            constants[m.group(2)] = int(m.group(3))
+            continue
+        kind, name = line.split()
+        fields.append((kind, name))
+    return fields, constants
+
+
+def test_ring_sample_msg_is_the_field_table():
+    fields, _ = msg_fields_and_constants()
+    assert fields == [(f.msg_type, f.name) for f in FIELDS]
+
+
+def test_ring_sample_msg_constants_are_the_status_table():
+    _, constants = msg_fields_and_constants()
+    assert constants == {f'STATUS_{s.name}': s.value for s in Status}
+
+
+def test_the_python_sample_and_the_csv_columns_follow_the_table():
+    names = [f.name for f in FIELDS if f.name != 'sensitive_axis']
+    assert [f.name for f in RingSample.__dataclass_fields__.values()] == names
+    columns = samples.csv_columns(['x', 'z'])
+    assert columns[0] == 't_s' and len(columns) == 1 + 2 * len(samples.csv_fields())
+    # the columns the README documents, in their documented order
+    assert columns[1:13] == ['true_rate_x_rad_s', 'est_rate_x_rad_s', 'a_x_m', 'b_x_m', 'drive_amplitude_x_m',
+                             'sense_i_x_m', 'sense_q_x_m', 'min_gap_x_m', 'quadrature_rate_x_rad_s',
+                             'drive_v_ac_x_v', 'drive_frequency_x_hz', 'status_x']
+
+
+def test_every_field_reads_from_a_block():
+    n = 3
+    z = np.zeros(n)
+    block = samples.SampleBlock('y', np.array([0.0, 1.0, 0.0]), np.arange(n) * 0.005, np.ones((n, 4)), z + 1e-7, z,
+                                z, z, z + 0.5, z + 0.49, z + 4e-6, np.array([0, 1, 3]),
+                                np.array([0, samples.Message.DRIVE_OFF, samples.Message.STOPPED]), z + 38872.0,
+                                {samples.Message.DRIVE_OFF: 'amp {amp:.1g} m', samples.Message.STOPPED: 'stop'},
+                                z, z + 0.1, np.array([True, False, True]))
+    for f in FIELDS:
+        assert len(block.values(f.name)) == n, f.name
+    rings = block.ring_samples()
+    assert [r.status for r in rings] == [0, 1, 3]
+    assert [r.status_message for r in rings] == ['', 'amp 1e-07 m', 'stop']
+    assert rings[1].drive_locked is False and rings[0].axis == 'y'
