@@ -17,6 +17,10 @@ instants it integrates to. Rules (documented in README.md, "The live node"):
   clock), the rate falls back to ``stale_policy``: ``'zero'`` (the default; the body is
   assumed at rest) or ``'hold'`` (the last command holds).
 - Before the first command the rate is zero (state ``'no_input'``).
+- A clock jump (:meth:`CommandBuffer.restart`) forgets the commands, whose stamps belong
+  to the old timeline, and carries the input state across: stale stays stale (the
+  policy's rate), a live input holds its newest rate for ``timeout_s`` on the new clock,
+  and no input stays no input.
 """
 from __future__ import annotations
 
@@ -56,6 +60,7 @@ class CommandBuffer:
         self._t: list[int] = []
         self._w: list[tuple] = []
         self.last_receive_ns: int | None = None
+        self._held: tuple | None = None   # the rate carried across a restart, until the next command
         self.refused_nonfinite = 0
         self.refused_out_of_order = 0
         self.refused_future = 0
@@ -79,13 +84,14 @@ class CommandBuffer:
         if len(self._t) > self.capacity:
             del self._t[0], self._w[0]
         self.last_receive_ns = int(receive_ns)
+        self._held = None
         self.accepted += 1
         return None
 
     def state(self, now_ns: int) -> str:
         """``'ok'``, ``'no_input'`` or ``'stale'`` at the node clock time ``now_ns``."""
         if self.last_receive_ns is None:
-            return STATE_NO_INPUT
+            return STATE_NO_INPUT if self._held is None else STATE_STALE
         if now_ns - self.last_receive_ns > self.timeout_ns:
             return STATE_STALE
         return STATE_OK
@@ -95,6 +101,8 @@ class CommandBuffer:
         state = self.state(now_ns)
         if state == STATE_NO_INPUT or (state == STATE_STALE and self.stale_policy == 'zero'):
             return (0.0, 0.0, 0.0), state
+        if not self._t:
+            return self._held, state
         if state == STATE_STALE:
             return self._w[-1], state
         i = bisect.bisect_right(self._t, t_ns)
@@ -114,5 +122,26 @@ class CommandBuffer:
             del self._t[:i], self._w[:i]
 
     def clear(self) -> None:
+        """Forget every command and the receive time: the state is ``'no_input'`` again."""
         self._t.clear()
         self._w.clear()
+        self.last_receive_ns = None
+        self._held = None
+
+    def restart(self, now_ns: int) -> None:
+        """The node's clock jumped to ``now_ns``: forget the commands, whose stamps belong to the
+        old timeline, and carry the input state (judged at ``now_ns``) across the jump.
+
+        - no input: stays so;
+        - stale: stays stale until the next command (rate from ``stale_policy``);
+        - ok (e.g. a jump backwards): the newest rate holds as if received at ``now_ns``, so it goes
+          stale after ``timeout_s`` on the new clock unless a command comes.
+        """
+        state = self.state(now_ns)
+        held = self._w[-1] if self._t else self._held
+        self.clear()
+        if state == STATE_NO_INPUT:
+            return
+        self._held = held
+        if state == STATE_OK:
+            self.last_receive_ns = int(now_ns)

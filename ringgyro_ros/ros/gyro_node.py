@@ -150,11 +150,13 @@ class RingGyroNode(Node):
 
     # ---- integration -----------------------------------------------------------------
     def _start(self, now_ns: int) -> None:
-        """(Re)start the rings at ``now_ns`` on the current rate; a restart after a clock jump
-        also forgets the commands, whose stamps belong to the old timeline."""
-        omega, _ = self.buffer.rate_at(now_ns, now_ns)
+        """(Re)start the rings at ``now_ns`` on the current rate. A restart after a clock jump
+        also forgets the commands, whose stamps belong to the old timeline, and carries the input
+        state across (:meth:`CommandBuffer.restart`): the rings start on the rate the next tick
+        integrates, so the stale policy holds across the jump."""
         if self.sensor is not None:
-            self.buffer.clear()
+            self.buffer.restart(now_ns)
+        omega, _ = self.buffer.rate_at(now_ns, now_ns)
         self.sensor = GyroSensor(self.sensor_config, omega)
         self.epoch_ns = now_ns
         # REP-145: the covariance of the configured noise at the output rate, unless overridden

@@ -80,3 +80,49 @@ def test_non_physical_rate_and_future_stamp_refused():
     assert buf.push(int(1.2 * S), (0, 0, 1.0), 1 * S) is None                   # 0.2 s ahead: clock skew
     assert buf.push(2 * S, (0, 0, 2.0), 2 * S) is None                          # later commands still taken
     assert (buf.refused_nonfinite, buf.refused_future, buf.accepted) == (2, 1, 2)
+
+
+def test_clear_forgets_the_receive_time_too():
+    """After clear() the buffer is as new (issue 17: rate_at indexed an empty list)."""
+    buf = CommandBuffer()
+    buf.push(10 * S, (0.1, 0, 0), 10 * S)
+    buf.clear()
+    assert buf.rate_at(5 * S, 5 * S) == ((0.0, 0.0, 0.0), STATE_NO_INPUT)
+    assert buf.rate_at(20 * S, 20 * S) == ((0.0, 0.0, 0.0), STATE_NO_INPUT)
+
+
+@pytest.mark.parametrize('policy', ['zero', 'hold'])
+@pytest.mark.parametrize('jump_s', [-5.0, 2.0])
+def test_restart_after_a_clock_jump_carries_the_input_state(policy, jump_s):
+    """A jump while commands flow: the newest rate holds, for input.timeout_s on the new clock, then the
+    stale policy applies; no stamp of the old timeline blocks a new command."""
+    buf = CommandBuffer(timeout_s=3.0, stale_policy=policy)
+    buf.push(10 * S, (0, 0, 1.0), 10 * S)
+    buf.push(int(10.1 * S), (0, 0, 2.0), int(10.1 * S))
+    now = int((10.1 + jump_s) * S)
+    buf.restart(now)
+    assert buf.rate_at(now, now) == ((0, 0, 2.0), STATE_OK)
+    assert buf.rate_at(now + 2 * S, now + 2 * S) == ((0, 0, 2.0), STATE_OK)
+    later = now + 4 * S
+    assert buf.rate_at(later, later) == ((0, 0, 2.0 if policy == 'hold' else 0.0), STATE_STALE)
+    assert buf.push(now - S // 100, (0, 0, 3.0), now) is None      # stamped just before the restart
+    assert buf.rate_at(now, now) == ((0, 0, 3.0), STATE_OK)
+
+
+@pytest.mark.parametrize('policy, expected', [('zero', 0.0), ('hold', 2.0)])
+def test_restart_while_stale_stays_stale(policy, expected):
+    """issue 17: stale_policy hold and a forward jump while the input is stale raised IndexError."""
+    buf = CommandBuffer(timeout_s=0.5, stale_policy=policy)
+    buf.push(10 * S, (0, 0, 2.0), 10 * S)
+    now = 13 * S                                  # stale since 10.5 s, then the clock jumped
+    buf.restart(now)
+    for t in (now, now + S, now - 5 * S):
+        assert buf.rate_at(t, t) == ((0, 0, expected), STATE_STALE)
+    buf.restart(now - 100 * S)                    # a second jump (backwards) keeps it so
+    assert buf.rate_at(now - 100 * S, now - 100 * S) == ((0, 0, expected), STATE_STALE)
+
+
+def test_restart_before_any_command_is_no_input():
+    buf = CommandBuffer(stale_policy='hold')
+    buf.restart(5 * S)
+    assert buf.rate_at(5 * S, 5 * S) == ((0.0, 0.0, 0.0), STATE_NO_INPUT)

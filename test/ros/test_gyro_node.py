@@ -185,3 +185,82 @@ def test_closed_loops_by_default_and_a_drive_they_cannot_hold_refused():
         executor.shutdown()
     finally:
         close(ctx, node)
+
+
+class SimClock:
+    """A peer node that drives the gyro on simulated time: /clock in 5 ms steps, commands on demand."""
+
+    def __init__(self, ctx, node, start_s=100.0):
+        from geometry_msgs.msg import Vector3Stamped
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import Imu
+
+        self.Clock, self.Vector3Stamped = Clock, Vector3Stamped
+        self.peer = rclpy.node.Node('sim_clock', context=ctx)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(node)
+        self.executor.add_node(self.peer)
+        self.node = node
+        self.imu = []
+        self.peer.create_subscription(Imu, 'imu/data_raw', self.imu.append,
+                                      QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.clock_pub = self.peer.create_publisher(Clock, '/clock', 10)
+        self.cmd_pub = self.peer.create_publisher(Vector3Stamped, 'angular_velocity_cmd', 10)
+        self.t_ns = int(start_s * 1e9)
+
+    def _stamp(self):
+        return rclpy.time.Time(nanoseconds=self.t_ns).to_msg()
+
+    def set(self, t_s):
+        self.t_ns = int(t_s * 1e9)
+        self.clock_pub.publish(self.Clock(clock=self._stamp()))
+
+    def run(self, seconds, rate_z=None, step_ns=5_000_000):
+        """Advance simulated time by ``seconds`` (sending ``rate_z`` [rad/s] each step unless None),
+        waiting at each step until the node has seen the new time."""
+        for _ in range(round(seconds * 1e9 / step_ns)):
+            self.t_ns += step_ns
+            self.clock_pub.publish(self.Clock(clock=self._stamp()))
+            if rate_z is not None:
+                m = self.Vector3Stamped()
+                m.header.stamp = self._stamp()
+                m.vector.z = rate_z
+                self.cmd_pub.publish(m)
+            deadline = time.monotonic() + 2.0
+            while self.node.get_clock().now().nanoseconds != self.t_ns and time.monotonic() < deadline:
+                self.executor.spin_once(timeout_sec=0.01)
+            for _ in range(3):
+                self.executor.spin_once(timeout_sec=0.0)
+
+    def close(self):
+        self.executor.shutdown()
+        self.peer.destroy_node()
+
+
+@pytest.mark.parametrize('policy, jump_s', [('zero', -50.0), ('hold', -50.0), ('hold', 5.0), ('zero', 5.0)])
+def test_clock_jump_while_the_input_is_quiet_restarts_and_keeps_publishing(policy, jump_s):
+    """issue 17: a backward /clock jump while no new command has arrived, or stale_policy hold and a
+    forward jump while the input is stale, raised IndexError in the tick and the node exited."""
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'use_sim_time': True,
+                             'input.stale_policy': policy})
+    sim = SimClock(ctx, node)
+    try:
+        sim.run(0.5, rate_z=0.3)
+        assert node.sensor is not None and node.buffer.state(sim.t_ns) == 'ok'
+        if jump_s > 0:
+            sim.run(1.0)                                        # commands stop: the input goes stale
+            assert node.buffer.state(sim.t_ns) == 'stale'
+        before = len(sim.imu)
+        epoch = node.epoch_ns
+        sim.set(sim.t_ns * 1e-9 + jump_s)
+        sim.run(0.5)                                            # no command on the new timeline
+        assert node.epoch_ns != epoch                           # the rings restarted ...
+        after = sim.imu[before:]
+        assert len(after) > 50                                  # ... and publish (200 Hz on the new clock)
+        rates = [m.angular_velocity.z for m in after[-20:]]
+        held = policy == 'hold' or jump_s < 0                   # backwards: the newest rate holds (timeout)
+        assert all(abs(w - (0.3 if held else 0.0)) < 0.05 for w in rates), (rates, held)
+    finally:
+        sim.close()
+        close(ctx, node)
