@@ -185,12 +185,34 @@ NODE_SCHEMA = (
               'imu/data_raw always carries every sample', (1.0, 10000.0), read_only=False),
     ParamSpec('diagnostics.period_s', 1.0, 'Period of /diagnostics [s]', (0.05, 60.0)),
     ParamSpec('max_catchup_s', 1.0,
-              'A clock jump longer than this [s] restarts the rings instead of integrating it (reported)',
+              'A clock jump longer than this [s] restarts the rings instead of integrating it (reported); '
+              'at least 2 tick periods, 2 / min(tick_rate_hz, output_rate_hz)',
               (0.01, 60.0), read_only=False),
 )
 
 SPECS = {spec.name: spec for spec in (*SCHEMA, *NODE_SCHEMA)}
 SENSOR_SPECS = {spec.name for spec in SCHEMA}
+
+CATCHUP_TICK_PERIODS = 2.0
+"""``max_catchup_s`` must span at least this many tick periods: a tick that comes late by up to a
+period (counted as an overrun) is integrated, not taken for a clock jump."""
+
+
+def tick_period_s(values: dict) -> float:
+    """The live node's tick period [s]: ``tick_rate_hz``, capped at ``output_rate_hz``."""
+    return 1.0 / min(values['tick_rate_hz'], values['output_rate_hz'])
+
+
+def check_node(values: dict) -> None:
+    """The live node's rules across parameters (resolved ``values``); raises ConfigError with a
+    one-line reason. Only the node ticks, so the offline tools do not apply them."""
+    period = tick_period_s(values)
+    need = CATCHUP_TICK_PERIODS * period
+    if values['max_catchup_s'] < need * (1.0 - 1e-12):
+        msg = (f'max_catchup_s = {values["max_catchup_s"]:g} s is below {CATCHUP_TICK_PERIODS:g} tick periods '
+               f'({need:g} s; tick period 1/min(tick_rate_hz, output_rate_hz) = {period:g} s): every tick '
+               'would read as a clock jump; raise max_catchup_s or the rates')
+        raise ConfigError(msg)
 
 
 def flatten(tree: dict, prefix: str = '') -> dict:

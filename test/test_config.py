@@ -45,6 +45,37 @@ def test_pull_in_refused_in_config():
         cfg.sensor_config(cfg.resolve({'drive.v_dc': 1e4}))
 
 
+@pytest.mark.parametrize('overrides', [
+    {'tick_rate_hz': 1.0}, {'output_rate_hz': 1.0}, {'max_catchup_s': 0.01, 'tick_rate_hz': 100.0},
+    {'tick_rate_hz': 1.5, 'max_catchup_s': 1.3},
+])
+def test_a_catchup_limit_below_two_tick_periods_is_refused(overrides):
+    """issue 17: tick_rate_hz 1 (or output_rate_hz 1) with max_catchup_s 1 read every tick as a clock
+    jump: the combination is refused with the reason, in one line."""
+    with pytest.raises(ConfigError, match='max_catchup_s') as err:
+        cfg.check_node(cfg.resolve(overrides))
+    assert '\n' not in str(err.value) and 'tick period' in str(err.value)
+
+
+@pytest.mark.parametrize('overrides', [
+    {}, {'max_catchup_s': 0.01}, {'tick_rate_hz': 1.0, 'max_catchup_s': 2.0},
+    {'output_rate_hz': 1.0, 'max_catchup_s': 60.0}, {'output_rate_hz': 10000.0, 'tick_rate_hz': 10000.0,
+                                                      'max_catchup_s': 0.01},
+])
+def test_catchup_limits_of_two_tick_periods_or_more_are_accepted(overrides):
+    cfg.check_node(cfg.resolve(overrides))
+
+
+def test_every_rate_the_descriptors_allow_has_a_catchup_limit_that_works():
+    """Each end of tick_rate_hz and output_rate_hz runs with some max_catchup_s in its range."""
+    lo, hi = cfg.SPECS['max_catchup_s'].range
+    for name in ('tick_rate_hz', 'output_rate_hz'):
+        for rate in cfg.SPECS[name].range:
+            period = 1.0 / min(rate, 200.0)
+            assert lo <= 2.0 * period <= hi
+            cfg.check_node(cfg.resolve({name: rate, 'max_catchup_s': max(lo, 2.0 * period)}))
+
+
 @pytest.mark.parametrize('text, reason', [
     ('other_node:\n  ros__parameters: {a: 1}\n', 'no section'),
     ('ring_gyro: [1, 2]\n', 'ros__parameters'),

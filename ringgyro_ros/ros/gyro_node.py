@@ -62,7 +62,9 @@ class RingGyroNode(Node):
         for spec in cfg.SPECS.values():
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
         self.values = {name: _plain(self.get_parameter(name).value) for name in cfg.SPECS}
-        self.sensor_config = cfg.sensor_config(cfg.resolve(self.values))
+        resolved = cfg.resolve(self.values)
+        cfg.check_node(resolved)
+        self.sensor_config = cfg.sensor_config(resolved)
         # built once here and dropped, so that the first tick does not pay the one-time set-up
         # (deferred imports, propagators) and publish late: the rings start at the first tick
         GyroSensor(self.sensor_config)
@@ -94,7 +96,7 @@ class RingGyroNode(Node):
 
     # ---- parameters ------------------------------------------------------------------
     def _tick_period_s(self) -> float:
-        return 1.0 / min(self.values['tick_rate_hz'], self.values['output_rate_hz'])
+        return cfg.tick_period_s(self.values)
 
     def _margin(self) -> float:
         return self.sensor_config.pull_in_margin()
@@ -107,7 +109,9 @@ class RingGyroNode(Node):
                 continue
             candidate[p.name] = _plain(p.value)
         try:
-            cfg.sensor_config(cfg.resolve(candidate))
+            resolved = cfg.resolve(candidate)
+            cfg.check_node(resolved)
+            cfg.sensor_config(resolved)
         except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -166,12 +170,21 @@ class RingGyroNode(Node):
                                    f'noise {math.sqrt(self._noise_variance):.3g} rad/s per sample')
         self._pull_in_margin = self._margin()
 
+    def _start_from_tick(self, now_ns: int) -> None:
+        """:meth:`_start` from a tick; the rings start once built. Building them takes tens of ms of
+        wall time, which the next tick must not count as a clock jump (with a small max_catchup_s
+        that restarted them for ever)."""
+        self._start(now_ns)
+        built_ns = self.get_clock().now().nanoseconds
+        if built_ns > now_ns:
+            self.epoch_ns = built_ns
+
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         if now_ns <= 0:
             return  # use_sim_time and no /clock yet
         if self.sensor is None:
-            self._start(now_ns)
+            self._start_from_tick(now_ns)
             return
         t_s = (now_ns - self.epoch_ns) * 1e-9
         dt = t_s - self.sensor.t_s
@@ -180,7 +193,7 @@ class RingGyroNode(Node):
             self.get_logger().error(
                 f'clock jumped by {dt:+.3f} s (limit {self.values["max_catchup_s"]:g} s): rings restarted '
                 'on their steady orbit at the current rate', throttle_duration_sec=WARN_PERIOD_S)
-            self._start(now_ns)
+            self._start_from_tick(now_ns)
             return
         omega, state = self.buffer.rate_at(now_ns, now_ns)
         if state != self._last_input_state:

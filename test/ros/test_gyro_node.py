@@ -264,3 +264,57 @@ def test_clock_jump_while_the_input_is_quiet_restarts_and_keeps_publishing(polic
     finally:
         sim.close()
         close(ctx, node)
+
+
+@pytest.mark.parametrize('overrides', [{'tick_rate_hz': 1.0}, {'output_rate_hz': 1.0}])
+def test_a_tick_period_the_catchup_limit_cannot_hold_is_refused_at_start_and_at_run_time(overrides):
+    """issue 17: these gave "clock jumped by +1.000 s" on every tick (2 samples in 12 s)."""
+    from ringgyro_ros.errors import ConfigError
+
+    with pytest.raises(ConfigError, match='max_catchup_s'):
+        make_node(**{'axes': ['z'], **overrides})
+    ctx, node = make_node(**{'axes': ['z']})
+    try:
+        name, value = next(iter(overrides.items()))
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and 'max_catchup_s' in result.reason
+        assert node.get_parameter(name).value == 200.0
+        assert node.set_parameters_atomically([Parameter(name, value=value),
+                                               Parameter('max_catchup_s', value=2.0)]).successful
+        result = node.set_parameters([Parameter('max_catchup_s', value=1.0)])[0]
+        assert not result.successful and 'tick period' in result.reason
+    finally:
+        close(ctx, node)
+
+
+def test_the_smallest_catchup_limit_publishes():
+    """issue 17: max_catchup_s 0.01 published nothing: building the rings took longer than the limit, so
+    each first tick read as a clock jump and restarted them, for ever."""
+    ctx, node = make_node(**{'axes': ['z'], 'max_catchup_s': 0.01})
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + 15.0
+        while node.stats['samples_published'] < 100 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert node.stats['samples_published'] >= 100
+    finally:
+        executor.shutdown()
+        close(ctx, node)
+
+
+def test_slow_ticks_with_a_catchup_limit_to_match_publish_every_sample():
+    """tick_rate_hz 1 with max_catchup_s 2: one tick a second, each publishing its 200 samples."""
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'tick_rate_hz': 1.0, 'max_catchup_s': 2.0})
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    jumps = []
+    node.get_logger().error = lambda text, **kw: jumps.append(text)
+    try:
+        deadline = time.monotonic() + 15.0
+        while node.stats['samples_published'] < 400 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert node.stats['samples_published'] >= 400 and not jumps, jumps
+    finally:
+        executor.shutdown()
+        close(ctx, node)
