@@ -45,7 +45,8 @@ def _yaml(text: str):
 @dataclasses.dataclass(frozen=True)
 class ParamSpec:
     """One parameter: name, default (its type is the parameter's type), description
-    (with the unit), inclusive range for numbers, and read-only flag."""
+    (with the unit), inclusive range for numbers, read-only flag, choices, and ``check``: a
+    function of the value that returns why it is refused (None: accepted)."""
 
     name: str
     default: object
@@ -53,6 +54,28 @@ class ParamSpec:
     range: tuple | None = None
     read_only: bool = True
     choices: tuple | None = None
+    check: object = None
+
+
+FRAME_ID_MAX_CHARS = 256
+_FRAME_ID = re.compile(r'[!-~]+')   # printable ASCII, no whitespace
+
+
+def frame_id_problem(value: str) -> str | None:
+    """Why ``value`` is not a usable frame id (tf2 names, as URDF links are), or None.
+
+    Refused: empty (tf2 refuses it), a leading '/' (tf2: "frame_ids cannot start with a '/'"),
+    whitespace, control or non-ASCII characters, and more than FRAME_ID_MAX_CHARS characters.
+    """
+    if not value:
+        return 'a frame id cannot be empty'
+    if len(value) > FRAME_ID_MAX_CHARS:
+        return f'{len(value)} characters, more than {FRAME_ID_MAX_CHARS}'
+    if not _FRAME_ID.fullmatch(value):
+        return 'only printable ASCII without whitespace or control characters'
+    if value.startswith('/'):
+        return "tf2 frame ids cannot start with a '/'"
+    return None
 
 
 SCHEMA = (
@@ -158,7 +181,9 @@ STALE_POLICIES = ('zero', 'hold')
 # Parameters of the live node (and of ringgyro_bag, which runs the node's input rules
 # offline); they live in the same parameters file, so every tool accepts them.
 NODE_SCHEMA = (
-    ParamSpec('frame_id', 'imu_link', 'header.frame_id of imu/data_raw and ring_state', read_only=False),
+    ParamSpec('frame_id', 'imu_link',
+              f'header.frame_id of imu/data_raw and ring_state: a tf2 frame name (printable ASCII, no whitespace, '
+              f'no leading /, 1 to {FRAME_ID_MAX_CHARS} characters)', read_only=False, check=frame_id_problem),
     ParamSpec('hardware_id', 'ringgyro', 'hardware_id in /diagnostics'),
     ParamSpec('input.type', 'vector3_stamped',
               'Message type on angular_velocity_cmd: geometry_msgs Vector3Stamped or TwistStamped '
@@ -367,6 +392,12 @@ def coerce(name: str, value):
     if spec.range is not None and not (spec.range[0] <= value <= spec.range[1]):
         msg = f'{name} = {value!r} is outside [{spec.range[0]:g}, {spec.range[1]:g}]'
         raise ConfigError(msg)
+    if spec.check is not None:
+        problem = spec.check(value)
+        if problem:
+            shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:36] + '...'
+            msg = f'{name} = {shown} is refused: {problem}'
+            raise ConfigError(msg)
     if spec.choices is not None:
         items = value if isinstance(value, list) else [value]
         bad = [v for v in items if v not in spec.choices]

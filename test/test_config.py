@@ -66,6 +66,22 @@ def test_catchup_limits_of_two_tick_periods_or_more_are_accepted(overrides):
     cfg.check_node(cfg.resolve(overrides))
 
 
+@pytest.mark.parametrize('frame_id, reason', [
+    ('', 'empty'), ('a' * 65536, '65536 characters'), ('imu\nlink', 'control'), ('imu\x00', 'control'),
+    ('imu link', 'whitespace'), ('imu\tlink', 'whitespace'), ('imü_link', 'ASCII'), ('/imu_link', "start with a '/'"),
+])
+def test_unusable_frame_ids_refused_with_reason(frame_id, reason):
+    """issue 17: frame_id accepted empty, 64 kB and control characters."""
+    with pytest.raises(ConfigError, match=reason) as err:
+        cfg.resolve({'frame_id': frame_id})
+    assert '\n' not in str(err.value) and len(str(err.value)) < 200
+
+
+@pytest.mark.parametrize('frame_id', ['imu_link', 'robot1/imu_link', 'base-link.2', 'a' * 256])
+def test_usual_frame_ids_accepted(frame_id):
+    assert cfg.resolve({'frame_id': frame_id})['frame_id'] == frame_id
+
+
 def test_every_rate_the_descriptors_allow_has_a_catchup_limit_that_works():
     """Each end of tick_rate_hz and output_rate_hz runs with some max_catchup_s in its range."""
     lo, hi = cfg.SPECS['max_catchup_s'].range

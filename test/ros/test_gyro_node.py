@@ -318,3 +318,20 @@ def test_slow_ticks_with_a_catchup_limit_to_match_publish_every_sample():
     finally:
         executor.shutdown()
         close(ctx, node)
+
+
+def test_an_unusable_frame_id_is_refused_at_start_and_at_run_time():
+    from ringgyro_ros.errors import ConfigError
+
+    with pytest.raises(ConfigError, match='frame_id'):
+        make_node(**{'axes': ['z'], 'frame_id': ''})
+    ctx, node = make_node(**{'axes': ['z']})
+    try:
+        for bad in ('', 'x' * 65536, 'imu\x07link'):
+            result = node.set_parameters([Parameter('frame_id', value=bad)])[0]
+            assert not result.successful and 'frame_id' in result.reason and len(result.reason) < 200
+        assert node.get_parameter('frame_id').value == 'imu_link'
+        assert node.set_parameters([Parameter('frame_id', value='robot1/imu')])[0].successful
+        assert node.values['frame_id'] == 'robot1/imu'
+    finally:
+        close(ctx, node)
