@@ -18,8 +18,10 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
@@ -54,13 +56,26 @@ def _plain(value):
     return list(value) if isinstance(value, (array.array, tuple)) else value
 
 
+def _double_of_integer(spec, value):
+    """The double (or list of doubles) an integer (or integer list) ``value`` means for the
+    floating-point parameter ``spec``, as the CLIs read it; None if that is not the case."""
+    default = spec.default
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(default, list) and isinstance(default[0], float):
+        items = _plain(value)
+        if isinstance(items, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in items):
+            return [float(v) for v in items]
+    return None
+
+
 class RingGyroNode(Node):
     """The virtual gyroscope node (module docstring)."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         for spec in cfg.SPECS.values():
-            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            self._declare(spec)
         self.values = {name: _plain(self.get_parameter(name).value) for name in cfg.SPECS}
         resolved = cfg.resolve(self.values)
         cfg.check_node(resolved)
@@ -87,6 +102,7 @@ class RingGyroNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
         self.timer = self.create_timer(self._tick_period_s(), self._on_tick)
         self.diag_timer = self.create_timer(self.values['diagnostics.period_s'], self._on_diagnostics)
+        self.add_pre_set_parameters_callback(self._doubles_from_integers)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         axes = ','.join(self.sensor_config.axes)
@@ -95,6 +111,35 @@ class RingGyroNode(Node):
             f'Hz, input {self.values["input.type"]} on {self.resolve_topic_name(INPUT_TOPIC)}')
 
     # ---- parameters ------------------------------------------------------------------
+    def _declare(self, spec) -> None:
+        """Declare one schema parameter. rcl types an integer literal (``-p output_rate_hz:=1000``, a
+        YAML ``1000``) as INTEGER, which a DOUBLE parameter refuses; the CLIs take it as 1000.0, and so
+        does the node: the override is read untyped and the parameter declared with that double."""
+        try:
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            return
+        except InvalidParameterTypeException:
+            untyped = ParameterDescriptor(dynamic_typing=True)
+            given = self.declare_parameter(spec.name, spec.default, untyped).value
+            self.undeclare_parameter(spec.name)
+            value = _double_of_integer(spec, given)
+            if value is None:
+                raise
+        self.declare_parameter(spec.name, value, descriptor(spec), ignore_override=True)
+
+    def _doubles_from_integers(self, params):
+        """Pre-set callback: an INTEGER for a double parameter (``ros2 param set ... 500``) becomes the
+        double it means, so the stored value stays a double; anything else goes on unchanged."""
+        out = []
+        for p in params:
+            spec = cfg.SPECS.get(p.name)
+            value = _double_of_integer(spec, p.value) if spec is not None else None
+            if value is not None:
+                kind = Parameter.Type.DOUBLE if isinstance(value, float) else Parameter.Type.DOUBLE_ARRAY
+                p = Parameter(p.name, kind, value)
+            out.append(p)
+        return out
+
     def _tick_period_s(self) -> float:
         return cfg.tick_period_s(self.values)
 

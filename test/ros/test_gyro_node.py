@@ -335,3 +335,62 @@ def test_an_unusable_frame_id_is_refused_at_start_and_at_run_time():
         assert node.values['frame_id'] == 'robot1/imu'
     finally:
         close(ctx, node)
+
+
+def test_integers_are_taken_for_double_parameters_and_stored_as_doubles():
+    """issue 17: `-p output_rate_hz:=1000` (rcl types it INTEGER) was refused where the CLIs accept it.
+    At start-up (overrides, as -p and params files give them) and by set_parameters; strings still refused."""
+    from rclpy.exceptions import InvalidParameterTypeException
+
+    ctx, node = make_node(**{'axes': ['z'], 'output_rate_hz': 1000, 'temperature.k': 310,
+                             'electrodes.custom.angle_deg': [0, 90]})
+    try:
+        for name, value in (('output_rate_hz', 1000.0), ('temperature.k', 310.0)):
+            p = node.get_parameter(name)
+            assert p.type_ == Parameter.Type.DOUBLE and p.value == value and type(p.value) is float, name
+        p = node.get_parameter('electrodes.custom.angle_deg')
+        assert p.type_ == Parameter.Type.DOUBLE_ARRAY and list(p.value) == [0.0, 90.0]
+        assert node.sensor_config.output_rate_hz == 1000.0
+        for value in (500, 400.0):
+            assert node.set_parameters([Parameter('output_rate_hz', value=value)])[0].successful
+            p = node.get_parameter('output_rate_hz')
+            assert p.type_ == Parameter.Type.DOUBLE and p.value == float(value)
+        result = node.set_parameters([Parameter('output_rate_hz', value='fast')])[0]
+        assert not result.successful and node.get_parameter('output_rate_hz').value == 400.0
+        result = node.set_parameters([Parameter('output_rate_hz', value=20000)])[0]
+        assert not result.successful and node.get_parameter('output_rate_hz').value == 400.0
+    finally:
+        close(ctx, node)
+    with pytest.raises(InvalidParameterTypeException):
+        make_node(**{'axes': ['z'], 'output_rate_hz': 'fast'})
+
+
+def test_ros2_param_set_with_an_integer_and_a_float():
+    """What `ros2 param set /ring_gyro output_rate_hz 500` sends: an INTEGER ParameterValue."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    ctx, node = make_node(**{'axes': ['z']})
+    peer = rclpy.node.Node('param_cli', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    executor.add_node(peer)
+    client = peer.create_client(SetParameters, '/ring_gyro/set_parameters')
+    try:
+        assert client.wait_for_service(timeout_sec=10.0)
+        for value, expected in ((ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=500), 500.0),
+                                (ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=250.0), 250.0)):
+            future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name='output_rate_hz',
+                                                                                      value=value)]))
+            deadline = time.monotonic() + 10.0
+            while not future.done() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            assert future.result().results[0].successful, future.result().results[0].reason
+            p = node.get_parameter('output_rate_hz')
+            assert p.type_ == Parameter.Type.DOUBLE and p.value == expected
+            assert node.sensor_config.output_rate_hz == expected
+    finally:
+        executor.shutdown()
+        peer.destroy_node()
+        close(ctx, node)
