@@ -19,6 +19,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -49,6 +50,8 @@ RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 DRIVE_PARAMS = ('drive.v_dc', 'drive.v_ac', 'drive.frequency_hz')
 WARN_PERIOD_S = 5.0
+GRAPH_CHECK_PERIOD_S = 1.0
+"""How often the graph is searched for another node of this node's name [s] (steady clock)."""
 
 
 def _plain(value):
@@ -102,6 +105,9 @@ class RingGyroNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
         self.timer = self.create_timer(self._tick_period_s(), self._on_tick)
         self.diag_timer = self.create_timer(self.values['diagnostics.period_s'], self._on_diagnostics)
+        self._duplicate_name = False
+        self.graph_timer = self.create_timer(GRAPH_CHECK_PERIOD_S, self._check_name_unique,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_pre_set_parameters_callback(self._doubles_from_integers)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -272,6 +278,19 @@ class RingGyroNode(Node):
         if samples:
             self._last_samples = samples[-1]
 
+    # ---- graph -----------------------------------------------------------------------
+    def _check_name_unique(self) -> None:
+        """Another node of this fully-qualified name publishes on the same topics, interleaved with
+        this one's samples: log an error once it appears (again only after it went away), and
+        report it in /diagnostics while it is there."""
+        me = (self.get_name(), self.get_namespace())
+        duplicate = sum(1 for entry in self.get_node_names_and_namespaces() if tuple(entry) == me) > 1
+        if duplicate and not self._duplicate_name:
+            self.get_logger().error(
+                f'another node named {self.get_fully_qualified_name()} is in the graph: its topics interleave '
+                'with this one\'s; rename one (--ros-args -r __node:=NAME or -r __ns:=/NAMESPACE)')
+        self._duplicate_name = duplicate
+
     # ---- diagnostics -----------------------------------------------------------------
     def _on_diagnostics(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
@@ -286,6 +305,8 @@ class RingGyroNode(Node):
             level, message = messages.WARN, {'no_input': 'no input yet', 'stale': 'input timeout'}[state]
         if s['time_jumps']:
             level, message = messages.ERROR, 'clock jumped: rings restarted'
+        if self._duplicate_name:
+            level, message = messages.ERROR, f'another node named {self.get_fully_qualified_name()} in the graph'
         statuses = [messages.diagnostic_status(
             f'{self.get_name()}: sensor', hw, level, message,
             {'input_state': state, 'commands_accepted': self.buffer.accepted,
@@ -294,7 +315,7 @@ class RingGyroNode(Node):
              'refused_future': self.buffer.refused_future, 'input_timeouts': s['input_timeouts'],
              'samples_published': s['samples_published'], 'overruns': s['overruns'], 'time_jumps': s['time_jumps'],
              'real_time_factor': rtf, 'pull_in_margin': self._pull_in_margin,
-             'output_rate_hz': self.values['output_rate_hz']})]
+             'output_rate_hz': self.values['output_rate_hz'], 'duplicate_node_name': self._duplicate_name})]
         s['time_jumps'] = 0
         if self._last_samples is not None:
             channels = {ring.axis: ring for ring in self.sensor.rings} if self.sensor is not None else {}

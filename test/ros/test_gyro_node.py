@@ -394,3 +394,45 @@ def test_ros2_param_set_with_an_integer_and_a_float():
         executor.shutdown()
         peer.destroy_node()
         close(ctx, node)
+
+
+def test_another_node_of_the_same_name_is_reported_once():
+    """issue 17: two nodes of the same name published interleaved without a warning. The node finds
+    the other in the graph, logs one error naming it, and /diagnostics reports it as an ERROR."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope'})
+    errors = []
+    logger = node.get_logger()
+    original_error = logger.error
+    logger.error = lambda text, **kw: errors.append(text)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    diags = []
+    other = None
+    try:
+        executor.spin_once(timeout_sec=0.1)
+        other = rclpy.node.Node('ring_gyro', context=ctx)          # a second /ring_gyro joins
+        other.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 10)
+        executor.add_node(other)
+
+        def reported():
+            return any(s.level == DiagnosticStatus.ERROR and 'another node' in s.message
+                       for d in diags for s in d.status if s.name.endswith(': sensor'))
+
+        deadline = time.monotonic() + 15.0
+        while not (errors and reported()) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert reported(), [s.message for d in diags for s in d.status]
+        named = [e for e in errors if '/ring_gyro' in e and 'another node' in e]
+        assert len(named) == 1, errors
+        end = time.monotonic() + 2.5                                 # further graph checks: no repeat
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        assert len([e for e in errors if 'another node' in e]) == 1, errors
+    finally:
+        logger.error = original_error
+        executor.shutdown()
+        if other is not None:
+            other.destroy_node()
+        close(ctx, node)
