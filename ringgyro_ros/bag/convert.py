@@ -11,6 +11,12 @@ exactly. Between messages the rate follows the node's rules (README "Commands"):
   reported;
 - non-finite rates, rates beyond +-1000 rad/s and stamps that do not increase are
   refused and counted.
+
+An Imu input's linear acceleration (``input.pass_linear_acceleration``) follows each output
+sample by the same rules, at the sample's own stamp: interpolated linearly between messages
+or held from the earlier one, held for ``input.timeout_s`` into a gap, then held
+(``stale_policy: hold``) or absent (``zero``: covariance[0] = -1, as without an
+accelerometer). The covariance is that of the message in force.
 """
 from __future__ import annotations
 
@@ -71,17 +77,48 @@ class _Output:
         self.noise_variance = 0.0     # the configured noise's (set when the sensor starts), as the node
         self.summary = summary
         self.epoch_ns = 0
-        self.accel = None
+        self.timeout_ns = int(values['input.timeout_s'] * 1e9)
+        self.hold_when_stale = values['input.stale_policy'] == 'hold'
+        self.linear = values['input.interpolation'] == 'linear'
+        self.accel_track = []    # (t [ns], linear_acceleration [m/s^2], covariance) of the messages in reach
+
+    def add_accel(self, t_ns: int, msg) -> None:
+        """Keep an input Imu's acceleration (a non-finite one counts as none) for the samples near it."""
+        a = msg.linear_acceleration
+        self.accel_track.append((t_ns, (a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist()))
+
+    def _accel(self, stamps):
+        """Per sample at ``stamps`` [ns]: (linear_acceleration, covariance) as lists, None where there
+        is none, by the input rules of the module docstring."""
+        track = self.accel_track
+        if not track:
+            return [None] * len(stamps)
+        t = np.array([p[0] for p in track], dtype=np.int64)
+        acc = np.array([p[1] for p in track], dtype=float)
+        cov = np.array([p[2] for p in track], dtype=float)
+        known = np.isfinite(acc).all(axis=1) & np.isfinite(cov).all(axis=1)
+        s = np.asarray(stamps, dtype=np.int64)
+        i = np.clip(np.searchsorted(t, s, side='right') - 1, 0, len(t) - 1)
+        j = np.minimum(i + 1, len(t) - 1)
+        since = s - t[i]
+        span = t[j] - t[i]
+        between = self.linear & (j > i) & known[j] & (span <= self.timeout_ns) & (since > 0)
+        f = np.where(between, since / np.where(span > 0, span, 1), 0.0)
+        value = np.where(between[:, None], acc[i] + (acc[j] - acc[i]) * f[:, None], acc[i])
+        none = ~known[i] | ((since > self.timeout_ns) & (not self.hold_when_stale))
+        return [None if n else (v, c) for n, v, c in zip(none.tolist(), value.tolist(), cov[i].tolist())]
+
+    def keep_last_accel(self) -> None:
+        """After a chunk: only the newest message is needed for the samples after it."""
+        del self.accel_track[:-1]
 
     def write_blocks(self, times, blocks):
         if not len(times):
             return
         variance = self.variance or self.noise_variance
-        if self.accel is None:
-            accel, accel_cov = (0.0, 0.0, 0.0), [-1.0] + [0.0] * 8
-        else:
-            accel = (self.accel[0].x, self.accel[0].y, self.accel[0].z)
-            accel_cov = [float(v) for v in self.accel[1]]
+        none_accel, none_cov = (0.0, 0.0, 0.0), [-1.0] + [0.0] * 8
+        stamps = [self.epoch_ns + round(t * 1e9) for t in times.tolist()]
+        accels = self._accel(stamps)
         orientation_cov = [-1.0] + [0.0] * 8
         per_ring = []
         for b in blocks:
@@ -92,10 +129,10 @@ class _Output:
                                      np.broadcast_to(b.drive_frequency_hz, len(times)), b.min_gap_m,
                                      b.quadrature_rate_rad_s, b.drive_v_ac_v]).tolist()
             per_ring.append((b, b.axis.encode(), table, b.status.tolist(), b.kind.tolist(), b.drive_locked.tolist()))
-        for i, t in enumerate(times.tolist()):
-            stamp = self.epoch_ns + round(t * 1e9)
+        for i, stamp in enumerate(stamps):
             omega, cov = messages.imu_rate_fields(((b.axis, row[i][12], status[i])
                                                    for b, _, row, status, _, _ in per_ring), variance)
+            accel, accel_cov = accels[i] or (none_accel, none_cov)
             self.writer.write(IMU_TOPIC, messages.IMU_TYPE, stamp,
                               cdr.imu(stamp, self.frame, orientation_cov, omega, cov, accel, accel_cov))
             rings = []
@@ -184,6 +221,8 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
                     summary.refused_out_of_order += 1
                     continue
                 summary.messages_in += 1
+                if kind == 'imu' and values['input.pass_linear_acceleration']:
+                    out.add_accel(t, msg)    # before the chunk it ends is written
                 if sensor is None:
                     out.epoch_ns = t
                     sensor = GyroSensor(config, w)
@@ -194,8 +233,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
                     if points[-1][0] - points[0][0] >= CHUNK_NS:
                         _advance(sensor, out, points)
                         points = points[-1:]
-                if kind == 'imu' and values['input.pass_linear_acceleration']:
-                    out.accel = (msg.linear_acceleration, list(msg.linear_acceleration_covariance))
+                        out.keep_last_accel()
                 prev_t, prev_w = t, w
                 now = time.perf_counter()
                 if progress is not None and now - last_progress > 0.5:

@@ -18,6 +18,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException
@@ -91,7 +92,6 @@ class RingGyroNode(Node):
         self.epoch_ns: int | None = None
         self.buffer = CommandBuffer(self.values['input.timeout_s'], self.values['input.stale_policy'],
                                     self.values['input.interpolation'])
-        self.accel = None
         self.stats = {'samples_published': 0, 'overruns': 0, 'time_jumps': 0, 'input_timeouts': 0,
                       'sim_s': 0.0, 'wall_s': 0.0}
         self._last_input_state = None
@@ -195,13 +195,14 @@ class RingGyroNode(Node):
     def _on_command(self, msg) -> None:
         now_ns = self.get_clock().now().nanoseconds
         w = self._extract(msg)
-        refused = self.buffer.push(messages.stamp_ns(msg), (w.x, w.y, w.z), now_ns)
+        accel = None
+        if isinstance(msg, Imu):      # kept with the rate; passed through by input.pass_linear_acceleration
+            a = msg.linear_acceleration
+            accel = ((a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist())
+        refused = self.buffer.push(messages.stamp_ns(msg), (w.x, w.y, w.z), now_ns, accel)
         if refused:
             self.get_logger().warning(f'command refused ({refused}); not integrated',
                                       throttle_duration_sec=WARN_PERIOD_S)
-            return
-        if isinstance(msg, Imu) and self.values['input.pass_linear_acceleration']:
-            self.accel = (msg.linear_acceleration, list(msg.linear_acceleration_covariance))
 
     # ---- integration -----------------------------------------------------------------
     def _start(self, now_ns: int) -> None:
@@ -265,12 +266,16 @@ class RingGyroNode(Node):
             # was still integrated (simulated time never slips), and it is reported
             self.stats['overruns'] += 1
         self.buffer.prune(now_ns - int(1e9))
-        accel = self.accel if (self.values['input.type'] == 'imu' and state == 'ok') else None
+        pass_accel = self.values['input.type'] == 'imu' and self.values['input.pass_linear_acceleration']
         stddev = self.values['imu.angular_velocity_stddev_rad_s']
         variance = stddev**2 if stddev > 0.0 else self._noise_variance
         every = max(1, round(self.values['output_rate_hz'] / self.values['ring_state_rate_hz']))
         for sample in samples:
             stamp_ns = self.epoch_ns + round(sample.t_s * 1e9)
+            # the input's acceleration at this sample's own stamp, by the rate's rules
+            accel = self.buffer.accel_at(stamp_ns, now_ns) if pass_accel else None
+            if accel is not None:
+                accel = (Vector3(x=accel[0][0], y=accel[0][1], z=accel[0][2]), accel[1])
             self.imu_pub.publish(messages.imu_message(stamp_ns, self.values['frame_id'], sample, variance, accel))
             if self.stats['samples_published'] % every == 0:
                 self.state_pub.publish(messages.ring_state_message(stamp_ns, self.values['frame_id'], sample))

@@ -23,8 +23,9 @@ def slow_profile(t):
 
 
 def write_bag(path, kind='vector3_stamped', storage='sqlite3', duration_s=3.0, rate_hz=100.0, topic='/body_rate',
-              profile=slow_profile, zero_stamps=False, skip=None):
-    """A rosbag2 of body rates; ``skip(t)`` true drops a message (to make gaps)."""
+              profile=slow_profile, zero_stamps=False, skip=None, accel=None):
+    """A rosbag2 of body rates; ``skip(t)`` true drops a message (to make gaps); an Imu's
+    linear_acceleration is ``accel(t)`` [m/s^2] (default: 9.81 along z)."""
     type_name, cls, field = TYPES[kind]
     ts = typestore()
     n = int(round(duration_s * rate_hz))
@@ -40,7 +41,8 @@ def write_bag(path, kind='vector3_stamped', storage='sqlite3', duration_s=3.0, r
                 msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
             field(msg).z = profile(t)
             if kind == 'imu':
-                msg.linear_acceleration.z = 9.81
+                a = (0.0, 0.0, 9.81) if accel is None else accel(t)
+                msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = map(float, a)
                 msg.linear_acceleration_covariance[0] = 0.01
             w.write(conn, t_ns, serialize_message(msg))
     return n

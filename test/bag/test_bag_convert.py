@@ -119,6 +119,65 @@ def test_gap_is_handled_and_reported(tmp_path):
     assert abs(est[-1] - 1.0) < 0.01                             # recovered
 
 
+def euroc_accel(t):
+    """A specific force [m/s^2] that changes at every instant (x strictly increasing)."""
+    return (0.2 * t + 0.05 * np.sin(2 * np.pi * 1.3 * t), 0.3 * np.cos(2 * np.pi * 0.7 * t), 9.81 + 0.1 * t * t)
+
+
+@pytest.mark.parametrize('interpolation', ['linear', 'hold'])
+def test_acceleration_follows_each_sample_by_the_rate_rules(tmp_path, interpolation):
+    """issue 17: convert held the last message's linear_acceleration for a whole one-second block
+    (29 changes in 30 s of a 200 Hz recording). A 200 Hz Imu recording (EuRoC's rate) converted at
+    500 Hz: every sample carries the input's acceleration at its own stamp, interpolated (or held) as
+    the rate is, with the covariance passed through."""
+    write_bag(tmp_path / 'in', 'imu', duration_s=3.0, rate_hz=200.0, accel=euroc_accel)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--fidelity', 'envelope',
+                  '--param', 'axes:=["z"]', '--param', 'output_rate_hz:=500.0',
+                  '--param', f'input.interpolation:={interpolation}', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    data = read(tmp_path / 'out')
+    msg_t = np.array([T0_NS + round(k / 200.0 * 1e9) for k in range(600)])       # as write_bag stamps them
+    msg_a = np.array([euroc_accel((t - T0_NS) * 1e-9) for t in msg_t])
+    imu = data['/imu/data_raw']
+    stamps = np.array([stamp(m) for _, m in imu])
+    got = np.array([(m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z) for _, m in imu])
+    assert len(imu) == 1497                                     # 500 Hz over 2.995 s
+    if interpolation == 'linear':
+        # relative to T0: float64 resolves 1.7e18 ns only to 256 ns
+        expected = np.column_stack([np.interp(stamps - T0_NS, msg_t - T0_NS, msg_a[:, k]) for k in range(3)])
+        assert len(np.unique(got[:, 0])) == len(imu)          # a new value on every sample
+    else:
+        expected = msg_a[np.searchsorted(msg_t, stamps, side='right') - 1]
+        assert len(np.unique(got[:, 0])) == len(np.unique(np.searchsorted(msg_t, stamps, side='right')))
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-9)
+    assert all(m.linear_acceleration_covariance[0] == 0.01 for _, m in imu)
+
+
+@pytest.mark.parametrize('policy', ['zero', 'hold'])
+def test_acceleration_in_a_gap_follows_the_stale_policy(tmp_path, policy):
+    """In a gap longer than input.timeout_s the acceleration holds for the timeout, then is held (hold)
+    or absent (zero: covariance -1, as without an accelerometer), as the rate falls or holds."""
+    write_bag(tmp_path / 'in', 'imu', duration_s=3.0, rate_hz=200.0, accel=euroc_accel,
+              skip=lambda t: 1.0 < t < 2.0)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--fidelity', 'envelope',
+                  '--param', 'axes:=["z"]', '--param', f'input.stale_policy:={policy}', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    imu = read(tmp_path / 'out')['/imu/data_raw']
+    t = np.array([(stamp(m) - T0_NS) * 1e-9 for _, m in imu])
+    ax = np.array([m.linear_acceleration.x for _, m in imu])
+    cov0 = np.array([m.linear_acceleration_covariance[0] for _, m in imu])
+    last = euroc_accel(1.0)[0]                                  # the message before the gap
+    held = (t > 1.0) & (t <= 1.5)                               # within input.timeout_s (0.5 s)
+    stale = (t > 1.5 + 1e-6) & (t < 2.0)
+    assert np.all(ax[held] == last) and np.all(cov0[held] == 0.01)
+    if policy == 'hold':
+        assert np.all(ax[stale] == last) and np.all(cov0[stale] == 0.01)
+    else:
+        assert np.all(ax[stale] == 0.0) and np.all(cov0[stale] == -1.0)
+    after = t >= 2.0
+    np.testing.assert_allclose(ax[after], [euroc_accel(x)[0] for x in t[after]], atol=1e-9)
+
+
 def test_info(tmp_path):
     write_bag(tmp_path / 'in', storage='mcap', duration_s=1.0)
     res = bag_cli('info', 'in', cwd=tmp_path)

@@ -126,3 +126,43 @@ def test_restart_before_any_command_is_no_input():
     buf = CommandBuffer(stale_policy='hold')
     buf.restart(5 * S)
     assert buf.rate_at(5 * S, 5 * S) == ((0.0, 0.0, 0.0), STATE_NO_INPUT)
+
+
+COV1 = (0.01,) + (0.0,) * 8
+COV2 = (0.02,) + (0.0,) * 8
+
+
+@pytest.mark.parametrize('interpolation', ['linear', 'hold'])
+def test_acceleration_follows_the_rate_rules(interpolation):
+    """issue 17: the node copied the last message's acceleration onto every sample. Pushed with the
+    commands, it is interpolated (or held) at each instant as the rate is; its covariance is that
+    of the command in force."""
+    buf = CommandBuffer(timeout_s=0.5, interpolation=interpolation)
+    buf.push(1 * S, (0, 0, 1.0), 1 * S, ((0.0, 1.0, 9.0), COV1))
+    buf.push(2 * S, (0, 0, 3.0), 2 * S, ((2.0, 3.0, 10.0), COV2))
+    mid = buf.accel_at(int(1.25 * S), 2 * S)
+    assert mid == (((0.5, 1.5, 9.25), COV1) if interpolation == 'linear' else ((0.0, 1.0, 9.0), COV1))
+    assert buf.rate_at(int(1.25 * S), 2 * S)[0][2] == (1.5 if interpolation == 'linear' else 1.0)
+    assert buf.accel_at(2 * S, 2 * S) == ((2.0, 3.0, 10.0), COV2)
+    assert buf.accel_at(int(2.2 * S), int(2.2 * S)) == ((2.0, 3.0, 10.0), COV2)      # past the newest: held
+
+
+@pytest.mark.parametrize('policy, expected', [('zero', None), ('hold', ((2.0, 3.0, 10.0), COV2))])
+def test_stale_acceleration_follows_the_stale_policy(policy, expected):
+    """Stale: held with the rate (hold), or none (zero: a body assumed at rest has an unknown specific
+    force; the node then publishes covariance -1)."""
+    buf = CommandBuffer(timeout_s=0.5, stale_policy=policy)
+    assert buf.accel_at(1 * S, 1 * S) is None                                         # no input yet
+    buf.push(1 * S, (0, 0, 3.0), 1 * S, ((2.0, 3.0, 10.0), COV2))
+    assert buf.accel_at(2 * S, 2 * S) == expected
+    buf.restart(5 * S)
+    assert buf.accel_at(5 * S, 5 * S) == expected
+
+
+def test_no_or_non_finite_acceleration_is_none():
+    buf = CommandBuffer()
+    buf.push(1 * S, (0, 0, 1.0), 1 * S)
+    assert buf.accel_at(1 * S, 1 * S) is None
+    assert buf.push(2 * S, (0, 0, 1.0), 2 * S, ((math.nan, 0.0, 9.8), COV1)) is None  # the rate still counts
+    assert buf.rate_at(2 * S, 2 * S) == ((0, 0, 1.0), STATE_OK)
+    assert buf.accel_at(2 * S, 2 * S) is None

@@ -1,5 +1,6 @@
 """The node's pieces in-process: descriptors, parameter validation and application
 (private Context, parameter_overrides, spin_once; no other process)."""
+import math
 import time
 
 import pytest
@@ -206,7 +207,7 @@ class SimClock:
         self.peer.create_subscription(Imu, 'imu/data_raw', self.imu.append,
                                       QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self.clock_pub = self.peer.create_publisher(Clock, '/clock', 10)
-        self.cmd_pub = self.peer.create_publisher(Vector3Stamped, 'angular_velocity_cmd', 10)
+        self.cmd_pub = None           # Vector3Stamped commands, made on first use
         self.t_ns = int(start_s * 1e9)
 
     def _stamp(self):
@@ -223,6 +224,8 @@ class SimClock:
             self.t_ns += step_ns
             self.clock_pub.publish(self.Clock(clock=self._stamp()))
             if rate_z is not None:
+                if self.cmd_pub is None:
+                    self.cmd_pub = self.peer.create_publisher(self.Vector3Stamped, 'angular_velocity_cmd', 10)
                 m = self.Vector3Stamped()
                 m.header.stamp = self._stamp()
                 m.vector.z = rate_z
@@ -435,4 +438,64 @@ def test_another_node_of_the_same_name_is_reported_once():
         executor.shutdown()
         if other is not None:
             other.destroy_node()
+        close(ctx, node)
+
+
+def _accel_of(t_ns):
+    """A specific force [m/s^2] that changes at every instant (x strictly increasing)."""
+    t = (t_ns - 100 * 10**9) * 1e-9
+    return (0.5 * t + 0.01 * math.sin(9.0 * t), 0.2 * math.cos(5.0 * t), 9.81 + 0.3 * t * t)
+
+
+@pytest.mark.parametrize('interpolation', ['linear', 'hold'])
+def test_each_sample_carries_the_acceleration_at_its_own_stamp(interpolation):
+    """issue 17: the node copied the last message's linear_acceleration onto every sample of a tick.
+    Imu commands at 100 Hz on simulated time (stamped 30 ms ahead of the clock, so every sample lies
+    between two of them), output at 200 Hz: each sample's acceleration is the commands' interpolated
+    (or held) value at its stamp, to 1e-9, with the covariance of the command in force."""
+    import numpy as np
+    from sensor_msgs.msg import Imu
+
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'use_sim_time': True, 'input.type': 'imu',
+                             'input.interpolation': interpolation})
+    sim = SimClock(ctx, node)
+    pub = sim.peer.create_publisher(Imu, 'angular_velocity_cmd', 100)
+    sent_t, sent_a = [], []
+    try:
+        sim.run(0.005)                                         # the node on simulated time first
+        next_cmd = sim.t_ns
+        for _ in range(300):                                   # 1.5 s of simulated time
+            while next_cmd <= sim.t_ns + 30_000_000:
+                m = Imu()
+                m.header.stamp = rclpy.time.Time(nanoseconds=next_cmd).to_msg()
+                m.angular_velocity.z = 0.3
+                a = _accel_of(next_cmd)
+                m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = a
+                m.linear_acceleration_covariance = [0.04] + [0.0] * 8
+                pub.publish(m)
+                sent_t.append(next_cmd)
+                sent_a.append(a)
+                next_cmd += 10_000_000
+            deadline = time.monotonic() + 5.0
+            while node.buffer.accepted < len(sent_t) and time.monotonic() < deadline:
+                sim.executor.spin_once(timeout_sec=0.01)
+            assert node.buffer.accepted == len(sent_t), (node.buffer.accepted, node.buffer.refused_future)
+            sim.run(0.005)
+        samples = [m for m in sim.imu if m.linear_acceleration_covariance[0] != -1.0]
+        assert len(samples) > 250, len(sim.imu)
+        stamps = np.array([rclpy.time.Time.from_msg(m.header.stamp).nanoseconds for m in samples]) - sent_t[0]
+        got = np.array([(m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)
+                        for m in samples])
+        t = np.array(sent_t) - sent_t[0]
+        a = np.array(sent_a)
+        if interpolation == 'linear':
+            expected = np.column_stack([np.interp(stamps, t, a[:, k]) for k in range(3)])
+            assert len(np.unique(got[:, 0])) == len(samples)
+        else:
+            expected = a[np.searchsorted(t, stamps, side='right') - 1]
+        np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-9)
+        assert all(m.linear_acceleration_covariance[0] == 0.04 for m in samples)
+        assert len(samples) >= len(sim.imu) - 2                 # at most the first tick(s) without input
+    finally:
+        sim.close()
         close(ctx, node)
