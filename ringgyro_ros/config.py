@@ -46,7 +46,8 @@ def _yaml(text: str):
 @dataclasses.dataclass(frozen=True)
 class ParamSpec:
     """One parameter: name, default (its type is the parameter's type), description
-    (with the unit), inclusive range for numbers, and read-only flag."""
+    (with the unit), inclusive range for numbers, read-only flag, choices, and ``check``: a
+    function of the value that returns why it is refused (None: accepted)."""
 
     name: str
     default: object
@@ -54,6 +55,28 @@ class ParamSpec:
     range: tuple | None = None
     read_only: bool = True
     choices: tuple | None = None
+    check: object = None
+
+
+FRAME_ID_MAX_CHARS = 256
+_FRAME_ID = re.compile(r'[!-~]+')   # printable ASCII, no whitespace
+
+
+def frame_id_problem(value: str) -> str | None:
+    """Why ``value`` is not a usable frame id (tf2 names, as URDF links are), or None.
+
+    Refused: empty (tf2 refuses it), a leading '/' (tf2: "frame_ids cannot start with a '/'"),
+    whitespace, control or non-ASCII characters, and more than FRAME_ID_MAX_CHARS characters.
+    """
+    if not value:
+        return 'a frame id cannot be empty'
+    if len(value) > FRAME_ID_MAX_CHARS:
+        return f'{len(value)} characters, more than {FRAME_ID_MAX_CHARS}'
+    if not _FRAME_ID.fullmatch(value):
+        return 'only printable ASCII without whitespace or control characters'
+    if value.startswith('/'):
+        return "tf2 frame ids cannot start with a '/'"
+    return None
 
 
 SCHEMA = (
@@ -159,7 +182,9 @@ STALE_POLICIES = ('zero', 'hold')
 # Parameters of the live node (and of ringgyro_bag, which runs the node's input rules
 # offline); they live in the same parameters file, so every tool accepts them.
 NODE_SCHEMA = (
-    ParamSpec('frame_id', 'imu_link', 'header.frame_id of imu/data_raw and ring_state', read_only=False),
+    ParamSpec('frame_id', 'imu_link',
+              f'header.frame_id of imu/data_raw and ring_state: a tf2 frame name (printable ASCII, no whitespace, '
+              f'no leading /, 1 to {FRAME_ID_MAX_CHARS} characters)', read_only=False, check=frame_id_problem),
     ParamSpec('hardware_id', 'ringgyro', 'hardware_id in /diagnostics'),
     ParamSpec('input.type', 'vector3_stamped',
               'Message type on angular_velocity_cmd: geometry_msgs Vector3Stamped or TwistStamped '
@@ -186,12 +211,34 @@ NODE_SCHEMA = (
               'imu/data_raw always carries every sample', (1.0, 10000.0), read_only=False),
     ParamSpec('diagnostics.period_s', 1.0, 'Period of /diagnostics [s]', (0.05, 60.0)),
     ParamSpec('max_catchup_s', 1.0,
-              'A clock jump longer than this [s] restarts the rings instead of integrating it (reported)',
+              'A clock jump longer than this [s] restarts the rings instead of integrating it (reported); '
+              'at least 2 tick periods, 2 / min(tick_rate_hz, output_rate_hz)',
               (0.01, 60.0), read_only=False),
 )
 
 SPECS = {spec.name: spec for spec in (*SCHEMA, *NODE_SCHEMA)}
 SENSOR_SPECS = {spec.name for spec in SCHEMA}
+
+CATCHUP_TICK_PERIODS = 2.0
+"""``max_catchup_s`` must span at least this many tick periods: a tick that comes late by up to a
+period (counted as an overrun) is integrated, not taken for a clock jump."""
+
+
+def tick_period_s(values: dict) -> float:
+    """The live node's tick period [s]: ``tick_rate_hz``, capped at ``output_rate_hz``."""
+    return 1.0 / min(values['tick_rate_hz'], values['output_rate_hz'])
+
+
+def check_node(values: dict) -> None:
+    """The live node's rules across parameters (resolved ``values``); raises ConfigError with a
+    one-line reason. Only the node ticks, so the offline tools do not apply them."""
+    period = tick_period_s(values)
+    need = CATCHUP_TICK_PERIODS * period
+    if values['max_catchup_s'] < need * (1.0 - 1e-12):
+        msg = (f'max_catchup_s = {values["max_catchup_s"]:g} s is below {CATCHUP_TICK_PERIODS:g} tick periods '
+               f'({need:g} s; tick period 1/min(tick_rate_hz, output_rate_hz) = {period:g} s): every tick '
+               'would read as a clock jump; raise max_catchup_s or the rates')
+        raise ConfigError(msg)
 
 
 def flatten(tree: dict, prefix: str = '') -> dict:
@@ -346,6 +393,12 @@ def coerce(name: str, value):
     if spec.range is not None and not (spec.range[0] <= value <= spec.range[1]):
         msg = f'{name} = {value!r} is outside [{spec.range[0]:g}, {spec.range[1]:g}]'
         raise ConfigError(msg)
+    if spec.check is not None:
+        problem = spec.check(value)
+        if problem:
+            shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:36] + '...'
+            msg = f'{name} = {shown} is refused: {problem}'
+            raise ConfigError(msg)
     if spec.choices is not None:
         items = value if isinstance(value, list) else [value]
         bad = [v for v in items if v not in spec.choices]

@@ -18,8 +18,12 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
+from geometry_msgs.msg import Vector3
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
@@ -40,11 +44,26 @@ RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 DRIVE_PARAMS = ('drive.v_dc', 'drive.v_ac', 'drive.frequency_hz')
 WARN_PERIOD_S = 5.0
+GRAPH_CHECK_PERIOD_S = 1.0
+"""How often the graph is searched for another node of this node's name [s] (steady clock)."""
 
 
 def _plain(value):
     """rclpy array parameter values -> lists (the schema's types)."""
     return list(value) if isinstance(value, (array.array, tuple)) else value
+
+
+def _double_of_integer(spec, value):
+    """The double (or list of doubles) an integer (or integer list) ``value`` means for the
+    floating-point parameter ``spec``, as the CLIs read it; None if that is not the case."""
+    default = spec.default
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(default, list) and isinstance(default[0], float):
+        items = _plain(value)
+        if isinstance(items, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in items):
+            return [float(v) for v in items]
+    return None
 
 
 class RingGyroNode(Node):
@@ -53,9 +72,11 @@ class RingGyroNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         for spec in cfg.SPECS.values():
-            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            self._declare(spec)
         self.values = {name: _plain(self.get_parameter(name).value) for name in cfg.SPECS}
-        self.sensor_config = cfg.sensor_config(cfg.resolve(self.values))
+        resolved = cfg.resolve(self.values)
+        cfg.check_node(resolved)
+        self.sensor_config = cfg.sensor_config(resolved)
         # built once here and dropped, so that the first tick does not pay the one-time set-up
         # (deferred imports, propagators) and publish late: the rings start at the first tick
         GyroSensor(self.sensor_config)
@@ -64,7 +85,6 @@ class RingGyroNode(Node):
         self.epoch_ns: int | None = None
         self.buffer = CommandBuffer(self.values['input.timeout_s'], self.values['input.stale_policy'],
                                     self.values['input.interpolation'])
-        self.accel = None
         self.stats = {'samples_published': 0, 'overruns': 0, 'time_jumps': 0, 'input_timeouts': 0,
                       'sim_s': 0.0, 'wall_s': 0.0}
         self._last_input_state = None
@@ -78,6 +98,10 @@ class RingGyroNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
         self.timer = self.create_timer(self._tick_period_s(), self._on_tick)
         self.diag_timer = self.create_timer(self.values['diagnostics.period_s'], self._on_diagnostics)
+        self._duplicate_name = False
+        self.graph_timer = self.create_timer(GRAPH_CHECK_PERIOD_S, self._check_name_unique,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.add_pre_set_parameters_callback(self._doubles_from_integers)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         axes = ','.join(self.sensor_config.axes)
@@ -86,8 +110,37 @@ class RingGyroNode(Node):
             f'Hz, input {self.values["input.type"]} on {self.resolve_topic_name(INPUT_TOPIC)}')
 
     # ---- parameters ------------------------------------------------------------------
+    def _declare(self, spec) -> None:
+        """Declare one schema parameter. rcl types an integer literal (``-p output_rate_hz:=1000``, a
+        YAML ``1000``) as INTEGER, which a DOUBLE parameter refuses; the CLIs take it as 1000.0, and so
+        does the node: the override is read untyped and the parameter declared with that double."""
+        try:
+            self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            return
+        except InvalidParameterTypeException:
+            untyped = ParameterDescriptor(dynamic_typing=True)
+            given = self.declare_parameter(spec.name, spec.default, untyped).value
+            self.undeclare_parameter(spec.name)
+            value = _double_of_integer(spec, given)
+            if value is None:
+                raise
+        self.declare_parameter(spec.name, value, descriptor(spec), ignore_override=True)
+
+    def _doubles_from_integers(self, params):
+        """Pre-set callback: an INTEGER for a double parameter (``ros2 param set ... 500``) becomes the
+        double it means, so the stored value stays a double; anything else goes on unchanged."""
+        out = []
+        for p in params:
+            spec = cfg.SPECS.get(p.name)
+            value = _double_of_integer(spec, p.value) if spec is not None else None
+            if value is not None:
+                kind = Parameter.Type.DOUBLE if isinstance(value, float) else Parameter.Type.DOUBLE_ARRAY
+                p = Parameter(p.name, kind, value)
+            out.append(p)
+        return out
+
     def _tick_period_s(self) -> float:
-        return 1.0 / min(self.values['tick_rate_hz'], self.values['output_rate_hz'])
+        return cfg.tick_period_s(self.values)
 
     def _margin(self) -> float:
         return self.sensor_config.pull_in_margin()
@@ -100,7 +153,9 @@ class RingGyroNode(Node):
                 continue
             candidate[p.name] = _plain(p.value)
         try:
-            cfg.sensor_config(cfg.resolve(candidate))
+            resolved = cfg.resolve(candidate)
+            cfg.check_node(resolved)
+            cfg.sensor_config(resolved)
         except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -133,21 +188,24 @@ class RingGyroNode(Node):
     def _on_command(self, msg) -> None:
         now_ns = self.get_clock().now().nanoseconds
         w = self._extract(msg)
-        refused = self.buffer.push(messages.stamp_ns(msg), (w.x, w.y, w.z), now_ns)
+        accel = None
+        if isinstance(msg, Imu):      # kept with the rate; passed through by input.pass_linear_acceleration
+            a = msg.linear_acceleration
+            accel = ((a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist())
+        refused = self.buffer.push(messages.stamp_ns(msg), (w.x, w.y, w.z), now_ns, accel)
         if refused:
             self.get_logger().warning(f'command refused ({refused}); not integrated',
                                       throttle_duration_sec=WARN_PERIOD_S)
-            return
-        if isinstance(msg, Imu) and self.values['input.pass_linear_acceleration']:
-            self.accel = (msg.linear_acceleration, list(msg.linear_acceleration_covariance))
 
     # ---- integration -----------------------------------------------------------------
     def _start(self, now_ns: int) -> None:
-        """(Re)start the rings at ``now_ns`` on the current rate; a restart after a clock jump
-        also forgets the commands, whose stamps belong to the old timeline."""
-        omega, _ = self.buffer.rate_at(now_ns, now_ns)
+        """(Re)start the rings at ``now_ns`` on the current rate. A restart after a clock jump
+        also forgets the commands, whose stamps belong to the old timeline, and carries the input
+        state across (:meth:`CommandBuffer.restart`): the rings start on the rate the next tick
+        integrates, so the stale policy holds across the jump."""
         if self.sensor is not None:
-            self.buffer.clear()
+            self.buffer.restart(now_ns)
+        omega, _ = self.buffer.rate_at(now_ns, now_ns)
         self.sensor = GyroSensor(self.sensor_config, omega)
         self.epoch_ns = now_ns
         # REP-145: the covariance of the configured noise at the output rate, unless overridden
@@ -157,12 +215,21 @@ class RingGyroNode(Node):
                                    f'noise {math.sqrt(self._noise_variance):.3g} rad/s per sample')
         self._pull_in_margin = self._margin()
 
+    def _start_from_tick(self, now_ns: int) -> None:
+        """:meth:`_start` from a tick; the rings start once built. Building them takes tens of ms of
+        wall time, which the next tick must not count as a clock jump (with a small max_catchup_s
+        that restarted them for ever)."""
+        self._start(now_ns)
+        built_ns = self.get_clock().now().nanoseconds
+        if built_ns > now_ns:
+            self.epoch_ns = built_ns
+
     def _on_tick(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         if now_ns <= 0:
             return  # use_sim_time and no /clock yet
         if self.sensor is None:
-            self._start(now_ns)
+            self._start_from_tick(now_ns)
             return
         t_s = (now_ns - self.epoch_ns) * 1e-9
         dt = t_s - self.sensor.t_s
@@ -171,7 +238,7 @@ class RingGyroNode(Node):
             self.get_logger().error(
                 f'clock jumped by {dt:+.3f} s (limit {self.values["max_catchup_s"]:g} s): rings restarted '
                 'on their steady orbit at the current rate', throttle_duration_sec=WARN_PERIOD_S)
-            self._start(now_ns)
+            self._start_from_tick(now_ns)
             return
         omega, state = self.buffer.rate_at(now_ns, now_ns)
         if state != self._last_input_state:
@@ -192,18 +259,35 @@ class RingGyroNode(Node):
             # was still integrated (simulated time never slips), and it is reported
             self.stats['overruns'] += 1
         self.buffer.prune(now_ns - int(1e9))
-        accel = self.accel if (self.values['input.type'] == 'imu' and state == 'ok') else None
+        pass_accel = self.values['input.type'] == 'imu' and self.values['input.pass_linear_acceleration']
         stddev = self.values['imu.angular_velocity_stddev_rad_s']
         variance = stddev**2 if stddev > 0.0 else self._noise_variance
         every = max(1, round(self.values['output_rate_hz'] / self.values['ring_state_rate_hz']))
         for sample in samples:
             stamp_ns = self.epoch_ns + round(sample.t_s * 1e9)
+            # the input's acceleration at this sample's own stamp, by the rate's rules
+            accel = self.buffer.accel_at(stamp_ns, now_ns) if pass_accel else None
+            if accel is not None:
+                accel = (Vector3(x=accel[0][0], y=accel[0][1], z=accel[0][2]), accel[1])
             self.imu_pub.publish(messages.imu_message(stamp_ns, self.values['frame_id'], sample, variance, accel))
             if self.stats['samples_published'] % every == 0:
                 self.state_pub.publish(messages.ring_state_message(stamp_ns, self.values['frame_id'], sample))
             self.stats['samples_published'] += 1
         if samples:
             self._last_samples = samples[-1]
+
+    # ---- graph -----------------------------------------------------------------------
+    def _check_name_unique(self) -> None:
+        """Another node of this fully-qualified name publishes on the same topics, interleaved with
+        this one's samples: log an error once it appears (again only after it went away), and
+        report it in /diagnostics while it is there."""
+        me = (self.get_name(), self.get_namespace())
+        duplicate = sum(1 for entry in self.get_node_names_and_namespaces() if tuple(entry) == me) > 1
+        if duplicate and not self._duplicate_name:
+            self.get_logger().error(
+                f'another node named {self.get_fully_qualified_name()} is in the graph: its topics interleave '
+                'with this one\'s; rename one (--ros-args -r __node:=NAME or -r __ns:=/NAMESPACE)')
+        self._duplicate_name = duplicate
 
     # ---- diagnostics -----------------------------------------------------------------
     def _on_diagnostics(self) -> None:
@@ -219,6 +303,8 @@ class RingGyroNode(Node):
             level, message = messages.WARN, {'no_input': 'no input yet', 'stale': 'input timeout'}[state]
         if s['time_jumps']:
             level, message = messages.ERROR, 'clock jumped: rings restarted'
+        if self._duplicate_name:
+            level, message = messages.ERROR, f'another node named {self.get_fully_qualified_name()} in the graph'
         statuses = [messages.diagnostic_status(
             f'{self.get_name()}: sensor', hw, level, message,
             {'input_state': state, 'commands_accepted': self.buffer.accepted,
@@ -227,7 +313,7 @@ class RingGyroNode(Node):
              'refused_future': self.buffer.refused_future, 'input_timeouts': s['input_timeouts'],
              'samples_published': s['samples_published'], 'overruns': s['overruns'], 'time_jumps': s['time_jumps'],
              'real_time_factor': rtf, 'pull_in_margin': self._pull_in_margin,
-             'output_rate_hz': self.values['output_rate_hz']})]
+             'output_rate_hz': self.values['output_rate_hz'], 'duplicate_node_name': self._duplicate_name})]
         s['time_jumps'] = 0
         if self._last_samples is not None:
             views = {view.axis: view for view in self.sensor.status()} if self.sensor is not None else {}

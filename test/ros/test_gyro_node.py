@@ -1,5 +1,6 @@
 """The node's pieces in-process: descriptors, parameter validation and application
 (private Context, parameter_overrides, spin_once; no other process)."""
+import math
 import time
 
 import pytest
@@ -229,4 +230,317 @@ def test_per_ring_diagnostics_report_status_lock_and_time_to_lock():
     finally:
         executor.shutdown()
         listener.destroy_node()
+        close(ctx, node)
+
+
+class SimClock:
+    """A peer node that drives the gyro on simulated time: /clock in 5 ms steps, commands on demand."""
+
+    def __init__(self, ctx, node, start_s=100.0):
+        from geometry_msgs.msg import Vector3Stamped
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import Imu
+
+        self.Clock, self.Vector3Stamped = Clock, Vector3Stamped
+        self.peer = rclpy.node.Node('sim_clock', context=ctx)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(node)
+        self.executor.add_node(self.peer)
+        self.node = node
+        self.imu = []
+        self.peer.create_subscription(Imu, 'imu/data_raw', self.imu.append,
+                                      QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.clock_pub = self.peer.create_publisher(Clock, '/clock', 10)
+        self.cmd_pub = None           # Vector3Stamped commands, made on first use
+        self.t_ns = int(start_s * 1e9)
+
+    def _stamp(self):
+        return rclpy.time.Time(nanoseconds=self.t_ns).to_msg()
+
+    def set(self, t_s):
+        self.t_ns = int(t_s * 1e9)
+        self.clock_pub.publish(self.Clock(clock=self._stamp()))
+
+    def run(self, seconds, rate_z=None, step_ns=5_000_000):
+        """Advance simulated time by ``seconds`` (sending ``rate_z`` [rad/s] each step unless None),
+        waiting at each step until the node has seen the new time."""
+        for _ in range(round(seconds * 1e9 / step_ns)):
+            self.t_ns += step_ns
+            self.clock_pub.publish(self.Clock(clock=self._stamp()))
+            if rate_z is not None:
+                if self.cmd_pub is None:
+                    self.cmd_pub = self.peer.create_publisher(self.Vector3Stamped, 'angular_velocity_cmd', 10)
+                m = self.Vector3Stamped()
+                m.header.stamp = self._stamp()
+                m.vector.z = rate_z
+                self.cmd_pub.publish(m)
+            deadline = time.monotonic() + 2.0
+            while self.node.get_clock().now().nanoseconds != self.t_ns and time.monotonic() < deadline:
+                self.executor.spin_once(timeout_sec=0.01)
+            for _ in range(3):
+                self.executor.spin_once(timeout_sec=0.0)
+
+    def close(self):
+        self.executor.shutdown()
+        self.peer.destroy_node()
+
+
+@pytest.mark.parametrize('policy, jump_s', [('zero', -50.0), ('hold', -50.0), ('hold', 5.0), ('zero', 5.0)])
+def test_clock_jump_while_the_input_is_quiet_restarts_and_keeps_publishing(policy, jump_s):
+    """issue 17: a backward /clock jump while no new command has arrived, or stale_policy hold and a
+    forward jump while the input is stale, raised IndexError in the tick and the node exited."""
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'use_sim_time': True,
+                             'input.stale_policy': policy})
+    sim = SimClock(ctx, node)
+    try:
+        sim.run(0.5, rate_z=0.3)
+        assert node.sensor is not None and node.buffer.state(sim.t_ns) == 'ok'
+        if jump_s > 0:
+            sim.run(1.0)                                        # commands stop: the input goes stale
+            assert node.buffer.state(sim.t_ns) == 'stale'
+        before = len(sim.imu)
+        epoch = node.epoch_ns
+        sim.set(sim.t_ns * 1e-9 + jump_s)
+        sim.run(0.5)                                            # no command on the new timeline
+        assert node.epoch_ns != epoch                           # the rings restarted ...
+        after = sim.imu[before:]
+        assert len(after) > 50                                  # ... and publish (200 Hz on the new clock)
+        rates = [m.angular_velocity.z for m in after[-20:]]
+        held = policy == 'hold' or jump_s < 0                   # backwards: the newest rate holds (timeout)
+        assert all(abs(w - (0.3 if held else 0.0)) < 0.05 for w in rates), (rates, held)
+    finally:
+        sim.close()
+        close(ctx, node)
+
+
+@pytest.mark.parametrize('overrides', [{'tick_rate_hz': 1.0}, {'output_rate_hz': 1.0}])
+def test_a_tick_period_the_catchup_limit_cannot_hold_is_refused_at_start_and_at_run_time(overrides):
+    """issue 17: these gave "clock jumped by +1.000 s" on every tick (2 samples in 12 s)."""
+    from ringgyro_ros.errors import ConfigError
+
+    with pytest.raises(ConfigError, match='max_catchup_s'):
+        make_node(**{'axes': ['z'], **overrides})
+    ctx, node = make_node(**{'axes': ['z']})
+    try:
+        name, value = next(iter(overrides.items()))
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and 'max_catchup_s' in result.reason
+        assert node.get_parameter(name).value == 200.0
+        assert node.set_parameters_atomically([Parameter(name, value=value),
+                                               Parameter('max_catchup_s', value=2.0)]).successful
+        result = node.set_parameters([Parameter('max_catchup_s', value=1.0)])[0]
+        assert not result.successful and 'tick period' in result.reason
+    finally:
+        close(ctx, node)
+
+
+def test_the_smallest_catchup_limit_publishes():
+    """issue 17: max_catchup_s 0.01 published nothing: building the rings took longer than the limit, so
+    each first tick read as a clock jump and restarted them, for ever."""
+    ctx, node = make_node(**{'axes': ['z'], 'max_catchup_s': 0.01})
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + 15.0
+        while node.stats['samples_published'] < 100 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert node.stats['samples_published'] >= 100
+    finally:
+        executor.shutdown()
+        close(ctx, node)
+
+
+def test_slow_ticks_with_a_catchup_limit_to_match_publish_every_sample():
+    """tick_rate_hz 1 with max_catchup_s 2: one tick a second, each publishing its 200 samples."""
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'tick_rate_hz': 1.0, 'max_catchup_s': 2.0})
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    jumps = []
+    node.get_logger().error = lambda text, **kw: jumps.append(text)
+    try:
+        deadline = time.monotonic() + 15.0
+        while node.stats['samples_published'] < 400 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert node.stats['samples_published'] >= 400 and not jumps, jumps
+    finally:
+        executor.shutdown()
+        close(ctx, node)
+
+
+def test_an_unusable_frame_id_is_refused_at_start_and_at_run_time():
+    from ringgyro_ros.errors import ConfigError
+
+    with pytest.raises(ConfigError, match='frame_id'):
+        make_node(**{'axes': ['z'], 'frame_id': ''})
+    ctx, node = make_node(**{'axes': ['z']})
+    try:
+        for bad in ('', 'x' * 65536, 'imu\x07link'):
+            result = node.set_parameters([Parameter('frame_id', value=bad)])[0]
+            assert not result.successful and 'frame_id' in result.reason and len(result.reason) < 200
+        assert node.get_parameter('frame_id').value == 'imu_link'
+        assert node.set_parameters([Parameter('frame_id', value='robot1/imu')])[0].successful
+        assert node.values['frame_id'] == 'robot1/imu'
+    finally:
+        close(ctx, node)
+
+
+def test_integers_are_taken_for_double_parameters_and_stored_as_doubles():
+    """issue 17: `-p output_rate_hz:=1000` (rcl types it INTEGER) was refused where the CLIs accept it.
+    At start-up (overrides, as -p and params files give them) and by set_parameters; strings still refused."""
+    from rclpy.exceptions import InvalidParameterTypeException
+
+    ctx, node = make_node(**{'axes': ['z'], 'output_rate_hz': 1000, 'temperature.k': 310,
+                             'electrodes.custom.angle_deg': [0, 90]})
+    try:
+        for name, value in (('output_rate_hz', 1000.0), ('temperature.k', 310.0)):
+            p = node.get_parameter(name)
+            assert p.type_ == Parameter.Type.DOUBLE and p.value == value and type(p.value) is float, name
+        p = node.get_parameter('electrodes.custom.angle_deg')
+        assert p.type_ == Parameter.Type.DOUBLE_ARRAY and list(p.value) == [0.0, 90.0]
+        assert node.sensor_config.output_rate_hz == 1000.0
+        for value in (500, 400.0):
+            assert node.set_parameters([Parameter('output_rate_hz', value=value)])[0].successful
+            p = node.get_parameter('output_rate_hz')
+            assert p.type_ == Parameter.Type.DOUBLE and p.value == float(value)
+        result = node.set_parameters([Parameter('output_rate_hz', value='fast')])[0]
+        assert not result.successful and node.get_parameter('output_rate_hz').value == 400.0
+        result = node.set_parameters([Parameter('output_rate_hz', value=20000)])[0]
+        assert not result.successful and node.get_parameter('output_rate_hz').value == 400.0
+    finally:
+        close(ctx, node)
+    with pytest.raises(InvalidParameterTypeException):
+        make_node(**{'axes': ['z'], 'output_rate_hz': 'fast'})
+
+
+def test_ros2_param_set_with_an_integer_and_a_float():
+    """What `ros2 param set /ring_gyro output_rate_hz 500` sends: an INTEGER ParameterValue."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    ctx, node = make_node(**{'axes': ['z']})
+    peer = rclpy.node.Node('param_cli', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    executor.add_node(peer)
+    client = peer.create_client(SetParameters, '/ring_gyro/set_parameters')
+    try:
+        assert client.wait_for_service(timeout_sec=10.0)
+        for value, expected in ((ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=500), 500.0),
+                                (ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=250.0), 250.0)):
+            future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name='output_rate_hz',
+                                                                                      value=value)]))
+            deadline = time.monotonic() + 10.0
+            while not future.done() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            assert future.result().results[0].successful, future.result().results[0].reason
+            p = node.get_parameter('output_rate_hz')
+            assert p.type_ == Parameter.Type.DOUBLE and p.value == expected
+            assert node.sensor_config.output_rate_hz == expected
+    finally:
+        executor.shutdown()
+        peer.destroy_node()
+        close(ctx, node)
+
+
+def test_another_node_of_the_same_name_is_reported_once():
+    """issue 17: two nodes of the same name published interleaved without a warning. The node finds
+    the other in the graph, logs one error naming it, and /diagnostics reports it as an ERROR."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope'})
+    errors = []
+    logger = node.get_logger()
+    original_error = logger.error
+    logger.error = lambda text, **kw: errors.append(text)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    diags = []
+    other = None
+    try:
+        executor.spin_once(timeout_sec=0.1)
+        other = rclpy.node.Node('ring_gyro', context=ctx)          # a second /ring_gyro joins
+        other.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 10)
+        executor.add_node(other)
+
+        def reported():
+            return any(s.level == DiagnosticStatus.ERROR and 'another node' in s.message
+                       for d in diags for s in d.status if s.name.endswith(': sensor'))
+
+        deadline = time.monotonic() + 15.0
+        while not (errors and reported()) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert reported(), [s.message for d in diags for s in d.status]
+        named = [e for e in errors if '/ring_gyro' in e and 'another node' in e]
+        assert len(named) == 1, errors
+        end = time.monotonic() + 2.5                                 # further graph checks: no repeat
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        assert len([e for e in errors if 'another node' in e]) == 1, errors
+    finally:
+        logger.error = original_error
+        executor.shutdown()
+        if other is not None:
+            other.destroy_node()
+        close(ctx, node)
+
+
+def _accel_of(t_ns):
+    """A specific force [m/s^2] that changes at every instant (x strictly increasing)."""
+    t = (t_ns - 100 * 10**9) * 1e-9
+    return (0.5 * t + 0.01 * math.sin(9.0 * t), 0.2 * math.cos(5.0 * t), 9.81 + 0.3 * t * t)
+
+
+@pytest.mark.parametrize('interpolation', ['linear', 'hold'])
+def test_each_sample_carries_the_acceleration_at_its_own_stamp(interpolation):
+    """issue 17: the node copied the last message's linear_acceleration onto every sample of a tick.
+    Imu commands at 100 Hz on simulated time (stamped 30 ms ahead of the clock, so every sample lies
+    between two of them), output at 200 Hz: each sample's acceleration is the commands' interpolated
+    (or held) value at its stamp, to 1e-9, with the covariance of the command in force."""
+    import numpy as np
+    from sensor_msgs.msg import Imu
+
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'use_sim_time': True, 'input.type': 'imu',
+                             'input.interpolation': interpolation})
+    sim = SimClock(ctx, node)
+    pub = sim.peer.create_publisher(Imu, 'angular_velocity_cmd', 100)
+    sent_t, sent_a = [], []
+    try:
+        sim.run(0.005)                                         # the node on simulated time first
+        next_cmd = sim.t_ns
+        for _ in range(300):                                   # 1.5 s of simulated time
+            while next_cmd <= sim.t_ns + 30_000_000:
+                m = Imu()
+                m.header.stamp = rclpy.time.Time(nanoseconds=next_cmd).to_msg()
+                m.angular_velocity.z = 0.3
+                a = _accel_of(next_cmd)
+                m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = a
+                m.linear_acceleration_covariance = [0.04] + [0.0] * 8
+                pub.publish(m)
+                sent_t.append(next_cmd)
+                sent_a.append(a)
+                next_cmd += 10_000_000
+            deadline = time.monotonic() + 5.0
+            while node.buffer.accepted < len(sent_t) and time.monotonic() < deadline:
+                sim.executor.spin_once(timeout_sec=0.01)
+            assert node.buffer.accepted == len(sent_t), (node.buffer.accepted, node.buffer.refused_future)
+            sim.run(0.005)
+        samples = [m for m in sim.imu if m.linear_acceleration_covariance[0] != -1.0]
+        assert len(samples) > 250, len(sim.imu)
+        stamps = np.array([rclpy.time.Time.from_msg(m.header.stamp).nanoseconds for m in samples]) - sent_t[0]
+        got = np.array([(m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)
+                        for m in samples])
+        t = np.array(sent_t) - sent_t[0]
+        a = np.array(sent_a)
+        if interpolation == 'linear':
+            expected = np.column_stack([np.interp(stamps, t, a[:, k]) for k in range(3)])
+            assert len(np.unique(got[:, 0])) == len(samples)
+        else:
+            expected = a[np.searchsorted(t, stamps, side='right') - 1]
+        np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-9)
+        assert all(m.linear_acceleration_covariance[0] == 0.04 for m in samples)
+        assert len(samples) >= len(sim.imu) - 2                 # at most the first tick(s) without input
+    finally:
+        sim.close()
         close(ctx, node)
