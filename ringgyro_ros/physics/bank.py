@@ -77,6 +77,10 @@ class RingBank:
         """The body-rate input of one call, as this fidelity samples it."""
         raise NotImplementedError
 
+    def _breakpoints(self, t0_s: float, body: BodyInput) -> BodyInput:
+        """Given breakpoints as this fidelity takes them (the carrier: those after t0)."""
+        return body
+
     def _step_impl(self, index, t_end_s: float, body: BodyInput, marks, raw: bool):
         """Advance the rings ``index`` to ``t_end_s``: (kernel.Rows, raw steps per ring or None)."""
         raise NotImplementedError
@@ -96,15 +100,19 @@ class RingBank:
 
     # ---- the stepper ---------------------------------------------------------------------------
     def advance(self, t_end_s: float, t0_s: float, omega0_body, omega_end_body, marks, rate_fn=None,
-                raw: bool = False):
+                raw: bool = False, body: BodyInput | None = None):
         """Advance every ring to ``t_end_s`` and demodulate at the sample times ``marks`` (k,) [s].
 
-        The body rate is ``rate_fn(t) -> (3, len(t))`` [rad/s] where given, else linear from
-        ``omega0_body`` at ``t0_s`` (the previous call's end) to ``omega_end_body``. Returns (Rows,
-        raw) with raw a list of (steps, 5) arrays (t, A, A', B, B') per ring, or None.
+        The body rate is ``body`` (breakpoints from ``t0_s`` to ``t_end_s``) where given, else
+        ``rate_fn(t) -> (3, len(t))`` [rad/s] where given, else linear from ``omega0_body`` at ``t0_s``
+        (the previous call's end) to ``omega_end_body``. Returns (Rows, raw) with raw a list of (steps, 5)
+        arrays (t, A, A', B, B') per ring, or None.
         """
-        body = self._input(t0_s, np.asarray(omega0_body, float), t_end_s, np.asarray(omega_end_body, float),
-                           rate_fn)
+        if body is not None:
+            body = self._breakpoints(t0_s, body)
+        else:
+            body = self._input(t0_s, np.asarray(omega0_body, float), t_end_s, np.asarray(omega_end_body, float),
+                               rate_fn)
         rows, raw_steps = self._step_impl(slice(None), t_end_s, body, np.asarray(marks, dtype=float), raw)
         for i in range(self.n):
             self._note_stop(i)

@@ -126,6 +126,9 @@ class CarrierBank(RingBank):
             return linear_ramp(t0_s, omega0_body, t_end_s, omega_end_body, include_start=False)
         return sample_uniform(rate_fn, t0_s, t_end_s, RATE_FN_STEP_S, include_start=False)
 
+    def _breakpoints(self, t0_s: float, body: BodyInput) -> BodyInput:
+        return body.after(t0_s)
+
     def _step_impl(self, index, t_end_s: float, body: BodyInput, marks, raw: bool):
         rings = list(range(self.n))[index] if isinstance(index, slice) else list(index)
         whole = len(rings) == self.n

@@ -33,6 +33,16 @@ class BodyInput:
         w = np.ascontiguousarray(np.asarray(rates, dtype=float).reshape(len(t), 3))
         return cls(t, w)
 
+    def at(self, times_s) -> np.ndarray:
+        """The body rate at ``times_s`` (n,) [s], linear between the breakpoints, held beyond them: (n, 3)."""
+        t = np.asarray(times_s, dtype=float)
+        return np.column_stack([np.interp(t, self.t_s, self.w_rad_s[:, k]) for k in range(3)]).reshape(-1, 3)
+
+    def after(self, t_s: float) -> BodyInput:
+        """The breakpoints later than ``t_s``."""
+        keep = self.t_s > t_s
+        return BodyInput(np.ascontiguousarray(self.t_s[keep]), np.ascontiguousarray(self.w_rad_s[keep]))
+
     def about(self, axis_vector) -> np.ndarray:
         """The rate about an axis at every breakpoint (m,) [rad/s]."""
         return self.w_rad_s @ np.asarray(axis_vector, dtype=float)

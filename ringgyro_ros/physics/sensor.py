@@ -146,7 +146,7 @@ class GyroSensor:
                 bank.settled_after_s[i] = t_now + design.settle_time_s
         self.designs = bank.designs
 
-    def advance_to(self, t_s: float, omega_body_rad_s, raw_sink=None) -> list[SensorSample]:
+    def advance_to(self, t_s: float, omega_body_rad_s, raw_sink=None, body=None) -> list[SensorSample]:
         """Integrate every ring to ``t_s`` and return the samples that fell due.
 
         Parameters
@@ -158,16 +158,20 @@ class GyroSensor:
         raw_sink : callable, optional
             ``raw_sink(axis, steps)`` receives every integrator step, steps (n, 5): t [s], A [m],
             A' [m/s], B [m], B' [m/s] (the envelope fidelity: its state at the sample times).
+        body : BodyInput, optional
+            The body rate over the interval as breakpoints (:mod:`.inputs`), instead of linear.
         """
-        times, blocks = self.advance_blocks(t_s, omega_body_rad_s, raw_sink)
+        times, blocks = self.advance_blocks(t_s, omega_body_rad_s, raw_sink, body=body)
         per_ring = [block.ring_samples() for block in blocks]
         return [SensorSample(float(t), [samples[i] for samples in per_ring]) for i, t in enumerate(times)]
 
-    def advance_blocks(self, t_s: float, omega_body_rad_s, raw_sink=None, rate_fn=None):
+    def advance_blocks(self, t_s: float, omega_body_rad_s, raw_sink=None, rate_fn=None, body=None):
         """:meth:`advance_to` returning arrays: (sample times (n,), one :class:`.samples.SampleBlock` per
         ring). ``rate_fn(t) -> (3, len(t))`` [rad/s], vectorised, gives the body rate inside the interval
         (the carrier takes it as linear between its values every millisecond, the envelope at every RK4
-        node); it must agree with ``omega_body_rad_s`` at ``t_s``."""
+        node); ``body`` (a :class:`.inputs.BodyInput` from the current time to ``t_s``) gives it as
+        breakpoints, taken exactly by both fidelities. Either must agree with ``omega_body_rad_s`` at
+        ``t_s``."""
         omega_end = check_rate(omega_body_rad_s)
         t_start, omega_start = self.t_s, self.omega_rad_s
         bank = self.bank
@@ -180,12 +184,15 @@ class GyroSensor:
         idx = np.arange(first, max(first, last + 1))
         times = self._grid_t0_s + idx / rate
         times = times[times <= t_s]
-        if rate_fn is None:
+        if body is not None:
+            bodies = body.at(times)
+        elif rate_fn is None:
             frac = (times - t_start) / (t_s - t_start)
             bodies = omega_start[None, :] + (omega_end - omega_start)[None, :] * frac[:, None]
         else:
             bodies = np.asarray(rate_fn(times), dtype=float).reshape(3, -1).T
-        rows, traces = bank.advance(t_s, t_start, omega_start, omega_end, times, rate_fn, raw_sink is not None)
+        rows, traces = bank.advance(t_s, t_start, omega_start, omega_end, times, rate_fn, raw_sink is not None,
+                                    body)
         blocks = [self._block(i, rows.ring(i), times, bodies @ bank.designs[i].axis_vector) for i in range(bank.n)]
         if raw_sink is not None:
             for design, steps in zip(bank.designs, traces):

@@ -1,7 +1,9 @@
-"""Buffering of body-rate commands for the live node (pure Python, no rclpy).
+"""The input rules: body-rate commands to the true body rate over time (pure Python, no rclpy).
 
-Commands arrive as (stamp, angular velocity) pairs; the node asks for the rate at the
-instants it integrates to. Rules (documented in README.md, "The live node"):
+One implementation for every front end: the live node pushes commands as they arrive, the bag
+converter pushes a recording's messages at their own times; both read back the same piecewise-linear
+input (:meth:`CommandBuffer.breakpoints`, which the sensor integrates) and values at instants
+(:meth:`CommandBuffer.rate_at`, :meth:`CommandBuffer.accel_at`). Rules (README.md, "Commands"):
 
 - A stamp of zero means "unstamped": the receive time is used instead.
 - Non-finite rates and rates beyond +-MAX_INPUT_RATE_RAD_S are refused (not stored, not
@@ -11,26 +13,29 @@ instants it integrates to. Rules (documented in README.md, "The live node"):
 - Stamps must increase: a command not newer than the newest one kept is refused as
   out of order (a late duplicate or a reordered packet); the caller counts it.
 - ``interpolation='linear'``: between two commands the rate is interpolated linearly;
-  ``'hold'``: the latest command at or before the instant holds. Past the newest
-  command both hold it (a live robot's next command is not known yet).
-- Stale input: when no command has been received for ``timeout_s`` (on the node's
-  clock), the rate falls back to ``stale_policy``: ``'zero'`` (the default; the body is
-  assumed at rest) or ``'hold'`` (the last command holds).
+  ``'hold'``: the earlier one holds until the later one (a STEP_RAMP_NS ramp: the sensor's input is
+  piecewise linear). Before the first command its rate holds; past the newest it holds (a live robot's
+  next command is not known yet).
+- Stale input. Two commands further apart than ``timeout_s`` leave a gap: the earlier rate holds for
+  ``timeout_s``, then the rate falls back to ``stale_policy`` (``'zero'``, the default: the body is
+  assumed at rest; ``'hold'``: the last command holds) until the later command. Past the newest
+  command, the input is stale once none has been received for ``timeout_s`` (on the node's clock;
+  :meth:`CommandBuffer.state`), and the rate falls back from then on.
 - Before the first command the rate is zero (state ``'no_input'``).
-- A command may carry a linear acceleration (an Imu's, passed through to the output) with
-  its covariance: :meth:`CommandBuffer.accel_at` gives it at any instant by the same rules,
-  interpolated or held with the rate, the covariance of the command in force; none where
-  the rate is zero by the rules (no input, stale under ``'zero'``: the specific force of a
-  body assumed at rest is not known), or where the commands have none or a non-finite one.
-- A clock jump (:meth:`CommandBuffer.restart`) forgets the commands, whose stamps belong
-  to the old timeline, and carries the input state across: stale stays stale (the
-  policy's rate), a live input holds its newest rate for ``timeout_s`` on the new clock,
-  and no input stays no input.
+- A command may carry a linear acceleration (an Imu's, passed through to the output) with its
+  covariance: it follows the same rules, interpolated or held with the rate, the covariance of the
+  command in force; none where the rate falls back to zero (the specific force of a body assumed at
+  rest is not known), or where the commands have none or a non-finite one.
+- A clock jump (:meth:`CommandBuffer.restart`) forgets the commands, whose stamps belong to the old
+  timeline, and carries the input state across: stale stays stale (the policy's rate), a live input
+  holds its newest rate for ``timeout_s`` on the new clock, and no input stays no input.
 """
 from __future__ import annotations
 
 import bisect
 import math
+
+import numpy as np
 
 from ..config import INTERPOLATIONS, STALE_POLICIES
 from ..physics.config import MAX_INPUT_RATE_RAD_S
@@ -43,17 +48,24 @@ REFUSED_NONFINITE = f'non-finite rate or beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s
 REFUSED_OUT_OF_ORDER = 'out-of-order stamp'
 REFUSED_FUTURE = 'stamp in the future'
 
+STEP_RAMP_NS = 1_000_000
+"""A step of the input (a hold, a fall-back, a return from one) is a ramp this long [ns] (at most a
+quarter of the gap it closes): the sensor's input is piecewise linear."""
+
 NO_ACCEL = (math.nan,) * 3
+ZERO = (0.0, 0.0, 0.0) + NO_ACCEL
+"""The fall-back of ``stale_policy: zero``: no rate, no acceleration."""
 
 
 class CommandBuffer:
-    """Time-ordered body-rate commands with the node's hold/interpolate/stale rules.
+    """Time-ordered body-rate commands with the input rules (module docstring).
 
-    Times are integer nanoseconds on the node's clock (ROS time); rates in rad/s.
+    Times are integer nanoseconds on the node's clock (ROS time, or the recording's timeline); rates in
+    rad/s, accelerations in m/s^2.
     """
 
     def __init__(self, timeout_s: float = 0.5, stale_policy: str = 'zero', interpolation: str = 'linear',
-                 capacity: int = 1024):
+                 capacity: int = 100_000):
         if stale_policy not in STALE_POLICIES:
             msg = f'stale policy must be one of {STALE_POLICIES}, got {stale_policy!r}'
             raise ValueError(msg)
@@ -65,10 +77,11 @@ class CommandBuffer:
         self.interpolation = interpolation
         self.capacity = capacity
         self._t: list[int] = []
-        self._w: list[tuple] = []    # per command: rate (3) + acceleration (3, nan where none)
+        self._v: list[tuple] = []    # per command: rate (3) + acceleration (3, nan where none)
         self._c: list = []           # per command: the acceleration's covariance (9) or None
         self.last_receive_ns: int | None = None
-        self._held: tuple | None = None   # (vector, covariance) carried across a restart, until the next command
+        self._stale_carried = False  # the input was stale at the last restart and no command came since
+        self._carried = (ZERO, None)  # the newest command's value and covariance at the last restart
         self.refused_nonfinite = 0
         self.refused_out_of_order = 0
         self.refused_future = 0
@@ -95,84 +108,143 @@ class CommandBuffer:
         if not all(math.isfinite(v) for v in (*a, *(cov or ()))):
             a, cov = NO_ACCEL, None
         self._t.append(t)
-        self._w.append(w + a)
+        self._v.append(w + a)
         self._c.append(cov)
         if len(self._t) > self.capacity:
-            del self._t[0], self._w[0], self._c[0]
+            del self._t[0], self._v[0], self._c[0]
         self.last_receive_ns = int(receive_ns)
-        self._held = None
+        self._stale_carried = False
         self.accepted += 1
         return None
 
     def state(self, now_ns: int) -> str:
         """``'ok'``, ``'no_input'`` or ``'stale'`` at the node clock time ``now_ns``."""
+        if self._stale_carried:
+            return STATE_STALE
         if self.last_receive_ns is None:
-            return STATE_NO_INPUT if self._held is None else STATE_STALE
+            return STATE_NO_INPUT
         if now_ns - self.last_receive_ns > self.timeout_ns:
             return STATE_STALE
         return STATE_OK
 
-    def _at(self, t_ns: int, now_ns: int):
-        """(rate + acceleration vector, covariance, state) in force at ``t_ns``; the vector is None
-        where the rules give a zero rate."""
-        state = self.state(now_ns)
-        if state == STATE_NO_INPUT or (state == STATE_STALE and self.stale_policy == 'zero'):
-            return None, None, state
+    def _fallback(self, v, c):
+        return (ZERO, None) if self.stale_policy == 'zero' else (v, c)
+
+    def _points(self, i0: int, i1: int, now_ns: int) -> list:
+        """The input's breakpoints [(t [ns], value (6), covariance)] from command i0 to command i1 and on
+        past the newest if i1 is the last, linear between them; held before the first and after the last."""
         if not self._t:
-            return (*self._held, state)
-        if state == STATE_STALE:
-            return self._w[-1], self._c[-1], state
-        i = bisect.bisect_right(self._t, t_ns)
-        if i == 0:
-            return self._w[0], self._c[0], state
-        if i == len(self._t) or self.interpolation == 'hold':
-            return self._w[i - 1], self._c[i - 1], state
-        t0, t1 = self._t[i - 1], self._t[i]
-        f = (t_ns - t0) / (t1 - t0)
-        w0, w1 = self._w[i - 1], self._w[i]
-        return tuple(a + (b - a) * f for a, b in zip(w0, w1)), self._c[i - 1], state
+            return self._carried_points(now_ns)
+        t, v, c = self._t, self._v, self._c
+        points = [(t[i0], v[i0], c[i0])]
+        for k in range(i0, i1):
+            t0, t1 = t[k], t[k + 1]
+            ramp = min(STEP_RAMP_NS, (t1 - t0) // 4)
+            if t1 - t0 > self.timeout_ns:
+                fb = self._fallback(v[k], c[k])
+                points += [(t0 + self.timeout_ns, v[k], c[k]), (t0 + self.timeout_ns + ramp, *fb),
+                           (t1 - ramp, *fb)]
+            elif self.interpolation == 'hold':
+                points.append((t1 - ramp, v[k], c[k]))
+            points.append((t1, v[k + 1], c[k + 1]))
+        if i1 == len(t) - 1:
+            points += self._stale_end(t[-1], v[-1], c[-1], now_ns)
+        return points
+
+    def _stale_end(self, t_last: int, v, c, now_ns: int) -> list:
+        """Past the newest command: once stale, from its receive time plus the timeout (not before the
+        command itself), the rate falls back."""
+        if self.state(now_ns) != STATE_STALE:
+            return []
+        t_stale = max(self.last_receive_ns + self.timeout_ns, t_last)
+        return [(t_stale, v, c), (t_stale + STEP_RAMP_NS, *self._fallback(v, c))]
+
+    def _carried_points(self, now_ns: int) -> list:
+        """The input with no command since a restart (or ever)."""
+        state = self.state(now_ns)
+        if state == STATE_NO_INPUT:
+            return [(0, ZERO, None)]
+        v, c = self._carried
+        if self._stale_carried:
+            return [(0, *self._fallback(v, c))]
+        return [(self.last_receive_ns, v, c), *self._stale_end(self.last_receive_ns, v, c, now_ns)]
+
+    def _window(self, t0_ns: int, t1_ns: int) -> tuple:
+        """The command indices whose points cover [t0, t1]."""
+        n = len(self._t)
+        i0 = max(0, bisect.bisect_right(self._t, t0_ns) - 1)
+        i1 = min(n - 1, bisect.bisect_left(self._t, t1_ns))
+        return i0, i1
+
+    @staticmethod
+    def _eval(points, t_ns: int):
+        """The value and covariance of the points' piecewise-linear function at ``t_ns``."""
+        times = [p[0] for p in points]
+        j = bisect.bisect_right(times, t_ns)
+        if j == 0:
+            return points[0][1], points[0][2]
+        if j == len(points):
+            return points[-1][1], points[-1][2]
+        (ta, va, ca), (tb, vb, _) = points[j - 1], points[j]
+        f = (t_ns - ta) / (tb - ta)
+        return tuple(a + (b - a) * f for a, b in zip(va, vb)), ca
+
+    def _at(self, t_ns: int, now_ns: int):
+        i0, i1 = self._window(t_ns, t_ns) if self._t else (0, 0)
+        return self._eval(self._points(i0, i1, now_ns), t_ns)
 
     def rate_at(self, t_ns: int, now_ns: int):
         """Body rate (x, y, z) [rad/s] at ``t_ns`` and the input state at ``now_ns``."""
-        v, _, state = self._at(t_ns, now_ns)
-        return ((0.0, 0.0, 0.0) if v is None else v[:3]), state
+        v, _ = self._at(t_ns, now_ns)
+        return tuple(v[:3]), self.state(now_ns)
 
     def accel_at(self, t_ns: int, now_ns: int):
-        """(linear acceleration (x, y, z) [m/s^2], covariance (9)) pushed with the commands, at
-        ``t_ns`` by the rate's rules, the input judged at ``now_ns``; None where there is none."""
-        v, cov, _ = self._at(t_ns, now_ns)
-        if v is None or cov is None or not all(math.isfinite(x) for x in v[3:]):
+        """(linear acceleration (x, y, z) [m/s^2], covariance (9)) pushed with the commands, at ``t_ns``
+        by the rules, the input judged at ``now_ns``; None where there is none."""
+        v, cov = self._at(t_ns, now_ns)
+        if cov is None or not all(math.isfinite(x) for x in v[3:]):
             return None
-        return v[3:], cov
+        return tuple(v[3:]), cov
+
+    def breakpoints(self, t0_ns: int, t1_ns: int, now_ns: int):
+        """The body rate on [t0, t1] as the sensor takes it: (times (m,) [ns], rates (m, 3) [rad/s]),
+        linear between, the first at t0 and the last at t1."""
+        i0, i1 = self._window(t0_ns, t1_ns) if self._t else (0, 0)
+        points = self._points(i0, i1, now_ns)
+        inner = [p for p in points if t0_ns < p[0] < t1_ns]
+        times = [t0_ns, *(p[0] for p in inner), t1_ns]
+        rates = [self._eval(points, t0_ns)[0][:3], *(p[1][:3] for p in inner), self._eval(points, t1_ns)[0][:3]]
+        return np.array(times, dtype=np.int64), np.array(rates, dtype=float)
 
     def prune(self, t_ns: int) -> None:
         """Forget commands no longer needed for instants at or after ``t_ns``."""
         i = bisect.bisect_right(self._t, t_ns) - 1
         if i > 0:
-            del self._t[:i], self._w[:i], self._c[:i]
+            del self._t[:i], self._v[:i], self._c[:i]
 
     def clear(self) -> None:
         """Forget every command and the receive time: the state is ``'no_input'`` again."""
         self._t.clear()
-        self._w.clear()
+        self._v.clear()
         self._c.clear()
         self.last_receive_ns = None
-        self._held = None
+        self._stale_carried = False
+        self._carried = (ZERO, None)
 
     def restart(self, now_ns: int) -> None:
-        """The node's clock jumped to ``now_ns``: forget the commands, whose stamps belong to the
-        old timeline, and carry the input state (judged at ``now_ns``) across the jump.
+        """The node's clock jumped to ``now_ns``: forget the commands, whose stamps belong to the old
+        timeline, and carry the input state (judged at ``now_ns``) across the jump.
 
         - no input: stays so;
         - stale: stays stale until the next command (rate from ``stale_policy``);
-        - ok (e.g. a jump backwards): the newest rate holds as if received at ``now_ns``, so it goes
-          stale after ``timeout_s`` on the new clock unless a command comes.
+        - ok (e.g. a jump backwards): the newest rate holds as if received at ``now_ns``, so it goes stale
+          after ``timeout_s`` on the new clock unless a command comes.
         """
         state = self.state(now_ns)
-        held = (self._w[-1], self._c[-1]) if self._t else self._held
+        carried = (self._v[-1], self._c[-1]) if self._t else self._carried
         self.clear()
-        if state == STATE_NO_INPUT:
-            return
-        self._held = held
-        if state == STATE_OK:
-            self.last_receive_ns = int(now_ns)
+        self._carried = carried
+        if state == STATE_STALE:
+            self._stale_carried = True
+        elif state == STATE_OK:
+            self.last_receive_ns = int(now_ns)     # the newest command, as if received again now

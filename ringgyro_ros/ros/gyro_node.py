@@ -31,6 +31,7 @@ from ringgyro_msgs.msg import RingState
 
 from .. import config as cfg
 from ..errors import ConfigError
+from ..physics.inputs import BodyInput
 from ..physics.samples import STATUS_NAMES, Status
 from ..physics.sensor import GyroSensor
 from . import messages
@@ -240,7 +241,11 @@ class RingGyroNode(Node):
                 'on their steady orbit at the current rate', throttle_duration_sec=WARN_PERIOD_S)
             self._start_from_tick(now_ns)
             return
-        omega, state = self.buffer.rate_at(now_ns, now_ns)
+        # the input since the last tick, by the input rules (commands between ticks included)
+        start_ns = self.epoch_ns + round(self.sensor.t_s * 1e9)
+        times_ns, rates = self.buffer.breakpoints(start_ns, now_ns, now_ns)
+        body = BodyInput.points((times_ns - self.epoch_ns) * 1e-9, rates)
+        state = self.buffer.state(now_ns)
         if state != self._last_input_state:
             if state == 'stale':
                 self.stats['input_timeouts'] += 1
@@ -249,7 +254,7 @@ class RingGyroNode(Node):
                     f'{"held" if self.buffer.stale_policy == "hold" else "zero"}')
             self._last_input_state = state
         wall0 = time.perf_counter()
-        samples = self.sensor.advance_to(t_s, omega)
+        samples = self.sensor.advance_to(t_s, rates[-1], body=body)
         wall = time.perf_counter() - wall0
         self.stats['sim_s'] += dt
         self.stats['wall_s'] += wall

@@ -10,6 +10,7 @@ from ringgyro_ros.ros.commands import (
     STATE_NO_INPUT,
     STATE_OK,
     STATE_STALE,
+    STEP_RAMP_NS,
     CommandBuffer,
 )
 
@@ -22,7 +23,7 @@ def test_no_input_is_zero():
 
 
 def test_linear_interpolation_and_hold_past_newest():
-    buf = CommandBuffer(interpolation='linear')
+    buf = CommandBuffer(timeout_s=2.0, interpolation='linear')
     buf.push(1 * S, (0, 0, 1.0), 1 * S)
     buf.push(2 * S, (0, 0, 3.0), 2 * S)
     assert buf.rate_at(int(1.5 * S), 2 * S)[0][2] == pytest.approx(2.0)
@@ -31,7 +32,7 @@ def test_linear_interpolation_and_hold_past_newest():
 
 
 def test_hold_interpolation():
-    buf = CommandBuffer(interpolation='hold')
+    buf = CommandBuffer(timeout_s=2.0, interpolation='hold')
     buf.push(1 * S, (0, 0, 1.0), 1 * S)
     buf.push(2 * S, (0, 0, 3.0), 2 * S)
     assert buf.rate_at(int(1.9 * S), 2 * S)[0][2] == 1.0
@@ -49,7 +50,7 @@ def test_nonfinite_and_out_of_order_refused():
 
 
 def test_zero_stamp_uses_receive_time():
-    buf = CommandBuffer(interpolation='linear')
+    buf = CommandBuffer(timeout_s=3.0, interpolation='linear')
     buf.push(0, (0, 0, 1.0), 1 * S)
     buf.push(0, (0, 0, 3.0), 3 * S)
     assert buf.rate_at(2 * S, 3 * S)[0][2] == pytest.approx(2.0)
@@ -65,7 +66,7 @@ def test_stale_policy(policy, expected):
 
 
 def test_prune_keeps_the_sample_in_force():
-    buf = CommandBuffer()
+    buf = CommandBuffer(timeout_s=2.0)
     for k in range(10):
         buf.push(k * S, (0, 0, float(k)), k * S)
     buf.prune(int(5.5 * S))
@@ -137,7 +138,7 @@ def test_acceleration_follows_the_rate_rules(interpolation):
     """issue 17: the node copied the last message's acceleration onto every sample. Pushed with the
     commands, it is interpolated (or held) at each instant as the rate is; its covariance is that
     of the command in force."""
-    buf = CommandBuffer(timeout_s=0.5, interpolation=interpolation)
+    buf = CommandBuffer(timeout_s=1.5, interpolation=interpolation)
     buf.push(1 * S, (0, 0, 1.0), 1 * S, ((0.0, 1.0, 9.0), COV1))
     buf.push(2 * S, (0, 0, 3.0), 2 * S, ((2.0, 3.0, 10.0), COV2))
     mid = buf.accel_at(int(1.25 * S), 2 * S)
@@ -166,3 +167,34 @@ def test_no_or_non_finite_acceleration_is_none():
     assert buf.push(2 * S, (0, 0, 1.0), 2 * S, ((math.nan, 0.0, 9.8), COV1)) is None  # the rate still counts
     assert buf.rate_at(2 * S, 2 * S) == ((0, 0, 1.0), STATE_OK)
     assert buf.accel_at(2 * S, 2 * S) is None
+
+
+@pytest.mark.parametrize('policy', ['zero', 'hold'])
+def test_a_gap_between_commands_falls_back_after_the_timeout(policy):
+    """Commands 2 s apart with a 0.5 s timeout: the first rate holds 0.5 s, then the stale policy's rate
+    (1 ms ramps) until the next command; the acceleration goes with it (none when zero)."""
+    buf = CommandBuffer(timeout_s=0.5, stale_policy=policy)
+    buf.push(1 * S, (0, 0, 2.0), 1 * S, ((1.0, 2.0, 9.8), COV1))
+    buf.push(3 * S, (0, 0, 4.0), 3 * S, ((3.0, 2.0, 9.8), COV2))
+    now = 3 * S
+    fallback = 0.0 if policy == 'zero' else 2.0
+    assert buf.rate_at(int(1.4 * S), now)[0][2] == 2.0
+    assert buf.rate_at(2 * S, now)[0][2] == fallback
+    assert buf.rate_at(3 * S - STEP_RAMP_NS, now)[0][2] == fallback
+    assert buf.rate_at(3 * S - STEP_RAMP_NS // 2, now)[0][2] == pytest.approx(0.5 * (fallback + 4.0))
+    assert buf.accel_at(2 * S, now) == (None if policy == 'zero' else ((1.0, 2.0, 9.8), COV1))
+    times, rates = buf.breakpoints(1 * S, 3 * S, now)
+    assert times.tolist() == [1 * S, int(1.5 * S), int(1.5 * S) + STEP_RAMP_NS, 3 * S - STEP_RAMP_NS, 3 * S]
+    assert rates[:, 2].tolist() == [2.0, 2.0, fallback, fallback, 4.0]
+
+
+def test_breakpoints_past_the_newest_command_follow_the_receive_clock():
+    """The node's view: past the newest command the rate holds until none has been received for the
+    timeout, then falls back (no stamp of the future needed)."""
+    buf = CommandBuffer(timeout_s=0.5)
+    buf.push(int(0.9 * S), (0, 0, 1.0), 1 * S)                # stamped 0.1 s before it arrived
+    times, rates = buf.breakpoints(1 * S, int(1.2 * S), int(1.2 * S))
+    assert times.tolist() == [1 * S, int(1.2 * S)] and rates[:, 2].tolist() == [1.0, 1.0]
+    times, rates = buf.breakpoints(int(1.2 * S), 2 * S, 2 * S)
+    assert times.tolist() == [int(1.2 * S), int(1.5 * S), int(1.5 * S) + STEP_RAMP_NS, 2 * S]
+    assert rates[:, 2].tolist() == [1.0, 1.0, 0.0, 0.0]
