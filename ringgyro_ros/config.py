@@ -9,12 +9,12 @@ range and whether it is read-only at run time; the node turns each entry into a
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
-import pathlib
-import re
 
 import yaml
 
+from . import paramfile
 from .errors import ConfigError
 from .physics.loops import LoopConfig
 from .physics.model import RingParameters
@@ -22,24 +22,6 @@ from .physics.noise import NoiseConfig
 from .physics.sensor import ElectrodeConfig, Imperfections, OutputConfig, SensorConfig, Temperature
 
 NODE_NAME = 'ring_gyro'
-
-
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads 1e4, 5E-6 as floats (YAML 1.2 / rcl), not strings."""
-
-
-_Loader.add_implicit_resolver(
-    'tag:yaml.org,2002:float',
-    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-                |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-                |\.[0-9_]+(?:[eE][-+][0-9]+)?
-                |[-+]?\.(?:inf|Inf|INF)
-                |\.(?:nan|NaN|NAN))$''', re.X),
-    list('-+0123456789.'))
-
-
-def _yaml(text: str):
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
 @dataclasses.dataclass(frozen=True)
@@ -193,18 +175,6 @@ SPECS = {spec.name: spec for spec in (*SCHEMA, *NODE_SCHEMA)}
 SENSOR_SPECS = {spec.name for spec in SCHEMA}
 
 
-def flatten(tree: dict, prefix: str = '') -> dict:
-    """Nested YAML mapping -> {'a.b.c': value} as rcl does for parameters files."""
-    out = {}
-    for key, value in tree.items():
-        name = f'{prefix}{key}'
-        if isinstance(value, dict):
-            out.update(flatten(value, name + '.'))
-        else:
-            out[name] = value
-    return out
-
-
 def params_file_text(values: dict, header: str = '', node_name: str = NODE_NAME) -> str:
     """A ROS 2 parameters file (the node's section) holding the flat ``values``, nested by the
     dots of their names, with ``header`` as comment lines on top. Floats are written so that
@@ -247,54 +217,65 @@ def params_file_text(values: dict, header: str = '', node_name: str = NODE_NAME)
     return '\n'.join(lines) + '\n'
 
 
-def load_params_file(path, node_name: str = NODE_NAME) -> dict:
-    """Read a ROS 2 parameters file and return this node's flat parameter dict.
+ROS_NODE_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+"""Parameters rclpy declares on every node: accepted in the node's section (the node uses them),
+unused by the offline tools."""
 
-    Accepts the node's own section (``ring_gyro`` or ``/ring_gyro``) and the wildcard
-    ``/**``; the node's section wins. Raises ConfigError on a missing or malformed file.
+
+def load_params_file(path, node_name: str = NODE_NAME, require_section: bool = True) -> dict:
+    """Read a ROS 2 parameters file as rcl does; return the parameters it gives this node (flat).
+
+    The file is parsed by rcl's rules (:mod:`ringgyro_ros.paramfile`): every section whose name
+    matches the node (``ring_gyro``, ``/ring_gyro``, ``/**``, ``/*``, ...) applies, in file order.
+    One verdict for the node and the tools (README "Parameters files"):
+
+    - a key in the node's own section that is no parameter of it is refused (a typo would
+      otherwise be silently ignored, as rclpy ignores undeclared parameters);
+    - a key under a wildcard section that the node does not have is ignored: it configures
+      other nodes;
+    - ``use_sim_time`` and ``start_type_description_service`` (rclpy's own) are accepted and
+      not returned.
+
+    Parameters
+    ----------
+    node_name : str
+        The node's name or fully qualified name (``/ns/ring_gyro``).
+    require_section : bool
+        Refuse a file with no section for the node (the tools; the node accepts it, a launch
+        may pass files for other nodes).
+
+    Raises
+    ------
+    ConfigError, FileError
+        With a one-line reason (file, line, what).
     """
-    path = pathlib.Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        msg = f'cannot read parameters file {path}: {exc.strerror}'
-        raise ConfigError(msg) from None
-    try:
-        doc = _yaml(text)
-    except yaml.YAMLError as exc:
-        msg = f'parameters file {path} is not valid YAML: {str(exc).splitlines()[0]}'
-        raise ConfigError(msg) from None
-    if not isinstance(doc, dict):
-        msg = f'parameters file {path} must map node names to ros__parameters'
+    fqn = node_name if node_name.startswith('/') else '/' + node_name
+    sections = [s for s in paramfile.read_params_file(path) if s.applies_to(fqn)]
+    if not sections and require_section:
+        msg = f'parameters file {path} has no section for node {fqn} (or /**)'
         raise ConfigError(msg)
     flat = {}
-    found = False
-    for section in ('/**', node_name, '/' + node_name):
-        body = doc.get(section)
-        if body is None:
-            continue
-        if not isinstance(body, dict) or not isinstance(body.get('ros__parameters'), dict):
-            msg = f'parameters file {path}: section {section!r} has no ros__parameters mapping'
-            raise ConfigError(msg)
-        flat.update(flatten(body['ros__parameters']))
-        found = True
-    if not found:
-        msg = f'parameters file {path} has no section for node {node_name!r} (or /**)'
-        raise ConfigError(msg)
+    for section in sections:
+        for name, value in section.params.items():
+            if name in SPECS:
+                flat[name] = value
+            elif name not in ROS_NODE_PARAMETERS and not section.wildcard:
+                near = difflib.get_close_matches(name, SPECS, n=1)
+                hint = f' (did you mean {near[0]}?)' if near else ''
+                msg = (f'parameters file {path} line {section.lines[name]}: {name!r} is not a parameter of '
+                       f'{fqn}{hint}')
+                raise ConfigError(msg)
     return flat
 
 
 def parse_override(text: str) -> tuple[str, object]:
-    """``NAME:=VALUE`` (VALUE in YAML syntax, as ``--ros-args -p``) -> (name, value)."""
+    """``NAME:=VALUE`` (VALUE read as rcl reads ``--ros-args -p``) -> (name, value)."""
     name, sep, value = text.partition(':=')
-    if not sep or not name:
+    if not sep or not name.strip():
         msg = f'--param expects NAME:=VALUE, got {text!r}'
         raise ConfigError(msg)
-    try:
-        return name.strip(), _yaml(value)
-    except yaml.YAMLError:
-        msg = f'--param {name}: cannot parse value {value!r}'
-        raise ConfigError(msg) from None
+    name = name.strip()
+    return name, paramfile.parse_value(value, name)
 
 
 def coerce(name: str, value):

@@ -19,3 +19,8 @@ class ProfileError(RinggyroError):
 
 class BagError(RinggyroError):
     """A rosbag2 input or output cannot be used (missing, corrupt, wrong topic or type)."""
+
+
+class FileError(RinggyroError):
+    """A user's file cannot be read or written safely: too large, not text, too deeply nested, the
+    disk full, or not a regular file where one would be replaced."""

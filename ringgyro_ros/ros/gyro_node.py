@@ -27,6 +27,7 @@ from ringgyro_msgs.msg import RingState
 
 from .. import config as cfg
 from ..errors import ConfigError
+from ..paramfile import ros_params_files
 from ..physics.sensor import (
     STATUS_NAMES,
     STATUS_NONFINITE,
@@ -57,8 +58,12 @@ def _plain(value):
 class RingGyroNode(Node):
     """The virtual gyroscope node (module docstring)."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, params_files=(), **kwargs):
         super().__init__(NODE_NAME, **kwargs)
+        # the tools' verdict on the parameters files rcl has read (README "Parameters files"): a key
+        # of this node's own section that is no parameter of it is refused, not silently ignored
+        for path in params_files:
+            cfg.load_params_file(path, self.get_fully_qualified_name(), require_section=False)
         for spec in cfg.SPECS.values():
             self.declare_parameter(spec.name, spec.default, descriptor(spec))
         self.values = {name: _plain(self.get_parameter(name).value) for name in cfg.SPECS}
@@ -264,7 +269,8 @@ class RingGyroNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``ringgyro_node``."""
-    return spin_main(RingGyroNode, 'ringgyro_node', args)
+    files = ros_params_files(sys.argv if args is None else args)
+    return spin_main(lambda: RingGyroNode(params_files=files), 'ringgyro_node', args)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,328 @@
+"""ROS 2 parameters files and ``-p`` values, read as rcl reads them.
+
+The node's parameters file is parsed by rcl (``rcl_yaml_param_parser``) and applied by rclpy;
+the offline tools read the same file here, by the same rules, so that one file gives one
+verdict everywhere. The rules, from ros2/rcl ``rcl_yaml_param_parser/src/parse.c`` and rclpy's
+``_populate_node_parameters_from_rcl_params`` (Jazzy):
+
+- A scalar's type comes from its text, not from a YAML schema, and tags are ignored. Unquoted,
+  ``Y y yes Yes YES true True TRUE on On ON`` are true and ``N n no No NO false False FALSE off
+  Off OFF`` false; then a whole integer as C's ``strtol(text, 0)`` reads it (``010`` is 8,
+  ``0x10`` is 16), then a whole double as ``strtod`` reads it (``1e4``, ``.5``, ``inf``,
+  ``0x1p3``, and ``.inf``/``.nan`` spelled as YAML does; an overflowing one stays a string);
+  anything else is a string. A quoted scalar is always a string. An empty unquoted value is an
+  error.
+- A list holds scalars of one type: ``[x, y]`` mixes a string and a boolean, an error.
+- YAML aliases are refused (rcl: "Will not support aliasing").
+- Nested keys name the node (``ns: {node: ...}`` is ``ns/node``) until a key that begins with
+  ``ros__parameters``; below it nested keys are joined with dots into parameter names.
+- A section applies to a node whose fully qualified name matches its name, ``/*`` standing for
+  one name token and ``/**`` for any number; sections apply in the order they first appear
+  (a later one overrides an earlier one), a repeated section merges into the first.
+
+Added here: the file is read only up to MAX_PARAMS_FILE_BYTES and nested at most MAX_DEPTH
+levels, so ``/dev/zero``, a binary file or a 3000-deep document is one line of error. No ROS
+imports.
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import yaml
+
+from . import files
+from .errors import ConfigError, FileError
+
+PARAMS_KEY = 'ros__parameters'
+MAX_PARAMS_FILE_BYTES = 4 * 1024 * 1024
+"""Largest parameters file read [bytes] (the shipped one is 3 kB)."""
+MAX_DEPTH = 64
+"""Deepest nesting of mappings and lists accepted (node namespaces plus parameter namespaces)."""
+
+_TRUE = frozenset('Y y yes Yes YES true True TRUE on On ON'.split())
+_FALSE = frozenset('N n no No NO false False FALSE off Off OFF'.split())
+_SPECIAL_FLOATS = {'.nan': float('nan'), '.NaN': float('nan'), '.NAN': float('nan'),
+                   **{f'{sign}.{inf}': (-1.0 if sign == '-' else 1.0) * float('inf')
+                      for sign in ('', '+', '-') for inf in ('inf', 'Inf', 'INF')}}
+_SPACE = r'[ \t\n\v\f\r]*'
+_STRTOL = re.compile(_SPACE + r'([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)')
+_STRTOD_DEC = re.compile(_SPACE + r'[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?')
+_STRTOD_HEX = re.compile(_SPACE + r'([+-]?)(0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?)')
+_STRTOD_INF = re.compile(_SPACE + r'([+-]?)(?:inf|infinity)', re.IGNORECASE)
+_STRTOD_NAN = re.compile(_SPACE + r'[+-]?nan(?:\([0-9A-Za-z_]*\))?', re.IGNORECASE)
+_SMALLEST_NORMAL = 2.2250738585072014e-308
+_INT64 = (-2**63, 2**63 - 1)
+_NAME_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+
+TYPE_NAMES = {bool: 'boolean', int: 'integer', float: 'double', str: 'string'}
+
+
+def _strtol(text: str):
+    m = _STRTOL.fullmatch(text)
+    if m is None:
+        return None
+    sign, digits = m.groups()
+    if digits[:2] in ('0x', '0X'):
+        value = int(digits[2:], 16)
+    elif digits.startswith('0'):
+        value = int(digits, 8) if len(digits) > 1 else 0
+    else:
+        value = int(digits)
+    value = -value if sign == '-' else value
+    return value if _INT64[0] <= value <= _INT64[1] else None        # ERANGE: not an integer
+
+
+def _strtod(text: str):
+    if text in _SPECIAL_FLOATS:
+        return _SPECIAL_FLOATS[text]
+    if _STRTOD_NAN.fullmatch(text):
+        return float('nan')
+    m = _STRTOD_INF.fullmatch(text)
+    if m:
+        return float('-inf') if m.group(1) == '-' else float('inf')
+    m = _STRTOD_HEX.fullmatch(text)
+    if m:
+        try:
+            value = float.fromhex(m.group(2))
+        except OverflowError:
+            return None
+        value = -value if m.group(1) == '-' else value
+    elif _STRTOD_DEC.fullmatch(text):
+        value = float(text)
+        mantissa = re.split('[eE]', text.strip())[0]
+        if value == 0.0 and re.search('[1-9]', mantissa):
+            return None                                             # underflow: ERANGE
+    else:
+        return None
+    if value in (float('inf'), float('-inf')) or 0.0 < abs(value) < _SMALLEST_NORMAL:
+        return None                                                 # overflow, or underflow: ERANGE
+    return value
+
+
+def scalar_value(text: str, quoted: bool):
+    """The value rcl gives a scalar (module docstring): bool, int, float or str."""
+    if quoted:
+        return text
+    if text in _TRUE:
+        return True
+    if text in _FALSE:
+        return False
+    value = _strtol(text)
+    if value is not None:
+        return value
+    value = _strtod(text)
+    return text if value is None else value
+
+
+@dataclasses.dataclass
+class Section:
+    """One node section of a parameters file: its name as rcl forms it (with a leading ``/``),
+    the flat parameters and the line each was set on."""
+
+    name: str
+    params: dict = dataclasses.field(default_factory=dict)
+    lines: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def wildcard(self) -> bool:
+        """True for a section that names no node exactly (``/**``, ``/*``, ``/**/ring_gyro``)."""
+        return '*' in self.name
+
+    def applies_to(self, fqn: str) -> bool:
+        """True if rclpy applies this section to the node named ``fqn`` (e.g. ``/ring_gyro``)."""
+        # rclpy: the name with every "/*" replaced by "(/\w+)" as a regular expression, so "/**" is
+        # "(/\w+)*"; node_name() has checked that the name holds nothing else a pattern could read
+        return re.fullmatch(self.name.replace('/*', r'(/\w+)'), fqn, flags=re.ASCII) is not None
+
+
+class _Reader:
+    """Walks the YAML events of one document set as rcl's parser does."""
+
+    def __init__(self, text: str, where: str):
+        self.where = where
+        self._events = yaml.parse(text, Loader=yaml.SafeLoader)
+        self.depth = 0
+
+    def fail(self, event, text: str):
+        line = f' line {event.start_mark.line + 1}' if event is not None and event.start_mark else ''
+        return ConfigError(f'{self.where}{line}: {text}')
+
+    def next(self):
+        try:
+            event = next(self._events)
+        except yaml.YAMLError as exc:
+            msg = f'{self.where} is not valid YAML: {files.yaml_problem(exc)}'
+            raise ConfigError(msg) from None
+        if isinstance(event, yaml.AliasEvent):
+            raise self.fail(event, f'YAML aliases (*{event.anchor}) are not allowed in ROS parameters (rcl refuses '
+                                   'them)')
+        if isinstance(event, yaml.CollectionStartEvent):
+            self.depth += 1
+            if self.depth > MAX_DEPTH:
+                raise self.fail(event, f'nested deeper than {MAX_DEPTH} levels')
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            self.depth -= 1
+        return event
+
+    def key(self, event) -> str:
+        if not isinstance(event, yaml.ScalarEvent):
+            raise self.fail(event, 'a key must be a plain name, not a list or mapping')
+        if not event.value:
+            raise self.fail(event, 'empty key')
+        return event.value
+
+    # ---- values ----------------------------------------------------------------------
+    def scalar(self, event, name: str):
+        quoted = event.style in ("'", '"')
+        if not quoted and event.value == '':
+            raise self.fail(event, f'{name} has no value')
+        return scalar_value(event.value, quoted)
+
+    def value(self, event, name: str):
+        """The parameter value starting at ``event`` (a scalar or a list of scalars)."""
+        if isinstance(event, yaml.ScalarEvent):
+            return self.scalar(event, name)
+        if not isinstance(event, yaml.SequenceStartEvent):
+            raise self.fail(event, f'{name}: a value must be a scalar or a list of scalars')
+        items = []
+        while True:
+            item = self.next()
+            if isinstance(item, yaml.SequenceEndEvent):
+                break
+            if not isinstance(item, yaml.ScalarEvent):
+                raise self.fail(item, f'{name}: a list may hold only scalars')
+            items.append(self.scalar(item, name))
+        if not items:
+            raise self.fail(event, f'{name}: an empty list has no type (rcl cannot read it)')
+        kinds = {type(v) for v in items}
+        if len(kinds) > 1:
+            names = ' and '.join(sorted(TYPE_NAMES[k] for k in kinds))
+            hint = ('; a bare y, n, yes, no, on or off is a boolean in ROS parameters: quote it ("y")'
+                    if bool in kinds and str in kinds else '')
+            raise self.fail(event, f'{name}: a list must hold values of one type, this one mixes {names}{hint}')
+        return items
+
+    # ---- structure -------------------------------------------------------------------
+    def parameters(self, section: Section, prefix: str) -> None:
+        """A mapping below ros__parameters (its MappingStart consumed)."""
+        while True:
+            event = self.next()
+            if isinstance(event, yaml.MappingEndEvent):
+                return
+            key = self.key(event)
+            name = f'{prefix}{key}'
+            event = self.next()
+            if isinstance(event, yaml.MappingStartEvent):
+                self.parameters(section, name + '.')
+            else:
+                section.params[name] = self.value(event, name)
+                section.lines[name] = event.start_mark.line + 1
+
+    def nodes(self, tokens: list, sections: dict) -> None:
+        """A mapping at the node-name level (its MappingStart consumed)."""
+        while True:
+            event = self.next()
+            if isinstance(event, yaml.MappingEndEvent):
+                return
+            key = self.key(event)
+            if key.startswith(PARAMS_KEY):
+                if not tokens:
+                    raise self.fail(event, f'{PARAMS_KEY} without a node name above it')
+                name = self.node_name(tokens, event)
+                section = sections.setdefault(name, Section(name))
+                body = self.next()
+                if not isinstance(body, yaml.MappingStartEvent):
+                    raise self.fail(body, f'{key} of {name} must map parameter names to values')
+                self.parameters(section, '')
+            else:
+                body = self.next()
+                if not isinstance(body, yaml.MappingStartEvent):
+                    raise self.fail(body, f'{key!r} holds a value outside {PARAMS_KEY} (a node section is '
+                                          f'NODE: {{{PARAMS_KEY}: {{NAME: VALUE}}}})')
+                self.nodes([*tokens, key], sections)
+
+    def node_name(self, tokens: list, event) -> str:
+        name = tokens[0]
+        for token in tokens[1:]:
+            name += token if name.endswith('/') else '/' + token
+        name = name if name.startswith('/') else '/' + name
+        if name == '/**':
+            return name
+        namespace, _, node = name.rpartition('/')
+        ns_ok = namespace in ('', '/**') or all(_NAME_TOKEN.fullmatch(t) for t in namespace[1:].split('/'))
+        if not ns_ok or not (node == '*' or _NAME_TOKEN.fullmatch(node)):
+            raise self.fail(event, f'{name!r} is not a valid node name (names are letters, digits and _, with /** '
+                                   'or * as wildcards)')
+        return name
+
+    def document_set(self) -> list[Section]:
+        sections: dict = {}
+        while True:
+            event = self.next()
+            if isinstance(event, yaml.StreamEndEvent):
+                return list(sections.values())
+            if isinstance(event, (yaml.StreamStartEvent, yaml.DocumentStartEvent, yaml.DocumentEndEvent)):
+                continue
+            if isinstance(event, yaml.MappingStartEvent):
+                self.nodes([], sections)
+            elif isinstance(event, yaml.ScalarEvent) and event.value == '' and event.style is None:
+                continue                                                  # an empty document
+            else:
+                raise self.fail(event, f'must map node names to {PARAMS_KEY}')
+
+
+def parse_params_text(text: str, where: str) -> list[Section]:
+    """The node sections of parameters-file text, in rcl's order; ``where`` names the file in
+    messages. ConfigError with the line on anything rcl would refuse."""
+    return _Reader(text, where).document_set()
+
+
+def read_params_file(path) -> list[Section]:
+    """:func:`parse_params_text` of the file ``path``, read within MAX_PARAMS_FILE_BYTES."""
+    try:
+        text = files.read_text(path, 'parameters file', MAX_PARAMS_FILE_BYTES)
+    except FileError as exc:
+        raise ConfigError(str(exc)) from None
+    return parse_params_text(text, f'parameters file {path}')
+
+
+def parse_value(text: str, name: str):
+    """The value of ``-p NAME:=TEXT`` as rcl reads it (a scalar or a list of scalars)."""
+    reader = _Reader(text, f'-p {name}')
+    value = None
+    while True:
+        event = reader.next()
+        if isinstance(event, yaml.StreamEndEvent):
+            break
+        if isinstance(event, (yaml.StreamStartEvent, yaml.DocumentStartEvent, yaml.DocumentEndEvent)):
+            continue
+        if value is not None:
+            raise reader.fail(None, 'more than one value')
+        value = reader.value(event, name)
+    if value is None:
+        raise reader.fail(None, 'no value')
+    return value
+
+
+_ROS_FLAGS_WITH_VALUE = frozenset(('-r', '--remap', '-p', '--param', '--params-file', '-e', '--enclave',
+                                   '--log-level', '--log-file-name', '--log-config-file'))
+
+
+def ros_params_files(argv) -> list[str]:
+    """The ``--params-file`` arguments inside ``--ros-args ... [--]`` sections of ``argv``, in order
+    (the files rcl reads at ``rclpy.init``)."""
+    found, in_ros, i = [], False, 0
+    argv = list(argv or ())
+    while i < len(argv):
+        arg = argv[i]
+        if arg == '--ros-args':
+            in_ros = True
+        elif in_ros and arg == '--':
+            in_ros = False
+        elif in_ros and arg in _ROS_FLAGS_WITH_VALUE:
+            if arg == '--params-file' and i + 1 < len(argv):
+                found.append(argv[i + 1])
+            i += 1
+        i += 1
+    return found
