@@ -9,8 +9,12 @@ A profile maps time [s] to the body angular velocity (x, y, z) [rad/s]. Specific
 - ``demo``                      the built-in default of ``scripts/run``: slow manoeuvres on
   all three axes (z: 0.5 + 0.3 sin(2 pi 0.1 t), x: 0.2 sin(2 pi 0.05 t),
   y: +0.3 / -0.3 rad/s, switching every 4 s)
-- a CSV file with columns ``t,wx,wy,wz`` (s, rad/s; header line optional), linearly
-  interpolated and held at its ends.
+- a CSV file with columns ``t,wx,wy,wz`` (s, rad/s; one header line optional), linearly
+  interpolated and held at its ends; at most MAX_PROFILE_BYTES.
+
+Every profile follows the node's input rules: finite rates within +-MAX_INPUT_RATE_RAD_S on
+every axis at every time (a sine's offset plus its amplitude; every CSV value), checked when
+the specification is parsed.
 """
 from __future__ import annotations
 
@@ -19,7 +23,12 @@ import pathlib
 
 import numpy as np
 
-from ..errors import ProfileError
+from .. import files
+from ..errors import FileError, ProfileError
+from .sensor import MAX_INPUT_RATE_RAD_S
+
+MAX_PROFILE_BYTES = 64 * 1024 * 1024
+"""Largest CSV profile read [bytes]: about 1.5 million rows (4 hours at 100 Hz)."""
 
 
 class Profile:
@@ -53,12 +62,20 @@ def _numbers(spec: str, parts, count_min: int, count_max: int):
     return values
 
 
+def _check_peak(spec: str, peak_rad_s: float) -> None:
+    if peak_rad_s > MAX_INPUT_RATE_RAD_S:
+        msg = (f'profile {spec!r} reaches {peak_rad_s:g} rad/s; input rates beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s '
+               'are refused (non-physical), as the node refuses them')
+        raise ProfileError(msg)
+
+
 def parse_profile(spec: str) -> Profile:
     """Parse a profile specification (module docstring); raise ProfileError if invalid."""
     kind, _, rest = spec.partition(':')
     parts = rest.split(':') if rest else []
     if kind == 'const':
         (w,) = _numbers(spec, parts, 1, 1)
+        _check_peak(spec, abs(w))
         return Profile(lambda t: (0.0, 0.0, w), f'constant {w:g} rad/s about z')
     if kind == 'sine':
         values = _numbers(spec, parts, 2, 3)
@@ -67,12 +84,14 @@ def parse_profile(spec: str) -> Profile:
         if freq < 0.0:
             msg = f'profile {spec!r}: frequency must be >= 0 Hz'
             raise ProfileError(msg)
+        _check_peak(spec, abs(offset) + abs(amp))
         return Profile(lambda t: (0.0, 0.0, offset + amp * np.sin(2.0 * math.pi * freq * t)),
                        f'{offset:g} + {amp:g} sin(2 pi {freq:g} Hz t) rad/s about z')
     if kind == 'demo' and not parts:
         return Profile(_demo, 'built-in demo manoeuvre on x, y, z')
     if kind == 'step':
         t_step, w = _numbers(spec, parts, 2, 2)
+        _check_peak(spec, abs(w))
         return Profile(lambda t: (0.0, 0.0, np.where(t >= t_step, w, 0.0)), f'step to {w:g} rad/s at {t_step:g} s')
     path = pathlib.Path(spec)
     if path.suffix.lower() == '.csv' or path.exists():
@@ -88,14 +107,16 @@ def _demo(t):
 
 
 def load_csv_profile(path) -> Profile:
-    """Read ``t,wx,wy,wz`` rows (s, rad/s); times strictly increasing, values finite."""
+    """Read ``t,wx,wy,wz`` rows (s, rad/s): at most MAX_PROFILE_BYTES of UTF-8 text, one header
+    line at most, times finite and strictly increasing, rates finite and within
+    +-MAX_INPUT_RATE_RAD_S. ProfileError (with the line) otherwise."""
     path = pathlib.Path(path)
     try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        msg = f'cannot read profile {path}: {exc.strerror}'
-        raise ProfileError(msg) from None
+        lines = files.read_text(path, 'profile', MAX_PROFILE_BYTES).splitlines()
+    except FileError as exc:
+        raise ProfileError(str(exc)) from None
     rows = []
+    header_seen = False
     for number, line in enumerate(lines, start=1):
         line = line.strip()
         if not line or line.startswith('#'):
@@ -104,24 +125,29 @@ def load_csv_profile(path) -> Profile:
         try:
             values = [float(f) for f in fields]
         except ValueError:
-            if not rows:
-                continue  # a header line before the data
-            msg = f'profile {path}:{number}: not a number in {line!r}'
+            if not rows and not header_seen:
+                header_seen = True
+                continue  # the header line before the data
+            msg = f'profile {path}:{number}: not a number in {line[:80]!r}'
             raise ProfileError(msg) from None
         if len(values) != 4:
             msg = f'profile {path}:{number}: expected 4 columns t,wx,wy,wz, got {len(values)}'
+            raise ProfileError(msg)
+        if not all(math.isfinite(v) for v in values):
+            msg = f'profile {path}:{number}: values must be finite'
+            raise ProfileError(msg)
+        if max(abs(v) for v in values[1:]) > MAX_INPUT_RATE_RAD_S:
+            msg = (f'profile {path}:{number}: a rate of {max(values[1:], key=abs):g} rad/s is beyond '
+                   f'+-{MAX_INPUT_RATE_RAD_S:g} rad/s (non-physical; the node refuses it too)')
+            raise ProfileError(msg)
+        if rows and values[0] <= rows[-1][0]:
+            msg = f'profile {path}:{number}: times must be strictly increasing'
             raise ProfileError(msg)
         rows.append(values)
     if not rows:
         msg = f'profile {path}: no data rows (t,wx,wy,wz)'
         raise ProfileError(msg)
     data = np.array(rows)
-    if not np.all(np.isfinite(data)):
-        msg = f'profile {path}: values must be finite'
-        raise ProfileError(msg)
-    if np.any(np.diff(data[:, 0]) <= 0.0):
-        msg = f'profile {path}: times must be strictly increasing'
-        raise ProfileError(msg)
     t = data[:, 0]
 
     def fn(ts):
