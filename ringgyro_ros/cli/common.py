@@ -4,8 +4,10 @@ file plus overrides, SIGTERM treated like Ctrl-C, and one error/exit-code policy
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
+import time
 
 from .. import config as cfg
 from ..errors import RinggyroError
@@ -29,6 +31,39 @@ def resolved_values(args) -> dict:
     if getattr(args, 'fidelity', None):
         overrides.append(('fidelity', args.fidelity))
     return cfg.resolve(flat, overrides)
+
+
+class Progress:
+    """A progress bar on stderr, redrawn at most twice a second: done and total [s], the speed
+    against real time and the time still to go; silent unless ``enabled`` (a terminal)."""
+
+    WIDTH = 30
+    PERIOD_S = 0.5
+
+    def __init__(self, prog: str, enabled: bool, what: str = 'simulated'):
+        self.prog = prog
+        self.enabled = enabled
+        self.what = what
+        self._last = -math.inf
+        self._shown = False
+
+    def update(self, done_s: float, total_s: float, wall_s: float) -> None:
+        now = time.monotonic()
+        if not self.enabled or now - self._last < self.PERIOD_S:
+            return
+        self._last = now
+        frac = min(1.0, done_s / total_s) if total_s > 0 else 1.0
+        speed = done_s / wall_s if wall_s > 0 else math.inf
+        eta = (total_s - done_s) / speed if speed > 0 else math.inf
+        bar = '#' * int(frac * self.WIDTH)
+        print(f'\r[{bar:<{self.WIDTH}}] {done_s:.1f} / {total_s:g} s {self.what}, {speed:.1f}x real time, '
+              f'{eta:.0f} s to go ', end='', file=sys.stderr, flush=True)
+        self._shown = True
+
+    def done(self) -> None:
+        if self._shown:
+            print(file=sys.stderr, flush=True)
+            self._shown = False
 
 
 def _interrupt(signum, frame):

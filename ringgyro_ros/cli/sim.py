@@ -15,17 +15,16 @@ import math
 import os
 import pathlib
 import sys
-import tempfile
 import time
 
 import numpy as np
 
 from .. import config as cfg
-from .. import kernel
+from .. import files, kernel
 from ..display import rates_header, rates_row
 from ..physics.profiles import parse_profile
 from ..physics.sensor import STATUS_NAMES, GyroSensor
-from .common import CliError, Parser, resolved_values, run_main
+from .common import CliError, Parser, Progress, resolved_values, run_main
 
 PROG = 'ringgyro_sim'
 
@@ -86,41 +85,6 @@ def _block_text(times, blocks) -> bytes:
     return kernel.format_rows(values, formats, STATUS_TABLE)
 
 
-class _AtomicFile:
-    """Write to a temporary file beside ``path``; move it into place on commit()."""
-
-    def __init__(self, path: pathlib.Path):
-        self.path = path
-        directory = path.parent if str(path.parent) else pathlib.Path('.')
-        if not directory.is_dir():
-            msg = f'output directory {directory} does not exist'
-            raise CliError(msg)
-        if path.is_dir():
-            msg = f'output {path} is a directory'
-            raise CliError(msg)
-        try:
-            fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.part', dir=directory)
-        except OSError as exc:
-            msg = f'cannot write in {directory}: {exc.strerror}'
-            raise CliError(msg) from None
-        self.tmp = pathlib.Path(tmp)
-        self.handle = os.fdopen(fd, 'wb')
-
-    def commit(self):
-        self.handle.close()
-        try:
-            os.replace(self.tmp, self.path)
-        except OSError as exc:
-            self.discard()
-            msg = f'cannot write {self.path}: {exc.strerror}'
-            raise CliError(msg) from None
-
-    def discard(self):
-        if not self.handle.closed:
-            self.handle.close()
-        self.tmp.unlink(missing_ok=True)
-
-
 def _sensor(args):
     config = cfg.sensor_config(resolved_values(args))
     profile = parse_profile(args.profile)
@@ -148,53 +112,123 @@ def run_live(args) -> None:
             next_print = s.t_s + LIVE_PRINT_PERIOD_S
 
 
+MAX_DURATION_S = 2.0**22
+"""Longest --duration [s] (48.5 days): up to it a float64 time in seconds resolves 1 ns (2^-30 s)."""
+LONG_RUN_S = 30.0
+"""A run expected to take longer than this [s of wall time] says so, with its disk use, when it starts."""
+
+
+class _Budget:
+    """After the first chunk, the run's disk use and wall time extrapolated to --duration: refused
+    when an output's file system has not the room, announced when the run is long."""
+
+    def __init__(self, outputs, duration_s: float, quiet: bool):
+        self.outputs = outputs
+        self.duration_s = duration_s
+        self.quiet = quiet
+        self.checked = False
+
+    def check(self, t_s: float, wall_s: float) -> None:
+        if self.checked or t_s <= 0.0:
+            return
+        self.checked = True
+        scale = (self.duration_s - t_s) / t_s
+        need = {}
+        for f in self.outputs:
+            if f.streamed:
+                continue
+            device = os.stat(f.tmp).st_dev
+            free = files.free_bytes(f.tmp.parent)
+            total, _, names = need.get(device, (0.0, free, []))
+            need[device] = (total + f.written * scale, free, [*names, str(f.path)])
+        for total, free, names in need.values():
+            if free is not None and total > free:
+                msg = (f'--duration {self.duration_s:g} s would write about {files.size_text(total)} more to '
+                       f'{" and ".join(names)}, but {files.size_text(free)} are free there')
+                raise CliError(msg)
+        remaining_wall = wall_s * scale
+        if remaining_wall > LONG_RUN_S and not self.quiet:
+            disk = sum(f.written * (scale + 1.0) for f in self.outputs)
+            print(f'{PROG}: {self.duration_s:g} s simulated will take about {_duration_text(remaining_wall)} and '
+                  f'write about {files.size_text(disk)}', file=sys.stderr, flush=True)
+
+
+def _duration_text(seconds: float) -> str:
+    if seconds < 120.0:
+        return f'{seconds:.0f} s'
+    if seconds < 7200.0:
+        return f'{seconds / 60.0:.0f} min'
+    if seconds < 172800.0:
+        return f'{seconds / 3600.0:.1f} h'
+    return f'{seconds / 86400.0:.1f} days'
+
+
+class _Output(files.AtomicOutput):
+    """An atomic output that counts the bytes written (for the disk budget)."""
+
+    def __init__(self, path, what):
+        super().__init__(path, what)
+        self.written = 0
+
+    def write(self, data: bytes) -> None:
+        super().write(data)
+        self.written += len(data)
+
+
 def run(args) -> dict:
     """Run the simulation described by parsed ``args``; return a summary dict."""
     if args.duration is None or args.out is None:
         msg = '--duration and --out are required (or use --live)'
         raise CliError(msg)
-    if not (math.isfinite(args.duration) and args.duration > 0.0):
-        msg = f'--duration must be a positive number of seconds, got {args.duration!r}'
+    if not (math.isfinite(args.duration) and 0.0 < args.duration <= MAX_DURATION_S):
+        msg = (f'--duration must be a positive number of seconds up to {MAX_DURATION_S:.0f} (48.5 days), '
+               f'got {args.duration!r}')
         raise CliError(msg)
     if args.raw is not None and args.raw.resolve() == args.out.resolve():
         msg = '--raw and --out must be different files'
         raise CliError(msg)
     config, profile, sensor = _sensor(args)
 
-    files = []
+    outputs = []
+    progress = Progress(PROG, sys.stderr.isatty() and not args.quiet)
     try:
-        out = _AtomicFile(args.out)
-        files.append(out)
-        out.handle.write((','.join(_columns(config.axes)) + '\n').encode())
+        out = _Output(args.out, 'output')
+        outputs.append(out)
+        out.write((','.join(_columns(config.axes)) + '\n').encode())
         raw_sink = None
         if args.raw:
-            raw = _AtomicFile(args.raw)
-            files.append(raw)
-            raw.handle.write(b't_s,axis,a_m,a_dot_m_s,b_m,b_dot_m_s\n')
+            raw = _Output(args.raw, 'raw output')
+            outputs.append(raw)
+            raw.write(b't_s,axis,a_m,a_dot_m_s,b_m,b_dot_m_s\n')
 
             def raw_sink(axis, steps):
                 rows = np.column_stack([steps[:, 0], np.full(len(steps), AXIS_INDEX[axis]), steps[:, 1:5]])
-                raw.handle.write(kernel.format_rows(rows, RAW_FORMATS, AXIS_NAMES))
+                raw.write(kernel.format_rows(rows, RAW_FORMATS, AXIS_NAMES))
 
+        budget = _Budget(outputs, args.duration, args.quiet)
         wall0 = time.perf_counter()
         count = 0
         worst = 0
         messages = set()
         for t_end in _advance_points(config, args.duration):
             times, blocks = sensor.advance_blocks(t_end, profile(t_end), raw_sink, profile.at)
-            if not len(times):
-                continue
-            out.handle.write(_block_text(times, blocks))
-            count += len(times)
-            for b in blocks:
-                worst = max(worst, int(b.status.max()))
-                for kind in np.unique(b.kind[b.status >= 2]):
-                    messages.add(b.messages[int(kind)])
+            if len(times):
+                out.write(_block_text(times, blocks))
+                count += len(times)
+                for b in blocks:
+                    worst = max(worst, int(b.status.max()))
+                    for kind in np.unique(b.kind[b.status >= 2]):
+                        messages.add(b.messages[int(kind)])
+            wall = time.perf_counter() - wall0
+            budget.check(t_end, wall)
+            progress.update(t_end, args.duration, wall)
         wall = time.perf_counter() - wall0
-        for f in files:
+        progress.done()
+        for f in outputs:
             f.commit()
     except BaseException:
-        for f in files:
+        progress.done()
+        for f in outputs:
             f.discard()
         raise
     return {'samples': count, 'wall_s': wall, 'sim_s': args.duration, 'worst_status': worst,
