@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 
@@ -232,10 +233,16 @@ def markov_white_adev(arw_rad_s_rthz: float, decay_rad_s: float, taus_s, detunin
 
 # ---- data sources ------------------------------------------------------------------------
 
-def simulate_static(config, duration_s: float, settle_s: float = 1.0, chunk_s: float = 10.0):
+MAX_SAMPLES = 20_000_000
+"""Most rate samples per axis an Allan analysis holds (160 MB each; 27.8 h at 200 Hz): a longer
+simulation or input is refused before it is run or read to the end."""
+
+
+def simulate_static(config, duration_s: float, settle_s: float = 1.0, chunk_s: float = 10.0, progress=None):
     """Rate estimates of every ring of ``config`` at rest for ``duration_s`` after ``settle_s``
     (the noise builds up over the sense mode's time constant first). Returns
-    (tau0 [s], {axis: rate (n,) [rad/s]}, the sensor)."""
+    (tau0 [s], {axis: rate (n,) [rad/s]}, the sensor). ``progress(done_s, total_s, wall_s)`` is
+    called after every chunk."""
     from ..physics.sensor import GyroSensor
 
     sensor = GyroSensor(config)
@@ -243,12 +250,15 @@ def simulate_static(config, duration_s: float, settle_s: float = 1.0, chunk_s: f
     end = settle_s + duration_s
     out = {ax: [] for ax in config.axes}
     t = 0.0
+    wall0 = time.perf_counter()
     while t < end - 1e-12:
         t = min(t + chunk_s, end)
         times, blocks = sensor.advance_blocks(t, (0.0, 0.0, 0.0))
         keep = times > settle_s
         for ax, b in zip(config.axes, blocks):
             out[ax].append(b.estimated_rate_rad_s[keep])
+        if progress is not None:
+            progress(t, end, time.perf_counter() - wall0)
     return 1.0 / config.output_rate_hz, {ax: np.concatenate(v) for ax, v in out.items()}, sensor
 
 
@@ -270,24 +280,38 @@ def _uniform_tau0(t_s, what: str) -> float:
     return tau0
 
 
-def read_csv(path):
-    """(tau0 [s], {axis: rate}) from a ringgyro_sim CSV (columns t_s, est_rate_<axis>_rad_s)."""
-    import csv
+MAX_CSV_LINE_BYTES = 64 * 1024
+"""Longest line of an input CSV [bytes] (a ringgyro_sim row of three rings is about 600)."""
 
-    with open(path, newline='') as f:
-        reader = csv.DictReader(f)
-        cols = [c for c in (reader.fieldnames or []) if c.startswith('est_rate_') and c.endswith('_rad_s')]
-        if 't_s' not in (reader.fieldnames or []) or not cols:
-            msg = f'{path}: not a ringgyro_sim CSV (needs t_s and est_rate_<axis>_rad_s columns)'
+
+def read_csv(path):
+    """(tau0 [s], {axis: rate}) from a ringgyro_sim CSV (columns t_s, est_rate_<axis>_rad_s), read
+    line by line: lines of at most MAX_CSV_LINE_BYTES, at most MAX_SAMPLES rows. ValueError or
+    FileError (one line) otherwise."""
+    from .. import files
+
+    lines = files.text_lines(path, 'input', MAX_CSV_LINE_BYTES)
+    first = next(lines, None)
+    header = [c.strip() for c in first[1].split(',')] if first else []
+    cols = [i for i, c in enumerate(header) if c.startswith('est_rate_') and c.endswith('_rad_s')]
+    if 't_s' not in header or not cols:
+        msg = f'{path}: not a ringgyro_sim CSV (needs t_s and est_rate_<axis>_rad_s columns)'
+        raise ValueError(msg)
+    wanted = [header.index('t_s'), *cols]
+    rows = []
+    for number, line in lines:
+        if len(rows) >= MAX_SAMPLES:
+            msg = f'{path}: more than {MAX_SAMPLES} samples, the most an Allan analysis here holds'
             raise ValueError(msg)
-        rows = list(reader)
-    try:
-        t = np.array([float(r['t_s']) for r in rows])
-        data = {c[len('est_rate_'):-len('_rad_s')]: np.array([float(r[c]) for r in rows]) for c in cols}
-    except (TypeError, ValueError):
-        msg = f'{path}: a value is not a number'
-        raise ValueError(msg) from None
-    return _uniform_tau0(t, str(path)), data
+        fields = line.split(',')
+        try:
+            rows.append([float(fields[i]) for i in wanted])
+        except (IndexError, ValueError):
+            msg = f'{path} line {number}: a value is missing or not a number'
+            raise ValueError(msg) from None
+    table = np.array(rows, dtype=float).reshape(-1, len(wanted))
+    data = {header[c][len('est_rate_'):-len('_rad_s')]: table[:, j + 1] for j, c in enumerate(cols)}
+    return _uniform_tau0(table[:, 0], str(path)), data
 
 
 def read_bag(path, topic: str):
@@ -303,9 +327,20 @@ def read_bag(path, topic: str):
             found = ', '.join(f'{c.topic} ({c.msgtype})' for c in reader.connections) or 'none'
             msg = f'bag {path}: no sensor_msgs/msg/Imu topic {topic!r} (topics: {found})'
             raise ValueError(msg)
+        if conns[0].msgcount > MAX_SAMPLES:
+            msg = (f'bag {path} {topic}: {conns[0].msgcount} messages, more than the {MAX_SAMPLES} an Allan '
+                   'analysis here holds')
+            raise ValueError(msg)
         t, w = [], []
         for _, _, raw in iter_messages(reader, conns, path):
-            m = deserialize_message(raw, Imu)
+            if len(t) >= MAX_SAMPLES:
+                msg = f'bag {path} {topic}: more than {MAX_SAMPLES} messages, the most an Allan analysis here holds'
+                raise ValueError(msg)
+            try:
+                m = deserialize_message(bytes(raw), Imu)
+            except RuntimeError:           # rclpy's RMWError on malformed CDR
+                msg = f'bag {path}: a message on {topic} cannot be decoded (corrupt data)'
+                raise ValueError(msg) from None
             t.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
             w.append((m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z))
     w = np.array(w).reshape(-1, 3)

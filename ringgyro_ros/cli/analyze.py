@@ -14,17 +14,19 @@ import dataclasses
 import math
 import os
 import pathlib
+import re
 import shutil
 import sys
-import tempfile
 import time
 
 import numpy as np
 
 from .. import config as cfg
+from .. import files
 from ..analysis import run
 from ..physics.loops import LoopConfig
 from .common import CliError, Parser, resolved_values, run_main
+from .common import Progress as Bar
 
 PROG = 'ringgyro_analyze'
 SUBCOMMANDS = ('frequencies', 'amplitude-ratio', 'time-response', 'phase', 'poincare', 'reproduce', 'allan', 'match',
@@ -77,22 +79,47 @@ class Progress:
             print(file=sys.stderr)
 
 
+STALE_PARTIAL = re.compile(r'\.partial-(?P<pid>\d+)')
+
+
 @contextlib.contextmanager
 def staged_output(out: pathlib.Path):
-    """A hidden temporary directory inside ``out`` to write into; its files are moved into ``out``
-    only when the block completes, and it is removed either way (nothing partial is left)."""
+    """A hidden directory ``.partial-PID`` inside ``out`` to write into; its files are moved into
+    ``out`` only when the block completes, and it is removed either way. A write error (disk
+    full) is one line; nothing partial is left, nor ``out`` itself if it was created for this run.
+    A ``.partial-PID`` of a killed run is removed first. A name in ``out`` that is not a regular
+    file (a device, a link, a directory) is never replaced."""
+    created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
-        tmp = pathlib.Path(tempfile.mkdtemp(prefix='.partial-', dir=out))
+        files.remove_stale(out, STALE_PARTIAL)
+        tmp = out / f'.partial-{os.getpid()}'
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
     except OSError as exc:
         msg = f'cannot write in {out}: {exc.strerror}'
         raise CliError(msg) from None
     try:
-        yield tmp
-        for f in sorted(tmp.iterdir()):
-            os.replace(f, out / f.name)
-    finally:
+        try:
+            yield tmp
+            produced = sorted(tmp.iterdir())
+            for f in produced:
+                target = out / f.name
+                if target.is_symlink() or (target.exists() and not target.is_file()):
+                    msg = f'{target} exists and is not a regular file; refusing to replace it'
+                    raise CliError(msg)
+            for f in produced:
+                os.replace(f, out / f.name)
+        except OSError as exc:
+            msg = f'cannot write in {out}: {exc.strerror or exc}'
+            raise CliError(msg) from None
+    except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        if created:
+            with contextlib.suppress(OSError):
+                out.rmdir()             # only if empty: nothing of anyone else's is removed
+        raise
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def run_allan(args, config, out: pathlib.Path) -> dict:
@@ -107,8 +134,18 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
         if not config.noise.enabled:
             msg = 'noise.enabled is false: a noise-free sensor has no Allan deviation'
             raise CliError(msg)
+        samples = args.duration * config.output_rate_hz
+        if samples > allan.MAX_SAMPLES:
+            msg = (f'--duration {args.duration:g} s at {config.output_rate_hz:g} Hz is {samples:.3g} samples per axis; '
+                   f'an Allan analysis here holds at most {allan.MAX_SAMPLES} '
+                   f'(--duration up to {allan.MAX_SAMPLES / config.output_rate_hz:g} s at this output_rate_hz)')
+            raise CliError(msg)
         config = dataclasses.replace(config, fidelity=args.allan_fidelity)
-        tau0, data, sensor = allan.simulate_static(config, args.duration)
+        bar = Bar(PROG, sys.stderr.isatty())
+        try:
+            tau0, data, sensor = allan.simulate_static(config, args.duration, progress=bar.update)
+        finally:
+            bar.done()
         ring = sensor.rings[0]
         thermal, pickoff = ring.angle_random_walk()
         taus = allan.tau_grid(len(next(iter(data.values()))), tau0)
@@ -123,7 +160,7 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
                 tau0, data = allan.read_bag(args.input, args.topic)
             else:
                 tau0, data = allan.read_csv(args.input)
-        except OSError as exc:
+        except OSError as exc:                      # (the readers' own FileError passes: one line)
             msg = f'cannot read {args.input}: {exc.strerror}'
             raise CliError(msg) from None
         except ValueError as exc:
@@ -172,14 +209,12 @@ def run_match(args, config) -> None:
               f'thermomechanical floor of this ring: '
               f'{math.degrees(result.thermal_arw_rad_s_rthz) * 60:.4g} deg/sqrt(h)')
     text = cfg.params_file_text(values, header)
-    tmp = directory / f'.{args.output.name}.part'
+    output = files.AtomicOutput(args.output, 'parameters file')
     try:
-        tmp.write_text(text)
-        os.replace(tmp, args.output)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        msg = f'cannot write {args.output}: {exc.strerror}'
-        raise CliError(msg) from None
+        output.write(text.encode())
+        output.commit()
+    finally:
+        output.discard()
     print(f'N = {m.arw_deg_rt_h:.4g} deg/sqrt(h) (target {args.arw:g}), B = {m.bias_instability_deg_h:.4g} deg/h '
           f'(target {args.bias_instability:g}); noise.pickoff_density_m_rthz = '
           f'{result.values["noise.pickoff_density_m_rthz"]:.4g}, noise.bias_instability_rad_s = '
