@@ -10,7 +10,12 @@ exactly. Between messages the rate follows the node's rules (README "Commands"):
   zero (``input.stale_policy: zero``) or holds it (``hold``); gaps are counted and
   reported;
 - non-finite rates, rates beyond +-1000 rad/s and stamps that do not increase are
-  refused and counted.
+  refused and counted;
+- a gap longer than ``max_gap_s`` (``--max-gap``) is refused: the conversion would simulate
+  all of it, and such a gap is nearly always two timelines mixed (a zero ``header.stamp``
+  falls back to the bag's receive time, which on simulated time is decades away);
+- a conversion that gives no output sample (one usable message, or every later one refused)
+  is an error: nothing is written.
 """
 from __future__ import annotations
 
@@ -30,6 +35,9 @@ from . import bagio, cdr
 STEP_RAMP_NS = 1_000_000
 """A rate step (stale fall-back, hold interpolation) is a 1 ms ramp: the sensor's input is
 piecewise linear."""
+
+DEFAULT_MAX_GAP_S = 600.0
+"""Longest gap between consecutive input messages converted [s] (``--max-gap``)."""
 
 IMU_TOPIC = '/imu/data_raw'
 RING_STATE_TOPIC = '/ring_state'
@@ -118,7 +126,7 @@ every millisecond)."""
 
 
 def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3', copy_input: bool = False,
-            force: bool = False, progress=None) -> Summary:
+            force: bool = False, progress=None, max_gap_s: float = DEFAULT_MAX_GAP_S) -> Summary:
     """Run the sensor over ``topic`` of the bag ``in_path`` and write ``out_path``.
 
     Parameters
@@ -127,6 +135,8 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
         Resolved parameters (:func:`ringgyro_ros.config.resolve`).
     progress : callable, optional
         ``progress(recorded_s_done, recorded_s_total, wall_s)``, called about twice a second.
+    max_gap_s : float
+        Longest gap between consecutive usable messages [s]; a longer one is a BagError.
 
     Raises
     ------
@@ -164,6 +174,8 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
             sensor = None
             points = []
             prev_t = prev_w = None
+            prev_stamped = True
+            max_gap_ns = max_gap_s * 1e9
             last_progress = wall0
             for _conn, bag_ns, raw in bagio.iter_messages(reader, conns, in_path):
                 try:
@@ -183,6 +195,17 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
                 if prev_t is not None and t <= prev_t:
                     summary.refused_out_of_order += 1
                     continue
+                if prev_t is not None and t - prev_t > max_gap_ns:
+                    stamped = stamp > 0
+                    mixed = ''
+                    if stamped != prev_stamped:
+                        mixed = (' (one of the two is unstamped and sits at its bag receive time, the other at its '
+                                 'header.stamp: two timelines)')
+                    index = summary.messages_in + summary.refused_out_of_order + summary.refused_nonfinite + 1
+                    text = (f'message {index} on {topic} comes {(t - prev_t) * 1e-9:.6g} s after the one before'
+                            f'{mixed}; gaps longer than --max-gap {max_gap_s:g} s are refused')
+                    raise BagError(text)
+                prev_stamped = stamp > 0
                 summary.messages_in += 1
                 if sensor is None:
                     out.epoch_ns = t
@@ -206,6 +229,18 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
                 raise BagError(msg)
             if len(points) > 1:
                 _advance(sensor, out, points)
+            if not summary.samples_out:
+                refused = summary.refused_out_of_order + summary.refused_nonfinite
+                why = (f'{summary.messages_in} usable message{"s" if summary.messages_in != 1 else ""} spanning '
+                       f'{(prev_t - out.epoch_ns) * 1e-9:.6g} s, less than one output period '
+                       f'({1.0 / config.output_rate_hz:g} s)')
+                if summary.refused_out_of_order:
+                    why += (f'; {summary.refused_out_of_order} refused as out of order (stamps must increase; a zero '
+                            'header.stamp falls back to the bag time)')
+                elif refused:
+                    why += f'; {refused} refused (non-finite or beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s)'
+                msg = f'topic {topic} in bag {in_path} gives no output sample: {why}'
+                raise BagError(msg)
             summary.recorded_s = (prev_t - out.epoch_ns) * 1e-9
             writer.commit()
         except BaseException:

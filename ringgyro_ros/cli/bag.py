@@ -2,6 +2,7 @@
 
     ringgyro_bag convert IN OUT --topic TOPIC [--params-file F] [--param N:=V ...]
                          [--fidelity carrier|envelope] [--storage sqlite3|mcap] [--copy-input] [--force]
+                         [--max-gap S]
     ringgyro_bag info IN
     ringgyro_bag play IN --topic TOPIC [--rate X] [--clock]
 
@@ -33,6 +34,8 @@ def build_parser():
     c.add_argument('--storage', choices=['sqlite3', 'mcap'], default='sqlite3', help='output storage')
     c.add_argument('--copy-input', action='store_true', help='copy the input topic into the output bag')
     c.add_argument('--force', action='store_true', help='replace an existing output')
+    c.add_argument('--max-gap', type=float, default=None, metavar='S',
+                   help='longest gap between input messages converted [s] (default 600); a longer one is refused')
     c.add_argument('--quiet', action='store_true', help='no progress bar or summary')
     i = sub.add_parser('info', help='topics, types, counts and duration of a bag')
     i.add_argument('input', type=pathlib.Path)
@@ -54,12 +57,16 @@ def _progress(done_s, total_s, wall_s):
 
 
 def _convert(args) -> int:
-    from ..bag.convert import convert, status_name
+    from ..bag.convert import DEFAULT_MAX_GAP_S, convert, status_name
 
+    max_gap = DEFAULT_MAX_GAP_S if args.max_gap is None else args.max_gap
+    if not (math.isfinite(max_gap) and max_gap > 0.0):
+        msg = f'--max-gap must be a positive number of seconds, got {max_gap!r}'
+        raise CliError(msg)
     values = resolved_values(args)
     show = not args.quiet and sys.stderr.isatty()
     summary = convert(args.input, args.output, args.topic, values, args.storage, args.copy_input, args.force,
-                      _progress if show else None)
+                      _progress if show else None, max_gap_s=max_gap)
     if show:
         print(file=sys.stderr)
     if not args.quiet:

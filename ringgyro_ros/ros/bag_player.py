@@ -29,6 +29,16 @@ TICK_S = 0.005
 WAIT_FOR_SUBSCRIBER_S = 10.0
 
 
+def bag_time_ns(start_ns: int, end_ns: int, wall_s: float, rate: float) -> int:
+    """The bag time [ns] reached ``wall_s`` after playback started at speed ``rate``, held at the
+    bag's end: any finite rate > 0 works (at 1e308 the product overflows to inf, which is past the
+    end, not an error)."""
+    elapsed_ns = wall_s * rate * 1e9
+    if not elapsed_ns < end_ns - start_ns:
+        return end_ns
+    return start_ns + int(elapsed_ns)
+
+
 class BagPlayer(Node):
     """Publishes ``topic`` of the bag at ``path``; see the module docstring."""
 
@@ -55,6 +65,7 @@ class BagPlayer(Node):
         self.pending = next(self.messages, None)
         self.rate = rate
         self.bag_start = self.pending[1] if self.pending else 0
+        self.bag_end = max(self.bag_start, reader.end_time if reader.message_count else 0)
         self.wall_start = None
         self.created = time.monotonic()
         self.published = 0
@@ -70,7 +81,7 @@ class BagPlayer(Node):
             if waited >= WAIT_FOR_SUBSCRIBER_S:
                 self.get_logger().warning(f'no subscriber after {WAIT_FOR_SUBSCRIBER_S:g} s; playing anyway')
             self.wall_start = time.monotonic()
-        bag_now = self.bag_start + int((time.monotonic() - self.wall_start) * self.rate * 1e9)
+        bag_now = bag_time_ns(self.bag_start, self.bag_end, time.monotonic() - self.wall_start, self.rate)
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=Time(sec=bag_now // 10**9, nanosec=bag_now % 10**9)))
         while self.pending is not None and self.pending[1] <= bag_now:
