@@ -5,8 +5,11 @@
                  [--fidelity carrier|envelope] [--raw FILE]
 
 No ROS graph is involved. The CSV has one row per output sample; every column is named
-with its unit. Files are written to a temporary name and moved into place when
-complete, so an interrupted or failed run never leaves a file that looks finished.
+with its unit. Files are written through :class:`ringgyro_ros.files.AtomicOutput`: a
+temporary name moved into place when complete, so an interrupted or failed run (a full disk
+included) never leaves a file that looks finished; a character device or FIFO is written
+straight through and never replaced. A run whose output would not fit the free space is
+refused after its first chunk.
 """
 from __future__ import annotations
 
