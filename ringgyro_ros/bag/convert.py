@@ -35,14 +35,12 @@ from rclpy.serialization import deserialize_message
 from .. import config as cfg
 from ..errors import BagError
 from ..physics.config import MAX_INPUT_RATE_RAD_S
+from ..physics.inputs import BodyInput
 from ..physics.samples import FIELDS, STATUS_NAMES
 from ..physics.sensor import GyroSensor
 from ..ros import messages
+from ..ros.commands import CommandBuffer
 from . import bagio, cdr
-
-STEP_RAMP_NS = 1_000_000
-"""A rate step (stale fall-back, hold interpolation) is a 1 ms ramp: the sensor's input is
-piecewise linear."""
 
 DEFAULT_MAX_GAP_S = 600.0
 """Longest gap between consecutive input messages converted [s] (``--max-gap``)."""
@@ -87,48 +85,17 @@ class _Output:
         self.noise_variance = 0.0     # the configured noise's (set when the sensor starts), as the node
         self.summary = summary
         self.epoch_ns = 0
-        self.timeout_ns = int(values['input.timeout_s'] * 1e9)
-        self.hold_when_stale = values['input.stale_policy'] == 'hold'
-        self.linear = values['input.interpolation'] == 'linear'
-        self.accel_track = []    # (t [ns], linear_acceleration [m/s^2], covariance) of the messages in reach
+        self.pass_accel = False   # an Imu input's acceleration goes through (set by convert)
 
-    def add_accel(self, t_ns: int, msg) -> None:
-        """Keep an input Imu's acceleration (a non-finite one counts as none) for the samples near it."""
-        a = msg.linear_acceleration
-        self.accel_track.append((t_ns, (a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist()))
-
-    def _accel(self, stamps):
-        """Per sample at ``stamps`` [ns]: (linear_acceleration, covariance) as lists, None where there
-        is none, by the input rules of the module docstring."""
-        track = self.accel_track
-        if not track:
-            return [None] * len(stamps)
-        t = np.array([p[0] for p in track], dtype=np.int64)
-        acc = np.array([p[1] for p in track], dtype=float)
-        cov = np.array([p[2] for p in track], dtype=float)
-        known = np.isfinite(acc).all(axis=1) & np.isfinite(cov).all(axis=1)
-        s = np.asarray(stamps, dtype=np.int64)
-        i = np.clip(np.searchsorted(t, s, side='right') - 1, 0, len(t) - 1)
-        j = np.minimum(i + 1, len(t) - 1)
-        since = s - t[i]
-        span = t[j] - t[i]
-        between = self.linear & (j > i) & known[j] & (span <= self.timeout_ns) & (since > 0)
-        f = np.where(between, since / np.where(span > 0, span, 1), 0.0)
-        value = np.where(between[:, None], acc[i] + (acc[j] - acc[i]) * f[:, None], acc[i])
-        none = ~known[i] | ((since > self.timeout_ns) & (not self.hold_when_stale))
-        return [None if n else (v, c) for n, v, c in zip(none.tolist(), value.tolist(), cov[i].tolist())]
-
-    def keep_last_accel(self) -> None:
-        """After a chunk: only the newest message is needed for the samples after it."""
-        del self.accel_track[:-1]
-
-    def write_blocks(self, times, blocks):
+    def write_blocks(self, times, blocks, buffer):
+        """Write the samples; the input's acceleration at each sample's own stamp comes from the
+        command ``buffer`` by the input rules (:class:`ringgyro_ros.ros.commands.CommandBuffer`)."""
         if not len(times):
             return
         variance = self.variance or self.noise_variance
         none_accel, none_cov = (0.0, 0.0, 0.0), [-1.0] + [0.0] * 8
         stamps = [self.epoch_ns + round(t * 1e9) for t in times.tolist()]
-        accels = self._accel(stamps)
+        accels = [buffer.accel_at(stamp, stamp) if self.pass_accel else None for stamp in stamps]
         orientation_cov = [-1.0] + [0.0] * 8
         per_ring = [(b, sample_values(b), b.estimated_rate_rad_s.tolist(), b.status.tolist()) for b in blocks]
         for i, stamp in enumerate(stamps):
@@ -186,8 +153,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
     """
     config = cfg.sensor_config(values)
     timeout_ns = int(values['input.timeout_s'] * 1e9)
-    hold_when_stale = values['input.stale_policy'] == 'hold'
-    linear = values['input.interpolation'] == 'linear'
+    buffer = CommandBuffer(values['input.timeout_s'], values['input.stale_policy'], values['input.interpolation'])
     store = bagio.typestore()
     topic = _normalise(topic)
     summary = Summary()
@@ -212,9 +178,9 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
         writer = bagio.AtomicBagWriter(out_path, storage, force, store, protect=[in_path])
         try:
             out = _Output(writer, values, summary)
+            out.pass_accel = kind == 'imu' and values['input.pass_linear_acceleration']
             sensor = None
-            points = []
-            prev_t = prev_w = None
+            chunk_ns = prev_t = None
             prev_stamped = True
             max_gap_ns = max_gap_s * 1e9
             last_progress = wall0
@@ -230,11 +196,12 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
                 t = stamp if stamp > 0 else int(bag_ns)
                 v = extract(msg)
                 w = (v.x, v.y, v.z)
-                if not all(math.isfinite(c) and abs(c) <= MAX_INPUT_RATE_RAD_S for c in w):
-                    summary.refused_nonfinite += 1
-                    continue
-                if prev_t is not None and t <= prev_t:
-                    summary.refused_out_of_order += 1
+                accel = None
+                if out.pass_accel:
+                    a = msg.linear_acceleration
+                    accel = ((a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist())
+                # the node's rules, on the recording's own timeline (each message received at its time)
+                if buffer.push(t, w, t, accel) is not None:
                     continue
                 if prev_t is not None and t - prev_t > max_gap_ns:
                     stamped = stamp > 0
@@ -242,35 +209,34 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
                     if stamped != prev_stamped:
                         mixed = (' (one of the two is unstamped and sits at its bag receive time, the other at its '
                                  'header.stamp: two timelines)')
-                    index = summary.messages_in + summary.refused_out_of_order + summary.refused_nonfinite + 1
+                    index = buffer.accepted + buffer.refused_out_of_order + buffer.refused_nonfinite
                     text = (f'message {index} on {topic} comes {(t - prev_t) * 1e-9:.6g} s after the one before'
                             f'{mixed}; gaps longer than --max-gap {max_gap_s:g} s are refused')
                     raise BagError(text)
+                if prev_t is not None and t - prev_t > timeout_ns:
+                    summary.gaps += 1
+                    summary.gap_s += (t - prev_t - timeout_ns) * 1e-9
                 prev_stamped = stamp > 0
                 summary.messages_in += 1
-                if kind == 'imu' and values['input.pass_linear_acceleration']:
-                    out.add_accel(t, msg)    # before the chunk it ends is written
                 if sensor is None:
-                    out.epoch_ns = t
+                    out.epoch_ns = chunk_ns = t
                     sensor = GyroSensor(config, w)
                     out.noise_variance = sensor.rate_variance()
-                    points = [(t, w)]
-                else:
-                    points += _segment(prev_t, prev_w, t, w, timeout_ns, hold_when_stale, linear, summary)
-                    if points[-1][0] - points[0][0] >= CHUNK_NS:
-                        _advance(sensor, out, points)
-                        points = points[-1:]
-                        out.keep_last_accel()
-                prev_t, prev_w = t, w
+                elif t - chunk_ns >= CHUNK_NS:
+                    _advance(sensor, out, buffer, chunk_ns, t)
+                    chunk_ns = t
+                prev_t = t
                 now = time.perf_counter()
                 if progress is not None and now - last_progress > 0.5:
                     progress((t - out.epoch_ns) * 1e-9, total_s, now - wall0)
                     last_progress = now
+            summary.refused_nonfinite = buffer.refused_nonfinite
+            summary.refused_out_of_order = buffer.refused_out_of_order
             if sensor is None:
                 msg = f'topic {topic} in bag {in_path} has no usable message'
                 raise BagError(msg)
-            if len(points) > 1:
-                _advance(sensor, out, points)
+            if prev_t > chunk_ns:
+                _advance(sensor, out, buffer, chunk_ns, prev_t)
             if not summary.samples_out:
                 refused = summary.refused_out_of_order + summary.refused_nonfinite
                 why = (f'{summary.messages_in} usable message{"s" if summary.messages_in != 1 else ""} spanning '
@@ -294,31 +260,14 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
     return summary
 
 
-def _advance(sensor, out, points):
-    """Advance the sensor over the break points [(t_ns, rate)] (piecewise linear) and write."""
-    t_s = np.array([(p[0] - out.epoch_ns) * 1e-9 for p in points])
-    w = np.array([p[1] for p in points], dtype=float)
-
-    def rate_fn(t):
-        t = np.asarray(t, dtype=float)
-        return np.array([np.interp(t, t_s, w[:, k]) for k in range(3)])
-
-    times, blocks = sensor.advance_blocks(float(t_s[-1]), w[-1], rate_fn=rate_fn)
-    out.write_blocks(times, blocks)
-
-
-def _segment(t0, w0, t1, w1, timeout_ns, hold_when_stale, linear, summary):
-    """Break points (t [ns], rate) of the piecewise-linear input from (t0, w0) to (t1, w1)."""
-    ramp = min(STEP_RAMP_NS, (t1 - t0) // 4)
-    if t1 - t0 > timeout_ns:
-        summary.gaps += 1
-        summary.gap_s += (t1 - t0 - timeout_ns) * 1e-9
-        fallback = w0 if hold_when_stale else (0.0, 0.0, 0.0)
-        points = [(t0 + timeout_ns, w0), (t0 + timeout_ns + ramp, fallback), (t1 - ramp, fallback), (t1, w1)]
-        return [p for i, p in enumerate(points) if i == len(points) - 1 or t0 < p[0] < points[i + 1][0]]
-    if linear:
-        return [(t1, w1)]
-    return [(t1 - ramp, w0), (t1, w1)]
+def _advance(sensor, out, buffer, t0_ns: int, t1_ns: int):
+    """Advance the sensor over the recording from ``t0_ns`` to ``t1_ns`` (the input by the rules of
+    ``buffer``, exactly as breakpoints) and write the samples."""
+    times_ns, rates = buffer.breakpoints(t0_ns, t1_ns, t1_ns)
+    body = BodyInput.points((times_ns - out.epoch_ns) * 1e-9, rates)
+    times, blocks = sensor.advance_blocks(float(body.t_s[-1]), rates[-1], body=body)
+    out.write_blocks(times, blocks, buffer)
+    buffer.prune(t1_ns)
 
 
 def status_name(code: int) -> str:

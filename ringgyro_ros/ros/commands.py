@@ -187,7 +187,10 @@ class CommandBuffer:
             return points[-1][1], points[-1][2]
         (ta, va, ca), (tb, vb, _) = points[j - 1], points[j]
         f = (t_ns - ta) / (tb - ta)
-        return tuple(a + (b - a) * f for a, b in zip(va, vb)), ca
+        rate = tuple(a + (b - a) * f for a, b in zip(va[:3], vb[:3]))
+        if all(math.isfinite(x) for x in (*va[3:], *vb[3:])):
+            return rate + tuple(a + (b - a) * f for a, b in zip(va[3:], vb[3:])), ca
+        return rate + tuple(va[3:]), ca       # toward or from no acceleration: the earlier one's holds
 
     def _at(self, t_ns: int, now_ns: int):
         i0, i1 = self._window(t_ns, t_ns) if self._t else (0, 0)
