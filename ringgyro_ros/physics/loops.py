@@ -19,6 +19,7 @@ Units: SI; rates and frequencies in rad/s unless a name ends in ``_hz``.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -78,17 +79,35 @@ def _held_command(f_hz, lam: float, interval_s: float, kp: float, ki: float, mea
         m = ((z - 1.0) / s - (-math.expm1(-lam * t) / lam if lam > 0 else t)) / ((lam + s) * t)
     # unknowns E, I, R (e_k = E z^k, ...):  z E = phi E - gamma R + j
     #   z I = I + ki t ebar,  z R = z I + kp ebar,  ebar = alpha E - beta R + m
-    a = np.zeros((len(f), 3, 3), dtype=complex)
-    a[:, 0, 0] = z - phi
-    a[:, 0, 2] = gamma
-    a[:, 1, 0] = -ki * t * alpha
-    a[:, 1, 1] = z - 1.0
-    a[:, 1, 2] = ki * t * beta
-    a[:, 2, 0] = -kp * alpha
-    a[:, 2, 1] = -z
-    a[:, 2, 2] = z + kp * beta
-    rhs = np.stack([j, ki * t * m, kp * m], axis=1)
-    return np.linalg.solve(a, rhs[..., None])[:, 2, 0]
+    a = ((z - phi, 0.0, gamma), (-ki * t * alpha, z - 1.0, ki * t * beta), (-kp * alpha, -z, z + kp * beta))
+    b = (j, ki * t * m, kp * m)
+    return _third_unknown(a, b)
+
+
+def _third_unknown(a, b):
+    """The third unknown of the 3x3 systems a x = b (entries scalars or arrays), by Cramer's rule."""
+    def det(r0, r1, r2):
+        return (r0[0] * (r1[1] * r2[2] - r1[2] * r2[1]) - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0])
+                + r0[2] * (r1[0] * r2[1] - r1[1] * r2[0]))
+
+    return det(*((row[0], row[1], bi) for row, bi in zip(a, b))) / det(*a)
+
+
+def _response_magnitude(f_hz: float, lam: float, interval_s: float, kp: float, ki: float) -> float:
+    """|loop_response| at one frequency, without a decimator, in scalar complex arithmetic (the same
+    sampled loop as :func:`_held_command`, solved by Cramer's rule: the design's bisection calls it
+    hundreds of times)."""
+    w = 2.0 * math.pi * f_hz
+    t = interval_s
+    phi, gamma, alpha, beta = _blocks(lam, t)
+    z = complex(math.cos(w * t), math.sin(w * t))
+    s = 1j * w
+    j = (z - math.exp(-lam * t)) / (lam + s)
+    m = ((z - 1.0) / s - (-math.expm1(-lam * t) / lam if lam > 0 else t)) / ((lam + s) * t)
+    a = ((z - phi, 0.0, gamma), (-ki * t * alpha, z - 1.0, ki * t * beta), (-kp * alpha, -z, z + kp * beta))
+    r = _third_unknown(a, (j, ki * t * m, kp * m))
+    hold = math.sin(math.pi * f_hz * t) / (math.pi * f_hz * t) if f_hz * t != 0.0 else 1.0
+    return abs(r) * abs(hold)
 
 
 def _hold_and_boxcar(f, interval_s: float, output_interval_s: float) -> np.ndarray:
@@ -112,6 +131,7 @@ def loop_response(f_hz, lam: float, interval_s: float, kp: float, ki: float, out
     return _held_command(f, lam, interval_s, kp, ki, False) * _hold_and_boxcar(f, interval_s, output_interval_s)
 
 
+@functools.lru_cache(maxsize=256)
 def sample_variance(arw_rad_s: float, e_noise_sd_rad: float, lam: float, interval_s: float, kp: float, ki: float,
                     output_interval_s: float) -> float:
     """Variance of one output sample of a rebalance loop's rate [(rad/s)^2].
@@ -166,6 +186,11 @@ def phase_margin_deg(lam: float, interval_s: float, kp: float, ki: float) -> flo
     return 180.0 + math.degrees(np.angle(gain(hi)))
 
 
+DESIGN_BISECTIONS = 80
+"""Halvings of kp's bracket [1e-3, 5] x 2 pi bandwidth in the design (on a log scale: far below 1e-15
+relative at the end)."""
+
+
 def _integral_gain(kp: float, lam: float, zeta: float | None, interval_s: float) -> float:
     """ki for kp: zeta None puts the controller's zero kp / (kp + ki T) on the sampled lag's pole
     e^{-lam T} exactly (ki = kp (e^{lam T} - 1) / T, lam kp as T -> 0); else the damping zeta."""
@@ -174,6 +199,7 @@ def _integral_gain(kp: float, lam: float, zeta: float | None, interval_s: float)
     return ((kp + lam) / (2.0 * zeta)) ** 2
 
 
+@functools.lru_cache(maxsize=256)
 def design_pi(bandwidth_hz: float, lam: float, interval_s: float, zeta: float | None = None) -> tuple:
     """(kp [1/s], ki [1/s^2]) of a PI loop around the lag lam, with kp such that the discrete closed
     loop (:func:`loop_response`, no decimator) is 3 dB down at ``bandwidth_hz``.
@@ -189,12 +215,12 @@ def design_pi(bandwidth_hz: float, lam: float, interval_s: float, zeta: float | 
     target = 1.0 / math.sqrt(2.0)
     wb = 2.0 * math.pi * bandwidth_hz
     lo, hi = 1e-3 * wb, 5.0 * wb
-    if zeta is not None and abs(loop_response([bandwidth_hz], lam, interval_s, lo,
-                                              _integral_gain(lo, lam, zeta, interval_s))[0]) > target:
+    if zeta is not None and _response_magnitude(bandwidth_hz, lam, interval_s, lo,
+                                                _integral_gain(lo, lam, zeta, interval_s)) > target:
         zeta = None        # the lag is faster than the loop: no slow state to speed up, cancel it
-    for _ in range(80):
+    for _ in range(DESIGN_BISECTIONS):
         mid = math.sqrt(lo * hi)
-        mag = abs(loop_response([bandwidth_hz], lam, interval_s, mid, _integral_gain(mid, lam, zeta, interval_s))[0])
+        mag = _response_magnitude(bandwidth_hz, lam, interval_s, mid, _integral_gain(mid, lam, zeta, interval_s))
         lo, hi = (mid, hi) if mag < target else (lo, mid)
     kp = math.sqrt(lo * hi)
     ki = _integral_gain(kp, lam, zeta, interval_s)

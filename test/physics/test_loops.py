@@ -375,3 +375,29 @@ def test_rebalance_removes_the_quadrature_to_bias_conversion_of_gamma():
             assert abs(blocks[0].quadrature_rate_rad_s[-1]) == pytest.approx(omega_q, rel=0.01)
     assert abs(biases['open_loop']) > omega_q
     assert abs(biases['force_rebalance']) < 1e-6 * omega_q
+
+
+def test_a_drive_the_agc_can_never_reach_is_refused():
+    """issue 17: drive.v_ac 50 V with drive.amplitude_m 0 sets the AGC the amplitude 50 V gives, which it
+    may never apply (drive.v_ac_max_v 1 V): it stayed acquiring for ever. Refused, with the reason."""
+    with pytest.raises(ConfigError, match='drive.v_ac_max_v'):
+        GyroSensor(config(**{'drive.v_ac': 50.0}))
+    sensor = GyroSensor(config())
+    with pytest.raises(ConfigError, match='can never hold'):
+        sensor.set_drive(v_ac_v=50.0)
+    assert sensor.config.electrodes.v_ac_v == 0.1
+
+
+def test_the_pull_in_refusal_names_the_voltage_that_reaches_it():
+    """issue 17: drive.v_ac 1e4 V named a pull-in bias of 4.3e-19 V (the bisection on V_dc had nowhere to
+    go). The mean squared voltage V_dc^2 + V_ac^2 / 2 of the drive electrodes reaches the static pull-in
+    (V_dc = 493.9 V at V_ac = 0.1, docs/model.md section 2) at V_ac = sqrt(2 (493.9^2 + 0.1^2 / 2 - 5^2))."""
+    import re
+    with pytest.raises(ConfigError) as err:
+        GyroSensor(config(**{'drive.mode': 'open_loop', 'drive.v_ac': 1e4}))
+    found = re.search(r'pull-in AC amplitude about ([0-9.]+) V', str(err.value))
+    assert found, str(err.value)
+    expected = math.sqrt(2.0 * (493.9**2 + 0.005 - 25.0))
+    assert float(found.group(1)) == pytest.approx(expected, rel=2e-3)
+    with pytest.raises(ConfigError, match=r'pull-in bias about 49[34]\.\d V'):
+        GyroSensor(config(**{'drive.mode': 'open_loop', 'drive.v_dc': 1e4}))
