@@ -11,6 +11,13 @@ def test_use_sim_time_follows_clock():
         h.sim_time_ns = 1000 * 10**9
         h.command = (0.0, 0.0, 0.5)
         assert h.spin_until(lambda: len(h.imu) > 20, 20.0), 'no Imu under sim time'
+
+        def caught_up():
+            m = h.imu[-1][1]
+            return m.header.stamp.sec * 10**9 + m.header.stamp.nanosec >= h.sim_time_ns - 10**8
+
+        # the node's first ticks build the rings (under load it lags the clock for a moment)
+        assert h.spin_until(caught_up, 20.0), 'the node never caught up with /clock'
         h.imu.clear()
         sim0 = h.sim_time_ns
         h.spin_for(1.0)
