@@ -30,20 +30,22 @@ class RingBank:
     Parameters
     ----------
     config : SensorConfig
+        What the rings share: the fidelity and its steps per cycle (each ring's own settings are its
+        design's configuration).
     designs : list of RingDesign
         One per ring.
     omega_body_rad_s : array_like, shape (3,)
         Body rate at t = 0 [rad/s]; every ring starts on its steady orbit at its axis' share.
-    seed : int
-        The run's noise seed; each ring and source draws its own stream of it.
+    seeds : list of int
+        Each ring's noise seed; each of its sources draws its own stream of it and its axis.
     """
 
     fidelity = ''
 
-    def __init__(self, config, designs, omega_body_rad_s, seed: int):
+    def __init__(self, config, designs, omega_body_rad_s, seeds):
         self.config = config
         self.designs = list(designs)
-        self.seed = seed
+        self.seeds = [int(s) for s in seeds]
         n = len(self.designs)
         self.n = n
         ne = max(len(d.table) for d in self.designs)
@@ -55,8 +57,8 @@ class RingBank:
         self.stop_messages = [''] * n
         self._init_state()
         for i, design in enumerate(self.designs):
-            controller.seed(self.ctrl, i, seed, design.axis)
-            self._seed_state(i, seed, design.axis)
+            controller.seed(self.ctrl, i, self.seeds[i], design.axis)
+            self._seed_state(i, self.seeds[i], design.axis)
             self._load_design(i, design, restart=True)
         self.reset(range(n), omega_body_rad_s)
 
@@ -150,13 +152,13 @@ class RingBank:
         loops started for it (force-to-rebalance's start includes the forcer's steady force)."""
         design = self.designs[i]
         _, phasor, _ = self._steady(design, omega_rad_s, design.table)
-        controller.start(self.ctrl, i, design, omega_rad_s, phasor[0], self.config.start_steady_state)
+        controller.start(self.ctrl, i, design, omega_rad_s, phasor[0], design.config.start_steady_state)
         q_static, phasor, settle = self._steady(
             design, omega_rad_s, design.sense.table_with_outputs(design.table, self.ctrl, i))
         return q_static, design.sense.start_phasor(phasor), settle
 
     def _steady(self, design, omega_rad_s: float, table):
-        if self.config.start_steady_state:
+        if design.config.start_steady_state:
             coeffs = design.coeffs
             q_static, phasor = linear.steady_state(coeffs, table, omega_rad_s, design.drive_omega_rad_s, design.point)
             # the harmonic-balance start is close only while the amplitude-dependent (Duffing) frequency

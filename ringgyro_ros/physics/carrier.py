@@ -57,7 +57,7 @@ class CarrierBank(RingBank):
     def _configure_stepper(self, i: int, design) -> None:
         h = design.carrier_step_s
         self.state.h[i] = h
-        nc = self.config.noise
+        nc = design.config.noise
         self.state.noise_v[i] = noise.carrier_kick_std(design.coeffs, nc.temperature_k, h) if nc.thermal_on else 0.0
         phasor = linear.drive_force_phasor(design.coeffs, design.table) / design.coeffs.m0
         self._force[i] = np.array([0.0, phasor[0], 0.0, phasor[1]], dtype=complex)

@@ -15,7 +15,7 @@ from . import controller, linear, noise
 from .bank import STOPS, RingBank
 from .inputs import BodyInput, linear_ramp, sample_adaptive
 
-INPUT_TOLERANCE_RAD_S = 1e-8
+INPUT_TOLERANCE_RAD_S = 1e-7
 """A rate function is sampled to breakpoints whose linear interpolation is within this of it [rad/s]
 (:func:`.inputs.sample_adaptive`): the envelope sees it at every RK4 node as if it were the function."""
 
@@ -37,7 +37,7 @@ class EnvelopeBank(RingBank):
         it is and the envelopes are relative to it)."""
         s = self.state
         s.k1ok[i] = 0.0
-        nc = self.config.noise
+        nc = design.config.noise
         coeffs, w = design.coeffs, design.drive_omega_rad_s
         s.noise[i] = noise.envelope_density(coeffs, nc.temperature_k, w) if nc.thermal_on else 0.0
         lin = linear.linear_model(coeffs, design.table, 0.0)

@@ -66,26 +66,28 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
     t = t0_s + (t1_s - t0_s) * np.arange(n + 1) / n
     t[-1] = t1_s
     w = np.asarray(rate_fn(t), dtype=float).reshape(3, -1).T
-    todo = np.ones(n, dtype=bool)          # intervals [t_k, t_k+1] not yet checked
-    while todo.any():
-        todo &= np.diff(t) > ADAPTIVE_MIN_STEP_S
-        idx = np.flatnonzero(todo)
-        if not len(idx):
+    # the intervals still to check, by their ends; the points they add are merged once at the end
+    lo_t, hi_t, lo_w, hi_w = t[:-1], t[1:], w[:-1], w[1:]
+    new_t, new_w = [], []
+    while len(lo_t):
+        wide = hi_t - lo_t > ADAPTIVE_MIN_STEP_S
+        lo_t, hi_t, lo_w, hi_w = lo_t[wide], hi_t[wide], lo_w[wide], hi_w[wide]
+        if not len(lo_t):
             break
-        mid = 0.5 * (t[idx] + t[idx + 1])
+        mid = 0.5 * (lo_t + hi_t)
         wm = np.asarray(rate_fn(mid), dtype=float).reshape(3, -1).T
-        split = np.max(np.abs(wm - 0.5 * (w[idx] + w[idx + 1])), axis=1) > tol_rad_s
-        todo[:] = False
-        if not split.any():
-            break
-        where = idx[split]
-        t = np.insert(t, where + 1, mid[split])
-        w = np.insert(w, where + 1, wm[split], axis=0)
+        split = np.max(np.abs(wm - 0.5 * (lo_w + hi_w)), axis=1) > tol_rad_s
+        mid, wm = mid[split], wm[split]
+        new_t.append(mid)
+        new_w.append(wm)
         # both halves of every split interval are checked next
-        todo = np.zeros(len(t) - 1, dtype=bool)
-        shifted = where + np.arange(len(where))
-        todo[shifted] = True
-        todo[shifted + 1] = True
+        lo_t, hi_t = np.concatenate([lo_t[split], mid]), np.concatenate([mid, hi_t[split]])
+        lo_w, hi_w = np.concatenate([lo_w[split], wm]), np.concatenate([wm, hi_w[split]])
+    if new_t:
+        t = np.concatenate([t, *new_t])
+        w = np.concatenate([w, *new_w])
+        order = np.argsort(t, kind='stable')
+        t, w = t[order], w[order]
     return BodyInput.points(t, w)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import files
 from ..errors import FileError, ProfileError
-from .sensor import MAX_INPUT_RATE_RAD_S
+from .config import MAX_INPUT_RATE_RAD_S
 
 MAX_PROFILE_BYTES = 64 * 1024 * 1024
 """Largest CSV profile read [bytes]: about 1.5 million rows (4 hours at 100 Hz)."""

@@ -41,3 +41,31 @@ def test_three_rings_together_equal_each_ring_alone(fidelity, duration_s, chunk_
         alone = run(dataclasses.replace(config, axes=(axis,)), profile, duration_s, chunk_s)
         for name in FIELDS:
             np.testing.assert_array_equal(together[(axis, name)], alone[(axis, name)], err_msg=f'{axis} {name}')
+
+
+@pytest.mark.parametrize('fidelity, duration_s', [('carrier', 0.1), ('envelope', 2.0)])
+def test_a_batch_of_different_rings_equals_each_ring_alone(fidelity, duration_s):
+    """Monte Carlo's batch: each ring its own configuration (Q, mode split, temperature), axis and seed;
+    together in one kernel call each computes what it computes alone, bit for bit."""
+    from ringgyro_ros.physics.batch import RingBatch
+
+    base = [('fidelity', fidelity), ('noise.bias_instability_rad_s', 1e-4)]
+    variants = [[('ring.damping_ratio', 1e-4)],
+                [('ring.damping_ratio', 1.3e-4), ('imperfection.frequency_split_hz', 0.2)],
+                [('temperature.k', 320.0), ('imperfection.damping_split_per_s', 0.3)]]
+    configs = [sensor_config(resolve({}, [*base, *v])) for v in variants]
+    axes, seeds = ['z', 'x', 'z'], [5, 6, 7]
+    profile = parse_profile('sine:0.3:1.0:0.1')
+
+    def run_batch(cs, ax, sd):
+        batch = RingBatch(cs, ax, sd, profile(0.0))
+        _, blocks = batch.advance_blocks(duration_s, profile(duration_s), None, profile.at)
+        return blocks
+
+    together = run_batch(configs, axes, seeds)
+    for i in range(3):
+        alone = run_batch([configs[i]], [axes[i]], [seeds[i]])[0]
+        for name in FIELDS:
+            np.testing.assert_array_equal(getattr(together[i], name), getattr(alone, name), err_msg=f'{i} {name}')
+    # and they differ from each other as their configurations do
+    assert not np.array_equal(together[0].estimated_rate_rad_s, together[2].estimated_rate_rad_s)
