@@ -4,7 +4,7 @@ from glob import glob
 from setuptools import Extension, find_packages, setup
 
 PACKAGE = 'ringgyro_ros'
-KERNEL_SOURCES = ('binding', 'rg_carrier', 'rg_envelope', 'rg_controller', 'rg_input', 'rg_csv')
+KERNEL_SOURCES = ('binding', 'rg_carrier', 'rg_envelope', 'rg_controller', 'rg_input', 'rg_csv', 'rg_rng')
 
 setup(
     name=PACKAGE,

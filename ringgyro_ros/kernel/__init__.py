@@ -29,6 +29,9 @@ SAT_BITS = dict(_ringkernel.SAT_BITS)
 MATS = dict(_ringkernel.MATS)
 """Offsets of the carrier's propagator blocks in one rate's matrix buffer, and its ``length``."""
 MATS_LEN = MATS['length']
+ENVELOPE_CACHE_LEN = _ringkernel.ENVELOPE_CACHE_LEN
+"""Doubles per ring of the envelope's fast-path cache (rg_envlin in rg_steppers.h; opaque here, zeros:
+none yet)."""
 CHUNK_RATE_CHANGE_RAD_S = _ringkernel.CHUNK_RATE_CHANGE_RAD_S
 """Largest change of the input rate within one carrier propagator [rad/s] (docs/model.md section 6)."""
 
@@ -227,11 +230,14 @@ def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState,
 
 
 def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeState, ctrl: Controller,
-                     input_t, input_w, t_end_s: float, marks_s, steps: np.ndarray | None = None) -> Rows:
+                     cache: np.ndarray, input_t, input_w, t_end_s: float, marks_s,
+                     counts: np.ndarray | None = None) -> Rows:
     """Advance N envelope rings to ``t_end_s`` (docs/model.md section 8).
 
-    Parameters as for :func:`carrier_advance`; the input is evaluated at every RK4 node. ``steps``
-    (N,) receives the number of steps each ring took.
+    Parameters as for :func:`carrier_advance`; the input is evaluated at every RK4 node. ``cache``
+    (N, ENVELOPE_CACHE_LEN) holds each ring's fast-path linearisation between calls (zeros: none; clear
+    a ring's whenever its design changes). ``counts`` (N, 4) receives each ring's steps, fast steps,
+    anchors and linearisations of the call.
     """
     n = params.n
     check_electrodes(electrodes, n)
@@ -239,13 +245,14 @@ def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeStat
         if owner.n != n:
             msg = f'{name} holds {owner.n} rings, params {n}'
             raise ValueError(msg)
+    _check('cache', cache, (n, ENVELOPE_CACHE_LEN))
     t, w = _input(input_t, input_w)
     marks = np.ascontiguousarray(marks_s, dtype=np.float64)
     rows = Rows(n, len(marks))
-    if steps is not None:
-        _check('steps', steps, (n,))
-    _ringkernel.envelope_advance(params.data, electrodes, state.data, ctrl.data, t, w, float(t_end_s), marks,
-                                 rows.data, steps)
+    if counts is not None:
+        _check('counts', counts, (n, 4))
+    _ringkernel.envelope_advance(params.data, electrodes, state.data, ctrl.data, cache, t, w, float(t_end_s), marks,
+                                 rows.data, counts)
     return rows
 
 
@@ -261,3 +268,13 @@ def format_rows(values, formats, names=()) -> bytes:
         msg = f'formats must have one entry per column of values {values.shape}, got {formats.shape}'
         raise ValueError(msg)
     return _ringkernel.format_rows(values, formats, tuple(names))
+
+
+def normals(state: np.ndarray, n: int) -> np.ndarray:
+    """``n`` standard normal deviates as the steppers draw them (xoshiro256** and the ziggurat,
+    kernel/rg_rng.h) from ``state`` (4,) float64 (uint64 bit patterns, :func:`.physics.noise.xoshiro_state`),
+    which advances; for tests."""
+    _check('state', state, (4,))
+    out = np.empty(int(n))
+    _ringkernel.normals(state, out)
+    return out

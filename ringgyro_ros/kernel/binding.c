@@ -12,6 +12,7 @@
 
 #include "rg_csv.h"
 #include "rg_fields.h"
+#include "rg_rng.h"
 #include "rg_steppers.h"
 
 /* ---- buffers ---------------------------------------------------------------------------------- */
@@ -146,34 +147,35 @@ done:
 /* ---- envelope --------------------------------------------------------------------------------- */
 
 PyDoc_STRVAR(envelope_advance_doc,
-             "envelope_advance(params, electrodes, state, ctrl, input_t, input_w, t_end, marks, rows, steps)\n\n"
+             "envelope_advance(params, electrodes, state, ctrl, cache, input_t, input_w, t_end, marks, rows, counts)\n\n"
              "Advance N envelope rings to t_end (rg_steppers.h). params (NPARAM, N), electrodes (N, ne, NELECTRODE),\n"
-             "state (NENVELOPE, N), ctrl (NCTRL, N), input_t (m,), input_w (m, 3), marks (k,), rows (N, k, NROW);\n"
-             "steps (N,) receives the number of steps taken, or None.");
+             "state (NENVELOPE, N), ctrl (NCTRL, N), cache (N, ENVELOPE_CACHE_LEN), input_t (m,), input_w (m, 3),\n"
+             "marks (k,), rows (N, k, NROW); counts (N, 4) receives steps, fast steps, anchors, linearisations, or None.");
 
 static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
 {
-    PyObject *o[9];
+    PyObject *o[10];
     double t_end;
     (void)self;
-    if (!PyArg_ParseTuple(args, "OOOOOOdOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &t_end, &o[6], &o[7],
-                          &o[8]))
+    if (!PyArg_ParseTuple(args, "OOOOOOOdOOO", &o[0], &o[1], &o[2], &o[3], &o[9], &o[4], &o[5], &t_end, &o[6],
+                          &o[7], &o[8]))
         return NULL;
     buffers b = {.n = 0};
     PyObject *result = NULL;
-    Py_ssize_t lp, le, ls, lc, lt, lw, lk, lr, lsd = 0;
+    Py_ssize_t lp, le, ls, lc, lcache, lt, lw, lk, lr, lsd = 0;
     double *params = get_f64(&b, o[0], 0, "params", &lp);
     double *el = params ? get_f64(&b, o[1], 0, "electrodes", &le) : NULL;
     double *state = el ? get_f64(&b, o[2], 1, "state", &ls) : NULL;
     double *ctrl = state ? get_f64(&b, o[3], 1, "ctrl", &lc) : NULL;
-    double *in_t = ctrl ? get_f64(&b, o[4], 0, "input_t", &lt) : NULL;
+    double *cache = ctrl ? get_f64(&b, o[9], 1, "cache", &lcache) : NULL;
+    double *in_t = cache ? get_f64(&b, o[4], 0, "input_t", &lt) : NULL;
     double *in_w = in_t ? get_f64(&b, o[5], 0, "input_w", &lw) : NULL;
     double *marks = in_w ? get_f64(&b, o[6], 0, "marks", &lk) : NULL;
     double *rows = marks ? get_f64(&b, o[7], 1, "rows", &lr) : NULL;
     double *steps = NULL;
     if (rows == NULL)
         goto done;
-    if (o[8] != Py_None && (steps = get_f64(&b, o[8], 1, "steps", &lsd)) == NULL)
+    if (o[8] != Py_None && (steps = get_f64(&b, o[8], 1, "counts", &lsd)) == NULL)
         goto done;
     {
         const Py_ssize_t n = lp / RG_NPARAM;
@@ -182,9 +184,10 @@ static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
         if (le != n * ne * RG_NELECTRODE) { size_error("electrodes"); goto done; }
         if (ls != n * RG_NENVELOPE) { size_error("state"); goto done; }
         if (lc != n * RG_NCTRL) { size_error("ctrl"); goto done; }
+        if (lcache != n * RG_ENVLIN_LEN) { size_error("cache"); goto done; }
         if (lw != 3 * lt) { size_error("input_w"); goto done; }
         if (lr != n * lk * RG_NROW) { size_error("rows"); goto done; }
-        if (steps && lsd != n) { size_error("steps"); goto done; }
+        if (steps && lsd != 4 * n) { size_error("counts"); goto done; }
         for (Py_ssize_t k = 0; k < lk; ++k) {
             if (!(isfinite(marks[k]) && (k == 0 || marks[k] >= marks[k - 1]) && marks[k] <= t_end)) {
                 PyErr_SetString(PyExc_ValueError, "_ringkernel: marks must increase up to t_end");
@@ -196,11 +199,46 @@ static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
         rg_marks mk = {marks, lk};
         int status;
         Py_BEGIN_ALLOW_THREADS
-        status = rg_envelope_advance(n, params, el, ne, state, ctrl, input, t_end, mk, rows, steps);
+        status = rg_envelope_advance(n, params, el, ne, state, ctrl, cache, input, t_end, mk, rows, steps);
         Py_END_ALLOW_THREADS
         result = status_result(status);
     }
 done:
+    release(&b);
+    return result;
+}
+
+/* ---- random numbers ---------------------------------------------------------------------------- */
+
+PyDoc_STRVAR(normals_doc,
+             "normals(state, out) -> None\n\n"
+             "Fill out (n,) float64 with the kernel's standard normal deviates from the xoshiro256** state\n"
+             "(4,) float64 (uint64 bit patterns), which advances: the deviates the steppers draw (tests).");
+
+static PyObject *py_normals(PyObject *self, PyObject *args)
+{
+    PyObject *o_s, *o_out, *result = NULL;
+    buffers b = {.n = 0};
+    Py_ssize_t ls, lo;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OO", &o_s, &o_out))
+        return NULL;
+    double *slots = get_f64(&b, o_s, 1, "state", &ls);
+    double *out = slots ? get_f64(&b, o_out, 1, "out", &lo) : NULL;
+    if (out == NULL)
+        goto cleanup;
+    if (ls != 4) {
+        size_error("state (4 slots)");
+        goto cleanup;
+    }
+    uint64_t s[4];
+    rg_rng_get(s, slots);
+    for (Py_ssize_t k = 0; k < lo; ++k)
+        out[k] = rg_normal(s);
+    rg_rng_put(s, slots);
+    result = Py_None;
+    Py_INCREF(result);
+cleanup:
     release(&b);
     return result;
 }
@@ -282,6 +320,7 @@ static PyMethodDef methods[] = {
     {"carrier_advance", py_carrier_advance, METH_VARARGS, carrier_advance_doc},
     {"envelope_advance", py_envelope_advance, METH_VARARGS, envelope_advance_doc},
     {"format_rows", py_format_rows, METH_VARARGS, format_rows_doc},
+    {"normals", py_normals, METH_VARARGS, normals_doc},
     {NULL, NULL, 0, NULL},
 };
 
@@ -358,6 +397,7 @@ PyMODINIT_FUNC PyInit__ringkernel(void)
     if (m == NULL)
         return NULL;
     rg_csv_init();
+    rg_rng_init();
     FIELDS(RG_PARAM_FIELDS, "PARAM_FIELDS", rg_params);
     FIELDS(RG_ELECTRODE_FIELDS, "ELECTRODE_FIELDS", rg_electrode);
     FIELDS(RG_CTRL_FIELDS, "CTRL_FIELDS", rg_ctrl);
@@ -369,7 +409,8 @@ PyMODINIT_FUNC PyInit__ringkernel(void)
     ENUM(RG_STOPS, "STOPS");
     ENUM(RG_SAT_LIST, "SAT_BITS");
     ENUM(RG_MAT_LIST, "MATS");
-    if (PyModule_AddObject(m, "CHUNK_RATE_CHANGE_RAD_S", PyFloat_FromDouble(RG_CHUNK_RATE_CHANGE)) < 0)
+    if (PyModule_AddObject(m, "CHUNK_RATE_CHANGE_RAD_S", PyFloat_FromDouble(RG_CHUNK_RATE_CHANGE)) < 0 ||
+        PyModule_AddIntConstant(m, "ENVELOPE_CACHE_LEN", RG_ENVLIN_LEN) < 0)
         goto fail;
     return m;
 fail:

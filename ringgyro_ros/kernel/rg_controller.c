@@ -180,7 +180,7 @@ static void ftr_update(rg_ctrl *c, const rg_means *m, int *sat)
     /* u = i s r a, s = wd g1m / kf: r a = (rr ar - ri ai) + i (rr ai + ri ar) */
     const double s = c->wd * c->g1m / c->kf;
     double ur = -s * (rr * ai + ri * ar), ui = s * (rr * ar - ri * ai);
-    const double um = hypot(ur, ui);
+    const double um = sqrt(ur * ur + ui * ui);  /* (no overflow at volts: not hypot, 5x slower) */
     if (um > c->umax) {
         const double k = c->umax / um;
         ur *= k;
@@ -200,7 +200,7 @@ static void ftr_update(rg_ctrl *c, const rg_means *m, int *sat)
 
 static void ftr_apply(const rg_ctrl *c, rg_electrode *e)
 {
-    const double mag = hypot(c->u_re, c->u_im);
+    const double mag = sqrt(c->u_re * c->u_re + c->u_im * c->u_im);
     e->vac = mag;
     e->cph = mag > 0.0 ? c->u_re / mag : 1.0;
     e->sph = mag > 0.0 ? c->u_im / mag : 0.0;
@@ -270,7 +270,7 @@ void rg_ctrl_update(rg_ctrl *c, double t_end)
         m.br += c->noise_sd * z3;
         m.bi += c->noise_sd * z4;
     }
-    m.amp = hypot(m.ar, m.ai);
+    m.amp = sqrt(m.ar * m.ar + m.ai * m.ai);   /* [m]: no overflow, hypot not needed */
     int sat = 0;
     drive_ops(c->drive_mode)->update(c, &m, &sat);
     sense_ops(c->sense_mode)->update(c, &m, &sat);

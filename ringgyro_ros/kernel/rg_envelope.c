@@ -120,21 +120,36 @@ static inline double hermite_value(double th, double y0, double y1, double hk0, 
            (t3 - t2) * hk1;
 }
 
+/* a phase >= 0 [rad] reduced to [0, 2 pi) (fmod's exact reduction costs 10x this; the error here is
+ * an ulp of the phase, which is under a few hundred radians) */
+static inline double wrap_phase(double phi)
+{
+    double w = phi - RG_TWO_PI * floor(phi * (1.0 / RG_TWO_PI));
+    if (w >= RG_TWO_PI)
+        w -= RG_TWO_PI;
+    if (w < 0.0)
+        w += RG_TWO_PI;
+    return w;
+}
+
 /* one ring's working set during a call */
 typedef struct {
     rg_envelope *st;
     rg_ctrl *c;
     const rg_params *p;
+    rg_envlin *lin;
     rg_electrode el[MAX_ELECTRODES];
     int ne, K, loops;
+    int wstale;     /* the node weights are not the present voltages' (set by a fast step's control update) */
     double cs[2 * NODES_MAX];
     double wtab[NODES_MAX * MAX_ELECTRODES];
     double wd;
+    double noise_h, noise_sd;  /* the last step length [s] and its noise increment's deviation */
     uint64_t rng[4];
     const rg_marks *mk;
     rg_row *rows;
     ptrdiff_t mi;   /* next sample */
-    ptrdiff_t nsteps;
+    ptrdiff_t nsteps, fast_steps, anchors, linearisations;
 } env_ring;
 
 /* the state (A, A', B, B') at drive phase phi from envelope state y, drive frequency w */
@@ -164,18 +179,31 @@ static void finish_row(env_ring *r, rg_row *row, const double *y, double phi, do
     coordinates(y, phi, span > 0.0 ? row->wd : c->wd, row);
 }
 
-/* RK4 over [t, t + h] at rates om0, omh, om1 (start, middle, end); 0, or the stop reason */
-static int env_step(env_ring *r, double t, double h, double om0, double omh, double om1)
+/* the node weights of the present voltages, if a fast step's control update left them stale */
+static void fresh_weights(env_ring *r)
+{
+    if (r->wstale) {
+        env_weights(r->el, r->ne, r->cs, r->K, r->p->physical, r->wtab);
+        r->wstale = 0;
+    }
+}
+
+/* RK4 over h from the state: the end state y1 (6; offsets unchanged) and the slope at the start k1s */
+static void rk4_propagate(env_ring *r, double h, double om0, double omh, double om1, double omd, double *y1,
+                          double *k1s)
 {
     rg_envelope *st = r->st;
-    rg_ctrl *c = r->c;
     const rg_params *p = r->p;
     const int ne = r->ne, K = r->K;
-    const double decay = p->c / (2.0 * p->m0);
     double *stv = &st->ar; /* ar, ai, br, bi, a0, b0 */
     double *k1 = &st->k1_0;
-    const double omd = (om1 - om0) / h;
     double mean[2];
+    fresh_weights(r);
+    if (st->k1ok == 0.0) {
+        env_rhs(stv, r->wd, om0, 0.0, p, r->el, ne, r->cs, K, r->wtab, k1, mean);
+        st->k1ok = 1.0;
+        st->omd = 0.0;
+    }
     if (omd != st->omd) {
         /* the Euler force's part of the cached slope, to this step's angular acceleration: it projects
          * as d(a, b)/dt += g (b_i, -b_r, -a_i, a_r), g = G2 d(omega') / (2 m0 w) (the state-dependent
@@ -187,9 +215,9 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
         k1[3] += g * st->ar;
         st->omd = omd;
     }
-    double y[6], k2[4], k3[4], k4[4], y1[6], k1n[4];
+    double y[6], k2[4], k3[4], k4[4];
     memcpy(y, stv, sizeof y);
-    memcpy(y1, stv, sizeof y1);
+    memcpy(y1, stv, 6 * sizeof(double));
     for (int i = 0; i < 4; ++i)
         y[i] = stv[i] + 0.5 * h * k1[i];
     env_rhs(y, r->wd, omh, omd, p, r->el, ne, r->cs, K, r->wtab, k2, mean);
@@ -201,12 +229,290 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
     env_rhs(y, r->wd, om1, omd, p, r->el, ne, r->cs, K, r->wtab, k4, mean);
     for (int i = 0; i < 4; ++i)
         y1[i] = stv[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+    memcpy(k1s, k1, 4 * sizeof(double));
+}
+
+/* ---- the fast path: an exact step of the ring's affine model over a control interval -----------
+ *
+ * Between two evaluations of the full averaged slope F (an "anchor": z_N, F_N = F(z_N) at the controls,
+ * drive frequency and rate then), the slope is taken as
+ *
+ *     F(z, t) = F_N + L (z - z_N) + B_u (u - u_N) + B_w (w - w_N) + B_W(z) (Omega(t) - Omega_N)
+ *               + B_D(z) (Omega' - Omega'_N),
+ *
+ * L = dF/dz and B_u = dF/d(V_ac, Re u, Im u) by central differences of F at a linearisation point,
+ * B_w = -i z (the drive frame's rotation), B_W(z) = k_c (b, -a) (Coriolis) and B_D(z) the Euler force,
+ * both at the state at the interval's start. With the controls held over the interval (zero-order
+ * hold) and the rate linear in it, that model is integrated exactly: z(T) = z_N + E y + T phi1(LT) g0
+ * + T^2 phi2(LT) g1 (y = z - z_N). Its error is second order in the distance from the anchor, so a new
+ * anchor is taken whenever the state, the drive voltage or the drive frequency moved more than
+ * ANCHOR_* from it (and every ANCHOR_MAX_INTERVALS); L itself is taken again when the anchor has moved
+ * LINEARISE_* from the linearisation point. In steady operation one full evaluation of F serves tens
+ * of intervals, where an RK4 step costs five (docs/performance.md). */
+#define ANCHOR_STATE 1e-4          /* the state's distance from the anchor, over the drive amplitude */
+#define ANCHOR_VOLTAGE 1e-4        /* the drive voltage's relative change */
+#define ANCHOR_ROTATION 1e-4       /* the drive frequency's change times the interval [rad] */
+#define ANCHOR_MAX_INTERVALS 64.0
+#define LINEARISE_STATE 1e-2       /* the anchor's distance from the linearisation point, relative */
+#define LINEARISE_FREQUENCY 1.0    /* the drive frequency's change [rad/s] */
+#define LINEARISE_VOLTAGE 1e-2     /* the drive voltage's relative change */
+#define LINEARISE_RATE 1.0         /* the rate's change [rad/s]: L holds the Coriolis coupling at its rate */
+#define FAST_NORM_MAX 0.5          /* ||L T||_1 above this: no fast path (Taylor series of phi_k) */
+
+static double norm4(const double *v)
+{
+    return fmax(fmax(fabs(v[0]), fabs(v[1])), fmax(fabs(v[2]), fabs(v[3])));
+}
+
+static void matvec4(const double *m, const double *x, double *y)
+{
+    for (int i = 0; i < 4; ++i)
+        y[i] = m[4 * i] * x[0] + m[4 * i + 1] * x[1] + m[4 * i + 2] * x[2] + m[4 * i + 3] * x[3];
+}
+
+/* phi_0 (= e^X), phi_1, phi_2 of a 4x4 X with ||X||_1 <= FAST_NORM_MAX, by their Taylor series
+ * phi_k(X) = sum_j X^j / (j + k)! */
+static void phi_functions(const double *x, double *p0, double *p1, double *p2)
+{
+    double pw[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}, next[16];
+    double fj = 1.0, fj1 = 1.0, fj2 = 0.5; /* 1/j!, 1/(j+1)!, 1/(j+2)! */
+    for (int k = 0; k < 16; ++k) {
+        p0[k] = pw[k];
+        p1[k] = pw[k];
+        p2[k] = 0.5 * pw[k];
+    }
+    for (int j = 1; j < 30; ++j) {
+        for (int a = 0; a < 4; ++a)
+            for (int b = 0; b < 4; ++b) {
+                double sum = 0.0;
+                for (int k = 0; k < 4; ++k)
+                    sum += pw[4 * a + k] * x[4 * k + b];
+                next[4 * a + b] = sum;
+            }
+        memcpy(pw, next, sizeof pw);
+        fj /= j;
+        fj1 /= j + 1;
+        fj2 /= j + 2;
+        double big = 0.0;
+        for (int k = 0; k < 16; ++k) {
+            p0[k] += fj * pw[k];
+            p1[k] += fj1 * pw[k];
+            p2[k] += fj2 * pw[k];
+            big = fmax(big, fabs(pw[k]));
+        }
+        if (big * fj < 1e-20)
+            break;
+    }
+}
+
+/* the full averaged slope at state y (6) with controller c's outputs applied to a copy of the table */
+static void slope_with(env_ring *r, const rg_ctrl *c, const double *y, double om, double *f)
+{
+    rg_electrode el[MAX_ELECTRODES];
+    double wtab[NODES_MAX * MAX_ELECTRODES], mean[2];
+    memcpy(el, r->el, sizeof(rg_electrode) * (size_t)r->ne);
+    rg_ctrl_apply(c, el, r->ne);
+    env_weights(el, r->ne, r->cs, r->K, r->p->physical, wtab);
+    env_rhs(y, c->wd, om, 0.0, r->p, el, r->ne, r->cs, r->K, wtab, f, mean);
+}
+
+/* L, B_u and the interval's matrices at the present state; 0 if the fast path cannot hold here */
+static int linearise(env_ring *r, double h, double om)
+{
+    rg_envelope *st = r->st;
+    rg_envlin *lin = r->lin;
+    const double *z = &st->ar;
+    const double amp = norm4(z);
+    lin->valid = 0.0;
+    if (!(amp > 0.0))
+        return 0;
+    double y[6], fp[4], fm[4];
+    rg_ctrl c = *r->c;
+    c.wd = r->wd;
+    for (int k = 0; k < 4; ++k) {
+        const double d = 1e-2 * amp;
+        memcpy(y, z, sizeof y);
+        y[k] = z[k] + d;
+        slope_with(r, &c, y, om, fp);
+        y[k] = z[k] - d;
+        slope_with(r, &c, y, om, fm);
+        for (int i = 0; i < 4; ++i)
+            lin->L[4 * i + k] = (fp[i] - fm[i]) / (2.0 * d);
+    }
+    /* the controls: V_ac of the drive, the forcer phasor (each linear in its force, but for V_ac^2) */
+    double *ctl[3] = {&c.vac, &c.u_re, &c.u_im};
+    const double steps[3] = {1e-2 * fmax(fabs(r->c->vac), 1e-3), 1e-3, 1e-3};
+    for (int j = 0; j < 3; ++j) {
+        const double keep = *ctl[j];
+        *ctl[j] = keep + steps[j];
+        slope_with(r, &c, z, om, fp);
+        *ctl[j] = keep - steps[j];
+        slope_with(r, &c, z, om, fm);
+        *ctl[j] = keep;
+        for (int i = 0; i < 4; ++i)
+            lin->Bu[3 * i + j] = (fp[i] - fm[i]) / (2.0 * steps[j]);
+    }
+    double x[16], norm = 0.0;
+    for (int k = 0; k < 16; ++k)
+        x[k] = lin->L[k] * h;
+    for (int col = 0; col < 4; ++col) {
+        double sum = 0.0;
+        for (int row = 0; row < 4; ++row)
+            sum += fabs(x[4 * row + col]);
+        norm = fmax(norm, sum);
+    }
+    lin->T = h;
+    lin->wdL = r->wd;
+    lin->K = r->K;
+    lin->omL = om;
+    if (!(norm <= FAST_NORM_MAX)) {
+        lin->valid = -1.0;     /* not here: the RK4 path until the interval, nodes or drive change */
+        return 0;
+    }
+    double p1[16], p2[16];
+    phi_functions(x, lin->E, p1, p2);
+    for (int k = 0; k < 16; ++k) {
+        lin->P1[k] = h * p1[k];
+        lin->P2[k] = h * h * p2[k];
+    }
+    memcpy(lin->zL, z, sizeof lin->zL);
+    lin->vacL = r->c->vac;
+    lin->valid = 1.0;
+    lin->anchored = 0.0;
+    ++r->linearisations;
+    return 1;
+}
+
+/* a new anchor at the present state, controls, drive frequency and rate */
+static void anchor(env_ring *r, double om, double omd)
+{
+    rg_envelope *st = r->st;
+    rg_envlin *lin = r->lin;
+    double mean[2];
+    fresh_weights(r);
+    /* (the offsets A0, B0 stay: the RK4 steps move them, the fast path runs where they have settled) */
+    env_rhs(&st->ar, r->wd, om, omd, r->p, r->el, r->ne, r->cs, r->K, r->wtab, lin->FN, mean);
+    memcpy(lin->zN, &st->ar, sizeof lin->zN);
+    lin->vacN = r->c->vac;
+    lin->urN = r->c->u_re;
+    lin->uiN = r->c->u_im;
+    lin->wdN = r->wd;
+    lin->omN = om;
+    lin->omdN = omd;
+    lin->since = 0.0;
+    lin->anchored = 1.0;
+    ++r->anchors;
+}
+
+/* whether the step [t, t + h] can take the fast path (linearising or anchoring as needed) */
+static int fast_ready(env_ring *r, double h, double om0, double omd)
+{
+    const rg_ctrl *c = r->c;
+    rg_envlin *lin = r->lin;
+    if (r->st->fast == 0.0 || !r->loops || !(fabs(h - c->tick_s) <= 1e-9 * c->tick_s))
+        return 0;
+    if (c->drive_mode != RG_DRIVE_open_loop && c->locked == 0.0)
+        return 0;     /* acquiring: large, fast changes; the RK4 path */
+    const double *z = &r->st->ar;
+    const double amp = norm4(z);
+    const int same = fabs(lin->T - h) <= 1e-9 * h && lin->K == r->K && fabs(r->wd - lin->wdL) <= LINEARISE_FREQUENCY;
+    if (lin->valid < 0.0 && same)
+        return 0;
+    if (lin->valid <= 0.0 || !same || fabs(c->vac - lin->vacL) > LINEARISE_VOLTAGE * fabs(lin->vacL) ||
+        fabs(om0 - lin->omL) > LINEARISE_RATE) {
+        if (!linearise(r, h, om0))
+            return 0;
+    } else {
+        double d[4];
+        for (int i = 0; i < 4; ++i)
+            d[i] = z[i] - lin->zL[i];
+        if (norm4(d) > LINEARISE_STATE * norm4(lin->zL) && !linearise(r, h, om0))
+            return 0;
+    }
+    int stale = lin->anchored == 0.0 || lin->since >= ANCHOR_MAX_INTERVALS;
+    if (!stale) {
+        double d[4];
+        for (int i = 0; i < 4; ++i)
+            d[i] = z[i] - lin->zN[i];
+        stale = norm4(d) > ANCHOR_STATE * amp || fabs(c->vac - lin->vacN) > ANCHOR_VOLTAGE * fabs(lin->vacN) ||
+                fabs(r->wd - lin->wdN) * h > ANCHOR_ROTATION;
+    }
+    if (stale)
+        anchor(r, om0, omd);
+    return 1;
+}
+
+/* the affine model's slope at state z (4) for the present controls: F_N + L (z - z_N) + inputs */
+static void affine_slope(const env_ring *r, const double *z, const double *g, double *s)
+{
+    const rg_envlin *lin = r->lin;
+    double y[4], ly[4];
+    for (int i = 0; i < 4; ++i)
+        y[i] = z[i] - lin->zN[i];
+    matvec4(lin->L, y, ly);
+    for (int i = 0; i < 4; ++i)
+        s[i] = ly[i] + g[i];
+}
+
+/* the exact step of the affine model over h = the control interval: y1 (6), slopes at both ends */
+static void fast_propagate(env_ring *r, double h, double om0, double omd, double *y1, double *k1s, double *g0,
+                           double *g1)
+{
+    const rg_envelope *st = r->st;
+    const rg_ctrl *c = r->c;
+    const rg_envlin *lin = r->lin;
+    const double *z = &st->ar;
+    const double du[3] = {c->vac - lin->vacN, c->u_re - lin->urN, c->u_im - lin->uiN};
+    const double dw = r->wd - lin->wdN;
+    const double kc = st->coriolis, ge = r->p->g2 / (2.0 * r->p->m0 * r->wd);
+    const double bw[4] = {z[1], -z[0], z[3], -z[2]};                  /* -i z */
+    const double bo[4] = {kc * z[2], kc * z[3], -kc * z[0], -kc * z[1]}; /* Coriolis */
+    const double bd[4] = {ge * z[3], -ge * z[2], -ge * z[1], ge * z[0]}; /* Euler force */
+    for (int i = 0; i < 4; ++i) {
+        g0[i] = lin->FN[i] + lin->Bu[3 * i] * du[0] + lin->Bu[3 * i + 1] * du[1] + lin->Bu[3 * i + 2] * du[2] +
+                bw[i] * dw + bo[i] * (om0 - lin->omN) + bd[i] * (omd - lin->omdN);
+        g1[i] = bo[i] * omd;
+    }
+    double y[4], ey[4], p1[4], p2[4];
+    for (int i = 0; i < 4; ++i)
+        y[i] = z[i] - lin->zN[i];
+    matvec4(lin->E, y, ey);
+    matvec4(lin->P1, g0, p1);
+    matvec4(lin->P2, g1, p2);
+    memcpy(y1, z, 6 * sizeof(double));
+    for (int i = 0; i < 4; ++i)
+        y1[i] = lin->zN[i] + ey[i] + p1[i] + p2[i];
+    affine_slope(r, z, g0, k1s);
+}
+
+/* one step over [t, t + h] at rates om0, omh, om1 (start, middle, end), by RK4 or on the fast path;
+ * then the noise, the samples inside it, the integrals and the control update; 0, or the stop reason */
+static int env_step(env_ring *r, double t, double h, double om0, double omh, double om1)
+{
+    rg_envelope *st = r->st;
+    rg_ctrl *c = r->c;
+    const rg_params *p = r->p;
+    const int ne = r->ne;
+    const double decay = p->c / (2.0 * p->m0);
+    double *stv = &st->ar; /* ar, ai, br, bi, a0, b0 */
+    double *k1 = &st->k1_0;
+    const double omd = (om1 - om0) / h;
+    double y1[6], k1s[4], k1n[4], mean[2] = {0.0, 0.0}, g0[4] = {0.0}, g1[4] = {0.0};
+    const int fast = fast_ready(r, h, om0, omd);
+    if (fast)
+        fast_propagate(r, h, om0, omd, y1, k1s, g0, g1);
+    else
+        rk4_propagate(r, h, om0, omh, om1, omd, y1, k1s);
     if (st->noise > 0.0) {
         /* thermomechanical noise projected on the envelopes: complex white, each component of density
          * st->noise; the increment over the step has the exact variance of the decaying envelope,
          * noise^2 (1 - e^{-2 lambda h}) / (2 lambda) */
-        const double var = decay > 0.0 ? -expm1(-2.0 * decay * h) / (2.0 * decay) : h;
-        const double sd = st->noise * sqrt(var);
+        if (fabs(h - r->noise_h) > 1e-9 * h) {   /* (the steps are mostly control intervals: computed once for them) */
+            const double var = decay > 0.0 ? -expm1(-2.0 * decay * h) / (2.0 * decay) : h;
+            r->noise_h = h;
+            r->noise_sd = st->noise * sqrt(var);
+        }
+        const double sd = r->noise_sd;
         double z1, z2, z3, z4;
         rg_normal_pair(r->rng, &z1, &z2);
         rg_normal_pair(r->rng, &z3, &z4);
@@ -216,7 +522,16 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
         y1[3] += sd * z4;
     }
     double g, m;
-    env_rhs(y1, r->wd, om1, omd, p, r->el, ne, r->cs, K, r->wtab, k1n, mean);
+    if (fast) {
+        double gend[4];
+        for (int i = 0; i < 4; ++i)
+            gend[i] = g0[i] + g1[i] * h;
+        affine_slope(r, y1, gend, k1n);
+        r->lin->since += 1.0;
+        ++r->fast_steps;
+    } else {
+        env_rhs(y1, r->wd, om1, omd, p, r->el, ne, r->cs, r->K, r->wtab, k1n, mean);
+    }
     env_gaps(y1, r->el, ne, &g, &m);
     if (!isfinite(y1[0] + y1[1] + y1[2] + y1[3] + k1n[0] + k1n[1] + k1n[2] + k1n[3] + mean[0] + mean[1]))
         return RG_STOP_nonfinite;
@@ -238,11 +553,11 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
         double ys[6];
         double integral[4];
         for (int i = 0; i < 4; ++i) {
-            const double ii = h * hermite_integral(th, stv[i], y1[i], h * k1[i], h * k1n[i]);
+            const double ii = h * hermite_integral(th, stv[i], y1[i], h * k1s[i], h * k1n[i]);
             integral[i] = acc[i] + ii - done_int[i];
             done_int[i] = ii;
             acc[i] = 0.0;
-            ys[i] = hermite_value(th, stv[i], y1[i], h * k1[i], h * k1n[i]);
+            ys[i] = hermite_value(th, stv[i], y1[i], h * k1s[i], h * k1n[i]);
         }
         ys[4] = st->a0;
         ys[5] = st->b0;
@@ -260,12 +575,12 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
         for (int i = 0; i < 4; ++i)
             out[i] += applied[i] * dth * h;
         c->out_t += dth * h;
-        finish_row(r, row, ys, fmod(st->phase + r->wd * th * h, RG_TWO_PI), 1.0);
+        finish_row(r, row, ys, wrap_phase(st->phase + r->wd * th * h), 1.0);
         ++r->mi;
     }
     double step_int[4];
     for (int i = 0; i < 4; ++i) {
-        step_int[i] = 0.5 * h * (stv[i] + y1[i]) + h * h / 12.0 * (k1[i] - k1n[i]);
+        step_int[i] = 0.5 * h * (stv[i] + y1[i]) + h * h / 12.0 * (k1s[i] - k1n[i]);
         acc[i] += step_int[i] - done_int[i];
         out[i] += applied[i] * (1.0 - done_theta) * h;
     }
@@ -273,13 +588,15 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
     st->span += (1.0 - done_theta) * h;
     if (done_theta == 1.0)
         st->gmin = INFINITY;
-    /* quasi-static offsets: one Newton step of <f>(A0, B0) = 0 per step */
+    /* quasi-static offsets: one Newton step of <f>(A0, B0) = 0 per RK4 step (the fast path's anchors
+     * take theirs) */
     y1[4] += mean[0] / (r->wd * r->wd);
     y1[5] += mean[1] / (r->wd * r->wd);
     memcpy(stv, y1, sizeof y1);
     memcpy(k1, k1n, sizeof k1n);
+    st->k1ok = fast ? 0.0 : 1.0;       /* the fast path's end slope is the affine model's */
     st->omd = omd;
-    st->phase = fmod(st->phase + r->wd * h, RG_TWO_PI);
+    st->phase = wrap_phase(st->phase + r->wd * h);
     st->t = t1;
     st->omega = om1;
     ++r->nsteps;
@@ -295,8 +612,12 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
             c->t_next += c->tick_s;
             r->wd = c->wd;
             rg_ctrl_apply(c, r->el, ne);
-            env_weights(r->el, ne, r->cs, K, p->physical, r->wtab);
-            env_rhs(stv, r->wd, om1, omd, p, r->el, ne, r->cs, K, r->wtab, k1, mean);
+            if (fast) {
+                r->wstale = 1;   /* the fast path takes the new outputs through B_u */
+            } else {
+                env_weights(r->el, ne, r->cs, r->K, p->physical, r->wtab);
+                env_rhs(stv, r->wd, om1, omd, p, r->el, ne, r->cs, r->K, r->wtab, k1, mean);
+            }
         }
     }
     if (m < 0.0)
@@ -415,8 +736,8 @@ static int advance_ring(env_ring *r, const rg_input *in, double t_end)
     const double amp2 = st->ar * st->ar + st->ai * st->ai + st->br * st->br + st->bi * st->bi;
     const double hmax = STEP_PHASE_MAX / (st->rate_floor + st->coriolis * omega_max + st->duffing * amp2);
     double nuni = ceil((t_end - t0) / hmax - 1e-9);
-    if (nuni < 1.0)
-        nuni = 1.0;
+    if (nuni < 1.0 || (r->loops && c->tick_s <= hmax))
+        nuni = 1.0;   /* the control updates are edges closer than the longest step: no others */
     /* the step ends: nuni uniform edges and every control update in (t0, t_end] (the loops update at
      * step ends), merged where two lie within tol of each other; the last is t_end */
     const double tick = c->tick_s, tol = 1e-6 * tick, t_next0 = c->t_next;
@@ -479,8 +800,8 @@ static int advance_ring(env_ring *r, const rg_input *in, double t_end)
 }
 
 int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
-                        double *state, double *ctrl, rg_input input, double t_end, rg_marks marks,
-                        double *rows, double *steps_done)
+                        double *state, double *ctrl, double *cache, rg_input input, double t_end, rg_marks marks,
+                        double *rows, double *counts)
 {
     if (ne > MAX_ELECTRODES)
         return RG_ERR_STATE;
@@ -513,12 +834,19 @@ int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electro
         r.mk = &marks;
         r.rows = (rg_row *)rows + i * marks.n;
         r.mi = 0;
-        r.nsteps = 0;
+        r.nsteps = r.fast_steps = r.anchors = r.linearisations = 0;
+        r.lin = (rg_envlin *)cache + i;
+        r.wstale = 0;
+        r.noise_h = -1.0;
         rg_rng_get(r.rng, &st.rng0);
         status = advance_ring(&r, &input, t_end);
         rg_rng_put(r.rng, &st.rng0);
-        if (steps_done != NULL)
-            steps_done[i] = (double)r.nsteps;
+        if (counts != NULL) {
+            counts[4 * i] = (double)r.nsteps;
+            counts[4 * i + 1] = (double)r.fast_steps;
+            counts[4 * i + 2] = (double)r.anchors;
+            counts[4 * i + 3] = (double)r.linearisations;
+        }
         rg_store((const double *)&st, state, RG_NENVELOPE, (size_t)n, (size_t)i);
         rg_store((const double *)&c, ctrl, RG_NCTRL, (size_t)n, (size_t)i);
     }

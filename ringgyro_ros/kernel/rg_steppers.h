@@ -64,13 +64,29 @@ int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrod
                        ptrdiff_t nkey_max, rg_input input, double t_end, rg_marks marks, double *rows,
                        double *raw, ptrdiff_t raw_cap, double *raw_n);
 
+/* the envelope's fast path (rg_envelope.c): a ring's linearisation and its last anchor, kept between
+ * calls; all zeros is "none yet" (Python allocates it and clears a ring's on any change of its design) */
+typedef struct {
+    double valid;                /* 1: the matrices hold; -1: no fast path here; 0: none yet */
+    double T, wdL, K, omL;       /* the interval, drive frequency, nodes and rate they were made at */
+    double zL[4], vacL;          /* where L and B_u were taken */
+    double L[16], E[16], P1[16], P2[16];
+    double Bu[12];               /* dF/d(V_ac, Re u, Im u), 4 x 3 row-major */
+    double anchored;             /* 1: the anchor below holds */
+    double zN[4], FN[4];         /* its state and full slope */
+    double vacN, urN, uiN, wdN, omN, omdN;
+    double since;                /* fast steps since */
+} rg_envlin;
+enum { RG_ENVLIN_LEN = sizeof(rg_envlin) / sizeof(double) };
+
 /*
- * Envelope (cycle-averaged amplitude equations, RK4). Per ring i: params, state, ctrl: SoA; electrodes
- * (n, ne) rows; rows (n, marks.n). With a nonzero raw_steps the step ends are counted there (n).
+ * Envelope (cycle-averaged amplitude equations, RK4 or the fast path). Per ring i: params, state, ctrl:
+ * SoA; electrodes (n, ne) rows; cache (n, RG_ENVLIN_LEN) the fast path's; rows (n, marks.n). With a
+ * non-NULL counts (n, 4): steps, fast steps, anchors and linearisations of the call.
  */
 int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
-                        double *state, double *ctrl, rg_input input, double t_end, rg_marks marks,
-                        double *rows, double *steps_done);
+                        double *state, double *ctrl, double *cache, rg_input input, double t_end, rg_marks marks,
+                        double *rows, double *counts);
 
 /* the body rate at t (x, y, z) from the breakpoints, starting the search at *hint (updated) */
 void rg_input_at(const rg_input *in, double t, ptrdiff_t *hint, double *w);

@@ -28,6 +28,10 @@ class EnvelopeBank(RingBank):
     def _init_state(self) -> None:
         self.state = kernel.EnvelopeState(self.n)
         self.state.gmin = np.inf
+        self.state.fast = 1.0        # the affine model on locked control intervals (docs/model.md section 8)
+        self.cache = np.zeros((self.n, kernel.ENVELOPE_CACHE_LEN))
+        self.counts = np.zeros((self.n, 4))
+        """The last call's steps, fast steps, anchors and linearisations per ring (docs/performance.md)."""
 
     def _seed_state(self, i: int, seed: int, axis: str) -> None:
         self.state.set_rng('rng0', i, noise.xoshiro_state(noise.stream(seed, axis, noise.STREAM_THERMAL)))
@@ -37,6 +41,7 @@ class EnvelopeBank(RingBank):
         it is and the envelopes are relative to it)."""
         s = self.state
         s.k1ok[i] = 0.0
+        self.cache[i] = 0.0          # the fast path linearises afresh
         nc = design.config.noise
         coeffs, w = design.coeffs, design.drive_omega_rad_s
         s.noise[i] = noise.envelope_density(coeffs, nc.temperature_k, w) if nc.thermal_on else 0.0
@@ -63,8 +68,8 @@ class EnvelopeBank(RingBank):
 
     def _step_impl(self, index, t_end_s: float, body: BodyInput, marks, raw: bool):
         assert index == slice(None), 'the envelope steps every ring of the bank'  # noqa: S101 - internal
-        rows = kernel.envelope_advance(self.params, self.electrodes, self.state, self.ctrl, body.t_s, body.w_rad_s,
-                                       t_end_s, marks)
+        rows = kernel.envelope_advance(self.params, self.electrodes, self.state, self.ctrl, self.cache, body.t_s,
+                                       body.w_rad_s, t_end_s, marks, self.counts)
         traces = None
         if raw:
             # the step ends are not kept: the state at the sample times instead (reconstructed coordinates)
@@ -84,6 +89,7 @@ class EnvelopeBank(RingBank):
                 getattr(s, name)[i] = 0.0
             s.gmin[i] = np.inf
             s.omega[i] = float(self.designs[i].axis_vector @ omega_body_rad_s)
+            self.cache[i] = 0.0
             controller.schedule(self.ctrl, i, 0.0)
 
 
@@ -103,5 +109,6 @@ def run_fixed(coeffs, table: np.ndarray, drive_omega_rad_s: float, envelope0, t_
     s.rate_floor = 0.3 / max_step_s           # the step rule: 0.3 rad over the fastest rate
     ctrl = kernel.new_controller(1, drive_omega_rad_s)
     body = BodyInput.points([0.0, t_end_s], [(0.0, 0.0, omega_rad_s)] * 2)
-    rows = kernel.envelope_advance(params, el, s, ctrl, body.t_s, body.w_rad_s, t_end_s, marks_s)
+    rows = kernel.envelope_advance(params, el, s, ctrl, np.zeros((1, kernel.ENVELOPE_CACHE_LEN)), body.t_s,
+                                   body.w_rad_s, t_end_s, marks_s)
     return rows, s

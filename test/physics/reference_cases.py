@@ -7,8 +7,9 @@ and holds the redesigned code to the recorded samples: the redesign must not cha
 computes. The recordings are regression anchors for a refactoring, not physics checks (those compare
 with independent figures elsewhere in test/physics).
 
-Run ``scripts/env python test/physics/reference_cases.py`` only to record anew, and only on a commit
-whose outputs are known good (the file header says which commit made them).
+Run ``scripts/env python test/physics/reference_cases.py [CASE...]`` only to record anew, and only on a
+commit whose outputs are known good (the data's ``commit`` says which made them; named cases are
+recorded again on that same commit, the others kept).
 """
 from __future__ import annotations
 
@@ -30,6 +31,14 @@ IMPERFECT = [('imperfection.frequency_split_hz', 0.3), ('imperfection.stiffness_
              ('temperature.scale_factor_coefficient_per_k', 2e-4),
              ('output.lowpass_hz', 50.0), ('output.lsb_rad_s', 1e-4)]
 
+ELECTRONICS_NOISE = [('noise.seed', 7), ('noise.bias_instability_rad_s', 1e-4),
+                     ('noise.rate_random_walk_rad_s2_rthz', 1e-4), ('noise.thermomechanical', False),
+                     ('noise.pickoff_density_m_rthz', 0.0), ('axes', ['x', 'z'])]
+"""The seeded cases: the electronics' noise, drawn in Python (numpy streams of the seed). The kernel's
+thermomechanical and loop pickoff noise are not held here: its normal deviates changed to the ziggurat
+(issue 14; test/kernel/test_rng.py holds those to an independent twin and to the distribution), and
+the seeded cases were recorded again from the same commit with them off."""
+
 # name: (fidelity, overrides, profile, duration [s], chunk [s], events [(t, kind, value)])
 CASES = {
     'carrier_closed_demo': ('carrier', NOISE_OFF, 'demo', 1.2, 0.5, []),
@@ -42,9 +51,7 @@ CASES = {
                              [(0.3, 'v_dc', 8.0), (0.5, 'output_rate', 500.0)]),
     'carrier_open_drive_change': ('carrier', NOISE_OFF + OPEN + [('axes', ['y'])], 'const:0.3', 0.6, 0.1,
                                   [(0.2, 'v_ac', 0.05)]),
-    'carrier_noise_seeded': ('carrier', [('noise.seed', 7), ('noise.bias_instability_rad_s', 1e-4),
-                                         ('noise.rate_random_walk_rad_s2_rthz', 1e-4), ('axes', ['x', 'z'])],
-                             'sine:0.2:1.0', 0.5, 0.5, []),
+    'carrier_noise_seeded': ('carrier', ELECTRONICS_NOISE, 'sine:0.2:1.0', 0.5, 0.5, []),
     'carrier_pull_in': ('carrier', NOISE_OFF + OPEN + [('axes', ['z']), ('drive.v_dc', 450.0)],
                         'const:0.1', 0.2, 0.1, []),
     'envelope_closed_demo': ('envelope', NOISE_OFF, 'demo', 12.0, 10.0, []),
@@ -57,9 +64,7 @@ CASES = {
                               [(0.3, 'v_dc', 8.0), (0.5, 'output_rate', 500.0), (1.0, 'frequency', 38880.0)]),
     'envelope_open_drive_change': ('envelope', NOISE_OFF + OPEN + [('axes', ['y'])], 'const:0.3', 1.5, 0.1,
                                    [(0.2, 'v_ac', 0.05)]),
-    'envelope_noise_seeded': ('envelope', [('noise.seed', 7), ('noise.bias_instability_rad_s', 1e-4),
-                                           ('noise.rate_random_walk_rad_s2_rthz', 1e-4), ('axes', ['x', 'z'])],
-                              'sine:0.2:1.0', 4.0, 10.0, []),
+    'envelope_noise_seeded': ('envelope', ELECTRONICS_NOISE, 'sine:0.2:1.0', 4.0, 10.0, []),
     'envelope_pull_in': ('envelope', NOISE_OFF + OPEN + [('axes', ['z']), ('drive.v_dc', 450.0)],
                          'const:0.1', 0.5, 0.1, []),
 }
@@ -100,11 +105,19 @@ def run_case(name):
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
-def record():
+def record(names=None):
+    """Record ``names`` (all cases by default; the others are kept as recorded, which must be from the
+    same commit)."""
     commit = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
                             cwd=DATA.parent).stdout.strip()
     arrays = {'commit': np.array(commit)}
-    for name in CASES:
+    if names:
+        with np.load(DATA) as old:
+            if str(old['commit']) != commit:
+                msg = f'{DATA} was recorded at {old["commit"]}, this is {commit}: record every case'
+                raise SystemExit(msg)
+            arrays.update({k: old[k] for k in old.files if k.split('/')[0] not in names and k != 'commit'})
+    for name in names or CASES:
         for key, value in run_case(name).items():
             arrays[f'{name}/{key}'] = value
         print(name, len(arrays[f'{name}/t']), 'samples', file=sys.stderr)
@@ -113,4 +126,4 @@ def record():
 
 
 if __name__ == '__main__':
-    record()
+    record(sys.argv[1:])

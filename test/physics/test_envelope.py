@@ -217,3 +217,39 @@ def test_envelope_gap_is_the_analytic_minimum_over_the_cycle():
     gap_c, amp = gaps['carrier']
     assert gaps['envelope'][0] <= gap_c + 1e-4 * amp          # conservative
     assert gaps['envelope'][0] == pytest.approx(gap_c, abs=2e-3 * amp)
+
+
+def _closed_loop_run(fast, profile, duration_s, **over):
+    """(estimates per ring, the kernel's step counts) of the default closed-loop triad, noise off, on the
+    affine fast path or with RK4 on every step."""
+    p = parse_profile(profile)
+    config = sensor_config(resolve({}, [('fidelity', 'envelope'), ('noise.enabled', False), *over.items()]))
+    sensor = GyroSensor(config, p(0.0))
+    sensor.bank.state.fast[:] = fast
+    counts = np.zeros(4)
+    estimates = []
+    for t_end in np.arange(1, int(duration_s / 2.0) + 1) * 2.0:
+        _, blocks = sensor.advance_blocks(float(t_end), p(t_end), rate_fn=p.at)
+        estimates.append(np.array([b.estimated_rate_rad_s for b in blocks]))
+        counts += sensor.bank.counts.sum(axis=0)
+    return np.concatenate(estimates, axis=1), counts
+
+
+@pytest.mark.parametrize('profile, over, tol', [
+    ('demo', {}, 5e-7),                                   # measured 5.7e-8 (jumps of 0.6 rad/s every 4 s)
+    ('demo', {'start.steady_state': False}, 2e-6),        # from rest, through acquisition: 4.4e-7
+    ('sine:0.5:2.0:0.1', {'axes': ['z']}, 5e-6),           # 1.6e-6: the rate moves 6 rad/s^2
+])
+def test_fast_path_agrees_with_rk4_on_every_step(profile, over, tol):
+    """The locked control intervals' affine model (kernel/rg_envelope.c, docs/model.md section 8) against
+    the envelope's RK4 on every interval, the reference integration of the same averaged equations:
+    the rate estimates within ``tol`` [rad/s], far inside the envelope's agreement with the carrier
+    (2e-6 of the rate settled, 1.4e-4 of the amplitude on a 2 Hz sine). The fast path must carry the
+    run: most intervals on it, few linearisations."""
+    fast, counts = _closed_loop_run(1.0, profile, 8.0, **over)
+    exact, exact_counts = _closed_loop_run(0.0, profile, 8.0, **over)
+    assert exact_counts[1] == 0
+    steps, fast_steps, anchors, linearisations = counts
+    assert fast_steps > 0.9 * steps
+    assert linearisations < 1e-3 * steps and anchors < 0.2 * steps
+    assert np.max(np.abs(fast - exact)) < tol
