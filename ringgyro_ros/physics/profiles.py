@@ -26,25 +26,24 @@ import numpy as np
 from .. import files
 from ..errors import FileError, ProfileError
 from .config import MAX_INPUT_RATE_RAD_S
+from .inputs import RateFunction
 
 MAX_PROFILE_BYTES = 64 * 1024 * 1024
 """Largest CSV profile read [bytes]: about 1.5 million rows (4 hours at 100 Hz)."""
 
 
 class Profile:
-    """Callable profile: ``profile(t_s) -> ndarray (3,)`` [rad/s]; ``profile.at(t)`` evaluates
-    an array of times at once, ``(3, len(t))``. ``fn`` must accept arrays (NumPy ufuncs)."""
+    """Callable profile: ``profile(t_s) -> ndarray (3,)`` [rad/s]; ``profile.at`` is its vectorised
+    :class:`.inputs.RateFunction` (``profile.at(t) -> (3, len(t))``, with the profile's jumps and, for a
+    CSV, its rows as knots). ``fn`` must accept arrays (NumPy ufuncs)."""
 
-    def __init__(self, fn, description: str):
+    def __init__(self, fn, description: str, jumps=None, knots=None):
         self._fn = fn
         self.description = description
+        self.at = RateFunction(fn, jumps=jumps, knots=knots)
 
     def __call__(self, t_s: float) -> np.ndarray:
         return np.asarray(self._fn(float(t_s)), dtype=float).reshape(3)
-
-    def at(self, t_s) -> np.ndarray:
-        t = np.asarray(t_s, dtype=float)
-        return np.array([np.broadcast_to(np.asarray(v, dtype=float), t.shape) for v in self._fn(t)])
 
 
 def _numbers(spec: str, parts, count_min: int, count_max: int):
@@ -88,11 +87,12 @@ def parse_profile(spec: str) -> Profile:
         return Profile(lambda t: (0.0, 0.0, offset + amp * np.sin(2.0 * math.pi * freq * t)),
                        f'{offset:g} + {amp:g} sin(2 pi {freq:g} Hz t) rad/s about z')
     if kind == 'demo' and not parts:
-        return Profile(_demo, 'built-in demo manoeuvre on x, y, z')
+        return Profile(_demo, 'built-in demo manoeuvre on x, y, z', jumps=_demo_jumps)
     if kind == 'step':
         t_step, w = _numbers(spec, parts, 2, 2)
         _check_peak(spec, abs(w))
-        return Profile(lambda t: (0.0, 0.0, np.where(t >= t_step, w, 0.0)), f'step to {w:g} rad/s at {t_step:g} s')
+        return Profile(lambda t: (0.0, 0.0, np.where(t >= t_step, w, 0.0)), f'step to {w:g} rad/s at {t_step:g} s',
+                       jumps=lambda t0, t1: [t_step] if t0 < t_step <= t1 else [])
     path = pathlib.Path(spec)
     if path.suffix.lower() == '.csv' or path.exists():
         return load_csv_profile(path)
@@ -100,10 +100,20 @@ def parse_profile(spec: str) -> Profile:
     raise ProfileError(msg)
 
 
+DEMO_SWITCH_S = 4.0
+"""The demo's y rate switches sign every this many seconds."""
+
+
 def _demo(t):
     return (0.2 * np.sin(2.0 * math.pi * 0.05 * t),
-            np.where(np.floor_divide(t, 4.0) % 2 == 0, 0.3, -0.3),
+            np.where(np.floor_divide(t, DEMO_SWITCH_S) % 2 == 0, 0.3, -0.3),
             0.5 + 0.3 * np.sin(2.0 * math.pi * 0.1 * t))
+
+
+def _demo_jumps(t0_s: float, t1_s: float):
+    """The demo's switching times in (t0, t1] [s]."""
+    k = np.arange(math.floor(t0_s / DEMO_SWITCH_S) + 1, math.floor(t1_s / DEMO_SWITCH_S) + 1)
+    return k * DEMO_SWITCH_S
 
 
 def load_csv_profile(path) -> Profile:
@@ -153,4 +163,5 @@ def load_csv_profile(path) -> Profile:
     def fn(ts):
         return [np.interp(ts, t, data[:, k]) for k in (1, 2, 3)]
 
-    return Profile(fn, f'CSV {path} ({len(rows)} rows, {t[0]:g} to {t[-1]:g} s)')
+    return Profile(fn, f'CSV {path} ({len(rows)} rows, {t[0]:g} to {t[-1]:g} s)',
+                   knots=lambda t0, t1: t[(t > t0) & (t < t1)])
