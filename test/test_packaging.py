@@ -1,4 +1,5 @@
 """After setup: the interface imports and every executable resolves like `ros2 run` does."""
+import ast
 import os
 import pathlib
 import xml.etree.ElementTree as ET
@@ -8,11 +9,13 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def console_scripts():
-    text = (ROOT / 'setup.py').read_text()
-    start = text.index("'console_scripts': [")
-    block = text[start:text.index(']', start)]
-    return [line.split('=')[0].strip().strip("'") for line in block.splitlines()[1:] if '=' in line]
+def console_scripts() -> dict:
+    """setup.py's CONSOLE_SCRIPTS: executable name -> 'module:function'."""
+    tree = ast.parse((ROOT / 'setup.py').read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], 'id', '') == 'CONSOLE_SCRIPTS':
+            return ast.literal_eval(node.value)
+    raise AssertionError('setup.py has no CONSOLE_SCRIPTS')
 
 
 def test_ring_state_message_imports_with_documented_fields():
@@ -32,9 +35,13 @@ def test_every_executable_resolves_through_the_ament_index():
     prefix = pathlib.Path(get_package_prefix('ringgyro_ros'))
     names = console_scripts()
     assert 'ringgyro_sim' in names
-    for name in names:
+    for name, target in names.items():
         path = prefix / 'lib' / 'ringgyro_ros' / name
         assert path.is_file() and os.access(path, os.X_OK), path
+        # a direct import of the entry point (setup.py's launchers), not setuptools' importlib.metadata lookup
+        module, function = target.split(':')
+        text = path.read_text()
+        assert f'from {module} import {function}\n' in text and 'load_entry_point' not in text, path
 
 
 def test_share_has_package_xml_and_config():

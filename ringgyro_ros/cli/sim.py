@@ -199,7 +199,7 @@ def run(args) -> dict:
                 count += len(times)
                 for b in blocks:
                     worst = max(worst, int(b.status.max()))
-                    for kind in np.unique(b.kind[b.status >= 2]):
+                    for kind in set(b.kind[b.status >= 2].tolist()):   # (np.unique imports numpy.ma)
                         messages.add(b.messages[int(kind)])
             wall = time.perf_counter() - wall0
             budget.check(t_end, wall)
