@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from .expm import expm
 from .model import ModalCoefficients, rhs
 
 MATRIX_NAMES = ('L', 'E', 'E2', 'Q', 'F1', 'F2', 'F3')
@@ -35,9 +36,7 @@ def _phi_functions(a: np.ndarray):
     big[:n, n:2 * n] = np.eye(n)
     big[n:2 * n, 2 * n:3 * n] = np.eye(n)
     big[2 * n:3 * n, 3 * n:] = np.eye(n)
-    import scipy.linalg  # noqa: PLC0415 - deferred: only the carrier fidelity needs it (start-up time)
-
-    ex = scipy.linalg.expm(big)
+    ex = expm(big)
     return ex[:n, :n], ex[:n, n:2 * n], ex[:n, 2 * n:3 * n], ex[:n, 3 * n:]
 
 
@@ -52,9 +51,7 @@ def _forced_response(ly: np.ndarray, by: np.ndarray, omega: float, dt: float) ->
     aug[:4, 4:] = by
     aug[4, 5] = -omega
     aug[5, 4] = omega
-    import scipy.linalg  # noqa: PLC0415 - deferred, see above
-
-    return scipy.linalg.expm(aug * dt)[:4, 4:]
+    return expm(aug * dt)[:4, 4:]
 
 
 def etd_matrices(lmat: np.ndarray, step_s: float, scale_rad_s: float, force=None,

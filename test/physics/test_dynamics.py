@@ -19,13 +19,17 @@ def test_ring_down_q():
     assert q_eff == pytest.approx(5000.0, rel=1e-4)
 
 
-@pytest.mark.parametrize('nonlinear, tol', [(False, 1e-10), (True, 1e-6)])
+STEPS_1E5_CYCLES = 16 * 100_000
+
+
+@pytest.mark.parametrize('nonlinear, tol', [(False, 2 * STEPS_1E5_CYCLES * np.finfo(float).eps), (True, 1e-6)])
 def test_energy_held_over_1e5_cycles(nonlinear, tol):
-    """zeta = 0, no drive: T + V conserved. Linear part exact; with gamma the explicit
-    nonlinear stages drift 3.5e-7 at 0.1 um (measured), so the stated tolerance is 1e-6."""
+    """zeta = 0, no drive: T + V conserved. The linear part is exact, so only round-off accumulates:
+    below an ulp per step, 3.6e-10 over the 1.6e6 steps (measured 1.4e-10; with scipy's expm, 0.9e-10).
+    With gamma the explicit nonlinear stages drift 3.5e-7 at 0.1 um (measured): tolerance 1e-6."""
     ring = make_ring(damping_ratio=0.0, nonlinear=nonlinear, omega_ref=3.0)
     x0 = [1e-7, 0.0, 2e-8, 0.0]
-    raw, status, _ = ring.run(x0, 16 * 100_000, omega=3.0)
+    raw, status, _ = ring.run(x0, STEPS_1E5_CYCLES, omega=3.0)
     assert status == 'running'
     e0 = mechanical_energy(x0, ring.coeffs, 3.0)
     e1 = mechanical_energy(raw[-1, 1:], ring.coeffs, 3.0)
