@@ -69,7 +69,8 @@ setup(
             PACKAGE + '.kernel._ringkernel',
             sources=[f'{PACKAGE}/kernel/{name}.c' for name in KERNEL_SOURCES],
             depends=glob(PACKAGE + '/kernel/*.h'),
-            extra_compile_args=['-O3', '-std=c99'],
+            extra_compile_args=['-O3', '-std=c99', '-pthread'],
+            extra_link_args=['-pthread'],
         ),
     ],
     data_files=[

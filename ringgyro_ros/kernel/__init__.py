@@ -32,6 +32,8 @@ MATS_LEN = MATS['length']
 ENVELOPE_CACHE_LEN = _ringkernel.ENVELOPE_CACHE_LEN
 """Doubles per ring of the envelope's fast-path cache (rg_envlin in rg_steppers.h; opaque here, zeros:
 none yet)."""
+MAX_THREADS = _ringkernel.MAX_THREADS
+"""Most threads one envelope call may share its rings among."""
 CHUNK_RATE_CHANGE_RAD_S = _ringkernel.CHUNK_RATE_CHANGE_RAD_S
 """Largest change of the input rate within one carrier propagator [rad/s] (docs/model.md section 6)."""
 
@@ -231,13 +233,14 @@ def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState,
 
 def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeState, ctrl: Controller,
                      cache: np.ndarray, input_t, input_w, t_end_s: float, marks_s,
-                     counts: np.ndarray | None = None) -> Rows:
+                     counts: np.ndarray | None = None, threads: int = 1) -> Rows:
     """Advance N envelope rings to ``t_end_s`` (docs/model.md section 8).
 
     Parameters as for :func:`carrier_advance`; the input is evaluated at every RK4 node. ``cache``
     (N, ENVELOPE_CACHE_LEN) holds each ring's fast-path linearisation between calls (zeros: none; clear
     a ring's whenever its design changes). ``counts`` (N, 4) receives each ring's steps, fast steps,
-    anchors and linearisations of the call.
+    anchors and linearisations of the call. ``threads`` (1 to MAX_THREADS) share the rings (contiguous
+    shares, the GIL released); every ring computes exactly what it would alone.
     """
     n = params.n
     check_electrodes(electrodes, n)
@@ -251,8 +254,11 @@ def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeStat
     rows = Rows(n, len(marks))
     if counts is not None:
         _check('counts', counts, (n, 4))
+    if not (isinstance(threads, int) and 1 <= threads <= MAX_THREADS):
+        msg = f'threads must be an integer from 1 to {MAX_THREADS}, got {threads!r}'
+        raise ValueError(msg)
     _ringkernel.envelope_advance(params.data, electrodes, state.data, ctrl.data, cache, t, w, float(t_end_s), marks,
-                                 rows.data, counts)
+                                 rows.data, counts, threads)
     return rows
 
 

@@ -147,19 +147,26 @@ done:
 /* ---- envelope --------------------------------------------------------------------------------- */
 
 PyDoc_STRVAR(envelope_advance_doc,
-             "envelope_advance(params, electrodes, state, ctrl, cache, input_t, input_w, t_end, marks, rows, counts)\n\n"
+             "envelope_advance(params, electrodes, state, ctrl, cache, input_t, input_w, t_end, marks, rows, counts,\n"
+             "                 threads)\n\n"
              "Advance N envelope rings to t_end (rg_steppers.h). params (NPARAM, N), electrodes (N, ne, NELECTRODE),\n"
              "state (NENVELOPE, N), ctrl (NCTRL, N), cache (N, ENVELOPE_CACHE_LEN), input_t (m,), input_w (m, 3),\n"
-             "marks (k,), rows (N, k, NROW); counts (N, 4) receives steps, fast steps, anchors, linearisations, or None.");
+             "marks (k,), rows (N, k, NROW); counts (N, 4) receives steps, fast steps, anchors, linearisations, or None;\n"
+             "threads (1 ... MAX_THREADS) share the rings, with results that do not depend on how many.");
 
 static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
 {
     PyObject *o[10];
     double t_end;
+    int threads;
     (void)self;
-    if (!PyArg_ParseTuple(args, "OOOOOOOdOOO", &o[0], &o[1], &o[2], &o[3], &o[9], &o[4], &o[5], &t_end, &o[6],
-                          &o[7], &o[8]))
+    if (!PyArg_ParseTuple(args, "OOOOOOOdOOOi", &o[0], &o[1], &o[2], &o[3], &o[9], &o[4], &o[5], &t_end, &o[6],
+                          &o[7], &o[8], &threads))
         return NULL;
+    if (threads < 1 || threads > RG_MAX_THREADS) {
+        PyErr_Format(PyExc_ValueError, "_ringkernel: threads must be 1 to %d", RG_MAX_THREADS);
+        return NULL;
+    }
     buffers b = {.n = 0};
     PyObject *result = NULL;
     Py_ssize_t lp, le, ls, lc, lcache, lt, lw, lk, lr, lsd = 0;
@@ -199,7 +206,7 @@ static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
         rg_marks mk = {marks, lk};
         int status;
         Py_BEGIN_ALLOW_THREADS
-        status = rg_envelope_advance(n, params, el, ne, state, ctrl, cache, input, t_end, mk, rows, steps);
+        status = rg_envelope_advance(n, params, el, ne, state, ctrl, cache, input, t_end, mk, rows, steps, threads);
         Py_END_ALLOW_THREADS
         result = status_result(status);
     }
@@ -410,7 +417,8 @@ PyMODINIT_FUNC PyInit__ringkernel(void)
     ENUM(RG_SAT_LIST, "SAT_BITS");
     ENUM(RG_MAT_LIST, "MATS");
     if (PyModule_AddObject(m, "CHUNK_RATE_CHANGE_RAD_S", PyFloat_FromDouble(RG_CHUNK_RATE_CHANGE)) < 0 ||
-        PyModule_AddIntConstant(m, "ENVELOPE_CACHE_LEN", RG_ENVLIN_LEN) < 0)
+        PyModule_AddIntConstant(m, "ENVELOPE_CACHE_LEN", RG_ENVLIN_LEN) < 0 ||
+        PyModule_AddIntConstant(m, "MAX_THREADS", RG_MAX_THREADS) < 0)
         goto fail;
     return m;
 fail:

@@ -18,6 +18,7 @@
  * by more than RATE_CURVATURE (RK4 sees the input at a step's ends and middle).
  */
 #include <math.h>
+#include <pthread.h>
 #include <string.h>
 
 #include "rg_controller.h"
@@ -393,6 +394,7 @@ static void anchor(env_ring *r, double om, double omd)
     /* (the offsets A0, B0 stay: the RK4 steps move them, the fast path runs where they have settled) */
     env_rhs(&st->ar, r->wd, om, omd, r->p, r->el, r->ne, r->cs, r->K, r->wtab, lin->FN, mean);
     memcpy(lin->zN, &st->ar, sizeof lin->zN);
+    lin->ampN = norm4(lin->zN);
     lin->vacN = r->c->vac;
     lin->urN = r->c->u_re;
     lin->uiN = r->c->u_im;
@@ -414,7 +416,6 @@ static int fast_ready(env_ring *r, double h, double om0, double omd)
     if (c->drive_mode != RG_DRIVE_open_loop && c->locked == 0.0)
         return 0;     /* acquiring: large, fast changes; the RK4 path */
     const double *z = &r->st->ar;
-    const double amp = norm4(z);
     const int same = fabs(lin->T - h) <= 1e-9 * h && lin->K == r->K && fabs(r->wd - lin->wdL) <= LINEARISE_FREQUENCY;
     if (lin->valid < 0.0 && same)
         return 0;
@@ -422,23 +423,24 @@ static int fast_ready(env_ring *r, double h, double om0, double omd)
         fabs(om0 - lin->omL) > LINEARISE_RATE) {
         if (!linearise(r, h, om0))
             return 0;
-    } else {
-        double d[4];
-        for (int i = 0; i < 4; ++i)
-            d[i] = z[i] - lin->zL[i];
-        if (norm4(d) > LINEARISE_STATE * norm4(lin->zL) && !linearise(r, h, om0))
-            return 0;
     }
     int stale = lin->anchored == 0.0 || lin->since >= ANCHOR_MAX_INTERVALS;
     if (!stale) {
         double d[4];
         for (int i = 0; i < 4; ++i)
             d[i] = z[i] - lin->zN[i];
-        stale = norm4(d) > ANCHOR_STATE * amp || fabs(c->vac - lin->vacN) > ANCHOR_VOLTAGE * fabs(lin->vacN) ||
+        stale = norm4(d) > ANCHOR_STATE * lin->ampN || fabs(c->vac - lin->vacN) > ANCHOR_VOLTAGE * fabs(lin->vacN) ||
                 fabs(r->wd - lin->wdN) * h > ANCHOR_ROTATION;
     }
-    if (stale)
+    if (stale) {
+        /* a new anchor; L again first if the state has moved from where it was taken */
+        double d[4];
+        for (int i = 0; i < 4; ++i)
+            d[i] = z[i] - lin->zL[i];
+        if (norm4(d) > LINEARISE_STATE * norm4(lin->zL) && !linearise(r, h, om0))
+            return 0;
         anchor(r, om0, omd);
+    }
     return 1;
 }
 
@@ -455,8 +457,7 @@ static void affine_slope(const env_ring *r, const double *z, const double *g, do
 }
 
 /* the exact step of the affine model over h = the control interval: y1 (6), slopes at both ends */
-static void fast_propagate(env_ring *r, double h, double om0, double omd, double *y1, double *k1s, double *g0,
-                           double *g1)
+static void fast_propagate(env_ring *r, double h, double om0, double omd, double *y1, double *g0, double *g1)
 {
     const rg_envelope *st = r->st;
     const rg_ctrl *c = r->c;
@@ -473,16 +474,27 @@ static void fast_propagate(env_ring *r, double h, double om0, double omd, double
                 bw[i] * dw + bo[i] * (om0 - lin->omN) + bd[i] * (omd - lin->omdN);
         g1[i] = bo[i] * omd;
     }
-    double y[4], ey[4], p1[4], p2[4];
+    double y[4], ey[4], p1[4], p2[4] = {0.0, 0.0, 0.0, 0.0};
     for (int i = 0; i < 4; ++i)
         y[i] = z[i] - lin->zN[i];
     matvec4(lin->E, y, ey);
     matvec4(lin->P1, g0, p1);
-    matvec4(lin->P2, g1, p2);
+    if (omd != 0.0)
+        matvec4(lin->P2, g1, p2);
     memcpy(y1, z, 6 * sizeof(double));
     for (int i = 0; i < 4; ++i)
         y1[i] = lin->zN[i] + ey[i] + p1[i] + p2[i];
+}
+
+/* the fast step's slopes at its two ends, k1s at z and k1n at y1 (for the dense output of a sample) */
+static void fast_slopes(const env_ring *r, const double *z, const double *y1, const double *g0, const double *g1,
+                        double h, double *k1s, double *k1n)
+{
+    double gend[4];
+    for (int i = 0; i < 4; ++i)
+        gend[i] = g0[i] + g1[i] * h;
     affine_slope(r, z, g0, k1s);
+    affine_slope(r, y1, gend, k1n);
 }
 
 /* one step over [t, t + h] at rates om0, omh, om1 (start, middle, end), by RK4 or on the fast path;
@@ -497,10 +509,10 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
     double *stv = &st->ar; /* ar, ai, br, bi, a0, b0 */
     double *k1 = &st->k1_0;
     const double omd = (om1 - om0) / h;
-    double y1[6], k1s[4], k1n[4], mean[2] = {0.0, 0.0}, g0[4] = {0.0}, g1[4] = {0.0};
+    double y1[6], k1s[4], k1n[4], dk[4], mean[2] = {0.0, 0.0}, g0[4] = {0.0}, g1[4] = {0.0};
     const int fast = fast_ready(r, h, om0, omd);
     if (fast)
-        fast_propagate(r, h, om0, omd, y1, k1s, g0, g1);
+        fast_propagate(r, h, om0, omd, y1, g0, g1);
     else
         rk4_propagate(r, h, om0, omh, om1, omd, y1, k1s);
     if (st->noise > 0.0) {
@@ -522,18 +534,24 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
         y1[3] += sd * z4;
     }
     double g, m;
+    int slopes = !fast;  /* k1s, k1n known: the fast path forms them only for a sample inside the step */
     if (fast) {
-        double gend[4];
+        /* k1s - k1n of the affine model, L (z - y1) - g1 h: the step's integral needs only that */
+        double d[4], ld[4];
         for (int i = 0; i < 4; ++i)
-            gend[i] = g0[i] + g1[i] * h;
-        affine_slope(r, y1, gend, k1n);
+            d[i] = stv[i] - y1[i];
+        matvec4(r->lin->L, d, ld);
+        for (int i = 0; i < 4; ++i)
+            dk[i] = ld[i] - g1[i] * h;
         r->lin->since += 1.0;
         ++r->fast_steps;
     } else {
         env_rhs(y1, r->wd, om1, omd, p, r->el, ne, r->cs, r->K, r->wtab, k1n, mean);
+        for (int i = 0; i < 4; ++i)
+            dk[i] = k1s[i] - k1n[i];
     }
     env_gaps(y1, r->el, ne, &g, &m);
-    if (!isfinite(y1[0] + y1[1] + y1[2] + y1[3] + k1n[0] + k1n[1] + k1n[2] + k1n[3] + mean[0] + mean[1]))
+    if (!isfinite(y1[0] + y1[1] + y1[2] + y1[3] + dk[0] + dk[1] + dk[2] + dk[3] + mean[0] + mean[1]))
         return RG_STOP_nonfinite;
     if (g < st->gmin)
         st->gmin = g;
@@ -551,6 +569,10 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
             th = 0.0;
         rg_row *row = r->rows + r->mi;
         double ys[6];
+        if (!slopes) {
+            fast_slopes(r, stv, y1, g0, g1, h, k1s, k1n);
+            slopes = 1;
+        }
         double integral[4];
         for (int i = 0; i < 4; ++i) {
             const double ii = h * hermite_integral(th, stv[i], y1[i], h * k1s[i], h * k1n[i]);
@@ -580,7 +602,7 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
     }
     double step_int[4];
     for (int i = 0; i < 4; ++i) {
-        step_int[i] = 0.5 * h * (stv[i] + y1[i]) + h * h / 12.0 * (k1s[i] - k1n[i]);
+        step_int[i] = 0.5 * h * (stv[i] + y1[i]) + h * h / 12.0 * dk[i];
         acc[i] += step_int[i] - done_int[i];
         out[i] += applied[i] * (1.0 - done_theta) * h;
     }
@@ -593,8 +615,9 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
     y1[4] += mean[0] / (r->wd * r->wd);
     y1[5] += mean[1] / (r->wd * r->wd);
     memcpy(stv, y1, sizeof y1);
-    memcpy(k1, k1n, sizeof k1n);
-    st->k1ok = fast ? 0.0 : 1.0;       /* the fast path's end slope is the affine model's */
+    if (!fast)
+        memcpy(k1, k1n, sizeof k1n);
+    st->k1ok = fast ? 0.0 : 1.0;       /* after a fast step the slope is taken afresh when needed */
     st->omd = omd;
     st->phase = wrap_phase(st->phase + r->wd * h);
     st->t = t1;
@@ -799,9 +822,76 @@ static int advance_ring(env_ring *r, const rg_input *in, double t_end)
     return 0;
 }
 
+/* one call's shared arguments, and the rings [i0, i1) a worker steps */
+typedef struct {
+    ptrdiff_t n, ne;
+    const double *params, *electrodes;
+    double *state, *ctrl, *cache, *rows, *counts;
+    const rg_input *input;
+    double t_end;
+    const rg_marks *marks;
+    ptrdiff_t i0, i1;
+} env_call;
+
+static int ring_ok(const env_call *a, ptrdiff_t i)
+{
+    rg_envelope st;
+    rg_ctrl c;
+    rg_load((double *)&st, a->state, RG_NENVELOPE, (size_t)a->n, (size_t)i);
+    rg_load((double *)&c, a->ctrl, RG_NCTRL, (size_t)a->n, (size_t)i);
+    return rg_ctrl_ok(&c, 0) && (st.nodes == 0.0 || (st.nodes >= NODES_DEFAULT && st.nodes <= NODES_MAX));
+}
+
+static void advance_rings(const env_call *a)
+{
+    const ptrdiff_t n = a->n, ne = a->ne;
+    for (ptrdiff_t i = a->i0; i < a->i1; ++i) {
+        rg_params p;
+        rg_envelope st;
+        rg_ctrl c;
+        rg_load((double *)&p, a->params, RG_NPARAM, (size_t)n, (size_t)i);
+        rg_load((double *)&st, a->state, RG_NENVELOPE, (size_t)n, (size_t)i);
+        rg_load((double *)&c, a->ctrl, RG_NCTRL, (size_t)n, (size_t)i);
+        env_ring r;
+        r.st = &st;
+        r.c = &c;
+        r.p = &p;
+        r.ne = (int)ne;
+        r.loops = rg_ctrl_active(&c);
+        memcpy(r.el, a->electrodes + i * ne * RG_NELECTRODE, sizeof(rg_electrode) * (size_t)ne);
+        rg_ctrl_apply(&c, r.el, r.ne);
+        r.wd = c.wd;
+        r.K = NODES_DEFAULT;
+        r.mk = a->marks;
+        r.rows = (rg_row *)a->rows + i * a->marks->n;
+        r.mi = 0;
+        r.nsteps = r.fast_steps = r.anchors = r.linearisations = 0;
+        r.lin = (rg_envlin *)a->cache + i;
+        r.wstale = 0;
+        r.noise_h = -1.0;
+        rg_rng_get(r.rng, &st.rng0);
+        advance_ring(&r, a->input, a->t_end);
+        rg_rng_put(r.rng, &st.rng0);
+        if (a->counts != NULL) {
+            a->counts[4 * i] = (double)r.nsteps;
+            a->counts[4 * i + 1] = (double)r.fast_steps;
+            a->counts[4 * i + 2] = (double)r.anchors;
+            a->counts[4 * i + 3] = (double)r.linearisations;
+        }
+        rg_store((const double *)&st, a->state, RG_NENVELOPE, (size_t)n, (size_t)i);
+        rg_store((const double *)&c, a->ctrl, RG_NCTRL, (size_t)n, (size_t)i);
+    }
+}
+
+static void *advance_worker(void *arg)
+{
+    advance_rings((const env_call *)arg);
+    return NULL;
+}
+
 int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
                         double *state, double *ctrl, double *cache, rg_input input, double t_end, rg_marks marks,
-                        double *rows, double *counts)
+                        double *rows, double *counts, int threads)
 {
     if (ne > MAX_ELECTRODES)
         return RG_ERR_STATE;
@@ -809,46 +899,36 @@ int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electro
         if (!(isfinite(input.t[k]) && (k == 0 || input.t[k] >= input.t[k - 1])))
             return RG_ERR_INPUT;
     }
-    int status = 0;
-    for (ptrdiff_t i = 0; i < n && status == 0; ++i) {
-        rg_params p;
-        rg_envelope st;
-        rg_ctrl c;
-        rg_load((double *)&p, params, RG_NPARAM, (size_t)n, (size_t)i);
-        rg_load((double *)&st, state, RG_NENVELOPE, (size_t)n, (size_t)i);
-        rg_load((double *)&c, ctrl, RG_NCTRL, (size_t)n, (size_t)i);
-        if (!rg_ctrl_ok(&c, 0) || !(st.nodes == 0.0 || (st.nodes >= NODES_DEFAULT && st.nodes <= NODES_MAX))) {
-            status = RG_ERR_STATE;
+    env_call call = {n, ne, params, electrodes, state, ctrl, cache, rows, counts, &input, t_end, &marks, 0, n};
+    /* every ring checked before any moves: a refused call changes nothing */
+    for (ptrdiff_t i = 0; i < n; ++i)
+        if (!ring_ok(&call, i))
+            return RG_ERR_STATE;
+    /* the rings are independent: each worker steps a contiguous share, each ring exactly as alone */
+    if (threads > RG_MAX_THREADS)
+        threads = RG_MAX_THREADS;
+    if (threads > n)
+        threads = (int)n;
+    if (threads <= 1) {
+        advance_rings(&call);
+        return 0;
+    }
+    pthread_t tid[RG_MAX_THREADS];
+    env_call part[RG_MAX_THREADS];
+    int started = 0;
+    for (int t = 0; t < threads; ++t) {
+        part[t] = call;
+        part[t].i0 = n * t / threads;
+        part[t].i1 = n * (t + 1) / threads;
+        if (t == threads - 1 || pthread_create(&tid[t], NULL, advance_worker, &part[t]) != 0) {
+            /* the last share (or any a thread could not be had for) on this thread */
+            part[t].i1 = n;
+            advance_rings(&part[t]);
             break;
         }
-        env_ring r;
-        r.st = &st;
-        r.c = &c;
-        r.p = &p;
-        r.ne = (int)ne;
-        r.loops = rg_ctrl_active(&c);
-        memcpy(r.el, electrodes + i * ne * RG_NELECTRODE, sizeof(rg_electrode) * (size_t)ne);
-        rg_ctrl_apply(&c, r.el, r.ne);
-        r.wd = c.wd;
-        r.K = NODES_DEFAULT;
-        r.mk = &marks;
-        r.rows = (rg_row *)rows + i * marks.n;
-        r.mi = 0;
-        r.nsteps = r.fast_steps = r.anchors = r.linearisations = 0;
-        r.lin = (rg_envlin *)cache + i;
-        r.wstale = 0;
-        r.noise_h = -1.0;
-        rg_rng_get(r.rng, &st.rng0);
-        status = advance_ring(&r, &input, t_end);
-        rg_rng_put(r.rng, &st.rng0);
-        if (counts != NULL) {
-            counts[4 * i] = (double)r.nsteps;
-            counts[4 * i + 1] = (double)r.fast_steps;
-            counts[4 * i + 2] = (double)r.anchors;
-            counts[4 * i + 3] = (double)r.linearisations;
-        }
-        rg_store((const double *)&st, state, RG_NENVELOPE, (size_t)n, (size_t)i);
-        rg_store((const double *)&c, ctrl, RG_NCTRL, (size_t)n, (size_t)i);
+        ++started;
     }
-    return status;
+    for (int t = 0; t < started; ++t)
+        pthread_join(tid[t], NULL);
+    return 0;
 }

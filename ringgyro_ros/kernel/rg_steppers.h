@@ -73,7 +73,7 @@ typedef struct {
     double L[16], E[16], P1[16], P2[16];
     double Bu[12];               /* dF/d(V_ac, Re u, Im u), 4 x 3 row-major */
     double anchored;             /* 1: the anchor below holds */
-    double zN[4], FN[4];         /* its state and full slope */
+    double zN[4], FN[4], ampN;   /* its state, full slope and amplitude (largest component) */
     double vacN, urN, uiN, wdN, omN, omdN;
     double since;                /* fast steps since */
 } rg_envlin;
@@ -82,11 +82,13 @@ enum { RG_ENVLIN_LEN = sizeof(rg_envlin) / sizeof(double) };
 /*
  * Envelope (cycle-averaged amplitude equations, RK4 or the fast path). Per ring i: params, state, ctrl:
  * SoA; electrodes (n, ne) rows; cache (n, RG_ENVLIN_LEN) the fast path's; rows (n, marks.n). With a
- * non-NULL counts (n, 4): steps, fast steps, anchors and linearisations of the call.
+ * non-NULL counts (n, 4): steps, fast steps, anchors and linearisations of the call. Up to threads
+ * (at most RG_MAX_THREADS) threads share the rings; the results do not depend on how many.
  */
+#define RG_MAX_THREADS 64
 int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
                         double *state, double *ctrl, double *cache, rg_input input, double t_end, rg_marks marks,
-                        double *rows, double *counts);
+                        double *rows, double *counts, int threads);
 
 /* the body rate at t (x, y, z) from the breakpoints, starting the search at *hint (updated) */
 void rg_input_at(const rg_input *in, double t, ptrdiff_t *hint, double *w);

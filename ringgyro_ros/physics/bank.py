@@ -41,6 +41,8 @@ class RingBank:
     """
 
     fidelity = ''
+    threads = 1
+    """Threads the rings of one call are shared among (the envelope's kernel; results do not depend on it)."""
 
     def __init__(self, config, designs, omega_body_rad_s, seeds):
         self.config = config

@@ -50,9 +50,12 @@ class RingBatch:
         Each ring's noise seed (> 0; its sources draw their own streams of it and its axis).
     omega_initial_rad_s : array_like, shape (3,)
         Body rate at t = 0 (x, y, z) [rad/s]: every ring starts on its steady orbit at its share.
+    threads : int
+        Threads the envelope kernel shares the rings among (1 to ``kernel.MAX_THREADS``; each ring
+        computes exactly what it would alone). The carrier steps its rings on one.
     """
 
-    def __init__(self, configs, axes, seeds, omega_initial_rad_s=(0.0, 0.0, 0.0)):
+    def __init__(self, configs, axes, seeds, omega_initial_rad_s=(0.0, 0.0, 0.0), threads: int = 1):
         configs = list(configs)
         if not configs or len(axes) != len(configs) or len(seeds) != len(configs):
             msg = 'a ring batch needs one configuration, axis and seed per ring'
@@ -69,7 +72,11 @@ class RingBatch:
         self.seeds = [int(s) for s in seeds]
         self.designs = [design_ring(c, axis) for c, axis in zip(configs, axes)]
         """Each ring's operating point and design (:class:`.design.RingDesign`)."""
+        if not (isinstance(threads, int) and 1 <= threads <= kernel.MAX_THREADS):
+            msg = f'threads must be an integer from 1 to {kernel.MAX_THREADS}, got {threads!r}'
+            raise ConfigError(msg)
         self.bank = BANKS[self.config.fidelity](self.config, self.designs, self.omega_rad_s, self.seeds)
+        self.bank.threads = threads
         self.readouts = [Readout(d, s) for d, s in zip(self.designs, self.seeds)]
         self.t_s = 0.0
         self._grid_t0_s = 0.0      # output samples at _grid_t0_s + k / output_rate_hz

@@ -69,7 +69,7 @@ class EnvelopeBank(RingBank):
     def _step_impl(self, index, t_end_s: float, body: BodyInput, marks, raw: bool):
         assert index == slice(None), 'the envelope steps every ring of the bank'  # noqa: S101 - internal
         rows = kernel.envelope_advance(self.params, self.electrodes, self.state, self.ctrl, self.cache, body.t_s,
-                                       body.w_rad_s, t_end_s, marks, self.counts)
+                                       body.w_rad_s, t_end_s, marks, self.counts, self.threads)
         traces = None
         if raw:
             # the step ends are not kept: the state at the sample times instead (reconstructed coordinates)

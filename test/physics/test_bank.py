@@ -69,3 +69,40 @@ def test_a_batch_of_different_rings_equals_each_ring_alone(fidelity, duration_s)
             np.testing.assert_array_equal(getattr(together[i], name), getattr(alone, name), err_msg=f'{i} {name}')
     # and they differ from each other as their configurations do
     assert not np.array_equal(together[0].estimated_rate_rad_s, together[2].estimated_rate_rad_s)
+
+
+@pytest.mark.parametrize('threads', [2, 3, 8])
+def test_threads_do_not_change_what_any_ring_computes(threads):
+    """The envelope kernel's rings shared among threads: every ring bit for bit what one thread gives
+    (seven rings of three configurations, noise on, through acquisition from rest)."""
+    from ringgyro_ros.physics.batch import RingBatch
+
+    base = [('fidelity', 'envelope'), ('noise.seed', 3), ('start.steady_state', False)]
+    variants = [[], [('imperfection.frequency_split_hz', 0.2)], [('ring.damping_ratio', 1.3e-4)]]
+    configs = [sensor_config(resolve({}, [*base, *variants[i % 3]])) for i in range(7)]
+    axes, seeds = ['x', 'y', 'z', 'x', 'y', 'z', 'z'], [1, 2, 3, 4, 5, 6, 7]
+    profile = parse_profile('demo')
+
+    def run_batch(n_threads):
+        batch = RingBatch(configs, axes, seeds, profile(0.0), threads=n_threads)
+        out = []
+        for t_end in (0.5, 1.0, 1.5):
+            _, blocks = batch.advance_blocks(t_end, profile(t_end), None, profile.at)
+            out.append([{name: np.asarray(getattr(b, name)) for name in FIELDS} for b in blocks])
+        return out
+
+    one, many = run_batch(1), run_batch(threads)
+    for chunk_one, chunk_many in zip(one, many):
+        for i, (a, b) in enumerate(zip(chunk_one, chunk_many)):
+            for name in FIELDS:
+                np.testing.assert_array_equal(b[name], a[name], err_msg=f'ring {i} {name}')
+
+
+def test_threads_refused_out_of_range():
+    from ringgyro_ros.errors import ConfigError
+    from ringgyro_ros.physics.batch import RingBatch
+
+    config = sensor_config(resolve({}, [('fidelity', 'envelope')]))
+    for bad in (0, -1, 10_000, 1.5):
+        with pytest.raises(ConfigError, match='threads'):
+            RingBatch([config], ['z'], [1], threads=bad)
