@@ -44,6 +44,10 @@ ring_gyro:
       steps_per_cycle: 8             # rate error 2e-6, amplitude 3e-8 at the default drive (docs/performance.md)
     start:
       steady_state: true
+    triad:                        # how the rings sit, per axis x, y, z (docs/model.md section 13)
+      misalignment: [0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0]   # M [rad]: measured = (I + M) rate
+      scale_factor_error: [0.0, 0.0, 0.0]     # 0.001 = +0.1 %
+      turn_on_bias_rad_s: [0.0, 0.0, 0.0]     # 1 sigma, drawn at each start from noise.seed
     temperature:                  # docs/model.md section 10
       k: 300.0                    # resonator temperature: noise bath and tempcos
       reference_k: 300.0          # the ring.* values and the rate scaling are this temperature's

@@ -17,7 +17,16 @@ import yaml
 
 from . import paramfile
 from .errors import ConfigError
-from .physics.config import ElectrodeConfig, Imperfections, LoopConfig, OutputConfig, SensorConfig, Temperature
+from .physics.config import (
+    PER_AXIS,
+    ElectrodeConfig,
+    Imperfections,
+    LoopConfig,
+    OutputConfig,
+    SensorConfig,
+    Temperature,
+    TriadConfig,
+)
 from .physics.drive_modes import DRIVE_MODES
 from .physics.model import RingParameters
 from .physics.noise import NoiseConfig
@@ -29,8 +38,9 @@ NODE_NAME = 'ring_gyro'
 @dataclasses.dataclass(frozen=True)
 class ParamSpec:
     """One parameter: name, default (its type is the parameter's type), description
-    (with the unit), inclusive range for numbers, read-only flag, choices, and ``check``: a
-    function of the value that returns why it is refused (None: accepted)."""
+    (with the unit), inclusive range for numbers, read-only flag, choices, ``check``: a
+    function of the value that returns why it is refused (None: accepted), and ``per_axis``: the
+    value may also be a list of three, the x, y and z rings' own (:data:`.physics.config.PER_AXIS`)."""
 
     name: str
     default: object
@@ -39,6 +49,7 @@ class ParamSpec:
     read_only: bool = True
     choices: tuple | None = None
     check: object = None
+    per_axis: bool = False
 
 
 FRAME_ID_MAX_CHARS = 256
@@ -79,7 +90,7 @@ SCHEMA = (
     ParamSpec('ring.height_m', 30e-6, 'Axial height b [m]', (1e-8, 1.0)),
     ParamSpec('ring.youngs_modulus_pa', 210e9, "Young's modulus E [Pa]", (1e6, 1e13)),
     ParamSpec('ring.density_kg_m3', 8800.0, 'Density rho [kg/m^3]', (1.0, 1e5)),
-    ParamSpec('ring.damping_ratio', 1e-4, 'Modal damping ratio zeta [-] (Q = 1/(2 zeta))', (0.0, 0.5)),
+    ParamSpec('ring.damping_ratio', 1e-4, 'Modal damping ratio zeta [-] (Q = 1/(2 zeta))', (0.0, 0.5), per_axis=True),
     ParamSpec('ring.mode_number', 2, 'Flexural mode number n [-]', (2, 8)),
     ParamSpec('ring.support_stiffness_n_m3', 0.0, 'Radial support stiffness k_r per unit area [N/m^3]',
               (0.0, 1e15)),
@@ -134,29 +145,40 @@ SCHEMA = (
     ParamSpec('temperature.reference_k', 300.0, 'Design and calibration temperature [K] (the ring.* values are its)',
               (1.0, 1000.0)),
     ParamSpec('temperature.modulus_coefficient_per_k', -60e-6,
-              "Young's modulus tempco dE/(E dT) [1/K] (silicon about -60e-6): w0 moves by half", (-1e-2, 1e-2)),
+              "Young's modulus tempco dE/(E dT) [1/K] (silicon about -60e-6): w0 moves by half", (-1e-2, 1e-2), per_axis=True),
     ParamSpec('temperature.bias_coefficient_rad_s_per_k', 0.0, 'Bias tempco of the electronics [rad/s/K]',
-              (-1.0, 1.0)),
+              (-1.0, 1.0), per_axis=True),
     ParamSpec('temperature.scale_factor_coefficient_per_k', 0.0, 'Scale-factor tempco of the electronics [1/K]',
-              (-1e-1, 1e-1)),
+              (-1e-1, 1e-1), per_axis=True),
     ParamSpec('noise.pickoff_density_m_rthz', 1e-14,
-              'Readout displacement noise density on A and B [m/sqrt(Hz)]; 0 = off', (0.0, 1e-6)),
+              'Readout displacement noise density on A and B [m/sqrt(Hz)]; 0 = off', (0.0, 1e-6), per_axis=True),
     ParamSpec('noise.seed', 0, 'Noise seed: 0 = fresh from the operating system (logged), > 0 = reproducible',
               (0, 2**31 - 1)),
     ParamSpec('noise.bias_instability_rad_s', 0.0,
               'Electronics flicker noise as the IEEE 952 bias instability B (Allan floor 0.664 B) [rad/s]; 0 = off',
-              (0.0, 1.0)),
-    ParamSpec('imperfection.frequency_split_hz', 0.0, 'Frequency split between the two modes [Hz]', (0.0, 1e3)),
+              (0.0, 1.0), per_axis=True),
+    ParamSpec('imperfection.frequency_split_hz', 0.0, 'Frequency split between the two modes [Hz]', (0.0, 1e3), per_axis=True),
     ParamSpec('imperfection.stiffness_axis_deg', 0.0, 'Principal stiffness axis from the drive axis [deg]',
-              (-180.0, 180.0)),
+              (-180.0, 180.0), per_axis=True),
     ParamSpec('imperfection.damping_split_per_s', 0.0, 'Split of the modes\' amplitude decay rates Delta(1/tau) [1/s]',
-              (0.0, 1e4)),
+              (0.0, 1e4), per_axis=True),
     ParamSpec('imperfection.damping_axis_deg', 0.0, 'Principal damping axis from the drive axis [deg]',
-              (-180.0, 180.0)),
+              (-180.0, 180.0), per_axis=True),
     ParamSpec('imperfection.demodulator_phase_error_rad', 0.0, 'Phase error of the sense demodulator reference [rad]',
-              (-math.pi, math.pi)),
+              (-math.pi, math.pi), per_axis=True),
+    ParamSpec('triad.misalignment', [0.0] * 9,
+              'Small-angle misalignment M, nine numbers row-major [rad]: measured = (I + M) body rate before '
+              'scale-factor errors; M[i][j] (i != j) is the ring on axis i\'s sensitivity to rate about j (cross-axis)',
+              check=lambda v: None if len(v) == 9 else f'nine numbers (row-major 3x3), got {len(v)}'),
+    ParamSpec('triad.scale_factor_error', [0.0, 0.0, 0.0],
+              'Scale-factor error per axis x, y, z [-]: the output is (1 + s) times the measured rate (0.001 = +0.1 %)',
+              check=lambda v: None if len(v) == 3 else f'three numbers (x, y, z), got {len(v)}'),
+    ParamSpec('triad.turn_on_bias_rad_s', [0.0, 0.0, 0.0],
+              'Turn-on bias per axis, 1 sigma [rad/s]: drawn at each start from the noise seed, constant while '
+              'running (repeatability; distinct from the in-run bias instability)',
+              check=lambda v: None if len(v) == 3 else f'three numbers (x, y, z), got {len(v)}'),
     ParamSpec('noise.rate_random_walk_rad_s2_rthz', 0.0,
-              'Electronics rate random walk K, sigma(tau) = K sqrt(tau/3) [rad/s/sqrt(s)]; 0 = off', (0.0, 1.0)),
+              'Electronics rate random walk K, sigma(tau) = K sqrt(tau/3) [rad/s/sqrt(s)]; 0 = off', (0.0, 1.0), per_axis=True),
 )
 INPUT_TYPES = ('vector3_stamped', 'twist_stamped', 'imu', 'odometry')
 INTERPOLATIONS = ('linear', 'hold')
@@ -337,6 +359,16 @@ def coerce(name: str, value):
     if spec is None:
         msg = f'unknown parameter {name!r}'
         raise ConfigError(msg)
+    if spec.per_axis and isinstance(value, (list, tuple)):
+        if len(value) != 3:
+            msg = f'{name} takes one value for every ring or a list of three (x, y, z), got {len(value)} values'
+            raise ConfigError(msg)
+        return [coerce_scalar(spec, v, f'{name}[{"xyz"[k]}]') for k, v in enumerate(value)]
+    return coerce_scalar(spec, value, name)
+
+
+def coerce_scalar(spec: ParamSpec, value, name: str):
+    """:func:`coerce` of one value of ``spec``'s type (``name`` in messages)."""
     default = spec.default
     if isinstance(default, bool):
         if not isinstance(value, bool):
@@ -442,6 +474,10 @@ def sensor_config(values: dict) -> SensorConfig:
         custom_v_ac_v=tuple(values['electrodes.custom.v_ac_v']),
         custom_phase_deg=tuple(values['electrodes.custom.phase_deg']),
     )
+    per_axis = tuple((name, tuple(values[name])) for name in PER_AXIS if isinstance(values[name], list))
+    first = {name: value[0] for name, value in per_axis}     # the sections hold the x ring's values
+    values = {**values, **first}
+    ring = dataclasses.replace(ring, damping_ratio=values['ring.damping_ratio'])
     config = SensorConfig(
         ring=ring,
         electrodes=electrodes,
@@ -462,6 +498,10 @@ def sensor_config(values: dict) -> SensorConfig:
             pll_bandwidth_hz=values['drive.pll_bandwidth_hz'], agc_bandwidth_hz=values['drive.agc_bandwidth_hz'],
             v_ac_max_v=values['drive.v_ac_max_v'], sense_mode=values['sense.mode'],
             bandwidth_hz=values['sense.bandwidth_hz'], forcer_v_max_v=values['sense.forcer_v_max_v']),
+        triad=TriadConfig(misalignment=tuple(values['triad.misalignment']),
+                          scale_factor_error=tuple(values['triad.scale_factor_error']),
+                          turn_on_bias_rad_s=tuple(values['triad.turn_on_bias_rad_s'])),
+        per_axis=per_axis,
     )
     config.validate()
     return config

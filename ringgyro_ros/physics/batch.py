@@ -121,7 +121,7 @@ class RingBatch:
             bodies = np.asarray(rate_fn(times), dtype=float).reshape(3, -1).T
         rows, traces = bank.advance(t_s, t_start, omega_start, omega_end, times, rate_fn, raw_sink is not None,
                                     body)
-        blocks = [self._block(i, rows.ring(i), times, bodies @ bank.designs[i].axis_vector) for i in range(bank.n)]
+        blocks = [self._block(i, rows.ring(i), times, bodies @ bank.designs[i].nominal_axis) for i in range(bank.n)]
         if raw_sink is not None:
             for design, steps in zip(bank.designs, traces):
                 if len(steps):

@@ -27,6 +27,7 @@ from .pull_in import pull_in_hint
 from .sense_modes import SENSE_MODES
 
 AXES = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, 1.0)}
+AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
 LAYOUTS = ('push_pull', 'drive_only', 'custom')
 FIDELITIES = ('carrier', 'envelope')
 """``carrier`` resolves every drive cycle (C ETDRK4); ``envelope`` steps the cycle-averaged
@@ -298,6 +299,79 @@ class Temperature:
         return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor)
 
 
+MISALIGNMENT_MAX_RAD = 0.1
+"""Largest misalignment entry accepted [rad]: the triad model is small-angle (a first-order rotation)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TriadConfig:
+    """How the rings sit in the sensor and what the electronics add per axis (parameters ``triad.*``).
+
+    Attributes
+    ----------
+    misalignment : tuple of 9 float
+        The small-angle matrix M, row-major [rad]: the ring on body axis i senses the rate about
+        e_i + M[i] (row i), i.e. measured = (I + M) omega before scale-factor errors; the off-diagonal
+        entries are the cross-axis sensitivities, the diagonal a scale-factor error of the mounting.
+    scale_factor_error : tuple of 3 float
+        Per axis x, y, z: the output is (1 + s) times the measured rate [-] (0.001 = +0.1 %).
+    turn_on_bias_rad_s : tuple of 3 float
+        Per axis: the 1-sigma turn-on bias [rad/s], drawn once per start from the noise seed (its own
+        stream) and constant while the sensor runs (bias repeatability, IEEE Std 1431).
+    """
+
+    misalignment: tuple = (0.0,) * 9
+    scale_factor_error: tuple = (0.0, 0.0, 0.0)
+    turn_on_bias_rad_s: tuple = (0.0, 0.0, 0.0)
+
+    def validate(self) -> None:
+        for name, values, size in (('misalignment', self.misalignment, 9),
+                                   ('scale_factor_error', self.scale_factor_error, 3),
+                                   ('turn_on_bias_rad_s', self.turn_on_bias_rad_s, 3)):
+            if len(values) != size or not all(math.isfinite(v) for v in values):
+                msg = f'triad.{name} must be {size} finite numbers, got {list(values)!r}'
+                raise ConfigError(msg)
+        if max(abs(v) for v in self.misalignment) > MISALIGNMENT_MAX_RAD:
+            msg = (f'triad.misalignment entries must be within +-{MISALIGNMENT_MAX_RAD:g} rad (a small-angle model), '
+                   f'got {max(self.misalignment, key=abs):g}')
+            raise ConfigError(msg)
+        if any(not -0.5 < s < 0.5 for s in self.scale_factor_error):
+            msg = f'triad.scale_factor_error must be within (-0.5, 0.5), got {list(self.scale_factor_error)!r}'
+            raise ConfigError(msg)
+        if any(b < 0.0 or b > 1.0 for b in self.turn_on_bias_rad_s):
+            msg = f'triad.turn_on_bias_rad_s must be 1-sigma values in [0, 1] rad/s, got {list(self.turn_on_bias_rad_s)!r}'
+            raise ConfigError(msg)
+
+    def sensitive_axis(self, axis: str) -> np.ndarray:
+        """The rate the ring on body ``axis`` senses per body rate: e_axis + M[axis] (3,) [-]."""
+        k = AXIS_INDEX[axis]
+        return np.array(AXES[axis]) + np.asarray(self.misalignment[3 * k:3 * k + 3], dtype=float)
+
+    def scale_factor(self, axis: str) -> float:
+        return 1.0 + float(self.scale_factor_error[AXIS_INDEX[axis]])
+
+    def turn_on_sigma_rad_s(self, axis: str) -> float:
+        return float(self.turn_on_bias_rad_s[AXIS_INDEX[axis]])
+
+
+PER_AXIS = {
+    'ring.damping_ratio': ('ring', 'damping_ratio'),
+    'imperfection.frequency_split_hz': ('imperfections', 'frequency_split_hz'),
+    'imperfection.stiffness_axis_deg': ('imperfections', 'stiffness_axis_deg'),
+    'imperfection.damping_split_per_s': ('imperfections', 'damping_split_per_s'),
+    'imperfection.damping_axis_deg': ('imperfections', 'damping_axis_deg'),
+    'imperfection.demodulator_phase_error_rad': ('imperfections', 'demodulator_phase_error_rad'),
+    'temperature.modulus_coefficient_per_k': ('temperature', 'modulus_coefficient_per_k'),
+    'temperature.bias_coefficient_rad_s_per_k': ('temperature', 'bias_coefficient_rad_s_per_k'),
+    'temperature.scale_factor_coefficient_per_k': ('temperature', 'scale_factor_coefficient_per_k'),
+    'noise.pickoff_density_m_rthz': ('noise', 'pickoff_density_m_rthz'),
+    'noise.bias_instability_rad_s': ('noise', 'bias_instability_rad_s'),
+    'noise.rate_random_walk_rad_s2_rthz': ('noise', 'rate_random_walk_rad_s2_rthz'),
+}
+"""The settings a triad's rings may each have their own of (``SensorConfig.per_axis``): parameter name
+-> (section attribute of :class:`SensorConfig`, field)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class SensorConfig:
     """Everything a :class:`GyroSensor` needs (built from the parameters file by
@@ -317,9 +391,38 @@ class SensorConfig:
     temperature: Temperature = Temperature()
     output: OutputConfig = OutputConfig()
     loops: LoopConfig = LoopConfig()
+    triad: TriadConfig = TriadConfig()
+    per_axis: tuple = ()
+    """Settings the rings have each their own of: ((name, (x, y, z)), ...) with names from
+    :data:`PER_AXIS`; the sections above hold the first ring's. :meth:`for_axis` gives a ring's."""
+
+    def for_axis(self, axis: str) -> SensorConfig:
+        """The configuration of the ring on body ``axis``: its own values of :attr:`per_axis` applied."""
+        if not self.per_axis:
+            return self
+        k = AXIS_INDEX[axis]
+        sections = {}
+        for name, values in self.per_axis:
+            section, field = PER_AXIS[name]
+            sections.setdefault(section, {})[field] = values[k]
+        changes = {section: dataclasses.replace(getattr(self, section), **fields) for section, fields in sections.items()}
+        return dataclasses.replace(self, per_axis=(), **changes)
 
     def validate(self) -> None:
         """Check the whole configuration, including the pull-in limit; raise ConfigError."""
+        if self.per_axis:
+            for name, values in self.per_axis:
+                if name not in PER_AXIS or len(values) != 3:
+                    msg = f'{name} cannot be given per axis' if name not in PER_AXIS else f'{name}: three values (x, y, z)'
+                    raise ConfigError(msg)
+            for axis in self.axes:
+                try:
+                    self.for_axis(axis).validate()
+                except ConfigError as exc:
+                    msg = f'the {axis} ring: {exc}'
+                    raise ConfigError(msg) from None
+            return
+        self.triad.validate()
         self.ring.validate()
         self.electrodes.validate()
         self.loops.validate()
@@ -382,7 +485,9 @@ class SensorConfig:
 
     def pull_in_margin(self) -> float:
         """Linearised stiffness margin to static pull-in of this drive [-] (1: no electrodes), for
-        the ring as simulated (temperature and imperfections included)."""
+        the ring as simulated (temperature and imperfections included); the smallest of the rings'."""
+        if self.per_axis:
+            return min(self.for_axis(axis).pull_in_margin() for axis in self.axes)
         coeffs = self.operating_coefficients()
         n = self.ring.mode_number
         table = electrode_array(self.electrodes.electrodes(n), n, self.electrodes.min_gap_fraction)

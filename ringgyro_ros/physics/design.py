@@ -28,7 +28,7 @@ class RingDesign:
 
     config: SensorConfig
     axis: str
-    axis_vector: np.ndarray           # (3,) the rate it senses per body rate [-]
+    axis_vector: np.ndarray           # (3,) the rate it senses per body rate: e_axis + M[axis] [-]
     coeffs: ModalCoefficients         # as simulated: operating temperature, imperfections
     design_coeffs: ModalCoefficients  # as designed: the perfect ring at the reference temperature
     electrode_config: ElectrodeConfig  # the electrodes at the operating point (the AGC's V0 with pll_agc)
@@ -46,6 +46,12 @@ class RingDesign:
     zeta_eff: float                   # the damping ratio as simulated
     loop_noise_sd_m: float            # readout noise of each component of an interval's mean a, b [m]
     kc: float                         # g1 / (2 m0) of the design [-]
+
+    @property
+    def nominal_axis(self) -> np.ndarray:
+        """The body axis the ring is meant to sense (3,): the reference its output is judged against (the
+        true rate), whatever its misalignment."""
+        return np.array(AXES[self.axis])
 
     @property
     def drive_omega_rad_s(self) -> float:
@@ -131,7 +137,7 @@ def design_ring(config: SensorConfig, axis: str, electrodes: ElectrodeConfig | N
     loop_noise = (nc.pickoff_density_m_rthz / math.sqrt(interval)
                   if nc.pickoff_on and (drive.closed or sense.closed) else 0.0)
     return RingDesign(
-        config=config, axis=axis, axis_vector=np.array(AXES[axis]), coeffs=coeffs, design_coeffs=design_coeffs,
+        config=config, axis=axis, axis_vector=config.triad.sensitive_axis(axis), coeffs=coeffs, design_coeffs=design_coeffs,
         electrode_config=electrodes, table=table, point=point, gain=complex(gain), r0=complex(r0),
         amplitude_set_m=amplitude_set if amplitude_set is not None else point.drive_amplitude_m,
         pll_start_hz=pll_start_hz, cycles=cycles, interval_s=interval, decay_rate_per_s=lam, loop_gains=gains,

@@ -4,7 +4,7 @@ Per sample the kernel gives the mean complex envelopes a, b of A and B over the 
 the loops' means (:class:`ringgyro_ros.kernel.Rows`). The readout adds what the electronics do after
 the resonator, in this order: the pickoff (readout) noise on a and b, the sense demodulator's phase
 error, the rate estimate of the sense mode, the electronics' bias instability and rate random walk,
-their temperature coefficients, saturation at the range, the part's digital low-pass and LSB; then it
+the axis' scale-factor error and turn-on bias (``triad.*``), their temperature coefficients, saturation at the range, the part's digital low-pass and LSB; then it
 classifies each sample (:func:`classify`) and names why. No ROS imports.
 """
 from __future__ import annotations
@@ -43,8 +43,13 @@ class Readout:
         self._output = None
         self.configure_output(config.output_rate_hz)
         dt = config.temperature.delta_k
-        self._sf = 1.0 + config.temperature.scale_factor_coefficient_per_k * dt
-        self._bias = config.temperature.bias_coefficient_rad_s_per_k * dt
+        triad = config.triad
+        sigma = triad.turn_on_sigma_rad_s(design.axis)
+        self.turn_on_bias_rad_s = (sigma * float(np.random.default_rng(
+            noise.stream(seed, design.axis, noise.STREAM_TURN_ON)).standard_normal()) if sigma > 0.0 else 0.0)
+        """This start's turn-on bias [rad/s]: drawn once from the seed (triad.turn_on_bias_rad_s, 1 sigma)."""
+        self._sf = triad.scale_factor(design.axis) * (1.0 + config.temperature.scale_factor_coefficient_per_k * dt)
+        self._bias = config.temperature.bias_coefficient_rad_s_per_k * dt + self.turn_on_bias_rad_s
         phase_error = config.imperfections.demodulator_phase_error_rad
         self._demod_turn = complex(math.cos(phase_error), -math.sin(phase_error))
 
@@ -103,7 +108,7 @@ class Readout:
         if self._electronics is not None and n:
             est = est + np.where(good, self._electronics.next(n), 0.0)   # bias instability, rate random walk
         if self._sf != 1.0 or self._bias != 0.0:
-            est = np.where(good, est * self._sf + self._bias, 0.0)       # electronics tempcos
+            est = np.where(good, est * self._sf + self._bias, 0.0)       # scale factor, turn-on bias, tempcos
         unit = design.gain * a_safe
         proj = b * unit.conjugate() / np.abs(unit)
         in_phase = np.where(good, proj.real, 0.0)
@@ -134,7 +139,7 @@ class Readout:
                              'estimate not valid'),
         }
         x = np.ascontiguousarray(rows[:, [C['x0'], C['x1'], C['x2'], C['x3']]])
-        return SampleBlock(ax, design.axis_vector, t_s, x, amp, phase, in_phase, quadrature,
+        return SampleBlock(ax, design.nominal_axis, t_s, x, amp, phase, in_phase, quadrature,
                            np.asarray(true_rate_rad_s, dtype=float), est, min_gap, status, kind, drive_hz, messages,
                            np.where(good, quad_rate, 0.0), v_ac, locked)
 

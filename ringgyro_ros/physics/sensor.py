@@ -56,8 +56,10 @@ class GyroSensor(RingBatch):
     def __init__(self, config: SensorConfig, omega_initial_rad_s=(0.0, 0.0, 0.0)):
         self.seed = noise.resolve_seed(config.noise.seed)
         """The noise seed in use (``noise.seed``, or the one drawn for 0): reproduces this run."""
-        super().__init__([config] * len(config.axes), list(config.axes), [self.seed] * len(config.axes),
-                         omega_initial_rad_s)
+        config.validate()
+        super().__init__([config.for_axis(axis) for axis in config.axes], list(config.axes),
+                         [self.seed] * len(config.axes), omega_initial_rad_s)
+        self.config = config
 
     @property
     def axes(self) -> tuple:
@@ -91,9 +93,9 @@ class GyroSensor(RingBatch):
 
     def _adopt(self, config: SensorConfig) -> None:
         self.config = config
-        self.bank.config = config
+        self.bank.config = config.for_axis(config.axes[0])
         for design in self.bank.designs:
-            design.config = config
+            design.config = config.for_axis(design.axis)
 
     def set_drive(self, v_dc_v: float | None = None, v_ac_v: float | None = None,
                   drive_frequency_hz: float | None = None) -> None:
@@ -106,7 +108,7 @@ class GyroSensor(RingBatch):
         f = self.config.drive_frequency_hz if drive_frequency_hz is None else drive_frequency_hz
         new = dataclasses.replace(self.config, electrodes=e, drive_frequency_hz=f)
         new.validate()
-        designs = [design_ring(new, axis) for axis in new.axes]     # every ring's, before any changes
+        designs = [design_ring(new.for_axis(axis), axis) for axis in new.axes]  # every ring's, before any changes
         self._adopt(new)
         bank = self.bank
         for i, design in enumerate(designs):

@@ -61,7 +61,7 @@ def _double_of_integer(spec, value):
     default = spec.default
     if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
-    if isinstance(default, list) and isinstance(default[0], float):
+    if (isinstance(default, list) and isinstance(default[0], float)) or (spec.per_axis and isinstance(default, float)):
         items = _plain(value)
         if isinstance(items, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in items):
             return [float(v) for v in items]

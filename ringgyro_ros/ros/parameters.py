@@ -3,7 +3,8 @@
 Each :class:`ringgyro_ros.config.ParamSpec` becomes a ``ParameterDescriptor`` with its
 description (and unit), its range (``FloatingPointRange`` / ``IntegerRange``), its
 choices (in ``additional_constraints``) and ``read_only`` where a change at run time
-makes no sense (geometry, layout, integrator). No rclpy import: message types only.
+makes no sense (geometry, layout, integrator). A per-axis parameter is dynamically typed (a number
+or a list of three). No rclpy import: message types only.
 """
 from __future__ import annotations
 
@@ -16,6 +17,14 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """The ParameterDescriptor of one schema entry."""
     d = ParameterDescriptor(name=spec.name, description=spec.description, read_only=spec.read_only)
     default = spec.default
+    if spec.per_axis:
+        # one number for every ring, or three (x, y, z): either type, checked by the node's on-set callback
+        d.dynamic_typing = True
+        d.description += ' (one value for every ring, or a list of three: x, y, z)'
+        if spec.range is not None:
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.range[0]),
+                                                         to_value=float(spec.range[1]), step=0.0)]
+        return d
     if isinstance(default, bool):
         d.type = ParameterType.PARAMETER_BOOL
     elif isinstance(default, int):

@@ -544,3 +544,22 @@ def test_each_sample_carries_the_acceleration_at_its_own_stamp(interpolation):
     finally:
         sim.close()
         close(ctx, node)
+
+
+def test_per_axis_parameters_take_one_value_or_three():
+    """issue 15: every imperfection, tolerance and noise setting is one value for all rings or x, y, z."""
+    from ringgyro_ros.errors import ConfigError
+
+    ctx, node = make_node(**{'fidelity': 'envelope', 'imperfection.frequency_split_hz': [0.0, 0.05, 0.1],
+                             'ring.damping_ratio': 2e-4, 'noise.bias_instability_rad_s': [0.0, 1e-4, 0.0]})
+    try:
+        d = node.describe_parameter('imperfection.frequency_split_hz')
+        assert d.dynamic_typing and 'list of three' in d.description
+        rings = [node.sensor_config.for_axis(axis) for axis in 'xyz']
+        assert [x.imperfections.frequency_split_hz for x in rings] == [0.0, 0.05, 0.1]
+        assert [x.ring.damping_ratio for x in rings] == [2e-4] * 3
+        assert [x.noise.bias_instability_rad_s for x in rings] == [0.0, 1e-4, 0.0]
+    finally:
+        close(ctx, node)
+    with pytest.raises(ConfigError, match='list of three'):
+        make_node(**{'imperfection.frequency_split_hz': [0.0, 0.05]})
