@@ -145,7 +145,8 @@ SCHEMA = (
     ParamSpec('temperature.reference_k', 300.0, 'Design and calibration temperature [K] (the ring.* values are its)',
               (1.0, 1000.0)),
     ParamSpec('temperature.modulus_coefficient_per_k', -60e-6,
-              "Young's modulus tempco dE/(E dT) [1/K] (silicon about -60e-6): w0 moves by half", (-1e-2, 1e-2), per_axis=True),
+              "Young's modulus tempco dE/(E dT) [1/K] (silicon about -60e-6): w0 moves by half", (-1e-2, 1e-2),
+              per_axis=True),
     ParamSpec('temperature.bias_coefficient_rad_s_per_k', 0.0, 'Bias tempco of the electronics [rad/s/K]',
               (-1.0, 1.0), per_axis=True),
     ParamSpec('temperature.scale_factor_coefficient_per_k', 0.0, 'Scale-factor tempco of the electronics [1/K]',
@@ -157,7 +158,8 @@ SCHEMA = (
     ParamSpec('noise.bias_instability_rad_s', 0.0,
               'Electronics flicker noise as the IEEE 952 bias instability B (Allan floor 0.664 B) [rad/s]; 0 = off',
               (0.0, 1.0), per_axis=True),
-    ParamSpec('imperfection.frequency_split_hz', 0.0, 'Frequency split between the two modes [Hz]', (0.0, 1e3), per_axis=True),
+    ParamSpec('imperfection.frequency_split_hz', 0.0, 'Frequency split between the two modes [Hz]', (0.0, 1e3),
+              per_axis=True),
     ParamSpec('imperfection.stiffness_axis_deg', 0.0, 'Principal stiffness axis from the drive axis [deg]',
               (-180.0, 180.0), per_axis=True),
     ParamSpec('imperfection.damping_split_per_s', 0.0, 'Split of the modes\' amplitude decay rates Delta(1/tau) [1/s]',
@@ -178,7 +180,8 @@ SCHEMA = (
               'running (repeatability; distinct from the in-run bias instability)',
               check=lambda v: None if len(v) == 3 else f'three numbers (x, y, z), got {len(v)}'),
     ParamSpec('noise.rate_random_walk_rad_s2_rthz', 0.0,
-              'Electronics rate random walk K, sigma(tau) = K sqrt(tau/3) [rad/s/sqrt(s)]; 0 = off', (0.0, 1.0), per_axis=True),
+              'Electronics rate random walk K, sigma(tau) = K sqrt(tau/3) [rad/s/sqrt(s)]; 0 = off', (0.0, 1.0),
+              per_axis=True),
 )
 INPUT_TYPES = ('vector3_stamped', 'twist_stamped', 'imu', 'odometry')
 INTERPOLATIONS = ('linear', 'hold')

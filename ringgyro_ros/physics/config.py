@@ -339,7 +339,8 @@ class TriadConfig:
             msg = f'triad.scale_factor_error must be within (-0.5, 0.5), got {list(self.scale_factor_error)!r}'
             raise ConfigError(msg)
         if any(b < 0.0 or b > 1.0 for b in self.turn_on_bias_rad_s):
-            msg = f'triad.turn_on_bias_rad_s must be 1-sigma values in [0, 1] rad/s, got {list(self.turn_on_bias_rad_s)!r}'
+            msg = (f'triad.turn_on_bias_rad_s must be 1-sigma values in [0, 1] rad/s, '
+                   f'got {list(self.turn_on_bias_rad_s)!r}')
             raise ConfigError(msg)
 
     def sensitive_axis(self, axis: str) -> np.ndarray:
@@ -405,7 +406,8 @@ class SensorConfig:
         for name, values in self.per_axis:
             section, field = PER_AXIS[name]
             sections.setdefault(section, {})[field] = values[k]
-        changes = {section: dataclasses.replace(getattr(self, section), **fields) for section, fields in sections.items()}
+        changes = {section: dataclasses.replace(getattr(self, section), **fields)
+                   for section, fields in sections.items()}
         return dataclasses.replace(self, per_axis=(), **changes)
 
     def validate(self) -> None:
@@ -413,7 +415,8 @@ class SensorConfig:
         if self.per_axis:
             for name, values in self.per_axis:
                 if name not in PER_AXIS or len(values) != 3:
-                    msg = f'{name} cannot be given per axis' if name not in PER_AXIS else f'{name}: three values (x, y, z)'
+                    msg = (f'{name} cannot be given per axis' if name not in PER_AXIS
+                           else f'{name}: three values (x, y, z)')
                     raise ConfigError(msg)
             for axis in self.axes:
                 try:

@@ -137,7 +137,8 @@ def design_ring(config: SensorConfig, axis: str, electrodes: ElectrodeConfig | N
     loop_noise = (nc.pickoff_density_m_rthz / math.sqrt(interval)
                   if nc.pickoff_on and (drive.closed or sense.closed) else 0.0)
     return RingDesign(
-        config=config, axis=axis, axis_vector=config.triad.sensitive_axis(axis), coeffs=coeffs, design_coeffs=design_coeffs,
+        config=config, axis=axis, axis_vector=config.triad.sensitive_axis(axis), coeffs=coeffs,
+        design_coeffs=design_coeffs,
         electrode_config=electrodes, table=table, point=point, gain=complex(gain), r0=complex(r0),
         amplitude_set_m=amplitude_set if amplitude_set is not None else point.drive_amplitude_m,
         pll_start_hz=pll_start_hz, cycles=cycles, interval_s=interval, decay_rate_per_s=lam, loop_gains=gains,

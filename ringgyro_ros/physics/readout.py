@@ -4,7 +4,8 @@ Per sample the kernel gives the mean complex envelopes a, b of A and B over the 
 the loops' means (:class:`ringgyro_ros.kernel.Rows`). The readout adds what the electronics do after
 the resonator, in this order: the pickoff (readout) noise on a and b, the sense demodulator's phase
 error, the rate estimate of the sense mode, the electronics' bias instability and rate random walk,
-the axis' scale-factor error and turn-on bias (``triad.*``), their temperature coefficients, saturation at the range, the part's digital low-pass and LSB; then it
+the axis' scale-factor error and turn-on bias (``triad.*``), their temperature coefficients,
+saturation at the range, the part's digital low-pass and LSB; then it
 classifies each sample (:func:`classify`) and names why. No ROS imports.
 """
 from __future__ import annotations
