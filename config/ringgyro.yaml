@@ -20,6 +20,7 @@ ring_gyro:
       damping_ratio: 1.0e-4       # Q = 5000
       mode_number: 2
       support_stiffness_n_m3: 0.0
+      translation_stiffness_n_m: 200.0   # the support against in-plane translation: 22 kHz, 0.51 nm sag in 1 g
     electrodes:
       layout: push_pull           # 4 push-pull drive electrodes + 4 biased pickoffs
       gap_m: 5.0e-6
@@ -44,6 +45,14 @@ ring_gyro:
       steps_per_cycle: 8             # rate error 2e-6, amplitude 3e-8 at the default drive (docs/performance.md)
     start:
       steady_state: true
+    acceleration:                 # IEEE 1431 parametric layer (the physics of section 13 acts anyway)
+      g_sensitivity_rad_s_per_m_s2: [0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0]
+      g2_sensitivity_rad_s_per_m2_s4: [0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0]
+    vibration:                    # added to the specific force (gravity when none is given)
+      sine_hz: [0.0]                          # 0 = none
+      sine_amplitude_m_s2: [0.0, 0.0, 0.0]    # x, y, z per frequency
+      random_psd_m2_s4_hz: [0.0, 0.0, 0.0]    # one-sided PSD per axis
+      random_band_hz: [20.0, 2000.0]
     triad:                        # how the rings sit, per axis x, y, z (docs/model.md section 13)
       misalignment: [0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0]   # M [rad]: measured = (I + M) rate
       scale_factor_error: [0.0, 0.0, 0.0]     # 0.001 = +0.1 %

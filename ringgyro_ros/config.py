@@ -19,6 +19,7 @@ from . import paramfile
 from .errors import ConfigError
 from .physics.config import (
     PER_AXIS,
+    AccelerationConfig,
     ElectrodeConfig,
     Imperfections,
     LoopConfig,
@@ -26,6 +27,7 @@ from .physics.config import (
     SensorConfig,
     Temperature,
     TriadConfig,
+    VibrationConfig,
 )
 from .physics.drive_modes import DRIVE_MODES
 from .physics.model import RingParameters
@@ -168,6 +170,40 @@ SCHEMA = (
               (-180.0, 180.0), per_axis=True),
     ParamSpec('imperfection.demodulator_phase_error_rad', 0.0, 'Phase error of the sense demodulator reference [rad]',
               (-math.pi, math.pi), per_axis=True),
+    ParamSpec('ring.translation_stiffness_n_m', 200.0,
+              'Stiffness of the support against the ring\'s in-plane translation (the n = 1 rigid motion) [N/m]; '
+              '0 = rigid. With the ring\'s mass it sets the support frequency (22 kHz by default); a specific force f '
+              'moves the ring by -f / omega_s^2, which moves every electrode gap', (0.0, 1e12), per_axis=True),
+    ParamSpec('imperfection.center_offset_m', 0.0,
+              'Gap tolerance: the ring centre\'s offset from the electrodes\' centre [m] (gaps d - e cos(theta - '
+              'theta_e))', (0.0, 1e-3), per_axis=True),
+    ParamSpec('imperfection.center_offset_axis_deg', 0.0, 'Direction of that offset from the drive axis [deg]',
+              (-180.0, 180.0), per_axis=True),
+    ParamSpec('imperfection.electrode_area_mismatch', 0.0,
+              'Area tolerance with the n = 1 pattern: electrode areas a (1 + m cos(theta - theta_m)) [-]',
+              (-0.5, 0.5), per_axis=True),
+    ParamSpec('imperfection.electrode_area_axis_deg', 0.0, 'Direction theta_m of that pattern [deg]',
+              (-180.0, 180.0), per_axis=True),
+    ParamSpec('imperfection.translation_stiffness_mismatch', 0.0,
+              'Support tolerance: the translation stiffness along the drive axis and 90 deg from it, k (1 +- m/2) [-]',
+              (-1.0, 1.0), per_axis=True),
+    ParamSpec('acceleration.g_sensitivity_rad_s_per_m_s2', [0.0] * 9,
+              'IEEE 1431 g-sensitivity, a parametric layer over the physics: bias of axis i per specific force along '
+              'j, nine numbers row-major [rad/s per m/s^2]',
+              check=lambda v: None if len(v) == 9 else f'nine numbers (row-major 3x3), got {len(v)}'),
+    ParamSpec('acceleration.g2_sensitivity_rad_s_per_m2_s4', [0.0] * 9,
+              'IEEE 1431 g^2-sensitivity (anisoelastic; vibration rectification): bias of axis i per mean square '
+              'specific force along j, nine numbers row-major [rad/s per (m/s^2)^2]',
+              check=lambda v: None if len(v) == 9 else f'nine numbers (row-major 3x3), got {len(v)}'),
+    ParamSpec('vibration.sine_hz', [0.0], 'Sinusoidal vibrations added to the specific force: frequencies [Hz] '
+              '(0 = none)'),
+    ParamSpec('vibration.sine_amplitude_m_s2', [0.0, 0.0, 0.0],
+              'Their amplitudes, three (x, y, z) per frequency [m/s^2]'),
+    ParamSpec('vibration.random_psd_m2_s4_hz', [0.0, 0.0, 0.0],
+              'Band-limited random vibration: one-sided PSD per axis x, y, z [(m/s^2)^2/Hz] (0 = none)',
+              check=lambda v: None if len(v) == 3 else f'three numbers (x, y, z), got {len(v)}'),
+    ParamSpec('vibration.random_band_hz', [20.0, 2000.0], 'Its band [Hz]: low, high',
+              check=lambda v: None if len(v) == 2 else f'two numbers (low, high), got {len(v)}'),
     ParamSpec('triad.misalignment', [0.0] * 9,
               'Small-angle misalignment M, nine numbers row-major [rad]: measured = (I + M) body rate before '
               'scale-factor errors; M[i][j] (i != j) is the ring on axis i\'s sensitivity to rate about j (cross-axis)',
@@ -480,7 +516,8 @@ def sensor_config(values: dict) -> SensorConfig:
     per_axis = tuple((name, tuple(values[name])) for name in PER_AXIS if isinstance(values[name], list))
     first = {name: value[0] for name, value in per_axis}     # the sections hold the x ring's values
     values = {**values, **first}
-    ring = dataclasses.replace(ring, damping_ratio=values['ring.damping_ratio'])
+    ring = dataclasses.replace(ring, damping_ratio=values['ring.damping_ratio'],
+                               translation_stiffness_n_m=values['ring.translation_stiffness_n_m'])
     config = SensorConfig(
         ring=ring,
         electrodes=electrodes,
@@ -504,6 +541,13 @@ def sensor_config(values: dict) -> SensorConfig:
         triad=TriadConfig(misalignment=tuple(values['triad.misalignment']),
                           scale_factor_error=tuple(values['triad.scale_factor_error']),
                           turn_on_bias_rad_s=tuple(values['triad.turn_on_bias_rad_s'])),
+        acceleration=AccelerationConfig(
+            g_sensitivity_rad_s_per_m_s2=tuple(values['acceleration.g_sensitivity_rad_s_per_m_s2']),
+            g2_sensitivity_rad_s_per_m2_s4=tuple(values['acceleration.g2_sensitivity_rad_s_per_m2_s4'])),
+        vibration=VibrationConfig(sine_hz=tuple(values['vibration.sine_hz']),
+                                  sine_amplitude_m_s2=tuple(values['vibration.sine_amplitude_m_s2']),
+                                  random_psd_m2_s4_hz=tuple(values['vibration.random_psd_m2_s4_hz']),
+                                  random_band_hz=tuple(values['vibration.random_band_hz'])),
         per_axis=per_axis,
     )
     config.validate()

@@ -55,11 +55,11 @@ class Ring:
         return etd.etd_matrices(lin.state_matrix(), self.step, self.omega0,
                                 np.array([0.0, force[0], 0.0, force[1]]), self.drive_omega)
 
-    def run(self, x0, nsteps, omega=0.0, omega_dot=0.0, phase=0.0, spc=SPC, marks=()):
+    def run(self, x0, nsteps, omega=0.0, omega_dot=0.0, phase=0.0, spc=SPC, marks=(), translation=(0.0, 0.0)):
         """Run the C kernel from x0 with this ring's fixed propagator; return (raw steps (n, 5), why it
         stopped (``'running'``: it did not), the :class:`FixedRun`)."""
         run = run_fixed(self.coeffs, self.electrodes, self.mats(), self.step, self.drive_omega, x0, nsteps, omega,
-                        omega_dot, phase, spc, marks)
+                        omega_dot, phase, spc, marks, translation_m=translation)
         return run.steps, run.stop, run
 
 

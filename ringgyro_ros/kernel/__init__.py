@@ -145,13 +145,19 @@ def _check(name, arr, shape):
         raise ValueError(msg)
 
 
-def _input(input_t, input_w):
+def _input(input_t, input_w, input_f=None):
     t = np.ascontiguousarray(input_t, dtype=np.float64)
     w = np.ascontiguousarray(input_w, dtype=np.float64)
     if t.ndim != 1 or w.shape != (t.shape[0], 3):
         msg = f'input_w must have shape ({t.shape[0]}, 3) for {t.shape[0]} breakpoints, got {w.shape}'
         raise ValueError(msg)
-    return t, w
+    f = None
+    if input_f is not None:
+        f = np.ascontiguousarray(input_f, dtype=np.float64)
+        if f.shape != (t.shape[0], 3):
+            msg = f'input_f must have shape ({t.shape[0]}, 3) for {t.shape[0]} breakpoints, got {f.shape}'
+            raise ValueError(msg)
+    return t, w, f
 
 
 def check_electrodes(electrodes: np.ndarray, n: int) -> int:
@@ -167,7 +173,7 @@ def check_electrodes(electrodes: np.ndarray, n: int) -> int:
 
 def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState, boxcar: np.ndarray,
                     ctrl: Controller, mats: np.ndarray, input_t, input_w, t_end_s: float, marks_s,
-                    raw: np.ndarray | None = None) -> tuple[Rows, np.ndarray | None]:
+                    raw: np.ndarray | None = None, input_f=None) -> tuple[Rows, np.ndarray | None]:
     """Advance N carrier rings to ``t_end_s`` (ETDRK4, docs/model.md section 6).
 
     Parameters
@@ -188,6 +194,9 @@ def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState,
         Sample times [s], non-decreasing, at most ``t_end_s``.
     raw : ndarray, shape (N, cap, 5), optional
         Receives (t, A, A', B, B') after every step.
+    input_f : array_like, shape (m, 3), optional
+        The body specific force at the breakpoints [m/s^2], linear between them: each ring translates on
+        its support by its ``tr*`` parameters (quasi-static; docs/model.md section 13). None: no force.
 
     Returns
     -------
@@ -216,7 +225,7 @@ def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState,
         msg = ('mats: rows 0 and 2 of L must be (0, 1, 0, 0) and (0, 0, 0, 1) and the drive force must act on '
                'the velocities only (the kernel relies on it)')
         raise ValueError(msg)
-    t, w = _input(input_t, input_w)
+    t, w, f = _input(input_t, input_w, input_f)
     marks = np.ascontiguousarray(marks_s, dtype=np.float64)
     rows = Rows(n, len(marks))
     raw_n = None
@@ -227,13 +236,13 @@ def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState,
         _check('raw', raw, raw.shape)
         raw_n = np.zeros(n)
     _ringkernel.carrier_advance(params.data, electrodes, state.data, boxcar, ctrl.data, mats, t, w, float(t_end_s),
-                                marks, rows.data, raw, raw_n)
+                                marks, rows.data, raw, raw_n, f)
     return rows, raw_n
 
 
 def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeState, ctrl: Controller,
                      cache: np.ndarray, input_t, input_w, t_end_s: float, marks_s,
-                     counts: np.ndarray | None = None, threads: int = 1) -> Rows:
+                     counts: np.ndarray | None = None, threads: int = 1, input_f=None) -> Rows:
     """Advance N envelope rings to ``t_end_s`` (docs/model.md section 8).
 
     Parameters as for :func:`carrier_advance`; the input is evaluated at every RK4 node. ``cache``
@@ -249,7 +258,7 @@ def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeStat
             msg = f'{name} holds {owner.n} rings, params {n}'
             raise ValueError(msg)
     _check('cache', cache, (n, ENVELOPE_CACHE_LEN))
-    t, w = _input(input_t, input_w)
+    t, w, f = _input(input_t, input_w, input_f)
     marks = np.ascontiguousarray(marks_s, dtype=np.float64)
     rows = Rows(n, len(marks))
     if counts is not None:
@@ -258,7 +267,7 @@ def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeStat
         msg = f'threads must be an integer from 1 to {MAX_THREADS}, got {threads!r}'
         raise ValueError(msg)
     _ringkernel.envelope_advance(params.data, electrodes, state.data, ctrl.data, cache, t, w, float(t_end_s), marks,
-                                 rows.data, counts, threads)
+                                 rows.data, counts, threads, f)
     return rows
 
 

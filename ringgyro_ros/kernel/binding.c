@@ -50,6 +50,20 @@ static int size_error(const char *what)
     return -1;
 }
 
+/* the optional specific force (m, 3) at the m breakpoints into *f (NULL for None); 0, or -1 with the error */
+static int get_force(buffers *b, PyObject *obj, Py_ssize_t m, double **f)
+{
+    Py_ssize_t len;
+    *f = NULL;
+    if (obj == Py_None)
+        return 0;
+    if ((*f = get_f64(b, obj, 0, "input_f", &len)) == NULL)
+        return -1;
+    if (len != 3 * m)
+        return size_error("input_f");
+    return 0;
+}
+
 static PyObject *status_result(int status)
 {
     switch (status) {
@@ -71,18 +85,19 @@ static PyObject *status_result(int status)
 
 PyDoc_STRVAR(carrier_advance_doc,
              "carrier_advance(params, electrodes, state, boxcar, ctrl, mats, input_t, input_w, t_end, marks, rows,\n"
-             "                raw, raw_n)\n\n"
+             "                raw, raw_n, input_f)\n\n"
              "Advance N carrier rings to t_end (rg_steppers.h). params (NPARAM, N), electrodes (N, ne, NELECTRODE),\n"
              "state (NCARRIER, N), boxcar (N, spc + 1, 4), ctrl (NCTRL, N), mats (N, nkey, MATS_LEN), input_t (m,),\n"
-             "input_w (m, 3), marks (k,), rows (N, k, NROW); raw (N, cap, 5) and raw_n (N,) or None.");
+             "input_w (m, 3), marks (k,), rows (N, k, NROW); raw (N, cap, 5) and raw_n (N,) or None; input_f (m, 3)\n"
+             "the body specific force at the breakpoints [m/s^2], or None.");
 
 static PyObject *py_carrier_advance(PyObject *self, PyObject *args)
 {
     PyObject *o[13];
     double t_end;
     (void)self;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOdOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &t_end,
-                          &o[8], &o[9], &o[10], &o[11]))
+    if (!PyArg_ParseTuple(args, "OOOOOOOOdOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &t_end,
+                          &o[8], &o[9], &o[10], &o[11], &o[12]))
         return NULL;
     buffers b = {.n = 0};
     PyObject *result = NULL;
@@ -97,8 +112,8 @@ static PyObject *py_carrier_advance(PyObject *self, PyObject *args)
     double *in_w = in_t ? get_f64(&b, o[7], 0, "input_w", &lw) : NULL;
     double *marks = in_w ? get_f64(&b, o[8], 0, "marks", &lk) : NULL;
     double *rows = marks ? get_f64(&b, o[9], 1, "rows", &lr) : NULL;
-    double *raw = NULL, *raw_n = NULL;
-    if (rows == NULL)
+    double *raw = NULL, *raw_n = NULL, *in_f = NULL;
+    if (rows == NULL || get_force(&b, o[12], lt, &in_f) != 0)
         goto done;
     if (o[10] != Py_None) {
         if ((raw = get_f64(&b, o[10], 1, "raw", &lraw)) == NULL ||
@@ -130,7 +145,7 @@ static PyObject *py_carrier_advance(PyObject *self, PyObject *args)
             }
         }
         if (!isfinite(t_end)) { size_error("t_end"); goto done; }
-        rg_input input = {in_t, in_w, lt};
+        rg_input input = {in_t, in_w, in_f, lt};
         rg_marks mk = {marks, lk};
         int status;
         Py_BEGIN_ALLOW_THREADS
@@ -148,20 +163,21 @@ done:
 
 PyDoc_STRVAR(envelope_advance_doc,
              "envelope_advance(params, electrodes, state, ctrl, cache, input_t, input_w, t_end, marks, rows, counts,\n"
-             "                 threads)\n\n"
+             "                 threads, input_f)\n\n"
              "Advance N envelope rings to t_end (rg_steppers.h). params (NPARAM, N), electrodes (N, ne, NELECTRODE),\n"
              "state (NENVELOPE, N), ctrl (NCTRL, N), cache (N, ENVELOPE_CACHE_LEN), input_t (m,), input_w (m, 3),\n"
              "marks (k,), rows (N, k, NROW); counts (N, 4) receives steps, fast steps, anchors, linearisations, or None;\n"
-             "threads (1 ... MAX_THREADS) share the rings, with results that do not depend on how many.");
+             "threads (1 ... MAX_THREADS) share the rings, with results that do not depend on how many; input_f (m, 3)\n"
+             "the body specific force at the breakpoints [m/s^2], or None.");
 
 static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
 {
-    PyObject *o[10];
+    PyObject *o[11];
     double t_end;
     int threads;
     (void)self;
-    if (!PyArg_ParseTuple(args, "OOOOOOOdOOOi", &o[0], &o[1], &o[2], &o[3], &o[9], &o[4], &o[5], &t_end, &o[6],
-                          &o[7], &o[8], &threads))
+    if (!PyArg_ParseTuple(args, "OOOOOOOdOOOiO", &o[0], &o[1], &o[2], &o[3], &o[9], &o[4], &o[5], &t_end, &o[6],
+                          &o[7], &o[8], &threads, &o[10]))
         return NULL;
     if (threads < 1 || threads > RG_MAX_THREADS) {
         PyErr_Format(PyExc_ValueError, "_ringkernel: threads must be 1 to %d", RG_MAX_THREADS);
@@ -179,8 +195,8 @@ static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
     double *in_w = in_t ? get_f64(&b, o[5], 0, "input_w", &lw) : NULL;
     double *marks = in_w ? get_f64(&b, o[6], 0, "marks", &lk) : NULL;
     double *rows = marks ? get_f64(&b, o[7], 1, "rows", &lr) : NULL;
-    double *steps = NULL;
-    if (rows == NULL)
+    double *steps = NULL, *in_f = NULL;
+    if (rows == NULL || get_force(&b, o[10], lt, &in_f) != 0)
         goto done;
     if (o[8] != Py_None && (steps = get_f64(&b, o[8], 1, "counts", &lsd)) == NULL)
         goto done;
@@ -202,7 +218,7 @@ static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
             }
         }
         if (!isfinite(t_end)) { size_error("t_end"); goto done; }
-        rg_input input = {in_t, in_w, lt};
+        rg_input input = {in_t, in_w, in_f, lt};
         rg_marks mk = {marks, lk};
         int status;
         Py_BEGIN_ALLOW_THREADS

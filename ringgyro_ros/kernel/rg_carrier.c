@@ -56,10 +56,10 @@ static inline void matvec13(const double *m, const double *n, double *y)
  */
 static inline double etd_remainder(const double *x, double cph, double sph, const double *wt, double omega,
                                double omega_dot, const rg_params *p, const rg_electrode *el, int ne,
-                               const double *mats, double *out)
+                               const double *shift, const double *mats, double *out)
 {
     double acc[2];
-    const double gmin = rg_accel(x, wt, omega, omega_dot, p, el, ne, acc);
+    const double gmin = rg_accel(x, wt, omega, omega_dot, p, el, ne, shift, acc);
     const double *bf = mats + RG_OFF_B;
     const double *l1 = mats + 4, *l3 = mats + 12;
     out[0] = acc[0] - (l1[0] * x[0] + l1[1] * x[1] + l1[2] * x[2] + l1[3] * x[3]) - (bf[2] * cph + bf[3] * sph);
@@ -141,6 +141,7 @@ typedef struct {
     double mats_in[RG_MATS_LEN]; /* this chunk's propagators (interpolated) */
     double *raw;           /* (cap, 5) or NULL */
     ptrdiff_t raw_cap, raw_n;
+    int moving;            /* the ring translates (a specific force or an offset): shifted gaps */
 } chunk_ctx;
 
 /*
@@ -148,7 +149,7 @@ typedef struct {
  * rows[j]. Returns the number of steps done; s->stop says why it stopped early.
  */
 static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nsteps, double omega_dot,
-                       const ptrdiff_t *marks, ptrdiff_t nmarks, rg_row *rows)
+                       const double *d_dot, const ptrdiff_t *marks, ptrdiff_t nmarks, rg_row *rows)
 {
     const rg_params *p = x_->p;
     const int ne = x_->ne, spc = x_->spc;
@@ -191,6 +192,16 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
      * step's start (each computed once per step) */
     double w0[MAX_ELECTRODES], wh[MAX_ELECTRODES], w1[MAX_ELECTRODES];
     rg_weights(el, ne, c0, s0, p->physical, w0);
+    /* the electrodes' shifts from the translation, linear over the chunk: at its start and per second */
+    const int moving = x_->moving;
+    double shift0[MAX_ELECTRODES], shift_rate[MAX_ELECTRODES], sh0[MAX_ELECTRODES], shh[MAX_ELECTRODES],
+        sh1[MAX_ELECTRODES];
+    if (moving) {
+        const double d[2] = {s->d1, s->d2};
+        rg_shifts(el, ne, d, shift0);
+        rg_shifts(el, ne, d_dot, shift_rate);
+    }
+    const double *pa = moving ? sh0 : NULL, *ph = moving ? shh : NULL, *pe = moving ? sh1 : NULL;
 
     for (k = 0; k < nsteps; ++k) {
         const double t = t_start + (double)k * h;
@@ -211,17 +222,25 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
         double nx[2], na[2], nb[2], nc[2], a[4], b[4], cc[4], e2x[4], tmp[4], tmp2[2], xn[4];
         rg_weights(el, ne, ch, sh, p->physical, wh);
         rg_weights(el, ne, c1, s1, p->physical, w1);
-        etd_remainder(xs, c0, s0, w0, om0, omega_dot, p, el, ne, mats, nx);
+        if (moving) {
+            const double tr = (double)k * h;
+            for (int i = 0; i < ne; ++i) {
+                sh0[i] = shift0[i] + shift_rate[i] * tr;
+                shh[i] = shift0[i] + shift_rate[i] * (tr + 0.5 * h);
+                sh1[i] = shift0[i] + shift_rate[i] * (tr + h);
+            }
+        }
+        etd_remainder(xs, c0, s0, w0, om0, omega_dot, p, el, ne, pa, mats, nx);
         matvec(E2, xs, e2x);
         add_forced(P2, c0, s0, e2x);
         matvec13(Q, nx, tmp);
         for (int i = 0; i < 4; ++i)
             a[i] = e2x[i] + tmp[i];
-        etd_remainder(a, ch, sh, wh, omh, omega_dot, p, el, ne, mats, na);
+        etd_remainder(a, ch, sh, wh, omh, omega_dot, p, el, ne, ph, mats, na);
         matvec13(Q, na, tmp);
         for (int i = 0; i < 4; ++i)
             b[i] = e2x[i] + tmp[i];
-        etd_remainder(b, ch, sh, wh, omh, omega_dot, p, el, ne, mats, nb);
+        etd_remainder(b, ch, sh, wh, omh, omega_dot, p, el, ne, ph, mats, nb);
         matvec(E2, a, cc);
         add_forced(P2, ch, sh, cc);
         for (int i = 0; i < 2; ++i)
@@ -229,7 +248,7 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
         matvec13(Q, tmp2, tmp);
         for (int i = 0; i < 4; ++i)
             cc[i] += tmp[i];
-        etd_remainder(cc, c1, s1, w1, om1, omega_dot, p, el, ne, mats, nc);
+        etd_remainder(cc, c1, s1, w1, om1, omega_dot, p, el, ne, pe, mats, nc);
 
         matvec(E, xs, xn);
         add_forced(P, c0, s0, xn);
@@ -259,7 +278,7 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
             break;
         }
         double g;
-        const double margin = rg_pull_in_margin(el, ne, xn[0], xn[2], p->kappa, &g);
+        const double margin = rg_pull_in_margin(el, ne, xn[0], xn[2], p->kappa, pe, &g);
         memcpy(xs, xn, sizeof xn);
         phase = next_phase;
         c0 = c1;
@@ -351,6 +370,8 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
     s->count = count;
     s->t = t_start + (double)k * h;
     s->omega = omega_start + omega_dot * (s->t - t_start);
+    s->d1 += d_dot[0] * (s->t - t_start);
+    s->d2 += d_dot[1] * (s->t - t_start);
     s->phase = phase;
     s->ringpos = (double)pos;
     s->mingap = mingap;
@@ -374,26 +395,34 @@ static int advance_ring(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, const double *
         while (b < in->n && in->t[b] <= s->t)
             ++b;
         for (;;) {
-            double seg_end, w[3];
+            double seg_end, w[3], f[3] = {0.0, 0.0, 0.0};
             if (b < in->n && in->t[b] < t_end) {
                 seg_end = in->t[b];
                 memcpy(w, in->w + 3 * b, sizeof w);
+                if (in->f != NULL)
+                    memcpy(f, in->f + 3 * b, sizeof f);
                 ++b;
             } else {
                 ptrdiff_t hint = b > 0 ? b - 1 : 0;
                 seg_end = t_end;
                 rg_input_at(in, t_end, &hint, w);
+                rg_force_at(in, t_end, hint, f);
                 b = in->n;
             }
             const double omega_end = rg_axis_rate(p, w);
+            double d_end[2];
+            rg_translation(p, f, d_end);
             const double t0 = s->t, dt = seg_end - t0;
             if (dt > 0.0) {
                 const double omega_dot = (omega_end - s->omega) / dt;
+                const double d_dot[2] = {(d_end[0] - s->d1) / dt, (d_end[1] - s->d2) / dt};
                 const ptrdiff_t total = (ptrdiff_t)floor(dt / h + 1e-9);
                 if (total == 0) {
                     /* no step fits before the segment's end: the rate there is taken now (at most one
                      * step early), not spread over the next segment as a ramp */
                     s->omega = omega_end;
+                    s->d1 = d_end[0];
+                    s->d2 = d_end[1];
                 }
                 /* samples due in this segment, as step counts from its start */
                 ptrdiff_t last = j;
@@ -425,7 +454,7 @@ static int advance_ring(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, const double *
                     const double mid = s->omega + 0.5 * omega_dot * (double)chunk * h;
                     if (interpolate(s, table, mid, x_->mats_in) != 0)
                         return RG_ERR_PROPAGATOR;
-                    const ptrdiff_t done = steps(s, c, x_, chunk, omega_dot, rel, k - j, rows + j);
+                    const ptrdiff_t done = steps(s, c, x_, chunk, omega_dot, d_dot, rel, k - j, rows + j);
                     /* rows reached in the chunk were closed by steps(); a sample at the stopping step
                      * lies after the stop */
                     ptrdiff_t reached = 0;
@@ -479,7 +508,8 @@ int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrod
         }
         chunk_ctx x_ = {.p = &p, .el_in = (const rg_electrode *)electrodes + i * ne, .ne = (int)ne,
                         .boxcar = boxcar + i * (spc + 1) * 4, .spc = (int)spc,
-                        .raw = raw != NULL ? raw + i * raw_cap * 5 : NULL, .raw_cap = raw_cap, .raw_n = 0};
+                        .raw = raw != NULL ? raw + i * raw_cap * 5 : NULL, .raw_cap = raw_cap, .raw_n = 0,
+                        .moving = rg_translation_possible(&p, input.f != NULL) || s.d1 != 0.0 || s.d2 != 0.0};
         status = advance_ring(&s, &c, &x_, mats + i * nkey_max * RG_MATS_LEN, &input, t_end, &marks,
                               (rg_row *)rows + i * marks.n);
         if (raw_n != NULL)

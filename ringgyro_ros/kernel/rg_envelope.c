@@ -61,8 +61,8 @@ static void env_weights(const rg_electrode *el, int ne, const double *cs, int K,
 
 /* slope of (a, b) at the envelope state y = (ar, ai, br, bi, a0, b0); mean acceleration to *mean (2) */
 static void env_rhs(const double *y, double wd, double omega, double omega_dot, const rg_params *p,
-                    const rg_electrode *el, int ne, const double *cs, int K, const double *wtab, double *dy,
-                    double *mean)
+                    const rg_electrode *el, int ne, const double *cs, int K, const double *wtab, const double *shift,
+                    double *dy, double *mean)
 {
     double far = 0.0, fai = 0.0, fbr = 0.0, fbi = 0.0, ma = 0.0, mb = 0.0;
     for (int j = 0; j < K; ++j) {
@@ -72,7 +72,7 @@ static void env_rhs(const double *y, double wd, double omega, double omega_dot, 
         x[1] = -wd * (y[0] * s + y[1] * c);
         x[2] = y[5] + y[2] * c - y[3] * s;
         x[3] = -wd * (y[2] * s + y[3] * c);
-        rg_accel(x, wtab + j * ne, omega, omega_dot, p, el, ne, acc);
+        rg_accel(x, wtab + j * ne, omega, omega_dot, p, el, ne, shift, acc);
         far += acc[0] * c;
         fai -= acc[0] * s;
         fbr += acc[1] * c;
@@ -91,11 +91,12 @@ static void env_rhs(const double *y, double wd, double omega, double omega_dot, 
 }
 
 /* the smallest gap over the cycle of state y and its margin to pull-in (rg_gap_cycle_min) */
-static void env_gaps(const double *y, const rg_electrode *el, int ne, double *gmin, double *margin)
+static void env_gaps(const double *y, const rg_electrode *el, int ne, const double *shift, double *gmin,
+                     double *margin)
 {
     double g = INFINITY, m = INFINITY;
     for (int i = 0; i < ne; ++i) {
-        const double gi = rg_gap_cycle_min(el + i, y[4], y[5], y[0], y[1], y[2], y[3]);
+        const double gi = rg_gap_cycle_min(el + i, y[4], y[5], y[0], y[1], y[2], y[3], shift ? shift[i] : 0.0);
         if (gi < g)
             g = gi;
         if (gi - el[i].gmin < m)
@@ -146,6 +147,10 @@ typedef struct {
     double wtab[NODES_MAX * MAX_ELECTRODES];
     double wd;
     double noise_h, noise_sd;  /* the last step length [s] and its noise increment's deviation */
+    int moving;     /* the ring translates: the shifts below hold (else they are NULL to the model) */
+    double sh0[MAX_ELECTRODES], shh[MAX_ELECTRODES], sh1[MAX_ELECTRODES]; /* this step's start, middle, end */
+    const double *s0, *sh, *s1;   /* those, or NULL */
+    double d0[2], d1[2];          /* the translation at the step's start and end [m] */
     uint64_t rng[4];
     const rg_marks *mk;
     rg_row *rows;
@@ -201,7 +206,7 @@ static void rk4_propagate(env_ring *r, double h, double om0, double omh, double 
     double mean[2];
     fresh_weights(r);
     if (st->k1ok == 0.0) {
-        env_rhs(stv, r->wd, om0, 0.0, p, r->el, ne, r->cs, K, r->wtab, k1, mean);
+        env_rhs(stv, r->wd, om0, 0.0, p, r->el, ne, r->cs, K, r->wtab, r->s0, k1, mean);
         st->k1ok = 1.0;
         st->omd = 0.0;
     }
@@ -221,13 +226,13 @@ static void rk4_propagate(env_ring *r, double h, double om0, double omh, double 
     memcpy(y1, stv, 6 * sizeof(double));
     for (int i = 0; i < 4; ++i)
         y[i] = stv[i] + 0.5 * h * k1[i];
-    env_rhs(y, r->wd, omh, omd, p, r->el, ne, r->cs, K, r->wtab, k2, mean);
+    env_rhs(y, r->wd, omh, omd, p, r->el, ne, r->cs, K, r->wtab, r->sh, k2, mean);
     for (int i = 0; i < 4; ++i)
         y[i] = stv[i] + 0.5 * h * k2[i];
-    env_rhs(y, r->wd, omh, omd, p, r->el, ne, r->cs, K, r->wtab, k3, mean);
+    env_rhs(y, r->wd, omh, omd, p, r->el, ne, r->cs, K, r->wtab, r->sh, k3, mean);
     for (int i = 0; i < 4; ++i)
         y[i] = stv[i] + h * k3[i];
-    env_rhs(y, r->wd, om1, omd, p, r->el, ne, r->cs, K, r->wtab, k4, mean);
+    env_rhs(y, r->wd, om1, omd, p, r->el, ne, r->cs, K, r->wtab, r->s1, k4, mean);
     for (int i = 0; i < 4; ++i)
         y1[i] = stv[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
     memcpy(k1s, k1, 4 * sizeof(double));
@@ -259,6 +264,9 @@ static void rk4_propagate(env_ring *r, double h, double om0, double omh, double 
 #define LINEARISE_VOLTAGE 1e-2     /* the drive voltage's relative change */
 #define LINEARISE_RATE 1.0         /* the rate's change [rad/s]: L holds the Coriolis coupling at its rate */
 #define FAST_NORM_MAX 0.5          /* ||L T||_1 above this: no fast path (Taylor series of phi_k) */
+#define TRANSLATION_STEP_M 1e-10   /* central-difference step of B_d [m]: 2e-5 of the 5 um gap */
+#define ANCHOR_TRANSLATION_M 1e-10 /* a new anchor once the translation has moved this far [m] */
+#define TRANSLATION_CURVATURE_M 1e-12 /* a step is halved while the translation departs more from linear [m] */
 
 static double norm4(const double *v)
 {
@@ -306,15 +314,16 @@ static void phi_functions(const double *x, double *p0, double *p1, double *p2)
     }
 }
 
-/* the full averaged slope at state y (6) with controller c's outputs applied to a copy of the table */
-static void slope_with(env_ring *r, const rg_ctrl *c, const double *y, double om, double *f)
+/* the full averaged slope at state y (6) with controller c's outputs applied to a copy of the table, the
+ * electrodes shifted by shift (NULL: not) */
+static void slope_with(env_ring *r, const rg_ctrl *c, const double *y, double om, const double *shift, double *f)
 {
     rg_electrode el[MAX_ELECTRODES];
     double wtab[NODES_MAX * MAX_ELECTRODES], mean[2];
     memcpy(el, r->el, sizeof(rg_electrode) * (size_t)r->ne);
     rg_ctrl_apply(c, el, r->ne);
     env_weights(el, r->ne, r->cs, r->K, r->p->physical, wtab);
-    env_rhs(y, c->wd, om, 0.0, r->p, el, r->ne, r->cs, r->K, wtab, f, mean);
+    env_rhs(y, c->wd, om, 0.0, r->p, el, r->ne, r->cs, r->K, wtab, shift, f, mean);
 }
 
 /* L, B_u and the interval's matrices at the present state; 0 if the fast path cannot hold here */
@@ -334,9 +343,9 @@ static int linearise(env_ring *r, double h, double om)
         const double d = 1e-2 * amp;
         memcpy(y, z, sizeof y);
         y[k] = z[k] + d;
-        slope_with(r, &c, y, om, fp);
+        slope_with(r, &c, y, om, r->s0, fp);
         y[k] = z[k] - d;
-        slope_with(r, &c, y, om, fm);
+        slope_with(r, &c, y, om, r->s0, fm);
         for (int i = 0; i < 4; ++i)
             lin->L[4 * i + k] = (fp[i] - fm[i]) / (2.0 * d);
     }
@@ -346,12 +355,29 @@ static int linearise(env_ring *r, double h, double om)
     for (int j = 0; j < 3; ++j) {
         const double keep = *ctl[j];
         *ctl[j] = keep + steps[j];
-        slope_with(r, &c, z, om, fp);
+        slope_with(r, &c, z, om, r->s0, fp);
         *ctl[j] = keep - steps[j];
-        slope_with(r, &c, z, om, fm);
+        slope_with(r, &c, z, om, r->s0, fm);
         *ctl[j] = keep;
         for (int i = 0; i < 4; ++i)
             lin->Bu[3 * i + j] = (fp[i] - fm[i]) / (2.0 * steps[j]);
+    }
+    /* the translation: B_d = dF/d(d1, d2), the ring's motion on its support */
+    if (r->moving) {
+        double shp[MAX_ELECTRODES], shm[MAX_ELECTRODES];
+        for (int j = 0; j < 2; ++j) {
+            double dp[2] = {r->d0[0], r->d0[1]}, dm[2] = {r->d0[0], r->d0[1]};
+            dp[j] += TRANSLATION_STEP_M;
+            dm[j] -= TRANSLATION_STEP_M;
+            rg_shifts(r->el, r->ne, dp, shp);
+            rg_shifts(r->el, r->ne, dm, shm);
+            slope_with(r, &c, z, om, shp, fp);
+            slope_with(r, &c, z, om, shm, fm);
+            for (int i = 0; i < 4; ++i)
+                lin->Bd[2 * i + j] = (fp[i] - fm[i]) / (2.0 * TRANSLATION_STEP_M);
+        }
+    } else {
+        memset(lin->Bd, 0, sizeof lin->Bd);
     }
     double x[16], norm = 0.0;
     for (int k = 0; k < 16; ++k)
@@ -363,6 +389,7 @@ static int linearise(env_ring *r, double h, double om)
         norm = fmax(norm, sum);
     }
     lin->T = h;
+    lin->movL = (double)r->moving;
     lin->wdL = r->wd;
     lin->K = r->K;
     lin->omL = om;
@@ -392,7 +419,9 @@ static void anchor(env_ring *r, double om, double omd)
     double mean[2];
     fresh_weights(r);
     /* (the offsets A0, B0 stay: the RK4 steps move them, the fast path runs where they have settled) */
-    env_rhs(&st->ar, r->wd, om, omd, r->p, r->el, r->ne, r->cs, r->K, r->wtab, lin->FN, mean);
+    env_rhs(&st->ar, r->wd, om, omd, r->p, r->el, r->ne, r->cs, r->K, r->wtab, r->s0, lin->FN, mean);
+    lin->dN[0] = r->d0[0];
+    lin->dN[1] = r->d0[1];
     memcpy(lin->zN, &st->ar, sizeof lin->zN);
     lin->ampN = norm4(lin->zN);
     lin->vacN = r->c->vac;
@@ -416,7 +445,8 @@ static int fast_ready(env_ring *r, double h, double om0, double omd)
     if (c->drive_mode != RG_DRIVE_open_loop && c->locked == 0.0)
         return 0;     /* acquiring: large, fast changes; the RK4 path */
     const double *z = &r->st->ar;
-    const int same = fabs(lin->T - h) <= 1e-9 * h && lin->K == r->K && fabs(r->wd - lin->wdL) <= LINEARISE_FREQUENCY;
+    const int same = fabs(lin->T - h) <= 1e-9 * h && lin->K == r->K && fabs(r->wd - lin->wdL) <= LINEARISE_FREQUENCY &&
+                     lin->movL == (double)r->moving;
     if (lin->valid < 0.0 && same)
         return 0;
     if (lin->valid <= 0.0 || !same || fabs(c->vac - lin->vacL) > LINEARISE_VOLTAGE * fabs(lin->vacL) ||
@@ -430,7 +460,8 @@ static int fast_ready(env_ring *r, double h, double om0, double omd)
         for (int i = 0; i < 4; ++i)
             d[i] = z[i] - lin->zN[i];
         stale = norm4(d) > ANCHOR_STATE * lin->ampN || fabs(c->vac - lin->vacN) > ANCHOR_VOLTAGE * fabs(lin->vacN) ||
-                fabs(r->wd - lin->wdN) * h > ANCHOR_ROTATION;
+                fabs(r->wd - lin->wdN) * h > ANCHOR_ROTATION ||
+                fmax(fabs(r->d0[0] - lin->dN[0]), fabs(r->d0[1] - lin->dN[1])) > ANCHOR_TRANSLATION_M;
     }
     if (stale) {
         /* a new anchor; L again first if the state has moved from where it was taken */
@@ -469,17 +500,22 @@ static void fast_propagate(env_ring *r, double h, double om0, double omd, double
     const double bw[4] = {z[1], -z[0], z[3], -z[2]};                  /* -i z */
     const double bo[4] = {kc * z[2], kc * z[3], -kc * z[0], -kc * z[1]}; /* Coriolis */
     const double bd[4] = {ge * z[3], -ge * z[2], -ge * z[1], ge * z[0]}; /* Euler force */
+    /* the translation: from the anchor's at the start, and its ramp over the step */
+    const double dd[2] = {r->d0[0] - lin->dN[0], r->d0[1] - lin->dN[1]};
+    const double dr[2] = {(r->d1[0] - r->d0[0]) / h, (r->d1[1] - r->d0[1]) / h};
+    const int ramp = omd != 0.0 || dr[0] != 0.0 || dr[1] != 0.0;
     for (int i = 0; i < 4; ++i) {
         g0[i] = lin->FN[i] + lin->Bu[3 * i] * du[0] + lin->Bu[3 * i + 1] * du[1] + lin->Bu[3 * i + 2] * du[2] +
-                bw[i] * dw + bo[i] * (om0 - lin->omN) + bd[i] * (omd - lin->omdN);
-        g1[i] = bo[i] * omd;
+                bw[i] * dw + bo[i] * (om0 - lin->omN) + bd[i] * (omd - lin->omdN) + lin->Bd[2 * i] * dd[0] +
+                lin->Bd[2 * i + 1] * dd[1];
+        g1[i] = bo[i] * omd + lin->Bd[2 * i] * dr[0] + lin->Bd[2 * i + 1] * dr[1];
     }
     double y[4], ey[4], p1[4], p2[4] = {0.0, 0.0, 0.0, 0.0};
     for (int i = 0; i < 4; ++i)
         y[i] = z[i] - lin->zN[i];
     matvec4(lin->E, y, ey);
     matvec4(lin->P1, g0, p1);
-    if (omd != 0.0)
+    if (ramp)
         matvec4(lin->P2, g1, p2);
     memcpy(y1, z, 6 * sizeof(double));
     for (int i = 0; i < 4; ++i)
@@ -499,8 +535,17 @@ static void fast_slopes(const env_ring *r, const double *z, const double *y1, co
 
 /* one step over [t, t + h] at rates om0, omh, om1 (start, middle, end), by RK4 or on the fast path;
  * then the noise, the samples inside it, the integrals and the control update; 0, or the stop reason */
-static int env_step(env_ring *r, double t, double h, double om0, double omh, double om1)
+static int env_step(env_ring *r, double t, double h, double om0, double omh, double om1, const double *dA,
+                    const double *dH, const double *dE)
 {
+    if (r->moving) {
+        /* the electrodes' shifts at the step's start, middle and end */
+        rg_shifts(r->el, r->ne, dA, r->sh0);
+        rg_shifts(r->el, r->ne, dH, r->shh);
+        rg_shifts(r->el, r->ne, dE, r->sh1);
+        r->d0[0] = dA[0], r->d0[1] = dA[1];
+        r->d1[0] = dE[0], r->d1[1] = dE[1];
+    }
     rg_envelope *st = r->st;
     rg_ctrl *c = r->c;
     const rg_params *p = r->p;
@@ -546,11 +591,11 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
         r->lin->since += 1.0;
         ++r->fast_steps;
     } else {
-        env_rhs(y1, r->wd, om1, omd, p, r->el, ne, r->cs, r->K, r->wtab, k1n, mean);
+        env_rhs(y1, r->wd, om1, omd, p, r->el, ne, r->cs, r->K, r->wtab, r->s1, k1n, mean);
         for (int i = 0; i < 4; ++i)
             dk[i] = k1s[i] - k1n[i];
     }
-    env_gaps(y1, r->el, ne, &g, &m);
+    env_gaps(y1, r->el, ne, r->s1, &g, &m);
     if (!isfinite(y1[0] + y1[1] + y1[2] + y1[3] + dk[0] + dk[1] + dk[2] + dk[3] + mean[0] + mean[1]))
         return RG_STOP_nonfinite;
     if (g < st->gmin)
@@ -622,6 +667,8 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
     st->phase = wrap_phase(st->phase + r->wd * h);
     st->t = t1;
     st->omega = om1;
+    st->d1 = r->d1[0];
+    st->d2 = r->d1[1];
     ++r->nsteps;
     if (r->loops) {
         c->acc_ar += step_int[0];
@@ -639,7 +686,7 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
                 r->wstale = 1;   /* the fast path takes the new outputs through B_u */
             } else {
                 env_weights(r->el, ne, r->cs, r->K, p->physical, r->wtab);
-                env_rhs(stv, r->wd, om1, omd, p, r->el, ne, r->cs, r->K, r->wtab, k1, mean);
+                env_rhs(stv, r->wd, om1, omd, p, r->el, ne, r->cs, r->K, r->wtab, r->s1, k1, mean);
             }
         }
     }
@@ -656,6 +703,22 @@ static inline double axis_rate(const rg_params *p, const rg_input *in, double t,
     return rg_axis_rate(p, w);
 }
 
+/* the rate about the ring's axis and the ring's translation (zeros if it cannot move) at t */
+static inline void axis_input(const env_ring *r, const rg_input *in, double t, ptrdiff_t *hint, double *omega,
+                              double *d)
+{
+    double w[3];
+    rg_input_at(in, t, hint, w);
+    *omega = rg_axis_rate(r->p, w);
+    if (r->moving) {
+        double f[3];
+        rg_force_at(in, t, *hint, f);
+        rg_translation(r->p, f, d);
+    } else {
+        d[0] = d[1] = 0.0;
+    }
+}
+
 /* one step [ta, tb], halved where the input departs from linear (depth-first, at most MAX_REFINEMENTS
  * halvings); 0 or the stop reason */
 static int refined_step(env_ring *r, const rg_input *in, double ta, double tb, ptrdiff_t *hint)
@@ -670,9 +733,12 @@ static int refined_step(env_ring *r, const rg_input *in, double ta, double tb, p
         const int d = depth[top];
         --top;
         const double mid = 0.5 * (a + b);
-        const double ra = axis_rate(r->p, in, a, hint), rm = axis_rate(r->p, in, mid, hint);
-        const double rb = axis_rate(r->p, in, b, hint);
-        if (d < MAX_REFINEMENTS && fabs(rm - 0.5 * (ra + rb)) > RATE_CURVATURE) {
+        double ra, rm, rb, da[2], dm[2], db[2];
+        axis_input(r, in, a, hint, &ra, da);
+        axis_input(r, in, mid, hint, &rm, dm);
+        axis_input(r, in, b, hint, &rb, db);
+        const double bend = fmax(fabs(dm[0] - 0.5 * (da[0] + db[0])), fabs(dm[1] - 0.5 * (da[1] + db[1])));
+        if (d < MAX_REFINEMENTS && (fabs(rm - 0.5 * (ra + rb)) > RATE_CURVATURE || bend > TRANSLATION_CURVATURE_M)) {
             /* the second half first onto the stack, so that the first half runs next */
             ++top;
             lo[top] = mid, hi[top] = b, depth[top] = d + 1;
@@ -680,7 +746,7 @@ static int refined_step(env_ring *r, const rg_input *in, double ta, double tb, p
             lo[top] = a, hi[top] = mid, depth[top] = d + 1;
             continue;
         }
-        const int stop = env_step(r, a, b - a, ra, rm, rb);
+        const int stop = env_step(r, a, b - a, ra, rm, rb, da, dm, db);
         if (stop != RG_STOP_running)
             return stop;
     }
@@ -740,9 +806,17 @@ static int advance_ring(env_ring *r, const rg_input *in, double t_end)
     env_nodes(r->cs, r->K);
     env_weights(r->el, r->ne, r->cs, r->K, p->physical, r->wtab);
     ptrdiff_t hint = 0;
+    r->s0 = r->sh = r->s1 = NULL;
+    if (r->moving) {
+        double om;
+        axis_input(r, in, t0, &hint, &om, r->d0);
+        rg_shifts(r->el, r->ne, r->d0, r->sh0);
+        r->d1[0] = r->d0[0], r->d1[1] = r->d0[1];
+        r->s0 = r->sh0, r->sh = r->shh, r->s1 = r->sh1;
+    }
     if (st->k1ok == 0.0) {
         double mean[2];
-        env_rhs(&st->ar, r->wd, axis_rate(p, in, t0, &hint), 0.0, p, r->el, r->ne, r->cs, r->K, r->wtab,
+        env_rhs(&st->ar, r->wd, axis_rate(p, in, t0, &hint), 0.0, p, r->el, r->ne, r->cs, r->K, r->wtab, r->s0,
                 &st->k1_0, mean);
         st->k1ok = 1.0;
         st->omd = 0.0;
@@ -869,6 +943,9 @@ static void advance_rings(const env_call *a)
         r.lin = (rg_envlin *)a->cache + i;
         r.wstale = 0;
         r.noise_h = -1.0;
+        r.moving = rg_translation_possible(&p, a->input->f != NULL) || st.d1 != 0.0 || st.d2 != 0.0;
+        r.d0[0] = r.d0[1] = r.d1[0] = r.d1[1] = 0.0;
+        r.s0 = r.sh = r.s1 = NULL;
         rg_rng_get(r.rng, &st.rng0);
         advance_ring(&r, a->input, a->t_end);
         rg_rng_put(r.rng, &st.rng0);

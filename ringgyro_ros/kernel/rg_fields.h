@@ -33,7 +33,16 @@
     X(dc_s, "damping mismatch, sin part [N s/m]")                                                  \
     X(input_x, "rate about the ring's axis per body rate about x [-] (the axis' direction)")      \
     X(input_y, "... per body rate about y [-]")                                                    \
-    X(input_z, "... per body rate about z [-]")
+    X(input_z, "... per body rate about z [-]")                                                    \
+    X(tr1x, "translation of the ring on its support along its plane's first axis (the drive axis) per "  \
+            "body specific force along x [m per m/s^2] (-1/omega_s^2 times that axis' x component)")     \
+    X(tr1y, "... per specific force along y [s^2]")                                                \
+    X(tr1z, "... per specific force along z [s^2]")                                                \
+    X(tr2x, "translation along the plane's second axis (90 deg from the drive axis), per f_x [s^2]") \
+    X(tr2y, "... per f_y [s^2]")                                                                   \
+    X(tr2z, "... per f_z [s^2]")                                                                   \
+    X(off1, "the ring centre's offset from the electrodes' centre along the first axis [m]")       \
+    X(off2, "... along the second axis [m]")
 
 /* one electrode (a row of a ring's electrode table) */
 #define RG_ELECTRODE_FIELDS(X)                                                                     \
@@ -46,7 +55,11 @@
     X(vac, "AC amplitude [V]")                                                                     \
     X(cph, "cos(phase_i) [-]")                                                                     \
     X(sph, "sin(phase_i) [-]")                                                                     \
-    X(role, "what the controller may set: 0 fixed, 1 drive (V_ac), 2 forcer (V_ac and phase)")
+    X(role, "what the controller may set: 0 fixed, 1 drive (V_ac), 2 forcer (V_ac and phase)")    \
+    X(c1, "cos(theta_i): the electrode's direction in the ring's plane (a pair: its + member's) [-]") \
+    X(s1, "sin(theta_i) [-]")                                                                      \
+    X(mu, "area asymmetry of a pair (w+ - w-) / (w+ + w-) [-]; 1 for a single electrode")          \
+    X(pair, "1: the row is two electrodes at theta and theta + pi (equal to the modes); 0: one")
 
 /* the closed loops of one ring (docs/model.md section 11); modes are enum rg_drive_mode, rg_sense_mode */
 #define RG_CTRL_FIELDS(X)                                                                          \
@@ -122,6 +135,8 @@
     X(h, "step [s] (1 / steps_per_cycle of the nominal drive period)")                             \
     X(phase, "drive phase [rad] in [0, 2 pi)")                                                     \
     X(omega, "input rate about the ring's axis at t [rad/s]")                                      \
+    X(d1, "the ring's translation at t along its plane's first axis [m] (rg_translation)")          \
+    X(d2, "... along the second axis [m]")                                                         \
     X(ringpos, "write position in the boxcar ring buffer")                                         \
     X(mingap, "smallest gap since the last sample [m]")                                            \
     X(acc0, "accumulated boxcar outputs since the last sample: A cos")                            \
@@ -170,6 +185,8 @@
     X(omd, "angular acceleration the cached slope was taken with [rad/s^2]")                       \
     X(t, "time [s]")                                                                               \
     X(omega, "input rate about the ring's axis at t [rad/s]")                                      \
+    X(d1, "the ring's translation at t along its plane's first axis [m] (rg_translation)")          \
+    X(d2, "... along the second axis [m]")                                                         \
     X(rate_floor, "fastest rate of the envelope apart from Coriolis and Duffing [1/s]")            \
     X(coriolis, "Coriolis coupling of the envelope per rad/s of input [-]")                        \
     X(duffing, "Duffing frequency shift per squared envelope amplitude [1/(s m^2)]")               \

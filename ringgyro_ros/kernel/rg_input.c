@@ -1,5 +1,5 @@
 /*
- * rg_input.c -- the piecewise-linear body-rate input the steppers share (rg_steppers.h).
+ * rg_input.c -- the piecewise-linear body input the steppers share: rates and specific force (rg_steppers.h).
  */
 #include "rg_steppers.h"
 
@@ -38,4 +38,15 @@ void rg_input_at(const rg_input *in, double t, ptrdiff_t *hint, double *w)
     const double f = (t - in->t[j]) / (in->t[j + 1] - in->t[j]);
     for (int k = 0; k < 3; ++k)
         w[k] = w0[k] + (w1[k] - w0[k]) * f;
+}
+
+void rg_force_at(const rg_input *in, double t, ptrdiff_t hint, double *f)
+{
+    const ptrdiff_t n = in->n;
+    if (in->f == NULL || n <= 0) {
+        f[0] = f[1] = f[2] = 0.0;
+        return;
+    }
+    rg_input view = {in->t, in->f, NULL, n};
+    rg_input_at(&view, t, &hint, f);
 }

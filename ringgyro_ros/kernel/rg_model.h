@@ -29,13 +29,53 @@ static inline double rg_gap(const rg_electrode *e, double A, double B, double ka
     return e->gap - (A * e->c + B * e->s - 0.5 * kappa * (A * A + B * B));
 }
 
+/*
+ * The ring's translation on its support (the n = 1 motion; docs/model.md section 13): the in-plane
+ * displacement d = (d1, d2) of the ring's centre, along its drive axis and 90 degrees from it, moves
+ * electrode i's gap by -shift_i, shift_i = d1 cos(theta_i) + d2 sin(theta_i). A row that merges the
+ * electrodes at theta and theta + pi (pair = 1: equal to the modes for even n) holds both: their
+ * gaps are g - shift and g + shift, and their summed force is
+ *
+ *     w+ / (g - shift)^2 + w- / (g + shift)^2 = (w+ + w-) (g^2 + shift^2 + 2 mu g shift) / (g^2 - shift^2)^2,
+ *
+ * mu = (w+ - w-) / (w+ + w-) their area asymmetry; a single electrode (pair = 0, mu = 1) gives w / (g - shift)^2.
+ */
+
+/* d (2) of the ring at body specific force f (3) [m/s^2] (quasi-static on its support, with the offset) */
+static inline void rg_translation(const rg_params *p, const double *f, double *d)
+{
+    d[0] = p->off1 + p->tr1x * f[0] + p->tr1y * f[1] + p->tr1z * f[2];
+    d[1] = p->off2 + p->tr2x * f[0] + p->tr2y * f[1] + p->tr2z * f[2];
+}
+
+/* whether a ring can translate: an offset, or a support compliance with a specific force given */
+static inline int rg_translation_possible(const rg_params *p, int force_given)
+{
+    const int compliant = p->tr1x != 0.0 || p->tr1y != 0.0 || p->tr1z != 0.0 || p->tr2x != 0.0 || p->tr2y != 0.0 ||
+                          p->tr2z != 0.0;
+    return p->off1 != 0.0 || p->off2 != 0.0 || (compliant && force_given);
+}
+
+/* every electrode's shift at translation d */
+static inline void rg_shifts(const rg_electrode *el, int ne, const double *d, double *shift)
+{
+    for (int i = 0; i < ne; ++i)
+        shift[i] = d[0] * el[i].c1 + d[1] * el[i].s1;
+}
+
+/* the nearer of a row's gaps once shifted (a pair's member that the shift closes) [m] */
+static inline double rg_shifted_gap(const rg_electrode *e, double g, double shift)
+{
+    return g - (e->pair != 0.0 ? fabs(shift) : shift);
+}
+
 /* a lower bound of that gap over one drive cycle of the envelope state A = A0 + Re(a e^{i phi}),
- * B likewise (the kappa term only widens the gap, and is left out) [m] */
+ * B likewise (the kappa term only widens the gap, and is left out), at the electrode's shift [m] */
 static inline double rg_gap_cycle_min(const rg_electrode *e, double a0, double b0, double ar, double ai,
-                                      double br, double bi)
+                                      double br, double bi, double shift)
 {
     const double re = ar * e->c + br * e->s, im = ai * e->c + bi * e->s;
-    return e->gap - (a0 * e->c + b0 * e->s) - sqrt(re * re + im * im);
+    return rg_shifted_gap(e, e->gap - (a0 * e->c + b0 * e->s) - sqrt(re * re + im * im), shift);
 }
 
 /* eps0 a_e / 2 times the squared voltage of electrode e at drive phase (cph, sph): its force is this
@@ -60,11 +100,12 @@ static inline void rg_weights(const rg_electrode *el, int ne, double cph, double
 
 /*
  * The full acceleration (A'', B'') of Eqs. 12-13 at x = (A, A', B, B'), rate omega [rad/s], angular
- * acceleration omega_dot [rad/s^2], with the electrode weights wt (rg_weights at the drive phase).
- * Returns the smallest gap [m].
+ * acceleration omega_dot [rad/s^2], with the electrode weights wt (rg_weights at the drive phase) and
+ * the electrodes' shifts from the ring's translation (NULL: none). Returns the smallest gap [m].
  */
 static inline double rg_accel(const double *x, const double *wt, double omega, double omega_dot,
-                              const rg_params *p, const rg_electrode *el, int ne, double *acc)
+                              const rg_params *p, const rg_electrode *el, int ne, const double *shift,
+                              double *acc)
 {
     const double A = x[0], Ad = x[1], B = x[2], Bd = x[3];
     const double kappa = p->kappa;
@@ -72,13 +113,27 @@ static inline double rg_accel(const double *x, const double *wt, double omega, d
     const double ka = kappa * A, kb = kappa * B;
     double qa = 0.0, qb = 0.0, gmin = INFINITY;
 
-    for (int i = 0; i < ne; ++i) {
-        const double g = rg_gap(el + i, A, B, kappa);
-        const double f = wt[i] / (g * g);
-        qa += f * (el[i].c - ka);
-        qb += f * (el[i].s - kb);
-        if (g < gmin)
-            gmin = g;
+    if (shift == NULL) {
+        for (int i = 0; i < ne; ++i) {
+            const double g = rg_gap(el + i, A, B, kappa);
+            const double f = wt[i] / (g * g);
+            qa += f * (el[i].c - ka);
+            qb += f * (el[i].s - kb);
+            if (g < gmin)
+                gmin = g;
+        }
+    } else {
+        /* the ring translated: each row's force at its shifted gaps (see rg_translation) */
+        for (int i = 0; i < ne; ++i) {
+            const double g = rg_gap(el + i, A, B, kappa), dd = shift[i];
+            const double g2 = g * g, d2 = dd * dd, den = g2 - d2;
+            const double f = wt[i] * (g2 + d2 + 2.0 * el[i].mu * g * dd) / (den * den);
+            qa += f * (el[i].c - ka);
+            qb += f * (el[i].s - kb);
+            const double gi = rg_shifted_gap(el + i, g, dd);
+            if (gi < gmin)
+                gmin = gi;
+        }
     }
     if (p->project_b == 0.0)
         qb = 0.0;
@@ -100,11 +155,12 @@ static inline double rg_accel(const double *x, const double *wt, double omega, d
 /* the smallest margin of any gap to its pull-in limit at (A, B) [m] (negative: pulled in), and the
  * smallest gap into *gmin */
 static inline double rg_pull_in_margin(const rg_electrode *el, int ne, double A, double B, double kappa,
-                                       double *gmin)
+                                       const double *shift, double *gmin)
 {
     double g = INFINITY, margin = INFINITY;
     for (int i = 0; i < ne; ++i) {
-        const double gi = rg_gap(el + i, A, B, kappa);
+        const double gi = shift == NULL ? rg_gap(el + i, A, B, kappa)
+                                        : rg_shifted_gap(el + i, rg_gap(el + i, A, B, kappa), shift[i]);
         if (gi < g)
             g = gi;
         if (gi - el[i].gmin < margin)

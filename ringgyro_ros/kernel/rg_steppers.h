@@ -44,6 +44,7 @@ enum {
 typedef struct {
     const double *t; /* (n,) breakpoint times [s], non-decreasing */
     const double *w; /* (n, 3) body rates there [rad/s] */
+    const double *f; /* (n, 3) body specific force there [m/s^2], or NULL: none */
     ptrdiff_t n;
 } rg_input;
 
@@ -68,12 +69,14 @@ int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrod
  * calls; all zeros is "none yet" (Python allocates it and clears a ring's on any change of its design) */
 typedef struct {
     double valid;                /* 1: the matrices hold; -1: no fast path here; 0: none yet */
-    double T, wdL, K, omL;       /* the interval, drive frequency, nodes and rate they were made at */
+    double T, wdL, K, omL, movL; /* the interval, drive frequency, nodes, rate and translating they were made at */
     double zL[4], vacL;          /* where L and B_u were taken */
     double L[16], E[16], P1[16], P2[16];
     double Bu[12];               /* dF/d(V_ac, Re u, Im u), 4 x 3 row-major */
+    double Bd[8];                /* dF/d(d1, d2), the translation, 4 x 2 row-major */
     double anchored;             /* 1: the anchor below holds */
     double zN[4], FN[4], ampN;   /* its state, full slope and amplitude (largest component) */
+    double dN[2];                /* the translation then [m] */
     double vacN, urN, uiN, wdN, omN, omdN;
     double since;                /* fast steps since */
 } rg_envlin;
@@ -92,5 +95,8 @@ int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electro
 
 /* the body rate at t (x, y, z) from the breakpoints, starting the search at *hint (updated) */
 void rg_input_at(const rg_input *in, double t, ptrdiff_t *hint, double *w);
+
+/* the same for the specific force (3) [m/s^2] (zeros without one); *hint as rg_input_at leaves it */
+void rg_force_at(const rg_input *in, double t, ptrdiff_t hint, double *f);
 
 #endif

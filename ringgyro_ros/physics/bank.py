@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import kernel
 from . import controller, linear
+from .config import STANDARD_GRAVITY_M_S2
 from .inputs import BodyInput
 from .model import COL
 from .samples import Status
@@ -41,10 +42,13 @@ class RingBank:
     """
 
     fidelity = ''
+    last_input = None
     threads = 1
     """Threads the rings of one call are shared among (the envelope's kernel; results do not depend on it)."""
 
-    def __init__(self, config, designs, omega_body_rad_s, seeds):
+    def __init__(self, config, designs, omega_body_rad_s, seeds, force_m_s2=None):
+        self.force_m_s2 = (np.array([0.0, 0.0, STANDARD_GRAVITY_M_S2]) if force_m_s2 is None
+                           else np.asarray(force_m_s2, dtype=float).copy())
         self.config = config
         self.designs = list(designs)
         self.seeds = [int(s) for s in seeds]
@@ -104,20 +108,29 @@ class RingBank:
 
     # ---- the stepper ---------------------------------------------------------------------------
     def advance(self, t_end_s: float, t0_s: float, omega0_body, omega_end_body, marks, rate_fn=None,
-                raw: bool = False, body: BodyInput | None = None):
+                raw: bool = False, body: BodyInput | None = None, force_end_m_s2=None, vibration=None):
         """Advance every ring to ``t_end_s`` and demodulate at the sample times ``marks`` (k,) [s].
 
         The body rate is ``body`` (breakpoints from ``t0_s`` to ``t_end_s``) where given, else
         ``rate_fn(t) -> (3, len(t))`` [rad/s] where given, else linear from ``omega0_body`` at ``t0_s``
-        (the previous call's end) to ``omega_end_body``. Returns (Rows, raw) with raw a list of (steps, 5)
-        arrays (t, A, A', B, B') per ring, or None.
+        (the previous call's end) to ``omega_end_body``. The specific force is the input's where it has one,
+        else linear from :attr:`force_m_s2` to ``force_end_m_s2`` (None: held); ``vibration`` (a
+        :class:`.vibration.Vibration`) is added to it. Returns (Rows, raw) with raw a list of (steps, 5)
+        arrays (t, A, A', B, B') per ring, or None; the input taken, as :attr:`last_input`.
         """
         if body is not None:
             body = self._breakpoints(t0_s, body)
         else:
             body = self._input(t0_s, np.asarray(omega0_body, float), t_end_s, np.asarray(omega_end_body, float),
                                rate_fn)
+        f_end = self.force_m_s2 if force_end_m_s2 is None else np.asarray(force_end_m_s2, dtype=float)
+        body = body.with_force(self.force_m_s2, f_end, t0_s, t_end_s)
+        if vibration is not None:
+            body = vibration.added(body, t0_s, t_end_s)
+        self.last_input = body
         rows, raw_steps = self._step_impl(slice(None), t_end_s, body, np.asarray(marks, dtype=float), raw)
+        if len(body.t_s):
+            self.force_m_s2 = body.force_at([t_end_s])[0]
         for i in range(self.n):
             self._note_stop(i)
         return rows, raw_steps
@@ -139,7 +152,7 @@ class RingBank:
         """Ring ``i`` runs ``design``: coefficients, electrodes, controller; ``restart``: its loops start
         afresh (else they carry on, rebased: a drive change while running)."""
         self.designs[i] = design
-        for name, value in design.coeffs.kernel_values(design.axis_vector).items():
+        for name, value in design.kernel_values.items():
             getattr(self.params, name)[i] = value
         self.electrodes[i, :] = 0.0
         self.electrodes[i, :, COL['gap']] = np.inf

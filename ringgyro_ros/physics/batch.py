@@ -16,16 +16,31 @@ import numpy as np
 from .. import kernel
 from ..errors import ConfigError
 from .carrier import CarrierBank
-from .config import MAX_INPUT_RATE_RAD_S
+from .config import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 from .design import design_ring
 from .envelope import EnvelopeBank
 from .readout import Readout
+from .vibration import Vibration
 
 BANKS = {'carrier': CarrierBank, 'envelope': EnvelopeBank}
 """Fidelity -> the stepper of its rings."""
 
 SHARED = ('fidelity', 'steps_per_cycle', 'output_rate_hz')
 """The settings every ring of a batch must share."""
+
+
+MAX_SPECIFIC_FORCE_M_S2 = 1e5
+"""Largest specific force accepted [m/s^2] (10 000 g: beyond any MEMS shock rating, refused as
+non-physical)."""
+
+
+def check_force(force_m_s2) -> np.ndarray:
+    """The specific force as a (3,) array; ConfigError unless finite and within MAX_SPECIFIC_FORCE_M_S2."""
+    f = np.asarray(force_m_s2, dtype=float)
+    if f.shape != (3,) or not np.all(np.isfinite(f)) or np.any(np.abs(f) > MAX_SPECIFIC_FORCE_M_S2):
+        msg = f'the specific force must be three finite numbers within +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2'
+        raise ConfigError(msg)
+    return f
 
 
 def check_rate(omega_body_rad_s) -> np.ndarray:
@@ -55,7 +70,8 @@ class RingBatch:
         computes exactly what it would alone). The carrier steps its rings on one.
     """
 
-    def __init__(self, configs, axes, seeds, omega_initial_rad_s=(0.0, 0.0, 0.0), threads: int = 1):
+    def __init__(self, configs, axes, seeds, omega_initial_rad_s=(0.0, 0.0, 0.0), threads: int = 1,
+                 force_initial_m_s2=(0.0, 0.0, STANDARD_GRAVITY_M_S2)):
         configs = list(configs)
         if not configs or len(axes) != len(configs) or len(seeds) != len(configs):
             msg = 'a ring batch needs one configuration, axis and seed per ring'
@@ -75,10 +91,14 @@ class RingBatch:
         if not (isinstance(threads, int) and 1 <= threads <= kernel.MAX_THREADS):
             msg = f'threads must be an integer from 1 to {kernel.MAX_THREADS}, got {threads!r}'
             raise ConfigError(msg)
-        self.bank = BANKS[self.config.fidelity](self.config, self.designs, self.omega_rad_s, self.seeds)
+        force = check_force(force_initial_m_s2)
+        self.bank = BANKS[self.config.fidelity](self.config, self.designs, self.omega_rad_s, self.seeds, force)
         self.bank.threads = threads
         self.readouts = [Readout(d, s) for d, s in zip(self.designs, self.seeds)]
+        self.vibration = Vibration(self.config.vibration, self.seeds[0]) if self.config.vibration.active else None
+        """The vibration added to the specific force (:mod:`.vibration`; the first ring's seed), or None."""
         self.t_s = 0.0
+        self._last_sample_t_s = 0.0
         self._grid_t0_s = 0.0      # output samples at _grid_t0_s + k / output_rate_hz
         self._grid_index = 0
 
@@ -89,7 +109,13 @@ class RingBatch:
     def next_sample_time_s(self) -> float:
         return self._grid_t0_s + (self._grid_index + 1) / self.config.output_rate_hz
 
-    def advance_blocks(self, t_s: float, omega_body_rad_s, raw_sink=None, rate_fn=None, body=None):
+    @property
+    def force_m_s2(self) -> np.ndarray:
+        """The specific force now (3,) [m/s^2], sensor frame."""
+        return self.bank.force_m_s2
+
+    def advance_blocks(self, t_s: float, omega_body_rad_s, raw_sink=None, rate_fn=None, body=None,
+                       force_m_s2=None):
         """Integrate every ring to ``t_s`` [s since start] and return (sample times (n,), one
         :class:`.samples.SampleBlock` per ring) of the samples that fell due.
 
@@ -99,8 +125,13 @@ class RingBatch:
         :class:`.inputs.BodyInput` from the current time to ``t_s``), taken exactly by both fidelities.
         ``raw_sink(axis, steps)`` receives every integrator step (t, A, A', B, B'), (n, 5) (the envelope
         fidelity: its state at the sample times).
+
+        The specific force [m/s^2] is the input's where it carries one (``body.f_m_s2``, a rate function of
+        six rows), else linear from the previous call's to ``force_m_s2`` (3,) at ``t_s`` (None: held); the
+        configured vibration is added to it.
         """
         omega_end = check_rate(omega_body_rad_s)
+        force_end = None if force_m_s2 is None else check_force(force_m_s2)
         t_start, omega_start = self.t_s, self.omega_rad_s
         bank = self.bank
         if t_s <= t_start:
@@ -118,19 +149,23 @@ class RingBatch:
             frac = (times - t_start) / (t_s - t_start)
             bodies = omega_start[None, :] + (omega_end - omega_start)[None, :] * frac[:, None]
         else:
-            bodies = np.asarray(rate_fn(times), dtype=float).reshape(3, -1).T
+            bodies = np.asarray(rate_fn(times), dtype=float)[:3].reshape(3, -1).T
         rows, traces = bank.advance(t_s, t_start, omega_start, omega_end, times, rate_fn, raw_sink is not None,
-                                    body)
-        blocks = [self._block(i, rows.ring(i), times, bodies @ bank.designs[i].nominal_axis) for i in range(bank.n)]
+                                    body, force_end, self.vibration)
+        moments = bank.last_input.force_moments(np.concatenate([[self._last_sample_t_s], times]))
+        blocks = [self._block(i, rows.ring(i), times, bodies @ bank.designs[i].nominal_axis, moments)
+                  for i in range(bank.n)]
         if raw_sink is not None:
             for design, steps in zip(bank.designs, traces):
                 if len(steps):
                     raw_sink(design.axis, steps)
         self._grid_index += len(times)
+        if len(times):
+            self._last_sample_t_s = float(times[-1])
         self.t_s, self.omega_rad_s = t_s, omega_end
         return times, blocks
 
-    def _block(self, i: int, rows, times, true_rates):
+    def _block(self, i: int, rows, times, true_rates, moments=None):
         bank = self.bank
         return self.readouts[i].block(rows, times, true_rates, bank.stop_reason(i), bank.stop_messages[i],
-                                      float(bank.settled_after_s[i]))
+                                      float(bank.settled_after_s[i]), moments)

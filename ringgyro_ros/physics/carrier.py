@@ -143,7 +143,7 @@ class CarrierBank(RingBank):
             params, state, ctrl = self.params.take(rings), self.state.take(rings), self.ctrl.take(rings)
             boxcar, el = np.ascontiguousarray(self.boxcar[rings]), np.ascontiguousarray(self.electrodes[rings])
         rows, raw_n = kernel.carrier_advance(params, el, state, boxcar, ctrl, mats, body.t_s, body.w_rad_s,
-                                             t_end_s, marks, raw_buf)
+                                             t_end_s, marks, raw_buf, body.f_m_s2)
         if not whole:
             self.state.put(rings, state)
             self.ctrl.put(rings, ctrl)
@@ -160,6 +160,7 @@ class CarrierBank(RingBank):
             s.ringpos[i] = 0.0
             s.phase[i] = 0.0
             s.omega[i] = float(self.designs[i].axis_vector @ omega_body_rad_s)
+            s.d1[i], s.d2[i] = self.designs[i].translation_at(self.force_m_s2)
             s.stop[i] = 0.0
             s.x0[i] = phasor[0].real + q_static[0]
             s.x1[i] = (1j * wd * phasor[0]).real
@@ -169,7 +170,8 @@ class CarrierBank(RingBank):
             s.t[i] = -spc * s.h[i]
             s.mingap[i] = np.inf
         loops_before = self.ctrl.take(index)
-        self._step_impl(index, 0.0, BodyInput.points([0.0], [omega_body_rad_s]), np.zeros(0), False)
+        self._step_impl(index, 0.0, BodyInput.points([0.0], [omega_body_rad_s], [self.force_m_s2]), np.zeros(0),
+                        False)
         self.ctrl.put(index, loops_before)     # the pre-roll is not a control interval (nor an update)
         for i in index:
             s.t[i] = 0.0
@@ -195,7 +197,7 @@ WIDE_SPACING_RAD_S = 1e9
 
 def run_fixed(coeffs, table: np.ndarray, mats: np.ndarray, step_s: float, drive_omega_rad_s: float, x0,
               nsteps: int, omega_rad_s: float = 0.0, omega_dot_rad_s2: float = 0.0, phase_rad: float = 0.0,
-              steps_per_cycle: int = 16, marks_s=(), raw: bool = True) -> FixedRun:
+              steps_per_cycle: int = 16, marks_s=(), raw: bool = True, translation_m=(0.0, 0.0)) -> FixedRun:
     """One bare ring in the kernel with one fixed propagator (``mats``, :func:`.etd.etd_matrices`):
     no loops, no noise, the rate ``omega + omega_dot t``; for the kernel's tests and the paper's figures.
 
@@ -210,16 +212,20 @@ def run_fixed(coeffs, table: np.ndarray, mats: np.ndarray, step_s: float, drive_
     nsteps : int
     marks_s : array_like
         Sample times [s] at which the demodulator is read (rows).
+    translation_m : (float, float)
+        A constant translation of the ring (d1, d2) [m] (the kernel's centre offset).
     """
     params = kernel.Params(1)
     for name, value in coeffs.kernel_values().items():
         getattr(params, name)[0] = value
+    params.off1[0], params.off2[0] = translation_m
     el = np.ascontiguousarray(np.asarray(table, dtype=float).reshape(1, -1, len(kernel.ELECTRODE_FIELDS)))
     s = kernel.CarrierState(1)
     s.x0, s.x1, s.x2, s.x3 = (float(v) for v in x0)
     s.h = step_s
     s.phase = phase_rad
     s.omega = omega_rad_s
+    s.d1, s.d2 = translation_m
     s.mingap = np.inf
     s.key0, s.nkey, s.spacing = -1.0, 3.0, WIDE_SPACING_RAD_S
     ctrl = kernel.new_controller(1, drive_omega_rad_s)

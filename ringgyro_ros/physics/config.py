@@ -28,6 +28,10 @@ from .sense_modes import SENSE_MODES
 
 AXES = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, 1.0)}
 AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
+PLANE_AXES = {'x': ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), 'y': ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0)),
+              'z': ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))}
+"""The plane of the ring on each body axis: its drive axis (the electrode at theta = 0) and the axis 90
+degrees from it, right-handed about the ring's axis."""
 LAYOUTS = ('push_pull', 'drive_only', 'custom')
 FIDELITIES = ('carrier', 'envelope')
 """``carrier`` resolves every drive cycle (C ETDRK4); ``envelope`` steps the cycle-averaged
@@ -141,22 +145,29 @@ class ElectrodeConfig:
     custom_v_ac_v: tuple = ()
     custom_phase_deg: tuple = ()
 
-    def electrodes(self, mode_number: int) -> list[Electrode]:
-        """The electrode list this configuration describes."""
+    def electrodes(self, mode_number: int, area_mismatch: float = 0.0, area_axis_deg: float = 0.0) -> list[Electrode]:
+        """The electrode list this configuration describes, the areas with the n = 1 tolerance pattern
+        a (1 + area_mismatch cos(theta - area_axis)) (:class:`Imperfections`)."""
         if self.layout == 'push_pull':
-            return push_pull_layout(self.gap_m, self.area_m2, self.v_dc_v, self.v_ac_v,
-                                    self.pickoff_bias_v, mode_number)
-        if self.layout == 'drive_only':
-            return push_pull_layout(self.gap_m, self.area_m2, self.v_dc_v, self.v_ac_v, None, mode_number)
-        return [Electrode(math.radians(a), self.gap_m, self.area_m2, vdc, vac, math.radians(ph), 'custom')
-                for a, vdc, vac, ph in zip(self.custom_angle_deg, self.custom_v_dc_v,
-                                           self.custom_v_ac_v, self.custom_phase_deg)]
+            out = push_pull_layout(self.gap_m, self.area_m2, self.v_dc_v, self.v_ac_v,
+                                   self.pickoff_bias_v, mode_number)
+        elif self.layout == 'drive_only':
+            out = push_pull_layout(self.gap_m, self.area_m2, self.v_dc_v, self.v_ac_v, None, mode_number)
+        else:
+            out = [Electrode(math.radians(a), self.gap_m, self.area_m2, vdc, vac, math.radians(ph), 'custom')
+                   for a, vdc, vac, ph in zip(self.custom_angle_deg, self.custom_v_dc_v,
+                                              self.custom_v_ac_v, self.custom_phase_deg)]
+        if area_mismatch != 0.0:
+            axis = math.radians(area_axis_deg)
+            out = [dataclasses.replace(e, area_m2=e.area_m2 * (1.0 + area_mismatch * math.cos(e.angle_rad - axis)))
+                   for e in out]
+        return out
 
-    def table(self, mode_number: int) -> np.ndarray:
+    def table(self, mode_number: int, area_mismatch: float = 0.0, area_axis_deg: float = 0.0) -> np.ndarray:
         """The kernel's electrode table of this configuration, equivalent electrodes merged
         (:func:`.model.merge_equivalent_electrodes`)."""
-        return merge_equivalent_electrodes(electrode_array(self.electrodes(mode_number), mode_number,
-                                                           self.min_gap_fraction))
+        return merge_equivalent_electrodes(electrode_array(self.electrodes(mode_number, area_mismatch, area_axis_deg),
+                                                           mode_number, self.min_gap_fraction))
 
     def validate(self) -> None:
         """Raise ConfigError with a one-line reason for an unusable layout."""
@@ -217,6 +228,14 @@ class Imperfections:
         Physical angle of the damping principal axis [deg].
     demodulator_phase_error_rad : float
         Phase error of the sense demodulator's reference [rad].
+    center_offset_m, center_offset_axis_deg : float
+        The ring centre's offset from the electrodes' centre [m] and its direction from the drive axis
+        [deg]: a gap tolerance, d_i = d - e cos(theta_i - theta_e) (docs/model.md section 13).
+    electrode_area_mismatch, electrode_area_axis_deg : float
+        An area tolerance with the n = 1 pattern: a_i = a (1 + m cos(theta_i - theta_m)) [-], [deg].
+    translation_stiffness_mismatch : float
+        The support's stiffness against translation along the drive axis and 90 degrees from it,
+        k (1 + m / 2) and k (1 - m / 2) [-].
     """
 
     frequency_split_hz: float = 0.0
@@ -224,12 +243,33 @@ class Imperfections:
     damping_split_per_s: float = 0.0
     damping_axis_deg: float = 0.0
     demodulator_phase_error_rad: float = 0.0
+    center_offset_m: float = 0.0
+    center_offset_axis_deg: float = 0.0
+    electrode_area_mismatch: float = 0.0
+    electrode_area_axis_deg: float = 0.0
+    translation_stiffness_mismatch: float = 0.0
 
     def validate(self) -> None:
         _require_finite(self, 'imperfection')
         if self.frequency_split_hz < 0.0 or self.damping_split_per_s < 0.0:
             msg = 'imperfection.frequency_split_hz and damping_split_per_s must be >= 0 (the axis angle sets the sign)'
             raise ConfigError(msg)
+        if self.center_offset_m < 0.0:
+            msg = 'imperfection.center_offset_m must be >= 0 (center_offset_axis_deg sets its direction)'
+            raise ConfigError(msg)
+        if not -1.0 < self.electrode_area_mismatch < 1.0:
+            msg = f'imperfection.electrode_area_mismatch must be within (-1, 1), got {self.electrode_area_mismatch!r}'
+            raise ConfigError(msg)
+        if not -2.0 < self.translation_stiffness_mismatch < 2.0:
+            msg = ('imperfection.translation_stiffness_mismatch must be within (-2, 2) (both stiffnesses positive), '
+                   f'got {self.translation_stiffness_mismatch!r}')
+            raise ConfigError(msg)
+
+    @property
+    def center_offset_xy_m(self) -> tuple:
+        """The offset along the drive axis and 90 degrees from it [m]."""
+        a = math.radians(self.center_offset_axis_deg)
+        return self.center_offset_m * math.cos(a), self.center_offset_m * math.sin(a)
 
     def apply(self, coeffs: ModalCoefficients, mode_number: int) -> ModalCoefficients:
         return coeffs.with_imperfections(self.frequency_split_hz, math.radians(self.stiffness_axis_deg),
@@ -368,9 +408,129 @@ PER_AXIS = {
     'noise.pickoff_density_m_rthz': ('noise', 'pickoff_density_m_rthz'),
     'noise.bias_instability_rad_s': ('noise', 'bias_instability_rad_s'),
     'noise.rate_random_walk_rad_s2_rthz': ('noise', 'rate_random_walk_rad_s2_rthz'),
+    'ring.translation_stiffness_n_m': ('ring', 'translation_stiffness_n_m'),
+    'imperfection.center_offset_m': ('imperfections', 'center_offset_m'),
+    'imperfection.center_offset_axis_deg': ('imperfections', 'center_offset_axis_deg'),
+    'imperfection.electrode_area_mismatch': ('imperfections', 'electrode_area_mismatch'),
+    'imperfection.electrode_area_axis_deg': ('imperfections', 'electrode_area_axis_deg'),
+    'imperfection.translation_stiffness_mismatch': ('imperfections', 'translation_stiffness_mismatch'),
 }
 """The settings a triad's rings may each have their own of (``SensorConfig.per_axis``): parameter name
 -> (section attribute of :class:`SensorConfig`, field)."""
+
+
+STANDARD_GRAVITY_M_S2 = 9.80665
+"""g [m/s^2]: the specific force of a sensor at rest, (0, 0, +g) in the sensor frame (z up), when no
+acceleration is given."""
+VIBRATION_SUPPORT_FRACTION = 1.0 / 3.0
+"""Vibration is taken quasi-statically by the support (docs/model.md section 13): up to this fraction of
+its natural frequency (the response there is 12 % above the static one)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class AccelerationConfig:
+    """IEEE Std 1431's acceleration-sensitive drift as a parametric layer on top of the physics, for matching
+    a datasheet (parameters ``acceleration.*``).
+
+    Attributes
+    ----------
+    g_sensitivity_rad_s_per_m_s2 : tuple of 9 float
+        Row-major: the bias of the ring on axis i per specific force along j [rad/s per m/s^2].
+    g2_sensitivity_rad_s_per_m2_s4 : tuple of 9 float
+        Row-major: the bias of axis i per mean square specific force along j [rad/s per (m/s^2)^2] (the
+        anisoelastic, vibration-rectification term).
+    """
+
+    g_sensitivity_rad_s_per_m_s2: tuple = (0.0,) * 9
+    g2_sensitivity_rad_s_per_m2_s4: tuple = (0.0,) * 9
+
+    def validate(self) -> None:
+        for name in ('g_sensitivity_rad_s_per_m_s2', 'g2_sensitivity_rad_s_per_m2_s4'):
+            values = getattr(self, name)
+            if len(values) != 9 or not all(math.isfinite(v) for v in values):
+                msg = f'acceleration.{name} must be nine finite numbers (row-major 3x3), got {list(values)!r}'
+                raise ConfigError(msg)
+
+    @property
+    def active(self) -> bool:
+        return any(self.g_sensitivity_rad_s_per_m_s2) or any(self.g2_sensitivity_rad_s_per_m2_s4)
+
+    def rows(self, axis: str) -> tuple:
+        """(g row (3,), g^2 row (3,)) of the ring on ``axis``."""
+        k = AXIS_INDEX[axis]
+        return (np.asarray(self.g_sensitivity_rad_s_per_m_s2[3 * k:3 * k + 3], dtype=float),
+                np.asarray(self.g2_sensitivity_rad_s_per_m2_s4[3 * k:3 * k + 3], dtype=float))
+
+
+@dataclasses.dataclass(frozen=True)
+class VibrationConfig:
+    """A vibration added to the specific force (parameters ``vibration.*``; :mod:`.vibration`).
+
+    Attributes
+    ----------
+    sine_hz : tuple of float
+        Frequencies of sinusoidal vibrations [Hz]; 0 entries are none.
+    sine_amplitude_m_s2 : tuple of float
+        Three amplitudes (x, y, z) per frequency [m/s^2].
+    random_psd_m2_s4_hz : tuple of 3 float
+        One-sided power spectral density of band-limited random vibration per axis [(m/s^2)^2 / Hz].
+    random_band_hz : tuple of 2 float
+        Its band [Hz].
+    """
+
+    sine_hz: tuple = (0.0,)
+    sine_amplitude_m_s2: tuple = (0.0, 0.0, 0.0)
+    random_psd_m2_s4_hz: tuple = (0.0, 0.0, 0.0)
+    random_band_hz: tuple = (20.0, 2000.0)
+
+    @property
+    def sines(self) -> list:
+        """[(frequency [Hz], amplitudes (3,) [m/s^2]), ...] of the non-zero sines."""
+        out = []
+        for k, f in enumerate(self.sine_hz):
+            amp = np.asarray(self.sine_amplitude_m_s2[3 * k:3 * k + 3], dtype=float)
+            if f > 0.0 and np.any(amp != 0.0):
+                out.append((float(f), amp))
+        return out
+
+    @property
+    def random_on(self) -> bool:
+        return any(v > 0.0 for v in self.random_psd_m2_s4_hz)
+
+    @property
+    def active(self) -> bool:
+        return bool(self.sines) or self.random_on
+
+    @property
+    def top_hz(self) -> float:
+        """The highest frequency in the vibration [Hz] (0: none)."""
+        tops = [f for f, _ in self.sines] + ([self.random_band_hz[1]] if self.random_on else [])
+        return max(tops, default=0.0)
+
+    def validate(self, support_hz: float = math.inf) -> None:
+        values = (*self.sine_hz, *self.sine_amplitude_m_s2, *self.random_psd_m2_s4_hz, *self.random_band_hz)
+        if not all(math.isfinite(v) for v in values):
+            msg = 'vibration.* must be finite numbers'
+            raise ConfigError(msg)
+        if len(self.sine_amplitude_m_s2) != 3 * len(self.sine_hz):
+            msg = (f'vibration.sine_amplitude_m_s2 needs three amplitudes (x, y, z) per entry of vibration.sine_hz: '
+                   f'{3 * len(self.sine_hz)} numbers, got {len(self.sine_amplitude_m_s2)}')
+            raise ConfigError(msg)
+        if any(f < 0.0 for f in self.sine_hz):
+            msg = 'vibration.sine_hz must be >= 0 Hz (0: none)'
+            raise ConfigError(msg)
+        if len(self.random_psd_m2_s4_hz) != 3 or any(v < 0.0 for v in self.random_psd_m2_s4_hz):
+            msg = 'vibration.random_psd_m2_s4_hz must be three PSDs >= 0 (x, y, z) [(m/s^2)^2/Hz]'
+            raise ConfigError(msg)
+        if len(self.random_band_hz) != 2 or not 0.0 < self.random_band_hz[0] < self.random_band_hz[1]:
+            msg = (f'vibration.random_band_hz must be two frequencies 0 < low < high [Hz], '
+                   f'got {list(self.random_band_hz)!r}')
+            raise ConfigError(msg)
+        limit = VIBRATION_SUPPORT_FRACTION * support_hz
+        if self.top_hz > limit:
+            msg = (f'vibration up to {self.top_hz:g} Hz: the support is taken quasi-statically up to a third of its '
+                   f'frequency, {limit:.4g} Hz (ring.translation_stiffness_n_m sets it)')
+            raise ConfigError(msg)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -393,6 +553,8 @@ class SensorConfig:
     output: OutputConfig = OutputConfig()
     loops: LoopConfig = LoopConfig()
     triad: TriadConfig = TriadConfig()
+    acceleration: AccelerationConfig = AccelerationConfig()
+    vibration: VibrationConfig = VibrationConfig()
     per_axis: tuple = ()
     """Settings the rings have each their own of: ((name, (x, y, z)), ...) with names from
     :data:`PER_AXIS`; the sections above hold the first ring's. :meth:`for_axis` gives a ring's."""
@@ -426,7 +588,9 @@ class SensorConfig:
                     raise ConfigError(msg) from None
             return
         self.triad.validate()
+        self.acceleration.validate()
         self.ring.validate()
+        self.vibration.validate(self.ring.support_frequency_hz)
         self.electrodes.validate()
         self.loops.validate()
         drive, sense = self.loops.drive, self.loops.sense
@@ -469,8 +633,7 @@ class SensorConfig:
                    f'softening exceeds the ring stiffness (margin {margin:.3g}; {pull_in_hint(self)})')
             raise ConfigError(msg)
         # the perfect ring at the reference temperature (the rate scaling's design) must have a drive too
-        n = self.ring.mode_number
-        linear.operating_point(ModalCoefficients.from_ring(self.ring), self.electrodes.table(n), None)
+        linear.operating_point(ModalCoefficients.from_ring(self.ring), self.electrode_table(), None)
         drive.validate_operating(self)
         sense.validate_operating(self)
         f0_hz = self.ring.omega0_rad_s / (2.0 * math.pi)
@@ -479,6 +642,13 @@ class SensorConfig:
                    f'frequency {f0_hz:.6g} Hz (0 = drive at resonance)')
             raise ConfigError(msg)
 
+
+    def electrode_table(self, electrodes: ElectrodeConfig | None = None) -> np.ndarray:
+        """The kernel's electrode table of ``electrodes`` (default: the configuration's) on this ring, its
+        area tolerance applied (:meth:`ElectrodeConfig.table`)."""
+        e = self.electrodes if electrodes is None else electrodes
+        imp = self.imperfections
+        return e.table(self.ring.mode_number, imp.electrode_area_mismatch, imp.electrode_area_axis_deg)
 
     def operating_coefficients(self) -> ModalCoefficients:
         """The modal coefficients of the ring as simulated: at the operating temperature, with its
@@ -493,5 +663,7 @@ class SensorConfig:
             return min(self.for_axis(axis).pull_in_margin() for axis in self.axes)
         coeffs = self.operating_coefficients()
         n = self.ring.mode_number
-        table = electrode_array(self.electrodes.electrodes(n), n, self.electrodes.min_gap_fraction)
+        imp = self.imperfections
+        table = electrode_array(self.electrodes.electrodes(n, imp.electrode_area_mismatch, imp.electrode_area_axis_deg),
+                                n, self.electrodes.min_gap_fraction)
         return linear.pull_in_margin(coeffs, table)

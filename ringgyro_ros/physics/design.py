@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from . import linear, loops, noise
-from .config import AXES, ElectrodeConfig, SensorConfig
+from .config import AXES, PLANE_AXES, ElectrodeConfig, SensorConfig
 from .model import ModalCoefficients
 
 SETTLE_DECADES = 4.0
@@ -46,6 +46,18 @@ class RingDesign:
     zeta_eff: float                   # the damping ratio as simulated
     loop_noise_sd_m: float            # readout noise of each component of an interval's mean a, b [m]
     kc: float                         # g1 / (2 m0) of the design [-]
+    translation: dict                 # the kernel's tr*, off* (rg_translation): the ring on its support
+
+    def translation_at(self, force_m_s2) -> tuple:
+        """The ring's translation (d1, d2) [m] at body specific force ``force_m_s2`` (3,) (rg_translation)."""
+        t, f = self.translation, np.asarray(force_m_s2, dtype=float)
+        return (t['off1'] + t['tr1x'] * f[0] + t['tr1y'] * f[1] + t['tr1z'] * f[2],
+                t['off2'] + t['tr2x'] * f[0] + t['tr2y'] * f[1] + t['tr2z'] * f[2])
+
+    @property
+    def kernel_values(self) -> dict:
+        """The ring's rg_params: its coefficients, sensitive axis and support."""
+        return {**self.coeffs.kernel_values(self.axis_vector), **self.translation}
 
     @property
     def nominal_axis(self) -> np.ndarray:
@@ -102,6 +114,21 @@ class RingDesign:
         return complex(abs(p.real), p.imag)
 
 
+def translation_params(config: SensorConfig, axis: str) -> dict:
+    """The ring's quasi-static translation on its support (docs/model.md section 13): per body specific
+    force, d_k = -(e_k . f) / omega_k^2 along its plane's axes e_1 (the drive axis) and e_2, where
+    omega_k^2 = k_t (1 +- m / 2) / mass; and the centre's offset. Rigid support: no compliance."""
+    ring, imp = config.ring, config.imperfections
+    off1, off2 = imp.center_offset_xy_m
+    out = {'off1': off1, 'off2': off2}
+    for k, (sign, plane) in enumerate(zip((1.0, -1.0), PLANE_AXES[axis]), start=1):
+        kt = ring.translation_stiffness_n_m * (1.0 + sign * 0.5 * imp.translation_stiffness_mismatch)
+        compliance = ring.mass_kg / kt if kt > 0.0 else 0.0
+        for name, component in zip('xyz', plane):
+            out[f'tr{k}{name}'] = -compliance * component
+    return out
+
+
 def operating_coefficients(config: SensorConfig):
     """(as simulated, as designed) modal coefficients of the configured ring."""
     return config.operating_coefficients(), ModalCoefficients.from_ring(config.ring)
@@ -115,10 +142,9 @@ def design_ring(config: SensorConfig, axis: str, electrodes: ElectrodeConfig | N
     drive_frequency_hz = config.drive_frequency_hz if drive_frequency_hz is None else drive_frequency_hz
     coeffs, design_coeffs = operating_coefficients(config)
     drive, sense = config.loops.drive, config.loops.sense
-    n = config.ring.mode_number
     electrodes, fixed_hz, amplitude_set, pll_start_hz = drive.operating_drive(config, coeffs, electrodes,
                                                                               drive_frequency_hz)
-    table = electrodes.table(n)
+    table = config.electrode_table(electrodes)
     drive.mark_roles(table)
     sense.mark_roles(table)
     fixed = 2.0 * math.pi * fixed_hz if fixed_hz > 0.0 else None
@@ -143,4 +169,4 @@ def design_ring(config: SensorConfig, axis: str, electrodes: ElectrodeConfig | N
         amplitude_set_m=amplitude_set if amplitude_set is not None else point.drive_amplitude_m,
         pll_start_hz=pll_start_hz, cycles=cycles, interval_s=interval, decay_rate_per_s=lam, loop_gains=gains,
         omega0_rad_s=omega0, zeta_eff=coeffs.c / (2.0 * coeffs.m0 * omega0), loop_noise_sd_m=loop_noise,
-        kc=design_coeffs.g1 / (2.0 * design_coeffs.m0))
+        kc=design_coeffs.g1 / (2.0 * design_coeffs.m0), translation=translation_params(config, axis))

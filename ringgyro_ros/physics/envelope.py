@@ -69,7 +69,7 @@ class EnvelopeBank(RingBank):
     def _step_impl(self, index, t_end_s: float, body: BodyInput, marks, raw: bool):
         assert index == slice(None), 'the envelope steps every ring of the bank'  # noqa: S101 - internal
         rows = kernel.envelope_advance(self.params, self.electrodes, self.state, self.ctrl, self.cache, body.t_s,
-                                       body.w_rad_s, t_end_s, marks, self.counts, self.threads)
+                                       body.w_rad_s, t_end_s, marks, self.counts, self.threads, body.f_m_s2)
         traces = None
         if raw:
             # the step ends are not kept: the state at the sample times instead (reconstructed coordinates)
@@ -89,6 +89,7 @@ class EnvelopeBank(RingBank):
                 getattr(s, name)[i] = 0.0
             s.gmin[i] = np.inf
             s.omega[i] = float(self.designs[i].axis_vector @ omega_body_rad_s)
+            s.d1[i], s.d2[i] = self.designs[i].translation_at(self.force_m_s2)
             self.cache[i] = 0.0
             controller.schedule(self.ctrl, i, 0.0)
 

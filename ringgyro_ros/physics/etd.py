@@ -120,8 +120,9 @@ def unpack(mats: np.ndarray):
 
 def reference_run(x, t_s, step_s, drive_omega_rad_s, phase_rad, omega_rad_s, omega_dot_rad_s2,
                   coeffs: ModalCoefficients, electrodes: np.ndarray, mats: np.ndarray,
-                  nsteps: int):
-    """Pure-NumPy twin of the C kernel's stepping (no demodulator): the test oracle.
+                  nsteps: int, translation_m=None):
+    """Pure-NumPy twin of the C kernel's stepping (no demodulator): the test oracle; ``translation_m``
+    (d1, d2) [m] a constant translation of the ring on its support.
 
     Returns the array of states after each step, shape (nsteps, 4), and the final phase.
     """
@@ -135,7 +136,7 @@ def reference_run(x, t_s, step_s, drive_omega_rad_s, phase_rad, omega_rad_s, ome
     c0, s0 = math.cos(phase_rad), math.sin(phase_rad)
 
     def n_of(state, c, s, om):
-        f, _ = rhs(state, (c, s), om, omega_dot_rad_s2, coeffs, electrodes)
+        f, _ = rhs(state, (c, s), om, omega_dot_rad_s2, coeffs, electrodes, translation_m)
         return f - lmat @ state - bmat @ (c, s)
 
     for k in range(nsteps):

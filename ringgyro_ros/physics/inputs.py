@@ -1,7 +1,8 @@
 """Body-rate inputs as the steppers take them: piecewise-linear breakpoints (docs/model.md section 5).
 
-The kernel takes the true body rate as breakpoints (t_k [s], w_k (x, y, z) [rad/s]), linear between
-them; two breakpoints at the same time are a jump. This module turns what callers have into that form:
+The kernel takes the true body rate as breakpoints (t_k [s], w_k (x, y, z) [rad/s]) and the specific
+force at the same times (f_k [m/s^2]), linear between them; two breakpoints at the same time are a jump.
+This module turns what callers have into that form:
 a linear ramp between two calls (the node), or a vectorised rate function (a ``ringgyro_sim`` profile,
 the bag converter's piecewise-linear recording), sampled uniformly or adaptively to a tolerance.
 No ROS imports.
@@ -19,33 +20,84 @@ ADAPTIVE_MIN_STEP_S = 1e-12
 """... down to this spacing [s]: a departure still above the tolerance there is a jump, kept as one."""
 
 
+FORCE_TOLERANCE_M_S2 = 1e-4
+"""Adaptive sampling keeps a specific force within this of its function [m/s^2] (the ring's translation
+then within 1e-4 / omega_s^2, about 5e-15 m on the default support)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class BodyInput:
-    """Breakpoints of a piecewise-linear body rate: times ``t_s`` (m,) [s], non-decreasing, and rates
-    ``w_rad_s`` (m, 3) [rad/s]."""
+    """Breakpoints of a piecewise-linear body input: times ``t_s`` (m,) [s], non-decreasing, rates
+    ``w_rad_s`` (m, 3) [rad/s] and, where given, the specific force ``f_m_s2`` (m, 3) [m/s^2] (what an
+    accelerometer reads: acceleration minus gravity, sensor frame)."""
 
     t_s: np.ndarray
     w_rad_s: np.ndarray
+    f_m_s2: np.ndarray | None = None
 
     @classmethod
-    def points(cls, times, rates) -> BodyInput:
+    def points(cls, times, rates, forces=None) -> BodyInput:
         t = np.ascontiguousarray(np.atleast_1d(np.asarray(times, dtype=float)))
         w = np.ascontiguousarray(np.asarray(rates, dtype=float).reshape(len(t), 3))
-        return cls(t, w)
+        f = None if forces is None else np.ascontiguousarray(np.asarray(forces, dtype=float).reshape(len(t), 3))
+        return cls(t, w, f)
 
     def at(self, times_s) -> np.ndarray:
         """The body rate at ``times_s`` (n,) [s], linear between the breakpoints, held beyond them: (n, 3)."""
-        t = np.asarray(times_s, dtype=float)
-        return np.column_stack([np.interp(t, self.t_s, self.w_rad_s[:, k]) for k in range(3)]).reshape(-1, 3)
+        return _interp(self.t_s, self.w_rad_s, times_s)
+
+    def force_at(self, times_s) -> np.ndarray | None:
+        """The specific force at ``times_s`` (n, 3) [m/s^2], or None without one."""
+        return None if self.f_m_s2 is None else _interp(self.t_s, self.f_m_s2, times_s)
+
+    def with_force(self, f0_m_s2, f1_m_s2, t0_s: float, t1_s: float) -> BodyInput:
+        """These breakpoints with a specific force linear from ``f0`` at t0 to ``f1`` at t1 where none is given."""
+        if self.f_m_s2 is not None:
+            return self
+        f0, f1 = np.asarray(f0_m_s2, dtype=float), np.asarray(f1_m_s2, dtype=float)
+        frac = (self.t_s - t0_s) / (t1_s - t0_s) if t1_s > t0_s else np.ones_like(self.t_s)
+        return BodyInput(self.t_s, self.w_rad_s, np.ascontiguousarray(f0[None, :] + (f1 - f0)[None, :] * frac[:, None]))
 
     def after(self, t_s: float) -> BodyInput:
         """The breakpoints later than ``t_s``."""
         keep = self.t_s > t_s
-        return BodyInput(np.ascontiguousarray(self.t_s[keep]), np.ascontiguousarray(self.w_rad_s[keep]))
+        f = None if self.f_m_s2 is None else np.ascontiguousarray(self.f_m_s2[keep])
+        return BodyInput(np.ascontiguousarray(self.t_s[keep]), np.ascontiguousarray(self.w_rad_s[keep]), f)
 
     def about(self, axis_vector) -> np.ndarray:
         """The rate about an axis at every breakpoint (m,) [rad/s]."""
         return self.w_rad_s @ np.asarray(axis_vector, dtype=float)
+
+    def force_moments(self, edges_s) -> tuple:
+        """The specific force's mean and mean square over each interval between consecutive ``edges_s``
+        (k + 1,) [s], exact for the piecewise-linear force (held beyond the breakpoints): ((k, 3), (k, 3))
+        [m/s^2], [(m/s^2)^2]; None without a force."""
+        if self.f_m_s2 is None:
+            return None
+        edges = np.asarray(edges_s, dtype=float)
+        t = np.concatenate([self.t_s, edges])
+        f = np.concatenate([self.f_m_s2, _interp(self.t_s, self.f_m_s2, edges)])
+        order = np.argsort(t, kind='stable')
+        t, f = t[order], f[order]
+        dt = np.diff(t)[:, None]
+        a, b = f[:-1], f[1:]
+        # cumulative integrals of f and f^2 over the merged breakpoints (linear pieces: exact)
+        i1 = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (a + b) * dt, axis=0)])
+        i2 = np.concatenate([np.zeros((1, 3)), np.cumsum((a * a + a * b + b * b) / 3.0 * dt, axis=0)])
+        pos = np.searchsorted(t, edges, side='left')
+        span = np.diff(edges)[:, None]
+        with np.errstate(invalid='ignore', divide='ignore'):
+            mean = np.where(span > 0.0, np.diff(i1[pos], axis=0) / np.where(span > 0.0, span, 1.0),
+                            _interp(self.t_s, self.f_m_s2, edges[1:]))
+            square = np.where(span > 0.0, np.diff(i2[pos], axis=0) / np.where(span > 0.0, span, 1.0),
+                              _interp(self.t_s, self.f_m_s2, edges[1:]) ** 2)
+        return mean, square
+
+
+def _interp(t_s, values, times_s) -> np.ndarray:
+    t = np.asarray(times_s, dtype=float)
+    return np.column_stack([np.interp(t, t_s, values[:, k]) for k in range(values.shape[1])]).reshape(-1,
+                                                                                                      values.shape[1])
 
 
 def sample_uniform(rate_fn, t0_s: float, t1_s: float, step_s: float, include_start: bool) -> BodyInput:
@@ -55,7 +107,12 @@ def sample_uniform(rate_fn, t0_s: float, t1_s: float, step_s: float, include_sta
     k = np.arange(0 if include_start else 1, n + 1)
     t = t0_s + (t1_s - t0_s) * k / n
     t[-1] = t1_s
-    return BodyInput.points(t, np.asarray(rate_fn(t), dtype=float).reshape(3, -1).T)
+    return _body(t, _rows(rate_fn, t))
+
+
+def _body(t, rows) -> BodyInput:
+    """A BodyInput of times and rows (m, 3) (rates) or (m, 6) (rates, specific force)."""
+    return BodyInput.points(t, rows[:, :3], rows[:, 3:6] if rows.shape[1] == 6 else None)
 
 
 class RateFunction:
@@ -71,16 +128,25 @@ class RateFunction:
     knots : callable, optional
         ``knots(t0_s, t1_s)``: for a piecewise-linear ``fn``, its breakpoint times in (t0, t1) [s];
         :func:`sample_adaptive` then takes ``fn`` at exactly those (and the ends).
+    force : callable, optional
+        ``force(t)``: the body specific force x, y, z [m/s^2], as ``fn``; then the function gives six rows.
     """
 
-    def __init__(self, fn, jumps=None, knots=None):
+    def __init__(self, fn, jumps=None, knots=None, force=None):
         self._fn = fn
         self._jumps = jumps
         self._knots = knots
+        self._force = force
+
+    @property
+    def has_force(self) -> bool:
+        return self._force is not None
 
     def __call__(self, t_s) -> np.ndarray:
+        """(3, n) rates [rad/s], or (6, n) with the specific force [m/s^2] below them where it has one."""
         t = np.asarray(t_s, dtype=float)
-        return np.array([np.broadcast_to(np.asarray(v, dtype=float), t.shape) for v in self._fn(t)])
+        rows = list(self._fn(t)) + (list(self._force(t)) if self._force is not None else [])
+        return np.array([np.broadcast_to(np.asarray(v, dtype=float), t.shape) for v in rows])
 
     def jumps(self, t0_s: float, t1_s: float) -> np.ndarray:
         return np.empty(0) if self._jumps is None else np.asarray(self._jumps(t0_s, t1_s), dtype=float)
@@ -90,7 +156,9 @@ class RateFunction:
 
 
 def _rows(rate_fn, t) -> np.ndarray:
-    return np.asarray(rate_fn(t), dtype=float).reshape(3, -1).T
+    """(m, 3) or (m, 6) rows of ``rate_fn`` at ``t`` (m,)."""
+    v = np.asarray(rate_fn(t), dtype=float)
+    return v.reshape(v.shape[0] if v.ndim == 2 and v.shape[0] in (3, 6) else 3, -1).T
 
 
 def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> BodyInput:
@@ -109,7 +177,7 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
     knots = rate_fn.knots(t0_s, t1_s) if is_rf else None
     if knots is not None:
         t = np.concatenate([[t0_s], knots[(knots > t0_s) & (knots < t1_s)], [t1_s]])
-        return BodyInput.points(t, _rows(rate_fn, t))
+        return _body(t, _rows(rate_fn, t))
     jumps = rate_fn.jumps(t0_s, t1_s) if is_rf else np.empty(0)
     jumps = np.sort(jumps[(jumps > t0_s) & (jumps <= t1_s)])
     jumps = jumps[np.r_[True, np.diff(jumps) > 0]] if len(jumps) else jumps
@@ -131,6 +199,9 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
         grids.append(np.array([t1_s]))     # the value at a jump that ends the call, after it
         probe.append(np.array([t1_s]))
     values = _rows(rate_fn, np.concatenate(probe))
+    # a specific force (columns 3-5) is held to its own tolerance: its departures weighed against the rates'
+    weight = np.ones(values.shape[1])
+    weight[3:] = tol_rad_s / FORCE_TOLERANCE_M_S2
     cut = np.cumsum([0] + [len(g) for g in grids])
     pieces = [(grids[j], values[cut[j]:cut[j + 1]]) for j in range(len(grids) - (1 if at_end else 0))]
     t = np.concatenate([g[0::2] for g, _ in pieces] + ([grids[-1]] if at_end else []))
@@ -141,7 +212,7 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
     parts = {key: [] for key in ('lo_t', 'mid_t', 'hi_t', 'lo_w', 'mid_w', 'hi_w', 'crit')}
     for g, v in pieces:
         d = np.zeros(len(g))
-        d[1:-1] = np.max(np.abs(v[:-2] - 2.0 * v[1:-1] + v[2:]), axis=1)
+        d[1:-1] = np.max(np.abs(v[:-2] - 2.0 * v[1:-1] + v[2:]) * weight, axis=1)
         parts['crit'].append(0.5 * np.maximum(np.maximum(d[0:-1:2], d[1::2]), d[2::2]))
         for key, sl in (('lo', np.s_[0:-1:2]), ('mid', np.s_[1::2]), ('hi', np.s_[2::2])):
             parts[key + '_t'].append(g[sl])
@@ -161,9 +232,9 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
         q1, q3 = 0.5 * (lo_t + mid_t), 0.5 * (mid_t + hi_t)
         wq = _rows(rate_fn, np.concatenate([q1, q3]))
         w1, w3 = wq[:len(q1)], wq[len(q1):]
-        shared = np.max(np.abs(w1 - 2.0 * mid_w + w3), axis=1)
-        c1 = 0.5 * np.maximum(np.max(np.abs(lo_w - 2.0 * w1 + mid_w), axis=1), shared)
-        c3 = 0.5 * np.maximum(np.max(np.abs(mid_w - 2.0 * w3 + hi_w), axis=1), shared)
+        shared = np.max(np.abs(w1 - 2.0 * mid_w + w3) * weight, axis=1)
+        c1 = 0.5 * np.maximum(np.max(np.abs(lo_w - 2.0 * w1 + mid_w) * weight, axis=1), shared)
+        c3 = 0.5 * np.maximum(np.max(np.abs(mid_w - 2.0 * w3 + hi_w) * weight, axis=1), shared)
         lo_t, mid_t, hi_t = np.concatenate([lo_t, mid_t]), np.concatenate([q1, q3]), np.concatenate([mid_t, hi_t])
         lo_w, mid_w, hi_w = np.concatenate([lo_w, mid_w]), np.concatenate([w1, w3]), np.concatenate([mid_w, hi_w])
         crit = np.concatenate([c1, c3])
@@ -172,11 +243,14 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
         w = np.concatenate([w, *new_w])
         order = np.argsort(t, kind='stable')
         t, w = t[order], w[order]
-    return BodyInput.points(t, w)
+    return _body(t, w)
 
 
-def linear_ramp(t0_s: float, w0_rad_s, t1_s: float, w1_rad_s, include_start: bool) -> BodyInput:
-    """The rate linear from ``w0`` at t0 to ``w1`` at t1 (only the end point unless ``include_start``)."""
+def linear_ramp(t0_s: float, w0_rad_s, t1_s: float, w1_rad_s, include_start: bool, f0_m_s2=None,
+                f1_m_s2=None) -> BodyInput:
+    """The rate (and the specific force, where given) linear from t0 to t1 (only the end point unless
+    ``include_start``)."""
+    forces = None if f0_m_s2 is None else [f0_m_s2, f1_m_s2]
     if include_start:
-        return BodyInput.points([t0_s, t1_s], [w0_rad_s, w1_rad_s])
-    return BodyInput.points([t1_s], [w1_rad_s])
+        return BodyInput.points([t0_s, t1_s], [w0_rad_s, w1_rad_s], forces)
+    return BodyInput.points([t1_s], [w1_rad_s], None if forces is None else forces[1:])

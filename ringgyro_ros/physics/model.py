@@ -57,6 +57,10 @@ class RingParameters:
         Radial support stiffness k_r per unit mid-surface area [N/m^3] (as in Eq. 1).
     formulation : str
         ``'consistent'`` or ``'paper'`` (module docstring).
+    translation_stiffness_n_m : float
+        Stiffness of the support against the ring's in-plane translation, the n = 1 rigid motion [N/m]
+        (0: a rigid support). With the ring's mass it sets the support frequency; a specific force f
+        moves the ring by -f / omega_s^2 (docs/model.md section 13).
     """
 
     radius_m: float = 500e-6
@@ -69,6 +73,7 @@ class RingParameters:
     nonlinear: bool = True
     support_stiffness_n_m3: float = 0.0
     formulation: str = 'consistent'
+    translation_stiffness_n_m: float = 200.0
 
     def validate(self) -> None:
         """Raise ConfigError with a one-line reason if the parameters are unusable."""
@@ -92,6 +97,20 @@ class RingParameters:
         if self.thickness_m >= self.radius_m:
             msg = 'ring.thickness_m must be much smaller than ring.radius_m (thin-ring model)'
             raise ConfigError(msg)
+        if not (math.isfinite(self.translation_stiffness_n_m) and self.translation_stiffness_n_m >= 0.0):
+            msg = f'ring.translation_stiffness_n_m must be >= 0 N/m (0: rigid), got {self.translation_stiffness_n_m!r}'
+            raise ConfigError(msg)
+
+    @property
+    def mass_kg(self) -> float:
+        """The ring's mass rho 2 pi r h b [kg]: what translates on the support."""
+        return self.density_kg_m3 * 2.0 * math.pi * self.radius_m * self.thickness_m * self.height_m
+
+    @property
+    def support_frequency_hz(self) -> float:
+        """The translation's natural frequency sqrt(k_t / m) / (2 pi) [Hz] (inf: rigid)."""
+        k = self.translation_stiffness_n_m
+        return math.inf if k == 0.0 else math.sqrt(k / self.mass_kg) / (2.0 * math.pi)
 
     @property
     def gamma(self) -> float:
@@ -226,10 +245,12 @@ class Electrode:
     role: str = 'drive'   # 'drive' or 'pickoff' (documentation and diagnostics only)
 
 
-ELECTRODE_COLUMNS = ('c', 's', 'gap', 'gmin', 'coef', 'vdc', 'vac', 'cph', 'sph', 'role')
+ELECTRODE_COLUMNS = ('c', 's', 'gap', 'gmin', 'coef', 'vdc', 'vac', 'cph', 'sph', 'role', 'c1', 's1', 'mu', 'pair')
 """The columns of the kernel's electrode table (rg_electrode in kernel/rg_fields.h; a test holds them
 equal): cos(n theta) and sin(n theta) [-], nominal and pull-in gap [m], eps0 area / 2 [F m], V_dc and
-V_ac [V], cos and sin of the AC phase [-], and the role the loops give it (ROLE_*)."""
+V_ac [V], cos and sin of the AC phase [-], the role the loops give it (ROLE_*), the electrode's direction
+cos(theta), sin(theta) [-] (the ring's translation moves its gap by d . that), and for a row that merges
+the electrodes at theta and theta + pi (pair 1) their area asymmetry mu (1 for one electrode)."""
 ROLE_FIXED, ROLE_DRIVE, ROLE_FORCER = 0.0, 1.0, 2.0
 """Which electrodes the closed loops set: none, the drive mode's (V_ac) or the sense mode's (the forcer's
 AC phasor); see ringgyro_ros.physics.drive_modes and sense_modes."""
@@ -244,18 +265,33 @@ def electrode_array(electrodes, mode_number: int, min_gap_fraction: float) -> np
             math.cos(mode_number * e.angle_rad), math.sin(mode_number * e.angle_rad),
             e.gap_m, min_gap_fraction * e.gap_m, 0.5 * EPSILON0_F_M * e.area_m2,
             e.v_dc_v, e.v_ac_v, math.cos(e.phase_rad), math.sin(e.phase_rad), ROLE_FIXED,
+            math.cos(e.angle_rad), math.sin(e.angle_rad), 1.0, 0.0,
         ])
     table = np.array(rows, dtype=np.float64).reshape(-1, len(ELECTRODE_COLUMNS))
     return np.ascontiguousarray(table)
 
 
-def electrode_gaps(a_m, b_m, table: np.ndarray, kappa_1_m: float) -> np.ndarray:
+def electrode_gaps(a_m, b_m, table: np.ndarray, kappa_1_m: float, translation_m=(0.0, 0.0)) -> np.ndarray:
     """Every electrode's gap d_i - u_r(theta_i) at modal coordinates (A, B) [m] (Eq. 2; the kernel's
-    rg_gap). ``a_m``, ``b_m`` scalars or arrays (n,): the result is (n_electrodes,) or (n, n_electrodes)."""
+    rg_gap), the ring translated by ``translation_m`` (d1, d2) [m]: a merged pair's nearer member.
+    ``a_m``, ``b_m`` scalars or arrays (n,): the result is (n_electrodes,) or (n, n_electrodes)."""
     a = np.asarray(a_m, dtype=float)[..., None]
     b = np.asarray(b_m, dtype=float)[..., None]
     ur = a * table[:, COL['c']] + b * table[:, COL['s']] - 0.5 * kappa_1_m * (a * a + b * b)
-    return table[:, COL['gap']] - ur
+    shift = electrode_shifts(table, translation_m)
+    return table[:, COL['gap']] - ur - np.where(table[:, COL['pair']] != 0.0, np.abs(shift), shift)
+
+
+def electrode_shifts(table: np.ndarray, translation_m) -> np.ndarray:
+    """How far the translation (d1, d2) [m] closes each row's gap (its + member's): d . (cos theta, sin theta)."""
+    return translation_m[0] * table[:, COL['c1']] + translation_m[1] * table[:, COL['s1']]
+
+
+def shifted_force_factor(g, shift, table: np.ndarray):
+    """The factor F / coef of every row at gap ``g`` and ``shift`` (the kernel's rg_accel):
+    (g^2 + s^2 + 2 mu g s) / (g^2 - s^2)^2, which is 1 / g^2 unshifted and the two members' sum for a pair."""
+    mu = table[:, COL['mu']]
+    return (g * g + shift * shift + 2.0 * mu * g * shift) / (g * g - shift * shift) ** 2
 
 
 EQUIVALENT_TOL = 1e-12
@@ -263,24 +299,47 @@ EQUIVALENT_TOL = 1e-12
 to the modal model (:func:`merge_equivalent_electrodes`)."""
 
 
+_MERGE_IGNORED = tuple(COL[name] for name in ('coef', 'c1', 's1', 'mu', 'pair'))
+_MERGE_KEY = [i for i in range(len(ELECTRODE_COLUMNS)) if i not in _MERGE_IGNORED]
+
+
 def merge_equivalent_electrodes(table: np.ndarray) -> np.ndarray:
     """Merge electrodes the two-mode model cannot tell apart: equal cos(n theta), sin(n theta),
-    gap, pull-in gap, voltages and role (e.g. the electrodes at theta and theta + pi for n = 2).
+    gap, pull-in gap, voltages and role, at the same angle or opposite ones (e.g. the electrodes at
+    theta and theta + pi for n = 2).
 
-    Their forces share one gap and one voltage, so they add: one row with the summed
-    eps0 a / 2 replaces them. Exact up to rounding; it halves the kernel's electrode work for
-    the default layout (8 rows -> 4).
+    At one angle their forces share one gap and one voltage, so they add: their eps0 a / 2 is summed.
+    Opposite ones share them too while the ring is centred; once it translates their gaps move apart,
+    and the row keeps both (``pair`` 1, their area asymmetry ``mu``; :func:`shifted_force_factor`).
+    Exact up to rounding; it halves the kernel's electrode work for the default layout (8 rows -> 4).
     """
-    keep: list[np.ndarray] = []
+    keep: list[list] = []       # [row, w+ , w-]
     for row in table:
+        key = row[_MERGE_KEY]
+        direction = row[[COL['c1'], COL['s1']]]
         for k in keep:
-            scale = np.maximum(np.abs(np.delete(row, 4)), np.abs(np.delete(k, 4)))
-            if np.all(np.abs(np.delete(row, 4) - np.delete(k, 4)) <= EQUIVALENT_TOL * np.maximum(scale, 1.0)):
-                k[4] += row[4]
+            other = k[0]
+            okey = other[_MERGE_KEY]
+            scale = np.maximum(np.maximum(np.abs(key), np.abs(okey)), 1.0)
+            if not np.all(np.abs(key - okey) <= EQUIVALENT_TOL * scale):
+                continue
+            odir = other[[COL['c1'], COL['s1']]]
+            if np.all(np.abs(direction - odir) <= EQUIVALENT_TOL):
+                k[1] += row[COL['coef']]
+                break
+            if np.all(np.abs(direction + odir) <= EQUIVALENT_TOL):
+                k[2] += row[COL['coef']]
                 break
         else:
-            keep.append(row.copy())
-    return np.ascontiguousarray(np.array(keep, dtype=np.float64).reshape(-1, len(ELECTRODE_COLUMNS)))
+            keep.append([row.copy(), row[COL['coef']], 0.0])
+    out = []
+    for row, w_plus, w_minus in keep:
+        row[COL['coef']] = w_plus + w_minus
+        if w_minus > 0.0:
+            row[COL['pair']] = 1.0
+            row[COL['mu']] = (w_plus - w_minus) / (w_plus + w_minus)
+        out.append(row)
+    return np.ascontiguousarray(np.array(out, dtype=np.float64).reshape(-1, len(ELECTRODE_COLUMNS)))
 
 
 def push_pull_layout(gap_m: float, area_m2: float, v_dc_v: float, v_ac_v: float,
@@ -308,7 +367,7 @@ def push_pull_layout(gap_m: float, area_m2: float, v_dc_v: float, v_ac_v: float,
 
 
 def rhs(x, drive_phase_rad, omega_rad_s, omega_dot_rad_s2, coeffs: ModalCoefficients,
-        electrodes: np.ndarray):
+        electrodes: np.ndarray, translation_m=None):
     """Full right-hand side dx/dt of the modal equations (NumPy reference).
 
     Parameters
@@ -322,6 +381,8 @@ def rhs(x, drive_phase_rad, omega_rad_s, omega_dot_rad_s2, coeffs: ModalCoeffici
     coeffs : ModalCoefficients
     electrodes : ndarray, shape (n_electrodes, len(ELECTRODE_COLUMNS))
         Table from :func:`electrode_array`.
+    translation_m : (float, float), optional
+        The ring's translation on its support (d1, d2) [m]; None: centred.
 
     Returns
     -------
@@ -346,10 +407,15 @@ def rhs(x, drive_phase_rad, omega_rad_s, omega_dot_rad_s2, coeffs: ModalCoeffici
             w = (e[:, COL['vdc']] + e[:, COL['vac']] * cv) ** 2
         else:
             w = e[:, COL['vac']] ** 2 * cv
-        f = e[:, COL['coef']] * w / (g * g)
+        if translation_m is None:
+            f = e[:, COL['coef']] * w / (g * g)
+            gmin = float(np.min(g))
+        else:
+            shift = electrode_shifts(e, translation_m)
+            f = e[:, COL['coef']] * w * shifted_force_factor(g, shift, e)
+            gmin = float(np.min(electrode_gaps(a, b, e, kappa, translation_m)))
         qa = float(np.sum(f * (e[:, COL['c']] - kappa * a)))
         qb = float(np.sum(f * (e[:, COL['s']] - kappa * b))) if coeffs.project_b else 0.0
-        gmin = float(np.min(g))
     kl = coeffs.k + coeffs.kcf * omega_rad_s**2
     knl = coeffs.k3 * q2 + coeffs.kv * (ad * ad + bd * bd)
     ra = -coeffs.c * ad - (kl + knl) * a + coeffs.g1 * omega_rad_s * bd + coeffs.g2 * omega_dot_rad_s2 * b + qa

@@ -30,7 +30,7 @@ BOLTZMANN_J_K = 1.380649e-23
 """Boltzmann constant [J/K] (exact, SI 2019)."""
 
 AXIS_STREAM = {'x': 0, 'y': 1, 'z': 2}
-STREAM_THERMAL, STREAM_PICKOFF, STREAM_ELECTRONICS, STREAM_LOOP, STREAM_TURN_ON = 0, 1, 2, 3, 4
+STREAM_THERMAL, STREAM_PICKOFF, STREAM_ELECTRONICS, STREAM_LOOP, STREAM_TURN_ON, STREAM_VIBRATION = 0, 1, 2, 3, 4, 5
 
 FLICKER_BAND_HZ = (1e-5, 10.0)
 """The bias-instability (1/f) process is a sum of first-order Gauss-Markov processes with

@@ -4,9 +4,9 @@ Per sample the kernel gives the mean complex envelopes a, b of A and B over the 
 the loops' means (:class:`ringgyro_ros.kernel.Rows`). The readout adds what the electronics do after
 the resonator, in this order: the pickoff (readout) noise on a and b, the sense demodulator's phase
 error, the rate estimate of the sense mode, the electronics' bias instability and rate random walk,
-the axis' scale-factor error and turn-on bias (``triad.*``), their temperature coefficients,
-saturation at the range, the part's digital low-pass and LSB; then it
-classifies each sample (:func:`classify`) and names why. No ROS imports.
+the axis' scale-factor error and turn-on bias (``triad.*``), their temperature coefficients, the
+parametric g and g^2 sensitivities (``acceleration.*``), saturation at the range, the part's digital
+low-pass and LSB; then it classifies each sample (:func:`classify`) and names why. No ROS imports.
 """
 from __future__ import annotations
 
@@ -51,6 +51,7 @@ class Readout:
         """This start's turn-on bias [rad/s]: drawn once from the seed (triad.turn_on_bias_rad_s, 1 sigma)."""
         self._sf = triad.scale_factor(design.axis) * (1.0 + config.temperature.scale_factor_coefficient_per_k * dt)
         self._bias = config.temperature.bias_coefficient_rad_s_per_k * dt + self.turn_on_bias_rad_s
+        self._g_rows = config.acceleration.rows(design.axis) if config.acceleration.active else None
         phase_error = config.imperfections.demodulator_phase_error_rad
         self._demod_turn = complex(math.cos(phase_error), -math.sin(phase_error))
 
@@ -69,11 +70,13 @@ class Readout:
                         if out.lowpass_hz > 0.0 or out.lsb_rad_s > 0.0 else None)
 
     def block(self, rows: np.ndarray, t_s, true_rate_rad_s, stopped: Status | None, stop_message: str,
-              settled_after_s: float) -> SampleBlock:
+              settled_after_s: float, force_moments=None) -> SampleBlock:
         """Samples from one ring's kernel rows (nmarks, NROW) at times ``t_s`` (n,) [s].
 
         ``stopped``: the ring's status if it has stopped (PULL_IN, NONFINITE), with its message; rows whose
-        ``before_stop`` is 0 carry it. The estimate is the sense mode's; the status is the first that
+        ``before_stop`` is 0 carry it. ``force_moments``: the specific force's mean and mean square over each
+        sample's interval ((n, 3) each; :meth:`.inputs.BodyInput.force_moments`), for the parametric g and
+        g^2 sensitivities (``acceleration.*``). The estimate is the sense mode's; the status is the first that
         applies of: stopped, no step in the interval, settling (a transient), drive loop not locked,
         forcer at its limit, drive off its operating point, saturated, ok (:func:`classify`).
         """
@@ -110,6 +113,9 @@ class Readout:
             est = est + np.where(good, self._electronics.next(n), 0.0)   # bias instability, rate random walk
         if self._sf != 1.0 or self._bias != 0.0:
             est = np.where(good, est * self._sf + self._bias, 0.0)       # scale factor, turn-on bias, tempcos
+        if self._g_rows is not None and force_moments is not None and n:
+            mean, square = force_moments                                 # IEEE 1431 g and g^2 sensitivity
+            est = np.where(good, est + mean @ self._g_rows[0] + square @ self._g_rows[1], 0.0)
         unit = design.gain * a_safe
         proj = b * unit.conjugate() / np.abs(unit)
         in_phase = np.where(good, proj.real, 0.0)

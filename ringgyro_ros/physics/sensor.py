@@ -121,7 +121,8 @@ class GyroSensor(RingBatch):
                 bank.settled_after_s[i] = t_now + design.settle_time_s
         self.designs = bank.designs
 
-    def advance_to(self, t_s: float, omega_body_rad_s, raw_sink=None, body=None) -> list[SensorSample]:
+    def advance_to(self, t_s: float, omega_body_rad_s, raw_sink=None, body=None,
+                   force_m_s2=None) -> list[SensorSample]:
         """Integrate every ring to ``t_s`` and return the samples that fell due.
 
         Parameters
@@ -135,7 +136,10 @@ class GyroSensor(RingBatch):
             A' [m/s], B [m], B' [m/s] (the envelope fidelity: its state at the sample times).
         body : BodyInput, optional
             The body rate over the interval as breakpoints (:mod:`.inputs`), instead of linear.
+        force_m_s2 : array_like, shape (3,), optional
+            Specific force at ``t_s`` [m/s^2] (sensor frame: what an accelerometer reads; (0, 0, +g) at rest),
+            linear since the last call; None: held (gravity until one is given).
         """
-        times, blocks = self.advance_blocks(t_s, omega_body_rad_s, raw_sink, body=body)
+        times, blocks = self.advance_blocks(t_s, omega_body_rad_s, raw_sink, body=body, force_m_s2=force_m_s2)
         per_ring = [block.ring_samples() for block in blocks]
         return [SensorSample(float(t), [samples[i] for samples in per_ring]) for i, t in enumerate(times)]

@@ -11,7 +11,7 @@ from conftest import make_ring, push_pull_table
 from ringgyro_ros import kernel
 from ringgyro_ros.physics import etd
 from ringgyro_ros.physics.inputs import BodyInput
-from ringgyro_ros.physics.model import ELECTRODE_COLUMNS, rhs
+from ringgyro_ros.physics.model import ELECTRODE_COLUMNS, push_pull_layout, rhs
 
 KERNEL_DIR = pathlib.Path(__file__).resolve().parents[2] / 'ringgyro_ros' / 'kernel'
 
@@ -28,6 +28,32 @@ def test_kernel_equals_numpy_reference(formulation):
     scale = np.abs(ref).max(axis=0)
     assert np.abs(raw[:, 1:] - ref).max(axis=0) / scale == pytest.approx(np.zeros(4), abs=1e-13)
     assert run.state.phase[0] == pytest.approx(phase, abs=1e-12)
+
+
+@pytest.mark.parametrize('merged', [False, True])
+def test_translated_ring_equals_numpy_reference_of_single_electrodes(merged):
+    """The ring displaced on its support (issue 15): the kernel, on the merged table (pairs at theta and
+    theta + pi in one row, an area asymmetry in them) or on the eight single electrodes, against the NumPy
+    twin on the single electrodes, each with its own shifted gap d - u_r - d . e_theta."""
+    from ringgyro_ros.physics.model import Electrode, electrode_array, merge_equivalent_electrodes
+
+    single = [Electrode(e.angle_rad, e.gap_m, e.area_m2 * (1.0 + 0.2 * math.cos(e.angle_rad - 0.4)), e.v_dc_v,
+                        e.v_ac_v, e.phase_rad) for e in push_pull_layout(5e-6, 4.5e-9, 5.0, 1.0, 5.0)]
+    table = electrode_array(single, 2, 0.1)
+    merged_table = merge_equivalent_electrodes(table)
+    assert len(merged_table) == 4 and set(merged_table[:, -1]) == {1.0}
+    d = (3e-7, -1.2e-7)     # 6 % and 2.4 % of the gap
+    ring = make_ring(merged_table if merged else table, omega_ref=1.0)
+    x0 = [3e-7, 0.01, 1e-8, 0.0]
+    raw, status, _ = ring.run(x0, 400, omega=1.0, omega_dot=10.0, phase=0.3, translation=d)
+    assert status == 'running'
+    ref, _ = etd.reference_run(x0, 0.0, ring.step, ring.drive_omega, 0.3, 1.0, 10.0, ring.coeffs, table,
+                               ring.mats(), 400, translation_m=d)
+    unshifted, _ = etd.reference_run(x0, 0.0, ring.step, ring.drive_omega, 0.3, 1.0, 10.0, ring.coeffs, table,
+                                     ring.mats(), 400)
+    scale = np.abs(ref).max(axis=0)
+    assert np.abs(raw[:, 1:] - ref).max(axis=0) / scale == pytest.approx(np.zeros(4), abs=1e-12)
+    assert np.abs(unshifted - ref).max() / scale.max() > 1e-6      # the translation matters here
 
 
 def test_kernel_against_dop853_reference():

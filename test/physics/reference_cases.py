@@ -74,14 +74,14 @@ FIELDS = ('true_rate_rad_s', 'estimated_rate_rad_s', 'quadrature_rate_rad_s', 'd
           'min_gap_m', 'status', 'drive_locked')
 
 
-def run_case(name):
-    """Replay case ``name``: {'t': (n,), '<axis>.<field>': (n,), '<axis>.x': (n, 4)}."""
+def run_case(name, extra=()):
+    """Replay case ``name`` (with the overrides ``extra``): {'t': (n,), '<axis>.<field>': (n,), '<axis>.x': (n, 4)}."""
     from ringgyro_ros.config import resolve, sensor_config
     from ringgyro_ros.physics.profiles import parse_profile
     from ringgyro_ros.physics.sensor import GyroSensor
 
     fidelity, overrides, spec, duration, chunk, events = CASES[name]
-    config = sensor_config(resolve({}, [('fidelity', fidelity), *overrides]))
+    config = sensor_config(resolve({}, [('fidelity', fidelity), *overrides, *extra]))
     profile = parse_profile(spec)
     sensor = GyroSensor(config, profile(0.0))
     out = {'t': []}

@@ -34,6 +34,12 @@ def scale(recorded, name, axis, field):
     return np.max(np.abs(recorded[f'{name}/{axis}.{field}']))
 
 
+SINCE_RECORDED = [('ring.translation_stiffness_n_m', 0.0)]
+"""What the model gained since the recording, turned off: the ring's translation on its support (issue 15;
+in 1 g it sags 0.51 nm, which moves the x and y rings' smallest gap by that and nothing else by more than
+these tolerances: test/physics/test_acceleration.py)."""
+
+
 @pytest.fixture(scope='module')
 def recorded():
     with np.load(ref.DATA) as data:
@@ -43,7 +49,7 @@ def recorded():
 @pytest.mark.parametrize('name', list(ref.CASES))
 def test_replay_matches_recording(name, recorded):
     fidelity = ref.CASES[name][0]
-    got = ref.run_case(name)
+    got = ref.run_case(name, SINCE_RECORDED)
     keys = sorted(k.split('/', 1)[1] for k in recorded if k.startswith(name + '/'))
     assert sorted(got) == keys
     np.testing.assert_allclose(got['t'], recorded[f'{name}/t'], rtol=0, atol=1e-12)
