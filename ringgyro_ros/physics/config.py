@@ -422,9 +422,9 @@ PER_AXIS = {
 STANDARD_GRAVITY_M_S2 = 9.80665
 """g [m/s^2]: the specific force of a sensor at rest, (0, 0, +g) in the sensor frame (z up), when no
 acceleration is given."""
-VIBRATION_SUPPORT_FRACTION = 1.0 / 3.0
+VIBRATION_SUPPORT_FRACTION = 0.2
 """Vibration is taken quasi-statically by the support (docs/model.md section 13): up to this fraction of
-its natural frequency (the response there is 12 % above the static one)."""
+its natural frequency (the response there is 4 % above the static one)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -528,7 +528,7 @@ class VibrationConfig:
             raise ConfigError(msg)
         limit = VIBRATION_SUPPORT_FRACTION * support_hz
         if self.top_hz > limit:
-            msg = (f'vibration up to {self.top_hz:g} Hz: the support is taken quasi-statically up to a third of its '
+            msg = (f'vibration up to {self.top_hz:g} Hz: the support is taken quasi-statically up to a fifth of its '
                    f'frequency, {limit:.4g} Hz (ring.translation_stiffness_n_m sets it)')
             raise ConfigError(msg)
 
