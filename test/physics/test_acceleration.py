@@ -129,7 +129,7 @@ def test_a_constant_force_gives_the_derived_bias_linear_with_a_gap_tolerance():
 
 
 def test_without_a_tolerance_the_bias_is_quadratic_in_force():
-    (e_minus, x_minus), (e_plus, x_plus) = _open_loop_bias(-20.0, 0.0), _open_loop_bias(20.0, 0.0)
+    (e_minus, _), (e_plus, x_plus) = _open_loop_bias(-20.0, 0.0), _open_loop_bias(20.0, 0.0)
     assert e_minus == pytest.approx(e_plus, rel=1e-3, abs=1e-9)        # even in f
     assert e_plus == pytest.approx(x_plus, rel=1e-3)
     assert abs(e_plus) > 1e-6
@@ -186,7 +186,8 @@ def test_parametric_g_and_g2_coefficients_add_exactly():
     over = [('ring.translation_stiffness_n_m', 0.0), ('acceleration.g_sensitivity_rad_s_per_m_s2', g),
             ('acceleration.g2_sensitivity_rad_s_per_m2_s4', g2)]
     plain = GyroSensor(config(('ring.translation_stiffness_n_m', 0.0)))
-    layered = GyroSensor(config(*over, ('vibration.sine_hz', [50.0]), ('vibration.sine_amplitude_m_s2', [0.0, 0.0, 3.0])))
+    layered = GyroSensor(config(*over, ('vibration.sine_hz', [50.0]),
+                                ('vibration.sine_amplitude_m_s2', [0.0, 0.0, 3.0])))
     plain_vib = GyroSensor(config(('ring.translation_stiffness_n_m', 0.0), ('vibration.sine_hz', [50.0]),
                                   ('vibration.sine_amplitude_m_s2', [0.0, 0.0, 3.0])))
     f_end = np.array([5.0, 0.0, STANDARD_GRAVITY_M_S2])
