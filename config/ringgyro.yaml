@@ -61,6 +61,7 @@ ring_gyro:
       k: 300.0                    # resonator temperature: noise bath and tempcos
       reference_k: 300.0          # the ring.* values and the rate scaling are this temperature's
       modulus_coefficient_per_k: -60.0e-6
+      time_constant_s: 30.0       # the die behind the ambient temperature input (0: none)
     noise:                        # docs/model.md section 9
       enabled: true
       thermomechanical: true      # Brownian force noise 4 k_B T c per mode

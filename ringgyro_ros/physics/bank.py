@@ -85,6 +85,11 @@ class RingBank:
         """The body-rate input of one call, as this fidelity samples it."""
         raise NotImplementedError
 
+    def sampled_input(self, t0_s, omega0_body, t_end_s, omega_end_body, rate_fn) -> BodyInput:
+        """The input of a call from ``t0_s`` to ``t_end_s`` as this fidelity samples it: ``rate_fn`` (a
+        :class:`.inputs.RateFunction` or a callable of 3 to 7 rows), or the rate linear between the ends."""
+        return self._input(t0_s, np.asarray(omega0_body, float), t_end_s, np.asarray(omega_end_body, float), rate_fn)
+
     def _breakpoints(self, t0_s: float, body: BodyInput) -> BodyInput:
         """Given breakpoints as this fidelity takes them (the carrier: those after t0)."""
         return body

@@ -9,6 +9,7 @@ of up to three rings of one configuration). No ROS imports.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -20,6 +21,7 @@ from .config import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 from .design import design_ring
 from .envelope import EnvelopeBank
 from .readout import Readout
+from .thermal import DieTemperature
 from .vibration import Vibration
 
 BANKS = {'carrier': CarrierBank, 'envelope': EnvelopeBank}
@@ -41,6 +43,28 @@ def check_force(force_m_s2) -> np.ndarray:
         msg = f'the specific force must be three finite numbers within +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2'
         raise ConfigError(msg)
     return f
+
+
+TEMPERATURE_STEP_K = 0.01
+"""A ring moves to a design at the die's temperature once the die is this far from its present one [K]
+(omega0 then steps by 3e-7 of itself, well inside the drive loop's tracking)."""
+MAX_TEMPERATURE_PIECES = 200
+"""At most this many such steps per call."""
+TEMPERATURE_RANGE_K = (1.0, 1000.0)
+"""Accepted temperatures [K]."""
+
+
+def check_temperature(temperature_k) -> float:
+    """The temperature as a float; ConfigError unless finite and within TEMPERATURE_RANGE_K."""
+    try:
+        t = float(temperature_k)
+    except (TypeError, ValueError):
+        t = math.nan
+    if not (math.isfinite(t) and TEMPERATURE_RANGE_K[0] <= t <= TEMPERATURE_RANGE_K[1]):
+        msg = (f'the temperature must be a finite number of kelvin in [{TEMPERATURE_RANGE_K[0]:g}, '
+               f'{TEMPERATURE_RANGE_K[1]:g}], got {temperature_k!r}')
+        raise ConfigError(msg)
+    return t
 
 
 def check_rate(omega_body_rad_s) -> np.ndarray:
@@ -83,6 +107,7 @@ class RingBatch:
                 raise ConfigError(msg)
         for c in {id(c): c for c in configs}.values():
             c.validate()
+        configs = [c.for_axis(axis) for c, axis in zip(configs, axes)]     # each ring its own of per-axis values
         self.config = configs[0]
         self.omega_rad_s = check_rate(omega_initial_rad_s)
         self.seeds = [int(s) for s in seeds]
@@ -95,6 +120,11 @@ class RingBatch:
         self.bank = BANKS[self.config.fidelity](self.config, self.designs, self.omega_rad_s, self.seeds, force)
         self.bank.threads = threads
         self.readouts = [Readout(d, s) for d, s in zip(self.designs, self.seeds)]
+        self.configs = configs
+        self.dies = [DieTemperature(c.temperature.k, c.temperature.time_constant_s) for c in configs]
+        """Each ring's die temperature (:mod:`.thermal`): its physics is designed at it."""
+        self._design_k = [c.temperature.k for c in configs]
+        self.last_input = None
         self.vibration = Vibration(self.config.vibration, self.seeds[0]) if self.config.vibration.active else None
         """The vibration added to the specific force (:mod:`.vibration`; the first ring's seed), or None."""
         self.t_s = 0.0
@@ -115,7 +145,7 @@ class RingBatch:
         return self.bank.force_m_s2
 
     def advance_blocks(self, t_s: float, omega_body_rad_s, raw_sink=None, rate_fn=None, body=None,
-                       force_m_s2=None):
+                       force_m_s2=None, temperature_k=None):
         """Integrate every ring to ``t_s`` [s since start] and return (sample times (n,), one
         :class:`.samples.SampleBlock` per ring) of the samples that fell due.
 
@@ -128,10 +158,13 @@ class RingBatch:
 
         The specific force [m/s^2] is the input's where it carries one (``body.f_m_s2``, a rate function of
         six rows), else linear from the previous call's to ``force_m_s2`` (3,) at ``t_s`` (None: held); the
-        configured vibration is added to it.
+        configured vibration is added to it. The ambient temperature [K] likewise (``body.temp_k``, a
+        seventh row, or ``temperature_k``; ``temperature.k`` until one is given): the die follows it
+        (:mod:`.thermal`), the rings' physics and tempcos follow the die.
         """
         omega_end = check_rate(omega_body_rad_s)
         force_end = None if force_m_s2 is None else check_force(force_m_s2)
+        temp_end = None if temperature_k is None else check_temperature(temperature_k)
         t_start, omega_start = self.t_s, self.omega_rad_s
         bank = self.bank
         if t_s <= t_start:
@@ -143,20 +176,40 @@ class RingBatch:
         idx = np.arange(first, max(first, last + 1))
         times = self._grid_t0_s + idx / rate
         times = times[times <= t_s]
-        if body is not None:
-            bodies = body.at(times)
-        elif rate_fn is None:
-            frac = (times - t_start) / (t_s - t_start)
-            bodies = omega_start[None, :] + (omega_end - omega_start)[None, :] * frac[:, None]
-        else:
-            bodies = np.asarray(rate_fn(times), dtype=float)[:3].reshape(3, -1).T
-        rows, traces = bank.advance(t_s, t_start, omega_start, omega_end, times, rate_fn, raw_sink is not None,
-                                    body, force_end, self.vibration)
-        moments = bank.last_input.force_moments(np.concatenate([[self._last_sample_t_s], times]))
-        blocks = [self._block(i, rows.ring(i), times, bodies @ bank.designs[i].nominal_axis, moments)
-                  for i in range(bank.n)]
+        # the call's whole input as the fidelity samples it, with the specific force, the ambient
+        # temperature and the vibration
+        if body is None:
+            body = bank.sampled_input(t_start, omega_start, t_s, omega_end, rate_fn)
+        body = body.with_force(bank.force_m_s2, bank.force_m_s2 if force_end is None else force_end, t_start, t_s)
+        if self.vibration is not None:
+            body = self.vibration.added(body, t_start, t_s)
+        paths = self._die_paths(body, t_start, t_s, temp_end)
+        # the die's temperature moves the ring's physics: the call is cut where it moved by TEMPERATURE_STEP_K
+        span = max(p.span_k for p in paths)
+        pieces = min(MAX_TEMPERATURE_PIECES, max(1, math.ceil(span / TEMPERATURE_STEP_K)))
+        edges = np.linspace(t_start, t_s, pieces + 1)
+        edges[-1] = t_s
+        parts, raws = [], []
+        for ta, tb in zip(edges[:-1], edges[1:]):
+            self._retune([float(p.at([ta])[0][0]) for p in paths])
+            marks = times[(times > ta) & (times <= tb)] if ta > t_start else times[times <= tb]
+            window = body if pieces == 1 else body.window(ta, tb)
+            w_a, w_b = window.at([ta])[0], window.at([tb])[0]
+            rows, traces = bank.advance(tb, ta, w_a, w_b, marks, None, raw_sink is not None, window)
+            parts.append(rows)
+            raws.append(traces)
+        bank.force_m_s2 = body.force_at([t_s])[0]
+        self.last_input = body
+        bodies = body.at(times)
+        moments = body.force_moments(np.concatenate([[self._last_sample_t_s], times]))
+        blocks = []
+        for i in range(bank.n):
+            rows_i = np.concatenate([p.ring(i) for p in parts]) if len(parts) > 1 else parts[0].ring(i)
+            blocks.append(self._block(i, rows_i, times, bodies @ bank.designs[i].nominal_axis, moments,
+                                      paths[i].at(times)))
         if raw_sink is not None:
-            for design, steps in zip(bank.designs, traces):
+            for i, design in enumerate(bank.designs):
+                steps = np.concatenate([r[i] for r in raws]) if len(raws) > 1 else raws[0][i]
                 if len(steps):
                     raw_sink(design.axis, steps)
         self._grid_index += len(times)
@@ -165,7 +218,46 @@ class RingBatch:
         self.t_s, self.omega_rad_s = t_s, omega_end
         return times, blocks
 
-    def _block(self, i: int, rows, times, true_rates, moments=None):
+    @property
+    def die_temperature_k(self) -> float:
+        """The (first ring's) die temperature now [K] (:mod:`.thermal`)."""
+        return self.dies[0].die_k
+
+    def _die_paths(self, body, t_start: float, t_s: float, temp_end):
+        """Each ring's die over the call: behind the input's ambient temperature where it has one, else behind
+        its own ambient, linear to ``temp_end`` (None: held)."""
+        later = body.t_s > t_start
+        paths = []
+        at_start = np.flatnonzero(body.t_s <= t_start)
+        for die in self.dies:
+            if body.temp_k is not None and len(at_start):
+                die.ambient_k = float(body.temp_k[at_start[-1]])   # the ambient there (after a jump at t_start)
+            if body.temp_k is not None:
+                t, ambient = np.append(body.t_s[later], t_s), np.append(body.temp_k[later], body.temperature_at([t_s]))
+            else:
+                t, ambient = np.array([t_s]), np.array([die.ambient_k if temp_end is None else temp_end])
+            paths.append(die.path(t, ambient))
+        return paths
+
+    def config_at(self, config, temperature_k: float):
+        """``config`` with its ring at die temperature ``temperature_k`` [K] (and its noise bath there)."""
+        return dataclasses.replace(config, temperature=config.temperature.at(temperature_k),
+                                   noise=dataclasses.replace(config.noise, temperature_k=float(temperature_k)))
+
+    def _retune(self, die_k) -> None:
+        """Each ring whose design is TEMPERATURE_STEP_K or more from its die's temperature (``die_k`` per ring)
+        moves to a design there (its loops carry on, rebased; a drive loop follows the new resonance)."""
+        for i, design_k in enumerate(self._design_k):
+            if abs(die_k[i] - design_k) < TEMPERATURE_STEP_K:
+                continue
+            die_k_i = die_k[i]
+            design = design_ring(self.config_at(self.configs[i], die_k_i), self.designs[i].axis)
+            self.bank.configure_drive(i, design)
+            self.readouts[i].design = design
+            self.designs[i] = design
+            self._design_k[i] = die_k_i
+
+    def _block(self, i: int, rows, times, true_rates, moments=None, die=None):
         bank = self.bank
         return self.readouts[i].block(rows, times, true_rates, bank.stop_reason(i), bank.stop_messages[i],
-                                      float(bank.settled_after_s[i]), moments)
+                                      float(bank.settled_after_s[i]), moments, die)

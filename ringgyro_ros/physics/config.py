@@ -311,6 +311,14 @@ class Temperature:
         Bias tempco of the electronics [rad/s/K].
     scale_factor_coefficient_per_k : float
         Scale-factor tempco of the electronics [1/K].
+    time_constant_s : float
+        The die's thermal time constant behind the ambient temperature input [s] (0: none; :mod:`.thermal`).
+    damping_coefficient_per_k : float
+        Tempco of the damping ratio, dzeta / (zeta dT) [1/K] (thermoelastic and gas damping rise with T).
+    split_coefficient_hz_per_k : float
+        Tempco of the frequency split, along the configured stiffness axis [Hz/K].
+    bias_rate_coefficient_rad_s_per_k_s : float
+        Bias per rate of change of the die temperature [rad/s per K/s] (IEEE 1431's dT/dt term).
     """
 
     k: float = 300.0
@@ -318,6 +326,10 @@ class Temperature:
     modulus_coefficient_per_k: float = -60e-6
     bias_coefficient_rad_s_per_k: float = 0.0
     scale_factor_coefficient_per_k: float = 0.0
+    time_constant_s: float = 30.0
+    damping_coefficient_per_k: float = 0.0
+    split_coefficient_hz_per_k: float = 0.0
+    bias_rate_coefficient_rad_s_per_k_s: float = 0.0
 
     @property
     def delta_k(self) -> float:
@@ -332,11 +344,25 @@ class Temperature:
             msg = (f'temperature.modulus_coefficient_per_k x (k - reference_k) = '
                    f'{self.modulus_coefficient_per_k * self.delta_k:.3g} leaves no stiffness')
             raise ConfigError(msg)
+        if self.time_constant_s < 0.0:
+            msg = (f'temperature.time_constant_s must be >= 0 s (0: the die is the ambient), '
+                   f'got {self.time_constant_s!r}')
+            raise ConfigError(msg)
+        if not 1.0 + self.damping_coefficient_per_k * self.delta_k > 0.0:
+            msg = (f'temperature.damping_coefficient_per_k x (k - reference_k) = '
+                   f'{self.damping_coefficient_per_k * self.delta_k:.3g} leaves no damping')
+            raise ConfigError(msg)
+
+    def at(self, temperature_k: float) -> Temperature:
+        """The same coefficients at die temperature ``temperature_k`` [K]."""
+        return dataclasses.replace(self, k=float(temperature_k))
 
     def ring(self, ring: RingParameters) -> RingParameters:
-        """``ring`` (given at the reference temperature) at the operating temperature."""
+        """``ring`` (given at the reference temperature) at the operating temperature: Young's modulus and the
+        damping ratio by their tempcos."""
         factor = 1.0 + self.modulus_coefficient_per_k * self.delta_k
-        return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor)
+        zeta = ring.damping_ratio * (1.0 + self.damping_coefficient_per_k * self.delta_k)
+        return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor, damping_ratio=zeta)
 
 
 MISALIGNMENT_MAX_RAD = 0.1
@@ -409,6 +435,9 @@ PER_AXIS = {
     'noise.bias_instability_rad_s': ('noise', 'bias_instability_rad_s'),
     'noise.rate_random_walk_rad_s2_rthz': ('noise', 'rate_random_walk_rad_s2_rthz'),
     'ring.translation_stiffness_n_m': ('ring', 'translation_stiffness_n_m'),
+    'temperature.damping_coefficient_per_k': ('temperature', 'damping_coefficient_per_k'),
+    'temperature.split_coefficient_hz_per_k': ('temperature', 'split_coefficient_hz_per_k'),
+    'temperature.bias_rate_coefficient_rad_s_per_k_s': ('temperature', 'bias_rate_coefficient_rad_s_per_k_s'),
     'imperfection.center_offset_m': ('imperfections', 'center_offset_m'),
     'imperfection.center_offset_axis_deg': ('imperfections', 'center_offset_axis_deg'),
     'imperfection.electrode_area_mismatch': ('imperfections', 'electrode_area_mismatch'),
@@ -654,7 +683,11 @@ class SensorConfig:
         """The modal coefficients of the ring as simulated: at the operating temperature, with its
         imperfections (the ``ring.*`` values are the reference temperature's, perfect ring)."""
         coeffs = ModalCoefficients.from_ring(self.temperature.ring(self.ring))
-        return self.imperfections.apply(coeffs, self.ring.mode_number)
+        imp = self.imperfections
+        split = imp.frequency_split_hz + self.temperature.split_coefficient_hz_per_k * self.temperature.delta_k
+        if split != imp.frequency_split_hz:
+            imp = dataclasses.replace(imp, frequency_split_hz=split)   # (negative: the other axis is stiffer)
+        return imp.apply(coeffs, self.ring.mode_number)
 
     def pull_in_margin(self) -> float:
         """Linearised stiffness margin to static pull-in of this drive [-] (1: no electrodes), for

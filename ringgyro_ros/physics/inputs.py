@@ -13,6 +13,8 @@ import dataclasses
 
 import numpy as np
 
+from .config import STANDARD_GRAVITY_M_S2
+
 ADAPTIVE_BASE_STEP_S = 2e-3
 """Adaptive sampling starts from intervals this long [s], the function evaluated at their ends and
 midpoints, and halves them where the midpoint departs from linear (:func:`sample_adaptive`)."""
@@ -20,6 +22,8 @@ ADAPTIVE_MIN_STEP_S = 1e-12
 """... down to this spacing [s]: a departure still above the tolerance there is a jump, kept as one."""
 
 
+TEMPERATURE_TOLERANCE_K = 1e-3
+"""Adaptive sampling keeps an ambient temperature within this of its function [K]."""
 FORCE_TOLERANCE_M_S2 = 1e-4
 """Adaptive sampling keeps a specific force within this of its function [m/s^2] (the ring's translation
 then within 1e-4 / omega_s^2, about 5e-15 m on the default support)."""
@@ -29,18 +33,21 @@ then within 1e-4 / omega_s^2, about 5e-15 m on the default support)."""
 class BodyInput:
     """Breakpoints of a piecewise-linear body input: times ``t_s`` (m,) [s], non-decreasing, rates
     ``w_rad_s`` (m, 3) [rad/s] and, where given, the specific force ``f_m_s2`` (m, 3) [m/s^2] (what an
-    accelerometer reads: acceleration minus gravity, sensor frame)."""
+    accelerometer reads: acceleration minus gravity, sensor frame) and the ambient temperature
+    ``temp_k`` (m,) [K]."""
 
     t_s: np.ndarray
     w_rad_s: np.ndarray
     f_m_s2: np.ndarray | None = None
+    temp_k: np.ndarray | None = None
 
     @classmethod
-    def points(cls, times, rates, forces=None) -> BodyInput:
+    def points(cls, times, rates, forces=None, temps=None) -> BodyInput:
         t = np.ascontiguousarray(np.atleast_1d(np.asarray(times, dtype=float)))
         w = np.ascontiguousarray(np.asarray(rates, dtype=float).reshape(len(t), 3))
         f = None if forces is None else np.ascontiguousarray(np.asarray(forces, dtype=float).reshape(len(t), 3))
-        return cls(t, w, f)
+        temp = None if temps is None else np.ascontiguousarray(np.asarray(temps, dtype=float).reshape(len(t)))
+        return cls(t, w, f, temp)
 
     def at(self, times_s) -> np.ndarray:
         """The body rate at ``times_s`` (n,) [s], linear between the breakpoints, held beyond them: (n, 3)."""
@@ -50,19 +57,49 @@ class BodyInput:
         """The specific force at ``times_s`` (n, 3) [m/s^2], or None without one."""
         return None if self.f_m_s2 is None else _interp(self.t_s, self.f_m_s2, times_s)
 
+    def temperature_at(self, times_s) -> np.ndarray | None:
+        """The ambient temperature at ``times_s`` (n,) [K], or None without one."""
+        return None if self.temp_k is None else np.interp(np.asarray(times_s, dtype=float), self.t_s, self.temp_k)
+
     def with_force(self, f0_m_s2, f1_m_s2, t0_s: float, t1_s: float) -> BodyInput:
         """These breakpoints with a specific force linear from ``f0`` at t0 to ``f1`` at t1 where none is given."""
         if self.f_m_s2 is not None:
             return self
         f0, f1 = np.asarray(f0_m_s2, dtype=float), np.asarray(f1_m_s2, dtype=float)
         frac = (self.t_s - t0_s) / (t1_s - t0_s) if t1_s > t0_s else np.ones_like(self.t_s)
-        return BodyInput(self.t_s, self.w_rad_s, np.ascontiguousarray(f0[None, :] + (f1 - f0)[None, :] * frac[:, None]))
+        f = np.ascontiguousarray(f0[None, :] + (f1 - f0)[None, :] * frac[:, None])
+        return dataclasses.replace(self, f_m_s2=f)
+
+    def with_temperature(self, temp0_k: float, temp1_k: float, t0_s: float, t1_s: float) -> BodyInput:
+        """These breakpoints with an ambient temperature linear from ``temp0`` to ``temp1`` where none is given."""
+        if self.temp_k is not None:
+            return self
+        frac = (self.t_s - t0_s) / (t1_s - t0_s) if t1_s > t0_s else np.ones_like(self.t_s)
+        return dataclasses.replace(self, temp_k=np.ascontiguousarray(temp0_k + (temp1_k - temp0_k) * frac))
 
     def after(self, t_s: float) -> BodyInput:
         """The breakpoints later than ``t_s``."""
         keep = self.t_s > t_s
-        f = None if self.f_m_s2 is None else np.ascontiguousarray(self.f_m_s2[keep])
-        return BodyInput(np.ascontiguousarray(self.t_s[keep]), np.ascontiguousarray(self.w_rad_s[keep]), f)
+        return self._take(keep)
+
+    def window(self, t0_s: float, t1_s: float) -> BodyInput:
+        """The input on [t0, t1]: its value at t0 (the one after a jump there), the breakpoints inside, and
+        its value at t1 (the one before a jump there, unless t1 ends the input)."""
+        inside = (self.t_s > t0_s) & (self.t_s < t1_s)
+        edges = np.array([t0_s, t1_s])
+        parts = self._take(inside)
+        w = np.concatenate([self.at(edges[:1]), parts.w_rad_s, self.at(edges[1:])])
+        f = None if self.f_m_s2 is None else np.concatenate([self.force_at(edges[:1]), parts.f_m_s2,
+                                                              self.force_at(edges[1:])])
+        temp = None if self.temp_k is None else np.concatenate([self.temperature_at(edges[:1]), parts.temp_k,
+                                                                 self.temperature_at(edges[1:])])
+        return BodyInput.points(np.concatenate([[t0_s], parts.t_s, [t1_s]]), w, f, temp)
+
+    def _take(self, keep) -> BodyInput:
+        def pick(a):
+            return None if a is None else np.ascontiguousarray(a[keep])
+        return BodyInput(np.ascontiguousarray(self.t_s[keep]), np.ascontiguousarray(self.w_rad_s[keep]),
+                         pick(self.f_m_s2), pick(self.temp_k))
 
     def about(self, axis_vector) -> np.ndarray:
         """The rate about an axis at every breakpoint (m,) [rad/s]."""
@@ -111,8 +148,9 @@ def sample_uniform(rate_fn, t0_s: float, t1_s: float, step_s: float, include_sta
 
 
 def _body(t, rows) -> BodyInput:
-    """A BodyInput of times and rows (m, 3) (rates) or (m, 6) (rates, specific force)."""
-    return BodyInput.points(t, rows[:, :3], rows[:, 3:6] if rows.shape[1] == 6 else None)
+    """A BodyInput of times and rows (m, 3) (rates), (m, 6) (and specific force) or (m, 7) (and temperature)."""
+    return BodyInput.points(t, rows[:, :3], rows[:, 3:6] if rows.shape[1] >= 6 else None,
+                            rows[:, 6] if rows.shape[1] == 7 else None)
 
 
 class RateFunction:
@@ -130,22 +168,32 @@ class RateFunction:
         :func:`sample_adaptive` then takes ``fn`` at exactly those (and the ends).
     force : callable, optional
         ``force(t)``: the body specific force x, y, z [m/s^2], as ``fn``; then the function gives six rows.
+    temperature : callable, optional
+        ``temperature(t)``: the ambient temperature [K]; then the function gives seven rows.
     """
 
-    def __init__(self, fn, jumps=None, knots=None, force=None):
+    def __init__(self, fn, jumps=None, knots=None, force=None, temperature=None):
         self._fn = fn
         self._jumps = jumps
         self._knots = knots
         self._force = force
+        self._temperature = temperature
 
     @property
     def has_force(self) -> bool:
         return self._force is not None
 
     def __call__(self, t_s) -> np.ndarray:
-        """(3, n) rates [rad/s], or (6, n) with the specific force [m/s^2] below them where it has one."""
+        """(3, n) rates [rad/s], or (6, n) with the specific force [m/s^2] below them where it has one, or
+        (7, n) with the ambient temperature [K] last (the force then gravity where it has none)."""
         t = np.asarray(t_s, dtype=float)
-        rows = list(self._fn(t)) + (list(self._force(t)) if self._force is not None else [])
+        rows = list(self._fn(t))
+        if self._force is not None:
+            rows += list(self._force(t))
+        elif self._temperature is not None:
+            rows += [0.0, 0.0, STANDARD_GRAVITY_M_S2]
+        if self._temperature is not None:
+            rows.append(self._temperature(t))
         return np.array([np.broadcast_to(np.asarray(v, dtype=float), t.shape) for v in rows])
 
     def jumps(self, t0_s: float, t1_s: float) -> np.ndarray:
@@ -156,9 +204,9 @@ class RateFunction:
 
 
 def _rows(rate_fn, t) -> np.ndarray:
-    """(m, 3) or (m, 6) rows of ``rate_fn`` at ``t`` (m,)."""
+    """(m, 3), (m, 6) or (m, 7) rows of ``rate_fn`` at ``t`` (m,)."""
     v = np.asarray(rate_fn(t), dtype=float)
-    return v.reshape(v.shape[0] if v.ndim == 2 and v.shape[0] in (3, 6) else 3, -1).T
+    return v.reshape(v.shape[0] if v.ndim == 2 and v.shape[0] in (3, 6, 7) else 3, -1).T
 
 
 def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> BodyInput:
@@ -201,7 +249,8 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
     values = _rows(rate_fn, np.concatenate(probe))
     # a specific force (columns 3-5) is held to its own tolerance: its departures weighed against the rates'
     weight = np.ones(values.shape[1])
-    weight[3:] = tol_rad_s / FORCE_TOLERANCE_M_S2
+    weight[3:6] = tol_rad_s / FORCE_TOLERANCE_M_S2
+    weight[6:] = tol_rad_s / TEMPERATURE_TOLERANCE_K
     cut = np.cumsum([0] + [len(g) for g in grids])
     pieces = [(grids[j], values[cut[j]:cut[j + 1]]) for j in range(len(grids) - (1 if at_end else 0))]
     t = np.concatenate([g[0::2] for g, _ in pieces] + ([grids[-1]] if at_end else []))

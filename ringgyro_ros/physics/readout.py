@@ -49,7 +49,8 @@ class Readout:
         self.turn_on_bias_rad_s = (sigma * float(np.random.default_rng(
             noise.stream(seed, design.axis, noise.STREAM_TURN_ON)).standard_normal()) if sigma > 0.0 else 0.0)
         """This start's turn-on bias [rad/s]: drawn once from the seed (triad.turn_on_bias_rad_s, 1 sigma)."""
-        self._sf = triad.scale_factor(design.axis) * (1.0 + config.temperature.scale_factor_coefficient_per_k * dt)
+        self._sf_triad = triad.scale_factor(design.axis)
+        self._sf = self._sf_triad * (1.0 + config.temperature.scale_factor_coefficient_per_k * dt)
         self._bias = config.temperature.bias_coefficient_rad_s_per_k * dt + self.turn_on_bias_rad_s
         self._g_rows = config.acceleration.rows(design.axis) if config.acceleration.active else None
         phase_error = config.imperfections.demodulator_phase_error_rad
@@ -70,14 +71,15 @@ class Readout:
                         if out.lowpass_hz > 0.0 or out.lsb_rad_s > 0.0 else None)
 
     def block(self, rows: np.ndarray, t_s, true_rate_rad_s, stopped: Status | None, stop_message: str,
-              settled_after_s: float, force_moments=None) -> SampleBlock:
+              settled_after_s: float, force_moments=None, die=None) -> SampleBlock:
         """Samples from one ring's kernel rows (nmarks, NROW) at times ``t_s`` (n,) [s].
 
         ``stopped``: the ring's status if it has stopped (PULL_IN, NONFINITE), with its message; rows whose
         ``before_stop`` is 0 carry it. ``force_moments``: the specific force's mean and mean square over each
         sample's interval ((n, 3) each; :meth:`.inputs.BodyInput.force_moments`), for the parametric g and
-        g^2 sensitivities (``acceleration.*``). The estimate is the sense mode's; the status is the first that
-        applies of: stopped, no step in the interval, settling (a transient), drive loop not locked,
+        g^2 sensitivities (``acceleration.*``). ``die``: (temperature (n,) [K], its rate (n,) [K/s]) of the
+        die at the samples, for the electronics' tempcos (None: ``temperature.k`` throughout). The estimate
+        is the sense mode's; the status is the first that applies of: stopped, no step in the interval, settling (a transient), drive loop not locked,
         forcer at its limit, drive off its operating point, saturated, ok (:func:`classify`).
         """
         design = self.design
@@ -111,7 +113,13 @@ class Readout:
         quad_rate = complex_est.imag
         if self._electronics is not None and n:
             est = est + np.where(good, self._electronics.next(n), 0.0)   # bias instability, rate random walk
-        if self._sf != 1.0 or self._bias != 0.0:
+        if die is not None and n:
+            tc = config.temperature
+            dt = die[0] - tc.reference_k
+            sf = self._sf_triad * (1.0 + tc.scale_factor_coefficient_per_k * dt)
+            bias = tc.bias_coefficient_rad_s_per_k * dt + tc.bias_rate_coefficient_rad_s_per_k_s * die[1]
+            est = np.where(good, est * sf + bias + self.turn_on_bias_rad_s, 0.0)   # scale factor, turn-on, tempcos
+        elif self._sf != 1.0 or self._bias != 0.0:
             est = np.where(good, est * self._sf + self._bias, 0.0)       # scale factor, turn-on bias, tempcos
         if self._g_rows is not None and force_moments is not None and n:
             mean, square = force_moments                                 # IEEE 1431 g and g^2 sensitivity

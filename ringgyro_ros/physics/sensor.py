@@ -94,8 +94,9 @@ class GyroSensor(RingBatch):
     def _adopt(self, config: SensorConfig) -> None:
         self.config = config
         self.bank.config = config.for_axis(config.axes[0])
-        for design in self.bank.designs:
-            design.config = config.for_axis(design.axis)
+        self.configs = [config.for_axis(axis) for axis in config.axes]
+        for i, design in enumerate(self.bank.designs):
+            design.config = self.config_at(self.configs[i], self._design_k[i])
 
     def set_drive(self, v_dc_v: float | None = None, v_ac_v: float | None = None,
                   drive_frequency_hz: float | None = None) -> None:
@@ -108,7 +109,9 @@ class GyroSensor(RingBatch):
         f = self.config.drive_frequency_hz if drive_frequency_hz is None else drive_frequency_hz
         new = dataclasses.replace(self.config, electrodes=e, drive_frequency_hz=f)
         new.validate()
-        designs = [design_ring(new.for_axis(axis), axis) for axis in new.axes]  # every ring's, before any changes
+        die_k = [d.die_k for d in self.dies]   # every ring's, at its die's temperature, before any changes
+        designs = [design_ring(self.config_at(new.for_axis(axis), t), axis) for axis, t in zip(new.axes, die_k)]
+        self._design_k = die_k
         self._adopt(new)
         bank = self.bank
         for i, design in enumerate(designs):
@@ -122,7 +125,7 @@ class GyroSensor(RingBatch):
         self.designs = bank.designs
 
     def advance_to(self, t_s: float, omega_body_rad_s, raw_sink=None, body=None,
-                   force_m_s2=None) -> list[SensorSample]:
+                   force_m_s2=None, temperature_k=None) -> list[SensorSample]:
         """Integrate every ring to ``t_s`` and return the samples that fell due.
 
         Parameters
@@ -139,7 +142,11 @@ class GyroSensor(RingBatch):
         force_m_s2 : array_like, shape (3,), optional
             Specific force at ``t_s`` [m/s^2] (sensor frame: what an accelerometer reads; (0, 0, +g) at rest),
             linear since the last call; None: held (gravity until one is given).
+        temperature_k : float, optional
+            Ambient temperature at ``t_s`` [K], linear since the last call; None: held (``temperature.k``
+            until one is given). The die follows it with its time constant.
         """
-        times, blocks = self.advance_blocks(t_s, omega_body_rad_s, raw_sink, body=body, force_m_s2=force_m_s2)
+        times, blocks = self.advance_blocks(t_s, omega_body_rad_s, raw_sink, body=body, force_m_s2=force_m_s2,
+                                            temperature_k=temperature_k)
         per_ring = [block.ring_samples() for block in blocks]
         return [SensorSample(float(t), [samples[i] for samples in per_ring]) for i, t in enumerate(times)]

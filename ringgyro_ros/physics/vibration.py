@@ -87,6 +87,7 @@ class Vibration:
         t = np.concatenate([body.t_s, grid])
         w = np.concatenate([body.w_rad_s, body.at(grid)])
         f = np.concatenate([body.f_m_s2, body.force_at(grid)])
+        temp = None if body.temp_k is None else np.concatenate([body.temp_k, body.temperature_at(grid)])
         order = np.argsort(t, kind='stable')
         t, w, f = t[order], w[order], f[order]
-        return BodyInput.points(t, w, f + self.value(t))
+        return BodyInput.points(t, w, f + self.value(t), None if temp is None else temp[order])
