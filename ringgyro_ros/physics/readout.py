@@ -79,8 +79,9 @@ class Readout:
         sample's interval ((n, 3) each; :meth:`.inputs.BodyInput.force_moments`), for the parametric g and
         g^2 sensitivities (``acceleration.*``). ``die``: (temperature (n,) [K], its rate (n,) [K/s]) of the
         die at the samples, for the electronics' tempcos (None: ``temperature.k`` throughout). The estimate
-        is the sense mode's; the status is the first that applies of: stopped, no step in the interval, settling (a transient), drive loop not locked,
-        forcer at its limit, drive off its operating point, saturated, ok (:func:`classify`).
+        is the sense mode's; the status is the first that applies of: stopped, no step in the interval,
+        settling (a transient), drive loop not locked, forcer at its limit, drive off its operating point,
+        saturated, ok (:func:`classify`).
         """
         design = self.design
         config = design.config
