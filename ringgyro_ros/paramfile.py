@@ -139,6 +139,8 @@ class Section:
 class _Reader:
     """Walks the YAML events of one document set as rcl's parser does."""
 
+    ALIASES_REFUSED = 'are not allowed in ROS parameters (rcl refuses them)'
+
     def __init__(self, text: str, where: str):
         self.where = where
         self._events = yaml.parse(text, Loader=yaml.SafeLoader)
@@ -155,8 +157,7 @@ class _Reader:
             msg = f'{self.where} is not valid YAML: {files.yaml_problem(exc)}'
             raise ConfigError(msg) from None
         if isinstance(event, yaml.AliasEvent):
-            raise self.fail(event, f'YAML aliases (*{event.anchor}) are not allowed in ROS parameters (rcl refuses '
-                                   'them)')
+            raise self.fail(event, f'YAML aliases (*{event.anchor}) {self.ALIASES_REFUSED}')
         if isinstance(event, yaml.CollectionStartEvent):
             self.depth += 1
             if self.depth > MAX_DEPTH:
@@ -285,6 +286,51 @@ def read_params_file(path) -> list[Section]:
     except FileError as exc:
         raise ConfigError(str(exc)) from None
     return parse_params_text(text, f'parameters file {path}')
+
+
+class _TreeReader(_Reader):
+    """Any YAML document as plain data (mappings with scalar keys, lists, scalars typed by rcl's rules)."""
+
+    ALIASES_REFUSED = 'are not accepted'
+
+    def node(self, event, path: str):
+        if isinstance(event, yaml.ScalarEvent):
+            return self.scalar(event, path or 'the document')
+        if isinstance(event, yaml.SequenceStartEvent):
+            items = []
+            while not isinstance(item := self.next(), yaml.SequenceEndEvent):
+                items.append(self.node(item, f'{path}[{len(items)}]'))
+            return items
+        tree = {}
+        while not isinstance(event := self.next(), yaml.MappingEndEvent):
+            key = self.key(event)
+            if key in tree:
+                raise self.fail(event, f'{path + "." if path else ""}{key} is given twice')
+            tree[key] = self.node(self.next(), f'{path + "." if path else ""}{key}')
+        return tree
+
+    def document(self):
+        value = None
+        while True:
+            event = self.next()
+            if isinstance(event, yaml.StreamEndEvent):
+                return value
+            if isinstance(event, (yaml.StreamStartEvent, yaml.DocumentStartEvent, yaml.DocumentEndEvent)):
+                continue
+            if value is not None:
+                raise self.fail(event, 'holds more than one YAML document')
+            value = self.node(event, '')
+
+
+def read_yaml_tree(path, what: str, max_bytes: int = MAX_PARAMS_FILE_BYTES):
+    """A YAML file (e.g. a ``ringgyro_mc`` spec) as plain data, read like a parameters file: within
+    ``max_bytes``, no aliases, at most MAX_DEPTH levels, keys given once, scalars typed by rcl's rules
+    (``1e-5`` is a number, as in a parameters file; a quoted scalar a string). ConfigError, one line."""
+    try:
+        text = files.read_text(path, what, max_bytes)
+    except FileError as exc:
+        raise ConfigError(str(exc)) from None
+    return _TreeReader(text, f'{what} {path}').document()
 
 
 def parse_value(text: str, name: str):

@@ -152,25 +152,13 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
         With a one-line message; nothing is left at ``out_path`` then.
     """
     config = cfg.sensor_config(values)
-    timeout_ns = int(values['input.timeout_s'] * 1e9)
-    buffer = CommandBuffer(values['input.timeout_s'], values['input.stale_policy'], values['input.interpolation'])
+    buffer = _buffer(values)
     store = bagio.typestore()
     topic = _normalise(topic)
     summary = Summary()
     wall0 = time.perf_counter()
     with bagio.open_reader(in_path) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
-        if not conns:
-            have = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
-            msg = f'topic {topic} is not in bag {in_path} (topics: {have})'
-            raise BagError(msg)
-        msgtype = conns[0].msgtype
-        kind = messages.INPUT_BY_TYPE_NAME.get(msgtype)
-        if kind is None:
-            supported = ', '.join(messages.INPUT_BY_TYPE_NAME)
-            msg = f'topic {topic} has type {msgtype}, not one of {supported}'
-            raise BagError(msg)
-        _, msg_class, extract = messages.INPUT_MESSAGES[kind]
+        conns, msgtype, kind = _input_connections(reader, topic, in_path)
         total_s = reader.duration * 1e-9 if reader.message_count else 0.0
         if copy_input and topic in (IMU_TOPIC, RING_STATE_TOPIC):
             msg = f'--copy-input: the input topic {topic} is also an output topic; rename it when recording'
@@ -181,43 +169,10 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
             out.pass_accel = kind == 'imu' and values['input.pass_linear_acceleration']
             sensor = None
             chunk_ns = prev_t = None
-            prev_stamped = True
-            max_gap_ns = max_gap_s * 1e9
             last_progress = wall0
-            for _conn, bag_ns, raw in bagio.iter_messages(reader, conns, in_path):
-                try:
-                    msg = deserialize_message(bytes(raw), msg_class)
-                except RuntimeError:  # rclpy's RMWError on malformed CDR
-                    text = f'bag {in_path}: a message on {topic} cannot be decoded (corrupt data)'
-                    raise BagError(text) from None
-                if copy_input:
-                    writer.write(topic, msgtype, bag_ns, raw)
-                stamp = messages.stamp_ns(msg)
-                t = stamp if stamp > 0 else int(bag_ns)
-                v = extract(msg)
-                w = (v.x, v.y, v.z)
-                accel = None
-                if out.pass_accel:
-                    a = msg.linear_acceleration
-                    accel = ((a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist())
-                # the node's rules, on the recording's own timeline (each message received at its time)
-                if buffer.push(t, w, t, accel) is not None:
-                    continue
-                if prev_t is not None and t - prev_t > max_gap_ns:
-                    stamped = stamp > 0
-                    mixed = ''
-                    if stamped != prev_stamped:
-                        mixed = (' (one of the two is unstamped and sits at its bag receive time, the other at its '
-                                 'header.stamp: two timelines)')
-                    index = buffer.accepted + buffer.refused_out_of_order + buffer.refused_nonfinite
-                    text = (f'message {index} on {topic} comes {(t - prev_t) * 1e-9:.6g} s after the one before'
-                            f'{mixed}; gaps longer than --max-gap {max_gap_s:g} s are refused')
-                    raise BagError(text)
-                if prev_t is not None and t - prev_t > timeout_ns:
-                    summary.gaps += 1
-                    summary.gap_s += (t - prev_t - timeout_ns) * 1e-9
-                prev_stamped = stamp > 0
-                summary.messages_in += 1
+            copy = (lambda bag_ns, raw: writer.write(topic, msgtype, bag_ns, raw)) if copy_input else None
+            for t, w in _accepted(reader, conns, in_path, topic, kind, buffer, summary, max_gap_s, out.pass_accel,
+                                  copy):
                 if sensor is None:
                     out.epoch_ns = chunk_ns = t
                     sensor = GyroSensor(config, w)
@@ -238,15 +193,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
             if prev_t > chunk_ns:
                 _advance(sensor, out, buffer, chunk_ns, prev_t)
             if not summary.samples_out:
-                refused = summary.refused_out_of_order + summary.refused_nonfinite
-                why = (f'{summary.messages_in} usable message{"s" if summary.messages_in != 1 else ""} spanning '
-                       f'{(prev_t - out.epoch_ns) * 1e-9:.6g} s, less than one output period '
-                       f'({1.0 / config.output_rate_hz:g} s)')
-                if summary.refused_out_of_order:
-                    why += (f'; {summary.refused_out_of_order} refused as out of order (stamps must increase; a zero '
-                            'header.stamp falls back to the bag time)')
-                elif refused:
-                    why += f'; {refused} refused (non-finite or beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s)'
+                why = _why_no_sample(summary, prev_t - out.epoch_ns, config)
                 msg = f'topic {topic} in bag {in_path} gives no output sample: {why}'
                 raise BagError(msg)
             summary.recorded_s = (prev_t - out.epoch_ns) * 1e-9
@@ -255,9 +202,181 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
             writer.discard()
             raise
     summary.wall_s = time.perf_counter() - wall0
+    _warn_gaps(summary)
+    return summary
+
+
+def _buffer(values: dict) -> CommandBuffer:
+    """The node's input rules as the parameters set them."""
+    return CommandBuffer(values['input.timeout_s'], values['input.stale_policy'], values['input.interpolation'])
+
+
+def _warn_gaps(summary: Summary) -> None:
     if summary.gaps:
         summary.warnings.add(f'{summary.gaps} input gaps longer than input.timeout_s, {summary.gap_s:.3f} s in all')
-    return summary
+
+
+def _why_no_sample(summary: Summary, span_ns: int, config) -> str:
+    refused = summary.refused_out_of_order + summary.refused_nonfinite
+    why = (f'{summary.messages_in} usable message{"s" if summary.messages_in != 1 else ""} spanning '
+           f'{span_ns * 1e-9:.6g} s, less than one output period ({1.0 / config.output_rate_hz:g} s)')
+    if summary.refused_out_of_order:
+        why += (f'; {summary.refused_out_of_order} refused as out of order (stamps must increase; a zero '
+                'header.stamp falls back to the bag time)')
+    elif refused:
+        why += f'; {refused} refused (non-finite or beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s)'
+    return why
+
+
+def _input_connections(reader, topic: str, in_path):
+    """(connections of ``topic``, its type name, its ``input.type``); BagError if missing or of another type."""
+    conns = [c for c in reader.connections if c.topic == topic]
+    if not conns:
+        have = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+        msg = f'topic {topic} is not in bag {in_path} (topics: {have})'
+        raise BagError(msg)
+    msgtype = conns[0].msgtype
+    kind = messages.INPUT_BY_TYPE_NAME.get(msgtype)
+    if kind is None:
+        supported = ', '.join(messages.INPUT_BY_TYPE_NAME)
+        msg = f'topic {topic} has type {msgtype}, not one of {supported}'
+        raise BagError(msg)
+    return conns, msgtype, kind
+
+
+def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuffer, summary: Summary,
+              max_gap_s: float, pass_accel: bool, copy=None):
+    """Yield (time [ns], rate (3) [rad/s]) of every message of ``topic`` that the input rules of
+    ``buffer`` accept (pushed into it), on the recording's own timeline: its ``header.stamp``, or the bag
+    time where that is zero. Gaps longer than ``input.timeout_s`` are counted in ``summary``; one longer
+    than ``max_gap_s`` [s] is a BagError. ``copy(bag_ns, raw)`` receives every message as recorded."""
+    _, msg_class, extract = messages.INPUT_MESSAGES[kind]
+    timeout_ns = buffer.timeout_ns
+    max_gap_ns = max_gap_s * 1e9
+    prev_t = None
+    prev_stamped = True
+    for _conn, bag_ns, raw in bagio.iter_messages(reader, conns, in_path):
+        try:
+            msg = deserialize_message(bytes(raw), msg_class)
+        except RuntimeError:  # rclpy's RMWError on malformed CDR
+            text = f'bag {in_path}: a message on {topic} cannot be decoded (corrupt data)'
+            raise BagError(text) from None
+        if copy is not None:
+            copy(bag_ns, raw)
+        stamp = messages.stamp_ns(msg)
+        t = stamp if stamp > 0 else int(bag_ns)
+        v = extract(msg)
+        w = (v.x, v.y, v.z)
+        accel = None
+        if pass_accel:
+            a = msg.linear_acceleration
+            accel = ((a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist())
+        # the node's rules, on the recording's own timeline (each message received at its time)
+        if buffer.push(t, w, t, accel) is not None:
+            continue
+        if prev_t is not None and t - prev_t > max_gap_ns:
+            stamped = stamp > 0
+            mixed = ''
+            if stamped != prev_stamped:
+                mixed = (' (one of the two is unstamped and sits at its bag receive time, the other at its '
+                         'header.stamp: two timelines)')
+            index = buffer.accepted + buffer.refused_out_of_order + buffer.refused_nonfinite
+            text = (f'message {index} on {topic} comes {(t - prev_t) * 1e-9:.6g} s after the one before'
+                    f'{mixed}; gaps longer than --max-gap {max_gap_s:g} s are refused')
+            raise BagError(text)
+        if prev_t is not None and t - prev_t > timeout_ns:
+            summary.gaps += 1
+            summary.gap_s += (t - prev_t - timeout_ns) * 1e-9
+        prev_stamped = stamp > 0
+        summary.messages_in += 1
+        prev_t = t
+        yield t, w
+
+
+@dataclasses.dataclass
+class RecordedInput:
+    """A recording as the sensor's input (:func:`recorded_input`): the body rate the node's input rules
+    give, as breakpoints in seconds since ``epoch_ns`` (the first usable message's time), and, for an Imu
+    input with ``input.pass_linear_acceleration``, its linear acceleration at every output sample time
+    (``accel_t_s`` (n,) [s since epoch], ``accel`` (n, 3) [m/s^2], ``accel_cov`` (n, 9), ``accel_ok`` (n,)
+    False where there is none, as :meth:`CommandBuffer.accel_at` says)."""
+
+    epoch_ns: int
+    body: BodyInput
+    summary: Summary
+    accel_t_s: np.ndarray | None = None
+    accel: np.ndarray | None = None
+    accel_cov: np.ndarray | None = None
+    accel_ok: np.ndarray | None = None
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.body.t_s[-1])
+
+
+def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT_MAX_GAP_S) -> RecordedInput:
+    """The body rate of ``topic`` in the bag ``in_path`` as the node's input rules give it, the whole
+    recording at once, read exactly as :func:`convert` reads it (chunks of CHUNK_NS); for Monte Carlo runs
+    of many sensors over one recording. ``values``: resolved parameters (the ``input.*`` rules, the output
+    rate for the acceleration's sample times). BagError, one line, on what :func:`convert` refuses."""
+    config = cfg.sensor_config(values)
+    rate_hz = config.output_rate_hz
+    buffer = _buffer(values)
+    topic = _normalise(topic)
+    summary = Summary()
+    times, rates = [], []
+    acc_t, acc, acc_cov, acc_ok = [], [], [], []
+    with bagio.open_reader(in_path) as reader:
+        conns, _, kind = _input_connections(reader, topic, in_path)
+        pass_accel = kind == 'imu' and values['input.pass_linear_acceleration']
+        epoch = chunk_ns = prev_t = None
+        next_sample = 1
+
+        def chunk(t0_ns, t1_ns):
+            nonlocal next_sample
+            ts, ws = buffer.breakpoints(t0_ns, t1_ns, t1_ns)
+            start = 1 if times else 0              # the chunk's first point is the last one's end
+            times.append(ts[start:] - epoch)
+            rates.append(ws[start:])
+            if pass_accel:
+                last = int(math.floor((t1_ns - epoch) * 1e-9 * rate_hz + 1e-9))
+                for k in range(next_sample, last + 1):
+                    t_s = k / rate_hz
+                    stamp = epoch + round(t_s * 1e9)
+                    a = buffer.accel_at(stamp, stamp)
+                    acc_t.append(t_s)
+                    acc_ok.append(a is not None)
+                    acc.append(a[0] if a is not None else (0.0, 0.0, 0.0))
+                    acc_cov.append(a[1] if a is not None else (-1.0,) + (0.0,) * 8)
+                next_sample = max(next_sample, last + 1)
+            buffer.prune(t1_ns)
+
+        for t, _w in _accepted(reader, conns, in_path, topic, kind, buffer, summary, max_gap_s, pass_accel):
+            if epoch is None:
+                epoch = chunk_ns = t
+            elif t - chunk_ns >= CHUNK_NS:
+                chunk(chunk_ns, t)
+                chunk_ns = t
+            prev_t = t
+        summary.refused_nonfinite = buffer.refused_nonfinite
+        summary.refused_out_of_order = buffer.refused_out_of_order
+        if epoch is None:
+            msg = f'topic {topic} in bag {in_path} has no usable message'
+            raise BagError(msg)
+        if prev_t > chunk_ns:
+            chunk(chunk_ns, prev_t)
+    if (prev_t - epoch) * 1e-9 * rate_hz < 1.0 - 1e-9:
+        why = _why_no_sample(summary, prev_t - epoch, config)
+        msg = f'topic {topic} in bag {in_path} gives no output sample: {why}'
+        raise BagError(msg)
+    summary.recorded_s = (prev_t - epoch) * 1e-9
+    _warn_gaps(summary)
+    body = BodyInput.points(np.concatenate(times) * 1e-9, np.concatenate(rates))
+    out = RecordedInput(epoch, body, summary)
+    if pass_accel:
+        out.accel_t_s, out.accel = np.array(acc_t), np.array(acc, dtype=float).reshape(-1, 3)
+        out.accel_cov, out.accel_ok = np.array(acc_cov, dtype=float).reshape(-1, 9), np.array(acc_ok, dtype=bool)
+    return out
 
 
 def _advance(sensor, out, buffer, t0_ns: int, t1_ns: int):
