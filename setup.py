@@ -41,6 +41,7 @@ setup(
             'ringgyro_monitor = ringgyro_ros.ros.monitor_node:main',
             'ringgyro_bag = ringgyro_ros.cli.bag:main',
             'ringgyro_analyze = ringgyro_ros.cli.analyze:main',
+            'ringgyro_mc = ringgyro_ros.cli.mc:main',
         ],
     },
 )

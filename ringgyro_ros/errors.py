@@ -24,3 +24,13 @@ class BagError(RinggyroError):
 class FileError(RinggyroError):
     """A user's file cannot be read or written safely: too large, not text, too deeply nested, the
     disk full, or not a regular file where one would be replaced."""
+
+
+class ClusterError(RinggyroError):
+    """A Dask cluster cannot be reached or used: no scheduler at the address, no worker, a worker that
+    cannot run the package's tasks, or one that died too often."""
+
+
+class ResultsError(RinggyroError):
+    """A Monte Carlo results directory cannot be used: another spec's results, another run using it,
+    or not a results directory at all."""

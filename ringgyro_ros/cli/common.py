@@ -49,21 +49,33 @@ class Progress:
 
     def update(self, done_s: float, total_s: float, wall_s: float) -> None:
         now = time.monotonic()
-        if not self.enabled or now - self._last < self.PERIOD_S:
+        if not self.enabled or (now - self._last < self.PERIOD_S and done_s < total_s):
             return
         self._last = now
         frac = min(1.0, done_s / total_s) if total_s > 0 else 1.0
         speed = done_s / wall_s if wall_s > 0 else math.inf
         eta = (total_s - done_s) / speed if speed > 0 else math.inf
         bar = '#' * int(frac * self.WIDTH)
-        print(f'\r[{bar:<{self.WIDTH}}] {done_s:.1f} / {total_s:g} s {self.what}, {speed:.1f}x real time, '
-              f'{eta:.0f} s to go ', end='', file=sys.stderr, flush=True)
+        print(f'\r[{bar:<{self.WIDTH}}] {self._text(done_s, total_s, speed, eta)} ', end='', file=sys.stderr,
+              flush=True)
         self._shown = True
+
+    def _text(self, done, total, speed, eta) -> str:
+        return f'{done:.1f} / {total:g} s {self.what}, {speed:.1f}x real time, {eta:.0f} s to go'
 
     def done(self) -> None:
         if self._shown:
             print(file=sys.stderr, flush=True)
             self._shown = False
+
+
+class CountProgress(Progress):
+    """The progress bar of a count of things (``what``, e.g. realisations): done and total, the rate per
+    second and the time still to go."""
+
+    def _text(self, done, total, speed, eta) -> str:
+        left = f'{eta:.0f} s to go' if math.isfinite(eta) else 'time to go unknown'
+        return f'{done:.0f} / {total:.0f} {self.what}, {speed:.3g}/s, {left}'
 
 
 def _interrupt(signum, frame):

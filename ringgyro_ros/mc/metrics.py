@@ -1,0 +1,133 @@
+"""What a realisation is judged by: per ring (axis) figures of its rate output against the true rate.
+
+For one ring with output samples k = 1 .. n at the output interval T = 1 / ``output_rate_hz``, estimate
+y_k (``estimated_rate_rad_s``), true rate x_k about its axis (``true_rate_rad_s``) and status s_k, the
+**settled samples** are those with s_k = ok (not settling, saturated or stopped). Over them, with
+e_k = y_k - x_k the rate error:
+
+- ``bias`` [rad/s] and ``scale_factor_error`` [-]: the least-squares line y = b + (1 + s) x; where the
+  true rate hardly moves (its standard deviation over the settled samples at most SF_MIN_SPREAD_RAD_S,
+  e.g. an axis at rest) the scale factor cannot be told from the bias: s is NaN and b the mean error;
+- ``adev_1s`` [rad/s]: the overlapping Allan deviation (IEEE Std 952, :mod:`ringgyro_ros.analysis.allan`)
+  of e at tau = m T, m = round(1 s / T) (1 s for a whole-number output rate), over the longest run of
+  consecutive settled samples; NaN if that run is shorter than 2 m samples;
+- ``rms_error``, ``max_abs_error`` [rad/s]: sqrt(mean e^2) and max |e| (bias and noise together);
+- ``quadrature`` [rad/s]: the mean of ``quadrature_rate_rad_s``;
+- ``angle_error`` [rad]: T sum(e), the angle a strapdown integration of the settled samples gains; the
+  z ring's is the run's ``heading_drift_deg`` (in degrees);
+- ``ok_fraction`` [-]: settled samples over all samples; ``worst_status``: the worst status of any sample;
+- ``time_to_lock`` [s]: 0 if the drive loop reads locked at the first sample (a steady start, or an open-loop
+  drive), else the time of the first sample at which it does; NaN if it never does.
+
+Every figure is NaN where there is no settled sample. Computed for all rings of a batch at once
+(arrays (rings, samples)); each ring's figures depend only on its own samples. No ROS imports.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..analysis import allan
+from ..physics.samples import Status
+
+SF_MIN_SPREAD_RAD_S = 1e-6
+"""The true rate must move by more than this (standard deviation over the settled samples) [rad/s] for
+the scale factor to be fitted."""
+ADEV_TAU_S = 1.0
+"""The Allan deviation reported, at this cluster time [s]."""
+
+RING_METRICS = (
+    ('bias', 'bias_{axis}_rad_s', 'bias b of the least-squares fit y = b + (1 + s) x [rad/s]'),
+    ('scale_factor_error', 'scale_factor_error_{axis}', 'scale-factor error s of that fit [-] (NaN: x constant)'),
+    ('adev_1s', 'adev_1s_{axis}_rad_s', 'overlapping Allan deviation of the error at 1 s [rad/s]'),
+    ('rms_error', 'rms_error_{axis}_rad_s', 'rms of the error [rad/s]'),
+    ('max_abs_error', 'max_abs_error_{axis}_rad_s', 'largest absolute error [rad/s]'),
+    ('quadrature', 'quadrature_{axis}_rad_s', 'mean quadrature, rate-equivalent [rad/s]'),
+    ('ok_fraction', 'ok_fraction_{axis}', 'fraction of the samples that are settled (status ok) [-]'),
+    ('worst_status', 'worst_status_{axis}', 'worst status of any sample (ok, settling, saturated, pull_in, nonfinite)'),
+    ('time_to_lock', 'time_to_lock_{axis}_s', 'time until the drive loop first reads locked [s]'),
+)
+"""Per ring: (key, realisations.csv column, meaning)."""
+HEADING = ('heading_drift_deg', 'the z ring\'s error integrated over the run [deg]')
+
+
+def columns(axes) -> list:
+    """The metric columns of realisations.csv for a sensor on ``axes``."""
+    out = [template.format(axis=axis) for axis in axes for _, template, _ in RING_METRICS]
+    return out + ([HEADING[0]] if 'z' in axes else [])
+
+
+def longest_run(mask) -> tuple:
+    """(start, length) of the longest run of True in ``mask`` (n,); (0, 0) if none."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
+    if not len(edges):
+        return 0, 0
+    starts, ends = edges[0::2], edges[1::2]
+    k = int(np.argmax(ends - starts))
+    return int(starts[k]), int(ends[k] - starts[k])
+
+
+def compute(t_s, est, true, status, locked, quadrature, output_rate_hz: float) -> dict:
+    """Every ring's figures (module docstring).
+
+    Parameters
+    ----------
+    t_s : ndarray (n,)
+        Sample times [s since start].
+    est, true, quadrature : ndarray (rings, n)
+        Estimated rate, true rate about the ring's axis, quadrature rate [rad/s].
+    status : ndarray (rings, n) of int
+        :class:`ringgyro_ros.physics.samples.Status` codes.
+    locked : ndarray (rings, n) of bool
+        The drive loop reads locked.
+
+    Returns
+    -------
+    dict
+        key of :data:`RING_METRICS` (and ``angle_error`` [rad]) -> (rings,) array.
+    """
+    est = np.asarray(est, dtype=float)
+    true = np.asarray(true, dtype=float)
+    status = np.asarray(status)
+    rings, n = est.shape
+    ok = status == int(Status.OK)
+    n_ok = ok.sum(axis=1)
+    count = np.where(n_ok > 0, n_ok, np.nan)
+    interval = 1.0 / output_rate_hz
+    with np.errstate(invalid='ignore', divide='ignore'):
+        x_mean = np.where(ok, true, 0.0).sum(axis=1) / count
+        y_mean = np.where(ok, est, 0.0).sum(axis=1) / count
+        dx = np.where(ok, true - x_mean[:, None], 0.0)
+        dy = np.where(ok, est - y_mean[:, None], 0.0)
+        sxx = (dx * dx).sum(axis=1)
+        sxy = (dx * dy).sum(axis=1)
+        fitted = np.sqrt(sxx / count) > SF_MIN_SPREAD_RAD_S
+        slope = np.where(fitted, sxy / np.where(fitted, sxx, 1.0), np.nan)
+        bias = np.where(fitted, y_mean - slope * x_mean, y_mean - x_mean)
+        error = np.where(ok, est - true, 0.0)
+        rms = np.sqrt((error * error).sum(axis=1) / count)
+        max_abs = np.where(n_ok > 0, np.where(ok, np.abs(est - true), -np.inf).max(axis=1, initial=-np.inf), np.nan)
+        quad = np.where(ok, quadrature, 0.0).sum(axis=1) / count
+        angle = np.where(n_ok > 0, error.sum(axis=1) * interval, np.nan)
+    m = max(1, round(ADEV_TAU_S * output_rate_hz))
+    adev = np.full(rings, np.nan)
+    for r in range(rings):
+        start, length = longest_run(ok[r])
+        if length >= 2 * m:
+            seg = est[r, start:start + length] - true[r, start:start + length]
+            adev[r] = allan.overlapping_adev(seg, interval, [m * interval])[1][0]
+    locked = np.asarray(locked, dtype=bool)
+    first = np.argmax(locked, axis=1) if n else np.zeros(rings, dtype=np.int64)
+    ever = locked.any(axis=1) if n else np.zeros(rings, dtype=bool)
+    t = np.asarray(t_s, dtype=float)
+    lock = np.where(~ever, np.nan, np.where(first == 0, 0.0, t[first] if n else np.nan))
+    worst = status.max(axis=1) if n else np.zeros(rings, dtype=np.int64)
+    return {'bias': bias, 'scale_factor_error': slope - 1.0, 'adev_1s': adev, 'rms_error': rms,
+            'max_abs_error': max_abs, 'quadrature': quad, 'ok_fraction': n_ok / max(n, 1),
+            'worst_status': worst.astype(np.int64), 'time_to_lock': lock, 'angle_error': angle}
+
+
+def heading_drift_deg(angle_error_rad: float) -> float:
+    return math.degrees(angle_error_rad)

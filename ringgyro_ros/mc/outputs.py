@@ -1,0 +1,58 @@
+"""``--keep-outputs``: each realisation's simulated Imu stream as a rosbag2 (mcap), for replay through a
+user's own estimator.
+
+One bag per realisation and workload item, ``DIR/outputs/r<realisation>[-w<item>]``, with topic
+``/imu/data_raw`` exactly as ``ringgyro_bag convert`` writes it (:mod:`ringgyro_ros.bag.cdr`, the node's
+REP-145 rules of :func:`ringgyro_ros.ros.messages.imu_rate_fields`): stamps at the sensor's sample times
+(a recording's own timeline for a bag workload, from 0 for a profile), the angular velocity of the
+realisation's rings, the covariance of its configured noise (or ``imu.angular_velocity_stddev_rad_s``),
+and an Imu recording's linear acceleration passed through (``input.pass_linear_acceleration``). Written
+by the process that collects the results (:class:`ringgyro_ros.bag.bagio.AtomicBagWriter`: whole or
+absent), so it works for workers on other machines too.
+"""
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+NO_ACCEL_COV = [-1.0] + [0.0] * 8
+ORIENTATION_COV = [-1.0] + [0.0] * 8
+
+
+def bag_path(directory: pathlib.Path, realisation: int, item: int, items: int) -> pathlib.Path:
+    suffix = f'-w{item}' if items > 1 else ''
+    return directory / f'r{realisation:07d}{suffix}'
+
+
+def write_imu_bag(path, item, axes, output, values: dict) -> None:
+    """Write one realisation's ``output`` (times (n,) [s], estimates (axes, n), statuses (axes, n), variance)
+    over workload ``item`` to the bag ``path`` (replaced if it exists: a rerun of the same realisation)."""
+    from ..bag import bagio, cdr
+    from ..bag.convert import IMU_TOPIC
+    from ..ros import messages
+
+    times, est, status, variance = output
+    override = values['imu.angular_velocity_stddev_rad_s'] ** 2
+    variance = override or variance
+    frame = values['frame_id'].encode()
+    accel = item.accel
+    if accel is not None and len(accel[0]) < len(times):
+        accel = None            # a recording shorter than its samples' grid cannot happen; be safe
+    writer = bagio.AtomicBagWriter(path, 'mcap', True, bagio.typestore())
+    try:
+        est_l, status_l = np.asarray(est).tolist(), np.asarray(status).tolist()
+        for k, t in enumerate(np.asarray(times).tolist()):
+            stamp = item.epoch_ns + round(t * 1e9)
+            omega, cov = messages.imu_rate_fields(((axis, est_l[j][k], status_l[j][k]) for j, axis in enumerate(axes)),
+                                                  variance)
+            if accel is not None and accel[3][k] and values['input.pass_linear_acceleration']:
+                a, a_cov = accel[1][k].tolist(), accel[2][k].tolist()
+            else:
+                a, a_cov = (0.0, 0.0, 0.0), NO_ACCEL_COV
+            raw = cdr.imu(stamp, frame, ORIENTATION_COV, omega, cov, a, a_cov)
+            writer.write(IMU_TOPIC, messages.IMU_TYPE, stamp, raw)
+        writer.commit()
+    except BaseException:
+        writer.discard()
+        raise

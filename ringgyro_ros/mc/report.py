@@ -1,0 +1,247 @@
+"""The report of a Monte Carlo run, from its results directory alone: ``summary.md`` and ``figures/``.
+
+- percentiles 1, 5, 50, 95, 99 of every numeric metric over every row (realisation and workload item),
+  with the count of finite values (NaN: not identifiable, see :mod:`.metrics`), and the worst statuses;
+- Spearman's rank correlation of every metric with every drawn parameter (rows where both are finite),
+  and per metric the drawn parameter that explains it best (|rho| >= EXPLAINS_RHO);
+- the spec (its hash, the draws, the workload), the software versions and the wall time of each session;
+- figures (matplotlib, Agg): histograms of each axis' metrics, and every metric against each drawn
+  parameter.
+
+Written atomically (a temporary directory beside, then moved into place). No ROS imports.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import pathlib
+import shutil
+
+import numpy as np
+
+from .. import files
+from ..errors import ResultsError
+from . import metrics, store
+
+PERCENTILES = (1, 5, 50, 95, 99)
+EXPLAINS_RHO = 0.3
+"""A drawn parameter is named as explaining a metric when their rank correlation reaches this."""
+MAX_RESULTS_BYTES = 4 * 1024**3
+
+
+def read_results(directory: pathlib.Path):
+    """(spec.json, run.json sessions, {column: list of text values}) of a results directory."""
+    spec = store.read_json(directory / store.SPEC_NAME) if (directory / store.SPEC_NAME).exists() else None
+    path = directory / store.RESULTS_NAME
+    if spec is None or not path.exists():
+        msg = f'{directory} holds no finished ringgyro_mc run (no {store.SPEC_NAME} or {store.RESULTS_NAME})'
+        raise ResultsError(msg)
+    sessions = store.read_json(directory / store.RUNS_NAME) if (directory / store.RUNS_NAME).exists() else []
+    text = files.read_text(path, 'results', MAX_RESULTS_BYTES)
+    table = list(csv.reader(io.StringIO(text, newline='')))
+    if not table or table[0] != spec.get('columns'):
+        msg = f'{path} does not have the columns {store.SPEC_NAME} names; run ringgyro_mc run again'
+        raise ResultsError(msg)
+    header = table[0]
+    columns = {name: [row[i] for row in table[1:]] for i, name in enumerate(header)}
+    return spec, sessions, columns
+
+
+def _floats(values) -> np.ndarray:
+    out = np.empty(len(values))
+    for i, v in enumerate(values):
+        try:
+            out[i] = float(v)
+        except ValueError:
+            out[i] = math.nan
+    return out
+
+
+def spearman(x, y) -> float:
+    """Spearman's rank correlation over the pairs where both are finite; NaN with fewer than 3 such pairs
+    or a constant side."""
+    from scipy.stats import spearmanr
+
+    keep = np.isfinite(x) & np.isfinite(y)
+    if keep.sum() < 3 or np.ptp(x[keep]) == 0.0 or np.ptp(y[keep]) == 0.0:
+        return math.nan
+    return float(spearmanr(x[keep], y[keep]).statistic)
+
+
+def _g(v: float) -> str:
+    return 'nan' if not math.isfinite(v) else f'{v:.4g}'
+
+
+def analyse(spec: dict, columns: dict) -> dict:
+    """The numbers of the summary: per metric its percentiles, its finite count and its correlations."""
+    axes = spec['identity']['parameters']['axes']
+    drawn = spec['draw_columns']
+    numeric = [c for c in metrics.columns(axes) if not c.startswith('worst_status_')]
+    params = {c: _floats(columns[c]) for c in drawn}
+    out = {}
+    for name in numeric:
+        v = _floats(columns[name])
+        finite = v[np.isfinite(v)]
+        pct = np.percentile(finite, PERCENTILES) if len(finite) else np.full(len(PERCENTILES), np.nan)
+        rho = {p: spearman(v, x) for p, x in params.items()}
+        best = max(rho, key=lambda p: abs(rho[p]) if math.isfinite(rho[p]) else -1.0, default=None)
+        explains = best if best is not None and math.isfinite(rho[best]) and abs(rho[best]) >= EXPLAINS_RHO else None
+        out[name] = {'values': v, 'finite': len(finite), 'percentiles': pct, 'rho': rho, 'explains': explains}
+    return out
+
+
+def summary_text(spec: dict, sessions: list, columns: dict, stats: dict) -> str:
+    ident = spec['identity']
+    axes = ident['parameters']['axes']
+    rows = len(columns['realisation'])
+    refused = sum(1 for r in columns['refused'] if r)
+    lines = ['# ringgyro_mc summary', '',
+             f'- spec: `{spec.get("spec_path", "?")}`, hash `{spec["hash"]}`',
+             f'- realisations: {spec["realisations"]}, root seed {ident["seed"]}; rows (realisation x workload '
+             f'item): {rows}; refused configurations: {refused}',
+             f'- sensor: axes {", ".join(axes)}, fidelity {ident["parameters"]["fidelity"]}, drive '
+             f'{ident["parameters"]["drive.mode"]}, sense {ident["parameters"]["sense.mode"]}, output '
+             f'{ident["parameters"]["output_rate_hz"]:g} Hz']
+    w = ident['workload']
+    if 'profile' in w:
+        lines.append(f'- workload: profile `{w["profile"]}` for {w["duration_s"]:g} s')
+    else:
+        lines.append(f'- workload: {len(w["bags"])} bag(s), topic `{w["topic"]}`: ' +
+                     ', '.join(f'`{b}`' for b in w['bags']))
+    lines.append('- draws: ' + ('; '.join(_draw_text(d) for d in ident['draws']) or 'none'))
+    total = sum(s.get('wall_s', 0.0) for s in sessions)
+    lines.append(f'- wall time: {total:.1f} s in {len(sessions)} session(s) (' +
+                 '; '.join(f'{s.get("runs", 0)} runs in {s.get("wall_s", 0.0):.1f} s on {s.get("workers", "?")} '
+                           f'workers{" at " + s["scheduler"] if s.get("scheduler") else ""}' for s in sessions) + ')')
+    if sessions and sessions[-1].get('versions'):
+        lines.append('- versions: ' + ', '.join(f'{k} {v}' for k, v in sessions[-1]['versions'].items()))
+    lines += ['', '## Percentiles', '', 'Over every row; n is the number of finite values (NaN: not '
+              'identifiable, e.g. the scale factor of an axis whose true rate is constant).', '',
+              '| metric | n | ' + ' | '.join(f'P{p}' for p in PERCENTILES) + ' |',
+              '|---|---|' + '---|' * len(PERCENTILES)]
+    for name, s in stats.items():
+        lines.append(f'| {name} | {s["finite"]} | ' + ' | '.join(_g(v) for v in s['percentiles']) + ' |')
+    lines += ['', '## Worst status', '', 'Rows per worst status of any sample (refused: the drawn configuration was '
+              'refused, its reason in the refused column).', '',
+              '| axis | ' + ' | '.join(s or 'refused' for s in STATUS_ORDER) + ' |',
+              '|---|' + '---|' * len(STATUS_ORDER)]
+    for axis in axes:
+        col = columns[f'worst_status_{axis}']
+        lines.append(f'| {axis} | ' + ' | '.join(str(col.count(s)) for s in STATUS_ORDER) + ' |')
+    drawn = spec['draw_columns']
+    if drawn:
+        lines += ['', '## What explains each metric', '',
+                  f"Spearman's rank correlation rho of each metric with each drawn parameter; 'explained by' names "
+                  f'the one with the largest |rho| when it is at least {EXPLAINS_RHO:g}.', '',
+                  '| metric | explained by | ' + ' | '.join(f'`{c}`' for c in drawn) + ' |',
+                  '|---|---|' + '---|' * len(drawn)]
+        for name, s in stats.items():
+            lines.append(f'| {name} | {s["explains"] or "-"} | ' + ' | '.join(
+                'nan' if not math.isfinite(s['rho'][c]) else f'{s["rho"][c]:+.2f}' for c in drawn) + ' |')
+    lines += ['', '## Figures', '', *(f'- `figures/{name}`' for name in figure_names(spec)), '']
+    return '\n'.join(lines)
+
+
+STATUS_ORDER = ('ok', 'settling', 'saturated', 'pull_in', 'nonfinite', '')
+
+
+def _draw_text(d: dict) -> str:
+    axis = ' per axis' if d['per_axis'] else ''
+    if 'uniform' in d:
+        return f'`{d["name"]}`{axis} uniform [{d["uniform"][0]:g}, {d["uniform"][1]:g}]'
+    n = d['normal']
+    cut = f', truncated at {n["truncate_sigma"]:g} sd' if n['truncate_sigma'] is not None else ''
+    return f'`{d["name"]}`{axis} normal (mean {n["mean"]:g}, sd {n["sd"]:g}{cut})'
+
+
+def _safe(name: str) -> str:
+    return ''.join(ch if ch.isalnum() or ch in '._-' else '_' for ch in name).strip('_')
+
+
+def figure_names(spec: dict) -> list:
+    axes = spec['identity']['parameters']['axes']
+    names = [f'histograms_{axis}.png' for axis in axes]
+    if 'z' in axes:
+        names.append('histogram_heading_drift_deg.png')
+    return names + [f'vs_{_safe(c)}.png' for c in spec['draw_columns']]
+
+
+def figures(directory: pathlib.Path, spec: dict, columns: dict, stats: dict) -> None:
+    from ..analysis import figures as af
+
+    plt = af.plt
+    axes = spec['identity']['parameters']['axes']
+    for axis in axes:
+        names = [t.format(axis=axis) for key, t, _ in metrics.RING_METRICS if key != 'worst_status']
+        _hist_grid(plt, af, directory / f'histograms_{axis}.png', names, stats, f'{axis} ring')
+    if 'z' in axes:
+        _hist_grid(plt, af, directory / 'histogram_heading_drift_deg.png', [metrics.HEADING[0]], stats, 'heading')
+    for c in spec['draw_columns']:
+        x = _floats(columns[c])
+        names = [n for n in stats if stats[n]['finite'] > 0]
+        ncol = 4
+        nrow = max(1, math.ceil(len(names) / ncol))
+        fig, grid = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.5 * nrow), squeeze=False)
+        for k, ax in enumerate(grid.flat):
+            if k >= len(names):
+                ax.set_visible(False)
+                continue
+            y = stats[names[k]]['values']
+            ax.plot(x, y, '.', ms=3, alpha=0.6)
+            rho = stats[names[k]]['rho'][c]
+            ax.set_title(f'{names[k]}\nrho {rho:+.2f}' if math.isfinite(rho) else names[k], fontsize=7)
+            ax.set_xlabel(c, fontsize=7)
+            ax.tick_params(labelsize=6)
+            ax.grid(alpha=0.3)
+        fig.suptitle(f'metrics against {c} ({len(x)} rows)', fontsize=9)
+        af._save(fig, directory / f'vs_{_safe(c)}.png')
+
+
+def _hist_grid(plt, af, path, names, stats, title) -> None:
+    ncol = min(4, len(names))
+    nrow = max(1, math.ceil(len(names) / ncol))
+    fig, grid = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.5 * nrow), squeeze=False)
+    for k, ax in enumerate(grid.flat):
+        if k >= len(names):
+            ax.set_visible(False)
+            continue
+        v = stats[names[k]]['values']
+        v = v[np.isfinite(v)]
+        if len(v) and np.ptp(v) > 0:
+            ax.hist(v, bins=min(50, max(5, int(math.sqrt(len(v))))), color='tab:blue', alpha=0.8)
+        elif len(v):
+            ax.axvline(v[0], color='tab:blue')
+        else:
+            ax.text(0.5, 0.5, 'no finite values', ha='center', va='center', transform=ax.transAxes, fontsize=7)
+        ax.set_title(names[k], fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.set_ylabel('rows', fontsize=6)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f'{title}: histograms over {len(stats[names[0]]["values"])} rows', fontsize=9)
+    af._save(fig, path)
+
+
+def write(directory) -> pathlib.Path:
+    """Write ``summary.md`` and ``figures/`` of the results in ``directory``; returns summary.md."""
+    directory = pathlib.Path(directory)
+    spec, sessions, columns = read_results(directory)
+    stats = analyse(spec, columns)
+    tmp = directory / f'.report.{os.getpid()}.tmp'
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        (tmp / 'figures').mkdir(parents=True)
+        figures(tmp / 'figures', spec, columns, stats)
+        (tmp / 'summary.md').write_text(summary_text(spec, sessions, columns, stats))
+        final = directory / 'figures'
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp / 'figures', final)
+        os.replace(tmp / 'summary.md', directory / 'summary.md')
+    except OSError as exc:
+        msg = f'cannot write the report in {directory}: {exc.strerror or exc}'
+        raise ResultsError(msg) from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return directory / 'summary.md'

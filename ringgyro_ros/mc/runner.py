@@ -1,0 +1,226 @@
+"""The Monte Carlo runner: realisations in batches on Dask distributed, results kept as they finish.
+
+:func:`run` reads the workload once (:mod:`.workload`), opens the results directory (:mod:`.store`:
+refused if it holds another spec's results), finds what is missing, and sends it to the workers in
+batches, each one task (:func:`.simulate.run_batch`: one RingBatch of all its rings). Each finished
+batch is committed to its own file before the next is awaited, so an interruption (Ctrl-C, a killed
+worker, a lost node) loses no finished realisation and a rerun completes only what is missing. The
+cluster is a ``distributed.LocalCluster`` on this machine (processes on 127.0.0.1, one thread each) or
+an existing scheduler by address: the same code either way. When all is done, realisations.csv is
+written atomically and the report drawn (:mod:`.report`).
+
+Batches: :func:`batch_size` realisations per task, about TASKS_PER_WORKER tasks per worker (balance and
+progress), bounded by MAX_BATCH_RINGS rings and MAX_BATCH_BYTES of kept samples. Results do not depend
+on it, nor on the number of workers or the order tasks finish in (:mod:`.simulate`). No ROS imports.
+"""
+from __future__ import annotations
+
+import contextlib
+import datetime
+import hashlib
+import json
+import logging
+import math
+import os
+import platform
+import time
+
+from ..errors import ClusterError
+from . import outputs, report, simulate, store, workload
+
+TASKS_PER_WORKER = 4
+MAX_BATCH_RINGS = 512
+"""The most rings one task steps (RingBatch's buffers grow with it; beyond a few hundred the kernel call
+gains nothing)."""
+MAX_BATCH_BYTES = 1024**3
+"""The most sample memory a task keeps for its figures [bytes] (about 30 bytes per ring and sample)."""
+BYTES_PER_RING_SAMPLE = 30
+CONNECT_TIMEOUT_S = 20.0
+WORKER_WAIT_S = 60.0
+
+
+def spec_hash(spec, items) -> str:
+    """The run's identity: the spec's (:meth:`.spec.Spec.identity`) and what each workload item feeds the
+    sensor (its digest)."""
+    text = json.dumps({'identity': spec.identity(), 'items': [it.digest for it in items]}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def batch_size(spec, items, runs: int, workers: int) -> int:
+    """Realisations per task (module docstring)."""
+    rings = len(spec.axes)
+    samples = max(it.duration_s for it in items) * spec.values['output_rate_hz'] + 1
+    by_memory = int(MAX_BATCH_BYTES // (BYTES_PER_RING_SAMPLE * rings * samples))
+    wanted = math.ceil(runs / (TASKS_PER_WORKER * max(1, workers)))
+    return max(1, min(wanted, MAX_BATCH_RINGS // rings, by_memory))
+
+
+def versions() -> dict:
+    import dask
+    import distributed
+    import numpy
+
+    out = {'python': platform.python_version(), 'numpy': numpy.__version__, 'dask': dask.__version__,
+           'distributed': distributed.__version__}
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        out['ringgyro_ros'] = version('ringgyro_ros')
+    except PackageNotFoundError:      # run from a source tree
+        out['ringgyro_ros'] = 'source tree'
+    return out
+
+
+@contextlib.contextmanager
+def client_for(workers: int | None, scheduler: str | None):
+    """A distributed Client: on ``scheduler`` (an address), or on a LocalCluster of ``workers`` processes
+    on 127.0.0.1 (default: one per core). Closed, with its cluster, on leaving."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            msg = f'cannot reach the Dask scheduler at {scheduler}: {_first_line(exc)}'
+            raise ClusterError(msg) from None
+        try:
+            try:
+                client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+            except TimeoutError:
+                msg = f'the Dask scheduler at {scheduler} has no worker (waited {WORKER_WAIT_S:g} s)'
+                raise ClusterError(msg) from None
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    try:
+        client = Client(cluster, set_as_default=False)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def _first_line(exc) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _workers(client) -> int:
+    return max(1, sum(client.nthreads().values()))
+
+
+def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None, force: bool = False,
+        keep_outputs: bool = False, batch: int | None = None, progress=None, log=None) -> dict:
+    """Run (or complete) the Monte Carlo of ``spec`` in ``out_dir``.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Processes of the local cluster (default: one per core); not used with ``scheduler``.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:port``).
+    force : bool
+        Discard the results already in ``out_dir`` (another spec's included) and start afresh.
+    keep_outputs : bool
+        Also write each realisation's Imu stream (:mod:`.outputs`).
+    batch : int, optional
+        Realisations per task (default :func:`batch_size`).
+    progress : callable, optional
+        ``progress(done, total, wall_s)`` in realisation runs, after each finished batch.
+    log : callable, optional
+        ``log(text)``: notes for the user (what is already done, bag warnings).
+
+    Returns
+    -------
+    dict
+        ``runs`` done now, ``already`` done before, ``rows`` in realisations.csv, ``wall_s``, ``workers``,
+        ``summary`` (the path of summary.md).
+    """
+    log = log or (lambda text: None)
+    wall0 = time.perf_counter()
+    started = datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds')
+    items = workload.prepare(spec)
+    for it in items:
+        for note in it.notes:
+            log(note)
+    h = spec_hash(spec, items)
+    columns = simulate.columns(spec)
+    meta = {'format': 1, 'spec_path': str(spec.path), 'identity': spec.identity(), 'realisations': spec.realisations,
+            'draw_columns': spec.draw_columns(), 'items': [it.label for it in items]}
+    results = store.Store.open(out_dir, h, meta, columns, force)
+    runs = 0
+    n_workers = 0
+    try:
+        done = results.rows()
+        todo = {it.index: [i for i in range(spec.realisations) if (it.index, i) not in done] for it in items}
+        total = sum(len(v) for v in todo.values())
+        already = len(items) * spec.realisations - total
+        if already:
+            log(f'{already} of {len(items) * spec.realisations} realisation runs already done in {out_dir}; '
+                f'running the {total} missing')
+        if total:
+            with client_for(workers, scheduler) as client:
+                n_workers = _workers(client)
+                size = batch or batch_size(spec, items, total, n_workers)
+                runs = _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0)
+        rows = results.finish(spec.realisations, len(items))
+    finally:
+        wall = time.perf_counter() - wall0
+        with contextlib.suppress(OSError, ValueError):
+            store.append_session(results.dir, {'started': started, 'wall_s': round(wall, 3), 'runs': runs,
+                                               'workers': n_workers, 'scheduler': scheduler or '',
+                                               'versions': versions()})
+        results.close()
+    summary = report.write(out_dir)
+    return {'runs': runs, 'already': already, 'rows': rows, 'wall_s': time.perf_counter() - wall0,
+            'workers': n_workers, 'summary': summary}
+
+
+def _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0):
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    spec_f = client.scatter(spec, broadcast=True, hash=False)
+    item_f = {it.index: client.scatter(it, broadcast=True, hash=False) for it in items}
+    futures = []
+    for k, indices in todo.items():
+        for start in range(0, len(indices), size):
+            chunk = indices[start:start + size]
+            futures.append(client.submit(simulate.run_batch, spec_f, item_f[k], chunk, keep_outputs, pure=False))
+    total = sum(len(v) for v in todo.values())
+    done = 0
+    out_dir = results.dir / store.OUTPUTS
+    if progress is not None:
+        progress(0, total, time.perf_counter() - wall0)
+    try:
+        for fut in as_completed(futures, loop=client.loop):
+            try:
+                res = fut.result()
+            except KilledWorker as exc:
+                msg = (f'a worker died running a batch, {exc.args[1] if len(exc.args) > 1 else ""} (out of memory?); '
+                       'finished realisations are kept: run again to continue')
+                raise ClusterError(' '.join(msg.split())) from None
+            except ImportError as exc:
+                msg = (f'a worker cannot run ringgyro_mc tasks ({_first_line(exc)}): start the workers in the '
+                       'ringgyro environment (scripts/env dask worker ...)')
+                raise ClusterError(msg) from None
+            if keep_outputs and res.outputs:
+                out_dir.mkdir(exist_ok=True)
+                item = items[res.item]
+                for index, output in res.outputs.items():
+                    outputs.write_imu_bag(outputs.bag_path(out_dir, index, res.item, len(items)), item, spec.axes,
+                                          output, spec.values)
+            results.write_part(res.item, res.indices, res.rows)
+            done += len(res.indices)
+            if progress is not None:
+                progress(done, total, time.perf_counter() - wall0)
+    finally:
+        for fut in futures:
+            if not fut.done():
+                fut.cancel()
+    return done

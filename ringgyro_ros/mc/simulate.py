@@ -1,0 +1,145 @@
+"""One worker task: a batch of realisations over one workload item, all their rings in ONE RingBatch.
+
+:func:`run_batch` draws the batch's realisations (:mod:`.draws`), builds each one's configuration (a
+refused one, e.g. a drawn gap that reaches pull-in, is kept as a row with its reason and no figures),
+steps every ring of every realisation together (one kernel call per advance), and computes the figures
+of all rings at once (:mod:`.metrics`). A ring's samples do not depend on the others in its batch (a
+physics test holds a batch equal, bit for bit, to each ring alone), so results depend only on the spec
+and the realisation's index, not on how realisations are grouped into batches or on which worker runs
+them. Pure: no files written, no ROS imports.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from .. import config as cfg
+from ..errors import ConfigError
+from ..physics.batch import RingBatch
+from ..physics.design import design_ring
+from ..physics.samples import STATUS_NAMES
+from . import draws, metrics
+
+FIXED_COLUMNS = ('realisation', 'workload', 'seed')
+REFUSED_COLUMN = 'refused'
+
+
+def columns(spec) -> list:
+    """The columns of realisations.csv, in order."""
+    return [*FIXED_COLUMNS, *spec.draw_columns(), *metrics.columns(spec.axes), REFUSED_COLUMN]
+
+
+@dataclasses.dataclass
+class BatchResult:
+    """What a task returns: the rows of its realisations (in the order asked, values in :func:`columns`'
+    order), with ``--keep-outputs`` each realisation's output (index -> (times (n,) [s], estimates
+    (axes, n) [rad/s], statuses (axes, n), the Imu variance [(rad/s)^2])), its wall time [s] and ring count."""
+
+    item: int
+    indices: list
+    rows: list
+    outputs: dict | None
+    wall_s: float
+    rings: int
+
+
+def _configs(spec, real) -> list:
+    """One SensorConfig per ring of a realisation (one shared object unless a draw is per axis)."""
+    if any(d.per_axis for d in spec.draws):
+        return [cfg.sensor_config(values) for values in real.ring_values]
+    return [cfg.sensor_config(real.ring_values[0])] * len(real.axes)
+
+
+def _build(members, item):
+    """The RingBatch of ``members`` [(realisation, configs)]; a realisation whose rings cannot be designed
+    (the drive mode cannot hold its drive, ...) is taken out, with its reason: (batch or None, members kept,
+    {index: reason})."""
+    refused = {}
+    while members:
+        configs = [c for _, cs in members for c in cs]
+        axes = [axis for real, _ in members for axis in real.axes]
+        seeds = [real.seed for real, cs in members for _ in cs]
+        try:
+            return RingBatch(configs, axes, seeds, item.omega0()), members, refused
+        except ConfigError:
+            pass
+        kept = []
+        for real, cs in members:
+            try:
+                for c, axis in zip(cs, real.axes):
+                    design_ring(c, axis)
+                kept.append((real, cs))
+            except ConfigError as exc:
+                refused[real.index] = str(exc)
+        if len(kept) == len(members):
+            raise ConfigError('a ring batch was refused although each of its realisations designs alone')
+        members = kept
+    return None, [], refused
+
+
+def run_batch(spec, item, indices, keep_outputs: bool = False) -> BatchResult:
+    """Run realisations ``indices`` of ``spec`` over workload ``item`` (module docstring)."""
+    wall0 = time.perf_counter()
+    reals = [draws.realisation(spec, int(i)) for i in indices]
+    refused = {}
+    members = []
+    for real in reals:
+        try:
+            members.append((real, _configs(spec, real)))
+        except ConfigError as exc:
+            refused[real.index] = str(exc)
+    batch, members, more = _build(members, item)
+    refused.update(more)
+    figures, offsets, outputs = {}, {}, {} if keep_outputs else None
+    rings = 0
+    if batch is not None:
+        rings = batch.n
+        fidelity = batch.config.fidelity
+        parts = {name: [] for name in ('est', 'true', 'status', 'locked', 'quad')}
+        chunks = []
+        for t, blocks in item.run(batch, fidelity):
+            chunks.append(t)
+            parts['est'].append(np.array([b.estimated_rate_rad_s for b in blocks]).reshape(rings, -1))
+            parts['true'].append(np.array([b.true_rate_rad_s for b in blocks]).reshape(rings, -1))
+            parts['status'].append(np.array([b.status for b in blocks], dtype=np.int8).reshape(rings, -1))
+            parts['locked'].append(np.array([b.drive_locked for b in blocks], dtype=bool).reshape(rings, -1))
+            parts['quad'].append(np.array([b.quadrature_rate_rad_s for b in blocks]).reshape(rings, -1))
+        times = np.concatenate(chunks) if chunks else np.zeros(0)
+        data = {k: np.concatenate(v, axis=1) if v else np.zeros((rings, 0)) for k, v in parts.items()}
+        rate = batch.config.output_rate_hz
+        figures = metrics.compute(times, data['est'], data['true'], data['status'], data['locked'], data['quad'],
+                                  rate)
+        j = 0
+        for real, _ in members:
+            k = len(real.axes)
+            offsets[real.index] = j
+            if keep_outputs:
+                variance = max(d.sample_variance(1.0 / rate) for d in batch.designs[j:j + k])
+                outputs[real.index] = (times, data['est'][j:j + k].copy(), data['status'][j:j + k].copy(),
+                                       float(variance))
+            j += k
+    rows = [_row(item, real, figures, offsets.get(real.index), refused.get(real.index)) for real in reals]
+    return BatchResult(item.index, [int(i) for i in indices], rows, outputs, time.perf_counter() - wall0, rings)
+
+
+def _row(item, real, figures, j0, reason) -> list:
+    """A realisation's row; its rings are ``j0`` .. of the batch's figures (None: refused for ``reason``)."""
+    row = [real.index, item.label, real.seed, *(real.drawn[c] for c in real.drawn)]
+    axes = real.axes
+    if reason is not None:
+        for _axis in axes:
+            for key, _, _ in metrics.RING_METRICS:
+                row.append('' if key == 'worst_status' else math.nan)
+        if 'z' in axes:
+            row.append(math.nan)
+        return [*row, reason]
+    for k, _axis in enumerate(axes):
+        for key, _, _ in metrics.RING_METRICS:
+            value = figures[key][j0 + k]
+            row.append(STATUS_NAMES[int(value)] if key == 'worst_status' else float(value))
+    if 'z' in axes:
+        row.append(metrics.heading_drift_deg(float(figures['angle_error'][j0 + axes.index('z')])))
+    return [*row, '']
