@@ -59,15 +59,29 @@ def _floats(values) -> np.ndarray:
     return out
 
 
-def spearman(x, y) -> float:
-    """Spearman's rank correlation over the pairs where both are finite; NaN with fewer than 3 such pairs
-    or a constant side."""
-    from scipy.stats import spearmanr
+def ranks(v) -> np.ndarray:
+    """Ranks 1 .. n of ``v``, ties given their mean rank."""
+    v = np.asarray(v, dtype=float)
+    order = np.argsort(v, kind='stable')
+    sorted_v = v[order]
+    starts = np.flatnonzero(np.concatenate([[True], sorted_v[1:] != sorted_v[:-1]]))
+    ends = np.concatenate([starts[1:], [len(v)]])
+    mean_rank = (starts + ends + 1) / 2.0            # ranks start .. end - 1, counted from 1
+    out = np.empty(len(v))
+    out[order] = np.repeat(mean_rank, ends - starts)
+    return out
 
+
+def spearman(x, y) -> float:
+    """Spearman's rank correlation (Pearson's of the ranks) over the pairs where both are finite; NaN with
+    fewer than 3 such pairs or a constant side."""
     keep = np.isfinite(x) & np.isfinite(y)
     if keep.sum() < 3 or np.ptp(x[keep]) == 0.0 or np.ptp(y[keep]) == 0.0:
         return math.nan
-    return float(spearmanr(x[keep], y[keep]).statistic)
+    rx, ry = ranks(x[keep]), ranks(y[keep])
+    rx -= rx.mean()
+    ry -= ry.mean()
+    return float(np.dot(rx, ry) / math.sqrt(np.dot(rx, rx) * np.dot(ry, ry)))
 
 
 def _g(v: float) -> str:
@@ -175,12 +189,12 @@ def figures(directory: pathlib.Path, spec: dict, columns: dict, stats: dict) -> 
     axes = spec['identity']['parameters']['axes']
     for axis in axes:
         names = [t.format(axis=axis) for key, t, _ in metrics.RING_METRICS if key != 'worst_status']
-        _hist_grid(plt, af, directory / f'histograms_{axis}.png', names, stats, f'{axis} ring')
+        _hist_grid(plt, directory / f'histograms_{axis}.png', names, stats, f'{axis} ring')
     if 'z' in axes:
-        _hist_grid(plt, af, directory / 'histogram_heading_drift_deg.png', [metrics.HEADING[0]], stats, 'heading')
+        _hist_grid(plt, directory / 'histogram_heading_drift_deg.png', [metrics.HEADING[0]], stats, 'heading')
     for c in spec['draw_columns']:
         x = _floats(columns[c])
-        names = [n for n in stats if stats[n]['finite'] > 0]
+        names = [n for n in stats if _varies(stats[n]['values'])]
         ncol = 4
         nrow = max(1, math.ceil(len(names) / ncol))
         fig, grid = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.5 * nrow), squeeze=False)
@@ -196,10 +210,15 @@ def figures(directory: pathlib.Path, spec: dict, columns: dict, stats: dict) -> 
             ax.tick_params(labelsize=6)
             ax.grid(alpha=0.3)
         fig.suptitle(f'metrics against {c} ({len(x)} rows)', fontsize=9)
-        af._save(fig, directory / f'vs_{_safe(c)}.png')
+        _save(plt, fig, directory / f'vs_{_safe(c)}.png')
 
 
-def _hist_grid(plt, af, path, names, stats, title) -> None:
+def _varies(v) -> bool:
+    v = v[np.isfinite(v)]
+    return len(v) > 1 and np.ptp(v) > 0.0
+
+
+def _hist_grid(plt, path, names, stats, title) -> None:
     ncol = min(4, len(names))
     nrow = max(1, math.ceil(len(names) / ncol))
     fig, grid = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.5 * nrow), squeeze=False)
@@ -220,7 +239,17 @@ def _hist_grid(plt, af, path, names, stats, title) -> None:
         ax.set_ylabel('rows', fontsize=6)
         ax.grid(alpha=0.3)
     fig.suptitle(f'{title}: histograms over {len(stats[names[0]]["values"])} rows', fontsize=9)
-    af._save(fig, path)
+    _save(plt, fig, path)
+
+
+FIGURE_DPI = 80
+
+
+def _save(plt, fig, path) -> None:
+    # a fixed layout: tight_layout draws every figure twice (the report's time was mostly that)
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.08, top=0.88, wspace=0.35, hspace=0.75)
+    fig.savefig(path, dpi=FIGURE_DPI)
+    plt.close(fig)
 
 
 def write(directory) -> pathlib.Path:

@@ -153,7 +153,7 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
     meta = {'format': 1, 'spec_path': str(spec.path), 'identity': spec.identity(), 'realisations': spec.realisations,
             'draw_columns': spec.draw_columns(), 'items': [it.label for it in items]}
     results = store.Store.open(out_dir, h, meta, columns, force)
-    runs = 0
+    session = {'runs': 0}
     n_workers = 0
     try:
         done = results.rows()
@@ -167,21 +167,23 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
             with client_for(workers, scheduler) as client:
                 n_workers = _workers(client)
                 size = batch or batch_size(spec, items, total, n_workers)
-                runs = _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0)
+                _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0, session)
         rows = results.finish(spec.realisations, len(items))
     finally:
         wall = time.perf_counter() - wall0
         with contextlib.suppress(OSError, ValueError):
-            store.append_session(results.dir, {'started': started, 'wall_s': round(wall, 3), 'runs': runs,
+            store.append_session(results.dir, {'started': started, 'wall_s': round(wall, 3), 'runs': session['runs'],
                                                'workers': n_workers, 'scheduler': scheduler or '',
                                                'versions': versions()})
         results.close()
     summary = report.write(out_dir)
-    return {'runs': runs, 'already': already, 'rows': rows, 'wall_s': time.perf_counter() - wall0,
+    return {'runs': session['runs'], 'already': already, 'rows': rows, 'wall_s': time.perf_counter() - wall0,
             'workers': n_workers, 'summary': summary}
 
 
-def _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0):
+def _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0, session) -> None:
+    """Submit the missing runs ``todo`` ({item: [realisation]}) in batches of ``size`` and commit each result
+    as it comes; ``session['runs']`` counts the committed ones (also when interrupted)."""
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
 
@@ -217,10 +219,10 @@ def _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress,
                                           output, spec.values)
             results.write_part(res.item, res.indices, res.rows)
             done += len(res.indices)
+            session['runs'] = done
             if progress is not None:
                 progress(done, total, time.perf_counter() - wall0)
     finally:
         for fut in futures:
             if not fut.done():
                 fut.cancel()
-    return done

@@ -1,0 +1,94 @@
+"""Monte Carlo statistics against independent figures (issue 16), through the task a worker runs.
+
+- **Brownian noise.** With only the thermomechanical noise (pickoff 0, no electronics noise) and a drawn
+  damping ratio, each realisation's adev_1s follows the Brownian angle random walk of its own Q
+  (docs/model.md section 9): N = (n / A0) sqrt(k_B T c) / (m0 w), written out here from the ring's mass,
+  damping, drive amplitude and frequency. Open loop the rate estimate sees it through the sense mode's
+  first-order lag, so sigma(1 s) is the Gauss-Markov form N sqrt(1 - (3 - 4 e^-l + e^-2l) / (2 l)),
+  l = lambda * 1 s, lambda = c / (2 m0) (3 to 6 % under N here). Under the closed loops (PLL/AGC drive,
+  force-to-rebalance) the Brownian force enters where the rate does and passes the 50 Hz loop flat: the
+  same N, without the lag's reduction. The drawn Q spans a factor 4, so N spans a factor 8 (A0 grows
+  with Q at a fixed drive voltage): a run that ignored the draws would miss by far more than the tolerance.
+- **Frequency split.** A drawn split at stiffness axis 22.5 deg (the modes stay matched) gives the
+  quadrature Omega_q = (n / 2) 2 pi df sin(2 n theta) = 2 pi df for n = 2 (docs/model.md section 10), read
+  with the opposite sign, and no bias (gamma = 0, no noise). Open loop it holds to 1e-4; under
+  force-to-rebalance the quadrature channel reads 0.18 % low (the rate channel stays exact).
+"""
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+from ringgyro_ros import config as cfg
+from ringgyro_ros.mc import simulate, spec, workload
+from ringgyro_ros.physics.design import design_ring
+from ringgyro_ros.physics.noise import BOLTZMANN_J_K
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+OPEN = {'drive.mode': 'open_loop', 'sense.mode': 'open_loop'}
+
+
+def run(params, draws_tree, realisations, duration_s, profile='const:0', seed=5):
+    tree = {'params': {'fidelity': 'envelope', 'axes': ['z'], **params}, 'realisations': realisations,
+            'seed': seed, 'draws': draws_tree, 'workload': {'profile': profile, 'duration_s': duration_s}}
+    s = spec.from_tree(tree, ROOT / 'spec.yaml')
+    item = workload.prepare(s)[0]
+    result = simulate.run_batch(s, item, list(range(realisations)))
+    cols = simulate.columns(s)
+    return s, [dict(zip(cols, row)) for row in result.rows]
+
+
+def brownian_n(values):
+    """The thermomechanical ARW of the ring the parameters describe [rad/s/sqrt(Hz)], and its lag rate."""
+    design = design_ring(cfg.sensor_config(values), 'z')
+    c, m0 = design.coeffs.c, design.coeffs.m0
+    a0, w = design.point.drive_amplitude_m, design.drive_omega_rad_s
+    n = values['ring.mode_number']
+    return n / a0 * math.sqrt(BOLTZMANN_J_K * values['temperature.k'] * c) / (m0 * w), c / (2.0 * m0)
+
+
+def ratios(s, rows, lag: bool):
+    out, zetas = [], []
+    for row in rows:
+        values = {**s.values, 'ring.damping_ratio': row['ring.damping_ratio']}
+        n_arw, lam = brownian_n(values)
+        expected = n_arw * math.sqrt(1 - (3 - 4 * math.exp(-lam) + math.exp(-2 * lam)) / (2 * lam)) if lag else n_arw
+        out.append(row['adev_1s_z_rad_s'] / expected)
+        zetas.append(row['ring.damping_ratio'])
+    return np.array(out), np.array(zetas)
+
+
+THERMAL_ONLY = {'noise.pickoff_density_m_rthz': 0.0, 'noise.bias_instability_rad_s': 0.0,
+                'noise.rate_random_walk_rad_s2_rthz': 0.0}
+ZETA = {'ring.damping_ratio': {'uniform': [0.5e-4, 2.0e-4]}}
+
+
+def test_brownian_adev_follows_each_realisation_s_own_q_open_loop():
+    s, rows = run({**OPEN, **THERMAL_ONLY}, ZETA, realisations=20, duration_s=60.0)
+    r, zeta = ratios(s, rows, lag=True)
+    adev = np.array([row['adev_1s_z_rad_s'] for row in rows])
+    assert adev.max() / adev.min() > 4.0                 # the draws really spread the noise
+    # 60 s gives sigma(1 s) to about 8 % per realisation, their median to about 2 %
+    assert np.median(r) == pytest.approx(1.0, abs=0.06), r
+    assert np.all(np.abs(r - 1.0) < 0.3), r
+    assert all(row['ok_fraction_z'] == 1.0 for row in rows)
+
+
+def test_brownian_adev_under_the_closed_loops_is_the_open_loop_arw():
+    s, rows = run(THERMAL_ONLY, ZETA, realisations=8, duration_s=30.0)
+    r, _ = ratios(s, rows, lag=False)
+    assert np.median(r) == pytest.approx(1.0, abs=0.1), r
+    assert np.all(np.abs(r - 1.0) < 0.4), r
+
+
+@pytest.mark.parametrize('loops, rel', [(OPEN, 1e-4), ({}, 3e-3)])
+def test_a_drawn_frequency_split_gives_the_closed_form_quadrature(loops, rel):
+    params = {**loops, 'noise.enabled': False, 'model.nonlinear': False, 'imperfection.stiffness_axis_deg': 22.5}
+    _, rows = run(params, {'imperfection.frequency_split_hz': {'uniform': [0.0, 0.1]}}, realisations=8,
+                  duration_s=2.0)
+    for row in rows:
+        omega_q = 2.0 / 2.0 * 2.0 * math.pi * row['imperfection.frequency_split_hz'] * math.sin(math.radians(90.0))
+        assert row['quadrature_z_rad_s'] == pytest.approx(-omega_q, rel=rel)
+        assert abs(row['bias_z_rad_s']) < 1e-5 * omega_q + 1e-12
+    assert len({row['quadrature_z_rad_s'] for row in rows}) == 8
