@@ -36,6 +36,7 @@ MAX_BATCH_BYTES = 1024**3
 """The most sample memory a task keeps for its figures [bytes] (about 30 bytes per ring and sample)."""
 BYTES_PER_RING_SAMPLE = 30
 CONNECT_TIMEOUT_S = 20.0
+LOOPBACK = '127.0.0.1'
 WORKER_WAIT_S = 60.0
 
 
@@ -93,8 +94,10 @@ def client_for(workers: int | None, scheduler: str | None):
             client.close()
         return
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    # every server on loopback: the scheduler, the workers, and their HTTP endpoints (which would
+    # otherwise take port 8787 on every interface)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOOPBACK,
+                           dashboard_address=f'{LOOPBACK}:0', silence_logs=logging.ERROR)
     try:
         client = Client(cluster, set_as_default=False)
         try:
