@@ -23,12 +23,14 @@ from ament_index_python.packages import get_package_prefix
 from conftest import require
 from ringgyro_ros.cli import analyze, sim
 from ringgyro_ros.cli import bag as bag_cli
+from ringgyro_ros.cli import mc as mc_cli
 
 require('rosbags', 'pip install rosbags==0.11.9; scripts/setup installs it')
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / 'bag'))
 from bagtools import T0_NS, typestore, write_bag  # noqa: E402
 
-PROGS = {'ringgyro_sim': sim.main, 'ringgyro_bag': bag_cli.main, 'ringgyro_analyze': analyze.main}
+PROGS = {'ringgyro_sim': sim.main, 'ringgyro_bag': bag_cli.main, 'ringgyro_analyze': analyze.main,
+         'ringgyro_mc': mc_cli.main}
 FAST = ['--param', 'axes:=[z]', '--param', 'noise.enabled:=false']
 
 
@@ -341,3 +343,113 @@ def test_bag_play_clock_at_any_rate():
     assert bag_time_ns(start, end, 0.5, 2.0) == start + 10**9
     assert bag_time_ns(start, end, 10.0, 1.0) == end
     assert bag_time_ns(start, end, 0.01, 1e308) == end
+
+
+# ---- ringgyro_mc -----------------------------------------------------------------------------
+
+MC_DRAWS = '  ring.damping_ratio: {normal: {mean: 1.0e-4, sd: 1.0e-5, truncate_sigma: 3}}\n'
+MC_WORKLOAD = 'workload: {profile: "const:0", duration_s: 1}\n'
+
+
+def mc_spec(draws=MC_DRAWS, workload=MC_WORKLOAD, head='realisations: 2\nseed: 1\n', params='params: {axes: [z]}\n'):
+    return f'{head}{params}draws:\n{draws}{workload}'
+
+
+@pytest.mark.parametrize('text, needle', [
+    (mc_spec(head='realisatons: 2\n'), 'realisatons: unknown key (did you mean realisations?)'),
+    (mc_spec(draws='  ring.dampng_ratio: {uniform: [1.0e-4, 2.0e-4]}\n'),
+     "draws.ring.dampng_ratio: 'ring.dampng_ratio' is not a parameter (did you mean ring.damping_ratio?)"),
+    (mc_spec(params='params: {ring.dampng_ratio: 1.0e-4}\n'),
+     "params: unknown parameter 'ring.dampng_ratio' (did you mean ring.damping_ratio?)"),
+    (mc_spec(draws='  drive.mode: {uniform: [0, 1]}\n'), 'draws.drive.mode: is a string parameter; only real-valued'),
+    (mc_spec(draws='  fidelity: {uniform: [0, 1]}\n'), 'draws.fidelity: every ring of a batch shares it'),
+    (mc_spec(draws='  ring.mode_number: {uniform: [2, 3]}\n'), 'draws.ring.mode_number: is an integer parameter'),
+    (mc_spec(draws='  tick_rate_hz: {uniform: [100, 200]}\n'), 'is a parameter of the node, not of the simulated'),
+    (mc_spec(draws='  output_rate_hz: {uniform: [100, 200]}\n'), 'every ring of a batch shares it'),
+    (mc_spec(draws='  noise.seed: {uniform: [1, 2]}\n'), "noise seed comes from the spec's seed"),
+    (mc_spec(draws='  ring.damping_ratio: {gaussian: {mean: 1.0e-4, sd: 1.0e-5}}\n'),
+     "draws.ring.damping_ratio: unknown distribution 'gaussian' (one of: normal, uniform"),
+    (mc_spec(draws='  ring.damping_ratio: {normal: {mean: 1.0e-4, sd: -1.0e-5, truncate_sigma: 3}}\n'),
+     'draws.ring.damping_ratio.normal.sd: must be >= 0, got -1e-05'),
+    (mc_spec(draws='  ring.damping_ratio: {normal: {mean: 1.0e-4, sd: 1.0e-5, truncate_sigma: 0}}\n'),
+     'draws.ring.damping_ratio.normal.truncate_sigma: must be > 0'),
+    (mc_spec(draws='  ring.damping_ratio: {normal: {mean: 1.0e-4, sd: 1.0e-5}}\n'),
+     'without truncate_sigma it reaches any value, and ring.damping_ratio must lie in [0, 0.5]'),
+    (mc_spec(draws='  imperfection.frequency_split_hz: {uniform: [0.5, 0.1]}\n'),
+     'draws.imperfection.frequency_split_hz.uniform: bounds reversed: LOW 0.5 > HIGH 0.1'),
+    (mc_spec(draws='  imperfection.frequency_split_hz: {uniform: [-0.1, 0.1]}\n'),
+     'outside the range of imperfection.frequency_split_hz, [0, 1000]'),
+    (mc_spec(head='realisations: 0\n'), 'realisations: must be an integer from 1 to 10000000, got 0'),
+    (mc_spec(head='seed: 1\n'), 'realisations: is missing'),
+    (mc_spec(workload=''), 'workload: is missing: give a profile (with duration_s) or bags (with topic)'),
+    (mc_spec(workload='workload: {profile: "const:0", duration_s: 1, bags: [b], topic: /t}\n'),
+     'workload: give a profile or bags, not both'),
+    (mc_spec(workload='workload: {profile: "const:0"}\n'), 'workload.duration_s: is missing'),
+    (mc_spec(workload='workload: {profile: "spin:3", duration_s: 1}\n'), "workload.profile: unknown profile 'spin:3'"),
+    (mc_spec(workload='workload: {bags: [nowhere], topic: /t}\n'), 'workload.bags[0]: bag'),
+    (mc_spec(params='params: {noise.seed: 3}\n'), "params.noise.seed: each realisation's noise seed"),
+    (mc_spec(params='params: {ring.damping_ratio: 1.0e-4}\n'), 'draws.ring.damping_ratio: is also set in params'),
+    (mc_spec(params='params: {drive.v_dc: 5000.0}\n'), 'the base sensor (params_file and params): electrode voltages '
+     'beyond pull-in'),
+    (mc_spec(head='realisations: 2\nrealisations: 3\n'), 'realisations is given twice'),
+])
+def test_mc_bad_specs(tmp_path, capsys, text, needle):
+    (tmp_path / 'spec.yaml').write_text(text)
+    line = refused('ringgyro_mc', ['run', 'spec.yaml', '--out', 'out'], capsys, needle, tmp_path)
+    assert line.startswith('ringgyro_mc: error: spec spec.yaml')
+
+
+@pytest.mark.parametrize('make, needle', [
+    (binary, 'not UTF-8'),
+    (None, 'larger than 1 MiB'),                   # /dev/zero
+    (deep_yaml, 'nested deeper than 64'),
+    (alias_bomb, 'aliases'),
+])
+def test_mc_hostile_spec_files(tmp_path, capsys, make, needle):
+    spec = 'spec.yaml'
+    if make is None:
+        spec = '/dev/zero'
+    else:
+        make(tmp_path / spec)
+    refused('ringgyro_mc', ['run', spec, '--out', 'out'], capsys, needle, tmp_path)
+
+
+def test_mc_refuses_outputs_it_must_not_touch(tmp_path, capsys):
+    import fcntl
+    (tmp_path / 'spec.yaml').write_text(mc_spec())
+    (tmp_path / 'file').write_text('x')
+    refused('ringgyro_mc', ['run', 'spec.yaml', '--out', 'file'], capsys, 'exists and is not a directory', tmp_path)
+    (tmp_path / 'mine').mkdir()
+    (tmp_path / 'mine' / 'notes.txt').write_text('keep')
+    refused('ringgyro_mc', ['run', 'spec.yaml', '--out', 'mine', '--force'], capsys, 'holds no ringgyro_mc results',
+            tmp_path)
+    refused('ringgyro_mc', ['run', 'spec.yaml', '--out', 'missing/out'], capsys, 'does not exist', tmp_path)
+    (tmp_path / 'busy').mkdir()
+    with open(tmp_path / 'busy' / '.lock', 'w') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)              # another run holds it
+        refused('ringgyro_mc', ['run', 'spec.yaml', '--out', 'busy'], capsys, 'in use by another ringgyro_mc run',
+                tmp_path)
+
+
+@pytest.mark.parametrize('args, needle', [
+    (['--workers', '0'], '--workers must be from 1 to 1024, got 0'),
+    (['--workers', '2', '--scheduler', 'tcp://127.0.0.1:1'], 'with --scheduler the cluster has its own workers'),
+    (['--batch-size', '0'], '--batch-size must be >= 1'),
+    (['--scheduler', 'tcp://127.0.0.1:{port}'], 'cannot reach the Dask scheduler at tcp://127.0.0.1:'),
+])
+def test_mc_bad_arguments(tmp_path, capsys, monkeypatch, args, needle):
+    import socket
+
+    from ringgyro_ros.mc import runner
+    monkeypatch.setattr(runner, 'CONNECT_TIMEOUT_S', 1.0)
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]          # nothing listens there
+    (tmp_path / 'spec.yaml').write_text(mc_spec())
+    refused('ringgyro_mc', ['run', 'spec.yaml', '--out', 'out', *(a.format(port=port) for a in args)], capsys, needle,
+            tmp_path)
+
+
+def test_mc_report_of_a_directory_without_results(tmp_path, capsys):
+    (tmp_path / 'empty').mkdir()
+    refused('ringgyro_mc', ['report', 'empty'], capsys, 'holds no finished ringgyro_mc run', tmp_path)

@@ -25,7 +25,7 @@ import os
 import platform
 import time
 
-from ..errors import ClusterError
+from ..errors import ClusterError, FileError, ResultsError
 from . import outputs, report, simulate, store, workload
 
 TASKS_PER_WORKER = 4
@@ -35,7 +35,7 @@ gains nothing)."""
 MAX_BATCH_BYTES = 1024**3
 """The most sample memory a task keeps for its figures [bytes] (about 30 bytes per ring and sample)."""
 BYTES_PER_RING_SAMPLE = 30
-CONNECT_TIMEOUT_S = 20.0
+CONNECT_TIMEOUT_S = 10.0
 LOOPBACK = '127.0.0.1'
 WORKER_WAIT_S = 60.0
 
@@ -158,6 +158,7 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
     results = store.Store.open(out_dir, h, meta, columns, force)
     session = {'runs': 0}
     n_workers = 0
+    complete = False
     try:
         done = results.rows()
         todo = {it.index: [i for i in range(spec.realisations) if (it.index, i) not in done] for it in items}
@@ -172,13 +173,17 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
                 size = batch or batch_size(spec, items, total, n_workers)
                 _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0, session)
         rows = results.finish(spec.realisations, len(items))
+        complete = True
     finally:
-        wall = time.perf_counter() - wall0
-        with contextlib.suppress(OSError, ValueError):
-            store.append_session(results.dir, {'started': started, 'wall_s': round(wall, 3), 'runs': session['runs'],
-                                               'workers': n_workers, 'scheduler': scheduler or '',
-                                               'versions': versions()})
-        results.close()
+        if not complete and not session['runs'] and results.created:
+            results.remove()           # a refusal (no scheduler, ...) or an interruption before any result
+        else:
+            wall = time.perf_counter() - wall0
+            with contextlib.suppress(FileError, ResultsError):   # the session log must not hide an error
+                store.append_session(results.dir, {'started': started, 'wall_s': round(wall, 3),
+                                                   'runs': session['runs'], 'workers': n_workers,
+                                                   'scheduler': scheduler or '', 'versions': versions()})
+            results.close()
     summary = report.write(out_dir)
     return {'runs': session['runs'], 'already': already, 'rows': rows, 'wall_s': time.perf_counter() - wall0,
             'workers': n_workers, 'summary': summary}

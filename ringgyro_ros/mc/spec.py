@@ -279,7 +279,8 @@ def _draws(w: _Where, tree, params: dict) -> list:
             raise w.fail(key, 'every ring of a batch shares it; it cannot be drawn (set it in params)')
         if not isinstance(spec.default, float):
             kind = paramfile.TYPE_NAMES.get(type(spec.default), 'list')
-            raise w.fail(key, f'is a {kind} parameter; only real-valued parameters can be drawn')
+            article = 'an' if kind[0] in 'aeiou' else 'a'
+            raise w.fail(key, f'is {article} {kind} parameter; only real-valued parameters can be drawn')
         if name in params:
             raise w.fail(key, 'is also set in params; a drawn parameter takes its value from the draw')
         dist, per_axis = _distribution(w, body, key)

@@ -90,16 +90,19 @@ def write_durable(path: pathlib.Path, text: str, tmp_name: str) -> None:
 class Store:
     """An open results directory (module docstring); use :meth:`open`, then :meth:`close`."""
 
-    def __init__(self, directory: pathlib.Path, columns: list, lock_fd: int):
+    def __init__(self, directory: pathlib.Path, columns: list, lock_fd: int, created: bool):
         self.dir = directory
         self.columns = list(columns)
         self._lock_fd = lock_fd
         self._serial = 0
+        self.created = created
+        """The directory was made by this run (a run that fails before its first result removes it)."""
 
     @classmethod
     def open(cls, directory, spec_hash: str, meta: dict, columns: list, force: bool) -> Store:
         """Open (or create) ``directory`` for the spec of ``spec_hash`` (``meta`` goes into spec.json)."""
         directory = pathlib.Path(directory)
+        created = not directory.exists()
         if directory.exists() and not directory.is_dir():
             msg = f'--out {directory} exists and is not a directory'
             raise ResultsError(msg)
@@ -141,7 +144,7 @@ class Store:
         except BaseException:
             os.close(fd)
             raise
-        return cls(directory, columns, fd)
+        return cls(directory, columns, fd, created)
 
     @staticmethod
     def _lock(directory: pathlib.Path) -> int:
@@ -162,6 +165,12 @@ class Store:
         if self._lock_fd is not None:
             os.close(self._lock_fd)        # releases the lock
             self._lock_fd = None
+
+    def remove(self) -> None:
+        """Close, and remove the directory this run created and left without a result."""
+        self.close()
+        if self.created and not self.part_files():
+            shutil.rmtree(self.dir, ignore_errors=True)
 
     # ---- parts ---------------------------------------------------------------------------------------
     def part_files(self) -> list:

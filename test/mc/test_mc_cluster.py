@@ -70,13 +70,13 @@ def cluster(tmp_path):
     workers = [start(f'worker{k}', 'worker', address, '--host', '127.0.0.1', '--nthreads', '1', '--no-nanny',
                      '--dashboard-address', '127.0.0.1:0', '--name', f'w{k}', '--death-timeout', '60')
                for k in range(2)]
-    client = wait_for(lambda: _connect(address), 60.0, 'the scheduler', poll_s=0.2)
     try:
-        client.wait_for_workers(2, timeout=60)
-    finally:
-        client.close()
-    assert_loopback_only([scheduler.pid] + [w.pid for w in workers])
-    try:
+        client = wait_for(lambda: _connect(address), 60.0, 'the scheduler', poll_s=0.2)
+        try:
+            client.wait_for_workers(2, timeout=60)
+        finally:
+            client.close()
+        assert_loopback_only([scheduler.pid] + [w.pid for w in workers])
         yield address, workers
     finally:
         for p, _ in procs:

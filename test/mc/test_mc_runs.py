@@ -234,3 +234,22 @@ def test_each_realisation_runs_over_every_bag_on_its_recorded_input(tmp_path, ca
     assert len(imu) == 599
     assert imu[10][1].linear_acceleration.z == pytest.approx(9.81)        # the Imu recording's, passed through
     assert imu[10][1].angular_velocity.z == pytest.approx(-0.3, abs=1e-3)
+
+
+def test_a_refused_configuration_is_a_row_with_its_reason_and_spares_the_others():
+    # drive.v_dc beyond about 494 V pulls the ring in: those realisations are refused, the rest run
+    tree = {'params': {'fidelity': 'envelope', 'axes': ['z']}, 'realisations': 10, 'seed': 1,
+            'draws': {'drive.v_dc': {'uniform': [5.0, 900.0]}}, 'workload': {'profile': 'const:0.1', 'duration_s': 1.0}}
+    s = spec.from_tree(tree, ROOT / 'spec.yaml')
+    item = workload.prepare(s)[0]
+    cols = simulate.columns(s)
+    rows = [dict(zip(cols, r)) for r in simulate.run_batch(s, item, range(10)).rows]
+    refused = [r for r in rows if r['refused']]
+    kept = [r for r in rows if not r['refused']]
+    assert refused and kept
+    for r in refused:
+        assert r['drive.v_dc'] > 450.0 and 'pull-in' in r['refused'] and '\n' not in r['refused']
+        assert math.isnan(r['bias_z_rad_s']) and r['worst_status_z'] == ''
+    # the others are what they are without the refused ones in their batch
+    alone = simulate.run_batch(s, item, [r['realisation'] for r in kept]).rows
+    assert runner.store.csv_text([[*r.values()] for r in kept]) == runner.store.csv_text(alone)
