@@ -141,8 +141,9 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
     Returns
     -------
     dict
-        ``runs`` done now, ``already`` done before, ``rows`` in realisations.csv, ``wall_s``, ``workers``,
-        ``summary`` (the path of summary.md).
+        ``runs`` done now, ``already`` done before, ``rows`` in realisations.csv, ``wall_s`` (all of it),
+        ``run_s`` (without the report), ``workers``, ``summary`` (the path of summary.md), ``cluster_start_s``,
+        ``tasks_s`` (the tasks' time by phase, summed over tasks: setup, advance, metrics).
     """
     log = log or (lambda text: None)
     wall0 = time.perf_counter()
@@ -156,7 +157,7 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
     meta = {'format': 1, 'spec_path': str(spec.path), 'identity': spec.identity(), 'realisations': spec.realisations,
             'draw_columns': spec.draw_columns(), 'items': [it.label for it in items]}
     results = store.Store.open(out_dir, h, meta, columns, force)
-    session = {'runs': 0}
+    session = {'runs': 0, 'tasks_s': {}, 'cluster_start_s': 0.0}
     n_workers = 0
     complete = False
     try:
@@ -168,7 +169,9 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
             log(f'{already} of {len(items) * spec.realisations} realisation runs already done in {out_dir}; '
                 f'running the {total} missing')
         if total:
+            t_cluster = time.perf_counter()
             with client_for(workers, scheduler) as client:
+                session['cluster_start_s'] = time.perf_counter() - t_cluster
                 n_workers = _workers(client)
                 size = batch or batch_size(spec, items, total, n_workers)
                 _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0, session)
@@ -180,13 +183,16 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
         else:
             wall = time.perf_counter() - wall0
             with contextlib.suppress(FileError, ResultsError):   # the session log must not hide an error
-                store.append_session(results.dir, {'started': started, 'wall_s': round(wall, 3),
-                                                   'runs': session['runs'], 'workers': n_workers,
-                                                   'scheduler': scheduler or '', 'versions': versions()})
+                store.append_session(results.dir, {
+                    'started': started, 'wall_s': round(wall, 3), 'runs': session['runs'], 'workers': n_workers,
+                    'scheduler': scheduler or '', 'cluster_start_s': round(session['cluster_start_s'], 3),
+                    'tasks_s': {k: round(v, 3) for k, v in session['tasks_s'].items()}, 'versions': versions()})
             results.close()
+    simulated_s = time.perf_counter() - wall0
     summary = report.write(out_dir)
     return {'runs': session['runs'], 'already': already, 'rows': rows, 'wall_s': time.perf_counter() - wall0,
-            'workers': n_workers, 'summary': summary}
+            'run_s': simulated_s, 'workers': n_workers, 'summary': summary,
+            'cluster_start_s': session['cluster_start_s'], 'tasks_s': dict(session['tasks_s'])}
 
 
 def _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0, session) -> None:
@@ -228,6 +234,8 @@ def _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress,
             results.write_part(res.item, res.indices, res.rows)
             done += len(res.indices)
             session['runs'] = done
+            for phase, seconds in res.phases.items():
+                session['tasks_s'][phase] = session['tasks_s'].get(phase, 0.0) + seconds
             if progress is not None:
                 progress(done, total, time.perf_counter() - wall0)
     finally:

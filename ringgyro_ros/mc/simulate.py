@@ -36,7 +36,9 @@ def columns(spec) -> list:
 class BatchResult:
     """What a task returns: the rows of its realisations (in the order asked, values in :func:`columns`'
     order), with ``--keep-outputs`` each realisation's output (index -> (times (n,) [s], estimates
-    (axes, n) [rad/s], statuses (axes, n), the Imu variance [(rad/s)^2])), its wall time [s] and ring count."""
+    (axes, n) [rad/s], statuses (axes, n), the Imu variance [(rad/s)^2])), its wall time [s] and ring count,
+    and where the time went [s]: ``setup`` (draws, configurations, the RingBatch), ``advance`` (the kernel
+    calls and the readout), ``metrics``."""
 
     item: int
     indices: list
@@ -44,6 +46,7 @@ class BatchResult:
     outputs: dict | None
     wall_s: float
     rings: int
+    phases: dict = dataclasses.field(default_factory=dict)
 
 
 def _configs(spec, real) -> list:
@@ -93,6 +96,7 @@ def run_batch(spec, item, indices, keep_outputs: bool = False) -> BatchResult:
             refused[real.index] = str(exc)
     batch, members, more = _build(members, item)
     refused.update(more)
+    phases = {'setup': time.perf_counter() - wall0}
     figures, offsets, outputs = {}, {}, {} if keep_outputs else None
     rings = 0
     if batch is not None:
@@ -107,6 +111,7 @@ def run_batch(spec, item, indices, keep_outputs: bool = False) -> BatchResult:
             parts['status'].append(np.array([b.status for b in blocks], dtype=np.int8).reshape(rings, -1))
             parts['locked'].append(np.array([b.drive_locked for b in blocks], dtype=bool).reshape(rings, -1))
             parts['quad'].append(np.array([b.quadrature_rate_rad_s for b in blocks]).reshape(rings, -1))
+        phases['advance'] = time.perf_counter() - wall0 - phases['setup']
         times = np.concatenate(chunks) if chunks else np.zeros(0)
         data = {k: np.concatenate(v, axis=1) if v else np.zeros((rings, 0)) for k, v in parts.items()}
         rate = batch.config.output_rate_hz
@@ -122,7 +127,9 @@ def run_batch(spec, item, indices, keep_outputs: bool = False) -> BatchResult:
                                        float(variance))
             j += k
     rows = [_row(item, real, figures, offsets.get(real.index), refused.get(real.index)) for real in reals]
-    return BatchResult(item.index, [int(i) for i in indices], rows, outputs, time.perf_counter() - wall0, rings)
+    wall = time.perf_counter() - wall0
+    phases['metrics'] = wall - sum(phases.values())
+    return BatchResult(item.index, [int(i) for i in indices], rows, outputs, wall, rings, phases)
 
 
 def _row(item, real, figures, j0, reason) -> list:

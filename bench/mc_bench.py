@@ -1,0 +1,80 @@
+"""Benchmark of ringgyro_mc: realisations per second end to end, and where the time goes.
+
+Run (after scripts/setup):
+
+    scripts/env python bench/mc_bench.py [--case goal small] [--workers 2]
+
+Cases (one envelope ring on z, the default closed loops and noise, the issue's draws: damping ratio
+normal, frequency split uniform; profile sine:0.5:1.0):
+
+- ``goal``:  1000 realisations x 60 s (issue 16: under 15 s on this 2-core machine, cluster start included)
+- ``small``: 100 realisations x 10 s
+
+Each case runs ``ringgyro_mc run`` in-process (a fresh LocalCluster, a fresh results directory) and prints
+a Markdown table: wall time of the run (cluster start, tasks, results; without the report), the report's
+time, realisations per second, and the tasks' CPU time by phase summed over the workers (setup: draws,
+configurations, RingBatch construction; advance: the kernel calls and the readout; metrics), per ring.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import platform
+import tempfile
+
+import yaml
+
+from ringgyro_ros.mc import runner, spec
+
+CASES = {'goal': (1000, 60.0), 'small': (100, 10.0)}
+
+
+def tree(realisations: int, duration_s: float) -> dict:
+    return {'params': {'fidelity': 'envelope', 'axes': ['z']}, 'realisations': realisations, 'seed': 1,
+            'draws': {'ring.damping_ratio': {'normal': {'mean': 1.0e-4, 'sd': 1.0e-5, 'truncate_sigma': 3}},
+                      'imperfection.frequency_split_hz': {'uniform': [0.0, 0.5]}},
+            'workload': {'profile': 'sine:0.5:1.0', 'duration_s': duration_s}}
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in pathlib.Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                cpu = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f'{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}'
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--case', nargs='+', choices=sorted(CASES), default=['small', 'goal'])
+    ap.add_argument('--workers', type=int, default=os.cpu_count())
+    args = ap.parse_args()
+    print(f'machine: {machine()}; {args.workers} workers\n')
+    print('| case | realisations x s | run wall [s] | cluster start [s] | report [s] | realisations/s | '
+          'setup [ms/ring] | advance [ms/ring] | metrics [ms/ring] | advance [us per ring and control interval] |')
+    print('|---|---|---|---|---|---|---|---|---|---|')
+    for name in args.case:
+        n, duration = CASES[name]
+        with tempfile.TemporaryDirectory() as tmp:
+            tmp = pathlib.Path(tmp)
+            path = tmp / 'spec.yaml'
+            path.write_text(yaml.safe_dump(tree(n, duration), sort_keys=False))
+            s = spec.load(path)
+            out = runner.run(s, tmp / 'out', workers=args.workers)
+            phases = out['tasks_s']
+            # the envelope's controller runs every 19 drive cycles, T = 0.489 ms for the default ring
+            intervals = duration / 0.489e-3
+            print(f'| {name} | {n} x {duration:g} | {out["run_s"]:.1f} | {out["cluster_start_s"]:.1f} | '
+                  f'{out["wall_s"] - out["run_s"]:.1f} | {n / out["run_s"]:.1f} | '
+                  f'{1e3 * phases.get("setup", 0) / n:.2f} | {1e3 * phases.get("advance", 0) / n:.1f} | '
+                  f'{1e3 * phases.get("metrics", 0) / n:.2f} | {1e6 * phases.get("advance", 0) / n / intervals:.2f} |',
+                  flush=True)
+
+
+if __name__ == '__main__':
+    main()
