@@ -231,7 +231,8 @@ def _hist_grid(plt, path, names, stats, title) -> None:
         if len(v) and np.ptp(v) > 0:
             ax.hist(v, bins=min(50, max(5, int(math.sqrt(len(v))))), color='tab:blue', alpha=0.8)
         elif len(v):
-            ax.axvline(v[0], color='tab:blue')
+            ax.text(0.5, 0.5, f'every row: {v[0]:.6g}', ha='center', va='center', transform=ax.transAxes,
+                    fontsize=7)
         else:
             ax.text(0.5, 0.5, 'no finite values', ha='center', va='center', transform=ax.transAxes, fontsize=7)
         ax.set_title(names[k], fontsize=7)
