@@ -16,6 +16,7 @@ CONSOLE_SCRIPTS = {
     'ringgyro_monitor': 'ringgyro_ros.ros.monitor_node:main',
     'ringgyro_bag': 'ringgyro_ros.cli.bag:main',
     'ringgyro_analyze': 'ringgyro_ros.cli.analyze:main',
+    'ringgyro_mc': 'ringgyro_ros.cli.mc:main',
 }
 
 LAUNCHER = """{shebang}
@@ -78,6 +79,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/config/presets', glob('config/presets/*.yaml')),
+        ('share/' + PACKAGE + '/config/mc', glob('config/mc/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
