@@ -124,6 +124,7 @@ class RingBatch:
         self.dies = [DieTemperature(c.temperature.k, c.temperature.time_constant_s) for c in configs]
         """Each ring's die temperature (:mod:`.thermal`): its physics is designed at it."""
         self._design_k = [c.temperature.k for c in configs]
+        self._g_layer = any(c.acceleration.active for c in configs)
         self.last_input = None
         self.vibration = Vibration(self.config.vibration, self.seeds[0]) if self.config.vibration.active else None
         """The vibration added to the specific force (:mod:`.vibration`; the first ring's seed), or None."""
@@ -201,7 +202,8 @@ class RingBatch:
         bank.force_m_s2 = body.force_at([t_s])[0]
         self.last_input = body
         bodies = body.at(times)
-        moments = body.force_moments(np.concatenate([[self._last_sample_t_s], times]))
+        moments = (body.force_moments(np.concatenate([[self._last_sample_t_s], times]))
+                   if self._g_layer else None)   # (only the parametric g layer reads them)
         blocks = []
         for i in range(bank.n):
             rows_i = np.concatenate([p.ring(i) for p in parts]) if len(parts) > 1 else parts[0].ring(i)
