@@ -509,7 +509,7 @@ int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrod
         chunk_ctx x_ = {.p = &p, .el_in = (const rg_electrode *)electrodes + i * ne, .ne = (int)ne,
                         .boxcar = boxcar + i * (spc + 1) * 4, .spc = (int)spc,
                         .raw = raw != NULL ? raw + i * raw_cap * 5 : NULL, .raw_cap = raw_cap, .raw_n = 0,
-                        .moving = rg_translation_possible(&p, input.f != NULL) || s.d1 != 0.0 || s.d2 != 0.0};
+                        .moving = rg_translates(&p, input.f, input.n, s.d1, s.d2)};
         status = advance_ring(&s, &c, &x_, mats + i * nkey_max * RG_MATS_LEN, &input, t_end, &marks,
                               (rg_row *)rows + i * marks.n);
         if (raw_n != NULL)

@@ -943,7 +943,7 @@ static void advance_rings(const env_call *a)
         r.lin = (rg_envlin *)a->cache + i;
         r.wstale = 0;
         r.noise_h = -1.0;
-        r.moving = rg_translation_possible(&p, a->input->f != NULL) || st.d1 != 0.0 || st.d2 != 0.0;
+        r.moving = rg_translates(&p, a->input->f, a->input->n, st.d1, st.d2);
         r.d0[0] = r.d0[1] = r.d1[0] = r.d1[1] = 0.0;
         r.s0 = r.sh = r.s1 = NULL;
         rg_rng_get(r.rng, &st.rng0);

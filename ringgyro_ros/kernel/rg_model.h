@@ -48,12 +48,21 @@ static inline void rg_translation(const rg_params *p, const double *f, double *d
     d[1] = p->off2 + p->tr2x * f[0] + p->tr2y * f[1] + p->tr2z * f[2];
 }
 
-/* whether a ring can translate: an offset, or a support compliance with a specific force given */
-static inline int rg_translation_possible(const rg_params *p, int force_given)
+/* whether a ring translates at all over breakpoints f (n, 3) [m/s^2] (NULL: none), starting from d1, d2:
+ * an offset, a translation now, or a specific force that moves it (the z ring in gravity does not) */
+static inline int rg_translates(const rg_params *p, const double *f, ptrdiff_t n, double d1, double d2)
 {
-    const int compliant = p->tr1x != 0.0 || p->tr1y != 0.0 || p->tr1z != 0.0 || p->tr2x != 0.0 || p->tr2y != 0.0 ||
-                          p->tr2z != 0.0;
-    return p->off1 != 0.0 || p->off2 != 0.0 || (compliant && force_given);
+    if (p->off1 != 0.0 || p->off2 != 0.0 || d1 != 0.0 || d2 != 0.0)
+        return 1;
+    if (f == NULL)
+        return 0;
+    for (ptrdiff_t k = 0; k < n; ++k) {
+        double d[2];
+        rg_translation(p, f + 3 * k, d);
+        if (d[0] != 0.0 || d[1] != 0.0)
+            return 1;
+    }
+    return 0;
 }
 
 /* every electrode's shift at translation d */
