@@ -151,6 +151,9 @@ typedef struct {
     double sh0[MAX_ELECTRODES], shh[MAX_ELECTRODES], sh1[MAX_ELECTRODES]; /* this step's start, middle, end */
     const double *s0, *sh, *s1;   /* those, or NULL */
     double d0[2], d1[2];          /* the translation at the step's start and end [m] */
+    int in_valid;                 /* the input at in_t is cached (the last step's end) */
+    double in_t, in_om, in_d[2];
+    ptrdiff_t in_hint;
     uint64_t rng[4];
     const rg_marks *mk;
     rg_row *rows;
@@ -734,17 +737,48 @@ static int refined_step(env_ring *r, const rg_input *in, double ta, double tb, p
         --top;
         const double mid = 0.5 * (a + b);
         double ra, rm, rb, da[2], dm[2], db[2];
-        axis_input(r, in, a, hint, &ra, da);
-        axis_input(r, in, mid, hint, &rm, dm);
+        /* the input at the start: the last step's end where this one begins there */
+        ptrdiff_t at_a;
+        if (r->in_valid && a == r->in_t) {
+            ra = r->in_om, da[0] = r->in_d[0], da[1] = r->in_d[1];
+            at_a = r->in_hint;
+        } else {
+            axis_input(r, in, a, hint, &ra, da);
+            at_a = *hint;
+        }
         axis_input(r, in, b, hint, &rb, db);
-        const double bend = fmax(fabs(dm[0] - 0.5 * (da[0] + db[0])), fabs(dm[1] - 0.5 * (da[1] + db[1])));
-        if (d < MAX_REFINEMENTS && (fabs(rm - 0.5 * (ra + rb)) > RATE_CURVATURE || bend > TRANSLATION_CURVATURE_M)) {
-            /* the second half first onto the stack, so that the first half runs next */
-            ++top;
-            lo[top] = mid, hi[top] = b, depth[top] = d + 1;
-            ++top;
-            lo[top] = a, hi[top] = mid, depth[top] = d + 1;
-            continue;
+        r->in_valid = 1, r->in_t = b, r->in_om = rb, r->in_d[0] = db[0], r->in_d[1] = db[1], r->in_hint = *hint;
+        /* no breakpoint inside: the input is linear across the step (its middle is the mean of its ends) */
+        const ptrdiff_t next = in->n > 0 && in->t[at_a] <= a ? at_a + 1 : at_a;   /* the first breakpoint after a */
+        const int linear = next >= in->n || in->t[next] >= b;
+        if (linear) {
+            if (next < in->n && in->t[next] == b && next + 1 < in->n && in->t[next + 1] == b) {
+                /* a jump at the step's end: the step ends at the value before it (the next starts after) */
+                rb = rg_axis_rate(r->p, in->w + 3 * next);
+                if (r->moving) {
+                    double f[3] = {0.0, 0.0, 0.0};
+                    if (in->f != NULL)
+                        memcpy(f, in->f + 3 * next, sizeof f);
+                    rg_translation(r->p, f, db);
+                }
+            }
+            rm = 0.5 * (ra + rb);
+            dm[0] = 0.5 * (da[0] + db[0]);
+            dm[1] = 0.5 * (da[1] + db[1]);
+        } else {
+            ptrdiff_t h_mid = at_a;
+            axis_input(r, in, mid, &h_mid, &rm, dm);
+            const double bend = fmax(fabs(dm[0] - 0.5 * (da[0] + db[0])), fabs(dm[1] - 0.5 * (da[1] + db[1])));
+            if (d < MAX_REFINEMENTS && (fabs(rm - 0.5 * (ra + rb)) > RATE_CURVATURE || bend > TRANSLATION_CURVATURE_M)) {
+                /* the second half first onto the stack, so that the first half runs next */
+                ++top;
+                lo[top] = mid, hi[top] = b, depth[top] = d + 1;
+                ++top;
+                lo[top] = a, hi[top] = mid, depth[top] = d + 1;
+                r->in_valid = 0;
+                *hint = at_a;
+                continue;
+            }
         }
         const int stop = env_step(r, a, b - a, ra, rm, rb, da, dm, db);
         if (stop != RG_STOP_running)
@@ -945,6 +979,7 @@ static void advance_rings(const env_call *a)
         r.noise_h = -1.0;
         r.moving = rg_translates(&p, a->input->f, a->input->n, st.d1, st.d2);
         r.d0[0] = r.d0[1] = r.d1[0] = r.d1[1] = 0.0;
+        r.in_valid = 0;
         r.s0 = r.sh = r.s1 = NULL;
         rg_rng_get(r.rng, &st.rng0);
         advance_ring(&r, a->input, a->t_end);
