@@ -337,7 +337,7 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
             c->tick_pos += 1.0;
             if (c->tick_pos >= c->tick_steps) {
                 c->tick_pos = 0.0;
-                rg_ctrl_update(c, t + h);
+                rg_ctrl_update(c, t + h, NULL);
                 rg_ctrl_apply(c, el, ne);
                 forced_blocks(c, x_->mats_in, mats);
                 if (c->drive_mode != RG_DRIVE_open_loop) {

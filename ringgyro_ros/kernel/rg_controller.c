@@ -249,22 +249,29 @@ static const rg_sense_ops *sense_ops(double mode)
 
 /* ---- what the steppers call -------------------------------------------------------------------- */
 
-void rg_ctrl_update(rg_ctrl *c, double t_end)
+void rg_ctrl_update(rg_ctrl *c, double t_end, uint64_t *rng_state)
 {
     const double T = c->acc_t;
     if (!(T > 0.0))
         return;
-    rg_means m = {c->acc_ar / T, c->acc_ai / T, c->acc_br / T, c->acc_bi / T, 0.0, T, t_end};
+    const double inv_t = 1.0 / T;
+    rg_means m = {c->acc_ar * inv_t, c->acc_ai * inv_t, c->acc_br * inv_t, c->acc_bi * inv_t, 0.0, T, t_end};
     c->acc_ar = c->acc_ai = c->acc_br = c->acc_bi = 0.0;
     c->acc_t = 0.0;
     if (c->noise_sd > 0.0) {
-        /* the loops read the pickoffs, readout noise included */
-        uint64_t rng[4];
+        /* the loops read the pickoffs, readout noise included (from the caller's working copy of the
+         * stream where it keeps one, else from the slots) */
+        uint64_t own[4];
+        uint64_t *rng = rng_state;
         double z1, z2, z3, z4;
-        rg_rng_get(rng, &c->rng0);
+        if (rng == NULL) {
+            rg_rng_get(own, &c->rng0);
+            rng = own;
+        }
         rg_normal_pair(rng, &z1, &z2);
         rg_normal_pair(rng, &z3, &z4);
-        rg_rng_put(rng, &c->rng0);
+        if (rng == own)
+            rg_rng_put(own, &c->rng0);
         m.ar += c->noise_sd * z1;
         m.ai += c->noise_sd * z2;
         m.br += c->noise_sd * z3;

@@ -10,10 +10,12 @@
 #ifndef RG_CONTROLLER_H
 #define RG_CONTROLLER_H
 
+#include <stdint.h>
+
 #include "rg_fields.h"
 
 /* one control update from the interval's accumulators, ending at t_end [s] */
-void rg_ctrl_update(rg_ctrl *c, double t_end);
+void rg_ctrl_update(rg_ctrl *c, double t_end, uint64_t *rng_state);
 
 /* the loops' present outputs (drive V_ac, forcer phasor) written into a working electrode table */
 void rg_ctrl_apply(const rg_ctrl *c, rg_electrode *el, int ne);

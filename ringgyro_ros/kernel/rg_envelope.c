@@ -155,6 +155,7 @@ typedef struct {
     double in_t, in_om, in_d[2];
     ptrdiff_t in_hint;
     uint64_t rng[4];
+    uint64_t crng[4];   /* the loops' readout noise stream (ctrl rng0-3), held here during the call */
     const rg_marks *mk;
     rg_row *rows;
     ptrdiff_t mi;   /* next sample */
@@ -681,7 +682,7 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
         c->acc_t += h;
         if (t1 >= c->t_next - 1e-6 * c->tick_s) {
             /* a control update (every update time is a step end) */
-            rg_ctrl_update(c, t1);
+            rg_ctrl_update(c, t1, r->crng);
             c->t_next += c->tick_s;
             r->wd = c->wd;
             rg_ctrl_apply(c, r->el, ne);
@@ -982,8 +983,10 @@ static void advance_rings(const env_call *a)
         r.in_valid = 0;
         r.s0 = r.sh = r.s1 = NULL;
         rg_rng_get(r.rng, &st.rng0);
+        rg_rng_get(r.crng, &c.rng0);
         advance_ring(&r, a->input, a->t_end);
         rg_rng_put(r.rng, &st.rng0);
+        rg_rng_put(r.crng, &c.rng0);
         if (a->counts != NULL) {
             a->counts[4 * i] = (double)r.nsteps;
             a->counts[4 * i + 1] = (double)r.fast_steps;
