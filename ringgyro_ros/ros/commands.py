@@ -1,13 +1,19 @@
-"""The input rules: body-rate commands to the true body rate over time (pure Python, no rclpy).
+"""The input rules: commands (body rate, specific force, ambient temperature) to the sensor's input over
+time (pure Python, no rclpy).
 
 One implementation for every front end: the live node pushes commands as they arrive, the bag
 converter pushes a recording's messages at their own times; both read back the same piecewise-linear
-input (:meth:`CommandBuffer.breakpoints`, which the sensor integrates) and values at instants
-(:meth:`CommandBuffer.rate_at`, :meth:`CommandBuffer.accel_at`). Rules (README.md, "Commands"):
+input (:meth:`CommandBuffer.breakpoints`, which the sensor integrates; :func:`merged_breakpoints` puts
+several inputs on one time grid) and values at instants (:meth:`CommandBuffer.rate_at`,
+:meth:`CommandBuffer.accel_at`). A buffer holds one :class:`Quantity`: the body rate (:data:`RATE`, the
+default), the specific force (:data:`FORCE`) or the ambient temperature (:func:`temperature`); the rules
+below are written for the rate and hold for each (docs/inputs.md). Rules (README.md, "Commands"):
 
 - A stamp of zero means "unstamped": the receive time is used instead.
 - Non-finite rates and rates beyond +-MAX_INPUT_RATE_RAD_S are refused (not stored, not
-  integrated); the caller warns.
+  integrated); the caller warns. (A specific force: beyond +-MAX_SPECIFIC_FORCE_M_S2; a temperature:
+  outside TEMPERATURE_RANGE_K.)
+- With ``frame_id`` set (``input.frame_id``), a command whose header.frame_id differs is refused.
 - A stamp more than ``timeout_s`` ahead of the receive time is refused as from the
   future (it would otherwise block every later command as out of order).
 - Stamps must increase: a command not newer than the newest one kept is refused as
@@ -21,7 +27,10 @@ input (:meth:`CommandBuffer.breakpoints`, which the sensor integrates) and value
   assumed at rest; ``'hold'``: the last command holds) until the later command. Past the newest
   command, the input is stale once none has been received for ``timeout_s`` (on the node's clock;
   :meth:`CommandBuffer.state`), and the rate falls back from then on.
-- Before the first command the rate is zero (state ``'no_input'``).
+- Before the first command the rate is zero (state ``'no_input'``). The quantity's ``rest`` value is
+  this value and the fall-back of ``stale_policy: zero``: zero rate, gravity (0, 0, +g) for the
+  specific force (a body at rest), ``temperature.k`` for the temperature (whose buffers the callers
+  make with ``stale_policy: hold``, ``interpolation: linear``).
 - A command may carry a linear acceleration (an Imu's, passed through to the output) with its
   covariance: it follows the same rules, interpolated or held with the rate, the covariance of the
   command in force; none where the rate falls back to zero (the specific force of a body assumed at
@@ -33,12 +42,14 @@ input (:meth:`CommandBuffer.breakpoints`, which the sensor integrates) and value
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import math
 
 import numpy as np
 
 from ..config import INTERPOLATIONS, STALE_POLICIES
-from ..physics.config import MAX_INPUT_RATE_RAD_S
+from ..physics.batch import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
+from ..physics.config import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 
 STATE_OK = 'ok'
 STATE_NO_INPUT = 'no_input'
@@ -47,25 +58,58 @@ STATE_STALE = 'stale'
 REFUSED_NONFINITE = f'non-finite rate or beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s'
 REFUSED_OUT_OF_ORDER = 'out-of-order stamp'
 REFUSED_FUTURE = 'stamp in the future'
+REFUSED_FRAME = 'header.frame_id is not input.frame_id'
 
 STEP_RAMP_NS = 1_000_000
 """A step of the input (a hold, a fall-back, a return from one) is a ramp this long [ns] (at most a
 quarter of the gap it closes): the sensor's input is piecewise linear."""
 
 NO_ACCEL = (math.nan,) * 3
-ZERO = (0.0, 0.0, 0.0) + NO_ACCEL
-"""The fall-back of ``stale_policy: zero``: no rate, no acceleration."""
+"""No acceleration with a command (none passed through)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Quantity:
+    """What a :class:`CommandBuffer` holds: ``width`` numbers per command, each finite and within
+    [``low``, ``high``] (else refused with ``refused``), ``rest`` with no input and as the fall-back of
+    ``stale_policy: zero``."""
+
+    name: str
+    width: int
+    low: float
+    high: float
+    rest: tuple
+    refused: str
+
+    def accepts(self, value) -> bool:
+        return len(value) == self.width and all(math.isfinite(v) and self.low <= v <= self.high for v in value)
+
+
+RATE = Quantity('body rate', 3, -MAX_INPUT_RATE_RAD_S, MAX_INPUT_RATE_RAD_S, (0.0, 0.0, 0.0), REFUSED_NONFINITE)
+FORCE = Quantity('specific force', 3, -MAX_SPECIFIC_FORCE_M_S2, MAX_SPECIFIC_FORCE_M_S2,
+                 (0.0, 0.0, STANDARD_GRAVITY_M_S2),
+                 f'non-finite specific force or beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2')
+"""The specific force [m/s^2] (sensor frame, what an accelerometer reads); at rest (0, 0, +g)."""
+
+
+def temperature(rest_k: float) -> Quantity:
+    """The ambient temperature [K], ``rest_k`` (``temperature.k``) without input."""
+    low, high = TEMPERATURE_RANGE_K
+    return Quantity('temperature', 1, low, high, (float(rest_k),),
+                    f'non-finite temperature or outside [{low:g}, {high:g}] K')
 
 
 class CommandBuffer:
-    """Time-ordered body-rate commands with the input rules (module docstring).
+    """Time-ordered commands of one :class:`Quantity` (the body rate unless ``quantity`` says otherwise)
+    with the input rules (module docstring).
 
     Times are integer nanoseconds on the node's clock (ROS time, or the recording's timeline); rates in
-    rad/s, accelerations in m/s^2.
+    rad/s, accelerations in m/s^2, temperatures in K. ``frame_id``: when not empty, the header.frame_id
+    every command must carry.
     """
 
     def __init__(self, timeout_s: float = 0.5, stale_policy: str = 'zero', interpolation: str = 'linear',
-                 capacity: int = 100_000):
+                 capacity: int = 100_000, quantity: Quantity = RATE, frame_id: str = ''):
         if stale_policy not in STALE_POLICIES:
             msg = f'stale policy must be one of {STALE_POLICIES}, got {stale_policy!r}'
             raise ValueError(msg)
@@ -76,26 +120,41 @@ class CommandBuffer:
         self.stale_policy = stale_policy
         self.interpolation = interpolation
         self.capacity = capacity
+        self.quantity = quantity
+        self.frame_id = frame_id
+        self._w = quantity.width
+        self._rest = tuple(float(v) for v in quantity.rest) + NO_ACCEL
         self._t: list[int] = []
-        self._v: list[tuple] = []    # per command: rate (3) + acceleration (3, nan where none)
+        self._v: list[tuple] = []    # per command: value (width) + acceleration (3, nan where none)
         self._c: list = []           # per command: the acceleration's covariance (9) or None
         self.last_receive_ns: int | None = None
         self._stale_carried = False  # the input was stale at the last restart and no command came since
-        self._carried = (ZERO, None)  # the newest command's value and covariance at the last restart
-        self.refused_nonfinite = 0
+        self._carried = (self._rest, None)  # the newest command's value and covariance at the last restart
+        self.refused_nonfinite = 0   # non-finite or out of range
         self.refused_out_of_order = 0
         self.refused_future = 0
+        self.refused_frame = 0
         self.accepted = 0
 
-    def push(self, stamp_ns: int, omega_rad_s, receive_ns: int, accel=None) -> str | None:
-        """Add a command; return None if accepted, else the reason it was refused.
+    @property
+    def refused(self) -> int:
+        """Commands refused, for every reason."""
+        return self.refused_nonfinite + self.refused_out_of_order + self.refused_future + self.refused_frame
+
+    def push(self, stamp_ns: int, omega_rad_s, receive_ns: int, accel=None, frame_id: str | None = None) -> str | None:
+        """Add a command (its value: ``omega_rad_s``, ``width`` numbers of the quantity); return None if
+        accepted, else the reason it was refused.
 
         ``accel``: optional (linear acceleration (3) [m/s^2], covariance (9)) that goes with it.
+        ``frame_id``: its header.frame_id (checked against :attr:`frame_id` where that is set).
         """
         w = tuple(float(v) for v in omega_rad_s)
-        if len(w) != 3 or not all(math.isfinite(v) and abs(v) <= MAX_INPUT_RATE_RAD_S for v in w):
+        if not self.quantity.accepts(w):
             self.refused_nonfinite += 1
-            return REFUSED_NONFINITE
+            return self.quantity.refused
+        if self.frame_id and frame_id is not None and frame_id != self.frame_id:
+            self.refused_frame += 1
+            return f'{REFUSED_FRAME} {self.frame_id!r}: {frame_id[:64]!r}'
         t = int(stamp_ns) if stamp_ns > 0 else int(receive_ns)
         if t > receive_ns + self.timeout_ns:
             self.refused_future += 1
@@ -128,10 +187,10 @@ class CommandBuffer:
         return STATE_OK
 
     def _fallback(self, v, c):
-        return (ZERO, None) if self.stale_policy == 'zero' else (v, c)
+        return (self._rest, None) if self.stale_policy == 'zero' else (v, c)
 
     def _points(self, i0: int, i1: int, now_ns: int) -> list:
-        """The input's breakpoints [(t [ns], value (6), covariance)] from command i0 to command i1 and on
+        """The input's breakpoints [(t [ns], value (width + 3), covariance)] from command i0 to command i1 and on
         past the newest if i1 is the last, linear between them; held before the first and after the last."""
         if not self._t:
             return self._carried_points(now_ns)
@@ -163,7 +222,7 @@ class CommandBuffer:
         """The input with no command since a restart (or ever)."""
         state = self.state(now_ns)
         if state == STATE_NO_INPUT:
-            return [(0, ZERO, None)]
+            return [(0, self._rest, None)]
         v, c = self._carried
         if self._stale_carried:
             return [(0, *self._fallback(v, c))]
@@ -176,8 +235,7 @@ class CommandBuffer:
         i1 = min(n - 1, bisect.bisect_left(self._t, t1_ns))
         return i0, i1
 
-    @staticmethod
-    def _eval(points, t_ns: int):
+    def _eval(self, points, t_ns: int):
         """The value and covariance of the points' piecewise-linear function at ``t_ns``."""
         times = [p[0] for p in points]
         j = bisect.bisect_right(times, t_ns)
@@ -187,37 +245,42 @@ class CommandBuffer:
             return points[-1][1], points[-1][2]
         (ta, va, ca), (tb, vb, _) = points[j - 1], points[j]
         f = (t_ns - ta) / (tb - ta)
-        rate = tuple(a + (b - a) * f for a, b in zip(va[:3], vb[:3]))
-        if all(math.isfinite(x) for x in (*va[3:], *vb[3:])):
-            return rate + tuple(a + (b - a) * f for a, b in zip(va[3:], vb[3:])), ca
-        return rate + tuple(va[3:]), ca       # toward or from no acceleration: the earlier one's holds
+        n = self._w
+        rate = tuple(a + (b - a) * f for a, b in zip(va[:n], vb[:n]))
+        if all(math.isfinite(x) for x in (*va[n:], *vb[n:])):
+            return rate + tuple(a + (b - a) * f for a, b in zip(va[n:], vb[n:])), ca
+        return rate + tuple(va[n:]), ca       # toward or from no acceleration: the earlier one's holds
 
     def _at(self, t_ns: int, now_ns: int):
         i0, i1 = self._window(t_ns, t_ns) if self._t else (0, 0)
         return self._eval(self._points(i0, i1, now_ns), t_ns)
 
     def rate_at(self, t_ns: int, now_ns: int):
-        """Body rate (x, y, z) [rad/s] at ``t_ns`` and the input state at ``now_ns``."""
+        """The value at ``t_ns`` (the body rate (x, y, z) [rad/s]; for another quantity its ``width``
+        numbers) and the input state at ``now_ns``."""
         v, _ = self._at(t_ns, now_ns)
-        return tuple(v[:3]), self.state(now_ns)
+        return tuple(v[:self._w]), self.state(now_ns)
+
+    value_at = rate_at
 
     def accel_at(self, t_ns: int, now_ns: int):
         """(linear acceleration (x, y, z) [m/s^2], covariance (9)) pushed with the commands, at ``t_ns``
         by the rules, the input judged at ``now_ns``; None where there is none."""
         v, cov = self._at(t_ns, now_ns)
-        if cov is None or not all(math.isfinite(x) for x in v[3:]):
+        if cov is None or not all(math.isfinite(x) for x in v[self._w:]):
             return None
-        return tuple(v[3:]), cov
+        return tuple(v[self._w:]), cov
 
     def breakpoints(self, t0_ns: int, t1_ns: int, now_ns: int):
-        """The body rate on [t0, t1] as the sensor takes it: (times (m,) [ns], rates (m, 3) [rad/s]),
-        linear between, the first at t0 and the last at t1."""
+        """The input on [t0, t1] as the sensor takes it: (times (m,) [ns], values (m, width): the body
+        rate [rad/s] (or the quantity's values)), linear between, the first at t0 and the last at t1."""
+        n = self._w
         i0, i1 = self._window(t0_ns, t1_ns) if self._t else (0, 0)
         points = self._points(i0, i1, now_ns)
         inner = [p for p in points if t0_ns < p[0] < t1_ns]
         times = [t0_ns, *(p[0] for p in inner), t1_ns]
-        rates = [self._eval(points, t0_ns)[0][:3], *(p[1][:3] for p in inner), self._eval(points, t1_ns)[0][:3]]
-        return np.array(times, dtype=np.int64), np.array(rates, dtype=float)
+        rates = [self._eval(points, t0_ns)[0][:n], *(p[1][:n] for p in inner), self._eval(points, t1_ns)[0][:n]]
+        return np.array(times, dtype=np.int64), np.array(rates, dtype=float).reshape(len(times), n)
 
     def prune(self, t_ns: int) -> None:
         """Forget commands no longer needed for instants at or after ``t_ns``."""
@@ -232,7 +295,7 @@ class CommandBuffer:
         self._c.clear()
         self.last_receive_ns = None
         self._stale_carried = False
-        self._carried = (ZERO, None)
+        self._carried = (self._rest, None)
 
     def restart(self, now_ns: int) -> None:
         """The node's clock jumped to ``now_ns``: forget the commands, whose stamps belong to the old
@@ -251,3 +314,25 @@ class CommandBuffer:
             self._stale_carried = True
         elif state == STATE_OK:
             self.last_receive_ns = int(now_ns)     # the newest command, as if received again now
+
+
+def merged_breakpoints(buffers, t0_ns: int, t1_ns: int, now_ns: int):
+    """The inputs of several buffers on [t0, t1] on one time grid, as the sensor takes them (one time
+    axis for the rate, the specific force and the temperature): (times (m,) [ns], [values (m, width) per
+    buffer]), each buffer's input linear between its own breakpoints, which are all on the grid.
+
+    (A buffer's zero-length step, two breakpoints at one time, only arises from commands less than 4 ns
+    apart; on the merged grid it is the value after it.)"""
+    parts = [b.breakpoints(t0_ns, t1_ns, now_ns) for b in buffers]
+    times = parts[0][0]
+    if any(len(t) != len(times) or not np.array_equal(t, times) for t, _ in parts[1:]):
+        times = np.unique(np.concatenate([t for t, _ in parts]))
+    rel = (times - t0_ns).astype(float)      # relative: float64 resolves a nanosecond within 100 days
+    out = []
+    for t, v in parts:
+        if len(t) == len(times) and np.array_equal(t, times):
+            out.append(v)
+            continue
+        trel = (t - t0_ns).astype(float)
+        out.append(np.column_stack([np.interp(rel, trel, v[:, k]) for k in range(v.shape[1])]))
+    return times, out

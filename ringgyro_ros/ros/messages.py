@@ -13,9 +13,9 @@ from __future__ import annotations
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import TwistStamped, Vector3, Vector3Stamped
+from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3, Vector3Stamped
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, Temperature
 
 from ringgyro_msgs.msg import RingSample, RingState
 
@@ -36,6 +36,32 @@ INPUT_MESSAGES = {
     'odometry': ('nav_msgs/msg/Odometry', Odometry, lambda m: m.twist.twist.angular),
 }
 INPUT_BY_TYPE_NAME = {v[0]: k for k, v in INPUT_MESSAGES.items()}
+
+ACCELERATION_MESSAGES = {
+    # input.acceleration_type: (ROS type name, message class, accessor of the specific force [m/s^2])
+    'accel_stamped': ('geometry_msgs/msg/AccelStamped', AccelStamped, lambda m: m.accel.linear),
+    'vector3_stamped': ('geometry_msgs/msg/Vector3Stamped', Vector3Stamped, lambda m: m.vector),
+}
+ACCELERATION_BY_TYPE_NAME = {v[0]: k for k, v in ACCELERATION_MESSAGES.items()}
+
+TEMPERATURE_TYPE = 'sensor_msgs/msg/Temperature'
+TEMPERATURE_MESSAGE = Temperature
+ZERO_CELSIUS_K = 273.15
+"""0 degC in kelvin: sensor_msgs/Temperature's ``temperature`` is in degrees Celsius."""
+
+
+def kelvin(celsius: float) -> float:
+    """A sensor_msgs/Temperature reading [degC] in kelvin."""
+    return float(celsius) + ZERO_CELSIUS_K
+
+
+def imu_specific_force(msg):
+    """The specific force an Imu carries (linear_acceleration (x, y, z) [m/s^2]), or None where it says it
+    has none (REP-145: linear_acceleration_covariance[0] = -1, no accelerometer)."""
+    if msg.linear_acceleration_covariance[0] == -1.0:
+        return None
+    a = msg.linear_acceleration
+    return (a.x, a.y, a.z)
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 RING_STATE_TYPE = 'ringgyro_msgs/msg/RingState'

@@ -1,9 +1,12 @@
 """Command buffering rules of the live node (pure; no graph)."""
 import math
 
+import numpy as np
 import pytest
 
 from ringgyro_ros.ros.commands import (
+    FORCE,
+    REFUSED_FRAME,
     REFUSED_FUTURE,
     REFUSED_NONFINITE,
     REFUSED_OUT_OF_ORDER,
@@ -12,6 +15,8 @@ from ringgyro_ros.ros.commands import (
     STATE_STALE,
     STEP_RAMP_NS,
     CommandBuffer,
+    merged_breakpoints,
+    temperature,
 )
 
 S = 1_000_000_000
@@ -198,3 +203,79 @@ def test_breakpoints_past_the_newest_command_follow_the_receive_clock():
     times, rates = buf.breakpoints(int(1.2 * S), 2 * S, 2 * S)
     assert times.tolist() == [int(1.2 * S), int(1.5 * S), int(1.5 * S) + STEP_RAMP_NS, 2 * S]
     assert rates[:, 2].tolist() == [1.0, 1.0, 0.0, 0.0]
+
+
+G = 9.80665
+
+
+@pytest.mark.parametrize('policy, fallback', [('zero', (0.0, 0.0, G)), ('hold', (1.0, -2.0, 9.0))])
+def test_the_specific_force_follows_the_rate_rules_and_rests_at_gravity(policy, fallback):
+    """issue 15: the specific force has the rate's rules; with no input, and as the zero policy's
+    fall-back (a body at rest), it is gravity along +z."""
+    buf = CommandBuffer(timeout_s=0.5, stale_policy=policy, quantity=FORCE)
+    assert buf.value_at(1 * S, 1 * S) == ((0.0, 0.0, G), STATE_NO_INPUT)
+    assert buf.push(1 * S, (0.0, 0.0, 10.0), 1 * S) is None
+    assert buf.push(int(1.2 * S), (1.0, -2.0, 9.0), int(1.2 * S)) is None
+    assert buf.value_at(int(1.1 * S), int(1.2 * S))[0] == pytest.approx((0.5, -1.0, 9.5))
+    assert buf.value_at(int(1.6 * S), int(1.6 * S)) == ((1.0, -2.0, 9.0), STATE_OK)
+    assert buf.value_at(int(1.8 * S), int(1.8 * S)) == (fallback, STATE_STALE)
+    buf.restart(5 * S)                                  # a clock jump while stale: stays so
+    assert buf.value_at(5 * S, 5 * S) == (fallback, STATE_STALE)
+    for bad in ((math.nan, 0.0, 9.8), (0.0, 0.0, 2e5), (0.0, -math.inf, 0.0)):
+        assert buf.push(6 * S, bad, 6 * S) == FORCE.refused
+    assert FORCE.refused == 'non-finite specific force or beyond +-100000 m/s^2'
+    assert buf.refused_nonfinite == 3 and buf.refused == 3
+
+
+def test_a_temperature_buffer_holds_when_stale_and_rests_at_temperature_k():
+    """The node's temperature buffer (stale_policy hold, linear): temperature.k before any message, linear
+    between messages, held past the newest and across a gap longer than its timeout (then a 1 ms ramp to
+    the next), the kelvin range of the physics refused."""
+    buf = CommandBuffer(timeout_s=2.0, stale_policy='hold', interpolation='linear', quantity=temperature(300.0))
+    assert buf.value_at(1 * S, 1 * S) == ((300.0,), STATE_NO_INPUT)
+    buf.push(1 * S, (305.0,), 1 * S)
+    buf.push(2 * S, (307.0,), 2 * S)
+    assert buf.value_at(int(1.5 * S), 2 * S)[0][0] == pytest.approx(306.0)
+    assert buf.value_at(10 * S, 10 * S) == ((307.0,), STATE_STALE)      # held
+    buf.push(12 * S, (317.0,), 12 * S)                                     # 10 s after: a gap
+    assert buf.value_at(6 * S, 12 * S)[0][0] == 307.0
+    assert buf.value_at(12 * S - STEP_RAMP_NS, 12 * S)[0][0] == 307.0
+    for bad in (0.5, 1500.0, math.nan):
+        assert buf.push(13 * S, (bad,), 13 * S) == 'non-finite temperature or outside [1, 1000] K'
+    times, values = buf.breakpoints(11 * S, 13 * S, 13 * S)
+    assert values.shape == (len(times), 1) and values[-1, 0] == 317.0
+
+
+def test_a_frame_other_than_input_frame_id_is_refused():
+    buf = CommandBuffer(frame_id='imu_link')
+    refused = buf.push(1 * S, (0.0, 0.0, 1.0), 1 * S, frame_id='base_link')
+    assert refused.startswith(REFUSED_FRAME) and "'base_link'" in refused and buf.refused_frame == 1
+    assert buf.push(1 * S, (0.0, 0.0, 1.0), 1 * S, frame_id='imu_link') is None
+    anything = CommandBuffer()
+    assert anything.push(1 * S, (0.0, 0.0, 1.0), 1 * S, frame_id='base_link') is None
+
+
+def test_merged_breakpoints_carry_every_input_exactly_on_one_grid():
+    """Rate, force and temperature commands at their own times: on the merged grid each input is linear
+    between grid points and equals its own buffer's value at any instant (checked at 400 instants)."""
+    rate = CommandBuffer(timeout_s=1.0)
+    force = CommandBuffer(timeout_s=1.0, quantity=FORCE)
+    temp = CommandBuffer(timeout_s=5.0, stale_policy='hold', quantity=temperature(300.0))
+    for k, t in enumerate((1.0, 1.3, 1.9, 2.2, 4.0)):
+        rate.push(int(t * S), (0.0, 0.1 * k, math.sin(k)), int(t * S))
+    for k, t in enumerate((1.1, 1.15, 2.05, 2.6)):
+        force.push(int(t * S), (k, -k, 9.0 + 0.1 * k * k), int(t * S))
+    temp.push(int(1.4 * S), (301.0,), int(1.4 * S))
+    temp.push(int(2.4 * S), (303.0,), int(2.4 * S))
+    t0, t1, now = int(1.05 * S), int(4.5 * S), int(4.5 * S)
+    times, (w, f, tk) = merged_breakpoints([rate, force, temp], t0, t1, now)
+    assert times[0] == t0 and times[-1] == t1 and np.all(np.diff(times) > 0)
+    for buf in (rate, force, temp):
+        own, _ = buf.breakpoints(t0, t1, now)
+        assert set(own.tolist()) <= set(times.tolist())
+    probe = np.linspace(t0, t1, 400).astype(np.int64)
+    for buf, values in ((rate, w), (force, f), (temp, tk)):
+        interpolated = np.column_stack([np.interp(probe - t0, times - t0, values[:, k])
+                                        for k in range(values.shape[1])])
+        expected = np.array([buf.value_at(int(t), now)[0] for t in probe])
+        np.testing.assert_allclose(interpolated, expected, rtol=0.0, atol=1e-12)

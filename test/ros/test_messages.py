@@ -68,3 +68,18 @@ def test_stopped_ring_axis_is_unmeasured():
 def test_input_types_of_schema_and_messages_agree():
     from ringgyro_ros.config import INPUT_TYPES
     assert tuple(messages.INPUT_MESSAGES) == INPUT_TYPES
+
+
+def test_temperature_messages_are_celsius_and_an_imu_without_accelerometer_gives_no_force():
+    """sensor_msgs/Temperature's field is in degC (its definition): 0 degC is 273.15 K. An Imu with
+    linear_acceleration_covariance[0] = -1 has no accelerometer (REP-145): no specific force."""
+    from sensor_msgs.msg import Imu
+
+    assert messages.kelvin(0.0) == 273.15 and messages.kelvin(-273.15) == 0.0
+    assert messages.kelvin(36.85) == pytest.approx(310.0, abs=1e-12)
+    imu = Imu()
+    imu.linear_acceleration.x, imu.linear_acceleration.z = 0.5, 9.7
+    assert messages.imu_specific_force(imu) == (0.5, 0.0, 9.7)
+    imu.linear_acceleration_covariance[0] = -1.0
+    assert messages.imu_specific_force(imu) is None
+    assert messages.ACCELERATION_MESSAGES['accel_stamped'][0] == 'geometry_msgs/msg/AccelStamped'
