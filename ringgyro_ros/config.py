@@ -232,6 +232,7 @@ SCHEMA = (
               per_axis=True),
 )
 INPUT_TYPES = ('vector3_stamped', 'twist_stamped', 'imu', 'odometry')
+ACCELERATION_TYPES = ('accel_stamped', 'vector3_stamped')
 INTERPOLATIONS = ('linear', 'hold')
 STALE_POLICIES = ('zero', 'hold')
 
@@ -246,12 +247,26 @@ NODE_SCHEMA = (
               'Message type on angular_velocity_cmd: geometry_msgs Vector3Stamped or TwistStamped '
               '(twist.angular), sensor_msgs Imu (angular_velocity) or nav_msgs Odometry (twist.twist.angular); '
               'rad/s in the sensor frame', choices=INPUT_TYPES),
-    ParamSpec('input.timeout_s', 0.5, 'No command for this long [s] makes the input stale', (0.001, 3600.0),
-              read_only=False),
-    ParamSpec('input.stale_policy', 'zero', 'Rate used while the input is stale: zero or hold (the last command)',
-              read_only=False, choices=STALE_POLICIES),
-    ParamSpec('input.interpolation', 'linear', 'Rate between commands: linear or hold', read_only=False,
-              choices=INTERPOLATIONS),
+    ParamSpec('input.timeout_s', 0.5,
+              'No command for this long [s] makes the input stale (the rate and the specific force, each on its own)',
+              (0.001, 3600.0), read_only=False),
+    ParamSpec('input.stale_policy', 'zero',
+              'Rate and specific force while stale: zero (a body at rest: zero rate, gravity) or hold (the last '
+              'command)', read_only=False, choices=STALE_POLICIES),
+    ParamSpec('input.interpolation', 'linear', 'Rate and specific force between commands: linear or hold',
+              read_only=False, choices=INTERPOLATIONS),
+    ParamSpec('input.acceleration_type', 'accel_stamped',
+              'Message type on linear_acceleration_cmd, the specific force (what an accelerometer reads, '
+              'm/s^2, sensor frame; gravity (0, 0, +9.80665) while none has come): geometry_msgs AccelStamped '
+              '(accel.linear) or Vector3Stamped (vector). Not subscribed with input.type imu, whose '
+              'linear_acceleration is the specific force', choices=ACCELERATION_TYPES),
+    ParamSpec('input.temperature_timeout_s', 10.0,
+              'No message on temperature_cmd (sensor_msgs/Temperature, deg C) for this long [s] makes the '
+              'temperature input stale: the last ambient temperature holds', (0.001, 86400.0), read_only=False),
+    ParamSpec('input.frame_id', '',
+              'When set: the header.frame_id that commands on angular_velocity_cmd and linear_acceleration_cmd '
+              'must carry (others are refused); empty: any frame is taken as the sensor frame', read_only=False,
+              check=lambda v: None if v == '' else frame_id_problem(v)),
     ParamSpec('input.pass_linear_acceleration', True,
               'With input.type imu: copy its linear_acceleration and covariance into imu/data_raw',
               read_only=False),

@@ -1,10 +1,13 @@
 """ringgyro_node: the virtual ring gyroscope in the ROS graph, in real time.
 
 Subscribes ``angular_velocity_cmd`` (the true body rate, sensor frame, rad/s; type from
-``input.type``, sensor-data QoS), integrates every ring to "now" on each timer tick
-(ROS clock: wall time, or /clock with ``use_sim_time``), and publishes the samples that
-fell due on ``imu/data_raw`` (sensor_msgs/Imu, REP-145), ``ring_state``
-(ringgyro_msgs/RingState), plus ``/diagnostics`` periodically. Publishers are reliable.
+``input.type``, sensor-data QoS), ``linear_acceleration_cmd`` (the specific force, m/s^2, type from
+``input.acceleration_type``; not with ``input.type: imu``, whose linear_acceleration is the specific
+force) and ``temperature_cmd`` (sensor_msgs/Temperature, the ambient, degC), integrates every ring to
+"now" on each timer tick (ROS clock: wall time, or /clock with ``use_sim_time``), and publishes the
+samples that fell due on ``imu/data_raw`` (sensor_msgs/Imu, REP-145), ``ring_state``
+(ringgyro_msgs/RingState), plus ``/diagnostics`` periodically. Publishers are reliable. The inputs'
+rules: docs/inputs.md.
 
 The node only translates: the physics is :class:`ringgyro_ros.physics.sensor.GyroSensor`,
 the command rules are :class:`ringgyro_ros.ros.commands.CommandBuffer`, the messages
@@ -13,6 +16,7 @@ come from :mod:`ringgyro_ros.ros.messages`.
 from __future__ import annotations
 
 import array
+import dataclasses
 import math
 import sys
 import time
@@ -25,7 +29,7 @@ from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, Temperature
 
 from ringgyro_msgs.msg import RingState
 
@@ -36,12 +40,14 @@ from ..physics.inputs import BodyInput
 from ..physics.samples import STATUS_NAMES, Status
 from ..physics.sensor import GyroSensor
 from . import messages
-from .commands import CommandBuffer
+from .commands import FORCE, STATE_NO_INPUT, STATE_STALE, CommandBuffer, merged_breakpoints, temperature
 from .parameters import descriptor
 from .spin import spin_main
 
 NODE_NAME = cfg.NODE_NAME
 INPUT_TOPIC = 'angular_velocity_cmd'
+ACCELERATION_TOPIC = 'linear_acceleration_cmd'
+TEMPERATURE_TOPIC = 'temperature_cmd'
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 DRIVE_PARAMS = ('drive.v_dc', 'drive.v_ac', 'drive.frequency_hz')
@@ -90,7 +96,15 @@ class RingGyroNode(Node):
         self._noise_variance = 0.0
         self.epoch_ns: int | None = None
         self.buffer = CommandBuffer(self.values['input.timeout_s'], self.values['input.stale_policy'],
-                                    self.values['input.interpolation'])
+                                    self.values['input.interpolation'], frame_id=self.values['input.frame_id'])
+        # the specific force and the ambient temperature follow the same rules (ros/commands.py); the
+        # temperature has its own timeout, and holds when stale
+        self.force_buffer = CommandBuffer(self.values['input.timeout_s'], self.values['input.stale_policy'],
+                                          self.values['input.interpolation'], quantity=FORCE,
+                                          frame_id=self.values['input.frame_id'])
+        self.temperature_buffer = CommandBuffer(self.values['input.temperature_timeout_s'], 'hold', 'linear',
+                                                quantity=temperature(self.sensor_config.temperature.k))
+        self._last_aux_states = {}
         self.stats = {'samples_published': 0, 'overruns': 0, 'time_jumps': 0, 'input_timeouts': 0,
                       'sim_s': 0.0, 'wall_s': 0.0}
         self._last_input_state = None
@@ -99,6 +113,12 @@ class RingGyroNode(Node):
 
         _, msg_type, self._extract = messages.INPUT_MESSAGES[self.values['input.type']]
         self.create_subscription(msg_type, INPUT_TOPIC, self._on_command, qos_profile_sensor_data)
+        self._force_topic = INPUT_TOPIC
+        if self.values['input.type'] != 'imu':
+            _, accel_type, self._extract_force = messages.ACCELERATION_MESSAGES[self.values['input.acceleration_type']]
+            self.create_subscription(accel_type, ACCELERATION_TOPIC, self._on_force, qos_profile_sensor_data)
+            self._force_topic = ACCELERATION_TOPIC
+        self.create_subscription(Temperature, TEMPERATURE_TOPIC, self._on_temperature, qos_profile_sensor_data)
         self.imu_pub = self.create_publisher(Imu, 'imu/data_raw', RELIABLE)
         self.state_pub = self.create_publisher(RingState, 'ring_state', RELIABLE)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
@@ -113,7 +133,9 @@ class RingGyroNode(Node):
         axes = ','.join(self.sensor_config.axes)
         self.get_logger().info(
             f'ring gyro on axes {axes}, fidelity {self.values["fidelity"]}, output {self.values["output_rate_hz"]:g} '
-            f'Hz, input {self.values["input.type"]} on {self.resolve_topic_name(INPUT_TOPIC)}')
+            f'Hz, input {self.values["input.type"]} on {self.resolve_topic_name(INPUT_TOPIC)}, specific force on '
+            f'{self.resolve_topic_name(self._force_topic)}, temperature on '
+            f'{self.resolve_topic_name(TEMPERATURE_TOPIC)}')
 
     # ---- parameters ------------------------------------------------------------------
     def _declare(self, spec) -> None:
@@ -185,10 +207,14 @@ class RingGyroNode(Node):
             self.timer.cancel()
             self.destroy_timer(self.timer)
             self.timer = self.create_timer(self._tick_period_s(), self._on_tick)
-        if changed & {'input.timeout_s', 'input.stale_policy', 'input.interpolation'}:
-            self.buffer.timeout_ns = int(self.values['input.timeout_s'] * 1e9)
-            self.buffer.stale_policy = self.values['input.stale_policy']
-            self.buffer.interpolation = self.values['input.interpolation']
+        if changed & {'input.timeout_s', 'input.stale_policy', 'input.interpolation', 'input.frame_id'}:
+            for buffer in (self.buffer, self.force_buffer):
+                buffer.timeout_ns = int(self.values['input.timeout_s'] * 1e9)
+                buffer.stale_policy = self.values['input.stale_policy']
+                buffer.interpolation = self.values['input.interpolation']
+                buffer.frame_id = self.values['input.frame_id']
+        if 'input.temperature_timeout_s' in changed:
+            self.temperature_buffer.timeout_ns = int(self.values['input.temperature_timeout_s'] * 1e9)
 
     # ---- input -----------------------------------------------------------------------
     def _on_command(self, msg) -> None:
@@ -198,10 +224,32 @@ class RingGyroNode(Node):
         if isinstance(msg, Imu):      # kept with the rate; passed through by input.pass_linear_acceleration
             a = msg.linear_acceleration
             accel = ((a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist())
-        refused = self.buffer.push(messages.stamp_ns(msg), (w.x, w.y, w.z), now_ns, accel)
+        refused = self.buffer.push(messages.stamp_ns(msg), (w.x, w.y, w.z), now_ns, accel, msg.header.frame_id)
         if refused:
             self.get_logger().warning(f'command refused ({refused}); not integrated',
                                       throttle_duration_sec=WARN_PERIOD_S)
+        if isinstance(msg, Imu):      # and the specific force, where the Imu has an accelerometer
+            force = messages.imu_specific_force(msg)
+            if force is not None:
+                self._push_force(msg, force, now_ns)
+
+    def _on_force(self, msg) -> None:
+        f = self._extract_force(msg)
+        self._push_force(msg, (f.x, f.y, f.z), self.get_clock().now().nanoseconds)
+
+    def _push_force(self, msg, force, now_ns: int) -> None:
+        refused = self.force_buffer.push(messages.stamp_ns(msg), force, now_ns, None, msg.header.frame_id)
+        if refused:
+            self.get_logger().warning(f'specific force on {self._force_topic} refused ({refused}); not integrated',
+                                      throttle_duration_sec=WARN_PERIOD_S)
+
+    def _on_temperature(self, msg) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        refused = self.temperature_buffer.push(messages.stamp_ns(msg), (messages.kelvin(msg.temperature),), now_ns)
+        if refused:
+            self.get_logger().warning(
+                f'temperature on {TEMPERATURE_TOPIC} refused ({refused}; the message is in degC); not integrated',
+                throttle_duration_sec=WARN_PERIOD_S)
 
     # ---- integration -----------------------------------------------------------------
     def _start(self, now_ns: int) -> None:
@@ -209,10 +257,17 @@ class RingGyroNode(Node):
         also forgets the commands, whose stamps belong to the old timeline, and carries the input
         state across (:meth:`CommandBuffer.restart`): the rings start on the rate the next tick
         integrates, so the stale policy holds across the jump."""
+        config = self.sensor_config
         if self.sensor is not None:
-            self.buffer.restart(now_ns)
+            for buffer in self._buffers():
+                buffer.restart(now_ns)
+            # the die keeps its temperature across the jump (the restarted rings start with it there, their
+            # ambient then from the temperature input's carried state)
+            die_k = self.sensor.die_temperature_k
+            if die_k != config.temperature.k:
+                config = dataclasses.replace(config, temperature=config.temperature.at(die_k))
         omega, _ = self.buffer.rate_at(now_ns, now_ns)
-        self.sensor = GyroSensor(self.sensor_config, omega)
+        self.sensor = GyroSensor(config, omega)
         self.epoch_ns = now_ns
         # REP-145: the covariance of the configured noise at the output rate, unless overridden
         self._noise_variance = self.sensor.rate_variance()
@@ -248,8 +303,7 @@ class RingGyroNode(Node):
             return
         # the input since the last tick, by the input rules (commands between ticks included)
         start_ns = self.epoch_ns + round(self.sensor.t_s * 1e9)
-        times_ns, rates = self.buffer.breakpoints(start_ns, now_ns, now_ns)
-        body = BodyInput.points((times_ns - self.epoch_ns) * 1e-9, rates)
+        body = self._body(start_ns, now_ns)
         state = self.buffer.state(now_ns)
         if state != self._last_input_state:
             if state == 'stale':
@@ -258,8 +312,9 @@ class RingGyroNode(Node):
                     f'no command on {INPUT_TOPIC} for {self.values["input.timeout_s"]:g} s: input stale, rate '
                     f'{"held" if self.buffer.stale_policy == "hold" else "zero"}')
             self._last_input_state = state
+        self._warn_aux_stale(now_ns)
         wall0 = time.perf_counter()
-        samples = self.sensor.advance_to(t_s, rates[-1], body=body)
+        samples = self.sensor.advance_to(t_s, body.w_rad_s[-1], body=body)
         wall = time.perf_counter() - wall0
         self.stats['sim_s'] += dt
         self.stats['wall_s'] += wall
@@ -268,7 +323,8 @@ class RingGyroNode(Node):
             # the integration took longer than a tick, or this tick came late: the whole interval
             # was still integrated (simulated time never slips), and it is reported
             self.stats['overruns'] += 1
-        self.buffer.prune(now_ns - int(1e9))
+        for buffer in self._buffers():
+            buffer.prune(now_ns - int(1e9))
         pass_accel = self.values['input.type'] == 'imu' and self.values['input.pass_linear_acceleration']
         stddev = self.values['imu.angular_velocity_stddev_rad_s']
         variance = stddev**2 if stddev > 0.0 else self._noise_variance
@@ -285,6 +341,38 @@ class RingGyroNode(Node):
             self.stats['samples_published'] += 1
         if samples:
             self._last_samples = samples[-1]
+
+    def _buffers(self):
+        return (self.buffer, self.force_buffer, self.temperature_buffer)
+
+    def _body(self, start_ns: int, now_ns: int) -> BodyInput:
+        """The sensor's input from ``start_ns`` to ``now_ns``: the body rate, and the specific force and the
+        ambient temperature where they have had input (else the sensor's own: gravity, temperature.k), on one
+        time grid."""
+        use_force = self.force_buffer.state(now_ns) != STATE_NO_INPUT
+        use_temperature = self.temperature_buffer.state(now_ns) != STATE_NO_INPUT
+        buffers = [self.buffer] + [self.force_buffer] * use_force + [self.temperature_buffer] * use_temperature
+        times_ns, values = merged_breakpoints(buffers, start_ns, now_ns, now_ns)
+        values = iter(values)
+        rates = next(values)
+        forces = next(values) if use_force else None
+        temps = next(values)[:, 0] if use_temperature else None
+        return BodyInput.points((times_ns - self.epoch_ns) * 1e-9, rates, forces, temps)
+
+    def _warn_aux_stale(self, now_ns: int) -> None:
+        """Once when the specific force or the temperature input goes stale (an Imu input's force goes
+        with its rate, which says so)."""
+        checks = [(self.temperature_buffer, f'no message on {TEMPERATURE_TOPIC} for '
+                   f'{self.values["input.temperature_timeout_s"]:g} s: ambient temperature held')]
+        if self._force_topic != INPUT_TOPIC:
+            fallback = 'held' if self.force_buffer.stale_policy == 'hold' else 'gravity assumed (at rest)'
+            checks.append((self.force_buffer, f'no specific force on {ACCELERATION_TOPIC} for '
+                           f'{self.values["input.timeout_s"]:g} s: input stale, {fallback}'))
+        for buffer, text in checks:
+            state = buffer.state(now_ns)
+            if state == STATE_STALE and self._last_aux_states.get(id(buffer)) != STATE_STALE:
+                self.get_logger().warning(text)
+            self._last_aux_states[id(buffer)] = state
 
     # ---- graph -----------------------------------------------------------------------
     def _check_name_unique(self) -> None:
@@ -306,11 +394,17 @@ class RingGyroNode(Node):
         state = self.buffer.state(now_ns)
         s = self.stats
         rtf = s['sim_s'] / s['wall_s'] if s['wall_s'] > 0 else 0.0
+        force_state = self.force_buffer.state(now_ns)
+        temperature_state = self.temperature_buffer.state(now_ns)
         level, message = messages.OK, 'running'
         if self.sensor is None:
             level, message = messages.WARN, 'waiting for the clock'
         elif state != 'ok':
             level, message = messages.WARN, {'no_input': 'no input yet', 'stale': 'input timeout'}[state]
+        elif force_state == STATE_STALE:
+            level, message = messages.WARN, 'specific force input timeout'
+        elif temperature_state == STATE_STALE:
+            level, message = messages.WARN, 'temperature input timeout'
         if s['time_jumps']:
             level, message = messages.ERROR, 'clock jumped: rings restarted'
         if self._duplicate_name:
@@ -320,7 +414,13 @@ class RingGyroNode(Node):
             {'input_state': state, 'commands_accepted': self.buffer.accepted,
              'refused_nonfinite': self.buffer.refused_nonfinite,
              'refused_out_of_order': self.buffer.refused_out_of_order,
-             'refused_future': self.buffer.refused_future, 'input_timeouts': s['input_timeouts'],
+             'refused_future': self.buffer.refused_future, 'refused_frame': self.buffer.refused_frame,
+             'input_timeouts': s['input_timeouts'],
+             'acceleration_input_state': force_state, 'acceleration_accepted': self.force_buffer.accepted,
+             'acceleration_refused': self.force_buffer.refused,
+             'temperature_input_state': temperature_state, 'temperature_accepted': self.temperature_buffer.accepted,
+             'temperature_refused': self.temperature_buffer.refused,
+             'die_temperature_k': self.sensor.die_temperature_k if self.sensor is not None else math.nan,
              'samples_published': s['samples_published'], 'overruns': s['overruns'], 'time_jumps': s['time_jumps'],
              'real_time_factor': rtf, 'pull_in_margin': self._pull_in_margin,
              'output_rate_hz': self.values['output_rate_hz'], 'duplicate_node_name': self._duplicate_name})]

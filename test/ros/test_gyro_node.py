@@ -563,3 +563,271 @@ def test_per_axis_parameters_take_one_value_or_three():
         close(ctx, node)
     with pytest.raises(ConfigError, match='list of three'):
         make_node(**{'imperfection.frequency_split_hz': [0.0, 0.05]})
+
+
+# ---- issue 15: the specific force and the ambient temperature as inputs --------------------------------------
+
+G_ROW_Z = (2e-3, -1e-3, 5e-4)
+"""The z ring's IEEE 1431 g-sensitivity row [rad/s per m/s^2]: its bias is G_ROW_Z . f exactly
+(docs/model.md section 13, the parametric layer), so the force the sensor took is read off its output."""
+G_SENSITIVE = {'axes': ['z'], 'fidelity': 'envelope', 'noise.enabled': False,
+               'acceleration.g_sensitivity_rad_s_per_m_s2': [0.0] * 6 + list(G_ROW_Z)}
+
+
+def drive(sim, seconds, publish, step_ns=5_000_000, settle=None):
+    """Advance simulated time in 5 ms steps; ``publish(t_ns)`` sends the step's messages (stamped by it);
+    each step waits until the node's clock is there, ``settle()`` (if given) holds and every Imu the node
+    published has arrived. First it steps until the test's subscription has an Imu (the graph matched:
+    reliable but volatile, nothing published before is resent); ``seconds`` then count from there."""
+    lost = None
+
+    def done():
+        node = sim.node
+        if node.get_clock().now().nanoseconds != sim.t_ns or (settle is not None and not settle()):
+            return False
+        if node.sensor is not None and node.epoch_ns + round(node.sensor.t_s * 1e9) != sim.t_ns:
+            return False                                        # the tick at t_ns has not run yet
+        return lost is None or len(sim.imu) + lost == node.stats['samples_published']
+
+    def step():
+        sim.t_ns += step_ns
+        sim.clock_pub.publish(sim.Clock(clock=sim._stamp()))
+        publish(sim.t_ns)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and not done():
+            sim.executor.spin_once(timeout_sec=0.01)
+        assert done(), f'the node did not take the step to {sim.t_ns} ns'
+
+    deadline = time.monotonic() + 10.0
+    while not sim.imu and time.monotonic() < deadline:
+        step()
+        for _ in range(5):
+            sim.executor.spin_once(timeout_sec=0.0)
+    assert sim.imu, 'no Imu from the node within 10 s'
+    lost = sim.node.stats['samples_published'] - len(sim.imu)
+    for _ in range(round(seconds * 1e9 / step_ns)):
+        step()
+
+
+def stamp_of(msg):
+    return rclpy.time.Time.from_msg(msg.header.stamp).nanoseconds
+
+
+@pytest.mark.parametrize('source', ['accel_stamped', 'vector3_stamped', 'imu'])
+def test_a_constant_specific_force_is_the_sensors_force(source):
+    """issue 15: a specific force on linear_acceleration_cmd (AccelStamped or Vector3Stamped), or an Imu
+    input's linear_acceleration, is the force the sensor integrates. Independent figures: the bias of the
+    configured g-sensitivity, G_z . f (12.25 mrad/s; gravity alone would give 4.9), and a GyroSensor run
+    given that force directly, sample for sample."""
+    import numpy as np
+    from geometry_msgs.msg import AccelStamped, Vector3Stamped
+    from sensor_msgs.msg import Imu
+
+    from ringgyro_ros.physics.inputs import BodyInput
+    from ringgyro_ros.physics.sensor import GyroSensor
+
+    f = (3.0, -2.0, 8.5)
+    overrides = {**G_SENSITIVE, 'use_sim_time': True}
+    if source == 'imu':
+        overrides['input.type'] = 'imu'
+    else:
+        overrides['input.acceleration_type'] = source
+    ctx, node = make_node(**overrides)
+    sim = SimClock(ctx, node)
+    rate_pub = (sim.peer.create_publisher(Imu, 'angular_velocity_cmd', 10) if source == 'imu' else
+                sim.peer.create_publisher(Vector3Stamped, 'angular_velocity_cmd', 10))
+    cls = {'accel_stamped': AccelStamped, 'vector3_stamped': Vector3Stamped}.get(source)
+    force_pub = None if cls is None else sim.peer.create_publisher(cls, 'linear_acceleration_cmd', 10)
+
+    def publish(t_ns):
+        stamp = rclpy.time.Time(nanoseconds=t_ns).to_msg()
+        if source == 'imu':
+            m = Imu()
+            m.header.stamp = stamp
+            m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = f
+            rate_pub.publish(m)
+            return
+        m = Vector3Stamped()
+        m.header.stamp = stamp
+        rate_pub.publish(m)
+        a = cls()
+        a.header.stamp = stamp
+        v = a.accel.linear if source == 'accel_stamped' else a.vector
+        v.x, v.y, v.z = f
+        force_pub.publish(a)
+
+    try:
+        drive(sim, 0.3, publish)
+        assert node.force_buffer.accepted > 50 and node.force_buffer.refused == 0
+        samples = [m for m in sim.imu if stamp_of(m) >= node.epoch_ns + 50_000_000]   # the force well in
+        assert len(samples) > 40
+        est = np.array([m.angular_velocity.z for m in samples])
+        expected = float(np.dot(G_ROW_Z, f))
+        np.testing.assert_allclose(est, expected, rtol=1e-9)
+        sensor = GyroSensor(node.sensor_config)
+        end_s = (sim.t_ns - node.epoch_ns) * 1e-9
+        constant = BodyInput.points([0.0, end_s], np.zeros((2, 3)), [f, f])
+        direct = {round(s.t_s * 1e9): s.rings[0].estimated_rate_rad_s
+                  for s in sensor.advance_to(end_s, (0.0, 0.0, 0.0), body=constant)}
+        for m, value in zip(samples, est):
+            assert value == pytest.approx(direct[stamp_of(m) - node.epoch_ns], rel=1e-9)
+    finally:
+        sim.close()
+        close(ctx, node)
+
+
+def test_a_temperature_step_on_temperature_cmd_reaches_the_output_through_the_die():
+    """issue 15: sensor_msgs/Temperature on temperature_cmd, in degC (its definition): 26.85 degC, then
+    36.85 degC (300 K, then 310 K; stamped a step ahead, so the ambient ramps over the 5 ms between the
+    last 300 K and the first 310 K), then silence, stale after input.temperature_timeout_s: the last
+    ambient holds. Independent figure: the die's first-order response to that ramp (tau = 0.2 s),
+    T = 310 - 10 (tau / r) (1 - e^{-r/tau}) e^{-(t - t_b)/tau}, read through the electronics' bias tempco b
+    as b (T - 300) (to 1e-6), and the Imu's stamps stay epoch + k * 5 ms throughout."""
+    import numpy as np
+    from sensor_msgs.msg import Temperature
+
+    tau, b = 0.2, 1e-3
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'noise.enabled': False, 'use_sim_time': True,
+                             'temperature.time_constant_s': tau, 'temperature.modulus_coefficient_per_k': 0.0,
+                             'temperature.bias_coefficient_rad_s_per_k': b, 'input.temperature_timeout_s': 0.1})
+    sim = SimClock(ctx, node)
+    pub = sim.peer.create_publisher(Temperature, 'temperature_cmd', 10)
+    rate_pub = sim.peer.create_publisher(sim.Vector3Stamped, 'angular_velocity_cmd', 10)
+    sent = []
+    celsius = [26.85]
+
+    def publish(t_ns):
+        m = sim.Vector3Stamped()
+        m.header.stamp = rclpy.time.Time(nanoseconds=t_ns).to_msg()
+        rate_pub.publish(m)
+        if celsius[0] is None:
+            return
+        m = Temperature(temperature=celsius[0], variance=0.0)
+        m.header.stamp = rclpy.time.Time(nanoseconds=t_ns + 5_000_000).to_msg()
+        pub.publish(m)
+        sent.append((t_ns + 5_000_000, celsius[0]))
+
+    def settle():
+        return node.temperature_buffer.accepted == len(sent)
+
+    try:
+        drive(sim, 0.2, publish, settle=settle)
+        celsius[0] = 36.85
+        drive(sim, 1.0, publish, settle=settle)
+        celsius[0] = None
+        drive(sim, 0.3, publish)
+        assert node.temperature_buffer.state(sim.t_ns) == 'stale' and node.temperature_buffer.refused == 0
+        t_a = max(t for t, c in sent if c == 26.85)
+        t_b = min(t for t, c in sent if c == 36.85)
+        assert t_b - t_a == 5_000_000
+        stamps = np.array([stamp_of(m) for m in sim.imu])
+        est = np.array([m.angular_velocity.z for m in sim.imu])
+        # the timeline: every 5 ms from the epoch, none missing, none doubled, across the step
+        assert np.all((stamps - node.epoch_ns) % 5_000_000 == 0) and np.all(np.diff(stamps) == 5_000_000)
+        assert stamps[-1] == sim.t_ns and stamps[0] < t_a - 100_000_000
+        t = (stamps - t_b) * 1e-9
+        r = (t_b - t_a) * 1e-9
+        after = 310.0 - 10.0 * (tau / r) * (1.0 - math.exp(-r / tau)) * np.exp(-t / tau)
+        u = np.clip(t + r, 0.0, r)                                      # into the ramp
+        during = 300.0 + (10.0 / r) * (u - tau * (1.0 - np.exp(-u / tau)))
+        die = np.where(t >= 0.0, after, during)
+        np.testing.assert_allclose(est, b * (die - 300.0), rtol=1e-6, atol=1e-10)
+        assert node.sensor.die_temperature_k == pytest.approx(after[-1], abs=1e-9)
+    finally:
+        sim.close()
+        close(ctx, node)
+
+
+class FakeClock:
+    """The node's clock, set by the test (ROS time in ns)."""
+
+    def __init__(self, t_ns):
+        self.t_ns = t_ns
+
+    def now(self):
+        return rclpy.time.Time(nanoseconds=self.t_ns)
+
+
+def test_bad_forces_and_temperatures_are_refused_with_a_warning_and_nothing_nan_is_published():
+    """issue 15: non-finite or non-physical specific forces, a frame other than input.frame_id, temperatures
+    below absolute zero or non-finite: refused, counted in /diagnostics, one throttled warning line per
+    input, and the samples published stay finite (on the input's own last good value)."""
+    from geometry_msgs.msg import AccelStamped
+    from sensor_msgs.msg import Temperature
+
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'noise.enabled': False,
+                             'input.frame_id': 'imu_link'})
+    clock = FakeClock(10**18)
+    node.get_clock = lambda: clock
+    warnings, published, diagnostics = [], [], []
+    node.get_logger().warning = lambda text, **kw: warnings.append((text, kw))
+    node.imu_pub.publish = published.append
+    node.diag_pub.publish = diagnostics.append
+
+    def accel(x, frame='imu_link'):
+        m = AccelStamped()
+        m.header.frame_id = frame
+        m.accel.linear.x, m.accel.linear.z = x, 9.8
+        return m
+
+    try:
+        node._start(clock.t_ns)
+        for bad in (math.nan, math.inf, 1e6):
+            node._on_force(accel(bad))
+        node._on_force(accel(1.0, frame='base_link'))
+        node._on_force(accel(1.0))                                  # a good one
+        for celsius in (-300.0, math.nan, 1e4):
+            node._on_temperature(Temperature(temperature=celsius))
+        clock.t_ns += 50_000_000
+        node._on_tick()
+        node._on_diagnostics()
+        assert node.force_buffer.accepted == 1 and node.force_buffer.refused == 4
+        assert node.force_buffer.refused_frame == 1 and node.temperature_buffer.refused == 3
+        texts = [text for text, _ in warnings]
+        assert any('specific force on linear_acceleration_cmd refused (non-finite' in t for t in texts)
+        assert any("header.frame_id is not input.frame_id 'imu_link': 'base_link'" in t for t in texts)
+        assert any('temperature on temperature_cmd refused' in t and 'degC' in t for t in texts)
+        assert all('\n' not in t and kw.get('throttle_duration_sec') for t, kw in warnings)
+        assert len(published) == 10 and all(math.isfinite(m.angular_velocity.z) for m in published)
+        assert node.force_buffer.value_at(clock.t_ns, clock.t_ns)[0] == (1.0, 0.0, 9.8)
+        values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+        assert (values['acceleration_refused'], values['temperature_refused']) == ('4', '3')
+        assert values['acceleration_input_state'] == 'ok' and values['temperature_input_state'] == 'no_input'
+        assert values['die_temperature_k'] == '300'
+    finally:
+        close(ctx, node)
+
+
+def test_an_imu_without_accelerometer_leaves_gravity_and_a_clock_jump_keeps_the_die():
+    """An Imu input with linear_acceleration_covariance[0] = -1 (REP-145: no accelerometer) gives no specific
+    force (gravity stays); after a clock jump the restarted rings keep the die's temperature and the
+    temperature input's state (the ambient held), as the rate's."""
+    from sensor_msgs.msg import Imu, Temperature
+
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'noise.enabled': False, 'input.type': 'imu',
+                             'temperature.time_constant_s': 0.1})
+    clock = FakeClock(10**18)
+    node.get_clock = lambda: clock
+    try:
+        node._start(clock.t_ns)
+        m = Imu()
+        m.linear_acceleration.z = 3.0
+        m.linear_acceleration_covariance[0] = -1.0
+        node._on_command(m)
+        node._on_temperature(Temperature(temperature=46.85))        # 320 K
+        assert node.buffer.accepted == 1 and node.force_buffer.accepted == 0
+        assert node.force_buffer.value_at(clock.t_ns, clock.t_ns) == ((0.0, 0.0, 9.80665), 'no_input')
+        for _ in range(20):
+            clock.t_ns += 5_000_000
+            node._on_tick()
+        die = node.sensor.die_temperature_k
+        assert die == pytest.approx(320.0 - 20.0 * math.exp(-0.1 / 0.1), abs=1e-9)     # 0.1 s at tau 0.1 s
+        clock.t_ns -= 5 * 10**9                                      # the clock jumps back
+        node._on_tick()
+        assert node.stats['time_jumps'] == 1 and node.sensor.die_temperature_k == die
+        assert node.temperature_buffer.value_at(clock.t_ns, clock.t_ns) == ((320.0,), 'ok')
+        clock.t_ns += 100_000_000
+        node._on_tick()
+        assert node.sensor.die_temperature_k == pytest.approx(320.0 - (320.0 - die) * math.exp(-1.0), abs=1e-6)
+    finally:
+        close(ctx, node)
