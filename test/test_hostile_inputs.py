@@ -107,10 +107,21 @@ def mounts():
     ('big.csv', 'big.csv:3: a rate of 2000 rad/s is beyond'),
     ('binary.csv', 'is not UTF-8'),
     ('/dev/zero', 'larger than 64 MiB'),
+    ('names.csv', "names.csv:1: the header names columns 't,wx,wy,wz,temperature_c'"),
+    ('force.csv', 'force.csv:3: a specific force of -1e+06 m/s^2 is beyond +-100000 m/s^2'),
+    ('kelvin.csv', 'kelvin.csv:2: a temperature of -20 K is outside [1, 1000] K'),
+    ('short.csv', 'short.csv:3: expected 8 columns t,wx,wy,wz,ax,ay,az,temperature_k, got 7'),
+    ('five.csv', 'five.csv:1: 5 columns without a header'),
 ])
 def test_sim_profiles(tmp_path, capsys, profile, needle):
     (tmp_path / 'big.csv').write_text('t,wx,wy,wz\n0,0,0,1\n1,0,0,2000\n')
     binary(tmp_path / 'binary.csv')
+    # issue 15: the force and temperature columns
+    (tmp_path / 'names.csv').write_text('t,wx,wy,wz,temperature_c\n0,0,0,1,20\n')
+    (tmp_path / 'force.csv').write_text('t,wx,wy,wz,ax,ay,az\n0,0,0,1,0,0,9.8\n1,0,0,1,0,0,-1e6\n')
+    (tmp_path / 'kelvin.csv').write_text('t,wx,wy,wz,temperature_k\n0,0,0,1,-20\n')
+    (tmp_path / 'short.csv').write_text('0,0,0,1,0,0,9.8,300\n1,0,0,1,0,0,9.8,300\n2,0,0,1,0,0,9.8\n')
+    (tmp_path / 'five.csv').write_text('0,0,0,1,300\n')
     refused('ringgyro_sim', ['--profile', profile, '--duration', '2', '--out', 'o.csv', *FAST], capsys, needle,
             tmp_path)
 

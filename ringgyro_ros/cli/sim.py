@@ -1,4 +1,5 @@
-"""ringgyro_sim: the virtual gyroscope offline, on a body-rate profile, to CSV.
+"""ringgyro_sim: the virtual gyroscope offline, on a body-rate profile (with a specific force and an
+ambient temperature where a CSV profile has them: :mod:`ringgyro_ros.csv_profiles`), to CSV.
 
     ringgyro_sim --params-file config/ringgyro.yaml [--param NAME:=VALUE ...]
                  --profile SPEC --duration SECONDS --out FILE.csv
@@ -24,8 +25,8 @@ import numpy as np
 
 from .. import config as cfg
 from .. import files, kernel
+from ..csv_profiles import parse_profile
 from ..display import rates_header, rates_row
-from ..physics.profiles import parse_profile
 from ..physics.samples import Status, csv_columns, csv_fields
 from ..physics.sensor import GyroSensor
 from .common import CliError, Parser, Progress, resolved_values, run_main
@@ -40,7 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
                    help='override one parameter (repeatable), value in YAML syntax')
     p.add_argument('--profile', required=True,
-                   help='const:W | sine:AMP:FREQ_HZ[:OFFSET] | step:T:W | demo | FILE.csv (t,wx,wy,wz), rad/s')
+                   help='const:W | sine:AMP:FREQ_HZ[:OFFSET] | step:T:W | demo (rad/s) | FILE.csv: t,wx,wy,wz '
+                        '[s, rad/s], optionally ax,ay,az (specific force, m/s^2) and temperature_k (K), a header '
+                        'naming the columns (docs/inputs.md)')
     p.add_argument('--duration', type=float, help='simulated time [s] (required unless --live)')
     p.add_argument('--out', type=pathlib.Path, help='output CSV, one row per output sample')
     p.add_argument('--live', action='store_true',
@@ -87,11 +90,22 @@ def run_live(args) -> None:
         t = time.monotonic() - start
         if args.duration is not None:
             t = min(t, args.duration)
-        samples = sensor.advance_to(t, profile(t))
+        samples = sensor.advance_to(t, profile(t), force_m_s2=_force_at(profile, t),
+                                    temperature_k=_temperature_at(profile, t))
         if samples and samples[-1].t_s >= next_print:
             s = samples[-1]
             print(f'{s.t_s:8.2f}  {rates_row(s.rings)}', flush=True)
             next_print = s.t_s + LIVE_PRINT_PERIOD_S
+
+
+def _force_at(profile, t_s: float):
+    """A CSV profile's specific force at ``t_s`` [m/s^2]; None (the sensor's own: gravity) without one."""
+    return profile.force_at(t_s) if hasattr(profile, 'force_at') else None
+
+
+def _temperature_at(profile, t_s: float):
+    """A CSV profile's ambient temperature at ``t_s`` [K]; None (``temperature.k``) without one."""
+    return profile.temperature_at(t_s) if hasattr(profile, 'temperature_at') else None
 
 
 MAX_DURATION_S = 2.0**22

@@ -30,9 +30,9 @@ import numpy as np
 
 from .. import config as cfg
 from .. import paramfile
+from ..csv_profiles import parse_profile
 from ..errors import ConfigError, ProfileError
 from ..physics.batch import SHARED
-from ..physics.profiles import parse_profile
 
 SPEC_FORMAT = 1
 """Version of the spec's identity (its hash) and of the results directory's layout."""

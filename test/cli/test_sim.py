@@ -159,3 +159,52 @@ def test_noise_seed_reproduces_a_run_exactly(tmp_path):
     rows = read(tmp_path / 'c.csv')
     est = np.array([float(r['est_rate_z_rad_s']) for r in rows])
     assert abs(np.mean(est) - 0.5) < 0.01 and np.std(est) > 0.0
+
+
+def test_a_csv_with_force_and_temperature_columns_is_the_run_given_them_directly(tmp_path):
+    """issue 15: t,wx,wy,wz,ax,ay,az,temperature_k rows every 0.25 s (the first at gravity and 300 K). The
+    simulator's output is (a) a GyroSensor given the same rows directly, by its own API (each row's rate,
+    force and temperature at the row's time, linear between calls), to 1e-9 rad/s (the CSV's 9 digits)
+    once the loops' start transient (5e-8, where the two runs cut their calls differently) is over; and
+    (b) the derived figure:
+    rate + G_z . <f> over each sample interval + b (T - 300 K), with tau = 0 (the die is the ambient),
+    to 2e-7 rad/s (dropping either column would be off by 5e-3 or more)."""
+    import math
+
+    import yaml
+
+    from ringgyro_ros.config import resolve, sensor_config
+    from ringgyro_ros.physics.sensor import GyroSensor
+
+    g_row, b = (2e-3, -1e-3, 5e-4), 1e-3
+    rows = [(0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 9.80665, 300.0)]
+    rows += [(t, 0.0, 0.0, 0.2, 2.0 * math.sin(t), t - 1.0, 9.8, 300.0 + 5.0 * t) for t in np.arange(1, 9) * 0.25]
+    prof = tmp_path / 'p.csv'
+    prof.write_text('t,wx,wy,wz,ax,ay,az,temperature_k\n' + ''.join(','.join(repr(float(v)) for v in r) + '\n'
+                                                                      for r in rows))
+    params = ['axes:=[z]', 'fidelity:=envelope', 'temperature.time_constant_s:=0.0',
+              'temperature.modulus_coefficient_per_k:=0.0', f'temperature.bias_coefficient_rad_s_per_k:={b}',
+              'acceleration.g_sensitivity_rad_s_per_m_s2:=[' + ', '.join(['0.0'] * 6 + [repr(g) for g in g_row]) + ']']
+    out = tmp_path / 'o.csv'
+    res = sim('--profile', str(prof), '--duration', '2', '--out', str(out),
+              *(arg for p in params for arg in ('--param', p)), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    got = read(out)
+    t = np.array([float(r['t_s']) for r in got])
+    est = np.array([float(r['est_rate_z_rad_s']) for r in got])
+    assert len(t) == 400
+    values = resolve({}, [(k, yaml.safe_load(v)) for k, v in (p.split(':=') for p in params)]
+                     + [('noise.enabled', False)])
+    sensor = GyroSensor(sensor_config(values), rows[0][1:4])
+    direct = [s for r in rows[1:] for s in sensor.advance_to(r[0], r[1:4], force_m_s2=r[4:7], temperature_k=r[7])]
+    np.testing.assert_array_equal([s.t_s for s in direct], t)
+    direct_est = np.array([s.rings[0].estimated_rate_rad_s for s in direct])
+    later = t > 0.5
+    np.testing.assert_allclose(est[later], direct_est[later], rtol=0.0, atol=1e-9)   # the CSV: 9 digits
+    data = np.array(rows)
+    mid = t - 0.5 / 200.0                         # the force's mean over a sample's interval: its midpoint's
+    force = np.column_stack([np.interp(mid, data[:, 0], data[:, k]) for k in (4, 5, 6)])
+    ambient = np.interp(t, data[:, 0], data[:, 7])
+    settled = t > 0.3
+    expected = 0.2 + force @ np.array(g_row) + b * (ambient - 300.0)
+    np.testing.assert_allclose(est[settled], expected[settled], rtol=0.0, atol=2e-7)

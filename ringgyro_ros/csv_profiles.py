@@ -1,0 +1,168 @@
+"""CSV profiles with the specific force and the ambient temperature (issue 15; docs/inputs.md).
+
+A profile file holds rows ``t,wx,wy,wz`` (s, rad/s) as before, optionally followed by the specific
+force ``ax,ay,az`` (m/s^2, sensor frame: what an accelerometer reads, (0, 0, +9.80665) at rest) and the
+ambient temperature ``temperature_k`` (K). A header line names the columns; it is needed where the
+columns are not 4, 7 or 8 (``t,wx,wy,wz,temperature_k``: the temperature without a force). Without a
+force column the force is gravity, without a temperature column it is ``temperature.k`` (the sensor's
+own). Every column is linear between the rows and held beyond them; the rows are the profile's knots,
+so the envelope fidelity takes it exactly.
+
+Refused, with the file and line: a header naming other columns (or the first four in another order),
+a row with another number of columns, a value that is not a finite number, times that do not
+increase, rates beyond +-MAX_INPUT_RATE_RAD_S, a specific force beyond +-MAX_SPECIFIC_FORCE_M_S2, a
+temperature outside TEMPERATURE_RANGE_K.
+
+This is the CSV reader of ``ringgyro_sim`` and ``ringgyro_mc``; :func:`parse_profile` hands every other
+specification to :func:`ringgyro_ros.physics.profiles.parse_profile`. No ROS imports.
+"""
+from __future__ import annotations
+
+import math
+import pathlib
+
+import numpy as np
+
+from . import files
+from .errors import FileError, ProfileError
+from .physics import profiles
+from .physics.batch import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
+from .physics.config import MAX_INPUT_RATE_RAD_S
+from .physics.inputs import RateFunction
+
+RATE_COLUMNS = ('t', 'wx', 'wy', 'wz')
+FORCE_COLUMNS = ('ax', 'ay', 'az')
+TEMPERATURE_COLUMN = 'temperature_k'
+KNOWN = (*RATE_COLUMNS, *FORCE_COLUMNS, TEMPERATURE_COLUMN)
+TAILS = ((), FORCE_COLUMNS, (TEMPERATURE_COLUMN,), (*FORCE_COLUMNS, TEMPERATURE_COLUMN))
+"""What may follow ``t,wx,wy,wz``."""
+POSITIONAL = {len(RATE_COLUMNS) + len(tail): tail for tail in TAILS if len(tail) != 1}
+"""Column counts that need no header (4, 7, 8) and what they mean."""
+ANALYTIC = ('const', 'sine', 'step', 'demo')
+
+
+class CsvProfile(profiles.Profile):
+    """A CSV profile: ``profile(t_s) -> (3,)`` [rad/s] and ``profile.at``, the rate function with the
+    file's force and temperature columns (six or seven rows) and its rows as knots; ``columns``: the
+    columns it has. :meth:`force_at` and :meth:`temperature_at`: their values at one time (None without)."""
+
+    def __init__(self, t, data, columns, description):
+        def rate(ts):
+            return [np.interp(ts, t, data[:, k]) for k in (1, 2, 3)]
+
+        def knots(t0, t1):
+            return t[(t > t0) & (t < t1)]
+
+        super().__init__(rate, description, knots=knots)
+        self.columns = tuple(columns)
+        index = {name: k for k, name in enumerate(self.columns)}
+        force = temperature = None
+        if FORCE_COLUMNS[0] in index:
+            k0 = index[FORCE_COLUMNS[0]]
+
+            def force(ts):
+                return [np.interp(ts, t, data[:, k]) for k in (k0, k0 + 1, k0 + 2)]
+        if TEMPERATURE_COLUMN in index:
+            kt = index[TEMPERATURE_COLUMN]
+
+            def temperature(ts):
+                return np.interp(ts, t, data[:, kt])
+        self._force, self._temperature = force, temperature
+        self.at = RateFunction(rate, knots=knots, force=force, temperature=temperature)
+
+    def force_at(self, t_s: float):
+        """The specific force at ``t_s`` (3,) [m/s^2], or None without force columns."""
+        return None if self._force is None else np.array([float(v) for v in self._force(float(t_s))])
+
+    def temperature_at(self, t_s: float):
+        """The ambient temperature at ``t_s`` [K], or None without a temperature column."""
+        return None if self._temperature is None else float(self._temperature(float(t_s)))
+
+
+def parse_profile(spec: str):
+    """A profile specification as ``ringgyro_sim --profile`` takes it: a CSV file by :func:`load_csv_profile`,
+    anything else by :func:`ringgyro_ros.physics.profiles.parse_profile`; ProfileError if invalid."""
+    if spec.partition(':')[0] not in ANALYTIC:
+        path = pathlib.Path(spec)
+        if path.suffix.lower() == '.csv' or path.exists():
+            return load_csv_profile(path)
+    return profiles.parse_profile(spec)
+
+
+def _header(path, number: int, names) -> tuple:
+    """The columns a header line names; ProfileError unless ``t,wx,wy,wz`` and an allowed tail."""
+    allowed = ' | '.join(','.join((*RATE_COLUMNS, *tail)) for tail in TAILS)
+    first, tail = tuple(names[:4]), tuple(names[4:])
+    if len(names) < 4 or tail not in TAILS or (set(first) <= set(KNOWN) and first != RATE_COLUMNS):
+        msg = f'profile {path}:{number}: the header names columns {",".join(names)[:80]!r}; use {allowed}'
+        raise ProfileError(msg)
+    return (*RATE_COLUMNS, *tail)     # the first four by position, whatever a rate-only header calls them
+
+
+def _check_row(path, number: int, columns, values) -> None:
+    if not all(math.isfinite(v) for v in values):
+        msg = f'profile {path}:{number}: values must be finite'
+        raise ProfileError(msg)
+    rates = values[1:4]
+    if max(abs(v) for v in rates) > MAX_INPUT_RATE_RAD_S:
+        msg = (f'profile {path}:{number}: a rate of {max(rates, key=abs):g} rad/s is beyond '
+               f'+-{MAX_INPUT_RATE_RAD_S:g} rad/s (non-physical; the node refuses it too)')
+        raise ProfileError(msg)
+    if len(columns) > 4 and columns[4] == FORCE_COLUMNS[0]:
+        force = values[4:7]
+        if max(abs(v) for v in force) > MAX_SPECIFIC_FORCE_M_S2:
+            msg = (f'profile {path}:{number}: a specific force of {max(force, key=abs):g} m/s^2 is beyond '
+                   f'+-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2 (non-physical; the node refuses it too)')
+            raise ProfileError(msg)
+    if columns[-1] == TEMPERATURE_COLUMN:
+        low, high = TEMPERATURE_RANGE_K
+        if not low <= values[-1] <= high:
+            msg = (f'profile {path}:{number}: a temperature of {values[-1]:g} K is outside [{low:g}, {high:g}] K '
+                   f'(the column {TEMPERATURE_COLUMN} is in kelvin)')
+            raise ProfileError(msg)
+
+
+def load_csv_profile(path) -> CsvProfile:
+    """Read a CSV profile (module docstring): at most MAX_PROFILE_BYTES of UTF-8 text, one header line at
+    most. ProfileError (with the line) where it cannot be used."""
+    path = pathlib.Path(path)
+    try:
+        lines = files.read_text(path, 'profile', profiles.MAX_PROFILE_BYTES).splitlines()
+    except FileError as exc:
+        raise ProfileError(str(exc)) from None
+    rows = []
+    columns = None
+    for number, line in enumerate(lines, start=1):
+        line = line.strip()
+        if not line or line.startswith('#'):
+            continue
+        fields = [f.strip() for f in line.split(',')]
+        try:
+            values = [float(f) for f in fields]
+        except ValueError:
+            if not rows and columns is None:
+                columns = _header(path, number, fields)
+                continue  # the header line before the data
+            msg = f'profile {path}:{number}: not a number in {line[:80]!r}'
+            raise ProfileError(msg) from None
+        if columns is None:
+            if len(values) not in POSITIONAL:
+                msg = (f'profile {path}:{number}: {len(values)} columns without a header; 4, 7 or 8 '
+                       f'({",".join(KNOWN)}) are read in that order, others need a header naming them')
+                raise ProfileError(msg)
+            columns = (*RATE_COLUMNS, *POSITIONAL[len(values)])
+        if len(values) != len(columns):
+            msg = f'profile {path}:{number}: expected {len(columns)} columns {",".join(columns)}, got {len(values)}'
+            raise ProfileError(msg)
+        _check_row(path, number, columns, values)
+        if rows and values[0] <= rows[-1][0]:
+            msg = f'profile {path}:{number}: times must be strictly increasing'
+            raise ProfileError(msg)
+        rows.append(values)
+    if not rows:
+        msg = f'profile {path}: no data rows ({",".join(columns or RATE_COLUMNS)})'
+        raise ProfileError(msg)
+    data = np.array(rows)
+    t = data[:, 0]
+    extra = f', {",".join(columns[4:])}' if len(columns) > 4 else ''
+    return CsvProfile(t, data, columns, f'CSV {path} ({len(rows)} rows, {t[0]:g} to {t[-1]:g} s{extra})')
