@@ -337,6 +337,31 @@ def test_bag_timelines(tmp_path, capsys, stamps, needle):
     refused('ringgyro_bag', CONVERT, capsys, needle, tmp_path)
 
 
+@pytest.mark.parametrize('rate_type, extra, needle', [
+    ('imu', ['--temperature-topic', '/body_rate'], '--temperature-topic /body_rate is already an input topic'),
+    ('imu', ['--temperature-topic', '/accel'], 'topic /accel has type geometry_msgs/msg/AccelStamped, not sensor_msgs'),
+    ('imu', ['--acceleration-topic', '/accel'], 'is an Imu, whose linear_acceleration is the specific force'),
+    ('vector3', ['--acceleration-topic', '/temp'], 'topic /temp has type sensor_msgs/msg/Temperature, not geometry'),
+    ('vector3', ['--acceleration-topic', '/none'], '--acceleration-topic: topic /none is not in bag'),
+    ('vector3', ['--acceleration-topic', '/accel', '--temperature-topic', '/accel'], 'already an input topic'),
+])
+def test_bag_temperature_and_acceleration_topics(tmp_path, capsys, rate_type, extra, needle):
+    """issue 15: the other inputs' topics must be in the bag, of their type, and not the rate's."""
+    from bagtools import stamped, write_streams
+    from geometry_msgs.msg import AccelStamped, Vector3Stamped
+    from sensor_msgs.msg import Imu, Temperature
+
+    cls, name = ((Imu, 'sensor_msgs/msg/Imu') if rate_type == 'imu'
+                 else (Vector3Stamped, 'geometry_msgs/msg/Vector3Stamped'))
+    times = [T0_NS + k * 10_000_000 for k in range(20)]
+    write_streams(tmp_path / 'in', {'/body_rate': (name, [(t, stamped(cls(), t)) for t in times]),
+                                    '/accel': ('geometry_msgs/msg/AccelStamped', [(t, stamped(AccelStamped(), t))
+                                                                                 for t in times]),
+                                    '/temp': ('sensor_msgs/msg/Temperature', [(t, stamped(Temperature(), t))
+                                                                              for t in times])})
+    refused('ringgyro_bag', [*CONVERT, *extra], capsys, needle, tmp_path)
+
+
 def test_bag_info_reads_every_message(tmp_path, capsys):
     write_bag(tmp_path / 'in', storage='mcap', duration_s=2.0)
     data = next((tmp_path / 'in').glob('*.mcap'))

@@ -22,6 +22,18 @@ sample by the same rules, at the sample's own stamp: interpolated linearly betwe
 or held from the earlier one, held for ``input.timeout_s`` into a gap, then held
 (``stale_policy: hold``) or absent (``zero``: covariance[0] = -1, as without an
 accelerometer). The covariance is that of the message in force.
+
+The sensor's other inputs (issue 15; docs/inputs.md), by the same rules on the same timeline:
+- the **specific force**: an Imu input's linear_acceleration (unless its covariance[0] is -1: no
+  accelerometer), or the messages of ``acceleration_topic`` (``--acceleration-topic``: AccelStamped
+  or Vector3Stamped) for the other input types; gravity (0, 0, +9.80665 m/s^2) before the first and
+  where ``stale_policy: zero`` falls back;
+- the **ambient temperature**: the sensor_msgs/Temperature messages of ``temperature_topic``
+  (``--temperature-topic``, degC), linear between them, held when stale (``input.temperature_timeout_s``);
+  ``temperature.k`` before the first.
+Messages are read in the bag's order, a chunk of the recording advanced once the rate messages read are
+LOOKAHEAD_NS past its end: a message on those topics recorded later than that after its stamp counts from
+the next chunk on (as the node would hear it late).
 """
 from __future__ import annotations
 
@@ -39,7 +51,7 @@ from ..physics.inputs import BodyInput
 from ..physics.samples import FIELDS, STATUS_NAMES
 from ..physics.sensor import GyroSensor
 from ..ros import messages
-from ..ros.commands import CommandBuffer
+from ..ros.commands import FORCE, STATE_NO_INPUT, CommandBuffer, merged_breakpoints, temperature
 from . import bagio, cdr
 
 DEFAULT_MAX_GAP_S = 600.0
@@ -56,6 +68,10 @@ class Summary:
     messages_in: int = 0
     refused_nonfinite: int = 0
     refused_out_of_order: int = 0
+    forces_in: int = 0
+    refused_forces: int = 0
+    temperatures_in: int = 0
+    refused_temperatures: int = 0
     gaps: int = 0
     gap_s: float = 0.0
     samples_out: int = 0
@@ -131,10 +147,15 @@ CHUNK_NS = 1_000_000_000
 """The input is advanced in chunks of this much recorded time [ns]: the sensor takes the
 piecewise-linear input of the chunk as a rate function (envelope: at every stage; carrier:
 every millisecond)."""
+LOOKAHEAD_NS = 500_000_000
+"""With a temperature or acceleration topic, a chunk is advanced once the rate messages read reach this
+far past its end [ns], so that their messages stamped inside it (or just after it, for the interpolation
+to its end) but recorded up to this much later are in."""
 
 
 def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3', copy_input: bool = False,
-            force: bool = False, progress=None, max_gap_s: float = DEFAULT_MAX_GAP_S) -> Summary:
+            force: bool = False, progress=None, max_gap_s: float = DEFAULT_MAX_GAP_S,
+            temperature_topic: str | None = None, acceleration_topic: str | None = None) -> Summary:
     """Run the sensor over ``topic`` of the bag ``in_path`` and write ``out_path``.
 
     Parameters
@@ -145,6 +166,9 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
         ``progress(recorded_s_done, recorded_s_total, wall_s)``, called about twice a second.
     max_gap_s : float
         Longest gap between consecutive usable messages [s]; a longer one is a BagError.
+    temperature_topic, acceleration_topic : str, optional
+        The ambient temperature (sensor_msgs/Temperature) and, for an input that is not an Imu, the specific
+        force (geometry_msgs AccelStamped or Vector3Stamped) in the same bag (module docstring).
 
     Raises
     ------
@@ -159,6 +183,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
     wall0 = time.perf_counter()
     with bagio.open_reader(in_path) as reader:
         conns, msgtype, kind = _input_connections(reader, topic, in_path)
+        aux = _aux_inputs(reader, in_path, topic, kind, values, temperature_topic, acceleration_topic)
         total_s = reader.duration * 1e-9 if reader.message_count else 0.0
         if copy_input and topic in (IMU_TOPIC, RING_STATE_TOPIC):
             msg = f'--copy-input: the input topic {topic} is also an output topic; rename it when recording'
@@ -169,29 +194,34 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
             out.pass_accel = kind == 'imu' and values['input.pass_linear_acceleration']
             sensor = None
             chunk_ns = prev_t = None
+            pending = []             # a chunk read, waiting for the other topics' messages (LOOKAHEAD_NS)
+            lookahead_ns = LOOKAHEAD_NS if aux.topics else 0
             last_progress = wall0
             copy = (lambda bag_ns, raw: writer.write(topic, msgtype, bag_ns, raw)) if copy_input else None
             for t, w in _accepted(reader, conns, in_path, topic, kind, buffer, summary, max_gap_s, out.pass_accel,
-                                  copy):
+                                  copy, aux):
                 if sensor is None:
                     out.epoch_ns = chunk_ns = t
                     sensor = GyroSensor(config, w)
                     out.noise_variance = sensor.rate_variance()
                 elif t - chunk_ns >= CHUNK_NS:
-                    _advance(sensor, out, buffer, chunk_ns, t)
+                    pending.append((chunk_ns, t))
                     chunk_ns = t
+                while pending and t - pending[0][1] >= lookahead_ns:
+                    _advance(sensor, out, buffer, aux, *pending.pop(0))
                 prev_t = t
                 now = time.perf_counter()
                 if progress is not None and now - last_progress > 0.5:
                     progress((t - out.epoch_ns) * 1e-9, total_s, now - wall0)
                     last_progress = now
-            summary.refused_nonfinite = buffer.refused_nonfinite
-            summary.refused_out_of_order = buffer.refused_out_of_order
+            _count(summary, buffer, aux)
             if sensor is None:
                 msg = f'topic {topic} in bag {in_path} has no usable message'
                 raise BagError(msg)
+            for chunk in pending:
+                _advance(sensor, out, buffer, aux, *chunk)
             if prev_t > chunk_ns:
-                _advance(sensor, out, buffer, chunk_ns, prev_t)
+                _advance(sensor, out, buffer, aux, chunk_ns, prev_t)
             if not summary.samples_out:
                 why = _why_no_sample(summary, prev_t - out.epoch_ns, config)
                 msg = f'topic {topic} in bag {in_path} gives no output sample: {why}'
@@ -206,9 +236,101 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
     return summary
 
 
-def _buffer(values: dict) -> CommandBuffer:
-    """The node's input rules as the parameters set them."""
-    return CommandBuffer(values['input.timeout_s'], values['input.stale_policy'], values['input.interpolation'])
+def _buffer(values: dict, quantity=None) -> CommandBuffer:
+    """The node's input rules as the parameters set them (the rate's, or ``quantity``'s: the specific force)."""
+    extra = {} if quantity is None else {'quantity': quantity}
+    return CommandBuffer(values['input.timeout_s'], values['input.stale_policy'], values['input.interpolation'],
+                         frame_id=values['input.frame_id'], **extra)
+
+
+@dataclasses.dataclass
+class AuxInputs:
+    """The specific force and the ambient temperature beside the rate: their buffers (the node's rules), and
+    the bag connections they come from, by topic (an Imu input's force comes with its rate: no topic)."""
+
+    force: CommandBuffer
+    temperature: CommandBuffer
+    imu_force: bool = False
+    topics: dict = dataclasses.field(default_factory=dict)    # topic -> (connections, message class, role)
+
+
+def _aux_inputs(reader, in_path, topic: str, kind: str, values: dict, temperature_topic, acceleration_topic):
+    """The :class:`AuxInputs` of a conversion; BagError (one line) for a topic that is missing, of another
+    type, the input topic itself, or a specific force beside an Imu input (which carries its own)."""
+    aux = AuxInputs(_buffer(values, FORCE),
+                    CommandBuffer(values['input.temperature_timeout_s'], 'hold', 'linear',
+                                  quantity=temperature(values['temperature.k'])),
+                    imu_force=kind == 'imu')
+    wanted = [(acceleration_topic, 'force', '--acceleration-topic', set(messages.ACCELERATION_BY_TYPE_NAME)),
+              (temperature_topic, 'temperature', '--temperature-topic', {messages.TEMPERATURE_TYPE})]
+    for name, role, option, types in wanted:
+        if name is None:
+            continue
+        name = _normalise(name)
+        if role == 'force' and kind == 'imu':
+            msg = f'{option}: the input {topic} is an Imu, whose linear_acceleration is the specific force'
+            raise BagError(msg)
+        if name == topic or name in aux.topics:
+            msg = f'{option} {name} is already an input topic; name another'
+            raise BagError(msg)
+        conns = [c for c in reader.connections if c.topic == name]
+        if not conns:
+            have = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+            msg = f'{option}: topic {name} is not in bag {in_path} (topics: {have})'
+            raise BagError(msg)
+        msgtype = conns[0].msgtype
+        if msgtype not in types:
+            msg = f'{option}: topic {name} has type {msgtype}, not {" or ".join(sorted(types))}'
+            raise BagError(msg)
+        cls = (messages.TEMPERATURE_MESSAGE if role == 'temperature'
+               else messages.ACCELERATION_MESSAGES[messages.ACCELERATION_BY_TYPE_NAME[msgtype]][1])
+        aux.topics[name] = (conns, cls, role)
+    return aux
+
+
+def _count(summary: Summary, buffer: CommandBuffer, aux: AuxInputs) -> None:
+    summary.refused_nonfinite = buffer.refused_nonfinite
+    summary.refused_out_of_order = buffer.refused_out_of_order
+    summary.forces_in, summary.refused_forces = aux.force.accepted, aux.force.refused
+    summary.temperatures_in, summary.refused_temperatures = aux.temperature.accepted, aux.temperature.refused
+    for n, what in ((summary.refused_forces, 'specific forces'), (summary.refused_temperatures, 'temperatures')):
+        if n:
+            summary.warnings.add(f'refused {n} {what} (non-finite, out of range, out of order or another frame)')
+
+
+def _push_aux(aux: AuxInputs, conn, bag_ns: int, raw, in_path) -> None:
+    """A message of the specific-force or temperature topic into its buffer, on the recording's timeline."""
+    _, cls, role = aux.topics[conn.topic]
+    msg = _decode(raw, cls, conn.topic, in_path)
+    stamp = messages.stamp_ns(msg)
+    t = stamp if stamp > 0 else int(bag_ns)
+    if role == 'temperature':
+        aux.temperature.push(t, (messages.kelvin(msg.temperature),), t)
+        return
+    f = msg.accel.linear if cls is messages.ACCELERATION_MESSAGES['accel_stamped'][1] else msg.vector
+    aux.force.push(t, (f.x, f.y, f.z), t, None, msg.header.frame_id)
+
+
+def _decode(raw, cls, topic: str, in_path):
+    try:
+        return deserialize_message(bytes(raw), cls)
+    except RuntimeError:  # rclpy's RMWError on malformed CDR
+        text = f'bag {in_path}: a message on {topic} cannot be decoded (corrupt data)'
+        raise BagError(text) from None
+
+
+def _body(buffer: CommandBuffer, aux: AuxInputs | None, t0_ns: int, t1_ns: int, epoch_ns: int) -> BodyInput:
+    """The sensor's input on [t0, t1] by the rules (the recording judged at t1): the rate, and the specific
+    force and the temperature where they have had input, on one grid, in seconds since ``epoch_ns``."""
+    extra = [] if aux is None else [b for b in (aux.force, aux.temperature) if b.state(t1_ns) != STATE_NO_INPUT]
+    times_ns, values = merged_breakpoints([buffer, *extra], t0_ns, t1_ns, t1_ns)
+    forces = temps = None
+    for b, v in zip(extra, values[1:]):
+        if b is aux.force:
+            forces = v
+        else:
+            temps = v[:, 0]
+    return BodyInput.points((times_ns - epoch_ns) * 1e-9, values[0], forces, temps)
 
 
 def _warn_gaps(summary: Summary) -> None:
@@ -245,22 +367,24 @@ def _input_connections(reader, topic: str, in_path):
 
 
 def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuffer, summary: Summary,
-              max_gap_s: float, pass_accel: bool, copy=None):
+              max_gap_s: float, pass_accel: bool, copy=None, aux: AuxInputs | None = None):
     """Yield (time [ns], rate (3) [rad/s]) of every message of ``topic`` that the input rules of
     ``buffer`` accept (pushed into it), on the recording's own timeline: its ``header.stamp``, or the bag
     time where that is zero. Gaps longer than ``input.timeout_s`` are counted in ``summary``; one longer
-    than ``max_gap_s`` [s] is a BagError. ``copy(bag_ns, raw)`` receives every message as recorded."""
+    than ``max_gap_s`` [s] is a BagError. ``copy(bag_ns, raw)`` receives every message as recorded.
+    ``aux``: the specific force (an Imu input's, or its topic's messages) and the temperature topic's
+    messages go into its buffers, in the bag's order."""
     _, msg_class, extract = messages.INPUT_MESSAGES[kind]
     timeout_ns = buffer.timeout_ns
     max_gap_ns = max_gap_s * 1e9
     prev_t = None
     prev_stamped = True
-    for _conn, bag_ns, raw in bagio.iter_messages(reader, conns, in_path):
-        try:
-            msg = deserialize_message(bytes(raw), msg_class)
-        except RuntimeError:  # rclpy's RMWError on malformed CDR
-            text = f'bag {in_path}: a message on {topic} cannot be decoded (corrupt data)'
-            raise BagError(text) from None
+    every = list(conns) + [c for topic_conns, _, _ in (aux.topics.values() if aux else ()) for c in topic_conns]
+    for conn, bag_ns, raw in bagio.iter_messages(reader, every, in_path):
+        if aux is not None and conn.topic in aux.topics:
+            _push_aux(aux, conn, bag_ns, raw, in_path)
+            continue
+        msg = _decode(raw, msg_class, topic, in_path)
         if copy is not None:
             copy(bag_ns, raw)
         stamp = messages.stamp_ns(msg)
@@ -271,8 +395,12 @@ def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuff
         if pass_accel:
             a = msg.linear_acceleration
             accel = ((a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist())
+        if aux is not None and aux.imu_force:
+            f = messages.imu_specific_force(msg)
+            if f is not None:
+                aux.force.push(t, f, t, None, msg.header.frame_id)
         # the node's rules, on the recording's own timeline (each message received at its time)
-        if buffer.push(t, w, t, accel) is not None:
+        if buffer.push(t, w, t, accel, msg.header.frame_id) is not None:
             continue
         if prev_t is not None and t - prev_t > max_gap_ns:
             stamped = stamp > 0
@@ -296,8 +424,9 @@ def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuff
 @dataclasses.dataclass
 class RecordedInput:
     """A recording as the sensor's input (:func:`recorded_input`): the body rate the node's input rules
-    give, as breakpoints in seconds since ``epoch_ns`` (the first usable message's time), and, for an Imu
-    input with ``input.pass_linear_acceleration``, its linear acceleration at every output sample time
+    give, as breakpoints in seconds since ``epoch_ns`` (the first usable message's time), with an Imu
+    input's specific force on them (``body.f_m_s2``), and, for an Imu input with
+    ``input.pass_linear_acceleration``, its linear acceleration at every output sample time
     (``accel_t_s`` (n,) [s since epoch], ``accel`` (n, 3) [m/s^2], ``accel_cov`` (n, 9), ``accel_ok`` (n,)
     False where there is none, as :meth:`CommandBuffer.accel_at` says)."""
 
@@ -318,26 +447,31 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
     """The body rate of ``topic`` in the bag ``in_path`` as the node's input rules give it, the whole
     recording at once, read exactly as :func:`convert` reads it (chunks of CHUNK_NS); for Monte Carlo runs
     of many sensors over one recording. ``values``: resolved parameters (the ``input.*`` rules, the output
-    rate for the acceleration's sample times). BagError, one line, on what :func:`convert` refuses."""
+    rate for the acceleration's sample times). BagError, one line, on what :func:`convert` refuses.
+    (The temperature and acceleration topics of :func:`convert` are not read here.)"""
     config = cfg.sensor_config(values)
     rate_hz = config.output_rate_hz
     buffer = _buffer(values)
     topic = _normalise(topic)
     summary = Summary()
-    times, rates = [], []
+    times, rates, forces = [], [], []
     acc_t, acc, acc_cov, acc_ok = [], [], [], []
     with bagio.open_reader(in_path) as reader:
         conns, _, kind = _input_connections(reader, topic, in_path)
         pass_accel = kind == 'imu' and values['input.pass_linear_acceleration']
+        aux = _aux_inputs(reader, in_path, topic, kind, values, None, None)
         epoch = chunk_ns = prev_t = None
         next_sample = 1
 
         def chunk(t0_ns, t1_ns):
             nonlocal next_sample
-            ts, ws = buffer.breakpoints(t0_ns, t1_ns, t1_ns)
+            # an Imu's specific force on the rate's grid (gravity, the sensor's own, before the first)
+            ts, inputs = merged_breakpoints([buffer, aux.force] if aux.imu_force else [buffer], t0_ns, t1_ns, t1_ns)
             start = 1 if times else 0              # the chunk's first point is the last one's end
             times.append(ts[start:] - epoch)
-            rates.append(ws[start:])
+            rates.append(inputs[0][start:])
+            if aux.imu_force:
+                forces.append(inputs[1][start:])
             if pass_accel:
                 last = int(math.floor((t1_ns - epoch) * 1e-9 * rate_hz + 1e-9))
                 for k in range(next_sample, last + 1):
@@ -350,16 +484,17 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
                     acc_cov.append(a[1] if a is not None else (-1.0,) + (0.0,) * 8)
                 next_sample = max(next_sample, last + 1)
             buffer.prune(t1_ns)
+            aux.force.prune(t1_ns)
 
-        for t, _w in _accepted(reader, conns, in_path, topic, kind, buffer, summary, max_gap_s, pass_accel):
+        for t, _w in _accepted(reader, conns, in_path, topic, kind, buffer, summary, max_gap_s, pass_accel,
+                               aux=aux):
             if epoch is None:
                 epoch = chunk_ns = t
             elif t - chunk_ns >= CHUNK_NS:
                 chunk(chunk_ns, t)
                 chunk_ns = t
             prev_t = t
-        summary.refused_nonfinite = buffer.refused_nonfinite
-        summary.refused_out_of_order = buffer.refused_out_of_order
+        _count(summary, buffer, aux)
         if epoch is None:
             msg = f'topic {topic} in bag {in_path} has no usable message'
             raise BagError(msg)
@@ -371,7 +506,8 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
         raise BagError(msg)
     summary.recorded_s = (prev_t - epoch) * 1e-9
     _warn_gaps(summary)
-    body = BodyInput.points(np.concatenate(times) * 1e-9, np.concatenate(rates))
+    body = BodyInput.points(np.concatenate(times) * 1e-9, np.concatenate(rates),
+                            np.concatenate(forces) if forces else None)
     out = RecordedInput(epoch, body, summary)
     if pass_accel:
         out.accel_t_s, out.accel = np.array(acc_t), np.array(acc, dtype=float).reshape(-1, 3)
@@ -379,14 +515,14 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
     return out
 
 
-def _advance(sensor, out, buffer, t0_ns: int, t1_ns: int):
+def _advance(sensor, out, buffer, aux, t0_ns: int, t1_ns: int):
     """Advance the sensor over the recording from ``t0_ns`` to ``t1_ns`` (the input by the rules of
-    ``buffer``, exactly as breakpoints) and write the samples."""
-    times_ns, rates = buffer.breakpoints(t0_ns, t1_ns, t1_ns)
-    body = BodyInput.points((times_ns - out.epoch_ns) * 1e-9, rates)
-    times, blocks = sensor.advance_blocks(float(body.t_s[-1]), rates[-1], body=body)
+    ``buffer`` and ``aux``'s, exactly as breakpoints) and write the samples."""
+    body = _body(buffer, aux, t0_ns, t1_ns, out.epoch_ns)
+    times, blocks = sensor.advance_blocks(float(body.t_s[-1]), body.w_rad_s[-1], body=body)
     out.write_blocks(times, blocks, buffer)
-    buffer.prune(t1_ns)
+    for b in (buffer, aux.force, aux.temperature):
+        b.prune(t1_ns)
 
 
 def status_name(code: int) -> str:

@@ -2,7 +2,7 @@
 
     ringgyro_bag convert IN OUT --topic TOPIC [--params-file F] [--param N:=V ...]
                          [--fidelity carrier|envelope] [--storage sqlite3|mcap] [--copy-input] [--force]
-                         [--max-gap S]
+                         [--max-gap S] [--temperature-topic T] [--acceleration-topic A]
     ringgyro_bag info IN
     ringgyro_bag play IN --topic TOPIC [--rate X] [--clock]
 
@@ -36,6 +36,12 @@ def build_parser():
     c.add_argument('--force', action='store_true', help='replace an existing output')
     c.add_argument('--max-gap', type=float, default=None, metavar='S',
                    help='longest gap between input messages converted [s] (default 600); a longer one is refused')
+    c.add_argument('--temperature-topic', metavar='T',
+                   help='sensor_msgs/Temperature topic (degC) in the bag: the ambient temperature (default: '
+                        'temperature.k)')
+    c.add_argument('--acceleration-topic', metavar='A',
+                   help='AccelStamped or Vector3Stamped topic in the bag: the specific force [m/s^2] (default: an Imu '
+                        "input's linear_acceleration, else gravity)")
     c.add_argument('--quiet', action='store_true', help='no progress bar or summary')
     i = sub.add_parser('info', help='topics, types, counts and duration of a bag')
     i.add_argument('input', type=pathlib.Path)
@@ -66,13 +72,17 @@ def _convert(args) -> int:
     values = resolved_values(args)
     show = not args.quiet and sys.stderr.isatty()
     summary = convert(args.input, args.output, args.topic, values, args.storage, args.copy_input, args.force,
-                      _progress if show else None, max_gap_s=max_gap)
+                      _progress if show else None, max_gap_s=max_gap, temperature_topic=args.temperature_topic,
+                      acceleration_topic=args.acceleration_topic)
     if show:
         print(file=sys.stderr)
     if not args.quiet:
         print(f'{PROG}: {summary.messages_in} messages in, {summary.samples_out} samples out, '
               f'{summary.recorded_s:.3f} s recorded in {summary.wall_s:.2f} s ({summary.speedup:.1f}x real time), '
               f'worst ring status {status_name(summary.worst_status)} -> {args.output}', file=sys.stderr)
+        if summary.forces_in or summary.temperatures_in:
+            print(f'{PROG}: {summary.forces_in} specific forces and {summary.temperatures_in} temperatures in',
+                  file=sys.stderr)
         if summary.refused_nonfinite or summary.refused_out_of_order:
             print(f'{PROG}: warning: refused {summary.refused_nonfinite} non-finite and '
                   f'{summary.refused_out_of_order} out-of-order messages', file=sys.stderr)

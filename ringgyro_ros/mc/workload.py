@@ -64,13 +64,18 @@ class Item:
 
 
 def segment(body: BodyInput, t0_s: float, t1_s: float) -> BodyInput:
-    """The breakpoints of ``body`` on [t0, t1]: its values at both ends and every breakpoint between."""
+    """The breakpoints of ``body`` on [t0, t1]: its values at both ends and every breakpoint between (the
+    specific force with them where it has one)."""
     i0 = int(np.searchsorted(body.t_s, t0_s, side='right'))
     i1 = int(np.searchsorted(body.t_s, t1_s, side='left'))
     ends = body.at([t0_s, t1_s])
     t = np.concatenate([[t0_s], body.t_s[i0:i1], [t1_s]])
     w = np.concatenate([ends[:1], body.w_rad_s[i0:i1], ends[1:]])
-    return BodyInput.points(t, w)
+    f = None
+    if body.f_m_s2 is not None:
+        f_ends = body.force_at([t0_s, t1_s])
+        f = np.concatenate([f_ends[:1], body.f_m_s2[i0:i1], f_ends[1:]])
+    return BodyInput.points(t, w, f)
 
 
 def _digest(*parts) -> str:
@@ -97,6 +102,8 @@ def prepare(spec) -> list:
         rec = recorded_input(path, w.topic, spec.values, w.max_gap_s)
         accel = None
         parts = [label, rec.epoch_ns, rec.body.t_s.tobytes(), rec.body.w_rad_s.tobytes()]
+        if rec.body.f_m_s2 is not None:
+            parts.append(rec.body.f_m_s2.tobytes())
         if rec.accel is not None:
             accel = (rec.accel_t_s, rec.accel, rec.accel_cov, rec.accel_ok)
             parts += [a.tobytes() for a in accel]

@@ -46,3 +46,21 @@ def write_bag(path, kind='vector3_stamped', storage='sqlite3', duration_s=3.0, r
                 msg.linear_acceleration_covariance[0] = 0.01
             w.write(conn, t_ns, serialize_message(msg))
     return n
+
+
+def write_streams(path, streams, storage='sqlite3'):
+    """A rosbag2 of several topics: ``streams`` {topic: (type name, [(bag time [ns], rclpy message)])}, written
+    in bag-time order."""
+    ts = typestore()
+    with Writer(path, version=9, storage_plugin=getattr(StoragePlugin, storage.upper())) as w:
+        conns = {topic: w.add_connection(topic, type_name, typestore=ts) for topic, (type_name, _) in streams.items()}
+        every = sorted(((t_ns, topic, msg) for topic, (_, msgs) in streams.items() for t_ns, msg in msgs),
+                       key=lambda item: item[:2])
+        for t_ns, topic, msg in every:
+            w.write(conns[topic], t_ns, serialize_message(msg))
+
+
+def stamped(msg, t_ns):
+    """``msg`` with header.stamp = ``t_ns``."""
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+    return msg

@@ -178,6 +178,95 @@ def test_acceleration_in_a_gap_follows_the_stale_policy(tmp_path, policy):
     np.testing.assert_allclose(ax[after], [euroc_accel(x)[0] for x in t[after]], atol=1e-9)
 
 
+G_ROW_Z = (2e-3, -1e-3, 5e-4)
+"""The z ring's g-sensitivity row [rad/s per m/s^2] (IEEE 1431's parametric layer): its bias is G_ROW_Z . <f>
+over each sample's interval, exactly (docs/model.md section 13), so the force the sensor took is read off."""
+G_PARAMS = ['--fidelity', 'envelope', '--param', 'axes:=["z"]', '--param', 'noise.enabled:=false',
+            '--param', 'acceleration.g_sensitivity_rad_s_per_m_s2:=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, '
+            + ', '.join(map(repr, G_ROW_Z)) + ']']
+
+
+def test_an_imu_recordings_linear_acceleration_is_the_specific_force(tmp_path):
+    """issue 15: a EuRoC-style Imu recording (200 Hz, the specific force changing at every message) at zero
+    rate: the z output is G_z . <f> with <f> the mean of the piecewise-linear force over each 5 ms sample
+    interval, here (f(t - 5 ms) + f(t)) / 2, to 1e-12 rad/s; with gravity alone it would be 4.9 mrad/s."""
+    write_bag(tmp_path / 'in', 'imu', duration_s=2.0, rate_hz=200.0, accel=euroc_accel, profile=lambda t: 0.0)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', *G_PARAMS, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert '400 specific forces and 0 temperatures in' in res.stderr
+    imu = read(tmp_path / 'out')['/imu/data_raw']
+    t = np.array([(stamp(m) - T0_NS) * 1e-9 for _, m in imu])
+    est = np.array([m.angular_velocity.z for _, m in imu])
+    mean_force = 0.5 * (np.array(euroc_accel(t - 0.005)) + np.array(euroc_accel(t)))
+    np.testing.assert_allclose(est, np.array(G_ROW_Z) @ mean_force, rtol=0.0, atol=1e-12)
+
+
+def test_a_temperature_topic_and_an_acceleration_topic_are_the_sensors_ambient_and_force(tmp_path):
+    """issue 15: beside a Vector3Stamped rate (zero, 100 Hz), sensor_msgs/Temperature at 10 Hz (25 degC,
+    then 35 degC from 1 s: the ambient ramps over the 0.1 s between) and AccelStamped (constant) in the same
+    bag. Independent figures: the die's response to that ramp, through its time constant (0.2 s) and the
+    bias tempco b, plus G_z . f, to 1e-8 rad/s; and the output's timeline, epoch + k * 5 ms."""
+    from bagtools import stamped, write_streams
+    from geometry_msgs.msg import AccelStamped, Vector3Stamped
+    from sensor_msgs.msg import Temperature
+
+    f = (3.0, -2.0, 8.5)
+    tau, b, r = 0.2, 1e-3, 0.1
+    rate = [(T0_NS + k * 10_000_000, stamped(Vector3Stamped(), T0_NS + k * 10_000_000)) for k in range(300)]
+    temps = [(T0_NS + k * 100_000_000, stamped(Temperature(temperature=25.0 if k < 10 else 35.0),
+                                               T0_NS + k * 100_000_000)) for k in range(30)]
+    accels = []
+    for k in range(150):
+        a = stamped(AccelStamped(), T0_NS + k * 20_000_000)
+        a.accel.linear.x, a.accel.linear.y, a.accel.linear.z = f
+        accels.append((T0_NS + k * 20_000_000, a))
+    write_streams(tmp_path / 'in', {'/body_rate': ('geometry_msgs/msg/Vector3Stamped', rate),
+                                    '/temp': ('sensor_msgs/msg/Temperature', temps),
+                                    '/accel': ('geometry_msgs/msg/AccelStamped', accels)})
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--temperature-topic', 'temp',
+                  '--acceleration-topic', '/accel', *G_PARAMS, '--param', 'temperature.k:=298.15',
+                  '--param', f'temperature.time_constant_s:={tau}',
+                  '--param', 'temperature.modulus_coefficient_per_k:=0.0',
+                  '--param', f'temperature.bias_coefficient_rad_s_per_k:={b}', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert '150 specific forces and 30 temperatures in' in res.stderr
+    imu = read(tmp_path / 'out')['/imu/data_raw']
+    stamps = np.array([stamp(m) for _, m in imu])
+    np.testing.assert_array_equal(stamps, T0_NS + 5_000_000 * np.arange(1, len(imu) + 1))
+    assert len(imu) == 598
+    t = (stamps - T0_NS) * 1e-9 - 1.0                            # since the first 35 degC
+    after = 308.15 - 10.0 * (tau / r) * (1.0 - math.exp(-r / tau)) * np.exp(-t / tau)
+    u = np.clip(t + r, 0.0, r)
+    during = 298.15 + (10.0 / r) * (u - tau * (1.0 - np.exp(-u / tau)))
+    die = np.where(t >= 0.0, after, during)
+    est = np.array([m.angular_velocity.z for _, m in imu])
+    np.testing.assert_allclose(est, np.dot(G_ROW_Z, f) + b * (die - 300.0), rtol=0.0, atol=1e-8)
+
+
+def test_unusable_forces_and_temperatures_are_refused_and_counted(tmp_path):
+    """Non-finite forces in an Imu recording, temperatures below absolute zero: refused and counted in a
+    warning; the conversion goes on (gravity, temperature.k), nothing non-finite written."""
+    from bagtools import stamped, write_streams
+    from sensor_msgs.msg import Imu, Temperature
+
+    imus = []
+    for k in range(100):
+        m = stamped(Imu(), T0_NS + k * 10_000_000)
+        m.linear_acceleration.z = math.nan if k % 2 else 9.8
+        imus.append((T0_NS + k * 10_000_000, m))
+    temps = [(T0_NS + k * 100_000_000, stamped(Temperature(temperature=-300.0), T0_NS + k * 100_000_000))
+             for k in range(10)]
+    write_streams(tmp_path / 'in', {'/imu0': ('sensor_msgs/msg/Imu', imus),
+                                    '/temp': ('sensor_msgs/msg/Temperature', temps)})
+    res = bag_cli('convert', 'in', 'out', '--topic', '/imu0', '--temperature-topic', '/temp', *G_PARAMS, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert 'warning: refused 50 specific forces' in res.stderr and 'warning: refused 10 temperatures' in res.stderr
+    imu = read(tmp_path / 'out')['/imu/data_raw']
+    est = np.array([m.angular_velocity.z for _, m in imu])
+    assert len(imu) == 198 and np.all(np.isfinite(est))
+    np.testing.assert_allclose(est, G_ROW_Z[2] * 9.8, rtol=0.0, atol=1e-12)     # the good forces, held between
+
+
 def test_info(tmp_path):
     write_bag(tmp_path / 'in', storage='mcap', duration_s=1.0)
     res = bag_cli('info', 'in', cwd=tmp_path)
@@ -205,6 +294,9 @@ def test_truncated_bag_refused_without_output(tmp_path, storage, suffix):
     (['convert', 'in', 'out', '--topic', '/body_rate', '--param', 'drive.v_dc:=1e4'], 'pull-in'),
     (['convert', 'in', 'out', '--topic', '/body_rate', '--storage', 'tape'], 'invalid choice'),
     (['info', 'nope'], 'does not exist'),
+    (['convert', 'in', 'out', '--topic', '/body_rate', '--temperature-topic', '/missing'], 'topic /missing is not in'),
+    (['convert', 'in', 'out', '--topic', '/body_rate', '--temperature-topic', '/body_rate'], 'already an input topic'),
+    (['convert', 'in', 'out', '--topic', '/body_rate', '--acceleration-topic', '/body_rate'], 'already an input'),
 ])
 def test_bad_input_one_line_no_output(tmp_path, args, needle):
     write_bag(tmp_path / 'in', duration_s=0.5)

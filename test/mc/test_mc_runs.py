@@ -253,3 +253,23 @@ def test_a_refused_configuration_is_a_row_with_its_reason_and_spares_the_others(
     # the others are what they are without the refused ones in their batch
     alone = simulate.run_batch(s, item, [r['realisation'] for r in kept]).rows
     assert runner.store.csv_text([[*r.values()] for r in kept]) == runner.store.csv_text(alone)
+
+
+def test_an_imu_bags_specific_force_goes_with_its_rate_and_a_csv_profiles_columns_are_read(tmp_path):
+    """issue 15: over an Imu recording every realisation takes its linear_acceleration as the specific force,
+    as ringgyro_bag convert does (on the rate's breakpoints, every chunk's ends too); a CSV profile's force
+    and temperature columns are read as ringgyro_sim reads them."""
+    write_bag(tmp_path / 'b', 'imu', duration_s=2.0, rate_hz=100.0, accel=lambda t: (0.1 * t, -0.2, 9.8))
+    tree = {'params': {'fidelity': 'envelope', 'axes': ['z']}, 'realisations': 1, 'seed': 1,
+            'draws': {'ring.damping_ratio': {'uniform': [0.9e-4, 1.1e-4]}},
+            'workload': {'bags': ['b'], 'topic': '/body_rate'}}
+    item = workload.prepare(spec.from_tree(tree, tmp_path / 'spec.yaml'))[0]
+    body = item.body
+    np.testing.assert_allclose(body.f_m_s2, np.column_stack([0.1 * body.t_s, np.full(len(body.t_s), -0.2),
+                                                             np.full(len(body.t_s), 9.8)]), atol=1e-12)
+    part = workload.segment(body, 0.255, 0.5)
+    assert part.t_s[0] == 0.255 and part.f_m_s2[0, 0] == pytest.approx(0.0255, abs=1e-12)
+    (tmp_path / 'p.csv').write_text('t,wx,wy,wz,temperature_k\n0,0,0,0.1,300\n1,0,0,0.1,305\n')
+    tree['workload'] = {'profile': 'p.csv', 'duration_s': 1.0}
+    item = workload.prepare(spec.from_tree(tree, tmp_path / 'spec.yaml'))[0]
+    assert item.profile.at(np.array([0.5]))[6, 0] == pytest.approx(302.5)
