@@ -218,6 +218,55 @@ def test_diagnostics(graph):
         assert {kv.key for kv in ring.values} >= {'settling', 'saturated', 'min_gap_m'}
 
 
+def test_specific_force_and_temperature_inputs_in_the_graph(graph):
+    """issue 15: the node subscribes linear_acceleration_cmd (AccelStamped by default) and temperature_cmd
+    (sensor_msgs/Temperature); bad messages there are refused and counted in /diagnostics, good ones
+    taken, the node stays up and publishes nothing non-finite."""
+    from geometry_msgs.msg import AccelStamped
+    from sensor_msgs.msg import Temperature
+
+    h, proc = graph
+    for topic, type_name in (('/linear_acceleration_cmd', 'geometry_msgs/msg/AccelStamped'),
+                             ('/temperature_cmd', 'sensor_msgs/msg/Temperature')):
+        assert h.spin_until(lambda t=topic: h.node.get_subscriptions_info_by_topic(t), 10.0), topic
+        assert {i.topic_type for i in h.node.get_subscriptions_info_by_topic(topic)} == {type_name}
+    accel_pub = h.node.create_publisher(AccelStamped, 'linear_acceleration_cmd', 10)
+    temp_pub = h.node.create_publisher(Temperature, 'temperature_cmd', 10)
+    h.diags.clear()
+    n = len(h.imu)
+
+    def sensor_values():
+        for d in reversed(h.diags):
+            for st in d.status:
+                if st.name == 'ring_gyro: sensor':
+                    return {kv.key: kv.value for kv in st.values}
+        return {}
+
+    def counted():
+        v = sensor_values()
+        return (int(v.get('acceleration_refused', 0)) >= 1 and int(v.get('acceleration_accepted', 0)) >= 1
+                and int(v.get('temperature_refused', 0)) >= 1 and int(v.get('temperature_accepted', 0)) >= 1)
+
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end and not counted():
+        stamp = h.node.get_clock().now().to_msg()
+        for x in (math.nan, 0.1):
+            m = AccelStamped()
+            m.header.stamp = stamp
+            m.accel.linear.x, m.accel.linear.z = x, 9.8
+            accel_pub.publish(m)
+        for celsius in (-300.0, 27.0):
+            m = Temperature(temperature=celsius)
+            m.header.stamp = stamp
+            temp_pub.publish(m)
+        h.spin_for(0.05)
+    assert counted(), sensor_values()
+    assert proc.poll() is None and len(h.imu) > n
+    assert all(math.isfinite(m.angular_velocity.z) for _, m in h.imu)
+    h.node.destroy_publisher(accel_pub)
+    h.node.destroy_publisher(temp_pub)
+
+
 def test_stale_input_reported(graph):
     h, _ = graph
     h.publishing = False
