@@ -51,7 +51,7 @@ from ..physics.inputs import BodyInput
 from ..physics.samples import FIELDS, STATUS_NAMES
 from ..physics.sensor import GyroSensor
 from ..ros import messages
-from ..ros.commands import FORCE, STATE_NO_INPUT, CommandBuffer, merged_breakpoints, temperature
+from ..ros.commands import CommandBuffer, SensorInputs, merged_breakpoints
 from . import bagio, cdr
 
 DEFAULT_MAX_GAP_S = 600.0
@@ -176,14 +176,15 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
         With a one-line message; nothing is left at ``out_path`` then.
     """
     config = cfg.sensor_config(values)
-    buffer = _buffer(values)
+    inputs = SensorInputs(values)
+    buffer = inputs.rate
     store = bagio.typestore()
     topic = _normalise(topic)
     summary = Summary()
     wall0 = time.perf_counter()
     with bagio.open_reader(in_path) as reader:
         conns, msgtype, kind = _input_connections(reader, topic, in_path)
-        aux = _aux_inputs(reader, in_path, topic, kind, values, temperature_topic, acceleration_topic)
+        aux = _aux_inputs(reader, in_path, topic, kind, inputs, temperature_topic, acceleration_topic)
         total_s = reader.duration * 1e-9 if reader.message_count else 0.0
         if copy_input and topic in (IMU_TOPIC, RING_STATE_TOPIC):
             msg = f'--copy-input: the input topic {topic} is also an output topic; rename it when recording'
@@ -208,7 +209,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
                     pending.append((chunk_ns, t))
                     chunk_ns = t
                 while pending and t - pending[0][1] >= lookahead_ns:
-                    _advance(sensor, out, buffer, aux, *pending.pop(0))
+                    _advance(sensor, out, inputs, *pending.pop(0))
                 prev_t = t
                 now = time.perf_counter()
                 if progress is not None and now - last_progress > 0.5:
@@ -219,9 +220,9 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
                 msg = f'topic {topic} in bag {in_path} has no usable message'
                 raise BagError(msg)
             for chunk in pending:
-                _advance(sensor, out, buffer, aux, *chunk)
+                _advance(sensor, out, inputs, *chunk)
             if prev_t > chunk_ns:
-                _advance(sensor, out, buffer, aux, chunk_ns, prev_t)
+                _advance(sensor, out, inputs, chunk_ns, prev_t)
             if not summary.samples_out:
                 why = _why_no_sample(summary, prev_t - out.epoch_ns, config)
                 msg = f'topic {topic} in bag {in_path} gives no output sample: {why}'
@@ -236,17 +237,11 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
     return summary
 
 
-def _buffer(values: dict, quantity=None) -> CommandBuffer:
-    """The node's input rules as the parameters set them (the rate's, or ``quantity``'s: the specific force)."""
-    extra = {} if quantity is None else {'quantity': quantity}
-    return CommandBuffer(values['input.timeout_s'], values['input.stale_policy'], values['input.interpolation'],
-                         frame_id=values['input.frame_id'], **extra)
-
-
 @dataclasses.dataclass
 class AuxInputs:
-    """The specific force and the ambient temperature beside the rate: their buffers (the node's rules), and
-    the bag connections they come from, by topic (an Imu input's force comes with its rate: no topic)."""
+    """The specific force and the ambient temperature beside the rate: their buffers (of the conversion's
+    :class:`SensorInputs`), and the bag connections they come from, by topic (an Imu input's force comes
+    with its rate: no topic)."""
 
     force: CommandBuffer
     temperature: CommandBuffer
@@ -254,13 +249,10 @@ class AuxInputs:
     topics: dict = dataclasses.field(default_factory=dict)    # topic -> (connections, message class, role)
 
 
-def _aux_inputs(reader, in_path, topic: str, kind: str, values: dict, temperature_topic, acceleration_topic):
+def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, temperature_topic, acceleration_topic):
     """The :class:`AuxInputs` of a conversion; BagError (one line) for a topic that is missing, of another
     type, the input topic itself, or a specific force beside an Imu input (which carries its own)."""
-    aux = AuxInputs(_buffer(values, FORCE),
-                    CommandBuffer(values['input.temperature_timeout_s'], 'hold', 'linear',
-                                  quantity=temperature(values['temperature.k'])),
-                    imu_force=kind == 'imu')
+    aux = AuxInputs(inputs.force, inputs.temperature, imu_force=kind == 'imu')
     wanted = [(acceleration_topic, 'force', '--acceleration-topic', set(messages.ACCELERATION_BY_TYPE_NAME)),
               (temperature_topic, 'temperature', '--temperature-topic', {messages.TEMPERATURE_TYPE})]
     for name, role, option, types in wanted:
@@ -273,12 +265,7 @@ def _aux_inputs(reader, in_path, topic: str, kind: str, values: dict, temperatur
         if name == topic or name in aux.topics:
             msg = f'{option} {name} is already an input topic; name another'
             raise BagError(msg)
-        conns = [c for c in reader.connections if c.topic == name]
-        if not conns:
-            have = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
-            msg = f'{option}: topic {name} is not in bag {in_path} (topics: {have})'
-            raise BagError(msg)
-        msgtype = conns[0].msgtype
+        conns, msgtype = _topic_connections(reader, name, in_path, f'{option}: ')
         if msgtype not in types:
             msg = f'{option}: topic {name} has type {msgtype}, not {" or ".join(sorted(types))}'
             raise BagError(msg)
@@ -319,20 +306,6 @@ def _decode(raw, cls, topic: str, in_path):
         raise BagError(text) from None
 
 
-def _body(buffer: CommandBuffer, aux: AuxInputs | None, t0_ns: int, t1_ns: int, epoch_ns: int) -> BodyInput:
-    """The sensor's input on [t0, t1] by the rules (the recording judged at t1): the rate, and the specific
-    force and the temperature where they have had input, on one grid, in seconds since ``epoch_ns``."""
-    extra = [] if aux is None else [b for b in (aux.force, aux.temperature) if b.state(t1_ns) != STATE_NO_INPUT]
-    times_ns, values = merged_breakpoints([buffer, *extra], t0_ns, t1_ns, t1_ns)
-    forces = temps = None
-    for b, v in zip(extra, values[1:]):
-        if b is aux.force:
-            forces = v
-        else:
-            temps = v[:, 0]
-    return BodyInput.points((times_ns - epoch_ns) * 1e-9, values[0], forces, temps)
-
-
 def _warn_gaps(summary: Summary) -> None:
     if summary.gaps:
         summary.warnings.add(f'{summary.gaps} input gaps longer than input.timeout_s, {summary.gap_s:.3f} s in all')
@@ -350,14 +323,19 @@ def _why_no_sample(summary: Summary, span_ns: int, config) -> str:
     return why
 
 
-def _input_connections(reader, topic: str, in_path):
-    """(connections of ``topic``, its type name, its ``input.type``); BagError if missing or of another type."""
+def _topic_connections(reader, topic: str, in_path, prefix: str = ''):
+    """(connections of ``topic``, its type name); BagError (``prefix`` first) if the bag has no such topic."""
     conns = [c for c in reader.connections if c.topic == topic]
     if not conns:
         have = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
-        msg = f'topic {topic} is not in bag {in_path} (topics: {have})'
+        msg = f'{prefix}topic {topic} is not in bag {in_path} (topics: {have})'
         raise BagError(msg)
-    msgtype = conns[0].msgtype
+    return conns, conns[0].msgtype
+
+
+def _input_connections(reader, topic: str, in_path):
+    """(connections of ``topic``, its type name, its ``input.type``); BagError if missing or of another type."""
+    conns, msgtype = _topic_connections(reader, topic, in_path)
     kind = messages.INPUT_BY_TYPE_NAME.get(msgtype)
     if kind is None:
         supported = ', '.join(messages.INPUT_BY_TYPE_NAME)
@@ -451,7 +429,8 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
     (The temperature and acceleration topics of :func:`convert` are not read here.)"""
     config = cfg.sensor_config(values)
     rate_hz = config.output_rate_hz
-    buffer = _buffer(values)
+    inputs = SensorInputs(values)
+    buffer = inputs.rate
     topic = _normalise(topic)
     summary = Summary()
     times, rates, forces = [], [], []
@@ -459,19 +438,19 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
     with bagio.open_reader(in_path) as reader:
         conns, _, kind = _input_connections(reader, topic, in_path)
         pass_accel = kind == 'imu' and values['input.pass_linear_acceleration']
-        aux = _aux_inputs(reader, in_path, topic, kind, values, None, None)
+        aux = _aux_inputs(reader, in_path, topic, kind, inputs, None, None)
         epoch = chunk_ns = prev_t = None
         next_sample = 1
 
         def chunk(t0_ns, t1_ns):
             nonlocal next_sample
             # an Imu's specific force on the rate's grid (gravity, the sensor's own, before the first)
-            ts, inputs = merged_breakpoints([buffer, aux.force] if aux.imu_force else [buffer], t0_ns, t1_ns, t1_ns)
+            ts, grid = merged_breakpoints([buffer, aux.force] if aux.imu_force else [buffer], t0_ns, t1_ns, t1_ns)
             start = 1 if times else 0              # the chunk's first point is the last one's end
             times.append(ts[start:] - epoch)
-            rates.append(inputs[0][start:])
+            rates.append(grid[0][start:])
             if aux.imu_force:
-                forces.append(inputs[1][start:])
+                forces.append(grid[1][start:])
             if pass_accel:
                 last = int(math.floor((t1_ns - epoch) * 1e-9 * rate_hz + 1e-9))
                 for k in range(next_sample, last + 1):
@@ -515,14 +494,13 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
     return out
 
 
-def _advance(sensor, out, buffer, aux, t0_ns: int, t1_ns: int):
-    """Advance the sensor over the recording from ``t0_ns`` to ``t1_ns`` (the input by the rules of
-    ``buffer`` and ``aux``'s, exactly as breakpoints) and write the samples."""
-    body = _body(buffer, aux, t0_ns, t1_ns, out.epoch_ns)
+def _advance(sensor, out, inputs: SensorInputs, t0_ns: int, t1_ns: int):
+    """Advance the sensor over the recording from ``t0_ns`` to ``t1_ns`` (its inputs by their rules, judged
+    at ``t1_ns``, exactly as breakpoints) and write the samples."""
+    body = inputs.body(t0_ns, t1_ns, t1_ns, out.epoch_ns)
     times, blocks = sensor.advance_blocks(float(body.t_s[-1]), body.w_rad_s[-1], body=body)
-    out.write_blocks(times, blocks, buffer)
-    for b in (buffer, aux.force, aux.temperature):
-        b.prune(t1_ns)
+    out.write_blocks(times, blocks, inputs.rate)
+    inputs.prune(t1_ns)
 
 
 def status_name(code: int) -> str:

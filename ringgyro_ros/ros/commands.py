@@ -50,6 +50,7 @@ import numpy as np
 from ..config import INTERPOLATIONS, STALE_POLICIES
 from ..physics.batch import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
 from ..physics.config import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
+from ..physics.inputs import BodyInput
 
 STATE_OK = 'ok'
 STATE_NO_INPUT = 'no_input'
@@ -336,3 +337,52 @@ def merged_breakpoints(buffers, t0_ns: int, t1_ns: int, now_ns: int):
         trel = (t - t0_ns).astype(float)
         out.append(np.column_stack([np.interp(rel, trel, v[:, k]) for k in range(v.shape[1])]))
     return times, out
+
+
+class SensorInputs:
+    """The sensor's three inputs, each a :class:`CommandBuffer` with the rules the parameters set: ``rate``
+    (the body rate, with an Imu's acceleration for the pass-through), ``force`` (the specific force: the
+    rate's timeout, stale policy, interpolation and frame) and ``temperature`` (the ambient: its own
+    timeout ``input.temperature_timeout_s``, linear, held when stale, ``temperature.k`` before any).
+
+    ``values``: resolved parameters (:func:`ringgyro_ros.config.resolve`)."""
+
+    def __init__(self, values: dict):
+        self.rate = CommandBuffer(values['input.timeout_s'], values['input.stale_policy'],
+                                  values['input.interpolation'], frame_id=values['input.frame_id'])
+        self.force = CommandBuffer(values['input.timeout_s'], values['input.stale_policy'],
+                                   values['input.interpolation'], quantity=FORCE, frame_id=values['input.frame_id'])
+        self.temperature = CommandBuffer(values['input.temperature_timeout_s'], 'hold', 'linear',
+                                         quantity=temperature(values['temperature.k']))
+
+    @property
+    def buffers(self) -> tuple:
+        return self.rate, self.force, self.temperature
+
+    def configure(self, values: dict) -> None:
+        """Apply changed input rules (the run-time parameters ``input.*``)."""
+        for buffer in (self.rate, self.force):
+            buffer.timeout_ns = int(values['input.timeout_s'] * 1e9)
+            buffer.stale_policy = values['input.stale_policy']
+            buffer.interpolation = values['input.interpolation']
+            buffer.frame_id = values['input.frame_id']
+        self.temperature.timeout_ns = int(values['input.temperature_timeout_s'] * 1e9)
+
+    def body(self, t0_ns: int, t1_ns: int, now_ns: int, epoch_ns: int) -> BodyInput:
+        """The sensor's input on [t0, t1] by the rules, judged at ``now_ns``: the body rate, and the specific
+        force and the ambient temperature where they have had input (else None: the sensor's own, gravity
+        and ``temperature.k`` or its present ambient), on one time grid in seconds since ``epoch_ns``."""
+        extra = [b for b in (self.force, self.temperature) if b.state(now_ns) != STATE_NO_INPUT]
+        times_ns, values = merged_breakpoints([self.rate, *extra], t0_ns, t1_ns, now_ns)
+        given = dict(zip(map(id, extra), values[1:]))
+        forces, temps = given.get(id(self.force)), given.get(id(self.temperature))
+        return BodyInput.points((times_ns - epoch_ns) * 1e-9, values[0], forces, None if temps is None else temps[:, 0])
+
+    def restart(self, now_ns: int) -> None:
+        """A clock jump: every input's :meth:`CommandBuffer.restart`."""
+        for buffer in self.buffers:
+            buffer.restart(now_ns)
+
+    def prune(self, t_ns: int) -> None:
+        for buffer in self.buffers:
+            buffer.prune(t_ns)

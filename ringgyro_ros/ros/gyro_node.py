@@ -36,11 +36,10 @@ from ringgyro_msgs.msg import RingState
 from .. import config as cfg
 from ..errors import ConfigError
 from ..paramfile import ros_params_files
-from ..physics.inputs import BodyInput
 from ..physics.samples import STATUS_NAMES, Status
 from ..physics.sensor import GyroSensor
 from . import messages
-from .commands import FORCE, STATE_NO_INPUT, STATE_STALE, CommandBuffer, merged_breakpoints, temperature
+from .commands import STATE_STALE, SensorInputs
 from .parameters import descriptor
 from .spin import spin_main
 
@@ -95,15 +94,9 @@ class RingGyroNode(Node):
         self.sensor: GyroSensor | None = None
         self._noise_variance = 0.0
         self.epoch_ns: int | None = None
-        self.buffer = CommandBuffer(self.values['input.timeout_s'], self.values['input.stale_policy'],
-                                    self.values['input.interpolation'], frame_id=self.values['input.frame_id'])
-        # the specific force and the ambient temperature follow the same rules (ros/commands.py); the
-        # temperature has its own timeout, and holds when stale
-        self.force_buffer = CommandBuffer(self.values['input.timeout_s'], self.values['input.stale_policy'],
-                                          self.values['input.interpolation'], quantity=FORCE,
-                                          frame_id=self.values['input.frame_id'])
-        self.temperature_buffer = CommandBuffer(self.values['input.temperature_timeout_s'], 'hold', 'linear',
-                                                quantity=temperature(self.sensor_config.temperature.k))
+        # the body rate, the specific force and the ambient temperature, each by the input rules
+        self.inputs = SensorInputs(resolved)
+        self.buffer, self.force_buffer, self.temperature_buffer = self.inputs.buffers
         self._last_aux_states = {}
         self.stats = {'samples_published': 0, 'overruns': 0, 'time_jumps': 0, 'input_timeouts': 0,
                       'sim_s': 0.0, 'wall_s': 0.0}
@@ -207,14 +200,8 @@ class RingGyroNode(Node):
             self.timer.cancel()
             self.destroy_timer(self.timer)
             self.timer = self.create_timer(self._tick_period_s(), self._on_tick)
-        if changed & {'input.timeout_s', 'input.stale_policy', 'input.interpolation', 'input.frame_id'}:
-            for buffer in (self.buffer, self.force_buffer):
-                buffer.timeout_ns = int(self.values['input.timeout_s'] * 1e9)
-                buffer.stale_policy = self.values['input.stale_policy']
-                buffer.interpolation = self.values['input.interpolation']
-                buffer.frame_id = self.values['input.frame_id']
-        if 'input.temperature_timeout_s' in changed:
-            self.temperature_buffer.timeout_ns = int(self.values['input.temperature_timeout_s'] * 1e9)
+        if any(name.startswith('input.') for name in changed):
+            self.inputs.configure(self.values)
 
     # ---- input -----------------------------------------------------------------------
     def _on_command(self, msg) -> None:
@@ -259,8 +246,7 @@ class RingGyroNode(Node):
         integrates, so the stale policy holds across the jump."""
         config = self.sensor_config
         if self.sensor is not None:
-            for buffer in self._buffers():
-                buffer.restart(now_ns)
+            self.inputs.restart(now_ns)
             # the die keeps its temperature across the jump (the restarted rings start with it there, their
             # ambient then from the temperature input's carried state)
             die_k = self.sensor.die_temperature_k
@@ -303,7 +289,7 @@ class RingGyroNode(Node):
             return
         # the input since the last tick, by the input rules (commands between ticks included)
         start_ns = self.epoch_ns + round(self.sensor.t_s * 1e9)
-        body = self._body(start_ns, now_ns)
+        body = self.inputs.body(start_ns, now_ns, now_ns, self.epoch_ns)
         state = self.buffer.state(now_ns)
         if state != self._last_input_state:
             if state == 'stale':
@@ -323,8 +309,7 @@ class RingGyroNode(Node):
             # the integration took longer than a tick, or this tick came late: the whole interval
             # was still integrated (simulated time never slips), and it is reported
             self.stats['overruns'] += 1
-        for buffer in self._buffers():
-            buffer.prune(now_ns - int(1e9))
+        self.inputs.prune(now_ns - int(1e9))
         pass_accel = self.values['input.type'] == 'imu' and self.values['input.pass_linear_acceleration']
         stddev = self.values['imu.angular_velocity_stddev_rad_s']
         variance = stddev**2 if stddev > 0.0 else self._noise_variance
@@ -341,23 +326,6 @@ class RingGyroNode(Node):
             self.stats['samples_published'] += 1
         if samples:
             self._last_samples = samples[-1]
-
-    def _buffers(self):
-        return (self.buffer, self.force_buffer, self.temperature_buffer)
-
-    def _body(self, start_ns: int, now_ns: int) -> BodyInput:
-        """The sensor's input from ``start_ns`` to ``now_ns``: the body rate, and the specific force and the
-        ambient temperature where they have had input (else the sensor's own: gravity, temperature.k), on one
-        time grid."""
-        use_force = self.force_buffer.state(now_ns) != STATE_NO_INPUT
-        use_temperature = self.temperature_buffer.state(now_ns) != STATE_NO_INPUT
-        buffers = [self.buffer] + [self.force_buffer] * use_force + [self.temperature_buffer] * use_temperature
-        times_ns, values = merged_breakpoints(buffers, start_ns, now_ns, now_ns)
-        values = iter(values)
-        rates = next(values)
-        forces = next(values) if use_force else None
-        temps = next(values)[:, 0] if use_temperature else None
-        return BodyInput.points((times_ns - self.epoch_ns) * 1e-9, rates, forces, temps)
 
     def _warn_aux_stale(self, now_ns: int) -> None:
         """Once when the specific force or the temperature input goes stale (an Imu input's force goes
