@@ -107,10 +107,21 @@ def mounts():
     ('big.csv', 'big.csv:3: a rate of 2000 rad/s is beyond'),
     ('binary.csv', 'is not UTF-8'),
     ('/dev/zero', 'larger than 64 MiB'),
+    ('names.csv', "names.csv:1: the header names columns 't,wx,wy,wz,temperature_c'"),
+    ('force.csv', 'force.csv:3: a specific force of -1e+06 m/s^2 is beyond +-100000 m/s^2'),
+    ('kelvin.csv', 'kelvin.csv:2: a temperature of -20 K is outside [1, 1000] K'),
+    ('short.csv', 'short.csv:3: expected 8 columns t,wx,wy,wz,ax,ay,az,temperature_k, got 7'),
+    ('five.csv', 'five.csv:1: 5 columns without a header'),
 ])
 def test_sim_profiles(tmp_path, capsys, profile, needle):
     (tmp_path / 'big.csv').write_text('t,wx,wy,wz\n0,0,0,1\n1,0,0,2000\n')
     binary(tmp_path / 'binary.csv')
+    # issue 15: the force and temperature columns
+    (tmp_path / 'names.csv').write_text('t,wx,wy,wz,temperature_c\n0,0,0,1,20\n')
+    (tmp_path / 'force.csv').write_text('t,wx,wy,wz,ax,ay,az\n0,0,0,1,0,0,9.8\n1,0,0,1,0,0,-1e6\n')
+    (tmp_path / 'kelvin.csv').write_text('t,wx,wy,wz,temperature_k\n0,0,0,1,-20\n')
+    (tmp_path / 'short.csv').write_text('0,0,0,1,0,0,9.8,300\n1,0,0,1,0,0,9.8,300\n2,0,0,1,0,0,9.8\n')
+    (tmp_path / 'five.csv').write_text('0,0,0,1,300\n')
     refused('ringgyro_sim', ['--profile', profile, '--duration', '2', '--out', 'o.csv', *FAST], capsys, needle,
             tmp_path)
 
@@ -324,6 +335,31 @@ SIM_S = 100 * 10**9
 def test_bag_timelines(tmp_path, capsys, stamps, needle):
     write_stamps(tmp_path / 'in', stamps)
     refused('ringgyro_bag', CONVERT, capsys, needle, tmp_path)
+
+
+@pytest.mark.parametrize('rate_type, extra, needle', [
+    ('imu', ['--temperature-topic', '/body_rate'], '--temperature-topic /body_rate is already an input topic'),
+    ('imu', ['--temperature-topic', '/accel'], 'topic /accel has type geometry_msgs/msg/AccelStamped, not sensor_msgs'),
+    ('imu', ['--acceleration-topic', '/accel'], 'is an Imu, whose linear_acceleration is the specific force'),
+    ('vector3', ['--acceleration-topic', '/temp'], 'topic /temp has type sensor_msgs/msg/Temperature, not geometry'),
+    ('vector3', ['--acceleration-topic', '/none'], '--acceleration-topic: topic /none is not in bag'),
+    ('vector3', ['--acceleration-topic', '/accel', '--temperature-topic', '/accel'], 'already an input topic'),
+])
+def test_bag_temperature_and_acceleration_topics(tmp_path, capsys, rate_type, extra, needle):
+    """issue 15: the other inputs' topics must be in the bag, of their type, and not the rate's."""
+    from bagtools import stamped, write_streams
+    from geometry_msgs.msg import AccelStamped, Vector3Stamped
+    from sensor_msgs.msg import Imu, Temperature
+
+    cls, name = ((Imu, 'sensor_msgs/msg/Imu') if rate_type == 'imu'
+                 else (Vector3Stamped, 'geometry_msgs/msg/Vector3Stamped'))
+    times = [T0_NS + k * 10_000_000 for k in range(20)]
+    write_streams(tmp_path / 'in', {'/body_rate': (name, [(t, stamped(cls(), t)) for t in times]),
+                                    '/accel': ('geometry_msgs/msg/AccelStamped', [(t, stamped(AccelStamped(), t))
+                                                                                 for t in times]),
+                                    '/temp': ('sensor_msgs/msg/Temperature', [(t, stamped(Temperature(), t))
+                                                                              for t in times])})
+    refused('ringgyro_bag', [*CONVERT, *extra], capsys, needle, tmp_path)
 
 
 def test_bag_info_reads_every_message(tmp_path, capsys):
