@@ -68,6 +68,7 @@ class Summary:
     messages_in: int = 0
     refused_nonfinite: int = 0
     refused_out_of_order: int = 0
+    refused_frame: int = 0
     forces_in: int = 0
     refused_forces: int = 0
     temperatures_in: int = 0
@@ -247,6 +248,7 @@ class AuxInputs:
     temperature: CommandBuffer
     imu_force: bool = False
     topics: dict = dataclasses.field(default_factory=dict)    # topic -> (connections, message class, role)
+    last: dict = dataclasses.field(default_factory=dict)      # role -> (last accepted stamp, its bag time) [ns]
 
 
 def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, temperature_topic, acceleration_topic):
@@ -278,6 +280,7 @@ def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, te
 def _count(summary: Summary, buffer: CommandBuffer, aux: AuxInputs) -> None:
     summary.refused_nonfinite = buffer.refused_nonfinite
     summary.refused_out_of_order = buffer.refused_out_of_order
+    summary.refused_frame = buffer.refused_frame
     summary.forces_in, summary.refused_forces = aux.force.accepted, aux.force.refused
     summary.temperatures_in, summary.refused_temperatures = aux.temperature.accepted, aux.temperature.refused
     for n, what in ((summary.refused_forces, 'specific forces'), (summary.refused_temperatures, 'temperatures')):
@@ -291,11 +294,17 @@ def _push_aux(aux: AuxInputs, conn, bag_ns: int, raw, in_path) -> None:
     msg = _decode(raw, cls, conn.topic, in_path)
     stamp = messages.stamp_ns(msg)
     t = stamp if stamp > 0 else int(bag_ns)
+    # received at its stamp (staleness on one timeline); "from the future" judged as the node would, on
+    # the stamps' timeline: the topic's last accepted stamp plus the recording time since it
+    last = aux.last.get(role)
+    ref = t if last is None else last[0] + (int(bag_ns) - last[1])
     if role == 'temperature':
-        aux.temperature.push(t, (messages.kelvin(msg.temperature),), t)
-        return
-    f = msg.accel.linear if cls is messages.ACCELERATION_MESSAGES['accel_stamped'][1] else msg.vector
-    aux.force.push(t, (f.x, f.y, f.z), t, None, msg.header.frame_id)
+        refused = aux.temperature.push(t, (messages.kelvin(msg.temperature),), t, future_ref_ns=ref)
+    else:
+        f = msg.accel.linear if cls is messages.ACCELERATION_MESSAGES['accel_stamped'][1] else msg.vector
+        refused = aux.force.push(t, (f.x, f.y, f.z), t, None, msg.header.frame_id, future_ref_ns=ref)
+    if refused is None:
+        aux.last[role] = (t, int(bag_ns))
 
 
 def _decode(raw, cls, topic: str, in_path):

@@ -83,9 +83,10 @@ def _convert(args) -> int:
         if summary.forces_in or summary.temperatures_in:
             print(f'{PROG}: {summary.forces_in} specific forces and {summary.temperatures_in} temperatures in',
                   file=sys.stderr)
-        if summary.refused_nonfinite or summary.refused_out_of_order:
+        if summary.refused_nonfinite or summary.refused_out_of_order or summary.refused_frame:
+            frame = f', {summary.refused_frame} of another frame than input.frame_id' if summary.refused_frame else ''
             print(f'{PROG}: warning: refused {summary.refused_nonfinite} non-finite and '
-                  f'{summary.refused_out_of_order} out-of-order messages', file=sys.stderr)
+                  f'{summary.refused_out_of_order} out-of-order messages{frame}', file=sys.stderr)
         for w in sorted(summary.warnings):
             print(f'{PROG}: warning: {w}', file=sys.stderr)
     return 1 if summary.worst_status >= 3 else 0

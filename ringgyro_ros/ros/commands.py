@@ -20,8 +20,9 @@ below are written for the rate and hold for each (docs/inputs.md). Rules (README
   out of order (a late duplicate or a reordered packet); the caller counts it.
 - ``interpolation='linear'``: between two commands the rate is interpolated linearly;
   ``'hold'``: the earlier one holds until the later one (a STEP_RAMP_NS ramp: the sensor's input is
-  piecewise linear). Before the first command its rate holds; past the newest it holds (a live robot's
-  next command is not known yet).
+  piecewise linear). Past the newest command it holds (a live robot's next command is not known yet).
+  Before the first command (since the buffer was made or restarted) the input is what it was without
+  it (the rest value, or the state carried across a restart), then a STEP_RAMP_NS ramp to it.
 - Stale input. Two commands further apart than ``timeout_s`` leave a gap: the earlier rate holds for
   ``timeout_s``, then the rate falls back to ``stale_policy`` (``'zero'``, the default: the body is
   assumed at rest; ``'hold'``: the last command holds) until the later command. Past the newest
@@ -128,6 +129,8 @@ class CommandBuffer:
         self._t: list[int] = []
         self._v: list[tuple] = []    # per command: value (width) + acceleration (3, nan where none)
         self._c: list = []           # per command: the acceleration's covariance (9) or None
+        self._head = True            # the first command held is the first since the last clear
+        self._before = None          # then: the input's points before it (as without it)
         self.last_receive_ns: int | None = None
         self._stale_carried = False  # the input was stale at the last restart and no command came since
         self._carried = (self._rest, None)  # the newest command's value and covariance at the last restart
@@ -142,12 +145,15 @@ class CommandBuffer:
         """Commands refused, for every reason."""
         return self.refused_nonfinite + self.refused_out_of_order + self.refused_future + self.refused_frame
 
-    def push(self, stamp_ns: int, omega_rad_s, receive_ns: int, accel=None, frame_id: str | None = None) -> str | None:
+    def push(self, stamp_ns: int, omega_rad_s, receive_ns: int, accel=None, frame_id: str | None = None,
+             future_ref_ns: int | None = None) -> str | None:
         """Add a command (its value: ``omega_rad_s``, ``width`` numbers of the quantity); return None if
         accepted, else the reason it was refused.
 
         ``accel``: optional (linear acceleration (3) [m/s^2], covariance (9)) that goes with it.
         ``frame_id``: its header.frame_id (checked against :attr:`frame_id` where that is set).
+        ``future_ref_ns``: the time a stamp may not exceed by more than the timeout (default: the receive
+        time; a recording's converter gives its own estimate of the receive time on the stamps' timeline).
         """
         w = tuple(float(v) for v in omega_rad_s)
         if not self.quantity.accepts(w):
@@ -157,7 +163,7 @@ class CommandBuffer:
             self.refused_frame += 1
             return f'{REFUSED_FRAME} {self.frame_id!r}: {frame_id[:64]!r}'
         t = int(stamp_ns) if stamp_ns > 0 else int(receive_ns)
-        if t > receive_ns + self.timeout_ns:
+        if t > (receive_ns if future_ref_ns is None else future_ref_ns) + self.timeout_ns:
             self.refused_future += 1
             return REFUSED_FUTURE
         if self._t and t <= self._t[-1]:
@@ -167,11 +173,14 @@ class CommandBuffer:
                                                           tuple(float(v) for v in accel[1]))
         if not all(math.isfinite(v) for v in (*a, *(cov or ()))):
             a, cov = NO_ACCEL, None
+        if not self._t and self._head:
+            self._before = self._carried_points(t)   # the input before this first command, as it was
         self._t.append(t)
         self._v.append(w + a)
         self._c.append(cov)
         if len(self._t) > self.capacity:
             del self._t[0], self._v[0], self._c[0]
+            self._head, self._before = False, None
         self.last_receive_ns = int(receive_ns)
         self._stale_carried = False
         self.accepted += 1
@@ -197,13 +206,21 @@ class CommandBuffer:
             return self._carried_points(now_ns)
         t, v, c = self._t, self._v, self._c
         points = [(t[i0], v[i0], c[i0])]
+        if i0 == 0 and self._before is not None:
+            # the first command since a clear: the input before it as it was without it, then a ramp to it
+            ramp = STEP_RAMP_NS
+            points = [p for p in self._before if p[0] < t[0] - ramp]
+            points += [(t[0] - ramp, *self._eval(self._before, t[0] - ramp)), (t[0], v[0], c[0])]
         for k in range(i0, i1):
             t0, t1 = t[k], t[k + 1]
             ramp = min(STEP_RAMP_NS, (t1 - t0) // 4)
-            if t1 - t0 > self.timeout_ns:
+            # the gap's ramps fit in the part of it past the timeout (the times must not go back)
+            gap_ramp = min(STEP_RAMP_NS, (t1 - t0 - self.timeout_ns) // 2)
+            if gap_ramp > 0:
                 fb = self._fallback(v[k], c[k])
-                points += [(t0 + self.timeout_ns, v[k], c[k]), (t0 + self.timeout_ns + ramp, *fb),
-                           (t1 - ramp, *fb)]
+                points += [(t0 + self.timeout_ns, v[k], c[k]), (t0 + self.timeout_ns + gap_ramp, *fb)]
+                if t1 - gap_ramp > t0 + self.timeout_ns + gap_ramp:
+                    points.append((t1 - gap_ramp, *fb))
             elif self.interpolation == 'hold':
                 points.append((t1 - ramp, v[k], c[k]))
             points.append((t1, v[k + 1], c[k + 1]))
@@ -288,12 +305,14 @@ class CommandBuffer:
         i = bisect.bisect_right(self._t, t_ns) - 1
         if i > 0:
             del self._t[:i], self._v[:i], self._c[:i]
+            self._head, self._before = False, None
 
     def clear(self) -> None:
         """Forget every command and the receive time: the state is ``'no_input'`` again."""
         self._t.clear()
         self._v.clear()
         self._c.clear()
+        self._head, self._before = True, None
         self.last_receive_ns = None
         self._stale_carried = False
         self._carried = (self._rest, None)

@@ -267,6 +267,80 @@ def test_unusable_forces_and_temperatures_are_refused_and_counted(tmp_path):
     np.testing.assert_allclose(est, G_ROW_Z[2] * 9.8, rtol=0.0, atol=1e-12)     # the good forces, held between
 
 
+def _rate_and_accels(tmp_path, accels, frame=''):
+    """A 3 s, 100 Hz zero-rate Vector3Stamped recording beside the AccelStamped ``accels`` [(stamp [ns],
+    bag time [ns], (fx, fy, fz))]; every rate message in ``frame``."""
+    from bagtools import stamped, write_streams
+    from geometry_msgs.msg import AccelStamped, Vector3Stamped
+
+    rate = []
+    for k in range(300):
+        m = stamped(Vector3Stamped(), T0_NS + k * 10_000_000)
+        m.header.frame_id = frame if k % 2 else ''
+        rate.append((T0_NS + k * 10_000_000, m))
+    msgs = []
+    for t_stamp, t_bag, f in accels:
+        a = stamped(AccelStamped(), t_stamp)
+        a.accel.linear.x, a.accel.linear.y, a.accel.linear.z = f
+        msgs.append((t_bag, a))
+    write_streams(tmp_path / 'in', {'/body_rate': ('geometry_msgs/msg/Vector3Stamped', rate),
+                                    '/accel': ('geometry_msgs/msg/AccelStamped', msgs)})
+
+
+def test_a_force_stamped_far_in_the_future_is_refused_alone(tmp_path):
+    """The node's rule on the recording: one AccelStamped stamped an hour ahead of its recording time is
+    refused as from the future (the others, all 5 m/s^2 along z, are kept: not refused as out of order
+    behind it), so the output reads G_z . (0, 0, 5) throughout."""
+    accels = [(T0_NS + k * 20_000_000 + (3600 * 10**9 if k == 30 else 0), T0_NS + k * 20_000_000, (0.0, 0.0, 5.0))
+              for k in range(150)]
+    _rate_and_accels(tmp_path, accels)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--acceleration-topic', '/accel', *G_PARAMS,
+                  cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert '149 specific forces' in res.stderr and 'refused 1 specific forces' in res.stderr
+    est = np.array([m.angular_velocity.z for _, m in read(tmp_path / 'out')['/imu/data_raw']])
+    np.testing.assert_allclose(est, G_ROW_Z[2] * 5.0, rtol=0.0, atol=1e-12)
+
+
+def test_a_force_topic_that_starts_late_leaves_gravity_until_its_first_message(tmp_path):
+    """Free fall (f = 0) announced from 1.8 s on: before it the sensor sits in gravity (the input before
+    the first message, docs/inputs.md), not in the first message's value carried back over its chunk;
+    from 1.8 s on G_z . 0 = 0 (with the 1 ms ramp before the first message inside one 5 ms sample)."""
+    accels = [(T0_NS + 1_800_000_000 + k * 20_000_000,) * 2 + ((0.0, 0.0, 0.0),) for k in range(50)]
+    _rate_and_accels(tmp_path, accels)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--acceleration-topic', '/accel', *G_PARAMS,
+                  cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    imu = read(tmp_path / 'out')['/imu/data_raw']
+    t = np.array([stamp(m) - T0_NS for _, m in imu]) * 1e-9
+    est = np.array([m.angular_velocity.z for _, m in imu])
+    g = 9.80665
+    np.testing.assert_allclose(est[t <= 1.795 + 1e-9], G_ROW_Z[2] * g, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(est[t >= 1.805 - 1e-9], 0.0, rtol=0.0, atol=1e-12)
+    assert np.count_nonzero((t > 1.795 + 1e-9) & (t < 1.805 - 1e-9)) == 1
+
+
+def test_rates_of_another_frame_are_refused_and_said(tmp_path):
+    """With input.frame_id set, rate messages of another frame are refused and the summary says how many
+    (every other one of the 300 carries 'imu_link', the rest none: '' is another frame)."""
+    _rate_and_accels(tmp_path, [(T0_NS, T0_NS, (0.0, 0.0, 9.8))], frame='imu_link')
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', *G_PARAMS, '--param', 'input.frame_id:=imu_link',
+                  cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert '150 of another frame than input.frame_id' in res.stderr, res.stderr
+
+
+def test_a_rate_gap_just_over_the_timeout_converts(tmp_path):
+    """Two rate messages 0.5005 s apart (the timeout and half a millisecond: a 2 Hz publisher's jitter):
+    the conversion runs (its input's times never go back) and the output is finite."""
+    write_bag(tmp_path / 'in', duration_s=2.0, skip=lambda t: 0.5 < t < 1.0)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--param', 'input.timeout_s:=0.4995',
+                  cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    est = np.array([m.angular_velocity.z for _, m in read(tmp_path / 'out')['/imu/data_raw']])
+    assert len(est) > 300 and np.all(np.isfinite(est))
+
+
 def test_info(tmp_path):
     write_bag(tmp_path / 'in', storage='mcap', duration_s=1.0)
     res = bag_cli('info', 'in', cwd=tmp_path)

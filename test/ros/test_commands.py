@@ -33,7 +33,7 @@ def test_linear_interpolation_and_hold_past_newest():
     buf.push(2 * S, (0, 0, 3.0), 2 * S)
     assert buf.rate_at(int(1.5 * S), 2 * S)[0][2] == pytest.approx(2.0)
     assert buf.rate_at(3 * S, 2 * S)[0][2] == 3.0
-    assert buf.rate_at(0, 2 * S)[0][2] == 1.0
+    assert buf.rate_at(0, 2 * S)[0][2] == 0.0          # before the first command: zero (then a 1 ms ramp)
 
 
 def test_hold_interpolation():
@@ -279,3 +279,64 @@ def test_merged_breakpoints_carry_every_input_exactly_on_one_grid():
                                         for k in range(values.shape[1])])
         expected = np.array([buf.value_at(int(t), now)[0] for t in probe])
         np.testing.assert_allclose(interpolated, expected, rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('excess_ns', [1, 2, 500_000, 2 * STEP_RAMP_NS - 1, 2 * STEP_RAMP_NS + 7])
+def test_a_gap_just_over_the_timeout_keeps_the_breakpoints_in_order(excess_ns):
+    """Two commands the timeout plus less than two ramps apart (a 2 Hz publisher with jitter): the
+    fall-back and its ramps fit in the part of the gap past the timeout, so the times never go back (the
+    kernel refuses such an input), the earlier rate holds to the timeout and the later one is met at its
+    stamp; on one grid with a force buffer of other times as well."""
+    timeout = S // 2
+    buf = CommandBuffer(timeout_s=0.5)
+    force = CommandBuffer(timeout_s=0.5, quantity=FORCE)
+    t1 = 1 * S + timeout + excess_ns
+    for b, value in ((buf, 2.0), (force, 7.0)):
+        b.push(1 * S, (0.0, 0.0, value), 1 * S)
+    buf.push(t1, (0.0, 0.0, 4.0), t1)
+    force.push(t1 + 3, (0.0, 0.0, 3.0), t1 + 3)
+    now = t1 + 1000
+    times, rates = buf.breakpoints(1 * S, now, now)
+    assert np.all(np.diff(times) > 0), times
+    assert rates[0, 2] == 2.0 and buf.rate_at(t1, now)[0][2] == 4.0 and rates[-1, 2] == 4.0
+    if excess_ns >= 2:                     # (1 ns over the timeout leaves no room for a fall-back: linear)
+        assert buf.rate_at(1 * S + timeout, now)[0][2] == 2.0
+    if excess_ns >= 2 * STEP_RAMP_NS:
+        assert buf.rate_at(1 * S + timeout + STEP_RAMP_NS, now)[0][2] == 0.0      # the zero policy's fall-back
+    grid, (r, f) = merged_breakpoints([buf, force], 1 * S, now, now)
+    assert np.all(np.diff(grid) > 0)
+    for k, t in enumerate(grid):
+        assert r[k, 2] == pytest.approx(buf.rate_at(int(t), now)[0][2], abs=1e-12)
+        assert f[k, 2] == pytest.approx(force.value_at(int(t), now)[0][2], abs=1e-12)
+
+
+def test_the_first_command_takes_over_from_the_rest_value_at_its_own_stamp():
+    """A specific force and a temperature whose first messages come at 1.8 s: before them the input is
+    what it was without them (gravity, temperature.k), then a 1 ms ramp to the message at its stamp (not
+    the first message's value carried back to the start of the window); after a restart while stale the
+    carried fall-back, likewise."""
+    force = CommandBuffer(timeout_s=0.5, quantity=FORCE)
+    temp = CommandBuffer(timeout_s=10.0, stale_policy='hold', quantity=temperature(300.0))
+    t = int(1.8 * S)
+    force.push(t, (0.0, 0.0, 0.0), t)
+    temp.push(t, (400.0,), t)
+    now = 3 * S
+    for buf, rest, new in ((force, G, 0.0), (temp, 300.0, 400.0)):
+        k = buf.quantity.width - 1
+        assert buf.value_at(1 * S, now)[0][k] == rest
+        assert buf.value_at(t - STEP_RAMP_NS, now)[0][k] == rest
+        assert buf.value_at(t - STEP_RAMP_NS // 2, now)[0][k] == pytest.approx(0.5 * (rest + new))
+        assert buf.value_at(t, now)[0][k] == new
+        times, values = buf.breakpoints(1 * S, 2 * S, now)
+        assert times.tolist() == [1 * S, t - STEP_RAMP_NS, t, 2 * S]
+        assert values[:, k].tolist() == [rest, rest, new, new]
+    # pruning the first command away leaves the held rules (the window no longer reaches before it)
+    force.push(2 * S, (0.0, 0.0, 1.0), 2 * S)
+    force.prune(int(2.5 * S))
+    assert force.value_at(int(2.2 * S), int(2.2 * S))[0][2] == 1.0
+    # a clock jump while stale, then a first command on the new clock: the fall-back until its ramp
+    hold = CommandBuffer(timeout_s=0.5, stale_policy='hold', quantity=FORCE)
+    hold.push(1 * S, (0.0, 0.0, 5.0), 1 * S)
+    hold.restart(10 * S)
+    hold.push(12 * S, (0.0, 0.0, 6.0), 12 * S)
+    assert hold.value_at(11 * S, 12 * S)[0][2] == 5.0 and hold.value_at(12 * S, 12 * S)[0][2] == 6.0
