@@ -2,7 +2,7 @@
 
 Run (after scripts/setup, in a shell where scripts/env has set up the environment):
 
-    scripts/env python bench/sim_bench.py [--cases envelope:3:10 carrier:1:2 ...]
+    scripts/env python bench/sim_bench.py [--cases envelope:3:10 carrier:1:2 ...] [--repeats N]
 
 Each case ``FIDELITY:RINGS:MINUTES`` runs the installed ``ringgyro_sim`` (default config, the
 ``demo`` profile, 200 Hz CSV output) in a child process, from exec to exit, and prints:
@@ -48,6 +48,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--cases', nargs='+', default=DEFAULT_CASES, metavar='FIDELITY:RINGS:MINUTES')
     ap.add_argument('--loops', choices=sorted(LOOPS), default='closed')
+    ap.add_argument('--repeats', type=int, default=1, help='runs per case: the best and worst wall time')
     args = ap.parse_args()
     exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_sim'
     print('| fidelity | rings | simulated | samples | CSV | wall (process start included) | RTF per ring | '
@@ -56,12 +57,21 @@ def main():
     for case in args.cases:
         fidelity, rings, minutes = case.split(':')
         rings, minutes = int(rings), float(minutes)
-        wall, rows, size_mb, rss, status = run_case(exe, fidelity, rings, minutes, args.loops)
+        walls = []
+        for _ in range(args.repeats):
+            wall, rows, size_mb, rss, status = run_case(exe, fidelity, rings, minutes, args.loops)
+            if status != 0:
+                break
+            walls.append(wall)
         if status != 0:
             print(f'| {fidelity} | {rings} | {minutes:g} min | failed (status {status}) | | | | |')
             continue
-        print(f'| {fidelity} | {rings} | {minutes:g} min | {rows} | {size_mb:.0f} MB | {wall:.2f} s | '
-              f'{rings * minutes * 60 / wall:.0f}x | {rss:.0f} MiB |', flush=True)
+        best, worst = min(walls), max(walls)
+        spread = f'{best:.2f} s' if len(walls) == 1 else f'{best:.2f}–{worst:.2f} s'
+        rtf = f'{rings * minutes * 60 / best:.0f}x' if len(walls) == 1 else \
+            f'{rings * minutes * 60 / worst:.0f}–{rings * minutes * 60 / best:.0f}x'
+        print(f'| {fidelity} | {rings} | {minutes:g} min | {rows} | {size_mb:.0f} MB | {spread} | '
+              f'{rtf} | {rss:.0f} MiB |', flush=True)
 
 
 if __name__ == '__main__':

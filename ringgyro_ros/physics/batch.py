@@ -188,8 +188,11 @@ class RingBatch:
         # the die's temperature moves the ring's physics: the call is cut where it moved by TEMPERATURE_STEP_K
         span = max(p.span_k for p in paths)
         pieces = min(MAX_TEMPERATURE_PIECES, max(1, math.ceil(span / TEMPERATURE_STEP_K)))
-        edges = np.linspace(t_start, t_s, pieces + 1)
-        edges[-1] = t_s
+        if pieces == 1:
+            edges = (t_start, t_s)
+        else:
+            edges = np.linspace(t_start, t_s, pieces + 1)
+            edges[-1] = t_s
         parts, raws = [], []
         for ta, tb in zip(edges[:-1], edges[1:]):
             self._retune([float(p.at([ta])[0][0]) for p in paths])

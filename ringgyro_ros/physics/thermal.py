@@ -36,6 +36,11 @@ class DieTemperature:
     def path(self, t_s, ambient_k):
         """The die over ambient breakpoints (t (m,) [s] from the present time on, T_a (m,) [K]):
         a :class:`DiePath` to evaluate it inside them; the state moves to the last breakpoint."""
+        if len(t_s) == 1 and self.die_k == self.ambient_k == float(ambient_k[0]) and t_s[0] > self.t_s:
+            # in equilibrium with an ambient that stays (the common case: no temperature input)
+            path = DiePath(np.array([self.t_s, float(t_s[0])]), None, None, self.tau, steady_k=self.die_k)
+            self.t_s = float(t_s[0])
+            return path
         t = np.concatenate([[self.t_s], np.asarray(t_s, dtype=float)])
         ta = np.concatenate([[self.ambient_k], np.asarray(ambient_k, dtype=float)])
         keep = np.concatenate([[True], t[1:] > t[0]])
@@ -63,11 +68,17 @@ def _solve(die0, a0, a1, dt, tau):
 class DiePath:
     """The die's temperature over one call (breakpoints t, ambient and die there), exact in between."""
 
-    def __init__(self, t, ambient, die, tau):
+    def __init__(self, t, ambient, die, tau, steady_k: float | None = None):
         self.t, self.ambient, self.die, self.tau = t, ambient, die, tau
+        self.steady_k = steady_k          # the die and the ambient at this one temperature throughout
+        if steady_k is not None:
+            self.ambient = self.die = np.full(len(t), steady_k)
 
     def at(self, times_s) -> tuple:
         """(die temperature (n,) [K], its rate (n,) [K/s]) at ``times_s`` within the path."""
+        if self.steady_k is not None:
+            n = len(times_s)
+            return np.full(n, self.steady_k), np.zeros(n)
         times = np.atleast_1d(np.asarray(times_s, dtype=float))
         if len(self.t) == 1:
             return np.full(len(times), self.die[0]), np.zeros(len(times))
@@ -86,4 +97,6 @@ class DiePath:
     @property
     def span_k(self) -> float:
         """How far the die moves over the path, at most [K] (its range)."""
+        if self.steady_k is not None:
+            return 0.0
         return float(self.die.max() - self.die.min()) if len(self.die) else 0.0
