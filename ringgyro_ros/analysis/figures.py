@@ -158,3 +158,124 @@ def linearity(path, rates_deg_s, curves, title):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     _save(fig, path)
+
+
+# ---- the datasheet (ringgyro_analyze datasheet) ----------------------------------------------------------
+
+AXIS_COLORS = {'x': 'tab:red', 'y': 'tab:green', 'z': 'tab:blue'}
+
+
+def datasheet_allan(path, curves, title):
+    """``curves``: axis -> (taus [s], sigma [rad/s], analytic sigma, NoiseFigures)."""
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    for axis, (taus, sig, analytic, fit) in curves.items():
+        c = AXIS_COLORS.get(axis, 'k')
+        ax.loglog(taus, sig, 'o', ms=3, color=c, label=f'{axis}: simulated (overlapping)')
+        ax.loglog(taus, analytic, '-', lw=1.2, alpha=0.6, color=c, label=f'{axis}: the configured noise (analytic)')
+        if np.isfinite(fit.bias_instability_rad_s):
+            ax.axhline(0.664 * fit.bias_instability_rad_s, ls=':', lw=0.8, color=c)
+    ax.set_xlabel(r'cluster time $\tau$ [s]')
+    ax.set_ylabel(r'$\sigma(\tau)$ [rad/s]')
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3, which='both')
+    ax.legend(fontsize=7)
+    _save(fig, path)
+
+
+def datasheet_rate_table(path, levels, residuals, full_scale, title):
+    """Residuals from each ring's least-squares line, in ppm of the full-scale output, against the rate."""
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for axis, resid in residuals.items():
+        ax.plot(np.degrees(levels), np.asarray(resid) * 1e6, 'o-', ms=4, color=AXIS_COLORS.get(axis, 'k'),
+                label=f'{axis} ring, rate about {axis}')
+    ax.axhline(0.0, color='k', lw=0.6)
+    ax.set_xlabel('table rate [deg/s]')
+    ax.set_ylabel('residual from the fitted line [ppm of full scale]')
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def datasheet_temperature(path, data, title):
+    """Bias change (against the run held at the start temperature) and scale-factor change against the die
+    temperature on the ramp: measured bins, the fit and the expected model."""
+    import numpy as np
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    temp = data['die_k']
+    for axis in data['bias']:
+        c = AXIS_COLORS.get(axis, 'k')
+        b = data['bias'][axis]
+        ax1.plot(temp, b, '.', ms=3, color=c, label=f'{axis}: simulated')
+        beta = data['bias_fit'][axis]
+        ax1.plot(temp, beta[0] + beta[1] * (temp - data['reference_k']) + beta[2] * data['die_rate'], '-', lw=0.9,
+                 color=c, alpha=0.6, label=f'{axis}: fit b0 + b dT + c dT/dt')
+        exp = data['bias_expected'][axis]
+        if exp is not None:
+            ax1.plot(temp, beta[0] + exp[0] * (temp - data['reference_k']) + exp[1] * data['die_rate'], '--', lw=0.9,
+                     color=c, label=f'{axis}: expected (tempcos), offset of the fit')
+        ax2.plot(temp, np.asarray(data['sf'][axis]) * 1e6, '.', ms=3, color=c, label=f'{axis}: simulated')
+        s = data['sf_expected'][axis]
+        if s is not None:
+            ax2.plot(temp, s * (temp - data['reference_k']) * 1e6, '--', lw=0.9, color=c, label=f'{axis}: expected')
+    ax1.set_ylabel('bias change [rad/s]')
+    ax1.grid(alpha=0.3)
+    ax1.legend(fontsize=6, ncol=2)
+    ax2.set_xlabel('die temperature [K]')
+    ax2.set_ylabel('scale factor change [ppm]')
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=6, ncol=2)
+    ax1.set_title(title, fontsize=9)
+    _save(fig, path)
+
+
+def datasheet_vibration(path, data, title):
+    """Bias change and scale-factor change per ring and vibration axis: measured and expected."""
+    keys = [(ring, inp) for inp in 'xyz' for ring in data['axes']]
+    labels = [f'{ring} ring\nvib. {inp}' for ring, inp in keys]
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    xs = list(range(len(keys)))
+    for ax, what, unit, scale in ((ax1, 'bias', 'bias change [rad/s]', 1.0), (ax2, 'sf', 'scale factor change [ppm]',
+                                                                              1e6)):
+        ax.plot(xs, [data[what][k] * scale for k in keys], 'o', color='tab:blue', label='simulated (carrier)')
+        exp = [(x, data[what + '_expected'][k] * scale) for x, k in zip(xs, keys)
+               if data[what + '_expected'][k] is not None]
+        if exp:
+            ax.plot([e[0] for e in exp], [e[1] for e in exp], 'x', ms=9, color='tab:red', label='expected')
+        ax.axhline(0.0, color='k', lw=0.6)
+        ax.set_ylabel(unit)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    ax2.set_xticks(xs)
+    ax2.set_xticklabels(labels, fontsize=7)
+    ax1.set_title(title, fontsize=9)
+    _save(fig, path)
+
+
+def datasheet_bandwidth(path, data, title):
+    """Gain and phase of each ring's output against the analytic response."""
+    import numpy as np
+
+    f = data['freqs']
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    for axis in data['measured']:
+        c = AXIS_COLORS.get(axis, 'k')
+        m, a = data['measured'][axis], data['analytic'][axis]
+        ax1.semilogx(f, 20 * np.log10(np.abs(a)), '-', color=c, alpha=0.5, label=f'{axis}: analytic')
+        ax1.semilogx(f, 20 * np.log10(np.abs(m)), 'o', ms=3, color=c, label=f'{axis}: simulated')
+        ax2.semilogx(f, np.degrees(np.unwrap(np.angle(a))), '-', color=c, alpha=0.5)
+        ax2.semilogx(f, np.degrees(np.unwrap(np.angle(m))), 'o', ms=3, color=c)
+    ax1.axhline(-3.0103, ls=':', color='k', lw=0.8)
+    ax1.set_ylabel('gain [dB]')
+    ax1.grid(alpha=0.3, which='both')
+    ax1.legend(fontsize=7)
+    ax2.set_xlabel('rate frequency [Hz]')
+    ax2.set_ylabel('phase [deg]')
+    ax2.grid(alpha=0.3, which='both')
+    ax1.set_title(title, fontsize=9)
+    _save(fig, path)

@@ -6,6 +6,9 @@ Subcommands: frequencies, amplitude-ratio, time-response, phase, poincare, and
 reproduce (all of them plus DIR/report.md). Each writes PNG figures (labelled axes with
 units, titles naming the model) and the CSV data behind them into DIR. Files are written
 to a temporary directory inside DIR and moved into place when the subcommand completes.
+allan, match, bode and linearity: the sensor's noise and response; datasheet: the standard
+tests of IEEE Std 952 / 1431 on the configured sensor, DIR/datasheet.md and DIR/datasheet.csv
+(quantity,axis,measured,expected,unit) with figures (docs/datasheet.md).
 """
 from __future__ import annotations
 
@@ -30,12 +33,13 @@ from .common import Progress as Bar
 
 PROG = 'ringgyro_analyze'
 SUBCOMMANDS = ('frequencies', 'amplitude-ratio', 'time-response', 'phase', 'poincare', 'reproduce', 'allan', 'match',
-               'bode', 'linearity')
+               'bode', 'linearity', 'datasheet')
 
 
 def build_parser():
     p = Parser(prog=PROG, description="Reproduce the paper's section 4 results from the model; "
-               'allan: the noise figures of the sensor (IEEE Std 952).')
+               'allan: the noise figures of the sensor (IEEE Std 952); datasheet: the standard tests '
+               '(IEEE Std 952 / 1431) of the configured sensor.')
     p.add_argument('command', choices=SUBCOMMANDS)
     p.add_argument('--params-file', type=pathlib.Path, help='ROS 2 parameters file of ring_gyro')
     p.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE', help='override a parameter')
@@ -44,8 +48,10 @@ def build_parser():
     a = p.add_argument_group('allan')
     a.add_argument('--duration', type=float, default=600.0,
                    help='allan: simulated static time after 1 s of settling [s] (default 600)')
-    a.add_argument('--fidelity', dest='allan_fidelity', choices=['carrier', 'envelope'], default='envelope',
-                   help='allan: fidelity of the static simulation (default envelope: 10 min in under a second)')
+    a.add_argument('--fidelity', dest='allan_fidelity', choices=['carrier', 'envelope'], default=None,
+                   help='allan: fidelity of the static simulation (default envelope: 10 min in under a second); '
+                   'datasheet: of every test but the vibration test, which runs the carrier (default: the '
+                   'configured fidelity)')
     a.add_argument('--input', type=pathlib.Path,
                    help='allan: analyse this ringgyro_sim CSV or rosbag2 directory instead of simulating')
     a.add_argument('--topic', default='/imu/data_raw', help='allan: the Imu topic in --input bag')
@@ -54,7 +60,31 @@ def build_parser():
     m.add_argument('--bias-instability', type=float, help='match: target bias instability [deg/h]')
     m.add_argument('--rrw', type=float, default=0.0, help='match: target rate random walk [deg/h/sqrt(h)] (0: none)')
     m.add_argument('--output', type=pathlib.Path, help='match: the parameters file to write (the input ones + noise)')
+    d = p.add_argument_group('datasheet (sizes of the tests; docs/datasheet.md)')
+    d.add_argument('--quick', action='store_true', help='datasheet: small runs (about 10 s with the envelope fidelity)')
+    for flag, kind, what in DATASHEET_OPTIONS:
+        d.add_argument(flag, type=kind, default=None, help=f'datasheet: {what}')
     return p
+
+
+DATASHEET_OPTIONS = (
+    ('--allan-duration', float, 'the static Allan record [s] (default 600; quick 100)'),
+    ('--average', float, 'averaging window of every rate-table level, tumble position and vibration run [s] '
+     '(default 1; quick 0.25)'),
+    ('--starts', int, 'starts of the turn-on test (default 32; quick 12)'),
+    ('--temperature-span', float, 'the ramp runs from reference_k - span to reference_k + span [K] (default 20; '
+     'quick 3)'),
+    ('--temperature-rate', float, 'the ambient ramp rate [K/s] (default 0.5; quick 1)'),
+    ('--vibration-hz', float, 'the vibration sine frequency [Hz] (default 200)'),
+    ('--vibration-amplitude', float, 'the vibration sine amplitude [m/s^2] (default 49.03, 5 g)'),
+)
+DATASHEET_FIELDS = {'--allan-duration': 'allan_s', '--average': 'average_s', '--starts': 'starts',
+                    '--temperature-span': 'temperature_span_k', '--temperature-rate': 'temperature_rate_k_s',
+                    '--vibration-hz': 'vibration_hz', '--vibration-amplitude': 'vibration_m_s2'}
+
+
+def _option_value(args, flag):
+    return getattr(args, flag.lstrip('-').replace('-', '_'))
 
 
 class Progress:
@@ -140,7 +170,7 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
                    f'an Allan analysis here holds at most {allan.MAX_SAMPLES} '
                    f'(--duration up to {allan.MAX_SAMPLES / config.output_rate_hz:g} s at this output_rate_hz)')
             raise CliError(msg)
-        config = dataclasses.replace(config, fidelity=args.allan_fidelity)
+        config = dataclasses.replace(config, fidelity=args.allan_fidelity or 'envelope')
         bar = Bar(PROG, sys.stderr.isatty())
         try:
             tau0, data, sensor = allan.simulate_static(config, args.duration, progress=bar.update)
@@ -152,7 +182,7 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
         pole = ring.sense_pole()
         sigma = np.sqrt(allan.markov_white_adev(thermal, pole.real, taus, pole.imag) ** 2 + pickoff**2 / taus)
         analytic = (taus, sigma)
-        title = (f'Allan deviation, {args.duration:g} s static, {args.allan_fidelity} fidelity, seed {sensor.seed}\n'
+        title = (f'Allan deviation, {args.duration:g} s static, {config.fidelity} fidelity, seed {sensor.seed}\n'
                  f'analytic: thermomechanical N = {thermal:.3g}, pickoff {pickoff:.3g} rad/s/√Hz')
     else:
         try:
@@ -223,6 +253,53 @@ def run_match(args, config) -> None:
              if args.rrw else '') + f' -> {args.output}')
 
 
+def datasheet_command(args) -> str:
+    """The command line that reproduces this datasheet (for its header)."""
+    import shlex
+
+    parts = [PROG, 'datasheet']
+    if args.params_file:
+        parts += ['--params-file', str(args.params_file)]
+    for text in args.param:
+        parts += ['--param', text]
+    if args.allan_fidelity:
+        parts += ['--fidelity', args.allan_fidelity]
+    if args.quick:
+        parts.append('--quick')
+    for flag, _, _ in DATASHEET_OPTIONS:
+        value = _option_value(args, flag)
+        if value is not None:
+            parts += [flag, f'{value:g}']
+    return shlex.join(parts)
+
+
+def run_datasheet(args, config, out: pathlib.Path) -> list:
+    """``datasheet``: every standard test on the configured sensor; datasheet.md, datasheet.csv and figures
+    moved into ``out`` when all is done."""
+    from ..analysis import datasheet
+    from ..errors import ConfigError
+
+    if args.input is not None:
+        msg = '--input belongs to the allan subcommand: datasheet simulates the configured sensor'
+        raise CliError(msg)
+    if args.allan_fidelity:
+        config = dataclasses.replace(config, fidelity=args.allan_fidelity)
+    changes = {DATASHEET_FIELDS[flag]: _option_value(args, flag) for flag, _, _ in DATASHEET_OPTIONS
+               if _option_value(args, flag) is not None}
+    sizes = datasheet.Durations.quick(**changes) if args.quick else datasheet.Durations(**changes)
+    config = datasheet.prepared(config)
+    try:
+        sizes.validate(config)
+    except ConfigError as exc:
+        raise CliError(str(exc)) from None
+    progress = Progress(sys.stderr.isatty())
+    with staged_output(out) as tmp:
+        results = datasheet.run(config, sizes, stage=progress.stage)
+        progress.done()
+        names = datasheet.write(tmp, config, results, sizes, datasheet_command(args))
+    return names
+
+
 def execute_one(command, config, out: pathlib.Path) -> dict:
     """``bode`` / ``linearity``: the sensor's response to rate (noise off), files moved into place
     when complete."""
@@ -258,7 +335,20 @@ def _body(args) -> int:
     if args.command != 'match' and (args.arw is not None or args.bias_instability is not None or args.output):
         msg = f'{", ".join(foreign["match"])} belong to the match subcommand, not {args.command}'
         raise CliError(msg)
+    given = [flag for flag, _, _ in DATASHEET_OPTIONS if _option_value(args, flag) is not None]
+    given += ['--quick'] if args.quick else []
+    if args.command != 'datasheet' and given:
+        msg = f'{", ".join(given)} belong to the datasheet subcommand, not {args.command}'
+        raise CliError(msg)
+    if args.allan_fidelity and args.command not in ('allan', 'datasheet'):
+        msg = (f'--fidelity belongs to the allan and datasheet subcommands, not {args.command} '
+               '(use --param fidelity:=...)')
+        raise CliError(msg)
     config = cfg.sensor_config(resolved_values(args))
+    if args.command == 'datasheet':
+        names = run_datasheet(args, config, args.out)
+        print(f'{PROG}: datasheet -> {args.out} ({", ".join(names)})', file=sys.stderr)
+        return 0
     if args.command == 'allan':
         run_allan(args, config, args.out)
         print(f'{PROG}: allan -> {args.out}', file=sys.stderr)
