@@ -790,11 +790,13 @@ def temperature_ramp(config, d: Durations, progress=None) -> TestResult:
     w = SCALE_FACTOR_RATE_FRACTION * fs
     method = (f'The ambient held at {ambient[0]:g} K (the die there from the start) for {knots[1]:g} s, ramped at '
               f'{d.temperature_rate_k_s:g} K/s to {ambient[-1]:g} K and held {knots[3] - knots[2]:g} s '
-              f'({d.temperature_hold_time_constants:g} die time constants of {t.time_constant_s:g} s); once at zero '
-              f'rate and once at {w:.4g} rad/s about every axis, from the same seed. The die temperature is the exact '
-              f'first-order lag behind the ambient. On {TEMPERATURE_BIN_S:g} s means: the zero-rate output fitted as '
-              'b0 + b (T - T_ref) + c dT/dt (the bias tempco and IEEE Std 1431\'s dT/dt term), the scale factor '
-              '(out(rate) - out(0)) / rate as s0 (1 + s (T - T_ref)) (its tempco).')
+              f'({d.temperature_hold_time_constants:g} die time constants of {t.time_constant_s:g} s): once at zero '
+              f'rate, once at {w:.4g} rad/s about every axis, and once at zero rate with the ambient held at the '
+              'start, all from the same seed. The die temperature is the exact first-order lag behind the ambient. '
+              f'On {TEMPERATURE_BIN_S:g} s means: the zero-rate output less the held run\'s (the in-run noise the two '
+              'share cancels; the thermomechanical stream parts once the ring retunes) fitted as b0 + b (T - T_ref) '
+              '+ c dT/dt (the bias tempco and IEEE Std 1431\'s dT/dt term), the scale factor (out(rate) - out(0)) / '
+              'rate as s0 (1 + s (T - T_ref)) (its tempco).')
     base = dataclasses.replace(config, temperature=dataclasses.replace(t, k=float(ambient[0])))
     omega = np.array([w, w, w])
     outputs = []
