@@ -62,6 +62,12 @@ SETTLE_TIME_CONSTANTS = 12.0
 TEMPERATURE_BIN_S = 0.5
 """The temperature ramp is fitted on means over bins this long [s] (their noise is independent)."""
 MIN_AVERAGE_SAMPLES = 10
+SCALE_FACTOR_BATCHES = 10
+"""The rate table's scale factor is also fitted on this many consecutive sub-windows of the averaging window;
+their scatter gives its 1-sigma (batch means). The levels share one seed, so the noise that multiplies the
+rate (the pickoff noise on the drive amplitude the rebalance command is scaled by, s_x / (A0 sqrt(T)) over a
+window T) is common to every level: it moves the slope and leaves no residual, which the line's standard
+error alone would miss."""
 TURN_ON_STARTS_MAX = 1000
 TEMPERATURE_SPAN_MAX_K = 200.0
 VIBRATION_AMPLITUDE_MAX_M_S2 = 1000.0
@@ -286,6 +292,19 @@ def _seeds(seed: int, n: int) -> list:
     """``n`` independent seeds in the parameter's range, derived from ``seed``."""
     words = np.random.SeedSequence([seed, 15]).generate_state(n, np.uint32)
     return [int(w % (2**31 - 1)) + 1 for w in words]
+
+
+def batch_standard_error(series, batches: int = SCALE_FACTOR_BATCHES) -> float:
+    """The standard error of the mean of a time ``series`` (n,) by batch means: the scatter of the means of
+    ``batches`` consecutive stretches (the last n mod batches samples left out) over sqrt(batches). NaN with
+    fewer samples than two batches."""
+    series = np.asarray(series, dtype=float)
+    k = min(batches, len(series))
+    if k < 2:
+        return math.nan
+    size = len(series) // k
+    means = series[:k * size].reshape(k, size).mean(axis=1)
+    return float(np.std(means, ddof=1) / math.sqrt(k))
 
 
 def _fit(x, y):
@@ -536,17 +555,26 @@ def rate_table(config, d: Durations, progress=None) -> TestResult:
               'slope - 1), on the others the cross-axis sensitivity (slope over the own slope); nonlinearity: '
               'the largest residual from the own-axis line over the full-scale output (IEEE Std 952); '
               'asymmetry: the slopes of lines through the positive and through the negative levels (zero '
-              'included), their difference over the slope.')
+              'included), their difference over the slope. The scale factor\'s 1σ: the scatter of the slopes '
+              f'fitted on {SCALE_FACTOR_BATCHES} consecutive sub-windows, over sqrt({SCALE_FACTOR_BATCHES}) (batch '
+              'means; it holds the noise the levels share, which the line\'s residuals do not show), and the '
+              'line\'s standard error, in quadrature.')
     axes = list(config.axes)
-    out = np.zeros((len(axes), 3, len(levels)))
+    samples = []
     count = 0
-    for j, inp in enumerate(AXIS_NAMES):
-        for k, r in enumerate(levels):
+    for inp in AXIS_NAMES:
+        for r in levels:
             omega = np.array(AXES[inp]) * r
-            out[:, j, k] = _window(config, omega, d.average_s, f'rate table at {r:.4g} rad/s about {inp}').mean(axis=1)
+            samples.append(_window(config, omega, d.average_s, f'rate table at {r:.4g} rad/s about {inp}'))
             count += 1
             if progress is not None:
                 progress(count, 3 * len(levels))
+    n_samples = min(s.shape[1] for s in samples)
+    series = np.array([s[:, :n_samples] for s in samples]).reshape(3, len(levels), len(axes), n_samples)
+    series = series.transpose(2, 0, 1, 3)              # (ring, input axis, level, sample)
+    out = series.mean(axis=3)
+    centred = levels - levels.mean()
+    slope_weights = centred / float(centred @ centred)  # the least-squares slope as a weighted sum of the levels
     rows, residuals = [], {}
     x = np.column_stack([levels, np.ones_like(levels)])
     for i, ax in enumerate(axes):
@@ -576,7 +604,11 @@ def rate_table(config, d: Durations, progress=None) -> TestResult:
         else:
             share = (f'the physics: c_ref / c(T), {phys - 1.0:+.3g}; open loop the model\'s own scale factor is exact '
                      'to about 1e-5 (docs/model.md section 11)') if phys is not None else ''
-        rows.append(Row('scale_factor_error', ax, float(own - 1.0), expected_sf, '-', float(ses[j]),
+        # the slope at every sample (linear in the outputs: its mean is the slope), its standard error by batch
+        # means, with the line's own in quadrature
+        se_batch = batch_standard_error(slope_weights @ series[i, j])
+        se_sf = float(math.hypot(ses[j], se_batch)) if math.isfinite(se_batch) else float(ses[j])
+        rows.append(Row('scale_factor_error', ax, float(own - 1.0), expected_sf, '-', se_sf,
                         '(1 + triad.scale_factor_error)(1 + M_ii)(1 + tempco dT) times the physics\' share, - 1; '
                         + share if phys is not None else _open_loop_matched(cfg)))
         nl = float(np.max(np.abs(residuals[ax])))
@@ -1128,8 +1160,9 @@ def markdown(config, results, d: Durations, command: str, designs) -> str:
         'Every measured figure stands beside the expected one: the configured value, or the value the model\'s '
         'closed forms give for this configuration (docs/model.md). "–" where there is none; the note says why. '
         '1σ is the measurement\'s own uncertainty where it has one (the Allan estimate\'s scatter, the fit\'s '
-        'standard error, the sampling of the starts). The runs a figure is a difference of share one seed, so their '
-        'noise cancels in it (common random numbers); the Allan and turn-on tests measure the noise itself. Axis '
+        'standard error, the sampling of the starts; the scale factor\'s from its scatter over sub-windows). The '
+        'runs a figure is a difference of share one seed, so their noise cancels in it (common random numbers); '
+        'the Allan and turn-on tests measure the noise itself. Axis '
         '"ij" is ring i\'s output against an input along j.',
         '',
         '## Summary',

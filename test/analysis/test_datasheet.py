@@ -328,3 +328,37 @@ def test_a_failure_midway_leaves_no_partial_datasheet(tmp_path, monkeypatch, cap
     assert 'saturated' in err and len(err.strip().splitlines()) == 1, err
     assert sorted(p.name for p in out.iterdir()) == ['datasheet.md']
     assert (out / 'datasheet.md').read_text() == 'the previous datasheet\n'
+
+
+def test_batch_standard_error_of_known_batches():
+    from ringgyro_ros.analysis.datasheet import batch_standard_error
+
+    # four batches of three samples with means 1, 2, 3, 6 (a 13th sample left out): std 2.160 / sqrt(4)
+    series = np.concatenate([[0.0, 1.0, 2.0], [2.0, 2.0, 2.0], [1.0, 3.0, 5.0], [6.0, 6.0, 6.0], [100.0]])
+    means = np.array([1.0, 2.0, 3.0, 6.0])
+    assert batch_standard_error(series, 4) == pytest.approx(np.std(means, ddof=1) / 2.0, rel=1e-12)
+    assert math.isnan(batch_standard_error([1.0], 4))
+
+
+def test_scale_factor_uncertainty_holds_the_noise_the_levels_share():
+    """The rate table's levels share one seed, so the pickoff noise on the drive amplitude, by which the
+    rebalance command is scaled (u = i w_d (g1/m0) r a_measured / k_f), multiplies every level alike: the
+    scale factor of a T-window scatters by s_x / (A0 sqrt(T)) and the line keeps no residual of it. With a
+    pickoff noise that dominates (1e-12 m/sqrt(Hz): 3.9e-5 at T = 0.25 s), the scatter over seeds and the
+    1-sigma the datasheet reports both follow that closed form (the line's standard error alone: 2e-10)."""
+    from ringgyro_ros.analysis import datasheet
+
+    pickoff = 1e-12
+    d = datasheet.Durations.quick()
+    errors, sigmas = [], []
+    for seed in range(1, 21):
+        config = datasheet.prepared(sensor_config(resolve({
+            'axes': ['z'], 'fidelity': 'envelope', 'noise.seed': seed, 'noise.pickoff_density_m_rthz': pickoff})))
+        row = next(r for r in datasheet.rate_table(config, d).rows if r.quantity == 'scale_factor_error')
+        errors.append(row.measured - row.expected)
+        sigmas.append(row.uncertainty)
+    a0 = GyroSensor(config).designs[0].amplitude_set_m
+    closed = pickoff / (a0 * math.sqrt(d.average_s))
+    assert np.std(errors, ddof=1) == pytest.approx(closed, rel=0.4)          # 20 seeds: 16 % sampling error
+    assert np.sqrt(np.mean(np.square(sigmas))) == pytest.approx(closed, rel=0.25)
+    assert abs(np.mean(errors)) < 3.0 * closed / math.sqrt(len(errors))
