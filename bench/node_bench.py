@@ -2,7 +2,7 @@
 
 Run (after scripts/setup):
 
-    scripts/env python bench/node_bench.py [--seconds 10]
+    scripts/env python bench/node_bench.py [--seconds 10] [--fidelity carrier envelope] [--no-aux-topics]
 
 For 1 and 3 axes at 200 Hz and 1 kHz output it starts ``ringgyro_node`` (resolved like
 ``ros2 run``), feeds it 100 Hz Vector3Stamped commands for ``--seconds``, and reports:
@@ -93,13 +93,13 @@ LOOPS = {'closed': ('pll_agc', 'force_rebalance'), 'open': ('open_loop', 'open_l
 """--loops: (drive.mode, sense.mode); closed is the default configuration."""
 
 
-def measure(axes, rate_hz, seconds, fidelity, loops='closed'):
+def measure(axes, rate_hz, seconds, fidelity, loops='closed', extra=()):
     exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_node'
     axes_arg = '[' + ','.join(f'"{a}"' for a in axes) + ']'  # a bare y is a YAML boolean
     proc = subprocess.Popen([str(exe), '--ros-args', '--params-file', str(ROOT / 'config' / 'ringgyro.yaml'),
                              '-p', f'axes:={axes_arg}', '-p', f'output_rate_hz:={rate_hz}',
                              '-p', f'fidelity:={fidelity}', '-p', f'drive.mode:={LOOPS[loops][0]}',
-                             '-p', f'sense.mode:={LOOPS[loops][1]}', '--log-level', 'warn'])
+                             '-p', f'sense.mode:={LOOPS[loops][1]}', *extra, '--log-level', 'warn'])
     d = Driver()
     try:
         d.spin(3.0)  # discovery and start-up
@@ -137,14 +137,18 @@ def main():
     ap.add_argument('--seconds', type=float, default=10.0)
     ap.add_argument('--fidelity', nargs='+', default=['carrier', 'envelope'])
     ap.add_argument('--loops', choices=sorted(LOOPS), default='closed')
+    ap.add_argument('--no-aux-topics', action='store_true',
+                    help='input.acceleration_type and input.temperature_type none: only the rate is subscribed')
     args = ap.parse_args()
+    extra = (['-p', 'input.acceleration_type:=none', '-p', 'input.temperature_type:=none']
+             if args.no_aux_topics else [])
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     print('| fidelity | rings | output | node CPU (cores) | integration RTF | command-to-Imu latency |')
     print('|---|---|---|---|---|---|')
     for fidelity in args.fidelity:
         for axes in (['z'], ['x', 'y', 'z']):
             for rate in (200.0, 1000.0):
-                cpu, rtf, lat = measure(axes, rate, args.seconds, fidelity, args.loops)
+                cpu, rtf, lat = measure(axes, rate, args.seconds, fidelity, args.loops, extra)
                 print(f'| {fidelity} | {len(axes)} | {rate:g} Hz | {cpu:.2f} | {rtf:.2f}x | {lat * 1e3:.1f} ms |',
                       flush=True)
 

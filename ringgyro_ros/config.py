@@ -232,7 +232,10 @@ SCHEMA = (
               per_axis=True),
 )
 INPUT_TYPES = ('vector3_stamped', 'twist_stamped', 'imu', 'odometry')
-ACCELERATION_TYPES = ('accel_stamped', 'vector3_stamped')
+ACCELERATION_TYPES = ('accel_stamped', 'vector3_stamped', 'none')
+"""input.acceleration_type: the message type on linear_acceleration_cmd, or none (not subscribed)."""
+TEMPERATURE_TYPES = ('temperature', 'none')
+"""input.temperature_type: sensor_msgs/Temperature on temperature_cmd, or none (not subscribed)."""
 INTERPOLATIONS = ('linear', 'hold')
 STALE_POLICIES = ('zero', 'hold')
 
@@ -258,8 +261,12 @@ NODE_SCHEMA = (
     ParamSpec('input.acceleration_type', 'accel_stamped',
               'Message type on linear_acceleration_cmd, the specific force (what an accelerometer reads, '
               'm/s^2, sensor frame; gravity (0, 0, +9.80665) while none has come): geometry_msgs AccelStamped '
-              '(accel.linear) or Vector3Stamped (vector). Not subscribed with input.type imu, whose '
-              'linear_acceleration is the specific force', choices=ACCELERATION_TYPES),
+              '(accel.linear) or Vector3Stamped (vector); none: not subscribed (gravity throughout). Not '
+              'subscribed with input.type imu, whose linear_acceleration is the specific force',
+              choices=ACCELERATION_TYPES),
+    ParamSpec('input.temperature_type', 'temperature',
+              'temperature_cmd, the ambient temperature: temperature (sensor_msgs/Temperature, deg C) or none '
+              '(not subscribed: temperature.k throughout)', choices=TEMPERATURE_TYPES),
     ParamSpec('input.temperature_timeout_s', 10.0,
               'No message on temperature_cmd (sensor_msgs/Temperature, deg C) for this long [s] makes the '
               'temperature input stale: the last ambient temperature holds', (0.001, 86400.0), read_only=False),

@@ -118,6 +118,10 @@ RingSample = dataclasses.make_dataclass(
                'sensitive_axis follows from axis).'})
 
 
+_SAMPLE_FIELDS = tuple((f, _PY_TYPES[f.msg_type]) for f in FIELDS if f.msg_type in _PY_TYPES)
+"""RingSample's fields with their Python types, in order."""
+
+
 def csv_fields():
     """The fields ``ringgyro_sim`` writes per ring, in column order."""
     return sorted((f for f in FIELDS if f.csv), key=lambda f: f.csv_order)
@@ -195,10 +199,8 @@ class SampleBlock:
 
     def ring_samples(self) -> list:
         """The samples as :class:`RingSample` objects."""
-        names = [f.name for f in FIELDS if f.msg_type in _PY_TYPES]
         columns = []
-        for name in names:
-            values = self.values(name)
-            columns.append(values.tolist() if isinstance(values, np.ndarray) else list(values))
-        kinds = [_PY_TYPES[FIELD[name].msg_type] for name in names]
-        return [RingSample(*(kind(col[i]) for kind, col in zip(kinds, columns))) for i in range(len(self))]
+        for field, kind in _SAMPLE_FIELDS:
+            values = field.block(self)
+            columns.append(list(map(kind, values.tolist() if isinstance(values, np.ndarray) else values)))
+        return [RingSample(*row) for row in zip(*columns)]

@@ -106,12 +106,17 @@ class RingGyroNode(Node):
 
         _, msg_type, self._extract = messages.INPUT_MESSAGES[self.values['input.type']]
         self.create_subscription(msg_type, INPUT_TOPIC, self._on_command, qos_profile_sensor_data)
-        self._force_topic = INPUT_TOPIC
-        if self.values['input.type'] != 'imu':
-            _, accel_type, self._extract_force = messages.ACCELERATION_MESSAGES[self.values['input.acceleration_type']]
+        # the specific force and the temperature topics unless turned off (input.*_type: none)
+        self._force_topic = INPUT_TOPIC if self.values['input.type'] == 'imu' else None
+        accel_source = messages.ACCELERATION_MESSAGES.get(self.values['input.acceleration_type'])
+        if self._force_topic is None and accel_source is not None:
+            _, accel_type, self._extract_force = accel_source
             self.create_subscription(accel_type, ACCELERATION_TOPIC, self._on_force, qos_profile_sensor_data)
             self._force_topic = ACCELERATION_TOPIC
-        self.create_subscription(Temperature, TEMPERATURE_TOPIC, self._on_temperature, qos_profile_sensor_data)
+        self._temperature_topic = None
+        if self.values['input.temperature_type'] != 'none':
+            self.create_subscription(Temperature, TEMPERATURE_TOPIC, self._on_temperature, qos_profile_sensor_data)
+            self._temperature_topic = TEMPERATURE_TOPIC
         self.imu_pub = self.create_publisher(Imu, 'imu/data_raw', RELIABLE)
         self.state_pub = self.create_publisher(RingState, 'ring_state', RELIABLE)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
@@ -126,9 +131,12 @@ class RingGyroNode(Node):
         axes = ','.join(self.sensor_config.axes)
         self.get_logger().info(
             f'ring gyro on axes {axes}, fidelity {self.values["fidelity"]}, output {self.values["output_rate_hz"]:g} '
-            f'Hz, input {self.values["input.type"]} on {self.resolve_topic_name(INPUT_TOPIC)}, specific force on '
-            f'{self.resolve_topic_name(self._force_topic)}, temperature on '
-            f'{self.resolve_topic_name(TEMPERATURE_TOPIC)}')
+            f'Hz, input {self.values["input.type"]} on {self.resolve_topic_name(INPUT_TOPIC)}, specific force '
+            f'{self._topic_text(self._force_topic, "gravity")}, temperature '
+            f'{self._topic_text(self._temperature_topic, "temperature.k")}')
+
+    def _topic_text(self, topic, otherwise: str) -> str:
+        return f'on {self.resolve_topic_name(topic)}' if topic else f'not subscribed ({otherwise} throughout)'
 
     # ---- parameters ------------------------------------------------------------------
     def _declare(self, spec) -> None:

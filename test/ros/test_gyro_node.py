@@ -831,3 +831,20 @@ def test_an_imu_without_accelerometer_leaves_gravity_and_a_clock_jump_keeps_the_
         assert node.sensor.die_temperature_k == pytest.approx(320.0 - (320.0 - die) * math.exp(-1.0), abs=1e-6)
     finally:
         close(ctx, node)
+
+
+@pytest.mark.parametrize('accel, temperature, expected', [
+    ('accel_stamped', 'temperature', {'/angular_velocity_cmd', '/linear_acceleration_cmd', '/temperature_cmd'}),
+    ('none', 'temperature', {'/angular_velocity_cmd', '/temperature_cmd'}),
+    ('vector3_stamped', 'none', {'/angular_velocity_cmd', '/linear_acceleration_cmd'}),
+    ('none', 'none', {'/angular_velocity_cmd'}),
+])
+def test_the_force_and_temperature_topics_can_be_left_unsubscribed(accel, temperature, expected):
+    """input.acceleration_type / input.temperature_type none: no subscription, so nothing can change the
+    sensor's environment (gravity, temperature.k) by mistake."""
+    ctx, node = make_node(**{'axes': ['z'], 'input.acceleration_type': accel, 'input.temperature_type': temperature})
+    try:
+        assert {s.topic_name for s in node.subscriptions} == expected
+        assert node.get_parameter('input.temperature_type').value == temperature
+    finally:
+        close(ctx, node)
