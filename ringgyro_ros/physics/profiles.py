@@ -9,8 +9,9 @@ A profile maps time [s] to the body angular velocity (x, y, z) [rad/s]. Specific
 - ``demo``                      the built-in default of ``scripts/run``: slow manoeuvres on
   all three axes (z: 0.5 + 0.3 sin(2 pi 0.1 t), x: 0.2 sin(2 pi 0.05 t),
   y: +0.3 / -0.3 rad/s, switching every 4 s)
-- a CSV file with columns ``t,wx,wy,wz`` (s, rad/s; one header line optional), linearly
-  interpolated and held at its ends; at most MAX_PROFILE_BYTES.
+- a CSV file with columns ``t,wx,wy,wz[,ax,ay,az][,temperature_k]`` (s, rad/s, m/s^2, K; one header
+  line optional), linearly interpolated and held at its ends; at most MAX_PROFILE_BYTES. Its reader is
+  :mod:`ringgyro_ros.csv_profiles`.
 
 Every profile follows the node's input rules: finite rates within +-MAX_INPUT_RATE_RAD_S on
 every axis at every time (a sine's offset plus its amplitude; every CSV value), checked when
@@ -23,8 +24,7 @@ import pathlib
 
 import numpy as np
 
-from .. import files
-from ..errors import FileError, ProfileError
+from ..errors import ProfileError
 from .config import MAX_INPUT_RATE_RAD_S
 from .inputs import RateFunction
 
@@ -95,6 +95,7 @@ def parse_profile(spec: str) -> Profile:
                        jumps=lambda t0, t1: [t_step] if t0 < t_step <= t1 else [])
     path = pathlib.Path(spec)
     if path.suffix.lower() == '.csv' or path.exists():
+        from ..csv_profiles import load_csv_profile  # the one CSV reader (its columns: docs/inputs.md)
         return load_csv_profile(path)
     msg = f'unknown profile {spec!r}: use const:W, sine:AMP:FREQ_HZ[:OFFSET], step:T:W, demo or a CSV file'
     raise ProfileError(msg)
@@ -114,54 +115,3 @@ def _demo_jumps(t0_s: float, t1_s: float):
     """The demo's switching times in (t0, t1] [s]."""
     k = np.arange(math.floor(t0_s / DEMO_SWITCH_S) + 1, math.floor(t1_s / DEMO_SWITCH_S) + 1)
     return k * DEMO_SWITCH_S
-
-
-def load_csv_profile(path) -> Profile:
-    """Read ``t,wx,wy,wz`` rows (s, rad/s): at most MAX_PROFILE_BYTES of UTF-8 text, one header
-    line at most, times finite and strictly increasing, rates finite and within
-    +-MAX_INPUT_RATE_RAD_S. ProfileError (with the line) otherwise."""
-    path = pathlib.Path(path)
-    try:
-        lines = files.read_text(path, 'profile', MAX_PROFILE_BYTES).splitlines()
-    except FileError as exc:
-        raise ProfileError(str(exc)) from None
-    rows = []
-    header_seen = False
-    for number, line in enumerate(lines, start=1):
-        line = line.strip()
-        if not line or line.startswith('#'):
-            continue
-        fields = [f.strip() for f in line.split(',')]
-        try:
-            values = [float(f) for f in fields]
-        except ValueError:
-            if not rows and not header_seen:
-                header_seen = True
-                continue  # the header line before the data
-            msg = f'profile {path}:{number}: not a number in {line[:80]!r}'
-            raise ProfileError(msg) from None
-        if len(values) != 4:
-            msg = f'profile {path}:{number}: expected 4 columns t,wx,wy,wz, got {len(values)}'
-            raise ProfileError(msg)
-        if not all(math.isfinite(v) for v in values):
-            msg = f'profile {path}:{number}: values must be finite'
-            raise ProfileError(msg)
-        if max(abs(v) for v in values[1:]) > MAX_INPUT_RATE_RAD_S:
-            msg = (f'profile {path}:{number}: a rate of {max(values[1:], key=abs):g} rad/s is beyond '
-                   f'+-{MAX_INPUT_RATE_RAD_S:g} rad/s (non-physical; the node refuses it too)')
-            raise ProfileError(msg)
-        if rows and values[0] <= rows[-1][0]:
-            msg = f'profile {path}:{number}: times must be strictly increasing'
-            raise ProfileError(msg)
-        rows.append(values)
-    if not rows:
-        msg = f'profile {path}: no data rows (t,wx,wy,wz)'
-        raise ProfileError(msg)
-    data = np.array(rows)
-    t = data[:, 0]
-
-    def fn(ts):
-        return [np.interp(ts, t, data[:, k]) for k in (1, 2, 3)]
-
-    return Profile(fn, f'CSV {path} ({len(rows)} rows, {t[0]:g} to {t[-1]:g} s)',
-                   knots=lambda t0, t1: t[(t > t0) & (t < t1)])
