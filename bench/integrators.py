@@ -109,8 +109,11 @@ def kernel_run(v_ac, duration, spc):
 
 def envelope_bench(v_ac, duration):
     """The envelope model from rest at constant Omega: (phasors (a, b) at the end, RTF)."""
+    # the reference integrates the open-loop equations at this drive, noise-free: so does the envelope here
+    # (the loops' agreement between the fidelities is test/physics/test_envelope.py's)
     c = sensor_config(resolve({'drive.v_ac': v_ac, 'axes': ['z'], 'fidelity': 'envelope',
-                               'start.steady_state': False, 'noise.enabled': False}))   # the reference has none
+                               'drive.mode': 'open_loop', 'sense.mode': 'open_loop',
+                               'start.steady_state': False, 'noise.enabled': False}))
     sensor = GyroSensor(c, (0.0, 0.0, OMEGA_RAD_S))
     t0 = time.perf_counter()
     sensor.advance_blocks(duration, (0.0, 0.0, OMEGA_RAD_S))
