@@ -64,6 +64,19 @@ static int get_force(buffers *b, PyObject *obj, Py_ssize_t m, double **f)
     return 0;
 }
 
+/* the sample instants: finite, non-decreasing, up to a finite t_end; -1 with the error set otherwise */
+static int check_marks(const double *marks, Py_ssize_t lk, double t_end)
+{
+    for (Py_ssize_t k = 0; k < lk; ++k) {
+        if (!(isfinite(marks[k]) && (k == 0 || marks[k] >= marks[k - 1]) && marks[k] <= t_end)) {
+            PyErr_SetString(PyExc_ValueError, "_ringkernel: marks must increase up to t_end");
+            return -1;
+        }
+    }
+    if (!isfinite(t_end)) return size_error("t_end");
+    return 0;
+}
+
 static PyObject *status_result(int status)
 {
     switch (status) {
@@ -138,13 +151,7 @@ static PyObject *py_carrier_advance(PyObject *self, PyObject *args)
         if (lw != 3 * lt) { size_error("input_w"); goto done; }
         if (lr != n * lk * RG_NROW) { size_error("rows"); goto done; }
         if (raw && (lraw != n * raw_cap * 5 || lrn != n)) { size_error("raw"); goto done; }
-        for (Py_ssize_t k = 0; k < lk; ++k) {
-            if (!(isfinite(marks[k]) && (k == 0 || marks[k] >= marks[k - 1]) && marks[k] <= t_end)) {
-                PyErr_SetString(PyExc_ValueError, "_ringkernel: marks must increase up to t_end");
-                goto done;
-            }
-        }
-        if (!isfinite(t_end)) { size_error("t_end"); goto done; }
+        if (check_marks(marks, lk, t_end) < 0) goto done;
         rg_input input = {in_t, in_w, in_f, lt};
         rg_marks mk = {marks, lk};
         int status;
@@ -211,13 +218,7 @@ static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
         if (lw != 3 * lt) { size_error("input_w"); goto done; }
         if (lr != n * lk * RG_NROW) { size_error("rows"); goto done; }
         if (steps && lsd != 4 * n) { size_error("counts"); goto done; }
-        for (Py_ssize_t k = 0; k < lk; ++k) {
-            if (!(isfinite(marks[k]) && (k == 0 || marks[k] >= marks[k - 1]) && marks[k] <= t_end)) {
-                PyErr_SetString(PyExc_ValueError, "_ringkernel: marks must increase up to t_end");
-                goto done;
-            }
-        }
-        if (!isfinite(t_end)) { size_error("t_end"); goto done; }
+        if (check_marks(marks, lk, t_end) < 0) goto done;
         rg_input input = {in_t, in_w, in_f, lt};
         rg_marks mk = {marks, lk};
         int status;

@@ -119,16 +119,7 @@ static void close_row(rg_carrier *s, rg_ctrl *c, rg_row *row, double before_stop
     s->acc0 = s->acc1 = s->acc2 = s->acc3 = 0.0;
     s->count = 0.0;
     s->mingap = INFINITY;
-    const double span = c->out_t;
-    row->loop_span = span;
-    row->r_re = span > 0.0 ? c->out_r_re / span : 0.0;
-    row->r_im = span > 0.0 ? c->out_r_im / span : 0.0;
-    row->vac = span > 0.0 ? c->out_vac / span : 0.0;
-    row->wd = span > 0.0 ? c->out_wd / span : 0.0;
-    c->out_r_re = c->out_r_im = c->out_vac = c->out_wd = c->out_t = 0.0;
-    row->locked = c->locked;
-    row->sat = c->sat;
-    row->before_stop = before_stop;
+    rg_ctrl_row(c, row, before_stop);
 }
 
 /* what one call of steps() shares with the caller */

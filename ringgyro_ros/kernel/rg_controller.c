@@ -313,3 +313,17 @@ int rg_ctrl_ok(const rg_ctrl *c, int carrier)
     return c->tick_s > 0.0 && (!carrier || c->tick_steps >= 1.0) && (carrier || isfinite(c->t_next)) &&
            d->ok(c) && s->ok(c);
 }
+
+void rg_ctrl_row(rg_ctrl *c, rg_row *row, double before_stop)
+{
+    const double span = c->out_t;
+    row->loop_span = span;
+    row->r_re = span > 0.0 ? c->out_r_re / span : 0.0;
+    row->r_im = span > 0.0 ? c->out_r_im / span : 0.0;
+    row->vac = span > 0.0 ? c->out_vac / span : 0.0;
+    row->wd = span > 0.0 ? c->out_wd / span : 0.0;
+    c->out_r_re = c->out_r_im = c->out_vac = c->out_wd = c->out_t = 0.0;
+    row->locked = c->locked;
+    row->sat = c->sat;
+    row->before_stop = before_stop;
+}

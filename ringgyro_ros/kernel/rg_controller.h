@@ -27,6 +27,10 @@ void rg_ctrl_forcing(const rg_ctrl *c, double *drive, double *forcer_re, double 
 /* 1 if the controller is usable by a stepper (carrier: 1 for the carrier, 0 for the envelope) */
 int rg_ctrl_ok(const rg_ctrl *c, int carrier);
 
+/* a sample row's loop fields: the means of the controller's outputs since the last row (their integrals
+ * then restart), lock and saturation, and before_stop */
+void rg_ctrl_row(rg_ctrl *c, rg_row *row, double before_stop);
+
 /* 1 if any loop runs (a mode other than open loop) */
 static inline int rg_ctrl_active(const rg_ctrl *c)
 {

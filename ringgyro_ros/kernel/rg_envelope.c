@@ -177,15 +177,7 @@ static void finish_row(env_ring *r, rg_row *row, const double *y, double phi, do
 {
     rg_ctrl *c = r->c;
     const double span = c->out_t;
-    row->loop_span = span;
-    row->r_re = span > 0.0 ? c->out_r_re / span : 0.0;
-    row->r_im = span > 0.0 ? c->out_r_im / span : 0.0;
-    row->vac = span > 0.0 ? c->out_vac / span : 0.0;
-    row->wd = span > 0.0 ? c->out_wd / span : 0.0;
-    c->out_r_re = c->out_r_im = c->out_vac = c->out_wd = c->out_t = 0.0;
-    row->locked = c->locked;
-    row->sat = c->sat;
-    row->before_stop = before_stop;
+    rg_ctrl_row(c, row, before_stop);
     coordinates(y, phi, span > 0.0 ? row->wd : c->wd, row);
 }
 
