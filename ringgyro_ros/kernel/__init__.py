@@ -160,6 +160,17 @@ def _input(input_t, input_w, input_f=None):
     return t, w, f
 
 
+def _check_rings(params, electrodes, state, ctrl) -> int:
+    """The number of rings N of a stepper call, once the electrodes, state and controller all hold N."""
+    n = params.n
+    check_electrodes(electrodes, n)
+    for name, owner in (('state', state), ('ctrl', ctrl)):
+        if owner.n != n:
+            msg = f'{name} holds {owner.n} rings, params {n}'
+            raise ValueError(msg)
+    return n
+
+
 def check_electrodes(electrodes: np.ndarray, n: int) -> int:
     """The electrode count of an (n, ne, NELECTRODE) table (TypeError / ValueError otherwise)."""
     if not isinstance(electrodes, np.ndarray) or electrodes.dtype != np.float64 or not electrodes.flags.c_contiguous:
@@ -204,12 +215,7 @@ def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState,
     raw_count : ndarray, shape (N,), or None
         Steps written into ``raw`` per ring.
     """
-    n = params.n
-    check_electrodes(electrodes, n)
-    for name, owner in (('state', state), ('ctrl', ctrl)):
-        if owner.n != n:
-            msg = f'{name} holds {owner.n} rings, params {n}'
-            raise ValueError(msg)
+    n = _check_rings(params, electrodes, state, ctrl)
     if boxcar.ndim != 3 or boxcar.shape[0] != n or boxcar.shape[2] != 4:
         msg = f'boxcar must have shape ({n}, steps_per_cycle + 1, 4), got {boxcar.shape}'
         raise ValueError(msg)
@@ -251,12 +257,7 @@ def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeStat
     anchors and linearisations of the call. ``threads`` (1 to MAX_THREADS) share the rings (contiguous
     shares, the GIL released); every ring computes exactly what it would alone.
     """
-    n = params.n
-    check_electrodes(electrodes, n)
-    for name, owner in (('state', state), ('ctrl', ctrl)):
-        if owner.n != n:
-            msg = f'{name} holds {owner.n} rings, params {n}'
-            raise ValueError(msg)
+    n = _check_rings(params, electrodes, state, ctrl)
     _check('cache', cache, (n, ENVELOPE_CACHE_LEN))
     t, w, f = _input(input_t, input_w, input_f)
     marks = np.ascontiguousarray(marks_s, dtype=np.float64)
