@@ -61,7 +61,8 @@ def build_parser():
     m.add_argument('--rrw', type=float, default=0.0, help='match: target rate random walk [deg/h/sqrt(h)] (0: none)')
     m.add_argument('--output', type=pathlib.Path, help='match: the parameters file to write (the input ones + noise)')
     d = p.add_argument_group('datasheet (sizes of the tests; docs/datasheet.md)')
-    d.add_argument('--quick', action='store_true', help='datasheet: small runs (about 10 s with the envelope fidelity)')
+    d.add_argument('--quick', action='store_true',
+                   help='datasheet: small runs (about 6 s with --fidelity envelope, 1 min carrier)')
     for flag, kind, what in DATASHEET_OPTIONS:
         d.add_argument(flag, type=kind, default=None, help=f'datasheet: {what}')
     return p
@@ -69,8 +70,8 @@ def build_parser():
 
 DATASHEET_OPTIONS = (
     ('--allan-duration', float, 'the static Allan record [s] (default 600; quick 100)'),
-    ('--average', float, 'averaging window of every rate-table level, tumble position and vibration run [s] '
-     '(default 1; quick 0.25)'),
+    ('--average', float, 'averaging window of every rate-table level, tumble position, vibration run and '
+     'turn-on start [s] (default 1; quick 0.25)'),
     ('--starts', int, 'starts of the turn-on test (default 32; quick 12)'),
     ('--temperature-span', float, 'the ramp runs from reference_k - span to reference_k + span [K] (default 20; '
      'quick 3)'),

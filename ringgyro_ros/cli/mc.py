@@ -65,7 +65,8 @@ def _run(args) -> int:
         bar.done()
     if not args.quiet:
         where = f'at {args.scheduler}' if args.scheduler else 'local'
-        ran = f'{out["runs"]} run now on {out["workers"]} {where} workers' if out['runs'] else 'none left to run'
+        plural = 's' if out['workers'] != 1 else ''
+        ran = f'{out["runs"]} run now on {out["workers"]} {where} worker{plural}' if out['runs'] else 'none left to run'
         print(f'{PROG}: {out["rows"]} rows ({ran}) in {out["wall_s"]:.1f} s -> {args.out / "realisations.csv"}, '
               f'{out["summary"]}', file=sys.stderr)
     return 0

@@ -51,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--fidelity', choices=['carrier', 'envelope'], default=None,
                    help='integration fidelity (default: the parameter "fidelity")')
     p.add_argument('--raw', type=pathlib.Path, help='also write every integrator step (t, A, A\', B, B\') here')
-    p.add_argument('--quiet', action='store_true', help='no summary on stderr')
+    p.add_argument('--quiet', action='store_true', help='no summary or progress on stderr (warnings still)')
     return p
 
 
@@ -249,6 +249,9 @@ def _advance_points(config, duration_s: float):
 
 def _body(args) -> int:
     if args.live:
+        if args.out is not None or args.raw is not None:
+            msg = '--live prints to the terminal and writes no file: leave out --out and --raw, or --live'
+            raise CliError(msg)
         try:
             run_live(args)
         except KeyboardInterrupt:
@@ -261,8 +264,8 @@ def _body(args) -> int:
               f'{summary["wall_s"]:.2f} s ({rtf:.2f}x real time, {summary["rings"]} ring'
               f'{"s" if summary["rings"] != 1 else ""}) -> {args.out}',
               file=sys.stderr)
-        for message in summary['messages']:
-            print(f'{PROG}: warning: {message}', file=sys.stderr)
+    for message in summary['messages']:            # (warnings are not the summary: --quiet keeps them)
+        print(f'{PROG}: warning: {message}', file=sys.stderr)
     return 1 if summary['worst_status'] >= 3 else 0
 
 

@@ -656,6 +656,12 @@ class SensorConfig:
         if not (math.isfinite(self.range_rad_s) and self.range_rad_s > 0.0):
             msg = f'sense.range_rad_s must be > 0, got {self.range_rad_s!r}'
             raise ConfigError(msg)
+        gap = self.electrodes.gap_m
+        free = (1.0 - self.electrodes.min_gap_fraction) * gap
+        if self.imperfections.center_offset_m >= free:
+            msg = (f'imperfection.center_offset_m = {self.imperfections.center_offset_m:.3g} m leaves the ring within '
+                   f'electrodes.min_gap_fraction of an electrode (gap {gap:.3g} m): it must be below {free:.3g} m')
+            raise ConfigError(msg)
         margin = self.pull_in_margin()
         if margin <= 0.0:
             msg = (f'electrode voltages beyond pull-in for gap {self.electrodes.gap_m:.3g} m: the electrostatic '

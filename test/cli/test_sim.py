@@ -82,6 +82,9 @@ def test_csv_profile(tmp_path):
     (['--profile', 'const:1', '--duration', '1', '--param', 'ring.damping_ratio:=-1'], 'outside'),
     (['--profile', 'const:1e300', '--duration', '1'], '1000 rad/s'),
     (['--profile', 'const:1', '--duration', '1', '--raw', 'out.csv'], 'different files'),
+    (['--profile', 'const:1', '--duration', '1', '--param', 'imperfection.center_offset_m:=6.0e-6'],
+     'must be below 4.5e-06 m'),
+    (['--profile', 'const:1', '--live'], '--live prints to the terminal and writes no file'),
 ])
 def test_bad_arguments_one_line_error_no_output(tmp_path, args, needle):
     out = tmp_path / 'out.csv'
@@ -93,12 +96,15 @@ def test_bad_arguments_one_line_error_no_output(tmp_path, args, needle):
     assert list(tmp_path.iterdir()) == []          # nothing written, no partial file
 
 
-def test_pull_in_run_exits_one_with_warning(tmp_path):
+@pytest.mark.parametrize('quiet', [[], ['--quiet']])
+def test_pull_in_run_exits_one_with_warning(tmp_path, quiet):
+    """A ring that pulls in: exit 1 with the warning, --quiet or not (it silences the summary only)."""
     out = tmp_path / 'o.csv'
     res = sim('--profile', 'const:0.5', '--duration', '0.05', '--out', str(out), '--param', 'drive.v_dc:=450.0',
-              '--param', 'axes:=[z]', cwd=tmp_path)
+              '--param', 'axes:=[z]', *quiet, cwd=tmp_path)
     assert res.returncode == 1
-    assert 'pull-in' in res.stderr
+    assert 'warning:' in res.stderr and 'pull-in' in res.stderr
+    assert ('samples,' in res.stderr) != bool(quiet)
     rows = read(out)
     assert rows[-1]['status_z'] == 'pull_in'
     assert all(np.isfinite(float(r['est_rate_z_rad_s'])) for r in rows)
