@@ -157,15 +157,21 @@ def test_follows_commanded_rate_and_rep145(graph):
 
 
 def test_stamps_strictly_increasing_and_rate(graph):
+    """The stamps on the output grid, strictly increasing; and the node keeps real time: over 2.5 s the
+    samples received span as much stamped time as received time. (The messages queued before the window
+    arrive in a burst at its start, so the receive count alone over-reads the rate: they are skipped.)"""
     h, _ = graph
     h.imu.clear()
-    h.spin_for(2.0)
+    h.spin_for(2.5)
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in h.imu]
     assert all(b > a for a, b in zip(stamps, stamps[1:]))
     assert all(abs((b - a) - 1e9 / RATE_HZ) < 1e3 for a, b in zip(stamps, stamps[1:]))  # on the output grid
-    t = [r for r, _ in h.imu]
-    rate = (len(t) - 1) / (t[-1] - t[0])
-    assert rate == pytest.approx(RATE_HZ, rel=0.05)
+    t0 = h.imu[0][0] + 0.25
+    kept = [(r, s) for (r, _), s in zip(h.imu, stamps) if r >= t0]
+    received_s = kept[-1][0] - kept[0][0]
+    stamped_s = (kept[-1][1] - kept[0][1]) * 1e-9
+    assert len(kept) > 1.5 * RATE_HZ
+    assert stamped_s == pytest.approx(received_s, rel=0.05, abs=0.05)
 
 
 def test_drive_voltage_change_shows_in_ring_state(graph):
