@@ -195,17 +195,11 @@ def figures(directory: pathlib.Path, spec: dict, columns: dict, stats: dict) -> 
     for c in spec['draw_columns']:
         x = _floats(columns[c])
         names = [n for n in stats if _varies(stats[n]['values'])]
-        ncol = 4
-        nrow = max(1, math.ceil(len(names) / ncol))
-        fig, grid = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.5 * nrow), squeeze=False)
-        for k, ax in enumerate(grid.flat):
-            if k >= len(names):
-                ax.set_visible(False)
-                continue
-            y = stats[names[k]]['values']
-            ax.plot(x, y, '.', ms=3, alpha=0.6)
-            rho = stats[names[k]]['rho'][c]
-            ax.set_title(f'{names[k]}\nrho {rho:+.2f}' if math.isfinite(rho) else names[k], fontsize=7)
+        fig, panels = _panels(plt, names, 4)
+        for name, ax in panels:
+            ax.plot(x, stats[name]['values'], '.', ms=3, alpha=0.6)
+            rho = stats[name]['rho'][c]
+            ax.set_title(f'{name}\nrho {rho:+.2f}' if math.isfinite(rho) else name, fontsize=7)
             ax.set_xlabel(c, fontsize=7)
             ax.tick_params(labelsize=6)
             ax.grid(alpha=0.3)
@@ -218,15 +212,20 @@ def _varies(v) -> bool:
     return len(v) > 1 and np.ptp(v) > 0.0
 
 
-def _hist_grid(plt, path, names, stats, title) -> None:
-    ncol = min(4, len(names))
+def _panels(plt, names, ncol: int):
+    """A figure of one panel per name, ``ncol`` to a row: (figure, [(name, axes)]); the spare panels hidden."""
     nrow = max(1, math.ceil(len(names) / ncol))
     fig, grid = plt.subplots(nrow, ncol, figsize=(3.2 * ncol, 2.5 * nrow), squeeze=False)
-    for k, ax in enumerate(grid.flat):
-        if k >= len(names):
-            ax.set_visible(False)
-            continue
-        v = stats[names[k]]['values']
+    axes = list(grid.flat)
+    for ax in axes[len(names):]:
+        ax.set_visible(False)
+    return fig, list(zip(names, axes))
+
+
+def _hist_grid(plt, path, names, stats, title) -> None:
+    fig, panels = _panels(plt, names, min(4, len(names)))
+    for name, ax in panels:
+        v = stats[name]['values']
         v = v[np.isfinite(v)]
         if len(v) and np.ptp(v) > 0:
             ax.hist(v, bins=min(50, max(5, int(math.sqrt(len(v))))), color='tab:blue', alpha=0.8)
@@ -235,7 +234,7 @@ def _hist_grid(plt, path, names, stats, title) -> None:
                     fontsize=7)
         else:
             ax.text(0.5, 0.5, 'no finite values', ha='center', va='center', transform=ax.transAxes, fontsize=7)
-        ax.set_title(names[k], fontsize=7)
+        ax.set_title(name, fontsize=7)
         ax.tick_params(labelsize=6)
         ax.set_ylabel('rows', fontsize=6)
         ax.grid(alpha=0.3)

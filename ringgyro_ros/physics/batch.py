@@ -36,13 +36,19 @@ MAX_SPECIFIC_FORCE_M_S2 = 1e5
 non-physical)."""
 
 
+def _check_vector(value, limit: float, what: str) -> np.ndarray:
+    """``value`` as a (3,) array; ConfigError (``what``: its name and unit) unless finite and within +-limit."""
+    v = np.asarray(value, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(np.abs(v) > limit):
+        name, unit = what
+        msg = f'the {name} must be three finite numbers within +-{limit:g} {unit}'
+        raise ConfigError(msg)
+    return v
+
+
 def check_force(force_m_s2) -> np.ndarray:
     """The specific force as a (3,) array; ConfigError unless finite and within MAX_SPECIFIC_FORCE_M_S2."""
-    f = np.asarray(force_m_s2, dtype=float)
-    if f.shape != (3,) or not np.all(np.isfinite(f)) or np.any(np.abs(f) > MAX_SPECIFIC_FORCE_M_S2):
-        msg = f'the specific force must be three finite numbers within +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2'
-        raise ConfigError(msg)
-    return f
+    return _check_vector(force_m_s2, MAX_SPECIFIC_FORCE_M_S2, ('specific force', 'm/s^2'))
 
 
 TEMPERATURE_STEP_K = 0.01
@@ -69,11 +75,7 @@ def check_temperature(temperature_k) -> float:
 
 def check_rate(omega_body_rad_s) -> np.ndarray:
     """The body rate as a (3,) array; ConfigError unless finite and within MAX_INPUT_RATE_RAD_S."""
-    w = np.asarray(omega_body_rad_s, dtype=float)
-    if w.shape != (3,) or not np.all(np.isfinite(w)) or np.any(np.abs(w) > MAX_INPUT_RATE_RAD_S):
-        msg = f'the body rate must be three finite numbers within +-{MAX_INPUT_RATE_RAD_S:g} rad/s'
-        raise ConfigError(msg)
-    return w
+    return _check_vector(omega_body_rad_s, MAX_INPUT_RATE_RAD_S, ('body rate', 'rad/s'))
 
 
 class RingBatch:
