@@ -27,9 +27,10 @@ One clock per IMU (parameters ``timing.*``; docs/timing.md derives every rule he
   per run (inversion), so long streams cost one draw per burst, not per sample.
 
 Reproducibility: jitter and loss draw from two children of the clock's own seed sequence
-(:func:`timing_stream`), each in fixed chunks that do not depend on how a caller splits its requests:
-the same seed gives the same instants, stamps and losses whether the stream is taken sample by sample
-(the node) or in one block (the offline tools). All parameters 0 is the identity: instants on the
+(:func:`timing_stream`; children by spawn key, so the sequence object may be shared), each in fixed
+chunks that do not depend on how a caller splits its requests: the same seed gives the same instants,
+stamps and losses whether the stream is taken sample by sample (the node) or in one block (the offline
+tools). All parameters 0 is the identity: instants on the
 nominal grid, stamps equal to the instants, nothing lost, and no generator is ever created.
 """
 from __future__ import annotations
@@ -168,6 +169,10 @@ def grid_instants(t0_s: float, rate_hz: float, after_index: int, t_end_s: float)
 
     The sensor's output grid (a tolerance of 1e-9 of a sample in the count, then the exact comparison).
     """
+    if not (math.isfinite(t_end_s) and math.isfinite(t0_s) and rate_hz > 0.0):
+        msg = (f'the sample grid needs finite times and a positive rate, got t0 {t0_s!r} s, end {t_end_s!r} s, '
+               f'{rate_hz!r} Hz')
+        raise ValueError(msg)
     first = after_index + 1
     last = int(math.floor((t_end_s - t0_s) * rate_hz + 1e-9))
     idx = np.arange(first, max(first, last + 1))
@@ -286,7 +291,9 @@ class SensorClock:
         if (draws_jitter or draws_loss) and seq is None:
             msg = 'the sensor clock draws jitter or losses and needs a seed sequence (timing_stream(seed))'
             raise ValueError(msg)
-        jitter_seq, loss_seq = seq.spawn(2) if (draws_jitter or draws_loss) else (None, None)
+        # children by key, not seq.spawn (which counts: the same sequence passed twice would give two streams)
+        jitter_seq, loss_seq = ((np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, child))
+                                 for child in (0, 1)) if (draws_jitter or draws_loss) else (None, None))
         self._normals = (_Chunked(np.random.default_rng(jitter_seq).standard_normal, CHUNK_SAMPLES * JITTER_DRAWS)
                          if draws_jitter else None)
         self._loss = _LossChain(config, np.random.default_rng(loss_seq)) if draws_loss else None

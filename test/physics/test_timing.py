@@ -102,6 +102,10 @@ def test_same_seed_same_stream_other_seed_another():
         np.testing.assert_array_equal(getattr(one, field), getattr(two, field))
     assert not np.array_equal(one.stamp_s, other.stamp_s)
     assert not np.array_equal(one.kept, other.kept)
+    shared = timing.timing_stream(21)                      # one sequence object, two clocks: one stream
+    first, second = (SensorClock(TimingConfig(**values), RATE_HZ, shared).next(20_000) for _ in range(2))
+    np.testing.assert_array_equal(first.stamp_s, one.stamp_s)
+    np.testing.assert_array_equal(second.stamp_s, one.stamp_s)
 
 
 def test_block_size_independence():
