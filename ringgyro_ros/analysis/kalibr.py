@@ -189,6 +189,8 @@ def from_model(designs, update_rate_hz: float, rostopic: str, accel: PassThrough
     if lsb:
         notes['gyroscope_noise_density'] += ('; output.lsb_rad_s > 0 on ' + ', '.join(lsb) + ': its rounding '
                                              '(up to lsb / sqrt(12 f)) is not included')
+    if _largest(white) == 0.0:
+        notes['gyroscope_noise_density'] += '. 0: the configured sensor is noise-free (Kalibr asks for > 0)'
     rw = _largest(walk)
     notes['gyroscope_random_walk'] = ('sqrt(K^2 + K_B^2), K_B = sqrt(3) (0.664 B)^2 / N (docs/timing.md): '
                                       + _axes_text(walk) + ' rad/s^2/sqrt(Hz); '

@@ -168,3 +168,13 @@ def test_flicker_part_removes_the_white_and_walk_minimum():
     total = math.sqrt(sigma_min**2 + (allan.BIAS_INSTABILITY_FACTOR * floor_b) ** 2) / allan.BIAS_INSTABILITY_FACTOR
     assert kalibr.flicker_part(n_arw, total, k) == pytest.approx(floor_b, rel=1e-12)
     assert kalibr.flicker_part(n_arw, floor_b, None) == pytest.approx(floor_b, rel=1e-12)
+
+
+def test_a_noise_free_model_says_so():
+    from ringgyro_ros.physics.sensor import GyroSensor
+
+    config = sensor_config(resolve({}, [('axes', ['z']), ('noise.enabled', False)]))
+    imu = kalibr.from_model(GyroSensor(config).designs, config.output_rate_hz, '/imu')
+    assert imu.gyroscope_noise_density == 0.0 and imu.gyroscope_random_walk == 0.0
+    assert 'noise-free' in imu.notes['gyroscope_noise_density']
+    assert 'does not wander' in imu.notes['gyroscope_random_walk']
