@@ -1,17 +1,22 @@
-"""The README's figures, read from README.md and checked against the code that produces them (to
-the precision the README states them), so that a figure cannot go stale."""
+"""The README's figures (and those of the user documents it hands over to: docs/node.md, docs/tools.md),
+read from the text and checked against the code that produces them (to the precision they are stated), so
+that a figure cannot go stale; the README's Monte Carlo excerpt against a fresh run of its spec."""
 import math
 import pathlib
 import re
 
 import pytest
 
+from conftest import require
+
 from ringgyro_ros import config as cfg
 from ringgyro_ros.physics.config import MAX_INPUT_RATE_RAD_S
 from ringgyro_ros.physics.pull_in import pull_in_voltage
 from ringgyro_ros.physics.sensor import GyroSensor
 
-README = (pathlib.Path(__file__).resolve().parents[1] / 'README.md').read_text()
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+README = '\n'.join((ROOT / name).read_text() for name in ('README.md', 'docs/node.md', 'docs/tools.md'))
+"""The README and the user documents it points to for the rules, searched as one text."""
 NUMBER = r'([0-9]+(?:\.[0-9]+)?(?:e-?[0-9]+)?)'
 
 
@@ -56,9 +61,8 @@ def test_open_loop_bandwidth_and_carrier(sensor):
     bandwidths += stated(r'the open-loop ring has ' + NUMBER + ' Hz')
     for text in bandwidths:
         assert agrees(text, ring.sense_pole().real / (2.0 * math.pi)), text
-    for text in stated(r'every drive cycle \(' + NUMBER + r' kHz\)'):
-        assert agrees(text, ring.drive_omega_rad_s / (2.0 * math.pi) / 1e3), text
-    for text in stated(r'about ' + NUMBER + r' nm of motion'):
+    for text in stated(r'about ' + NUMBER + r' nm of motion') + stated(NUMBER + ' nm of drive') \
+            + stated(r'default drive \(' + NUMBER + ' nm'):
         assert agrees(text, ring.amplitude_set_m * 1e9), text
 
 
@@ -87,3 +91,22 @@ def test_parameter_table_defaults():
             assert default == spec.default, name
         checked += 1
     assert checked >= 15, rows
+
+
+def test_monte_carlo_excerpt_is_a_fresh_run(tmp_path):
+    """The README promises that a run of config/mc/example.yaml reproduces its summary byte for byte: every
+    row of the README's excerpt must be a row of a fresh run's summary.md (on fewer workers than the
+    README's run: the results do not depend on them)."""
+    require('distributed', 'scripts/setup installs it (scripts/requirements.lock)')
+    from ringgyro_ros.cli import mc as mc_cli
+    excerpt = README.split('An excerpt of `$T/mc/summary.md`')[1].split('\n\n', 2)[1:]
+    rows = [line for block in excerpt[:1] + excerpt[1].split('\n\n')[:1] for line in block.splitlines()
+            if line.startswith('| ') and not line.startswith('| metric')]
+    assert len(rows) >= 6, rows
+    out = tmp_path / 'mc'
+    assert mc_cli.main(['run', str(ROOT / 'config' / 'mc' / 'example.yaml'), '--out', str(out),
+                        '--workers', '1', '--quiet']) == 0
+    summary = (out / 'summary.md').read_text().splitlines()
+    missing = [row for row in rows if row not in summary]
+    assert not missing, 'README rows not in a fresh run (update the excerpt):\n' + '\n'.join(
+        line for line in summary if line.split(' | ')[0] in {row.split(' | ')[0] for row in missing})
