@@ -8,7 +8,6 @@ import re
 import pytest
 
 from conftest import require
-
 from ringgyro_ros import config as cfg
 from ringgyro_ros.physics.config import MAX_INPUT_RATE_RAD_S
 from ringgyro_ros.physics.pull_in import pull_in_voltage

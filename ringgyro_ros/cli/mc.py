@@ -73,7 +73,8 @@ def _run(args) -> int:
 
 
 def _report(args) -> int:
-    path = report.write(args.dir)
+    run, note = runner.reload(args.dir) if (args.dir / 'spec.json').exists() else (None, '')
+    path = report.write(args.dir, run, note)
     print(f'{PROG}: {path}', file=sys.stderr)
     return 0
 

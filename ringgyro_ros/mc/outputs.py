@@ -26,13 +26,13 @@ def bag_path(directory: pathlib.Path, realisation: int, item: int, items: int) -
 
 
 def write_imu_bag(path, item, axes, output, values: dict) -> None:
-    """Write one realisation's ``output`` (times (n,) [s], estimates (axes, n), statuses (axes, n), variance)
-    over workload ``item`` to the bag ``path`` (replaced if it exists: a rerun of the same realisation)."""
+    """Write one realisation's ``output`` (a :class:`.simulate.Output`) over workload ``item`` to the bag
+    ``path`` (replaced if it exists: a rerun of the same realisation)."""
     from ..bag import bagio, cdr
     from ..bag.convert import IMU_TOPIC
     from ..ros import messages
 
-    times, est, status, variance = output
+    times, est, status, variance = output.times_s, output.estimated_rad_s, output.status, output.variance
     override = values['imu.angular_velocity_stddev_rad_s'] ** 2
     variance = override or variance
     frame = values['frame_id'].encode()

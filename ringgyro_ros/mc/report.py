@@ -5,8 +5,9 @@
 - Spearman's rank correlation of every metric with every drawn parameter (rows where both are finite),
   and per metric the drawn parameter that explains it best (|rho| >= EXPLAINS_RHO);
 - the spec (its hash, the draws, the workload), the software versions and the wall time of each session;
-- figures (matplotlib, Agg): histograms of each axis' metrics, and every metric against each drawn
-  parameter.
+- figures (matplotlib, Agg): histograms of each axis' metrics; each metric against each drawn parameter
+  where their rank correlation is worth showing (|rho| >= EXPLAINS_RHO); and per workload item the first
+  realisation's measured rate against the true rate, with its error, in time.
 
 Written atomically (a temporary directory beside, then moved into place). No ROS imports.
 """
@@ -106,7 +107,7 @@ def analyse(spec: dict, columns: dict) -> dict:
     return out
 
 
-def summary_text(spec: dict, sessions: list, columns: dict, stats: dict) -> str:
+def summary_text(spec: dict, sessions: list, columns: dict, stats: dict, series_names=(), note: str = '') -> str:
     ident = spec['identity']
     axes = ident['parameters']['axes']
     rows = len(columns['realisation'])
@@ -154,7 +155,11 @@ def summary_text(spec: dict, sessions: list, columns: dict, stats: dict) -> str:
         for name, s in stats.items():
             lines.append(f'| {name} | {s["explains"] or "-"} | ' + ' | '.join(
                 'nan' if not math.isfinite(s['rho'][c]) else f'{s["rho"][c]:+.2f}' for c in drawn) + ' |')
-    lines += ['', '## Figures', '', *(f'- `figures/{name}`' for name in figure_names(spec)), '']
+    lines += ['', '## Figures', '', *(f'- `figures/{name}`' for name in figure_names(spec)),
+              *(f'- `figures/{name}`: realisation 0, measured against true rate in time' for name in series_names)]
+    if note:
+        lines.append(f'- no series figures: {note}')
+    lines.append('')
     return '\n'.join(lines)
 
 
@@ -182,6 +187,51 @@ def figure_names(spec: dict) -> list:
     return names + [f'vs_{_safe(c)}.png' for c in spec['draw_columns']]
 
 
+UNITS = (('_rad_s', 'rad/s'), ('_deg', 'deg'), ('_s', 's'), ('scale_factor_error', '1'), ('ok_fraction', '1'),
+         ('damping_ratio', '1'), ('_hz', 'Hz'), ('_per_s', '1/s'), ('_m', 'm'), ('_v', 'V'), ('_k', 'K'))
+"""A column's unit from its name's suffix (the project's names carry their units; '1': dimensionless), for
+axis labels."""
+
+
+def unit_of(name: str) -> str:
+    """The unit of metric or parameter ``name`` (its SI suffix; ``[x]`` axis tags ignored), or ''."""
+    base = name.split('[')[0]
+    if base[-2:] in ('_x', '_y', '_z'):
+        base = base[:-2]             # a per-axis metric without a unit suffix: scale_factor_error_z, ...
+    for suffix, unit in sorted(UNITS, key=lambda u: -len(u[0])):
+        if base.endswith(suffix):
+            return unit
+    return ''
+
+
+def _label(name: str) -> str:
+    unit = unit_of(name)
+    return f'{name} [{unit}]' if unit else name
+
+
+def _ticks(ax) -> None:
+    """Few ticks, with a shared exponent, so that labels of small numbers do not run into each other."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(4))
+    ax.yaxis.set_major_locator(MaxNLocator(4))
+    for axis in (ax.xaxis, ax.yaxis):
+        formatter = axis.get_major_formatter()
+        if hasattr(formatter, 'set_powerlimits'):
+            formatter.set_powerlimits((-2, 3))
+        axis.get_offset_text().set_fontsize(6)
+    ax.tick_params(labelsize=6)
+
+
+def shown_pairs(spec: dict, stats: dict) -> dict:
+    """{drawn column: [metrics]} whose scatter is worth a panel: the metric varies and |rho| >= EXPLAINS_RHO."""
+    out = {}
+    for c in spec['draw_columns']:
+        out[c] = [n for n in stats if _varies(stats[n]['values']) and math.isfinite(stats[n]['rho'][c])
+                  and abs(stats[n]['rho'][c]) >= EXPLAINS_RHO]
+    return out
+
+
 def figures(directory: pathlib.Path, spec: dict, columns: dict, stats: dict) -> None:
     from ..analysis import figures as af
 
@@ -192,19 +242,72 @@ def figures(directory: pathlib.Path, spec: dict, columns: dict, stats: dict) -> 
         _hist_grid(plt, directory / f'histograms_{axis}.png', names, stats, f'{axis} ring')
     if 'z' in axes:
         _hist_grid(plt, directory / 'histogram_heading_drift_deg.png', [metrics.HEADING[0]], stats, 'heading')
-    for c in spec['draw_columns']:
+    for c, names in shown_pairs(spec, stats).items():
         x = _floats(columns[c])
-        names = [n for n in stats if _varies(stats[n]['values'])]
-        fig, panels = _panels(plt, names, 4)
+        fig, panels = _panels(plt, names or [''], min(4, max(1, len(names))))
         for name, ax in panels:
+            if not name:
+                ax.text(0.5, 0.5, f'no metric follows {c}\n(every |rho| < {EXPLAINS_RHO:g})', ha='center',
+                        va='center', transform=ax.transAxes, fontsize=9)
+                ax.set_axis_off()
+                continue
             ax.plot(x, stats[name]['values'], '.', ms=3, alpha=0.6)
-            rho = stats[name]['rho'][c]
-            ax.set_title(f'{name}\nrho {rho:+.2f}' if math.isfinite(rho) else name, fontsize=7)
-            ax.set_xlabel(c, fontsize=7)
-            ax.tick_params(labelsize=6)
+            ax.set_title(f'{name}, rho {stats[name]["rho"][c]:+.2f}', fontsize=7)
+            ax.set_xlabel(_label(c), fontsize=7)
+            ax.set_ylabel(f'[{unit_of(name)}]' if unit_of(name) else '', fontsize=6)
+            _ticks(ax)
             ax.grid(alpha=0.3)
-        fig.suptitle(f'metrics against {c} ({len(x)} rows)', fontsize=9)
+        fig.suptitle(f'metrics against {c} ({len(x)} rows; those with |rho| >= {EXPLAINS_RHO:g})', fontsize=9)
         _save(plt, fig, directory / f'vs_{_safe(c)}.png')
+
+
+SERIES_POINTS = 4000
+"""At most this many points per line of a series figure (every k-th sample)."""
+
+
+def series_figure(path: pathlib.Path, item, axes, output) -> None:
+    """The measured rate beside the true rate on each axis, and the error, of one realisation over one
+    workload item (``output``: a :class:`.simulate.Output`)."""
+    from ..analysis import figures as af
+
+    plt = af.plt
+    t = np.asarray(output.times_s)
+    step = max(1, math.ceil(len(t) / SERIES_POINTS))
+    fig, grid = plt.subplots(2, len(axes), figsize=(4.2 * len(axes), 5.0), squeeze=False, sharex=True)
+    for j, axis in enumerate(axes):
+        true, est = output.true_rad_s[j][::step], output.estimated_rad_s[j][::step]
+        top, bottom = grid[0][j], grid[1][j]
+        top.plot(t[::step], true, color='0.4', lw=1.2, label='true')
+        top.plot(t[::step], est, color='tab:blue', lw=0.6, label='measured')
+        top.set_title(f'{axis} ring', fontsize=8)
+        top.set_ylabel('rate [rad/s]', fontsize=7)
+        top.legend(fontsize=6, loc='upper right')
+        bottom.plot(t[::step], est - true, color='tab:red', lw=0.6)
+        bottom.set_ylabel('measured - true [rad/s]', fontsize=7)
+        bottom.set_xlabel('time since the start [s]', fontsize=7)
+        for ax in (top, bottom):
+            _ticks(ax)
+            ax.grid(alpha=0.3)
+    fig.suptitle(f'realisation 0 over {item.label}', fontsize=9)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.1, top=0.88, wspace=0.35, hspace=0.25)
+    fig.savefig(path, dpi=FIGURE_DPI)
+    plt.close(fig)
+
+
+def series(directory: pathlib.Path, spec_obj, items) -> list:
+    """Draw each workload item's series figure of realisation 0 (run again: a realisation's output depends only
+    on the spec and its index) into ``directory``; returns the names written."""
+    from . import simulate
+
+    names = []
+    for item in items:
+        result = simulate.run_batch(spec_obj, item, [0], keep_outputs=True)
+        if not result.outputs:
+            continue               # realisation 0 was refused: its reason is in realisations.csv
+        name = f'series_w{item.index}.png'
+        series_figure(directory / name, item, list(spec_obj.axes), result.outputs[0])
+        names.append(name)
+    return names
 
 
 def _varies(v) -> bool:
@@ -223,7 +326,11 @@ def _panels(plt, names, ncol: int):
 
 
 def _hist_grid(plt, path, names, stats, title) -> None:
-    fig, panels = _panels(plt, names, min(4, len(names)))
+    if len(names) == 1:
+        fig, grid = plt.subplots(1, 1, figsize=(5.0, 3.6), squeeze=False)
+        panels = [(names[0], grid[0][0])]
+    else:
+        fig, panels = _panels(plt, names, min(4, len(names)))
     for name, ax in panels:
         v = stats[name]['values']
         v = v[np.isfinite(v)]
@@ -235,7 +342,8 @@ def _hist_grid(plt, path, names, stats, title) -> None:
         else:
             ax.text(0.5, 0.5, 'no finite values', ha='center', va='center', transform=ax.transAxes, fontsize=7)
         ax.set_title(name, fontsize=7)
-        ax.tick_params(labelsize=6)
+        ax.set_xlabel(f'[{unit_of(name)}]' if unit_of(name) else '', fontsize=6)
+        _ticks(ax)
         ax.set_ylabel('rows', fontsize=6)
         ax.grid(alpha=0.3)
     fig.suptitle(f'{title}: histograms over {len(stats[names[0]]["values"])} rows', fontsize=9)
@@ -247,13 +355,18 @@ FIGURE_DPI = 80
 
 def _save(plt, fig, path) -> None:
     # a fixed layout: tight_layout draws every figure twice (the report's time was mostly that)
-    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.08, top=0.88, wspace=0.35, hspace=0.75)
+    single = len(fig.axes) == 1
+    fig.subplots_adjust(left=0.14 if single else 0.06, right=0.96 if single else 0.98, bottom=0.15 if single else 0.1,
+                        top=0.86, wspace=0.4, hspace=0.9)
     fig.savefig(path, dpi=FIGURE_DPI)
     plt.close(fig)
 
 
-def write(directory) -> pathlib.Path:
-    """Write ``summary.md`` and ``figures/`` of the results in ``directory``; returns summary.md."""
+def write(directory, run=None, note: str = '') -> pathlib.Path:
+    """Write ``summary.md`` and ``figures/`` of the results in ``directory``; returns summary.md.
+
+    ``run``: (the run's :class:`.spec.Spec`, its workload items), for the series figures, which run
+    realisation 0 again; None leaves them out, with ``note`` (why) in the summary."""
     directory = pathlib.Path(directory)
     spec, sessions, columns = read_results(directory)
     stats = analyse(spec, columns)
@@ -262,7 +375,8 @@ def write(directory) -> pathlib.Path:
     try:
         (tmp / 'figures').mkdir(parents=True)
         figures(tmp / 'figures', spec, columns, stats)
-        (tmp / 'summary.md').write_text(summary_text(spec, sessions, columns, stats))
+        extra = series(tmp / 'figures', *run) if run is not None else []
+        (tmp / 'summary.md').write_text(summary_text(spec, sessions, columns, stats, extra, note))
         final = directory / 'figures'
         if final.exists():
             shutil.rmtree(final)

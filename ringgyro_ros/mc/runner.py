@@ -22,11 +22,13 @@ import json
 import logging
 import math
 import os
+import pathlib
 import platform
 import time
 
-from ..errors import ClusterError, FileError, ResultsError
+from ..errors import ClusterError, ConfigError, FileError, ResultsError
 from . import outputs, report, simulate, store, workload
+from . import spec as spec_mod
 
 TASKS_PER_WORKER = 4
 MAX_BATCH_RINGS = 512
@@ -45,6 +47,24 @@ def spec_hash(spec, items) -> str:
     sensor (its digest)."""
     text = json.dumps({'identity': spec.identity(), 'items': [it.digest for it in items]}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def reload(out_dir) -> tuple:
+    """The run in ``out_dir`` again, for its report's series figures: ((spec, workload items), '') from the
+    spec file its spec.json names, or (None, why not) when that file has gone, no longer loads or has
+    changed since the run (its hash)."""
+    meta = store.read_json(pathlib.Path(out_dir) / store.SPEC_NAME)
+    path = meta.get('spec_path') if isinstance(meta, dict) else None
+    if not path:
+        return None, f'{store.SPEC_NAME} names no spec file'
+    try:
+        spec = spec_mod.load(path)
+        items = workload.prepare(spec)
+    except (ConfigError, FileError) as exc:
+        return None, f'the spec {path} no longer loads ({exc})'
+    if spec_hash(spec, items) != meta.get('hash'):
+        return None, f'the spec {path} or its workload has changed since the run'
+    return (spec, items), ''
 
 
 def batch_size(spec, items, runs: int, workers: int) -> int:
@@ -189,7 +209,7 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
                     'tasks_s': {k: round(v, 3) for k, v in session['tasks_s'].items()}, 'versions': versions()})
             results.close()
     simulated_s = time.perf_counter() - wall0
-    summary = report.write(out_dir)
+    summary = report.write(out_dir, (spec, items))
     return {'runs': session['runs'], 'already': already, 'rows': rows, 'wall_s': time.perf_counter() - wall0,
             'run_s': simulated_s, 'workers': n_workers, 'summary': summary,
             'cluster_start_s': session['cluster_start_s'], 'tasks_s': dict(session['tasks_s'])}

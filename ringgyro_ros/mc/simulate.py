@@ -32,11 +32,26 @@ def columns(spec) -> list:
     return [*FIXED_COLUMNS, *spec.draw_columns(), *metrics.columns(spec.axes), REFUSED_COLUMN]
 
 
+@dataclasses.dataclass(frozen=True)
+class Output:
+    """One realisation's output stream over one workload item (``--keep-outputs``, the report's series)."""
+
+    times_s: np.ndarray
+    """Sample times since the sensor's start, shape (n,) [s]."""
+    estimated_rad_s: np.ndarray
+    """The measured rate of each of its rings, shape (axes, n) [rad/s]."""
+    true_rad_s: np.ndarray
+    """The true body rate about each ring's axis at the sample times, shape (axes, n) [rad/s]."""
+    status: np.ndarray
+    """Each sample's status code, shape (axes, n)."""
+    variance: float
+    """The Imu's angular-velocity variance of one sample [(rad/s)^2]."""
+
+
 @dataclasses.dataclass
 class BatchResult:
     """What a task returns: the rows of its realisations (in the order asked, values in :func:`columns`'
-    order), with ``--keep-outputs`` each realisation's output (index -> (times (n,) [s], estimates
-    (axes, n) [rad/s], statuses (axes, n), the Imu variance [(rad/s)^2])), its wall time [s] and ring count,
+    order), with ``--keep-outputs`` each realisation's :class:`Output`, its wall time [s] and ring count,
     and where the time went [s]: ``setup`` (draws, configurations, the RingBatch), ``advance`` (the kernel
     calls and the readout), ``metrics``."""
 
@@ -123,8 +138,8 @@ def run_batch(spec, item, indices, keep_outputs: bool = False) -> BatchResult:
             offsets[real.index] = j
             if keep_outputs:
                 variance = max(d.sample_variance(1.0 / rate) for d in batch.designs[j:j + k])
-                outputs[real.index] = (times, data['est'][j:j + k].copy(), data['status'][j:j + k].copy(),
-                                       float(variance))
+                outputs[real.index] = Output(times, data['est'][j:j + k].copy(), data['true'][j:j + k].copy(),
+                                             data['status'][j:j + k].copy(), float(variance))
             j += k
     rows = [_row(item, real, figures, offsets.get(real.index), refused.get(real.index)) for real in reals]
     wall = time.perf_counter() - wall0

@@ -199,8 +199,39 @@ def test_the_report_is_the_csv_s_percentiles_and_rank_correlations(reference, tm
     for cell, param in zip(cells, params):
         assert float(cell) == pytest.approx(spearmanr(table['rms_error_z_rad_s'], table[param]).statistic, abs=0.006)
     for name in ('histograms_x.png', 'histograms_z.png', 'histogram_heading_drift_deg.png',
-                 'vs_ring.damping_ratio_x.png', 'vs_imperfection.frequency_split_hz.png'):
+                 'vs_ring.damping_ratio_x.png', 'vs_imperfection.frequency_split_hz.png', 'series_w0.png'):
         assert (out / 'figures' / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', name
+    assert '`figures/series_w0.png`: realisation 0' in text
+
+
+def test_the_report_without_its_spec_file_says_why_it_has_no_series(reference, tmp_path, capsys):
+    s, ref = reference
+    out = tmp_path / 'ref'
+    shutil.copytree(ref, out)
+    moved = tmp_path / 'elsewhere.yaml'
+    shutil.copy(s, moved)
+    s.unlink()
+    try:
+        code, err = mc('report', out, capsys=capsys)
+    finally:
+        shutil.copy(moved, s)
+    assert code == 0, err
+    text = (out / 'summary.md').read_text()
+    assert '- no series figures: the spec ' in text and 'no longer loads' in text
+    assert not (out / 'figures' / 'series_w0.png').exists()
+
+
+def test_scatter_panels_only_where_rho_is_worth_showing():
+    from ringgyro_ros.mc import report
+
+    values = np.arange(10.0)
+    stats = {'a_rad_s': {'values': values, 'rho': {'p': 0.95, 'q': 0.1}},
+             'b_rad_s': {'values': values, 'rho': {'p': -0.31, 'q': float('nan')}},
+             'c_s': {'values': np.ones(10), 'rho': {'p': 0.9, 'q': 0.9}}}
+    assert report.shown_pairs({'draw_columns': ['p', 'q']}, stats) == {'p': ['a_rad_s', 'b_rad_s'], 'q': []}
+    assert [report.unit_of(n) for n in ('bias_z_rad_s', 'heading_drift_deg', 'time_to_lock_x_s',
+                                        'ring.damping_ratio[x]', 'scale_factor_error_z')] == \
+        ['rad/s', 'deg', 's', '1', '1']
 
 
 def test_each_realisation_runs_over_every_bag_on_its_recorded_input(tmp_path, capsys):
