@@ -9,7 +9,14 @@ import pytest
 import whole_angle_reference as war
 
 from ringgyro_ros.physics.inertia import modal_coefficients
-from ringgyro_ros.physics.model import ModalCoefficients, RingParameters, rhs
+from ringgyro_ros.physics.model import (
+    EPSILON0_F_M,
+    ModalCoefficients,
+    RingParameters,
+    electrode_array,
+    push_pull_layout,
+    rhs,
+)
 
 K_B_J_K = 1.380649e-23
 """Boltzmann's constant [J/K]."""
@@ -230,3 +237,92 @@ def test_angular_acceleration_pumps_quadrature(omega_dot):
     t = out['t'] - 0.5 * ring.interval_s
     expected = -beta2 / ring.lam * (1 - np.exp(-ring.lam * t))
     assert ratio[-1] == pytest.approx(expected[-1], rel=0.02)
+
+
+def _exact_free_ring(coeffs, omega, x0, duration_s, samples):
+    """The linear modal equations (no electrodes, no control) at constant Omega propagated exactly by expm:
+    the states (samples + 1, 4) at the sample times, x = (A, A', B, B')."""
+    from scipy.linalg import expm
+    c = coeffs
+    stiff = np.array([[c.k + c.dk_c, c.dk_s], [c.dk_s, c.k - c.dk_c]])
+    damp = np.array([[c.c + c.dc_c, c.dc_s], [c.dc_s, c.c - c.dc_c]]) + c.g1 * omega * war.J
+    lmat = np.zeros((4, 4))
+    lmat[0, 1] = lmat[2, 3] = 1.0
+    idx = [0, 2]
+    vel = [1, 3]
+    lmat[np.ix_(vel, idx)] = -stiff / c.m0
+    lmat[np.ix_(vel, vel)] = -damp / c.m0
+    step = expm(lmat * duration_s / samples)
+    xs = [np.asarray(x0, dtype=float)]
+    for _ in range(samples):
+        xs.append(step @ xs[-1])
+    return np.array(xs)
+
+
+def test_averaging_against_the_exact_linear_ring():
+    """The averaged closed forms against the model's linear equations solved exactly (no averaging):
+    a free ring (zeta 1e-5) with a damping split drifts by (Delta(1/tau) / (2n)) sin 2n (theta - theta_tau),
+    and a frequency split pumps Q' = dw sin 2n (theta - theta_w) sqrt(E^2 - Q^2) - 2 lam Q (free: E decays at 2 lam)."""
+    ring = RingParameters(nonlinear=False, damping_ratio=1e-5)
+    base = ModalCoefficients.from_ring(ring)
+    w0 = math.sqrt(base.k / base.m0)
+    omega, dsplit, axis = 10.0, 2.0, math.radians(12.0)
+    coeffs = base.with_imperfections(0.0, 0.0, dsplit, axis, 2)
+    duration, samples = 0.7, 7000
+    x = _exact_free_ring(coeffs, omega, [1e-7, 0.0, 0.0, 0.0], duration, samples)
+    a = x[:, 0] - 1j * x[:, 1] / w0            # envelopes up to a common phase, which E, Q, R, S do not see
+    b = x[:, 2] - 1j * x[:, 3] / w0
+    e, q, _r, _s, psi, _ = war.pendulum(np.stack([a, b], axis=1))
+    theta = np.unwrap(2.0 * psi) / 4.0
+    dt = duration / samples
+    drift = np.gradient(theta, dt) + 0.25 * omega
+    amp, phase = _fit_4theta(theta[10:-10], drift[10:-10])
+    assert amp == pytest.approx(dsplit / 4.0, rel=2e-3)
+    assert math.degrees(phase) == pytest.approx(math.degrees(axis), abs=0.2)
+    # frequency split, no rate: Q from 0 along the split's law
+    split, axis_w = 0.5, math.radians(-8.0)
+    coeffs = base.with_imperfections(split, axis_w, 0.0, 0.0, 2)
+    start = war.standing_wave(math.radians(5.0), 1e-7)
+    x0 = [start[0].real, -w0 * start[0].imag, start[1].real, -w0 * start[1].imag]   # A = Re(a), A' = Re(i w a)
+    x = _exact_free_ring(coeffs, 0.0, x0, 0.05, 2000)
+    a = x[:, 0] - 1j * x[:, 1] / w0
+    b = x[:, 2] - 1j * x[:, 3] / w0
+    e, q, _r, _s, psi, _ = war.pendulum(np.stack([a, b], axis=1))
+    lam = base.c / (2.0 * base.m0)
+    t = np.linspace(0.0, 0.05, 2001)
+    chi = 4.0 * (psi / 2.0 - axis_w)
+    # Q' + 2 lam Q = dw sin(chi) E with E = E0 e^{-2 lam t} and chi nearly still: Q = dw sin(chi) E0 t e^{-2 lam t}
+    predicted = 2 * math.pi * split * np.sin(chi) * e[0] * t * np.exp(-2 * lam * t)
+    for i in (200, 1000, 2000):
+        assert q[i] == pytest.approx(predicted[i], rel=2e-3)
+
+
+def test_electrode_gap_nonlinearity_pumps_quadrature():
+    """The default layout's electrodes (all at 5 V DC) on a standing wave at theta, projected by the model's own
+    electrode forces (model.rhs, 48 nodes a cycle): they leave theta alone and pump quadrature by
+    q0'/a0 = -(3 eps0 a V^2 a0^2 / (4 m0 w d^5)) sin 4n theta, the cubic term of 1/(d - u)^2."""
+    ring = RingParameters(nonlinear=False)
+    coeffs = ModalCoefficients.from_ring(ring)
+    gap, area, volts = 5e-6, 4.5e-9, 5.0
+    table = electrode_array(push_pull_layout(gap, area, volts, 0.0, volts), 2, 0.1)
+    none = np.zeros((0, table.shape[1]))
+    w = math.sqrt(coeffs.k / coeffs.m0)
+    a0 = 51.5e-9
+    nodes = 48
+    phis = 2 * np.pi * np.arange(nodes) / nodes
+    expected_amp = 3 * EPSILON0_F_M * area * volts**2 * a0**2 / (4 * coeffs.m0 * w * gap**5)
+    for theta in np.radians([7.5, 15.0, 22.5, 33.0]):
+        psi = 2 * theta
+        u = np.array([[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]])
+        env = -1j * u @ np.array([a0, 0.0])
+        f1 = np.zeros(2, dtype=complex)
+        for phi in phis:
+            q = (env * np.exp(1j * phi)).real
+            qd = (1j * w * env * np.exp(1j * phi)).real
+            x = np.array([q[0], qd[0], q[1], qd[1]])
+            with_e, _ = rhs(x, phi, 0.0, 0.0, coeffs, table)
+            without, _ = rhs(x, phi, 0.0, 0.0, coeffs, none)
+            f1 += (2.0 / nodes) * (with_e - without)[[1, 3]] * np.exp(-1j * phi)
+        r = 1j * u.T @ (f1 / (2j * w))                     # the pattern frame, phi0 = -pi / 2
+        assert -r[1].imag / a0 == pytest.approx(-expected_amp * math.sin(8 * theta), rel=1e-2, abs=1e-3 * expected_amp)
+        assert abs(r[1].real / a0) < 1e-6 * expected_amp   # no turn of the pattern (rounding)
