@@ -326,3 +326,39 @@ def test_electrode_gap_nonlinearity_pumps_quadrature():
         r = 1j * u.T @ (f1 / (2j * w))                     # the pattern frame, phi0 = -pi / 2
         assert -r[1].imag / a0 == pytest.approx(-expected_amp * math.sin(8 * theta), rel=1e-2, abs=1e-3 * expected_amp)
         assert abs(r[1].real / a0) < 1e-6 * expected_amp   # no turn of the pattern (rounding)
+
+
+@pytest.mark.parametrize('inertia', ['radial', 'full'])
+def test_rate_step_has_no_bandwidth_limit(inertia):
+    """A step 0 -> 20 rad/s (a ramp over one control interval): output samples of 10 intervals read the ideal
+    ring's windowed rate -(mean theta_j - mean theta_{j-1}) / (k T_o), theta = theta0 - k int Omega, within 1e-3
+    from the first sample wholly after the step, and the angle stays within 5e-5 rad of the ideal (the loops'
+    frame lags the pattern for two intervals after the step)."""
+    ring = war.WholeAngleRing(_coeffs(inertia))
+    h, top = ring.interval_s, 20.0
+    ts = 100 * h
+
+    def rate(t):
+        if t <= ts:
+            return 0.0, 0.0
+        if t >= ts + h:
+            return top, 0.0
+        return top * (t - ts) / h, top / h
+    out = war.run(ring, war.standing_wave(0.2, ring.amplitude_m), 200 * h, rate=rate)
+    # the ideal angle's interval means: G(t) = int_ts^t int_ts^s Omega, cubic on the ramp, quadratic after it
+    ends = out['t']
+    starts = ends - h
+
+    def g(t):
+        x = np.asarray(t) - ts
+        return np.where(x <= 0.0, 0.0, np.where(x >= h, top * h * h / 6 + top * (x - 0.5 * h) ** 2 / 2
+                                                 - top * h * h / 8, top * x**3 / (6 * h)))
+    ideal = out['theta'][0, 0] - ring.k_gain * (g(ends) - g(starts)) / h
+    assert np.max(np.abs(out['theta'][:, 0] - ideal)) < 5e-5
+    blocks = out['theta'][:, 0].reshape(20, 10).mean(axis=1)
+    ideal_blocks = ideal.reshape(20, 10).mean(axis=1)
+    sample = -np.diff(blocks) / (ring.k_gain * 10 * h)
+    ideal_sample = -np.diff(ideal_blocks) / (ring.k_gain * 10 * h)
+    after = 10                                              # the sample of blocks 10 and 11: the first wholly after
+    assert np.all(np.abs(sample[after:] - ideal_sample[after:]) < 1e-3 * top)
+    assert np.all(np.abs(sample[after + 1:] - top) < 1e-4 * top)

@@ -11,7 +11,10 @@ stiffness and nonlinear inertia, the frequency and damping splits) with the cont
 F (N) added as Re(F e^{i phi}), at K nodes phi_j of the cycle. Nothing of the pendulum-variable
 derivation is used here: the closed forms are what the tests hold this integration to.
 
-The controls (docs/whole_angle.md section 5) run once per control interval T, a whole number of drive
+The integration is RK4 with one step per control interval; the interval's mean envelopes, which the
+controls read, are the Hermite rule on that step (exact for cubics).
+
+The controls (docs/whole_angle.md section 6) run once per control interval T, a whole number of drive
 cycles near 2 kHz, on the interval's mean envelopes, and their force is held over the next interval:
 
 - PLL: eps = arg(-(a^2 + b^2)) / 2 (the ring's phase phi0 + pi / 2), w_d = w_c + I + kp eps;
@@ -211,7 +214,8 @@ def run(ring: WholeAngleRing, w0, duration_s: float, rate=lambda t: (0.0, 0.0), 
         if noise_sd_m_rs > 0.0:
             z = rng.standard_normal((nb, 2)) + 1j * rng.standard_normal((nb, 2))
             w_new = w_new + noise_sd_m_rs * math.sqrt(h) * z
-        mean = 0.5 * (w + w_new)
+        # the interval's mean by the Hermite rule (exact for cubics, as the kernel's envelope sample)
+        mean = 0.5 * (w + w_new) + (h / 12.0) * (k1 - _slope(w_new, t0 + h, rate, wd, c, force))
         w = w_new
         e, q, _r, _s, psi, _ = pendulum(mean)
         # the modal angle doubled, unwrapped from interval to interval (a standing wave repeats every pi)
