@@ -73,6 +73,16 @@ def modal_coefficients(ring: RingParameters, inertia: str = 'radial') -> ModalCo
     raise ConfigError(msg)
 
 
+def coriolis_ratio(coeffs: ModalCoefficients) -> float:
+    """nu = g1 / (2 m0) [-]: the rate at which the modal angle of (A, B) turns per rad/s of input.
+
+    1/n for the radial ring, 2n/(n^2 + 1) for the full one. Where the radial model's formulas write n they
+    mean 1/nu: the sense envelope's pole -nu / G (G the rate transfer) and the thermomechanical ARW
+    sigma_e / (nu A0) (docs/full_inertia.md section 5).
+    """
+    return coeffs.g1 / (2.0 * coeffs.m0)
+
+
 def angular_gain(coeffs: ModalCoefficients, mode_number: int) -> float:
     """The angular gain k = g1 / (2 m0 n) [-]: the pattern turns against the case at -k Omega.
 
@@ -80,7 +90,7 @@ def angular_gain(coeffs: ModalCoefficients, mode_number: int) -> float:
     pattern's physical angle is the modal angle over n: 1/n^2 for the radial ring, 2/(n^2 + 1) for the
     full one.
     """
-    return coeffs.g1 / (2.0 * coeffs.m0 * mode_number)
+    return coriolis_ratio(coeffs) / mode_number
 
 
 def bryan_gain(mode_number: int) -> float:

@@ -10,7 +10,14 @@ import pytest
 import scipy.linalg
 
 from ringgyro_ros.errors import ConfigError
-from ringgyro_ros.physics.inertia import angular_gain, bryan_gain, full_inertia_coefficients, modal_coefficients
+from ringgyro_ros.physics import linear
+from ringgyro_ros.physics.inertia import (
+    angular_gain,
+    bryan_gain,
+    coriolis_ratio,
+    full_inertia_coefficients,
+    modal_coefficients,
+)
 from ringgyro_ros.physics.model import ModalCoefficients, RingParameters
 
 NODES = 64
@@ -190,3 +197,17 @@ def test_refusals():
         full_inertia_coefficients(dataclasses.replace(RingParameters(), formulation='paper'))
     with pytest.raises(ConfigError, match='model.inertia must be one of radial, full'):
         modal_coefficients(RingParameters(), 'tangential')
+
+
+@pytest.mark.parametrize('inertia', ['radial', 'full'])
+def test_sense_pole_is_minus_nu_over_g(inertia):
+    """For matched modes the sense envelope decays at lam = c / (2 m0) (docs/model.md section 8), and the rate
+    transfer G of linear.rate_transfer gives it as -nu / G with nu = g1 / (2 m0); -1 / (n G), the radial
+    ring's form, is 0.625 lam for the full ring."""
+    coeffs = modal_coefficients(RingParameters(), inertia)
+    w0 = math.sqrt(coeffs.k / coeffs.m0)
+    gain, _ = linear.rate_transfer(coeffs, np.zeros((0, 14)), w0)
+    lam = coeffs.c / (2.0 * coeffs.m0)
+    assert -coriolis_ratio(coeffs) / gain == pytest.approx(lam, rel=1e-12)
+    radial_form = (-1.0 / (2 * gain)).real
+    assert radial_form / lam == pytest.approx(1.0 if inertia == 'radial' else 0.625, rel=1e-12)
