@@ -18,12 +18,12 @@ The controls (docs/whole_angle.md section 6) run once per control interval T, a 
 cycles near 2 kHz, on the interval's mean envelopes, and their force is held over the next interval:
 
 - PLL: eps = arg(-(a^2 + b^2)) / 2 (the ring's phase phi0 + pi / 2), w_d = w_c + I + kp eps;
-- the pattern's frame at the measured phase: e^{-i phi0} w = a0 e + i q0 J e, e the antinode's unit vector,
+- the pattern's frame at the measured phase: e^{-i phi0} w = a0 u_a + i q0 J u_a, u_a the antinode's unit vector,
   turned by the last interval's turn of the pattern (one interval ahead, where the force acts);
 - energy: e_E = (A_set - sqrt(E)) / A_set, f_E = f0 (I + kp e_E / lam), in phase with the velocity along
-  the antinode, F_E = i f_E e^{i phi0} e;
+  the antinode, F_E = i f_E e^{i phi0} u_a;
 - quadrature: e_Q = Q / (2 E), r = -(I + kp e_Q), in phase with the displacement across the antinode,
-  F_Q = 2 m w_d sqrt(E) r e^{i phi0} J e;
+  F_Q = 2 m w_d sqrt(E) r e^{i phi0} J u_a;
 - virtual precession: the Coriolis force of the rate Omega_v, F_V = -i w_d g1 Omega_v J w.
 
 Arrays carry a leading batch axis (rings integrated side by side). SI units throughout.
@@ -148,7 +148,7 @@ class WholeAngleRing:
     predict: bool = True
     """Turn the forces' pattern frame by the last interval's turn of the pattern (its angle one interval
     ahead, where the force acts); False: the measured angle, whose lag of one interval T drags the pattern
-    (docs/whole_angle.md section 5.4)."""
+    (docs/whole_angle.md section 6)."""
 
     def __post_init__(self):
         c = self.coeffs
