@@ -17,7 +17,7 @@ import numpy as np
 from .. import kernel
 from . import etd, linear, noise
 from .bank import STOPS, RingBank
-from .inputs import BodyInput, linear_ramp, sample_uniform
+from .inputs import BodyInput, RateFunction, linear_ramp, sample_adaptive, sample_uniform
 
 OMEGA_GRID_RAD_S = 2.0
 """The exact propagator (which includes the Coriolis coupling) is computed on a grid of rates this far
@@ -34,7 +34,7 @@ MATS_CACHE_SIZE = 256
 
 RATE_FN_STEP_S = 1e-3
 """With a rate function (``ringgyro_sim``), the carrier takes the rate as linear between its values this
-far apart [s]."""
+far apart [s]; one that declares its knots (piecewise linear: a CSV profile) at exactly those."""
 
 
 class CarrierBank(RingBank):
@@ -124,6 +124,9 @@ class CarrierBank(RingBank):
         # from each ring's own time its rate runs from its present one to the first breakpoint
         if rate_fn is None:
             return linear_ramp(t0_s, omega0_body, t_end_s, omega_end_body, include_start=False)
+        if isinstance(rate_fn, RateFunction) and rate_fn.knots(t0_s, t_end_s) is not None:
+            # piecewise linear (a CSV profile): its own knots are exact, a grid beside them cuts its corners
+            return sample_adaptive(rate_fn, t0_s, t_end_s, 0.0).after(t0_s)
         return sample_uniform(rate_fn, t0_s, t_end_s, RATE_FN_STEP_S, include_start=False)
 
     def _breakpoints(self, t0_s: float, body: BodyInput) -> BodyInput:
