@@ -7,9 +7,13 @@ and holds the redesigned code to the recorded samples: the redesign must not cha
 computes. The recordings are regression anchors for a refactoring, not physics checks (those compare
 with independent figures elsewhere in test/physics).
 
+The cases of LATER were recorded after the redesign, on the commit the data's ``commit/<case>`` names,
+once checked against an independent reference integration (each entry says against what): the
+recording from before was wrong there.
+
 Run ``scripts/env python test/physics/reference_cases.py [CASE...]`` only to record anew, and only on a
 commit whose outputs are known good (the data's ``commit`` says which made them; named cases are
-recorded again on that same commit, the others kept).
+recorded again on that same commit, the others kept; a case of LATER on the commit it names).
 """
 from __future__ import annotations
 
@@ -21,6 +25,9 @@ import sys
 import numpy as np
 
 DATA = pathlib.Path(__file__).resolve().parent / 'data' / 'reference_outputs.npz'
+CSV_PROFILE = DATA.parent / 'profile_1ms_3axis.csv'
+"""Three axes of sines and ramps, knots every 1 ms, a 0.6 rad/s ramp of y in the millisecond before
+t = 2 s (the first 2 s of /work/shared/reference/profile.csv)."""
 
 NOISE_OFF = [('noise.enabled', False)]
 OPEN = [('drive.mode', 'open_loop'), ('sense.mode', 'open_loop')]
@@ -54,6 +61,7 @@ CASES = {
     'carrier_noise_seeded': ('carrier', ELECTRONICS_NOISE, 'sine:0.2:1.0', 0.5, 0.5, []),
     'carrier_pull_in': ('carrier', NOISE_OFF + OPEN + [('axes', ['z']), ('drive.v_dc', 450.0)],
                         'const:0.1', 0.2, 0.1, []),
+    'carrier_csv_profile': ('carrier', NOISE_OFF, str(CSV_PROFILE), 2.0, 0.5, []),
     'envelope_closed_demo': ('envelope', NOISE_OFF, 'demo', 12.0, 10.0, []),
     'envelope_open_sine': ('envelope', NOISE_OFF + OPEN, 'sine:0.5:2.0:0.1', 6.0, 10.0, []),
     'envelope_from_rest': ('envelope', NOISE_OFF + [('start.steady_state', False), ('axes', ['z'])],
@@ -68,6 +76,13 @@ CASES = {
     'envelope_pull_in': ('envelope', NOISE_OFF + OPEN + [('axes', ['z']), ('drive.v_dc', 450.0)],
                          'const:0.1', 0.5, 0.1, []),
 }
+
+LATER = {
+    'carrier_csv_profile': 'the kernel with the profile\'s rows given directly as breakpoints and a '
+                           'propagator grid 1000x finer: x, y, z within 6e-10 rad/s (the recording from '
+                           'before: 2.0e-5, 3.4e-5 and 3.0e-7, its 1 ms input grid off the knots)',
+}
+"""Cases recorded after the redesign, and what they were checked against."""
 
 FIELDS = ('true_rate_rad_s', 'estimated_rate_rad_s', 'quadrature_rate_rad_s', 'drive_amplitude_m',
           'drive_phase_rad', 'sense_in_phase_m', 'sense_quadrature_m', 'drive_frequency_hz', 'drive_v_ac_v',
@@ -107,16 +122,20 @@ def run_case(name, extra=()):
 
 def record(names=None):
     """Record ``names`` (all cases by default; the others are kept as recorded, which must be from the
-    same commit)."""
+    same commit, or, for a case of LATER, from the commit it names)."""
     commit = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
                             cwd=DATA.parent).stdout.strip()
     arrays = {'commit': np.array(commit)}
     if names:
         with np.load(DATA) as old:
-            if str(old['commit']) != commit:
+            later = [n for n in names if n in LATER]
+            if str(old['commit']) != commit and len(later) < len(names):
                 msg = f'{DATA} was recorded at {old["commit"]}, this is {commit}: record every case'
                 raise SystemExit(msg)
-            arrays.update({k: old[k] for k in old.files if k.split('/')[0] not in names and k != 'commit'})
+            renewed = {f'commit/{name}' for name in later}
+            arrays = {k: old[k] for k in old.files if k.split('/')[0] not in names and k not in renewed}
+            for name in later:
+                arrays[f'commit/{name}'] = np.array(commit)
     for name in names or CASES:
         for key, value in run_case(name).items():
             arrays[f'{name}/{key}'] = value

@@ -1,7 +1,8 @@
 """The redesigned physics core computes what the old one did (issue 13).
 
 Every case of :mod:`reference_cases` is replayed and compared sample by sample with the recording
-made on main before the redesign (``data/reference_outputs.npz``; its commit is stored in it): rates
+made on main before the redesign (``data/reference_outputs.npz``; its commit is stored in it), or for
+the cases of ``reference_cases.LATER`` after it, once checked against a reference integration: rates
 to 1e-6 rad/s (carrier) and 1e-5 rad/s (envelope), the other fields to the same relative tolerance on
 their physical scale, statuses and lock flags identical.
 """
@@ -35,9 +36,9 @@ def scale(recorded, name, axis, field):
 
 
 SINCE_RECORDED = [('ring.translation_stiffness_n_m', 0.0)]
-"""What the model gained since the recording, turned off: the ring's translation on its support (issue 15;
-in 1 g it sags 0.51 nm, which moves the x and y rings' smallest gap by that and nothing else by more than
-these tolerances: test/physics/test_acceleration.py)."""
+"""What the model gained since the recording before the redesign, turned off: the ring's translation on
+its support (issue 15; in 1 g it sags 0.51 nm, which moves the x and y rings' smallest gap by that and
+nothing else by more than these tolerances: test/physics/test_acceleration.py)."""
 
 
 @pytest.fixture(scope='module')
@@ -49,8 +50,11 @@ def recorded():
 @pytest.mark.parametrize('name', list(ref.CASES))
 def test_replay_matches_recording(name, recorded):
     fidelity = ref.CASES[name][0]
-    got = ref.run_case(name, SINCE_RECORDED)
+    got = ref.run_case(name, () if name in ref.LATER else SINCE_RECORDED)
     keys = sorted(k.split('/', 1)[1] for k in recorded if k.startswith(name + '/'))
+    assert keys, f'{name} is not recorded'
+    if name in ref.LATER:
+        assert f'commit/{name}' in recorded, f'{name}: the commit it was recorded on is not stored'
     assert sorted(got) == keys
     np.testing.assert_allclose(got['t'], recorded[f'{name}/t'], rtol=0, atol=1e-12)
     for key in keys:
