@@ -116,7 +116,7 @@ def test_rate_beyond_range_saturates_with_status(fidelity):
 def test_pulled_in_ring_restarts_on_a_safe_drive_change(fidelity):
     sensor = GyroSensor(make(fidelity, **{'axes': ['z'], 'drive.v_dc': 450.0}))
     run(sensor, 0.05, (0, 0, 0.5))
-    assert sensor.status()[0].stopped is not None
+    assert sensor.status()[0].stopped == Status.PULL_IN      # stopped by pull-in, not a non-finite state
     sensor.set_drive(v_dc_v=5.0)
     samples = run(sensor, 0.1, (0, 0, 0.5))
     assert samples[-1].t_s == pytest.approx(0.1)

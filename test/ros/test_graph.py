@@ -121,7 +121,8 @@ class Harness:
 
 
 @pytest.fixture(scope='module')
-def graph():
+def node():
+    """One ringgyro_node process and its driver for the module (starting one takes seconds)."""
     proc = start_node()
     h = Harness('gyro_test_driver')
     try:
@@ -133,6 +134,27 @@ def graph():
         out = proc.stdout.read()
         assert code == 0, out
         assert 'Traceback' not in out, out
+
+
+@pytest.fixture
+def graph(node):
+    """The shared node as each test finds it, whatever ran before: its driver publishing a rest command,
+    the drive at its configured voltages. A test sets what it needs and counts from its own start."""
+    h, proc = node
+    h.command = (0.0, 0.0, 0.0)
+    h.publishing = True
+    yield h, proc
+    h.command = (0.0, 0.0, 0.0)
+    h.publishing = True
+
+
+def sensor_values(h):
+    """The latest 'ring_gyro: sensor' diagnostics values received ({} before the first)."""
+    for d in reversed(h.diags):
+        for st in d.status:
+            if st.name == 'ring_gyro: sensor':
+                return {kv.key: kv.value for kv in st.values}
+    return {}
 
 
 def z_rates(h, n):
@@ -178,11 +200,14 @@ def test_drive_voltage_change_shows_in_ring_state(graph):
     h, _ = graph
     before = h.states[-1].rings[2].drive_amplitude_m
     result = h.set_parameter('drive.v_ac', 0.05)
-    assert result.successful, result.reason
-    h.spin_for(0.6)
-    after = h.states[-1].rings[2].drive_amplitude_m
-    assert after == pytest.approx(before / 2, rel=0.02)
-    assert h.set_parameter('drive.v_ac', 0.1).successful
+    try:
+        assert result.successful, result.reason
+        h.spin_for(0.6)
+        after = h.states[-1].rings[2].drive_amplitude_m
+        assert after == pytest.approx(before / 2, rel=0.02)
+    finally:
+        assert h.set_parameter('drive.v_ac', 0.1).successful      # config/ringgyro.yaml's
+        h.spin_for(0.6)
 
 
 def test_unsafe_voltage_refused_with_reason(graph):
@@ -197,6 +222,8 @@ def test_unsafe_voltage_refused_with_reason(graph):
 
 def test_nan_input_survived(graph):
     h, proc = graph
+    h.command = (0.0, 0.0, 0.5)
+    h.spin_for(0.2)
     h.command = (0.0, 0.0, math.nan)
     h.spin_for(0.3)
     h.command = (0.0, 0.0, 0.5)
@@ -208,16 +235,24 @@ def test_nan_input_survived(graph):
 
 
 def test_diagnostics(graph):
+    """The sensor's and each ring's diagnostics; a non-finite command is counted as refused (counted from
+    this test's own start: the node is shared with the module's other tests)."""
     h, _ = graph
     h.diags.clear()
     assert h.spin_until(lambda: len(h.diags) >= 1, 5.0)
+    refused_before = int(sensor_values(h).get('refused_nonfinite', 0))
+    h.command = (0.0, 0.0, math.nan)
+    try:
+        assert h.spin_until(lambda: int(sensor_values(h).get('refused_nonfinite', -1)) > refused_before, 10.0), \
+            (refused_before, sensor_values(h))
+    finally:
+        h.command = (0.0, 0.0, 0.0)
     names = {s.name: s for s in h.diags[-1].status}
     sensor = names['ring_gyro: sensor']
     values = {kv.key: kv.value for kv in sensor.values}
     for key in ('real_time_factor', 'overruns', 'input_state', 'pull_in_margin', 'refused_nonfinite'):
         assert key in values
     assert float(values['real_time_factor']) > 1.0
-    assert int(values['refused_nonfinite']) >= 1            # from the NaN test
     assert sensor.hardware_id == 'ringgyro'
     for axis in 'xyz':
         ring = names[f'ring_gyro: {axis} ring']
@@ -238,20 +273,15 @@ def test_specific_force_and_temperature_inputs_in_the_graph(graph):
         assert {i.topic_type for i in h.node.get_subscriptions_info_by_topic(topic)} == {type_name}
     accel_pub = h.node.create_publisher(AccelStamped, 'linear_acceleration_cmd', 10)
     temp_pub = h.node.create_publisher(Temperature, 'temperature_cmd', 10)
+    keys = ('acceleration_refused', 'acceleration_accepted', 'temperature_refused', 'temperature_accepted')
     h.diags.clear()
+    assert h.spin_until(lambda: sensor_values(h), 5.0)
+    before = {k: int(sensor_values(h).get(k, 0)) for k in keys}
     n = len(h.imu)
 
-    def sensor_values():
-        for d in reversed(h.diags):
-            for st in d.status:
-                if st.name == 'ring_gyro: sensor':
-                    return {kv.key: kv.value for kv in st.values}
-        return {}
-
     def counted():
-        v = sensor_values()
-        return (int(v.get('acceleration_refused', 0)) >= 1 and int(v.get('acceleration_accepted', 0)) >= 1
-                and int(v.get('temperature_refused', 0)) >= 1 and int(v.get('temperature_accepted', 0)) >= 1)
+        v = sensor_values(h)
+        return all(int(v.get(k, 0)) > before[k] for k in keys)
 
     end = time.monotonic() + 10.0
     while time.monotonic() < end and not counted():
@@ -266,7 +296,7 @@ def test_specific_force_and_temperature_inputs_in_the_graph(graph):
             m.header.stamp = stamp
             temp_pub.publish(m)
         h.spin_for(0.05)
-    assert counted(), sensor_values()
+    assert counted(), (before, sensor_values(h))
     assert proc.poll() is None and len(h.imu) > n
     assert all(math.isfinite(m.angular_velocity.z) for _, m in h.imu)
     h.node.destroy_publisher(accel_pub)
@@ -275,10 +305,13 @@ def test_specific_force_and_temperature_inputs_in_the_graph(graph):
 
 def test_stale_input_reported(graph):
     h, _ = graph
+    h.command = (0.0, 0.0, 0.5)
+    assert h.spin_until(lambda: len(h.imu) > 20 and np.mean(z_rates(h, 20)) > 0.45, 5.0), z_rates(h, 20)
     h.publishing = False
     h.diags.clear()
     try:
         assert h.spin_until(lambda: any(s.message == 'input timeout' for d in h.diags for s in d.status), 5.0)
-        assert abs(h.imu[-1][1].angular_velocity.z) < 0.4   # decaying toward zero (stale policy "zero")
+        # decaying toward zero (stale policy "zero"), in the samples published after the timeout
+        assert h.spin_until(lambda: abs(h.imu[-1][1].angular_velocity.z) < 0.4, 5.0), z_rates(h, 5)
     finally:
         h.publishing = True
