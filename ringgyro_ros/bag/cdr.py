@@ -69,8 +69,6 @@ def _ring_sample_layout():
 
 _DOUBLES = {'float64': 1, 'geometry_msgs/Vector3': 3}
 RING_SAMPLE_LAYOUT = _ring_sample_layout()
-RING_SAMPLE_WIDTH = sum(count for _, _, count in RING_SAMPLE_LAYOUT)
-"""How many values a ring sample has for :func:`ring_state` (a Vector3 counts three)."""
 
 
 def ring_state(stamp_ns: int, frame_id: bytes, rings) -> bytes:

@@ -102,7 +102,6 @@ EnvelopeState = _layout('EnvelopeState', _ringkernel.ENVELOPE_FIELDS,
                         'The envelope stepper per ring (rg_envelope).')
 ELECTRODE_FIELDS = tuple(name for name, _ in _ringkernel.ELECTRODE_FIELDS)
 """The columns of an electrode table (rg_electrode), in order."""
-ELECTRODE_COLUMN = {name: i for i, name in enumerate(ELECTRODE_FIELDS)}
 ROW_FIELDS = tuple(name for name, _ in _ringkernel.ROW_FIELDS)
 ROW_COLUMN = {name: i for i, name in enumerate(ROW_FIELDS)}
 

@@ -139,9 +139,6 @@ class RingBatch:
     def n(self) -> int:
         return len(self.designs)
 
-    def next_sample_time_s(self) -> float:
-        return self._grid_t0_s + (self._grid_index + 1) / self.config.output_rate_hz
-
     @property
     def force_m_s2(self) -> np.ndarray:
         """The specific force now (3,) [m/s^2], sensor frame."""

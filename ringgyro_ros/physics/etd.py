@@ -25,8 +25,6 @@ import numpy as np
 from .expm import expm
 from .model import ModalCoefficients, rhs
 
-MATRIX_NAMES = ('L', 'E', 'E2', 'Q', 'F1', 'F2', 'F3')
-
 
 def _phi_functions(a: np.ndarray):
     """(e^A, phi1(A), phi2(A), phi3(A)) for a square matrix A."""

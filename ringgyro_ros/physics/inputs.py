@@ -70,13 +70,6 @@ class BodyInput:
         f = np.ascontiguousarray(f0[None, :] + (f1 - f0)[None, :] * frac[:, None])
         return dataclasses.replace(self, f_m_s2=f)
 
-    def with_temperature(self, temp0_k: float, temp1_k: float, t0_s: float, t1_s: float) -> BodyInput:
-        """These breakpoints with an ambient temperature linear from ``temp0`` to ``temp1`` where none is given."""
-        if self.temp_k is not None:
-            return self
-        frac = (self.t_s - t0_s) / (t1_s - t0_s) if t1_s > t0_s else np.ones_like(self.t_s)
-        return dataclasses.replace(self, temp_k=np.ascontiguousarray(temp0_k + (temp1_k - temp0_k) * frac))
-
     def after(self, t_s: float) -> BodyInput:
         """The breakpoints later than ``t_s``."""
         keep = self.t_s > t_s
@@ -178,10 +171,6 @@ class RateFunction:
         self._knots = knots
         self._force = force
         self._temperature = temperature
-
-    @property
-    def has_force(self) -> bool:
-        return self._force is not None
 
     def __call__(self, t_s) -> np.ndarray:
         """(3, n) rates [rad/s], or (6, n) with the specific force [m/s^2] below them where it has one, or
