@@ -79,8 +79,9 @@ CASES = {
 
 LATER = {
     'carrier_csv_profile': 'the kernel with the profile\'s rows given directly as breakpoints and a '
-                           'propagator grid 1000x finer: x, y, z within 6e-10 rad/s (the recording from '
-                           'before: 2.0e-5, 3.4e-5 and 3.0e-7, its 1 ms input grid off the knots)',
+                           'propagator grid 1000x finer: estimates within 1.1e-10 rad/s on x, y and z (the '
+                           'recording from before: 2.0e-5, 3.4e-5 and 3.0e-7, its 1 ms input grid off the '
+                           'knots)',
 }
 """Cases recorded after the redesign, and what they were checked against."""
 
