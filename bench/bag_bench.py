@@ -24,7 +24,7 @@ from geometry_msgs.msg import Vector3Stamped
 from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from ringgyro_ros import config as cfg
+from ringgyro_ros import parameters as cfg
 from ringgyro_ros.bag.bagio import typestore
 from ringgyro_ros.bag.convert import convert
 

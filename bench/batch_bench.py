@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from ringgyro_ros import kernel
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics import envelope
 from ringgyro_ros.physics.batch import RingBatch
 from ringgyro_ros.physics.profiles import parse_profile

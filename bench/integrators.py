@@ -36,7 +36,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics import etd, linear
 from ringgyro_ros.physics.carrier import run_fixed
 from ringgyro_ros.physics.model import ModalCoefficients, electrode_array, merge_equivalent_electrodes, rhs

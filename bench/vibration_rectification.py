@@ -34,7 +34,7 @@ import pathlib
 
 import numpy as np
 
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.model import EPSILON0_F_M, ModalCoefficients, push_pull_layout
 from ringgyro_ros.physics.sensor import GyroSensor
 

@@ -27,8 +27,8 @@ from . import files
 from .errors import FileError, ProfileError
 from .physics import profiles
 from .physics.batch import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
-from .physics.config import MAX_INPUT_RATE_RAD_S
 from .physics.inputs import RateFunction
+from .physics.settings import MAX_INPUT_RATE_RAD_S
 
 RATE_COLUMNS = ('t', 'wx', 'wy', 'wz')
 FORCE_COLUMNS = ('ax', 'ay', 'az')

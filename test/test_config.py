@@ -3,7 +3,7 @@ import pathlib
 
 import pytest
 
-from ringgyro_ros import config as cfg
+from ringgyro_ros import parameters as cfg
 from ringgyro_ros.errors import ConfigError
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -46,8 +46,8 @@ def test_pull_in_refused_in_config():
 
 
 @pytest.mark.parametrize('overrides', [
-    {'tick_rate_hz': 1.0}, {'output_rate_hz': 1.0}, {'max_catchup_s': 0.01, 'tick_rate_hz': 100.0},
-    {'tick_rate_hz': 1.5, 'max_catchup_s': 1.3},
+    {'tick_rate_hz': 1.0, 'max_catchup_s': 1.0}, {'output_rate_hz': 1.0, 'max_catchup_s': 1.0},
+    {'max_catchup_s': 0.01, 'tick_rate_hz': 100.0}, {'tick_rate_hz': 1.5, 'max_catchup_s': 1.3},
 ])
 def test_a_catchup_limit_below_two_tick_periods_is_refused(overrides):
     """issue 17: tick_rate_hz 1 (or output_rate_hz 1) with max_catchup_s 1 read every tick as a clock
@@ -64,6 +64,25 @@ def test_a_catchup_limit_below_two_tick_periods_is_refused(overrides):
 ])
 def test_catchup_limits_of_two_tick_periods_or_more_are_accepted(overrides):
     cfg.check_node(cfg.resolve(overrides))
+
+
+@pytest.mark.parametrize('overrides, limit_s', [
+    ({}, 1.0), ({'output_rate_hz': 1.0}, 2.0), ({'tick_rate_hz': 1.5}, 2.0 / 1.5), ({'tick_rate_hz': 10000.0}, 1.0),
+    ({'max_catchup_s': 0.3}, 0.3),
+])
+def test_a_catchup_limit_of_0_follows_the_rates(overrides, limit_s):
+    """max_catchup_s 0 (the default) is the larger of 1 s and two tick periods, so that every rate the
+    descriptors allow starts without touching it; a limit given is the limit."""
+    values = cfg.resolve(overrides)
+    cfg.check_node(values)
+    assert cfg.max_catchup_s(values) == pytest.approx(limit_s, rel=1e-12)
+
+
+@pytest.mark.parametrize('value', [0.005, 1e-9, -1.0])
+def test_a_catchup_limit_between_0_and_10_ms_is_refused(value):
+    with pytest.raises(ConfigError, match='max_catchup_s') as err:
+        cfg.resolve({'max_catchup_s': value})
+    assert '\n' not in str(err.value)
 
 
 @pytest.mark.parametrize('frame_id, reason', [

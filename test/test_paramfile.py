@@ -8,9 +8,9 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 
-from ringgyro_ros import config as cfg
-from ringgyro_ros import paramfile
+from ringgyro_ros import parameters as cfg
 from ringgyro_ros.errors import ConfigError
+from ringgyro_ros.parameters import paramfile
 
 SCALARS = ['y', 'n', 'Y', 'yes', 'on', 'Off', 'TRUE', 'False', '010', '00', '0x10', '0X1A', '-0x10', '08', '+5', '-0',
            '1e4', '1e+2', '.5', '+.5', '5.', '1.e3', 'E5', '1_000', 'inf', 'Inf', 'infinity', '-.inf', '.nan', 'NaN',

@@ -6,10 +6,10 @@ import re
 
 import pytest
 
-from ringgyro_ros import config as cfg
-from ringgyro_ros.physics.config import MAX_INPUT_RATE_RAD_S
+from ringgyro_ros import parameters as cfg
 from ringgyro_ros.physics.pull_in import pull_in_voltage
 from ringgyro_ros.physics.sensor import GyroSensor
+from ringgyro_ros.physics.settings import MAX_INPUT_RATE_RAD_S
 
 README = (pathlib.Path(__file__).resolve().parents[1] / 'README.md').read_text()
 NUMBER = r'([0-9]+(?:\.[0-9]+)?(?:e-?[0-9]+)?)'

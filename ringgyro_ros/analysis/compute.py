@@ -24,9 +24,9 @@ import numpy as np
 
 from ..physics import etd, linear
 from ..physics.carrier import run_fixed
-from ..physics.config import SensorConfig
 from ..physics.model import ELECTRODE_COLUMNS, ModalCoefficients
 from ..physics.sensor import GyroSensor
+from ..physics.settings import SensorConfig
 
 NO_ELECTRODES = np.zeros((0, len(ELECTRODE_COLUMNS)))
 

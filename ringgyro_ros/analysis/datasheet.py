@@ -29,13 +29,12 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..physics import noise as noise_mod
-from ..physics.config import (
+from ..physics.settings import (
     AXES,
     AXIS_INDEX,
     PLANE_AXES,
     STANDARD_GRAVITY_M_S2,
     VIBRATION_SUPPORT_FRACTION,
-    VibrationConfig,
 )
 
 G = STANDARD_GRAVITY_M_S2
@@ -214,7 +213,8 @@ def prepared(config):
     """``config`` as the tests run it: the seed fixed (drawn if 0) and no configured vibration."""
     seed = noise_mod.resolve_seed(config.noise.seed)
     return dataclasses.replace(config, noise=dataclasses.replace(config.noise, seed=seed),
-                               vibration=VibrationConfig())
+                               vibration=dataclasses.replace(config.vibration, sine_hz=(), sine_amplitude_m_s2=(),
+                                                             random_psd_m2_s4_hz=(0.0, 0.0, 0.0)))
 
 
 def _triad(config, omega=(0.0, 0.0, 0.0), force=GRAVITY, seed=None):
@@ -745,7 +745,8 @@ def vibration(config, d: Durations, progress=None) -> TestResult:
     axes = list(config.axes)
     for j, inp in enumerate(AXIS_NAMES):
         amp = np.array(AXES[inp]) * a
-        vib = VibrationConfig(sine_hz=(d.vibration_hz,), sine_amplitude_m_s2=tuple(amp))
+        vib = dataclasses.replace(carrier.vibration, sine_hz=(d.vibration_hz,), sine_amplitude_m_s2=tuple(amp),
+                                  random_psd_m2_s4_hz=(0.0, 0.0, 0.0))
         z, r = runs(vib)
         if progress is not None:
             progress(j + 1, 3)

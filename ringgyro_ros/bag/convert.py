@@ -44,12 +44,12 @@ import time
 import numpy as np
 from rclpy.serialization import deserialize_message
 
-from .. import config as cfg
+from .. import parameters as cfg
 from ..errors import BagError
-from ..physics.config import MAX_INPUT_RATE_RAD_S
 from ..physics.inputs import BodyInput
 from ..physics.samples import FIELDS, STATUS_NAMES
 from ..physics.sensor import GyroSensor
+from ..physics.settings import MAX_INPUT_RATE_RAD_S
 from ..ros import messages
 from ..ros.commands import CommandBuffer, SensorInputs, merged_breakpoints
 from . import bagio, cdr
@@ -162,7 +162,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
     Parameters
     ----------
     values : dict
-        Resolved parameters (:func:`ringgyro_ros.config.resolve`).
+        Resolved parameters (:func:`ringgyro_ros.parameters.resolve`).
     progress : callable, optional
         ``progress(recorded_s_done, recorded_s_total, wall_s)``, called about twice a second.
     max_gap_s : float

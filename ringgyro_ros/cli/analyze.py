@@ -24,10 +24,9 @@ import time
 
 import numpy as np
 
-from .. import config as cfg
 from .. import files
+from .. import parameters as cfg
 from ..analysis import run
-from ..physics.config import LoopConfig
 from .common import CliError, Parser, resolved_values, run_main
 from .common import Progress as Bar
 
@@ -362,7 +361,8 @@ def _body(args) -> int:
         return 0
     # the paper's figures are of its deterministic model, operated as it is (drive and sense open
     # loop, fixed drive frequencies): its reproduction runs noise-free and with the loops open
-    config = dataclasses.replace(config, noise=dataclasses.replace(config.noise, enabled=False), loops=LoopConfig())
+    loops = dataclasses.replace(config.loops, drive_mode='open_loop', sense_mode='open_loop')
+    config = dataclasses.replace(config, noise=dataclasses.replace(config.noise, enabled=False), loops=loops)
     execute(args.command, config, args.out, Progress(sys.stderr.isatty()))
     print(f'{PROG}: {args.command} -> {args.out}', file=sys.stderr)
     return 0

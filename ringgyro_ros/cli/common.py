@@ -9,7 +9,7 @@ import signal
 import sys
 import time
 
-from .. import config as cfg
+from .. import parameters as cfg
 from ..errors import RinggyroError
 
 

@@ -23,8 +23,8 @@ import time
 
 import numpy as np
 
-from .. import config as cfg
 from .. import files, kernel
+from .. import parameters as cfg
 from ..csv_profiles import parse_profile
 from ..display import rates_header, rates_row
 from ..physics.samples import Status, csv_columns, csv_fields

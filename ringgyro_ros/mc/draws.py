@@ -19,7 +19,7 @@ import hashlib
 
 import numpy as np
 
-from .. import config as cfg
+from .. import parameters as cfg
 from ..physics.noise import AXIS_STREAM
 
 DRAW_STREAM = 1

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from .. import config as cfg
+from .. import parameters as cfg
 from ..errors import ConfigError
 from ..physics.batch import RingBatch
 from ..physics.design import design_ring

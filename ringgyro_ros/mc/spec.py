@@ -14,7 +14,7 @@
       duration_s: 60
       # bags: [a, b]  topic: /imu0  [max_gap_s: 600]
 
-The file is read like a parameters file (:func:`ringgyro_ros.paramfile.read_yaml_tree`: bounded, no
+The file is read like a parameters file (:func:`ringgyro_ros.parameters.paramfile.read_yaml_tree`: bounded, no
 aliases, ``1e-5`` a number). Every refusal is one :class:`ringgyro_ros.errors.ConfigError` line that
 names the key. A draw's whole support (a uniform's bounds, a normal's truncation) must lie inside the
 parameter's range, so every drawn value is one the node would accept. No ROS imports.
@@ -28,10 +28,10 @@ import pathlib
 
 import numpy as np
 
-from .. import config as cfg
-from .. import paramfile
+from .. import parameters as cfg
 from ..csv_profiles import parse_profile
 from ..errors import ConfigError, ProfileError
+from ..parameters import paramfile
 from ..physics.batch import SHARED
 
 SPEC_FORMAT = 1

@@ -17,10 +17,10 @@ import numpy as np
 from .. import kernel
 from ..errors import ConfigError
 from .carrier import CarrierBank
-from .config import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 from .design import design_ring
 from .envelope import EnvelopeBank
 from .readout import Readout
+from .settings import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 from .thermal import DieTemperature
 from .vibration import Vibration
 

@@ -15,8 +15,8 @@ import math
 import numpy as np
 
 from . import linear, loops, noise
-from .config import AXES, PLANE_AXES, ElectrodeConfig, SensorConfig
 from .model import ModalCoefficients
+from .settings import AXES, PLANE_AXES, ElectrodeConfig, SensorConfig
 
 SETTLE_DECADES = 4.0
 """A transient is over when it has decayed by 10^-4 (ln(1e4) amplitude time constants)."""

@@ -76,29 +76,10 @@ class RingParameters:
     translation_stiffness_n_m: float = 200.0
 
     def validate(self) -> None:
-        """Raise ConfigError with a one-line reason if the parameters are unusable."""
-        for name in ('radius_m', 'thickness_m', 'height_m', 'youngs_modulus_pa', 'density_kg_m3'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                msg = f'ring.{name} must be a positive finite number, got {value!r}'
-                raise ConfigError(msg)
-        if not (math.isfinite(self.damping_ratio) and 0.0 <= self.damping_ratio < 1.0):
-            msg = f'ring.damping_ratio must be in [0, 1), got {self.damping_ratio!r}'
-            raise ConfigError(msg)
-        if int(self.mode_number) != self.mode_number or self.mode_number < 2:
-            msg = f'ring.mode_number must be an integer >= 2, got {self.mode_number!r}'
-            raise ConfigError(msg)
-        if not (math.isfinite(self.support_stiffness_n_m3) and self.support_stiffness_n_m3 >= 0.0):
-            msg = f'ring.support_stiffness_n_m3 must be >= 0, got {self.support_stiffness_n_m3!r}'
-            raise ConfigError(msg)
-        if self.formulation not in FORMULATIONS:
-            msg = f'model.formulation must be one of {", ".join(FORMULATIONS)}, got {self.formulation!r}'
-            raise ConfigError(msg)
+        """Raise ConfigError with a one-line reason if the parameters are unusable together (each one's
+        range is the parameter registry's, :mod:`ringgyro_ros.parameters.registry`)."""
         if self.thickness_m >= self.radius_m:
             msg = 'ring.thickness_m must be much smaller than ring.radius_m (thin-ring model)'
-            raise ConfigError(msg)
-        if not (math.isfinite(self.translation_stiffness_n_m) and self.translation_stiffness_n_m >= 0.0):
-            msg = f'ring.translation_stiffness_n_m must be >= 0 N/m (0: rigid), got {self.translation_stiffness_n_m!r}'
             raise ConfigError(msg)
 
     @property

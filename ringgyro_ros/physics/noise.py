@@ -23,7 +23,6 @@ import math
 
 import numpy as np
 
-from ..errors import ConfigError
 from .model import ModalCoefficients
 
 BOLTZMANN_J_K = 1.380649e-23
@@ -72,22 +71,6 @@ class NoiseConfig:
     seed: int = 0
     bias_instability_rad_s: float = 0.0
     rate_random_walk_rad_s2_rthz: float = 0.0
-
-    def validate(self) -> None:
-        if not (math.isfinite(self.temperature_k) and self.temperature_k >= 0.0):
-            msg = f'temperature.k must be a finite temperature >= 0 K, got {self.temperature_k!r}'
-            raise ConfigError(msg)
-        if not (math.isfinite(self.pickoff_density_m_rthz) and self.pickoff_density_m_rthz >= 0.0):
-            msg = f'noise.pickoff_density_m_rthz must be >= 0 m/sqrt(Hz), got {self.pickoff_density_m_rthz!r}'
-            raise ConfigError(msg)
-        for name in ('bias_instability_rad_s', 'rate_random_walk_rad_s2_rthz'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                msg = f'noise.{name} must be a finite number >= 0, got {value!r}'
-                raise ConfigError(msg)
-        if int(self.seed) != self.seed or not 0 <= self.seed < 2**63:
-            msg = f'noise.seed must be an integer >= 0 (0: from the operating system), got {self.seed!r}'
-            raise ConfigError(msg)
 
     @property
     def thermal_on(self) -> bool:

@@ -25,8 +25,8 @@ import pathlib
 import numpy as np
 
 from ..errors import ProfileError
-from .config import MAX_INPUT_RATE_RAD_S
 from .inputs import RateFunction
+from .settings import MAX_INPUT_RATE_RAD_S
 
 MAX_PROFILE_BYTES = 64 * 1024 * 1024
 """Largest CSV profile read [bytes]: about 1.5 million rows (4 hours at 100 Hz)."""

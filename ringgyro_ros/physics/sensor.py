@@ -22,9 +22,9 @@ import dataclasses
 
 from . import noise
 from .batch import BANKS, RingBatch, check_rate
-from .config import SensorConfig
 from .design import design_ring
 from .samples import SensorSample, Status
+from .settings import SensorConfig
 
 __all__ = ['BANKS', 'GyroSensor', 'RingStatus', 'check_rate']
 

@@ -48,10 +48,10 @@ import math
 
 import numpy as np
 
-from ..config import INTERPOLATIONS, STALE_POLICIES
+from ..parameters import INTERPOLATIONS, STALE_POLICIES
 from ..physics.batch import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
-from ..physics.config import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 from ..physics.inputs import BodyInput
+from ..physics.settings import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 
 STATE_OK = 'ok'
 STATE_NO_INPUT = 'no_input'
@@ -364,7 +364,7 @@ class SensorInputs:
     rate's timeout, stale policy, interpolation and frame) and ``temperature`` (the ambient: its own
     timeout ``input.temperature_timeout_s``, linear, held when stale, ``temperature.k`` before any).
 
-    ``values``: resolved parameters (:func:`ringgyro_ros.config.resolve`)."""
+    ``values``: resolved parameters (:func:`ringgyro_ros.parameters.resolve`)."""
 
     def __init__(self, values: dict):
         self.rate = CommandBuffer(values['input.timeout_s'], values['input.stale_policy'],

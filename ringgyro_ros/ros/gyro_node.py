@@ -33,9 +33,9 @@ from sensor_msgs.msg import Imu, Temperature
 
 from ringgyro_msgs.msg import RingState
 
-from .. import config as cfg
+from .. import parameters as cfg
 from ..errors import ConfigError
-from ..paramfile import ros_params_files
+from ..parameters.paramfile import ros_params_files
 from ..physics.samples import STATUS_NAMES, Status
 from ..physics.sensor import GyroSensor
 from . import messages
@@ -288,10 +288,11 @@ class RingGyroNode(Node):
             return
         t_s = (now_ns - self.epoch_ns) * 1e-9
         dt = t_s - self.sensor.t_s
-        if dt < 0.0 or dt > self.values['max_catchup_s']:
+        limit_s = cfg.max_catchup_s(self.values)
+        if dt < 0.0 or dt > limit_s:
             self.stats['time_jumps'] += 1
             self.get_logger().error(
-                f'clock jumped by {dt:+.3f} s (limit {self.values["max_catchup_s"]:g} s): rings restarted '
+                f'clock jumped by {dt:+.3f} s (limit {limit_s:g} s): rings restarted '
                 'on their steady orbit at the current rate', throttle_duration_sec=WARN_PERIOD_S)
             self._start_from_tick(now_ns)
             return

@@ -19,8 +19,8 @@ from sensor_msgs.msg import Imu, Temperature
 
 from ringgyro_msgs.msg import RingSample, RingState
 
-from ..physics.config import AXES
 from ..physics.samples import FIELDS, Status
+from ..physics.settings import AXES
 
 STOPPED = tuple(s for s in Status if s.stopped)
 

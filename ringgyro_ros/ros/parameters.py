@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
-from ..config import ParamSpec
+from ..parameters.registry import ParamSpec
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:

@@ -7,7 +7,7 @@ import subprocess
 import pytest
 from ament_index_python.packages import get_package_prefix
 
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.sensor import GyroSensor
 
 
@@ -129,7 +129,7 @@ def test_match_with_a_rate_random_walk_target(tmp_path):
     res = tool('ringgyro_analyze', 'match', '--params-file', 'ring.yaml', '--arw', '0.4', '--bias-instability', '12',
                '--rrw', '5', '--param', 'output.lowpass_hz:=40', '--output', 'm.yaml', cwd=tmp_path)
     assert res.returncode == 0, res.stderr
-    from ringgyro_ros import config as cfg
+    from ringgyro_ros import parameters as cfg
     values = cfg.resolve(cfg.load_params_file(tmp_path / 'm.yaml'))
     assert values['noise.rate_random_walk_rad_s2_rthz'] == pytest.approx(5 * math.pi / 180 / 3600 / 60, rel=1e-9)
     assert values['output.lowpass_hz'] == 40.0                  # kept; the 10 Hz verification runs without it
@@ -139,8 +139,8 @@ def test_match_refuses_to_write_unverified_numbers(monkeypatch):
     """If the passes run out before the figures are within tolerance, match raises and writes
     nothing (it used to return parameters it had rescaled but never measured)."""
     from ringgyro_ros.analysis import match as match_mod
-    from ringgyro_ros.config import load_params_file
     from ringgyro_ros.errors import ConfigError
+    from ringgyro_ros.parameters import load_params_file
 
     monkeypatch.setattr(match_mod, 'MAX_ITERATIONS', 1)
     monkeypatch.setattr(match_mod, 'MATCH_TOLERANCE', 1e-9)

@@ -13,7 +13,7 @@ import pytest
 from ament_index_python.packages import get_package_prefix
 from matplotlib import image
 
-from ringgyro_ros.config import load_params_file, resolve, sensor_config
+from ringgyro_ros.parameters import load_params_file, resolve, sensor_config
 from ringgyro_ros.physics.sensor import GyroSensor
 
 G = 9.80665

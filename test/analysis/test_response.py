@@ -10,7 +10,7 @@ from ament_index_python.packages import get_package_prefix
 
 from conftest import OPEN_LOOP
 from ringgyro_ros.analysis import response
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 
 
 @pytest.mark.parametrize('fidelity, db, deg', [('envelope', 0.01, 0.05), ('carrier', 0.15, 0.5)])

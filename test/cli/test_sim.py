@@ -179,7 +179,7 @@ def test_a_csv_with_force_and_temperature_columns_is_the_run_given_them_directly
 
     import yaml
 
-    from ringgyro_ros.config import resolve, sensor_config
+    from ringgyro_ros.parameters import resolve, sensor_config
     from ringgyro_ros.physics.sensor import GyroSensor
 
     g_row, b = (2e-3, -1e-3, 5e-4), 1e-3

@@ -21,7 +21,7 @@ import pytest
 import yaml
 
 from conftest import require
-from ringgyro_ros import config as cfg
+from ringgyro_ros import parameters as cfg
 from ringgyro_ros.cli import mc as mc_cli
 from ringgyro_ros.cli import sim
 from ringgyro_ros.mc import runner, simulate, spec, workload

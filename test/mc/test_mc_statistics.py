@@ -20,7 +20,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from ringgyro_ros import config as cfg
+from ringgyro_ros import parameters as cfg
 from ringgyro_ros.mc import simulate, spec, workload
 from ringgyro_ros.physics.design import design_ring
 from ringgyro_ros.physics.noise import BOLTZMANN_J_K

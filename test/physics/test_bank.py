@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.profiles import parse_profile
 from ringgyro_ros.physics.sensor import GyroSensor
 

@@ -1,7 +1,7 @@
 """The carrier bank's propagators: a fast spin-up costs a bounded number of them (issue 17, item 3)."""
 import pytest
 
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics import etd
 from ringgyro_ros.physics.samples import Status
 from ringgyro_ros.physics.sensor import GyroSensor

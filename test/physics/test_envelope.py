@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import OPEN_LOOP
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics import linear
 from ringgyro_ros.physics.envelope import run_fixed
 from ringgyro_ros.physics.model import ELECTRODE_COLUMNS, ModalCoefficients, RingParameters

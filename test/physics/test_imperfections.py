@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import OPEN_LOOP
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.samples import Status
 from ringgyro_ros.physics.sensor import GyroSensor
 
@@ -67,12 +67,11 @@ def test_demodulator_phase_error_turns_quadrature_into_bias():
 
 def test_imperfections_refused_when_not_finite_negative_or_undamping():
     from ringgyro_ros.errors import ConfigError
-    from ringgyro_ros.physics.config import Imperfections
 
-    for bad in (Imperfections(frequency_split_hz=float('nan')), Imperfections(frequency_split_hz=-1.0),
-                Imperfections(damping_split_per_s=-0.1)):
-        with pytest.raises(ConfigError, match='imperfection'):
-            bad.validate()
+    for name, bad in (('imperfection.frequency_split_hz', float('nan')), ('imperfection.frequency_split_hz', -1.0),
+                      ('imperfection.damping_split_per_s', -0.1)):
+        with pytest.raises(ConfigError, match=name):
+            resolve_open({}, [(name, bad)])
     with pytest.raises(ConfigError, match='negative damping'):     # 1/tau = 24.4 /s at the defaults
         sensor_config(resolve_open({}, [('imperfection.damping_split_per_s', 50.0)]))
     np.testing.assert_equal(sensor_config(resolve_open({})).imperfections.frequency_split_hz, 0.0)

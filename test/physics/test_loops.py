@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from ringgyro_ros.analysis import response
-from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.errors import ConfigError
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics import carrier, linear, loops
 from ringgyro_ros.physics.model import COL, ROLE_DRIVE
 from ringgyro_ros.physics.samples import Message, Status

@@ -12,7 +12,7 @@ import pytest
 
 from conftest import OPEN_LOOP
 from ringgyro_ros.analysis import allan
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics import noise
 from ringgyro_ros.physics.sensor import GyroSensor
 

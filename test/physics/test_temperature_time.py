@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from conftest import OPEN_LOOP
-from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.errors import ConfigError
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.inputs import BodyInput
 from ringgyro_ros.physics.samples import Status
 from ringgyro_ros.physics.sensor import GyroSensor

@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from ringgyro_ros.physics.config import VibrationConfig
 from ringgyro_ros.physics.inputs import BodyInput
+from ringgyro_ros.physics.settings import VibrationConfig
 from ringgyro_ros.physics.vibration import Vibration
 
 
 def test_random_vibration_has_the_configured_psd_in_its_band_and_none_outside():
-    c = VibrationConfig(random_psd_m2_s4_hz=(0.5, 0.0, 2.0), random_band_hz=(20.0, 2000.0))
+    c = VibrationConfig(sine_hz=(), sine_amplitude_m_s2=(), random_psd_m2_s4_hz=(0.5, 0.0, 2.0),
+                        random_band_hz=(20.0, 2000.0))
     v = Vibration(c, 3)
     fs = 64000.0
     x = v.value(np.arange(0.0, 8.0, 1.0 / fs))
@@ -29,7 +30,8 @@ def test_random_vibration_has_the_configured_psd_in_its_band_and_none_outside():
 
 def test_sines_and_their_breakpoints():
     c = VibrationConfig(sine_hz=(100.0, 0.0, 300.0), sine_amplitude_m_s2=(1.0, 0.0, 0.0, 5.0, 5.0, 5.0,
-                                                                          0.0, 2.0, 0.0))
+                                                                          0.0, 2.0, 0.0),
+                        random_psd_m2_s4_hz=(0.0, 0.0, 0.0), random_band_hz=(20.0, 2000.0))
     v = Vibration(c, 1)
     assert len(c.sines) == 2 and c.top_hz == 300.0 and v.step_s == pytest.approx(1.0 / (64 * 300.0))
     t = np.linspace(0.0, 0.05, 5001)

@@ -11,7 +11,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from ringgyro_ros.config import NODE_SCHEMA, SCHEMA
+from ringgyro_ros.parameters import NODE_SCHEMA, SCHEMA
 from ringgyro_ros.ros.gyro_node import RingGyroNode
 
 

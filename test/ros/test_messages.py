@@ -66,7 +66,7 @@ def test_stopped_ring_axis_is_unmeasured():
 
 
 def test_input_types_of_schema_and_messages_agree():
-    from ringgyro_ros.config import INPUT_TYPES
+    from ringgyro_ros.parameters import INPUT_TYPES
     assert tuple(messages.INPUT_MESSAGES) == INPUT_TYPES
 
 

@@ -1,9 +1,10 @@
 """What a sensor is: every setting of a :class:`SensorConfig` and the checks that make it safe.
 
-Built from the parameters file by :mod:`ringgyro_ros.config` (the schema); validated on construction of
-a sensor, and by the node before it accepts a parameter. Each section is a frozen dataclass with its
-own ``validate``; the modes (:mod:`.drive_modes`, :mod:`.sense_modes`) check what they need.
-Units are SI and stated in every name. No ROS imports.
+Built from parameters by :mod:`ringgyro_ros.parameters` (the registry declares every parameter's
+default, range and choices; these types have no defaults of their own). ``validate`` checks what a
+range cannot say: relations between settings and pull-in; the modes (:mod:`.drive_modes`,
+:mod:`.sense_modes`) check what they need. Each section is a frozen dataclass. Units are SI and
+stated in every name. No ROS imports.
 """
 from __future__ import annotations
 
@@ -32,18 +33,10 @@ PLANE_AXES = {'x': ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), 'y': ((0.0, 0.0, 1.0), (1
               'z': ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))}
 """The plane of the ring on each body axis: its drive axis (the electrode at theta = 0) and the axis 90
 degrees from it, right-handed about the ring's axis."""
-LAYOUTS = ('push_pull', 'drive_only', 'custom')
-FIDELITIES = ('carrier', 'envelope')
-"""``carrier`` resolves every drive cycle (C ETDRK4); ``envelope`` steps the cycle-averaged
-amplitude equations (docs/model.md section 8)."""
 
 MAX_INPUT_RATE_RAD_S = 1000.0
 """Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):
 larger values are refused as non-physical instead of overflowing the model."""
-
-BANDWIDTH_LIMITS_HZ = (1.0, 200.0)
-"""Allowed closed-loop bandwidths [Hz]: up to about a tenth of the control rate, where the
-designed loops keep 59 degrees of phase margin or more (docs/model.md section 11)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,14 +62,14 @@ class LoopConfig:
         Largest AC amplitude of the forcer electrodes [V].
     """
 
-    drive_mode: str = 'open_loop'
-    amplitude_m: float = 0.0
-    pll_bandwidth_hz: float = 20.0
-    agc_bandwidth_hz: float = 10.0
-    v_ac_max_v: float = 1.0
-    sense_mode: str = 'open_loop'
-    bandwidth_hz: float = 50.0
-    forcer_v_max_v: float = 2.0
+    drive_mode: str
+    amplitude_m: float
+    pll_bandwidth_hz: float
+    agc_bandwidth_hz: float
+    v_ac_max_v: float
+    sense_mode: str
+    bandwidth_hz: float
+    forcer_v_max_v: float
 
     @property
     def drive(self):
@@ -87,29 +80,6 @@ class LoopConfig:
     def sense(self):
         """The sense mode (:mod:`.sense_modes`)."""
         return SENSE_MODES[self.sense_mode]
-
-    def validate(self) -> None:
-        """Raise ConfigError with a one-line reason for unusable settings."""
-        if self.drive_mode not in DRIVE_MODES:
-            msg = f'drive.mode must be one of {", ".join(DRIVE_MODES)}, got {self.drive_mode!r}'
-            raise ConfigError(msg)
-        if self.sense_mode not in SENSE_MODES:
-            msg = f'sense.mode must be one of {", ".join(SENSE_MODES)}, got {self.sense_mode!r}'
-            raise ConfigError(msg)
-        lo, hi = BANDWIDTH_LIMITS_HZ
-        for name, value in (('drive.pll_bandwidth_hz', self.pll_bandwidth_hz),
-                            ('drive.agc_bandwidth_hz', self.agc_bandwidth_hz),
-                            ('sense.bandwidth_hz', self.bandwidth_hz)):
-            if not (math.isfinite(value) and lo <= value <= hi):
-                msg = f'{name} must be in [{lo:g}, {hi:g}] Hz, got {value!r}'
-                raise ConfigError(msg)
-        if not (math.isfinite(self.amplitude_m) and self.amplitude_m >= 0.0):
-            msg = f'drive.amplitude_m must be >= 0 m (0: what drive.v_ac gives), got {self.amplitude_m!r}'
-            raise ConfigError(msg)
-        for name, value in (('drive.v_ac_max_v', self.v_ac_max_v), ('sense.forcer_v_max_v', self.forcer_v_max_v)):
-            if not (math.isfinite(value) and value > 0.0):
-                msg = f'{name} must be a voltage > 0 V, got {value!r}'
-                raise ConfigError(msg)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,21 +103,21 @@ class ElectrodeConfig:
         One entry per electrode for ``custom``; drive voltages do not apply there.
     """
 
-    layout: str = 'push_pull'
-    gap_m: float = 5e-6
-    area_m2: float = 30e-6 * 150e-6
-    v_dc_v: float = 5.0
-    v_ac_v: float = 0.1
-    pickoff_bias_v: float = 5.0
-    min_gap_fraction: float = 0.1
-    custom_angle_deg: tuple = ()
-    custom_v_dc_v: tuple = ()
-    custom_v_ac_v: tuple = ()
-    custom_phase_deg: tuple = ()
+    layout: str
+    gap_m: float
+    area_m2: float
+    v_dc_v: float
+    v_ac_v: float
+    pickoff_bias_v: float
+    min_gap_fraction: float
+    custom_angle_deg: tuple
+    custom_v_dc_v: tuple
+    custom_v_ac_v: tuple
+    custom_phase_deg: tuple
 
     def electrodes(self, mode_number: int, area_mismatch: float = 0.0, area_axis_deg: float = 0.0) -> list[Electrode]:
         """The electrode list this configuration describes, the areas with the n = 1 tolerance pattern
-        a (1 + area_mismatch cos(theta - area_axis)) (:class:`Imperfections`)."""
+        a (1 + area_mismatch cos(theta - area_axis)) (:class:`ImperfectionConfig`)."""
         if self.layout == 'push_pull':
             out = push_pull_layout(self.gap_m, self.area_m2, self.v_dc_v, self.v_ac_v,
                                    self.pickoff_bias_v, mode_number)
@@ -170,23 +140,7 @@ class ElectrodeConfig:
                                                            mode_number, self.min_gap_fraction))
 
     def validate(self) -> None:
-        """Raise ConfigError with a one-line reason for an unusable layout."""
-        if self.layout not in LAYOUTS:
-            msg = f'electrodes.layout must be one of {", ".join(LAYOUTS)}, got {self.layout!r}'
-            raise ConfigError(msg)
-        for name in ('gap_m', 'area_m2'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                msg = f'electrodes.{name} must be a positive finite number, got {value!r}'
-                raise ConfigError(msg)
-        for name, value in (('drive.v_dc', self.v_dc_v), ('drive.v_ac', self.v_ac_v),
-                            ('sense.pickoff_bias_v', self.pickoff_bias_v)):
-            if not (math.isfinite(value) and value >= 0.0):
-                msg = f'{name} must be a finite voltage >= 0 V, got {value!r}'
-                raise ConfigError(msg)
-        if not 0.0 < self.min_gap_fraction < 1.0:
-            msg = f'electrodes.min_gap_fraction must be in (0, 1), got {self.min_gap_fraction!r}'
-            raise ConfigError(msg)
+        """Raise ConfigError with a one-line reason for an unusable custom layout."""
         if self.layout == 'custom':
             lengths = {len(self.custom_angle_deg), len(self.custom_v_dc_v), len(self.custom_v_ac_v),
                        len(self.custom_phase_deg)}
@@ -194,23 +148,10 @@ class ElectrodeConfig:
                 msg = ('electrodes.custom.* must be non-empty lists of equal length '
                        '(angle_deg, v_dc_v, v_ac_v, phase_deg)')
                 raise ConfigError(msg)
-            values = (*self.custom_angle_deg, *self.custom_v_dc_v, *self.custom_v_ac_v, *self.custom_phase_deg)
-            if not all(math.isfinite(v) for v in values):
-                msg = 'electrodes.custom.* must contain finite numbers only'
-                raise ConfigError(msg)
-
-
-def _require_finite(section, prefix: str) -> None:
-    """ConfigError unless every field of the dataclass ``section`` is finite (named prefix.field)."""
-    for field in dataclasses.fields(section):
-        value = getattr(section, field.name)
-        if not math.isfinite(value):
-            msg = f'{prefix}.{field.name} must be finite, got {value!r}'
-            raise ConfigError(msg)
 
 
 @dataclasses.dataclass(frozen=True)
-class Imperfections:
+class ImperfectionConfig:
     """Manufacturing imperfections of the ring and the readout (docs/model.md section 10).
 
     The sensor's rate scaling is designed for the perfect ring: these show in its output as
@@ -238,32 +179,16 @@ class Imperfections:
         k (1 + m / 2) and k (1 - m / 2) [-].
     """
 
-    frequency_split_hz: float = 0.0
-    stiffness_axis_deg: float = 0.0
-    damping_split_per_s: float = 0.0
-    damping_axis_deg: float = 0.0
-    demodulator_phase_error_rad: float = 0.0
-    center_offset_m: float = 0.0
-    center_offset_axis_deg: float = 0.0
-    electrode_area_mismatch: float = 0.0
-    electrode_area_axis_deg: float = 0.0
-    translation_stiffness_mismatch: float = 0.0
-
-    def validate(self) -> None:
-        _require_finite(self, 'imperfection')
-        if self.frequency_split_hz < 0.0 or self.damping_split_per_s < 0.0:
-            msg = 'imperfection.frequency_split_hz and damping_split_per_s must be >= 0 (the axis angle sets the sign)'
-            raise ConfigError(msg)
-        if self.center_offset_m < 0.0:
-            msg = 'imperfection.center_offset_m must be >= 0 (center_offset_axis_deg sets its direction)'
-            raise ConfigError(msg)
-        if not -1.0 < self.electrode_area_mismatch < 1.0:
-            msg = f'imperfection.electrode_area_mismatch must be within (-1, 1), got {self.electrode_area_mismatch!r}'
-            raise ConfigError(msg)
-        if not -2.0 < self.translation_stiffness_mismatch < 2.0:
-            msg = ('imperfection.translation_stiffness_mismatch must be within (-2, 2) (both stiffnesses positive), '
-                   f'got {self.translation_stiffness_mismatch!r}')
-            raise ConfigError(msg)
+    frequency_split_hz: float
+    stiffness_axis_deg: float
+    damping_split_per_s: float
+    damping_axis_deg: float
+    demodulator_phase_error_rad: float
+    center_offset_m: float
+    center_offset_axis_deg: float
+    electrode_area_mismatch: float
+    electrode_area_axis_deg: float
+    translation_stiffness_mismatch: float
 
     @property
     def center_offset_xy_m(self) -> tuple:
@@ -281,21 +206,18 @@ class OutputConfig:
     """The digital output of a real part: ``lowpass_hz`` a second-order Butterworth corner at the
     output rate [Hz] (0 = off), ``lsb_rad_s`` the quantisation step [rad/s] (0 = off)."""
 
-    lowpass_hz: float = 0.0
-    lsb_rad_s: float = 0.0
+    lowpass_hz: float
+    lsb_rad_s: float
 
     def validate(self, output_rate_hz: float) -> None:
-        if not (math.isfinite(self.lowpass_hz) and 0.0 <= self.lowpass_hz < 0.5 * output_rate_hz):
+        if not self.lowpass_hz < 0.5 * output_rate_hz:
             msg = (f'output.lowpass_hz must be in [0, output_rate_hz / 2) = [0, {0.5 * output_rate_hz:g}) Hz, '
                    f'got {self.lowpass_hz!r}')
-            raise ConfigError(msg)
-        if not (math.isfinite(self.lsb_rad_s) and self.lsb_rad_s >= 0.0):
-            msg = f'output.lsb_rad_s must be >= 0 rad/s, got {self.lsb_rad_s!r}'
             raise ConfigError(msg)
 
 
 @dataclasses.dataclass(frozen=True)
-class Temperature:
+class TemperatureConfig:
     """The resonator's temperature and what it does (docs/model.md section 10).
 
     Attributes
@@ -321,39 +243,31 @@ class Temperature:
         Bias per rate of change of the die temperature [rad/s per K/s] (IEEE 1431's dT/dt term).
     """
 
-    k: float = 300.0
-    reference_k: float = 300.0
-    modulus_coefficient_per_k: float = -60e-6
-    bias_coefficient_rad_s_per_k: float = 0.0
-    scale_factor_coefficient_per_k: float = 0.0
-    time_constant_s: float = 30.0
-    damping_coefficient_per_k: float = 0.0
-    split_coefficient_hz_per_k: float = 0.0
-    bias_rate_coefficient_rad_s_per_k_s: float = 0.0
+    k: float
+    reference_k: float
+    modulus_coefficient_per_k: float
+    bias_coefficient_rad_s_per_k: float
+    scale_factor_coefficient_per_k: float
+    time_constant_s: float
+    damping_coefficient_per_k: float
+    split_coefficient_hz_per_k: float
+    bias_rate_coefficient_rad_s_per_k_s: float
 
     @property
     def delta_k(self) -> float:
         return self.k - self.reference_k
 
     def validate(self) -> None:
-        _require_finite(self, 'temperature')
-        if self.k <= 0.0 or self.reference_k <= 0.0:
-            msg = 'temperature.k and temperature.reference_k must be > 0 K'
-            raise ConfigError(msg)
         if not 1.0 + self.modulus_coefficient_per_k * self.delta_k > 0.1:
             msg = (f'temperature.modulus_coefficient_per_k x (k - reference_k) = '
                    f'{self.modulus_coefficient_per_k * self.delta_k:.3g} leaves no stiffness')
-            raise ConfigError(msg)
-        if self.time_constant_s < 0.0:
-            msg = (f'temperature.time_constant_s must be >= 0 s (0: the die is the ambient), '
-                   f'got {self.time_constant_s!r}')
             raise ConfigError(msg)
         if not 1.0 + self.damping_coefficient_per_k * self.delta_k > 0.0:
             msg = (f'temperature.damping_coefficient_per_k x (k - reference_k) = '
                    f'{self.damping_coefficient_per_k * self.delta_k:.3g} leaves no damping')
             raise ConfigError(msg)
 
-    def at(self, temperature_k: float) -> Temperature:
+    def at(self, temperature_k: float) -> TemperatureConfig:
         """The same coefficients at die temperature ``temperature_k`` [K]."""
         return dataclasses.replace(self, k=float(temperature_k))
 
@@ -363,10 +277,6 @@ class Temperature:
         factor = 1.0 + self.modulus_coefficient_per_k * self.delta_k
         zeta = ring.damping_ratio * (1.0 + self.damping_coefficient_per_k * self.delta_k)
         return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor, damping_ratio=zeta)
-
-
-MISALIGNMENT_MAX_RAD = 0.1
-"""Largest misalignment entry accepted [rad]: the triad model is small-angle (a first-order rotation)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -386,28 +296,9 @@ class TriadConfig:
         stream) and constant while the sensor runs (bias repeatability, IEEE Std 1431).
     """
 
-    misalignment: tuple = (0.0,) * 9
-    scale_factor_error: tuple = (0.0, 0.0, 0.0)
-    turn_on_bias_rad_s: tuple = (0.0, 0.0, 0.0)
-
-    def validate(self) -> None:
-        for name, values, size in (('misalignment', self.misalignment, 9),
-                                   ('scale_factor_error', self.scale_factor_error, 3),
-                                   ('turn_on_bias_rad_s', self.turn_on_bias_rad_s, 3)):
-            if len(values) != size or not all(math.isfinite(v) for v in values):
-                msg = f'triad.{name} must be {size} finite numbers, got {list(values)!r}'
-                raise ConfigError(msg)
-        if max(abs(v) for v in self.misalignment) > MISALIGNMENT_MAX_RAD:
-            msg = (f'triad.misalignment entries must be within +-{MISALIGNMENT_MAX_RAD:g} rad (a small-angle model), '
-                   f'got {max(self.misalignment, key=abs):g}')
-            raise ConfigError(msg)
-        if any(not -0.5 < s < 0.5 for s in self.scale_factor_error):
-            msg = f'triad.scale_factor_error must be within (-0.5, 0.5), got {list(self.scale_factor_error)!r}'
-            raise ConfigError(msg)
-        if any(b < 0.0 or b > 1.0 for b in self.turn_on_bias_rad_s):
-            msg = (f'triad.turn_on_bias_rad_s must be 1-sigma values in [0, 1] rad/s, '
-                   f'got {list(self.turn_on_bias_rad_s)!r}')
-            raise ConfigError(msg)
+    misalignment: tuple
+    scale_factor_error: tuple
+    turn_on_bias_rad_s: tuple
 
     def sensitive_axis(self, axis: str) -> np.ndarray:
         """The rate the ring on body ``axis`` senses per body rate: e_axis + M[axis] (3,) [-]."""
@@ -419,33 +310,6 @@ class TriadConfig:
 
     def turn_on_sigma_rad_s(self, axis: str) -> float:
         return float(self.turn_on_bias_rad_s[AXIS_INDEX[axis]])
-
-
-PER_AXIS = {
-    'ring.damping_ratio': ('ring', 'damping_ratio'),
-    'imperfection.frequency_split_hz': ('imperfections', 'frequency_split_hz'),
-    'imperfection.stiffness_axis_deg': ('imperfections', 'stiffness_axis_deg'),
-    'imperfection.damping_split_per_s': ('imperfections', 'damping_split_per_s'),
-    'imperfection.damping_axis_deg': ('imperfections', 'damping_axis_deg'),
-    'imperfection.demodulator_phase_error_rad': ('imperfections', 'demodulator_phase_error_rad'),
-    'temperature.modulus_coefficient_per_k': ('temperature', 'modulus_coefficient_per_k'),
-    'temperature.bias_coefficient_rad_s_per_k': ('temperature', 'bias_coefficient_rad_s_per_k'),
-    'temperature.scale_factor_coefficient_per_k': ('temperature', 'scale_factor_coefficient_per_k'),
-    'noise.pickoff_density_m_rthz': ('noise', 'pickoff_density_m_rthz'),
-    'noise.bias_instability_rad_s': ('noise', 'bias_instability_rad_s'),
-    'noise.rate_random_walk_rad_s2_rthz': ('noise', 'rate_random_walk_rad_s2_rthz'),
-    'ring.translation_stiffness_n_m': ('ring', 'translation_stiffness_n_m'),
-    'temperature.damping_coefficient_per_k': ('temperature', 'damping_coefficient_per_k'),
-    'temperature.split_coefficient_hz_per_k': ('temperature', 'split_coefficient_hz_per_k'),
-    'temperature.bias_rate_coefficient_rad_s_per_k_s': ('temperature', 'bias_rate_coefficient_rad_s_per_k_s'),
-    'imperfection.center_offset_m': ('imperfections', 'center_offset_m'),
-    'imperfection.center_offset_axis_deg': ('imperfections', 'center_offset_axis_deg'),
-    'imperfection.electrode_area_mismatch': ('imperfections', 'electrode_area_mismatch'),
-    'imperfection.electrode_area_axis_deg': ('imperfections', 'electrode_area_axis_deg'),
-    'imperfection.translation_stiffness_mismatch': ('imperfections', 'translation_stiffness_mismatch'),
-}
-"""The settings a triad's rings may each have their own of (``SensorConfig.per_axis``): parameter name
--> (section attribute of :class:`SensorConfig`, field)."""
 
 
 STANDARD_GRAVITY_M_S2 = 9.80665
@@ -470,15 +334,8 @@ class AccelerationConfig:
         anisoelastic, vibration-rectification term).
     """
 
-    g_sensitivity_rad_s_per_m_s2: tuple = (0.0,) * 9
-    g2_sensitivity_rad_s_per_m2_s4: tuple = (0.0,) * 9
-
-    def validate(self) -> None:
-        for name in ('g_sensitivity_rad_s_per_m_s2', 'g2_sensitivity_rad_s_per_m2_s4'):
-            values = getattr(self, name)
-            if len(values) != 9 or not all(math.isfinite(v) for v in values):
-                msg = f'acceleration.{name} must be nine finite numbers (row-major 3x3), got {list(values)!r}'
-                raise ConfigError(msg)
+    g_sensitivity_rad_s_per_m_s2: tuple
+    g2_sensitivity_rad_s_per_m2_s4: tuple
 
     @property
     def active(self) -> bool:
@@ -507,10 +364,10 @@ class VibrationConfig:
         Its band [Hz].
     """
 
-    sine_hz: tuple = (0.0,)
-    sine_amplitude_m_s2: tuple = (0.0, 0.0, 0.0)
-    random_psd_m2_s4_hz: tuple = (0.0, 0.0, 0.0)
-    random_band_hz: tuple = (20.0, 2000.0)
+    sine_hz: tuple
+    sine_amplitude_m_s2: tuple
+    random_psd_m2_s4_hz: tuple
+    random_band_hz: tuple
 
     @property
     def sines(self) -> list:
@@ -537,21 +394,11 @@ class VibrationConfig:
         return max(tops, default=0.0)
 
     def validate(self, support_hz: float = math.inf) -> None:
-        values = (*self.sine_hz, *self.sine_amplitude_m_s2, *self.random_psd_m2_s4_hz, *self.random_band_hz)
-        if not all(math.isfinite(v) for v in values):
-            msg = 'vibration.* must be finite numbers'
-            raise ConfigError(msg)
         if len(self.sine_amplitude_m_s2) != 3 * len(self.sine_hz):
             msg = (f'vibration.sine_amplitude_m_s2 needs three amplitudes (x, y, z) per entry of vibration.sine_hz: '
                    f'{3 * len(self.sine_hz)} numbers, got {len(self.sine_amplitude_m_s2)}')
             raise ConfigError(msg)
-        if any(f < 0.0 for f in self.sine_hz):
-            msg = 'vibration.sine_hz must be >= 0 Hz (0: none)'
-            raise ConfigError(msg)
-        if len(self.random_psd_m2_s4_hz) != 3 or any(v < 0.0 for v in self.random_psd_m2_s4_hz):
-            msg = 'vibration.random_psd_m2_s4_hz must be three PSDs >= 0 (x, y, z) [(m/s^2)^2/Hz]'
-            raise ConfigError(msg)
-        if len(self.random_band_hz) != 2 or not 0.0 < self.random_band_hz[0] < self.random_band_hz[1]:
+        if not 0.0 < self.random_band_hz[0] < self.random_band_hz[1]:
             msg = (f'vibration.random_band_hz must be two frequencies 0 < low < high [Hz], '
                    f'got {list(self.random_band_hz)!r}')
             raise ConfigError(msg)
@@ -567,26 +414,26 @@ class SensorConfig:
     """Everything a :class:`GyroSensor` needs (built from the parameters file by
     :mod:`ringgyro_ros.config`)."""
 
-    ring: RingParameters = RingParameters()
-    electrodes: ElectrodeConfig = ElectrodeConfig()
-    drive_frequency_hz: float = 0.0     # 0: the drive-mode resonance (softening included)
-    steps_per_cycle: int = 8
-    output_rate_hz: float = 200.0
-    axes: tuple = ('x', 'y', 'z')
-    range_rad_s: float = math.radians(300.0)
-    start_steady_state: bool = True
-    fidelity: str = 'carrier'
-    noise: noise.NoiseConfig = noise.NoiseConfig()
-    imperfections: Imperfections = Imperfections()
-    temperature: Temperature = Temperature()
-    output: OutputConfig = OutputConfig()
-    loops: LoopConfig = LoopConfig()
-    triad: TriadConfig = TriadConfig()
-    acceleration: AccelerationConfig = AccelerationConfig()
-    vibration: VibrationConfig = VibrationConfig()
+    ring: RingParameters
+    electrodes: ElectrodeConfig
+    drive_frequency_hz: float     # 0: the drive-mode resonance (softening included)
+    steps_per_cycle: int
+    output_rate_hz: float
+    axes: tuple
+    range_rad_s: float
+    start_steady_state: bool
+    fidelity: str
+    noise: noise.NoiseConfig
+    imperfections: ImperfectionConfig
+    temperature: TemperatureConfig
+    output: OutputConfig
+    loops: LoopConfig
+    triad: TriadConfig
+    acceleration: AccelerationConfig
+    vibration: VibrationConfig
     per_axis: tuple = ()
-    """Settings the rings have each their own of: ((name, (x, y, z)), ...) with names from
-    :data:`PER_AXIS`; the sections above hold the first ring's. :meth:`for_axis` gives a ring's."""
+    """Settings the rings have each their own of: (((section, field), (x, y, z)), ...) (the registry's
+    per-axis parameters); the sections above hold the first ring's. :meth:`for_axis` gives a ring's."""
 
     def for_axis(self, axis: str) -> SensorConfig:
         """The configuration of the ring on body ``axis``: its own values of :attr:`per_axis` applied."""
@@ -594,8 +441,7 @@ class SensorConfig:
             return self
         k = AXIS_INDEX[axis]
         sections = {}
-        for name, values in self.per_axis:
-            section, field = PER_AXIS[name]
+        for (section, field), values in self.per_axis:
             sections.setdefault(section, {})[field] = values[k]
         changes = {section: dataclasses.replace(getattr(self, section), **fields)
                    for section, fields in sections.items()}
@@ -604,10 +450,9 @@ class SensorConfig:
     def validate(self) -> None:
         """Check the whole configuration, including the pull-in limit; raise ConfigError."""
         if self.per_axis:
-            for name, values in self.per_axis:
-                if name not in PER_AXIS or len(values) != 3:
-                    msg = (f'{name} cannot be given per axis' if name not in PER_AXIS
-                           else f'{name}: three values (x, y, z)')
+            for (section, field), values in self.per_axis:
+                if len(values) != 3:
+                    msg = f'{section}.{field}: three values (x, y, z)'
                     raise ConfigError(msg)
             for axis in self.axes:
                 try:
@@ -616,17 +461,12 @@ class SensorConfig:
                     msg = f'the {axis} ring: {exc}'
                     raise ConfigError(msg) from None
             return
-        self.triad.validate()
-        self.acceleration.validate()
         self.ring.validate()
         self.vibration.validate(self.ring.support_frequency_hz)
         self.electrodes.validate()
-        self.loops.validate()
         drive, sense = self.loops.drive, self.loops.sense
         drive.validate(self)
         sense.validate(self)
-        self.noise.validate()
-        self.imperfections.validate()
         self.temperature.validate()
         decay = self.ring.damping_ratio * self.ring.omega0_rad_s if self.ring.formulation == 'consistent' else math.inf
         if self.imperfections.damping_split_per_s >= 2.0 * decay:
@@ -638,23 +478,8 @@ class SensorConfig:
             msg = ('noise needs model.formulation consistent: the paper\'s per-area equations have no physical '
                    'mass or damping to set it (set noise.enabled false)')
             raise ConfigError(msg)
-        if not (math.isfinite(self.drive_frequency_hz) and self.drive_frequency_hz >= 0.0):
-            msg = f'drive.frequency_hz must be >= 0 (0 = resonance), got {self.drive_frequency_hz!r}'
-            raise ConfigError(msg)
-        if self.fidelity not in FIDELITIES:
-            msg = f'fidelity must be one of {", ".join(FIDELITIES)}, got {self.fidelity!r}'
-            raise ConfigError(msg)
-        if int(self.steps_per_cycle) != self.steps_per_cycle or not 8 <= self.steps_per_cycle <= 1024:
-            msg = f'integrator.steps_per_cycle must be an integer in [8, 1024], got {self.steps_per_cycle!r}'
-            raise ConfigError(msg)
-        if not (math.isfinite(self.output_rate_hz) and 1.0 <= self.output_rate_hz <= 10000.0):
-            msg = f'output_rate_hz must be in [1, 10000] Hz, got {self.output_rate_hz!r}'
-            raise ConfigError(msg)
-        if not self.axes or len(set(self.axes)) != len(self.axes) or any(a not in AXES for a in self.axes):
+        if not self.axes or len(set(self.axes)) != len(self.axes):
             msg = f'axes must be distinct entries of x, y, z, got {list(self.axes)!r}'
-            raise ConfigError(msg)
-        if not (math.isfinite(self.range_rad_s) and self.range_rad_s > 0.0):
-            msg = f'sense.range_rad_s must be > 0, got {self.range_rad_s!r}'
             raise ConfigError(msg)
         gap = self.electrodes.gap_m
         free = (1.0 - self.electrodes.min_gap_fraction) * gap

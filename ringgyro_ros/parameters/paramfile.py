@@ -31,8 +31,9 @@ import re
 
 import yaml
 
-from . import files
-from .errors import ConfigError, FileError
+from .. import files
+from ..errors import ConfigError, FileError
+from .registry import SPECS, did_you_mean
 
 PARAMS_KEY = 'ros__parameters'
 MAX_PARAMS_FILE_BYTES = 4 * 1024 * 1024
@@ -372,3 +373,98 @@ def ros_params_files(argv) -> list[str]:
             i += 1
         i += 1
     return found
+
+
+NODE_NAME = 'ring_gyro'
+"""The node's name: the section of a parameters file it reads."""
+
+
+def params_file_text(values: dict, header: str = '', node_name: str = NODE_NAME) -> str:
+    """A ROS 2 parameters file (the node's section) holding the flat ``values``, nested by the
+    dots of their names, with ``header`` as comment lines on top. Floats are written so that
+    YAML 1.1 and rcl both read them as floats (``1.0e-14``, not ``1e-14``)."""
+    tree: dict = {}
+    for name, value in values.items():
+        node = tree
+        parts = name.split('.')
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+
+    def scalar(v):
+        if isinstance(v, bool):
+            return 'true' if v else 'false'
+        if isinstance(v, float):
+            text = repr(v)
+            if 'e' in text and '.' not in text.split('e')[0]:
+                mant, exp = text.split('e')
+                text = f'{mant}.0e{exp}'
+            return text
+        if isinstance(v, str):
+            return yaml.safe_dump(v, default_style='"').strip()
+        if isinstance(v, list):
+            return '[' + ', '.join(scalar(x) for x in v) + ']'
+        return str(v)
+
+    lines = [f'# {line}' if line else '#' for line in header.splitlines()]
+    lines += [f'{node_name}:', '  ros__parameters:']
+
+    def emit(node, indent):
+        for key, value in node.items():
+            if isinstance(value, dict):
+                lines.append(f'{" " * indent}{key}:')
+                emit(value, indent + 2)
+            else:
+                lines.append(f'{" " * indent}{key}: {scalar(value)}')
+
+    emit(tree, 4)
+    return '\n'.join(lines) + '\n'
+
+
+ROS_NODE_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+"""Parameters rclpy declares on every node: accepted in the node's section (the node uses them),
+unused by the offline tools."""
+
+
+def load_params_file(path, node_name: str = NODE_NAME, require_section: bool = True) -> dict:
+    """Read a ROS 2 parameters file as rcl does; return the parameters it gives this node (flat).
+
+    The file is parsed by rcl's rules (:mod:`ringgyro_ros.parameters.paramfile`): every section whose name
+    matches the node (``ring_gyro``, ``/ring_gyro``, ``/**``, ``/*``, ...) applies, in file order.
+    One verdict for the node and the tools (README "Parameters files"):
+
+    - a key in the node's own section that is no parameter of it is refused (a typo would
+      otherwise be silently ignored, as rclpy ignores undeclared parameters);
+    - a key under a wildcard section that the node does not have is ignored: it configures
+      other nodes;
+    - ``use_sim_time`` and ``start_type_description_service`` (rclpy's own) are accepted and
+      not returned.
+
+    Parameters
+    ----------
+    node_name : str
+        The node's name or fully qualified name (``/ns/ring_gyro``).
+    require_section : bool
+        Refuse a file with no section for the node (the tools; the node accepts it, a launch
+        may pass files for other nodes).
+
+    Raises
+    ------
+    ConfigError, FileError
+        With a one-line reason (file, line, what).
+    """
+    fqn = node_name if node_name.startswith('/') else '/' + node_name
+    sections = [s for s in read_params_file(path) if s.applies_to(fqn)]
+    if not sections and require_section:
+        msg = f'parameters file {path} has no section for node {fqn} (or /**)'
+        raise ConfigError(msg)
+    flat = {}
+    for section in sections:
+        for name, value in section.params.items():
+            if name in SPECS:
+                flat[name] = value
+            elif name not in ROS_NODE_PARAMETERS and not section.wildcard:
+                msg = (f'parameters file {path} line {section.lines[name]}: {name!r} is not a parameter of '
+                       f'{fqn}{did_you_mean(name)}')
+                raise ConfigError(msg)
+    return flat
