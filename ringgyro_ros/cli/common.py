@@ -17,8 +17,25 @@ class CliError(RinggyroError):
     """A usage error of a command line."""
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's help with each option's default shown, where it has one (not None, off or empty) and
+    its help does not already name it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ''
+        default = action.default
+        if ('%(default)' in text or 'default' in text.lower() or default is None or default is False
+                or default == [] or default == argparse.SUPPRESS or isinstance(action, argparse._HelpAction)):
+            return text
+        return f'{text} (default: %(default)s)'
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse, but a usage error raises CliError (printed as one line by run_main)."""
+    """argparse, but a usage error raises CliError (printed as one line by run_main), and the help
+    shows the defaults (:class:`HelpFormatter`)."""
+
+    def __init__(self, *args, formatter_class=HelpFormatter, **kwargs):
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
 
     def error(self, message):
         raise CliError(message)

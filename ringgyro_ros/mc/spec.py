@@ -22,7 +22,6 @@ parameter's range, so every drawn value is one the node would accept. No ROS imp
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import pathlib
 
@@ -76,8 +75,7 @@ class _Where:
     def known(self, tree: dict, keys, key: str) -> None:
         for k in tree:
             if k not in keys:
-                near = difflib.get_close_matches(k, keys, n=1)
-                hint = f' (did you mean {near[0]}?)' if near else f' (known: {", ".join(keys)})'
+                hint = cfg.did_you_mean(k, keys) or f' (known: {", ".join(keys)})'
                 raise self.fail(f'{key}.{k}' if key else k, f'unknown key{hint}')
 
 
@@ -229,7 +227,7 @@ def from_tree(tree, path) -> Spec:
     try:
         values = cfg.resolve(flat, list(params.items()))
     except ConfigError as exc:
-        raise w.fail('params', _near_parameter(str(exc))) from None
+        raise w.fail('params', str(exc)) from None
     try:
         cfg.sensor_config(values)
     except ConfigError as exc:
@@ -251,16 +249,6 @@ def from_tree(tree, path) -> Spec:
                 workload=workload)
 
 
-def _near_parameter(text: str) -> str:
-    """'unknown parameter 'x'' with the nearest real name."""
-    if text.startswith('unknown parameter '):
-        name = text[len('unknown parameter '):].strip("'")
-        near = difflib.get_close_matches(name, cfg.SPECS, n=1)
-        if near:
-            return f'{text} (did you mean {near[0]}?)'
-    return text
-
-
 def _draws(w: _Where, tree, params: dict) -> list:
     tree = w.mapping(tree, 'draws', 'a mapping of parameter names to distributions')
     out = []
@@ -268,9 +256,7 @@ def _draws(w: _Where, tree, params: dict) -> list:
         key = f'draws.{name}'
         spec = cfg.SPECS.get(name)
         if spec is None:
-            near = difflib.get_close_matches(name, cfg.SPECS, n=1)
-            hint = f' (did you mean {near[0]}?)' if near else ''
-            raise w.fail(key, f'{name!r} is not a parameter{hint}')
+            raise w.fail(key, f'{name!r} is not a parameter{cfg.did_you_mean(name)}')
         if name not in cfg.SENSOR_SPECS:
             raise w.fail(key, 'is a parameter of the node, not of the simulated sensor; it cannot be drawn')
         if name == 'noise.seed':

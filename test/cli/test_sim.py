@@ -85,6 +85,12 @@ def test_csv_profile(tmp_path):
     (['--profile', 'const:1', '--duration', '1', '--param', 'imperfection.center_offset_m:=6.0e-6'],
      'must be below 4.5e-06 m'),
     (['--profile', 'const:1', '--live'], '--live prints to the terminal and writes no file'),
+    (['--profile', 'const:1', '--duration', '1', '--param', 'ring.dampng_ratio:=1e-4'],
+     "unknown parameter 'ring.dampng_ratio' (did you mean ring.damping_ratio?)"),
+    (['--profile', 'const:1', '--duration', '1', '--param', 'vibration.sine_hz:=[100.0]', '--param',
+      'vibration.sine_amplitude_m_s2:=[1e300, 0.0, 0.0]'], 'vibration.sine_amplitude_m_s2[0] = 1e+300 is outside'),
+    (['--profile', 'const:1', '--duration', '1', '--param', 'vibration.random_psd_m2_s4_hz:=[0.0, 0.0, 1e300]'],
+     'vibration.random_psd_m2_s4_hz[2] = 1e+300 is outside [0, 4e+10]'),
 ])
 def test_bad_arguments_one_line_error_no_output(tmp_path, args, needle):
     out = tmp_path / 'out.csv'

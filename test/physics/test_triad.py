@@ -83,8 +83,8 @@ def test_rate_on_x_alone_gives_the_configured_cross_axis_outputs(fidelity):
 
 
 def test_misalignment_refused_beyond_small_angles():
-    with pytest.raises(ConfigError, match='small-angle'):
-        sensor_config(resolve({}, [('triad.misalignment', [0.0] * 8 + [0.2])]))
+    with pytest.raises(ConfigError, match=r'triad.misalignment\[8\] = 0.2 is outside \[-0.1, 0.1\]'):
+        resolve({}, [('triad.misalignment', [0.0] * 8 + [0.2])])     # the small-angle model's range
     with pytest.raises(ConfigError, match='nine numbers'):
         resolve({}, [('triad.misalignment', [0.0] * 3)])
 

@@ -316,12 +316,12 @@ def test_clock_jump_while_the_input_is_quiet_restarts_and_keeps_publishing(polic
 
 @pytest.mark.parametrize('overrides', [{'tick_rate_hz': 1.0}, {'output_rate_hz': 1.0}])
 def test_a_tick_period_the_catchup_limit_cannot_hold_is_refused_at_start_and_at_run_time(overrides):
-    """issue 17: these gave "clock jumped by +1.000 s" on every tick (2 samples in 12 s)."""
+    """issue 17: these gave "clock jumped by +1.000 s" on every tick (2 samples in 12 s) with a limit of 1 s."""
     from ringgyro_ros.errors import ConfigError
 
     with pytest.raises(ConfigError, match='max_catchup_s'):
-        make_node(**{'axes': ['z'], **overrides})
-    ctx, node = make_node(**{'axes': ['z']})
+        make_node(**{'axes': ['z'], 'max_catchup_s': 1.0, **overrides})
+    ctx, node = make_node(**{'axes': ['z'], 'max_catchup_s': 1.0})
     try:
         name, value = next(iter(overrides.items()))
         result = node.set_parameters([Parameter(name, value=value)])[0]
@@ -331,6 +331,23 @@ def test_a_tick_period_the_catchup_limit_cannot_hold_is_refused_at_start_and_at_
                                                Parameter('max_catchup_s', value=2.0)]).successful
         result = node.set_parameters([Parameter('max_catchup_s', value=1.0)])[0]
         assert not result.successful and 'tick period' in result.reason
+    finally:
+        close(ctx, node)
+
+
+@pytest.mark.parametrize('overrides', [{'tick_rate_hz': 1.0}, {'output_rate_hz': 1.0}])
+def test_the_default_catchup_limit_follows_the_tick_period(overrides):
+    """max_catchup_s 0 (the default) is the larger of 1 s and two tick periods: a 1 Hz tick starts as it is,
+    and a change of the rate at run time moves the limit with it."""
+    ctx, node = make_node(**{'axes': ['z'], **overrides})
+    try:
+        assert node.get_parameter('max_catchup_s').value == 0.0
+    finally:
+        close(ctx, node)
+    ctx, node = make_node(**{'axes': ['z']})
+    try:
+        name, value = next(iter(overrides.items()))
+        assert node.set_parameters([Parameter(name, value=value)])[0].successful
     finally:
         close(ctx, node)
 
