@@ -412,7 +412,7 @@ class VibrationConfig:
 @dataclasses.dataclass(frozen=True)
 class SensorConfig:
     """Everything a :class:`GyroSensor` needs (built from the parameters file by
-    :mod:`ringgyro_ros.config`)."""
+    :mod:`ringgyro_ros.parameters`)."""
 
     ring: RingParameters
     electrodes: ElectrodeConfig

@@ -1,9 +1,9 @@
-"""ROS parameter descriptors of the node, from the schema in :mod:`ringgyro_ros.config`.
+"""ROS parameter descriptors of the node, from the registry in :mod:`ringgyro_ros.parameters.registry`.
 
-Each :class:`ringgyro_ros.config.ParamSpec` becomes a ``ParameterDescriptor`` with its
+Each :class:`~ringgyro_ros.parameters.registry.ParamSpec` becomes a ``ParameterDescriptor`` with its
 description (and unit), its range (``FloatingPointRange`` / ``IntegerRange``), its
-choices (in ``additional_constraints``) and ``read_only`` where a change at run time
-makes no sense (geometry, layout, integrator). A per-axis parameter is dynamically typed (a number
+choices (in ``additional_constraints``) and ``read_only`` unless the declaration is ``live``
+(geometry, layout and integrator are not). A per-axis parameter is dynamically typed (a number
 or a list of three). No rclpy import: message types only.
 """
 from __future__ import annotations
