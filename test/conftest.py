@@ -10,7 +10,7 @@ from ringgyro_ros.physics.carrier import run_fixed
 from ringgyro_ros.physics.model import (
     ELECTRODE_COLUMNS,
     ModalCoefficients,
-    RingParameters,
+    RingConfig,
     electrode_array,
     push_pull_layout,
 )
@@ -65,7 +65,7 @@ class Ring:
 
 def make_ring(electrodes=None, spc=SPC, omega_ref=0.0, **ring_kw):
     """Ring with the paper's parameters (overridable) and the given electrode table."""
-    params = RingParameters(**ring_kw)
+    params = RingConfig(**ring_kw)
     coeffs = ModalCoefficients.from_ring(params)
     table = NO_ELECTRODES if electrodes is None else electrodes
     w0 = params.omega0_rad_s

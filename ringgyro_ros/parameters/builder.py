@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 
-from ..physics.model import RingParameters
+from ..physics.model import RingConfig
 from ..physics.noise import NoiseConfig
 from ..physics.settings import (
     AccelerationConfig,
@@ -25,7 +25,7 @@ from ..physics.settings import (
 from .registry import SCHEMA
 
 SECTION_TYPES = {
-    'ring': RingParameters, 'electrodes': ElectrodeConfig, 'noise': NoiseConfig, 'imperfections': ImperfectionConfig,
+    'ring': RingConfig, 'electrodes': ElectrodeConfig, 'noise': NoiseConfig, 'imperfections': ImperfectionConfig,
     'temperature': TemperatureConfig, 'output': OutputConfig, 'loops': LoopConfig, 'triad': TriadConfig,
     'acceleration': AccelerationConfig, 'vibration': VibrationConfig,
 }

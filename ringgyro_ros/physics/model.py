@@ -38,7 +38,7 @@ FORMULATIONS = ('consistent', 'paper')
 
 
 @dataclasses.dataclass(frozen=True)
-class RingParameters:
+class RingConfig:
     """Geometry, material and damping of the ring (paper section 4.1 by default).
 
     Attributes
@@ -147,7 +147,7 @@ class ModalCoefficients:
     dc_s: float = 0.0     # damping mismatch, sin part [N s/m]
 
     @classmethod
-    def from_ring(cls, ring: RingParameters) -> ModalCoefficients:
+    def from_ring(cls, ring: RingConfig) -> ModalCoefficients:
         """Coefficients of Eqs. 12-13 for ``ring`` in its formulation."""
         ring.validate()
         n = ring.mode_number

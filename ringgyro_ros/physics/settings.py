@@ -19,7 +19,7 @@ from .drive_modes import DRIVE_MODES
 from .model import (
     Electrode,
     ModalCoefficients,
-    RingParameters,
+    RingConfig,
     electrode_array,
     merge_equivalent_electrodes,
     push_pull_layout,
@@ -271,7 +271,7 @@ class TemperatureConfig:
         """The same coefficients at die temperature ``temperature_k`` [K]."""
         return dataclasses.replace(self, k=float(temperature_k))
 
-    def ring(self, ring: RingParameters) -> RingParameters:
+    def ring(self, ring: RingConfig) -> RingConfig:
         """``ring`` (given at the reference temperature) at the operating temperature: Young's modulus and the
         damping ratio by their tempcos."""
         factor = 1.0 + self.modulus_coefficient_per_k * self.delta_k
@@ -414,7 +414,7 @@ class SensorConfig:
     """Everything a :class:`GyroSensor` needs (built from the parameters file by
     :mod:`ringgyro_ros.parameters`)."""
 
-    ring: RingParameters
+    ring: RingConfig
     electrodes: ElectrodeConfig
     drive_frequency_hz: float     # 0: the drive-mode resonance (softening included)
     steps_per_cycle: int

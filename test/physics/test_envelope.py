@@ -12,7 +12,7 @@ from conftest import OPEN_LOOP
 from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics import linear
 from ringgyro_ros.physics.envelope import run_fixed
-from ringgyro_ros.physics.model import ELECTRODE_COLUMNS, ModalCoefficients, RingParameters
+from ringgyro_ros.physics.model import ELECTRODE_COLUMNS, ModalCoefficients, RingConfig
 from ringgyro_ros.physics.profiles import parse_profile
 from ringgyro_ros.physics.samples import Status
 from ringgyro_ros.physics.sensor import GyroSensor
@@ -101,7 +101,7 @@ def test_large_drive_jumps_to_the_same_lower_branch_as_the_carrier():
 def _free_envelope(amplitude_m, drive_omega, duration_s, steps, **ring_kw):
     """Run the bare envelope kernel (no electrodes) from a = amplitude, in steps of duration / steps;
     return a(t) at the step ends, recovered from the state there: a e^{i phi} = A - i A' / w."""
-    coeffs = ModalCoefficients.from_ring(RingParameters(**ring_kw))
+    coeffs = ModalCoefficients.from_ring(RingConfig(**ring_kw))
     h = duration_s / steps
     marks = h * np.arange(1, steps + 1)
     rows, state = run_fixed(coeffs, NO_ELECTRODES, drive_omega, [amplitude_m, 0, 0, 0, 0, 0], duration_s, marks,
@@ -114,7 +114,7 @@ def _free_envelope(amplitude_m, drive_omega, duration_s, steps, **ring_kw):
 def test_free_decay_and_detuning_are_the_analytic_ones():
     """Linear ring: da/dt = -(c / 2m) a - i (w^2 - w0^2) / (2 w) a exactly (averaging a linear
     oscillator): |a| decays at zeta w0 and the phase turns at (w0^2 - w^2) / (2 w)."""
-    ring = RingParameters(nonlinear=False)
+    ring = RingConfig(nonlinear=False)
     w0 = ring.omega0_rad_s
     wd = w0 * (1.0 + 2e-4)
     t, a, coeffs = _free_envelope(1e-8, wd, 0.1, 200, nonlinear=False)
@@ -129,7 +129,7 @@ def test_free_oscillation_follows_the_duffing_backbone():
     w_nl^2 = (k + 3/4 k3 a^2) / (m0 (1 + kappa^2 a^2)), the first-order harmonic balance of
     Eq. 12 (an independent, analytic figure; the shift is 7.3 rad/s here)."""
     amp = 2e-7
-    ring = RingParameters(damping_ratio=0.0)
+    ring = RingConfig(damping_ratio=0.0)
     coeffs = ModalCoefficients.from_ring(ring)
     w0 = ring.omega0_rad_s
     w_nl = math.sqrt((coeffs.k + 0.75 * coeffs.k3 * amp**2) / (coeffs.m0 * (1.0 + coeffs.kappa**2 * amp**2)))
@@ -173,7 +173,7 @@ def test_vectorised_profile_path_matches_linear_interpolation():
 
 
 def test_bad_buffers_refused():
-    coeffs = ModalCoefficients.from_ring(RingParameters())
+    coeffs = ModalCoefficients.from_ring(RingConfig())
     with pytest.raises(ValueError, match='marks'):
         run_fixed(coeffs, NO_ELECTRODES, 1e5, np.zeros(6), 1.0, [0.5, 0.2], 1e-3)
     with pytest.raises(ValueError, match='marks'):

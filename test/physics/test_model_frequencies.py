@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ringgyro_ros.physics import linear
-from ringgyro_ros.physics.model import ModalCoefficients, RingParameters
+from ringgyro_ros.physics.model import ModalCoefficients, RingConfig
 
 E, RHO, R, H, N = 210e9, 8800.0, 500e-6, 12.5e-6, 2
 
@@ -14,7 +14,7 @@ def test_omega0_from_section_4_1():
     # omega0^2 = E h^2 n^2 (n^2 - 1) / (12 rho r^4), from Eq. 12 with k_r = 0
     expected = math.sqrt(E * H**2 * N**2 * (N**2 - 1) / (12.0 * RHO * R**4))
     assert expected == pytest.approx(244252.0, rel=1e-4)
-    assert RingParameters().omega0_rad_s == pytest.approx(expected, rel=1e-12)
+    assert RingConfig().omega0_rad_s == pytest.approx(expected, rel=1e-12)
 
 
 def paper_eigenfrequencies(omega):
@@ -34,13 +34,13 @@ def paper_eigenfrequencies(omega):
 @pytest.mark.parametrize('formulation', ['consistent', 'paper'])
 @pytest.mark.parametrize('omega', [2.0 * math.pi, 60.0])
 def test_split_frequencies_against_eigenproblem(omega, formulation):
-    coeffs = ModalCoefficients.from_ring(RingParameters(formulation=formulation))
+    coeffs = ModalCoefficients.from_ring(RingConfig(formulation=formulation))
     got = linear.natural_frequencies(coeffs, np.zeros((0, 9)), omega)
     np.testing.assert_allclose(got, paper_eigenfrequencies(omega), atol=0.01)
 
 
 def test_split_at_two_pi_and_the_papers_quoted_values():
-    coeffs = ModalCoefficients.from_ring(RingParameters())
+    coeffs = ModalCoefficients.from_ring(RingConfig())
     np.testing.assert_allclose(linear.natural_frequencies(coeffs, np.zeros((0, 9)), 2.0 * math.pi),
                                [244248.96, 244255.25], atol=0.02)
     w1, w2 = paper_eigenfrequencies(2.0 * math.pi)
@@ -60,7 +60,7 @@ def test_cubic_stiffness_ratio_is_r2_over_h2_kappa2():
 
     model-notes section 4 quotes 8.1e6 X^2; the paper's equations give 8.1e9 X^2.
     """
-    coeffs = ModalCoefficients.from_ring(RingParameters())
+    coeffs = ModalCoefficients.from_ring(RingConfig())
     gamma = N * (1 - 1 / N**2) ** 2
     kappa = N * gamma / (2 * R)
     ratio = (R / H) ** 2 * kappa**2 / (N**2 * (N**2 - 1) / 12.0)
