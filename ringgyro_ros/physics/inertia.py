@@ -27,13 +27,13 @@ import dataclasses
 import math
 
 from ..errors import ConfigError
-from .model import ModalCoefficients, RingParameters
+from .model import ModalCoefficients, RingConfig
 
 INERTIA_MODELS = ('radial', 'full')
 """``model.inertia``: Eq. 1's radial inertia (the paper's, the default) or the full inextensional ring's."""
 
 
-def full_inertia_coefficients(ring: RingParameters) -> ModalCoefficients:
+def full_inertia_coefficients(ring: RingConfig) -> ModalCoefficients:
     """The modal coefficients of ``ring`` with its tangential inertia (module docstring).
 
     Same names and units as :meth:`ModalCoefficients.from_ring` (consistent formulation): m0 is the
@@ -63,7 +63,7 @@ def full_inertia_coefficients(ring: RingParameters) -> ModalCoefficients:
     )
 
 
-def modal_coefficients(ring: RingParameters, inertia: str = 'radial') -> ModalCoefficients:
+def modal_coefficients(ring: RingConfig, inertia: str = 'radial') -> ModalCoefficients:
     """The modal coefficients of ``ring`` for ``model.inertia`` (:data:`INERTIA_MODELS`)."""
     if inertia == 'radial':
         return ModalCoefficients.from_ring(ring)

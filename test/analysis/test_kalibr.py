@@ -8,8 +8,8 @@ import pytest
 import yaml
 
 from ringgyro_ros.analysis import allan, kalibr
-from ringgyro_ros.config import resolve, sensor_config
 from ringgyro_ros.errors import FileError
+from ringgyro_ros.parameters import resolve, sensor_config
 
 KEYS = {'accelerometer_noise_density', 'accelerometer_random_walk', 'gyroscope_noise_density',
         'gyroscope_random_walk', 'rostopic', 'update_rate'}

@@ -2,7 +2,7 @@
 profile is taken at its knots."""
 import pytest
 
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics import etd
 from ringgyro_ros.physics.samples import Status
 from ringgyro_ros.physics.sensor import GyroSensor

@@ -18,14 +18,14 @@ from ringgyro_ros.physics.inertia import (
     full_inertia_coefficients,
     modal_coefficients,
 )
-from ringgyro_ros.physics.model import ModalCoefficients, RingParameters
+from ringgyro_ros.physics.model import ModalCoefficients, RingConfig
 
 NODES = 64
 """Quadrature nodes over the ring: exact for the trigonometric polynomials of degree < 64 integrated here."""
 
 
 def _ring(n):
-    return RingParameters(mode_number=n, nonlinear=False)
+    return RingConfig(mode_number=n, nonlinear=False)
 
 
 def _fields(q, qd, n):
@@ -159,7 +159,7 @@ def test_eigenfrequencies_split_by_2nk_omega(inertia, omega):
 
 def test_full_ring_frequency_is_the_radial_one_over_sqrt_of_the_mass_ratio():
     """The elastic stiffness is the radial model's, so omega0 falls by n / sqrt(n^2 + 1)."""
-    ring = RingParameters()
+    ring = RingConfig()
     radial, full = ModalCoefficients.from_ring(ring), full_inertia_coefficients(ring)
     w_r, w_f = math.sqrt(radial.k / radial.m0), math.sqrt(full.k / full.m0)
     assert w_f / w_r == pytest.approx(2.0 / math.sqrt(5.0), rel=1e-12)
@@ -194,9 +194,9 @@ def test_free_precession_gain(n, inertia):
 
 def test_refusals():
     with pytest.raises(ConfigError, match='formulation consistent'):
-        full_inertia_coefficients(dataclasses.replace(RingParameters(), formulation='paper'))
+        full_inertia_coefficients(dataclasses.replace(RingConfig(), formulation='paper'))
     with pytest.raises(ConfigError, match='model.inertia must be one of radial, full'):
-        modal_coefficients(RingParameters(), 'tangential')
+        modal_coefficients(RingConfig(), 'tangential')
 
 
 @pytest.mark.parametrize('inertia', ['radial', 'full'])
@@ -204,7 +204,7 @@ def test_sense_pole_is_minus_nu_over_g(inertia):
     """For matched modes the sense envelope decays at lam = c / (2 m0) (docs/model.md section 8), and the rate
     transfer G of linear.rate_transfer gives it as -nu / G with nu = g1 / (2 m0); -1 / (n G), the radial
     ring's form, is 0.625 lam for the full ring."""
-    coeffs = modal_coefficients(RingParameters(), inertia)
+    coeffs = modal_coefficients(RingConfig(), inertia)
     w0 = math.sqrt(coeffs.k / coeffs.m0)
     gain, _ = linear.rate_transfer(coeffs, np.zeros((0, 14)), w0)
     lam = coeffs.c / (2.0 * coeffs.m0)

@@ -159,7 +159,7 @@ def test_instants_are_the_sensors_sample_times():
     clock's instants (bit for bit, also at the identity)."""
     import dataclasses
 
-    from ringgyro_ros.config import resolve, sensor_config
+    from ringgyro_ros.parameters import resolve, sensor_config
     from ringgyro_ros.physics.sensor import GyroSensor
 
     for ppm in (0.0, 350.0):

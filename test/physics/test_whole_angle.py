@@ -12,7 +12,7 @@ from ringgyro_ros.physics.inertia import modal_coefficients
 from ringgyro_ros.physics.model import (
     EPSILON0_F_M,
     ModalCoefficients,
-    RingParameters,
+    RingConfig,
     electrode_array,
     push_pull_layout,
     rhs,
@@ -23,7 +23,7 @@ K_B_J_K = 1.380649e-23
 
 
 def _coeffs(inertia='radial', nonlinear=False, split_hz=0.0, axis_w_deg=0.0, dsplit=0.0, axis_t_deg=0.0):
-    ring = RingParameters(nonlinear=nonlinear)
+    ring = RingConfig(nonlinear=nonlinear)
     return modal_coefficients(ring, inertia).with_imperfections(split_hz, math.radians(axis_w_deg), dsplit,
                                                                 math.radians(axis_t_deg), 2)
 
@@ -229,7 +229,7 @@ def test_angle_random_walk_of_the_brownian_force():
 @pytest.mark.parametrize('omega_dot', [200.0])
 def test_angular_acceleration_pumps_quadrature(omega_dot):
     """The Omega' term adds Q' = -(g2 Omega' / (m0 w)) E: a ramp of the rate, quadrature loop off, from Q = 0."""
-    coeffs = ModalCoefficients.from_ring(RingParameters(nonlinear=False))
+    coeffs = ModalCoefficients.from_ring(RingConfig(nonlinear=False))
     ring = war.WholeAngleRing(coeffs, quadrature_bandwidth_hz=0.0)
     out = war.run(ring, war.standing_wave(0.0, ring.amplitude_m), 0.05, rate=lambda t: (omega_dot * t, omega_dot))
     ratio = out['Q'][:, 0] / out['E'][:, 0]
@@ -263,7 +263,7 @@ def test_averaging_against_the_exact_linear_ring():
     """The averaged closed forms against the model's linear equations solved exactly (no averaging):
     a free ring (zeta 1e-5) with a damping split drifts by (Delta(1/tau) / (2n)) sin 2n (theta - theta_tau),
     and a frequency split pumps Q' = dw sin 2n (theta - theta_w) sqrt(E^2 - Q^2) - 2 lam Q (free: E decays at 2 lam)."""
-    ring = RingParameters(nonlinear=False, damping_ratio=1e-5)
+    ring = RingConfig(nonlinear=False, damping_ratio=1e-5)
     base = ModalCoefficients.from_ring(ring)
     w0 = math.sqrt(base.k / base.m0)
     omega, dsplit, axis = 10.0, 2.0, math.radians(12.0)
@@ -301,7 +301,7 @@ def test_electrode_gap_nonlinearity_pumps_quadrature():
     """The default layout's electrodes (all at 5 V DC) on a standing wave at theta, projected by the model's own
     electrode forces (model.rhs, 48 nodes a cycle): they leave theta alone and pump quadrature by
     q0'/a0 = -(3 eps0 a V^2 a0^2 / (4 m0 w d^5)) sin 4n theta, the cubic term of 1/(d - u)^2."""
-    ring = RingParameters(nonlinear=False)
+    ring = RingConfig(nonlinear=False)
     coeffs = ModalCoefficients.from_ring(ring)
     gap, area, volts = 5e-6, 4.5e-9, 5.0
     table = electrode_array(push_pull_layout(gap, area, volts, 0.0, volts), 2, 0.1)
