@@ -21,12 +21,19 @@ CONSOLE_SCRIPTS = {
 
 LAUNCHER = """{shebang}
 # {name}: {target} (a direct import: setuptools' generic wrapper looks the entry point up through
-# importlib.metadata first, which costs about 50 ms of every start)
+# importlib.metadata first, which costs about 50 ms of every start). While the modules load, SIGINT and
+# SIGTERM have their default action (a Ctrl-C then ends the process quietly, not with an import's
+# traceback); main() gets Python's KeyboardInterrupt for SIGINT.
+import signal
 import sys
 
-from {module} import {function}
+signal.signal(signal.SIGINT, signal.SIG_DFL)
+signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+from {module} import {function}  # noqa: E402
 
 if __name__ == '__main__':
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     sys.exit({function}())
 """
 
