@@ -6,7 +6,10 @@ message naming the file (the command-line tools print it and exit 2).
 Reading. A reader states what it reads and the most it will take: :func:`read_text` reads at
 most ``max_bytes`` (one more byte is read to tell "too large") and decodes UTF-8 strictly;
 :func:`text_lines` streams lines of at most ``max_line_bytes`` each. So ``/dev/zero``, a binary
-file or a huge file gives one line, never a MemoryError, a UnicodeDecodeError or a hang.
+file or a huge file gives one line, never a MemoryError, a UnicodeDecodeError or a hang. Both
+open through :func:`open_input`, which refuses a FIFO or a socket (a read from a FIFO nobody
+writes to would wait for ever) without blocking: it opens without waiting and checks what it
+opened.
 :func:`scan_yaml` refuses YAML aliases and nesting deeper than a limit before a YAML library
 builds anything (an alias bomb, a 3000-deep document).
 
@@ -55,6 +58,31 @@ def _decode(data: bytes, what: str, path, line: int | None = None) -> str:
         raise FileError(msg) from None
 
 
+def open_input(path, what: str):
+    """``path`` opened for reading in binary, refused (FileError, one line) if it is a FIFO or a socket.
+
+    The open itself does not wait (``O_NONBLOCK``: a FIFO without a writer would block it), and the
+    check is made on the opened file (``fstat``), so a name swapped in between cannot slip through.
+    Regular files and character devices (``/dev/zero``: bounded by the reader) are read as usual.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        msg = f'cannot read {what} {path}: {exc.strerror or exc}'
+        raise FileError(msg) from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode):
+            kind = 'a FIFO' if stat.S_ISFIFO(mode) else 'a socket'
+            msg = f'{what} {path} is {kind}, not a regular file; give a file'
+            raise FileError(msg)
+        os.set_blocking(fd, True)
+    except BaseException:
+        os.close(fd)
+        raise
+    return os.fdopen(fd, 'rb')
+
+
 def read_text(path, what: str, max_bytes: int) -> str:
     """The UTF-8 text of ``path``, at most ``max_bytes`` bytes of it.
 
@@ -69,10 +97,10 @@ def read_text(path, what: str, max_bytes: int) -> str:
     Raises
     ------
     FileError
-        Unreadable, larger than ``max_bytes`` or not UTF-8.
+        Unreadable, a FIFO or a socket (:func:`open_input`), larger than ``max_bytes`` or not UTF-8.
     """
     try:
-        with open(path, 'rb') as f:
+        with open_input(path, what) as f:
             data = f.read(max_bytes + 1)
     except OSError as exc:
         msg = f'cannot read {what} {path}: {exc.strerror or exc}'
@@ -86,11 +114,7 @@ def read_text(path, what: str, max_bytes: int) -> str:
 def text_lines(path, what: str, max_line_bytes: int):
     """Yield (line number from 1, text without the line end) of a UTF-8 text file, each line at
     most ``max_line_bytes`` long; FileError on a longer line, a decoding error or a read error."""
-    try:
-        f = open(path, 'rb')  # noqa: SIM115 - closed below, also when the caller stops early
-    except OSError as exc:
-        msg = f'cannot read {what} {path}: {exc.strerror or exc}'
-        raise FileError(msg) from None
+    f = open_input(path, what)
     with f:
         number = 0
         while True:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from .. import config as cfg
 from ..errors import ConfigError
 from . import allan
 
@@ -35,8 +36,12 @@ ARW_RUN_S = 600.0
 """Length of the run that measures N, at the configured output rate [s]."""
 FLOOR_CLUSTERS = 3000.0
 """The verification run lasts this many times tau* = (N / (0.664 B))^2, where the white noise
-meets the floor (between 1 h and 48 h): the floor's estimate then scatters by a few percent
-between seeds instead of 20 %."""
+meets the floor (between MIN_VERIFY_S and MAX_VERIFY_S): the floor's estimate then scatters by a
+few percent between seeds instead of 20 %."""
+MIN_VERIFY_S = 3600.0
+MAX_VERIFY_S = 48 * 3600.0
+"""Longest verification run [s]: targets whose FLOOR_CLUSTERS tau* exceeds it are refused (a shorter
+record cannot show the floor, and every pass would simulate the whole MAX_VERIFY_S in vain)."""
 
 
 def arw_rad(deg_rt_h: float) -> float:
@@ -94,18 +99,32 @@ def match(config, arw_deg_rt_h: float, bias_deg_h: float, rrw_deg_h_rt_h: float 
     base = dataclasses.replace(config, axes=('z',), fidelity='envelope',
                                noise=dataclasses.replace(config.noise, enabled=True, thermomechanical=True, seed=seed))
     ring = GyroSensor(base).designs[0]
-    thermal, _ = ring.angle_random_walk()
+    thermal = float(ring.angle_random_walk()[0])
     if n_t <= thermal * 1.001:
         msg = (f'the target ARW {arw_deg_rt_h:g} deg/sqrt(h) is below this ring\'s thermomechanical limit '
                f'{thermal / DEG * 60.0:.4g} deg/sqrt(h) (Brownian noise at {config.noise.temperature_k:g} K, drive '
                f'{ring.point.drive_amplitude_m:.3g} m): a larger drive amplitude, mass or Q lowers it')
         raise ConfigError(msg)
     gain_amp = abs(ring.gain) * ring.point.drive_amplitude_m
-    pickoff = gain_amp * math.sqrt(n_t**2 - thermal**2)
+    pickoff = gain_amp * math.sqrt(n_t - thermal) * math.sqrt(n_t + thermal)   # N^2 - N_thermal^2, no overflow
+    for name, value, flag, target, unit in (
+            ('noise.pickoff_density_m_rthz', pickoff, '--arw', arw_deg_rt_h, 'deg/sqrt(h)'),
+            ('noise.bias_instability_rad_s', b_t, '--bias-instability', bias_deg_h, 'deg/h'),
+            ('noise.rate_random_walk_rad_s2_rthz', k_t, '--rrw', rrw_deg_h_rt_h, 'deg/h/sqrt(h)')):
+        high = cfg.SPECS[name].range[1]
+        if not value <= high:
+            msg = f'{flag} {target:g} {unit} needs {name} = {value:.3g}, above its largest value {high:g}'
+            raise ConfigError(msg)
     b_param, k_param = b_t, k_t
     # long enough for the floor: where the white noise meets it, tau* = (N / (0.664 B))^2
-    tau_star = (n_t / (allan.BIAS_INSTABILITY_FACTOR * b_t)) ** 2
-    duration = min(max(3600.0, FLOOR_CLUSTERS * tau_star), 48 * 3600.0)
+    ratio = n_t / (allan.BIAS_INSTABILITY_FACTOR * b_t)
+    tau_star = ratio * ratio                                 # inf, not OverflowError, for targets far apart
+    if FLOOR_CLUSTERS * tau_star > MAX_VERIFY_S:
+        msg = (f'--arw {arw_deg_rt_h:g} deg/sqrt(h) meets the floor of --bias-instability {bias_deg_h:g} deg/h only at '
+               f'tau = {tau_star:.3g} s; verifying it takes {FLOOR_CLUSTERS:g} times that, more than the '
+               f'{MAX_VERIFY_S / 3600.0:g} h allowed: raise --bias-instability or lower --arw')
+        raise ConfigError(msg)
+    duration = max(MIN_VERIFY_S, FLOOR_CLUSTERS * tau_star)
     measured = None
     for iteration in range(1, MAX_ITERATIONS + 1):
         noise = dataclasses.replace(base.noise, pickoff_density_m_rthz=pickoff, bias_instability_rad_s=b_param,

@@ -32,6 +32,8 @@ from .common import CliError, Parser, resolved_values, run_main
 from .common import Progress as Bar
 
 PROG = 'ringgyro_analyze'
+DEFAULT_TOPIC = '/imu/data_raw'
+"""allan --input's Imu topic in a bag when --topic is not given."""
 SUBCOMMANDS = ('frequencies', 'amplitude-ratio', 'time-response', 'phase', 'poincare', 'reproduce', 'allan', 'match',
                'bode', 'linearity', 'datasheet')
 
@@ -54,7 +56,7 @@ def build_parser():
                    'configured fidelity)')
     a.add_argument('--input', type=pathlib.Path,
                    help='allan: analyse this ringgyro_sim CSV or rosbag2 directory instead of simulating')
-    a.add_argument('--topic', default='/imu/data_raw', help='allan: the Imu topic in --input bag')
+    a.add_argument('--topic', help=f'allan: the Imu topic in --input bag (default {DEFAULT_TOPIC})')
     m = p.add_argument_group('match')
     m.add_argument('--arw', type=float, help='match: target angle random walk [deg/sqrt(h)]')
     m.add_argument('--bias-instability', type=float, help='match: target bias instability [deg/h]')
@@ -158,6 +160,9 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
     from ..analysis import allan
 
     analytic = None
+    if args.topic is not None and args.input is None:
+        msg = '--topic names the Imu topic of an --input bag; without --input allan simulates the sensor'
+        raise CliError(msg)
     if args.input is None:
         if not (math.isfinite(args.duration) and args.duration >= 10.0):
             msg = f'--duration must be at least 10 s for an Allan deviation, got {args.duration!r}'
@@ -188,7 +193,7 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
     else:
         try:
             if args.input.is_dir():
-                tau0, data = allan.read_bag(args.input, args.topic)
+                tau0, data = allan.read_bag(args.input, args.topic or DEFAULT_TOPIC)
             else:
                 tau0, data = allan.read_csv(args.input)
         except OSError as exc:                      # (the readers' own FileError passes: one line)
@@ -214,8 +219,6 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
 
 def run_match(args, config) -> None:
     """``match``: choose the electronics noise for the targets and write a parameters file."""
-    from ..analysis import match
-
     if args.arw is None or args.bias_instability is None or args.output is None:
         msg = 'match needs --arw DEG_PER_RT_H, --bias-instability DEG_PER_H and --output FILE.yaml'
         raise CliError(msg)
@@ -223,6 +226,20 @@ def run_match(args, config) -> None:
     if not directory.is_dir():
         msg = f'output directory {directory} does not exist'
         raise CliError(msg)
+    output = files.AtomicOutput(args.output, 'parameters file')     # refused now, not after the long run
+    if output.streamed:
+        output.discard()
+        msg = f'--output {args.output} is not a regular file; match writes a parameters file to be read back'
+        raise CliError(msg)
+    try:
+        _match_into(args, config, output)
+    finally:
+        output.discard()
+
+
+def _match_into(args, config, output) -> None:
+    """The long part of ``match``, written into ``output`` (an open AtomicOutput)."""
+    from ..analysis import match
 
     def report(i, m):
         print(f'  pass {i}: N = {m.arw_deg_rt_h:.4g} deg/sqrt(h), B = {m.bias_instability_deg_h:.4g} deg/h',
@@ -240,12 +257,8 @@ def run_match(args, config) -> None:
               f'thermomechanical floor of this ring: '
               f'{math.degrees(result.thermal_arw_rad_s_rthz) * 60:.4g} deg/sqrt(h)')
     text = cfg.params_file_text(values, header)
-    output = files.AtomicOutput(args.output, 'parameters file')
-    try:
-        output.write(text.encode())
-        output.commit()
-    finally:
-        output.discard()
+    output.write(text.encode())
+    output.commit()
     print(f'N = {m.arw_deg_rt_h:.4g} deg/sqrt(h) (target {args.arw:g}), B = {m.bias_instability_deg_h:.4g} deg/h '
           f'(target {args.bias_instability:g}); noise.pickoff_density_m_rthz = '
           f'{result.values["noise.pickoff_density_m_rthz"]:.4g}, noise.bias_instability_rad_s = '

@@ -1,7 +1,7 @@
 """ringgyro_mc: Monte Carlo over manufactured gyros, on Dask distributed.
 
     ringgyro_mc run SPEC.yaml --out DIR [--workers N | --scheduler ADDRESS] [--force] [--keep-outputs]
-                                        [--batch-size N] [--quiet]
+                                        [--batch-size N] [--dashboard] [--quiet]
     ringgyro_mc report DIR
 
 ``run`` draws ``realisations`` sensors from the spec (:mod:`ringgyro_ros.mc.spec`), runs them over its
@@ -28,7 +28,10 @@ def build_parser() -> Parser:
     r.add_argument('spec', type=pathlib.Path, help='SPEC.yaml (README "ringgyro_mc")')
     r.add_argument('--out', type=pathlib.Path, required=True, help='results directory (created; resumable)')
     r.add_argument('--workers', type=int, help='worker processes of the local cluster (default: one per core)')
-    r.add_argument('--scheduler', help='address of an existing Dask scheduler (tcp://HOST:PORT) instead')
+    r.add_argument('--scheduler', help='address of an existing Dask scheduler instead (tcp://HOST:PORT, or '
+                   'tls://HOST:PORT with the certificates of Dask\'s configuration: docs/montecarlo.md)')
+    r.add_argument('--dashboard', action='store_true',
+                   help='start Dask\'s dashboard on the local cluster (on 127.0.0.1; its address is printed)')
     r.add_argument('--force', action='store_true', help='discard the results in --out (another spec\'s too) first')
     r.add_argument('--keep-outputs', action='store_true',
                    help='also write each realisation\'s Imu stream as a rosbag2 (mcap) in DIR/outputs/')
@@ -40,8 +43,13 @@ def build_parser() -> Parser:
 
 
 def _run(args) -> int:
-    if args.workers is not None and args.scheduler:
+    if args.scheduler is not None:
+        runner.scheduler_security(args.scheduler)       # refuse an unusable address before anything else
+    if args.workers is not None and args.scheduler is not None:
         msg = '--workers sets up the local cluster; with --scheduler the cluster has its own workers'
+        raise CliError(msg)
+    if args.dashboard and args.scheduler is not None:
+        msg = '--dashboard starts the local cluster\'s; a --scheduler has its own'
         raise CliError(msg)
     if args.workers is not None and not 1 <= args.workers <= 1024:
         msg = f'--workers must be from 1 to 1024, got {args.workers}'
@@ -60,7 +68,8 @@ def _run(args) -> int:
 
     try:
         out = runner.run(s, args.out, workers=args.workers, scheduler=args.scheduler, force=args.force,
-                         keep_outputs=args.keep_outputs, batch=args.batch_size, progress=bar.update, log=log)
+                         keep_outputs=args.keep_outputs, batch=args.batch_size, progress=bar.update, log=log,
+                         dashboard=args.dashboard, quiet=args.quiet)
     finally:
         bar.done()
     if not args.quiet:

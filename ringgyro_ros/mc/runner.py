@@ -71,15 +71,100 @@ def versions() -> dict:
     return out
 
 
+SCHEMES = ('tcp', 'tls')
+"""The transports a --scheduler address may name (none: tcp)."""
+CERT_DAYS = 2
+"""Validity of the local cluster's temporary certificate [days]."""
+OPENSSL_TIMEOUT_S = 60.0
+
+
+def scheduler_security(scheduler: str):
+    """The ``distributed.Security`` for the address ``scheduler`` (``tcp://HOST:PORT``, ``tls://HOST:PORT`` or
+    ``HOST:PORT``): None for tcp; for tls, the certificates of Dask's configuration
+    (``distributed.comm.tls.ca-file`` and ``distributed.comm.tls.client.cert``/``.key``, docs/montecarlo.md).
+    ClusterError, before any connection is tried, for an empty address, another scheme or tls without them."""
+    from distributed.security import Security
+
+    address = scheduler.strip()
+    if not address:
+        msg = '--scheduler needs an address (tcp://HOST:PORT or tls://HOST:PORT); without it the local cluster runs'
+        raise ClusterError(msg)
+    scheme, sep, rest = address.partition('://')
+    if not sep:
+        scheme, rest = 'tcp', address
+    if scheme not in SCHEMES:
+        msg = (f'--scheduler {scheduler}: the scheme {scheme!r} cannot be used; give tcp://HOST:PORT or '
+               'tls://HOST:PORT')
+        raise ClusterError(msg)
+    if not rest or rest.startswith(':'):
+        msg = f'--scheduler {scheduler}: no host; give {scheme}://HOST:PORT'
+        raise ClusterError(msg)
+    if scheme == 'tcp':
+        return None
+    security = Security()
+    missing = [key for key, value in (('distributed.comm.tls.ca-file', security.tls_ca_file),
+                                      ('distributed.comm.tls.client.cert', security.tls_client_cert))
+               if not value]
+    if missing:
+        verb = 'is' if len(missing) == 1 else 'are'
+        msg = (f'--scheduler {scheduler}: tls needs certificates in Dask\'s configuration, and '
+               f'{" and ".join(missing)} {verb} not set (docs/montecarlo.md, "A TLS cluster")')
+        raise ClusterError(msg)
+    return security
+
+
+def local_security():
+    """Mutual TLS for the local cluster: one temporary self-signed certificate (made by ``openssl``, kept in
+    memory only), the CA and the certificate of the scheduler, the workers and this client alike. A process
+    that does not hold its key cannot connect."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    from distributed.security import Security
+
+    openssl = shutil.which('openssl')
+    if openssl is None:
+        msg = ('the local cluster needs openssl (to make its temporary TLS certificate); install it '
+               '(apt-get install openssl)')
+        raise ClusterError(msg)
+    with tempfile.TemporaryDirectory(prefix='ringgyro_mc_tls_') as tmp:
+        key, cert = os.path.join(tmp, 'key.pem'), os.path.join(tmp, 'cert.pem')
+        try:
+            done = subprocess.run([openssl, 'req', '-x509', '-newkey', 'ec', '-pkeyopt', 'ec_paramgen_curve:prime256v1',
+                                   '-nodes', '-keyout', key, '-out', cert, '-days', str(CERT_DAYS), '-subj',
+                                   '/CN=ringgyro_mc local cluster', '-addext', f'subjectAltName=IP:{LOOPBACK}'],
+                                  capture_output=True, text=True, timeout=OPENSSL_TIMEOUT_S, check=False)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            msg = f'cannot make the local cluster\'s TLS certificate with {openssl}: {_first_line(exc)}'
+            raise ClusterError(msg) from None
+        if done.returncode != 0:
+            msg = f'cannot make the local cluster\'s TLS certificate with {openssl}: {_first_line(done.stderr)}'
+            raise ClusterError(msg)
+        with open(cert, encoding='ascii') as f:
+            cert_pem = f.read()
+        with open(key, encoding='ascii') as f:
+            key_pem = f.read()
+    pem = {'tls_ca_file': cert_pem}
+    for role in ('client', 'scheduler', 'worker'):
+        pem[f'tls_{role}_cert'] = cert_pem
+        pem[f'tls_{role}_key'] = key_pem
+    return Security(require_encryption=True, **pem)
+
+
 @contextlib.contextmanager
-def client_for(workers: int | None, scheduler: str | None):
-    """A distributed Client: on ``scheduler`` (an address), or on a LocalCluster of ``workers`` processes
-    on 127.0.0.1 (default: one per core). Closed, with its cluster, on leaving."""
+def client_for(workers: int | None, scheduler: str | None, dashboard: bool = False, quiet: bool = False):
+    """A distributed Client: on ``scheduler`` (an address, :func:`scheduler_security`), or on a LocalCluster
+    of ``workers`` processes on 127.0.0.1 (default: one per core) with mutual TLS (:func:`local_security`),
+    with Dask's dashboard only if ``dashboard`` (on 127.0.0.1, its address logged). ``quiet``: the cluster's
+    processes log only critical errors (a stray connection to one of its ports is an error there, not the
+    run's). Closed, with its cluster, on leaving."""
     from distributed import Client, LocalCluster
 
-    if scheduler:
+    if scheduler is not None:
+        security = scheduler_security(scheduler)
         try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+            client = Client(scheduler.strip(), timeout=CONNECT_TIMEOUT_S, set_as_default=False, security=security)
         except (OSError, TimeoutError) as exc:
             msg = f'cannot reach the Dask scheduler at {scheduler}: {_first_line(exc)}'
             raise ClusterError(msg) from None
@@ -91,21 +176,38 @@ def client_for(workers: int | None, scheduler: str | None):
                 raise ClusterError(msg) from None
             yield client
         finally:
-            client.close()
+            _close(client)
         return
+    if dashboard:
+        try:
+            import bokeh  # noqa: F401
+        except ImportError:
+            msg = "--dashboard needs the bokeh package, which is not installed (Dask's dashboard is drawn with it)"
+            raise ClusterError(msg) from None
     n = workers or os.cpu_count() or 1
     # every server on loopback: the scheduler, the workers, and their HTTP endpoints (which would
-    # otherwise take port 8787 on every interface)
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOOPBACK,
-                           dashboard_address=f'{LOOPBACK}:0', silence_logs=logging.ERROR)
+    # otherwise take port 8787 on every interface); the dashboard's pages only when asked
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOOPBACK, protocol='tls://',
+                           security=local_security(), dashboard_address=f'{LOOPBACK}:0',
+                           scheduler_kwargs={'dashboard': dashboard},
+                           silence_logs=logging.CRITICAL if quiet else logging.ERROR)
     try:
         client = Client(cluster, set_as_default=False)
         try:
             yield client
         finally:
-            client.close()
+            _close(client)
     finally:
         cluster.close()
+
+
+CLOSE_TIMEOUT_S = 5.0
+
+
+def _close(client) -> None:
+    """Close ``client`` within CLOSE_TIMEOUT_S, also when its scheduler is gone."""
+    with contextlib.suppress(OSError, TimeoutError):
+        client.close(timeout=CLOSE_TIMEOUT_S)
 
 
 def _first_line(exc) -> str:
@@ -118,7 +220,8 @@ def _workers(client) -> int:
 
 
 def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None, force: bool = False,
-        keep_outputs: bool = False, batch: int | None = None, progress=None, log=None) -> dict:
+        keep_outputs: bool = False, batch: int | None = None, progress=None, log=None, dashboard: bool = False,
+        quiet: bool = False) -> dict:
     """Run (or complete) the Monte Carlo of ``spec`` in ``out_dir``.
 
     Parameters
@@ -126,7 +229,8 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
     workers : int, optional
         Processes of the local cluster (default: one per core); not used with ``scheduler``.
     scheduler : str, optional
-        Address of an existing Dask scheduler (``tcp://host:port``).
+        Address of an existing Dask scheduler (``tcp://host:port`` or ``tls://host:port``,
+        :func:`scheduler_security`).
     force : bool
         Discard the results already in ``out_dir`` (another spec's included) and start afresh.
     keep_outputs : bool
@@ -136,7 +240,11 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
     progress : callable, optional
         ``progress(done, total, wall_s)`` in realisation runs, after each finished batch.
     log : callable, optional
-        ``log(text)``: notes for the user (what is already done, bag warnings).
+        ``log(text)``: notes for the user (what is already done, bag warnings, the dashboard's address).
+    dashboard : bool
+        Start Dask's dashboard on the local cluster (on 127.0.0.1; its address is logged).
+    quiet : bool
+        The local cluster's processes log only critical errors.
 
     Returns
     -------
@@ -170,8 +278,10 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
                 f'running the {total} missing')
         if total:
             t_cluster = time.perf_counter()
-            with client_for(workers, scheduler) as client:
+            with client_for(workers, scheduler, dashboard, quiet) as client:
                 session['cluster_start_s'] = time.perf_counter() - t_cluster
+                if dashboard and scheduler is None:
+                    log(f'Dask dashboard at {client.dashboard_link}')
                 n_workers = _workers(client)
                 size = batch or batch_size(spec, items, total, n_workers)
                 _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress, wall0, session)
@@ -199,6 +309,8 @@ def _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress,
     """Submit the missing runs ``todo`` ({item: [realisation]}) in batches of ``size`` and commit each result
     as it comes; ``session['runs']`` counts the committed ones (also when interrupted)."""
     from distributed import as_completed
+    from distributed.client import FutureCancelledError
+    from distributed.comm.core import CommClosedError
     from distributed.scheduler import KilledWorker
 
     spec_f = client.scatter(spec, broadcast=True, hash=False)
@@ -221,6 +333,10 @@ def _run_tasks(client, spec, items, todo, size, keep_outputs, results, progress,
                 msg = (f'a worker died running a batch, {exc.args[1] if len(exc.args) > 1 else ""} (out of memory?); '
                        'finished realisations are kept: run again to continue')
                 raise ClusterError(' '.join(msg.split())) from None
+            except (FutureCancelledError, CommClosedError):
+                msg = ('the connection to the Dask scheduler was lost (was it stopped?); finished realisations are '
+                       'kept: run again to continue')
+                raise ClusterError(msg) from None
             except ImportError as exc:
                 msg = (f'a worker cannot run ringgyro_mc tasks ({_first_line(exc)}): start the workers in the '
                        'ringgyro environment (scripts/env dask worker ...)')
