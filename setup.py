@@ -30,7 +30,7 @@ import sys
 signal.signal(signal.SIGINT, signal.SIG_DFL)
 signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
-from {module} import {function}  # noqa: E402
+from {module} import {function}
 
 if __name__ == '__main__':
     signal.signal(signal.SIGINT, signal.default_int_handler)

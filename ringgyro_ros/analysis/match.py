@@ -40,8 +40,11 @@ meets the floor (between MIN_VERIFY_S and MAX_VERIFY_S): the floor's estimate th
 few percent between seeds instead of 20 %."""
 MIN_VERIFY_S = 3600.0
 MAX_VERIFY_S = 48 * 3600.0
-"""Longest verification run [s]: targets whose FLOOR_CLUSTERS tau* exceeds it are refused (a shorter
-record cannot show the floor, and every pass would simulate the whole MAX_VERIFY_S in vain)."""
+"""Longest verification run [s] (the tactical preset's: 1470 tau*)."""
+MIN_FLOOR_CLUSTERS = 1000.0
+"""Targets whose MAX_VERIFY_S holds fewer tau* than this are refused: so short a record cannot show the
+floor (at --arw 5 --bias-instability 1, tau* = 2e5 s is longer than the record), and every pass would
+simulate the whole MAX_VERIFY_S in vain."""
 
 
 def arw_rad(deg_rt_h: float) -> float:
@@ -119,12 +122,12 @@ def match(config, arw_deg_rt_h: float, bias_deg_h: float, rrw_deg_h_rt_h: float 
     # long enough for the floor: where the white noise meets it, tau* = (N / (0.664 B))^2
     ratio = n_t / (allan.BIAS_INSTABILITY_FACTOR * b_t)
     tau_star = ratio * ratio                                 # inf, not OverflowError, for targets far apart
-    if FLOOR_CLUSTERS * tau_star > MAX_VERIFY_S:
+    if MIN_FLOOR_CLUSTERS * tau_star > MAX_VERIFY_S:
         msg = (f'--arw {arw_deg_rt_h:g} deg/sqrt(h) meets the floor of --bias-instability {bias_deg_h:g} deg/h only at '
-               f'tau = {tau_star:.3g} s; verifying it takes {FLOOR_CLUSTERS:g} times that, more than the '
+               f'tau = {tau_star:.3g} s; verifying it takes at least {MIN_FLOOR_CLUSTERS:g} times that, more than the '
                f'{MAX_VERIFY_S / 3600.0:g} h allowed: raise --bias-instability or lower --arw')
         raise ConfigError(msg)
-    duration = max(MIN_VERIFY_S, FLOOR_CLUSTERS * tau_star)
+    duration = min(max(MIN_VERIFY_S, FLOOR_CLUSTERS * tau_star), MAX_VERIFY_S)
     measured = None
     for iteration in range(1, MAX_ITERATIONS + 1):
         noise = dataclasses.replace(base.noise, pickoff_density_m_rthz=pickoff, bias_instability_rad_s=b_param,

@@ -354,7 +354,8 @@ def _input_connections(reader, topic: str, in_path):
 
 
 def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuffer, summary: Summary,
-              max_gap_s: float, pass_accel: bool, copy=None, aux: AuxInputs | None = None):
+              max_gap_s: float, pass_accel: bool, copy=None, aux: AuxInputs | None = None,
+              gap_name: str = '--max-gap'):
     """Yield (time [ns], rate (3) [rad/s]) of every message of ``topic`` that the input rules of
     ``buffer`` accept (pushed into it), on the recording's own timeline: its ``header.stamp``, or the bag
     time where that is zero. Gaps longer than ``input.timeout_s`` are counted in ``summary``; one longer
@@ -397,7 +398,7 @@ def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuff
                          'header.stamp: two timelines)')
             index = buffer.accepted + buffer.refused_out_of_order + buffer.refused_nonfinite
             text = (f'message {index} on {topic} comes {(t - prev_t) * 1e-9:.6g} s after the one before'
-                    f'{mixed}; gaps longer than --max-gap {max_gap_s:g} s are refused')
+                    f'{mixed}; gaps longer than {gap_name} {max_gap_s:g} s are refused')
             raise BagError(text)
         if prev_t is not None and t - prev_t > timeout_ns:
             summary.gaps += 1
@@ -430,11 +431,13 @@ class RecordedInput:
         return float(self.body.t_s[-1])
 
 
-def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT_MAX_GAP_S) -> RecordedInput:
+def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT_MAX_GAP_S,
+                   gap_name: str = '--max-gap') -> RecordedInput:
     """The body rate of ``topic`` in the bag ``in_path`` as the node's input rules give it, the whole
     recording at once, read exactly as :func:`convert` reads it (chunks of CHUNK_NS); for Monte Carlo runs
     of many sensors over one recording. ``values``: resolved parameters (the ``input.*`` rules, the output
-    rate for the acceleration's sample times). BagError, one line, on what :func:`convert` refuses.
+    rate for the acceleration's sample times). BagError, one line, on what :func:`convert` refuses;
+    ``gap_name`` names the gap limit in its message (the option or key that set ``max_gap_s``).
     (The temperature and acceleration topics of :func:`convert` are not read here.)"""
     config = cfg.sensor_config(values)
     rate_hz = config.output_rate_hz
@@ -475,7 +478,7 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
             aux.force.prune(t1_ns)
 
         for t, _w in _accepted(reader, conns, in_path, topic, kind, buffer, summary, max_gap_s, pass_accel,
-                               aux=aux):
+                               aux=aux, gap_name=gap_name):
             if epoch is None:
                 epoch = chunk_ns = t
             elif t - chunk_ns >= CHUNK_NS:

@@ -33,12 +33,12 @@ MAX_RESULTS_BYTES = 4 * 1024**3
 
 def read_results(directory: pathlib.Path):
     """(spec.json, run.json sessions, {column: list of text values}) of a results directory."""
-    spec = store.read_json(directory / store.SPEC_NAME) if (directory / store.SPEC_NAME).exists() else None
+    spec = store.read_spec(directory / store.SPEC_NAME) if (directory / store.SPEC_NAME).exists() else None
     path = directory / store.RESULTS_NAME
     if spec is None or not path.exists():
         msg = f'{directory} holds no finished ringgyro_mc run (no {store.SPEC_NAME} or {store.RESULTS_NAME})'
         raise ResultsError(msg)
-    sessions = store.read_json(directory / store.RUNS_NAME) if (directory / store.RUNS_NAME).exists() else []
+    sessions = store.read_sessions(directory / store.RUNS_NAME)
     text = files.read_text(path, 'results', MAX_RESULTS_BYTES)
     table = list(csv.reader(io.StringIO(text, newline='')))
     if not table or table[0] != spec.get('columns'):

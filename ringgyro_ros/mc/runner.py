@@ -25,6 +25,7 @@ import os
 import platform
 import time
 
+from .. import files
 from ..errors import ClusterError, FileError, ResultsError
 from . import outputs, report, simulate, store, workload
 
@@ -45,6 +46,24 @@ def spec_hash(spec, items) -> str:
     sensor (its digest)."""
     text = json.dumps({'identity': spec.identity(), 'items': [it.digest for it in items]}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def realisation_bytes(spec, items) -> float:
+    """The sample memory one realisation keeps over the longest workload item [bytes]."""
+    samples = max(it.duration_s for it in items) * spec.values['output_rate_hz'] + 1
+    return BYTES_PER_RING_SAMPLE * len(spec.axes) * samples
+
+
+def check_memory(spec, items) -> None:
+    """ResultsError unless one realisation's samples fit in MAX_BATCH_BYTES (a batch holds at least one)."""
+    need = realisation_bytes(spec, items)
+    if need > MAX_BATCH_BYTES:
+        longest = max(it.duration_s for it in items)
+        msg = (f'spec {spec.path}: one realisation would keep {files.size_text(need)} of samples ({longest:g} s at '
+               f'output_rate_hz {spec.values["output_rate_hz"]:g} on {len(spec.axes)} ring(s), about '
+               f'{BYTES_PER_RING_SAMPLE} B per ring and sample), more than the {files.size_text(MAX_BATCH_BYTES)} '
+               'a task may keep: shorten the workload or lower output_rate_hz')
+        raise ResultsError(msg)
 
 
 def batch_size(spec, items, runs: int, workers: int) -> int:
@@ -257,6 +276,7 @@ def run(spec, out_dir, workers: int | None = None, scheduler: str | None = None,
     wall0 = time.perf_counter()
     started = datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds')
     items = workload.prepare(spec)
+    check_memory(spec, items)
     for it in items:
         for note in it.notes:
             log(note)

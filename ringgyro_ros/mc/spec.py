@@ -25,11 +25,13 @@ import dataclasses
 import difflib
 import math
 import pathlib
+import re
 
 import numpy as np
+import yaml
 
 from .. import config as cfg
-from .. import paramfile
+from .. import files, paramfile
 from ..csv_profiles import parse_profile
 from ..errors import ConfigError, ProfileError
 from ..physics.batch import SHARED
@@ -202,7 +204,22 @@ def load(path) -> Spec:
     """Read and validate the spec file ``path`` (module docstring); ConfigError naming the key."""
     path = pathlib.Path(path)
     tree = paramfile.read_yaml_tree(path, 'spec', MAX_SPEC_BYTES)
+    if isinstance(tree, dict) and isinstance(tree.get('seed'), float):
+        tree = {**tree, 'seed': _exact_seed(path, tree['seed'])}
     return from_tree(tree, path)
+
+
+def _exact_seed(path: pathlib.Path, value: float):
+    """The seed as written when it is a plain integer beyond int64 (2^63 .. 2^64 - 1), which rcl's rules read
+    as a float; ``value`` otherwise. The spec is read again, within the same bounds, its YAML composed (not
+    constructed: no value is built)."""
+    text = files.read_text(path, 'spec', MAX_SPEC_BYTES)
+    node = yaml.compose(text, Loader=yaml.SafeLoader)
+    for key, item in node.value if isinstance(node, yaml.MappingNode) else ():
+        if key.value == 'seed' and isinstance(item, yaml.ScalarNode) and item.style is None \
+                and re.fullmatch(r'\+?[0-9]+', item.value):
+            return int(item.value)
+    return value
 
 
 def from_tree(tree, path) -> Spec:

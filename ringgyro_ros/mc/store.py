@@ -124,8 +124,10 @@ class Store:
         fd = cls._lock(directory)
         try:
             spec_path = directory / SPEC_NAME
+            if spec_path.exists() and not force:
+                read_sessions(directory / RUNS_NAME)        # a damaged run.json refused before any work
             if spec_path.exists():
-                old = read_json(spec_path)
+                old = read_spec(spec_path) if not force else {}
                 if force:
                     clear(directory)
                 elif old.get('hash') != spec_hash:
@@ -143,6 +145,8 @@ class Store:
             files.remove_stale(directory / PARTS, _TMP)
         except BaseException:
             os.close(fd)
+            if created:            # nothing of this run's is in it (a full disk failed spec.json): no DIR left
+                shutil.rmtree(directory, ignore_errors=True)
             raise
         return cls(directory, columns, fd, created)
 
@@ -241,6 +245,46 @@ def read_json(path: pathlib.Path) -> dict:
     return data
 
 
+SPEC_KEYS = {'hash': str, 'columns': list, 'identity': dict, 'draw_columns': list, 'realisations': int}
+"""What spec.json must hold (its other keys are notes), with the type of each."""
+SESSION_KEYS = {'wall_s': (int, float), 'runs': int, 'workers': int, 'scheduler': str, 'versions': dict}
+
+
+def _damaged(path, text: str):
+    return ResultsError(f'{path} is damaged ({text}); use --force to start afresh')
+
+
+def read_spec(path: pathlib.Path) -> dict:
+    """spec.json, checked for the keys the run and the report use (ResultsError, one line, if damaged)."""
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise _damaged(path, f'a {type(data).__name__}, not a mapping')
+    for key, kind in SPEC_KEYS.items():
+        if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
+            raise _damaged(path, f'no {key}' if key not in data else f'{key} is not a {kind.__name__}')
+    ident = data['identity']
+    if not isinstance(ident.get('parameters'), dict) or not isinstance(ident['parameters'].get('axes'), list) \
+            or 'seed' not in ident:
+        raise _damaged(path, 'its identity has no parameters, axes or seed')
+    return data
+
+
+def read_sessions(path: pathlib.Path) -> list:
+    """run.json's sessions ([] if absent), each checked for the keys the report uses (ResultsError if damaged)."""
+    if not path.exists():
+        return []
+    data = read_json(path)
+    if not isinstance(data, list):
+        raise _damaged(path, f'a {type(data).__name__}, not a list of sessions')
+    for i, session in enumerate(data):
+        if not isinstance(session, dict):
+            raise _damaged(path, f'session {i} is not a mapping')
+        for key, kind in SESSION_KEYS.items():
+            if key in session and (not isinstance(session[key], kind) or isinstance(session[key], bool)):
+                raise _damaged(path, f'session {i}: {key} is not a {getattr(kind, "__name__", "number")}')
+    return data
+
+
 def clear(directory: pathlib.Path) -> None:
     """Remove every result of ``directory`` (only the names it owns, :data:`OWNED`)."""
     for name in OWNED:
@@ -258,9 +302,7 @@ def clear(directory: pathlib.Path) -> None:
 def append_session(directory: pathlib.Path, session: dict) -> list:
     """Add one session to run.json (durably); returns every session."""
     path = directory / RUNS_NAME
-    sessions = read_json(path) if path.exists() else []
-    if not isinstance(sessions, list):
-        sessions = []
+    sessions = read_sessions(path)
     sessions.append(session)
     write_durable(path, json.dumps(sessions, indent=1) + '\n', f'.{RUNS_NAME}.{os.getpid()}.tmp')
     return sessions

@@ -99,7 +99,7 @@ def prepare(spec) -> list:
 
     items = []
     for k, (label, path) in enumerate(w.bags):
-        rec = recorded_input(path, w.topic, spec.values, w.max_gap_s)
+        rec = recorded_input(path, w.topic, spec.values, w.max_gap_s, gap_name='workload.max_gap_s')
         accel = None
         parts = [label, rec.epoch_ns, rec.body.t_s.tobytes(), rec.body.w_rad_s.tobytes()]
         if rec.body.f_m_s2 is not None:
