@@ -177,25 +177,28 @@ def client_for(workers: int | None, scheduler: str | None, dashboard: bool = Fal
     of ``workers`` processes on 127.0.0.1 (default: one per core) with mutual TLS (:func:`local_security`),
     with Dask's dashboard only if ``dashboard`` (on 127.0.0.1, its address logged). ``quiet``: the cluster's
     processes log only critical errors (a stray connection to one of its ports is an error there, not the
-    run's). Closed, with its cluster, on leaving."""
+    run's). The client's own log of a lost scheduler (its reconnection's traceback) is silenced: the run
+    reports the loss in one line (:func:`_run_tasks`). Closed, with its cluster, on leaving."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
         security = scheduler_security(scheduler)
-        try:
-            client = Client(scheduler.strip(), timeout=CONNECT_TIMEOUT_S, set_as_default=False, security=security)
-        except (OSError, TimeoutError) as exc:
-            msg = f'cannot reach the Dask scheduler at {scheduler}: {_first_line(exc)}'
-            raise ClusterError(msg) from None
-        try:
+        with _client_logs_quiet():
             try:
-                client.wait_for_workers(1, timeout=WORKER_WAIT_S)
-            except TimeoutError:
-                msg = f'the Dask scheduler at {scheduler} has no worker (waited {WORKER_WAIT_S:g} s)'
+                client = Client(scheduler.strip(), timeout=CONNECT_TIMEOUT_S, set_as_default=False,
+                                security=security)
+            except (OSError, TimeoutError) as exc:
+                msg = f'cannot reach the Dask scheduler at {scheduler}: {_first_line(exc)}'
                 raise ClusterError(msg) from None
-            yield client
-        finally:
-            _close(client)
+            try:
+                try:
+                    client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+                except TimeoutError:
+                    msg = f'the Dask scheduler at {scheduler} has no worker (waited {WORKER_WAIT_S:g} s)'
+                    raise ClusterError(msg) from None
+                yield client
+            finally:
+                _close(client)
         return
     if dashboard:
         try:
@@ -211,13 +214,25 @@ def client_for(workers: int | None, scheduler: str | None, dashboard: bool = Fal
                            scheduler_kwargs={'dashboard': dashboard},
                            silence_logs=logging.CRITICAL if quiet else logging.ERROR)
     try:
-        client = Client(cluster, set_as_default=False)
-        try:
-            yield client
-        finally:
-            _close(client)
+        with _client_logs_quiet():
+            client = Client(cluster, set_as_default=False)
+            try:
+                yield client
+            finally:
+                _close(client)
     finally:
         cluster.close()
+
+
+@contextlib.contextmanager
+def _client_logs_quiet():
+    logger = logging.getLogger('distributed.client')
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
 
 
 CLOSE_TIMEOUT_S = 5.0

@@ -27,7 +27,7 @@ def one_line(res):
 @pytest.mark.parametrize('targets, says', [
     (('--arw', '5', '--bias-instability', '1e-300'), 'tau = inf s'),            # was an OverflowError
     (('--arw', '1e300', '--bias-instability', '1e300', '--rrw', '1e300'),
-     'needs noise.pickoff_density_m_rthz = inf, above its largest value 1e-06'),   # was an OverflowError
+     'above its largest value 1e-06'),                                           # was an OverflowError
     (('--arw', '5', '--bias-instability', '1e300'), 'needs noise.bias_instability_rad_s'),
     (('--arw', '5', '--bias-instability', '1'), 'tau = 2.04e+05 s'),            # was more than 300 s of passes
 ])

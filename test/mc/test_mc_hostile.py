@@ -251,11 +251,13 @@ def test_a_fifo_as_params_file_profile_or_results_part_is_refused_without_blocki
     part = next((d / 'parts').glob('batch-*.csv'))
     part.unlink()
     os.mkfifo(part)
-    code_err = {}
-    exc = refused_without_blocking(part, lambda: code_err.update(run=mc(capsys, 'run', s, '--out', d, '--quiet')))
-    assert exc is None
-    code, err = code_err['run']
-    assert code == 2 and 'is a FIFO' in one_line(err), err
+    meta = json.loads((d / 'spec.json').read_text())
+    results = store.Store.open(d, meta['hash'], meta, meta['columns'], False)
+    try:
+        exc = refused_without_blocking(part, results.rows)
+    finally:
+        results.close()
+    assert isinstance(exc, FileError) and 'is a FIFO' in str(exc) and part.name in str(exc), exc
 
 
 def test_the_reader_guard_still_reads_files_and_bounds_character_devices(tmp_path):
