@@ -5,9 +5,11 @@ refused if it holds another spec's results), finds what is missing, and sends it
 batches, each one task (:func:`.simulate.run_batch`: one RingBatch of all its rings). Each finished
 batch is committed to its own file before the next is awaited, so an interruption (Ctrl-C, a killed
 worker, a lost node) loses no finished realisation and a rerun completes only what is missing. The
-cluster is a ``distributed.LocalCluster`` on this machine (processes on 127.0.0.1, one thread each) or
-an existing scheduler by address: the same code either way. When all is done, realisations.csv is
-written atomically and the report drawn (:mod:`.report`).
+cluster is a ``distributed.LocalCluster`` on this machine (processes on 127.0.0.1, one thread each, mutual
+TLS with a certificate made for the run, no dashboard unless asked) or an existing scheduler by address
+(tcp://, or tls:// with Dask's configured certificates): the same code either way. A spec whose one
+realisation would keep more than MAX_BATCH_BYTES of samples is refused before anything is written.
+When all is done, realisations.csv is written atomically and the report drawn (:mod:`.report`).
 
 Batches: :func:`batch_size` realisations per task, about TASKS_PER_WORKER tasks per worker (balance and
 progress), bounded by MAX_BATCH_RINGS rings and MAX_BATCH_BYTES of kept samples. Results do not depend
@@ -26,7 +28,7 @@ import platform
 import time
 
 from .. import files
-from ..errors import ClusterError, FileError, ResultsError
+from ..errors import ClusterError, ConfigError, FileError, ResultsError
 from . import outputs, report, simulate, store, workload
 
 TASKS_PER_WORKER = 4
@@ -55,7 +57,7 @@ def realisation_bytes(spec, items) -> float:
 
 
 def check_memory(spec, items) -> None:
-    """ResultsError unless one realisation's samples fit in MAX_BATCH_BYTES (a batch holds at least one)."""
+    """ConfigError unless one realisation's samples fit in MAX_BATCH_BYTES (a batch holds at least one)."""
     need = realisation_bytes(spec, items)
     if need > MAX_BATCH_BYTES:
         longest = max(it.duration_s for it in items)
@@ -63,7 +65,7 @@ def check_memory(spec, items) -> None:
                f'output_rate_hz {spec.values["output_rate_hz"]:g} on {len(spec.axes)} ring(s), about '
                f'{BYTES_PER_RING_SAMPLE} B per ring and sample), more than the {files.size_text(MAX_BATCH_BYTES)} '
                'a task may keep: shorten the workload or lower output_rate_hz')
-        raise ResultsError(msg)
+        raise ConfigError(msg)
 
 
 def batch_size(spec, items, runs: int, workers: int) -> int:

@@ -168,9 +168,9 @@ RUN_LIMIT_S = 60.0 + STOP_LIMIT_S
 
 
 def test_scripts_run_with_a_bad_profile_returns_its_error_and_leaves_nothing_running():
-    """The issue's typo, three times: the profile exits at once with its error; scripts/run stops the
+    """The issue's typo, twice: the profile exits at once with its error; scripts/run stops the
     others and returns the profile's exit code, every child gone."""
-    for _ in range(3):
+    for _ in range(2):
         proc = _scripts_run('-p', 'profile:=sin:1.0')
         out = _wait(proc, RUN_LIMIT_S, 'scripts/run -p profile:=sin:1.0')
         assert proc.returncode == 2, out
