@@ -3,8 +3,8 @@ what is read without one, every refusal with its line (pure; no graph, no proces
 import numpy as np
 import pytest
 
-from ringgyro_ros.csv_profiles import load_csv_profile, parse_profile
 from ringgyro_ros.errors import ProfileError
+from ringgyro_ros.formats.csv_profiles import load_csv_profile, parse_profile
 from ringgyro_ros.physics import profiles
 
 G = 9.80665
@@ -74,18 +74,20 @@ def test_bad_columns_and_values_are_refused_with_the_line(tmp_path, text, needle
 
 def test_rate_only_files_read_as_before(tmp_path):
     """A rate-only file (the format before issue 15) reads as its rows, linear between them and held beyond
-    them, through every front end's parse_profile (the physics' one too: one reader); a bad one names the
-    file and the line."""
+    them, through every front end's parse_profile (the physics' own reads no file and says which does); a bad
+    one names the file and the line."""
     text = 't,wx,wy,wz\n0,0.1,0,0.3\n0.5,0.2,0,0.1\n1,0.1,0,0.3\n'
     path = write(tmp_path, text)
     rows = np.array([[0, 0.1, 0, 0.3], [0.5, 0.2, 0, 0.1], [1, 0.1, 0, 0.3]])
     t = np.linspace(-0.5, 1.5, 41)
     expected = np.array([np.interp(t, rows[:, 0], rows[:, k]) for k in (1, 2, 3)])
-    for p in (load_csv_profile(path), parse_profile(str(path)), profiles.parse_profile(str(path))):
+    for p in (load_csv_profile(path), parse_profile(str(path))):
         np.testing.assert_allclose(p.at(t), expected, rtol=0.0, atol=1e-15)
     for bad, line in (('0,0,0\n', 1), ('0,0,0,1\n0,0,0,1\n', 2), ('0,0,0,x\n1,0,0,1\n2,0,0,x\n', 3)):
         path = write(tmp_path, bad, 'bad.csv')
-        for reader in (load_csv_profile, profiles.parse_profile):
+        for reader in (load_csv_profile, parse_profile):
             with pytest.raises(ProfileError) as err:
                 reader(path if reader is load_csv_profile else str(path))
             assert f'bad.csv:{line}:' in str(err.value), str(err.value)
+    with pytest.raises(ProfileError, match='formats.csv_profiles.parse_profile'):
+        profiles.parse_profile(str(path))

@@ -9,8 +9,8 @@ exactly. Between messages the rate follows the node's rules (README "Commands"):
 - a gap longer than ``input.timeout_s`` holds the last rate for the timeout, then falls to
   zero (``input.stale_policy: zero``) or holds it (``hold``); gaps are counted and
   reported;
-- non-finite rates, rates beyond +-1000 rad/s and stamps that do not increase are
-  refused and counted;
+- non-finite rates, rates beyond the limits of :data:`ringgyro_ros.physics.quantities.RATE` and stamps
+  that do not increase are refused and counted;
 - a gap longer than ``max_gap_s`` (``--max-gap``) is refused: the conversion would simulate
   all of it, and such a gap is nearly always two timelines mixed (a zero ``header.stamp``
   falls back to the bag's receive time, which on simulated time is decades away);
@@ -23,7 +23,7 @@ or held from the earlier one, held for ``input.timeout_s`` into a gap, then held
 (``stale_policy: hold``) or absent (``zero``: covariance[0] = -1, as without an
 accelerometer). The covariance is that of the message in force.
 
-The sensor's other inputs (issue 15; docs/inputs.md), by the same rules on the same timeline:
+The sensor's other inputs (docs/inputs.md), by the same rules on the same timeline:
 - the **specific force**: an Imu input's linear_acceleration (unless its covariance[0] is -1: no
   accelerometer), or the messages of ``acceleration_topic`` (``--acceleration-topic``: AccelStamped
   or Vector3Stamped) for the other input types; gravity (0, 0, +9.80665 m/s^2) before the first and
@@ -46,12 +46,12 @@ from rclpy.serialization import deserialize_message
 
 from .. import config as cfg
 from ..errors import BagError
-from ..physics.config import MAX_INPUT_RATE_RAD_S
+from ..formats import messages
 from ..physics.inputs import BodyInput
+from ..physics.quantities import FORCE, RATE, TEMPERATURE
 from ..physics.samples import FIELDS, STATUS_NAMES
 from ..physics.sensor import GyroSensor
-from ..ros import messages
-from ..ros.commands import CommandBuffer, SensorInputs, merged_breakpoints
+from ..session.commands import CommandBuffer, SensorInputs, merged_breakpoints
 from . import bagio, cdr
 
 DEFAULT_MAX_GAP_S = 600.0
@@ -106,7 +106,7 @@ class _Output:
 
     def write_blocks(self, times, blocks, buffer):
         """Write the samples; the input's acceleration at each sample's own stamp comes from the
-        command ``buffer`` by the input rules (:class:`ringgyro_ros.ros.commands.CommandBuffer`)."""
+        command ``buffer`` by the input rules (:class:`ringgyro_ros.session.commands.CommandBuffer`)."""
         if not len(times):
             return
         variance = self.variance or self.noise_variance
@@ -247,7 +247,7 @@ class AuxInputs:
     force: CommandBuffer
     temperature: CommandBuffer
     imu_force: bool = False
-    topics: dict = dataclasses.field(default_factory=dict)    # topic -> (connections, message class, role)
+    topics: dict = dataclasses.field(default_factory=dict)    # topic -> (connections, class, role, quantity, selector)
     last: dict = dataclasses.field(default_factory=dict)      # role -> (last accepted stamp, its bag time) [ns]
 
 
@@ -255,8 +255,8 @@ def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, te
     """The :class:`AuxInputs` of a conversion; BagError (one line) for a topic that is missing, of another
     type, the input topic itself, or a specific force beside an Imu input (which carries its own)."""
     aux = AuxInputs(inputs.force, inputs.temperature, imu_force=kind == 'imu')
-    wanted = [(acceleration_topic, 'force', '--acceleration-topic', set(messages.ACCELERATION_BY_TYPE_NAME)),
-              (temperature_topic, 'temperature', '--temperature-topic', {messages.TEMPERATURE_TYPE})]
+    wanted = [(acceleration_topic, 'force', FORCE.bag_option, set(messages.ACCELERATION_BY_TYPE_NAME)),
+              (temperature_topic, 'temperature', TEMPERATURE.bag_option, {messages.TEMPERATURE_TYPE})]
     for name, role, option, types in wanted:
         if name is None:
             continue
@@ -271,9 +271,9 @@ def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, te
         if msgtype not in types:
             msg = f'{option}: topic {name} has type {msgtype}, not {" or ".join(sorted(types))}'
             raise BagError(msg)
-        cls = (messages.TEMPERATURE_MESSAGE if role == 'temperature'
-               else messages.ACCELERATION_MESSAGES[messages.ACCELERATION_BY_TYPE_NAME[msgtype]][1])
-        aux.topics[name] = (conns, cls, role)
+        quantity, selector = ((TEMPERATURE, 'temperature') if role == 'temperature'
+                              else (FORCE, messages.ACCELERATION_BY_TYPE_NAME[msgtype]))
+        aux.topics[name] = (conns, messages.MESSAGE_CLASSES[msgtype], role, quantity, selector)
     return aux
 
 
@@ -290,7 +290,7 @@ def _count(summary: Summary, buffer: CommandBuffer, aux: AuxInputs) -> None:
 
 def _push_aux(aux: AuxInputs, conn, bag_ns: int, raw, in_path) -> None:
     """A message of the specific-force or temperature topic into its buffer, on the recording's timeline."""
-    _, cls, role = aux.topics[conn.topic]
+    _, cls, role, quantity, selector = aux.topics[conn.topic]
     msg = _decode(raw, cls, conn.topic, in_path)
     stamp = messages.stamp_ns(msg)
     t = stamp if stamp > 0 else int(bag_ns)
@@ -298,11 +298,8 @@ def _push_aux(aux: AuxInputs, conn, bag_ns: int, raw, in_path) -> None:
     # the stamps' timeline: the topic's last accepted stamp plus the recording time since it
     last = aux.last.get(role)
     ref = t if last is None else last[0] + (int(bag_ns) - last[1])
-    if role == 'temperature':
-        refused = aux.temperature.push(t, (messages.kelvin(msg.temperature),), t, future_ref_ns=ref)
-    else:
-        f = msg.accel.linear if cls is messages.ACCELERATION_MESSAGES['accel_stamped'][1] else msg.vector
-        refused = aux.force.push(t, (f.x, f.y, f.z), t, None, msg.header.frame_id, future_ref_ns=ref)
+    buffer = aux.temperature if role == 'temperature' else aux.force
+    refused = buffer.push(t, quantity.read(msg, selector), t, None, msg.header.frame_id, future_ref_ns=ref)
     if refused is None:
         aux.last[role] = (t, int(bag_ns))
 
@@ -328,7 +325,7 @@ def _why_no_sample(summary: Summary, span_ns: int, config) -> str:
         why += (f'; {summary.refused_out_of_order} refused as out of order (stamps must increase; a zero '
                 'header.stamp falls back to the bag time)')
     elif refused:
-        why += f'; {refused} refused (non-finite or beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s)'
+        why += f'; {refused} refused (non-finite or beyond {RATE.range_text})'
     return why
 
 
@@ -366,7 +363,7 @@ def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuff
     max_gap_ns = max_gap_s * 1e9
     prev_t = None
     prev_stamped = True
-    every = list(conns) + [c for topic_conns, _, _ in (aux.topics.values() if aux else ()) for c in topic_conns]
+    every = list(conns) + [c for topic_conns, *_ in (aux.topics.values() if aux else ()) for c in topic_conns]
     for conn, bag_ns, raw in bagio.iter_messages(reader, every, in_path):
         if aux is not None and conn.topic in aux.topics:
             _push_aux(aux, conn, bag_ns, raw, in_path)

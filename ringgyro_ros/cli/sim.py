@@ -1,5 +1,5 @@
 """ringgyro_sim: the virtual gyroscope offline, on a body-rate profile (with a specific force and an
-ambient temperature where a CSV profile has them: :mod:`ringgyro_ros.csv_profiles`), to CSV.
+ambient temperature where a CSV profile has them: :mod:`ringgyro_ros.formats.csv_profiles`), to CSV.
 
     ringgyro_sim --params-file config/ringgyro.yaml [--param NAME:=VALUE ...]
                  --profile SPEC --duration SECONDS --out FILE.csv
@@ -25,8 +25,8 @@ import numpy as np
 
 from .. import config as cfg
 from .. import files, kernel
-from ..csv_profiles import parse_profile
-from ..display import rates_header, rates_row
+from ..formats.csv_profiles import parse_profile
+from ..formats.display import rates_header, rates_row
 from ..physics.samples import Status, csv_columns, csv_fields
 from ..physics.sensor import GyroSensor
 from .common import CliError, Parser, Progress, resolved_values, run_main

@@ -3,7 +3,7 @@ user's own estimator.
 
 One bag per realisation and workload item, ``DIR/outputs/r<realisation>[-w<item>]``, with topic
 ``/imu/data_raw`` exactly as ``ringgyro_bag convert`` writes it (:mod:`ringgyro_ros.bag.cdr`, the node's
-REP-145 rules of :func:`ringgyro_ros.ros.messages.imu_rate_fields`): stamps at the sensor's sample times
+REP-145 rules of :func:`ringgyro_ros.formats.messages.imu_rate_fields`): stamps at the sensor's sample times
 (a recording's own timeline for a bag workload, from 0 for a profile), the angular velocity of the
 realisation's rings, the covariance of its configured noise (or ``imu.angular_velocity_stddev_rad_s``),
 and an Imu recording's linear acceleration passed through (``input.pass_linear_acceleration``). Written
@@ -30,7 +30,7 @@ def write_imu_bag(path, item, axes, output, values: dict) -> None:
     over workload ``item`` to the bag ``path`` (replaced if it exists: a rerun of the same realisation)."""
     from ..bag import bagio, cdr
     from ..bag.convert import IMU_TOPIC
-    from ..ros import messages
+    from ..formats import messages
 
     times, est, status, variance = output
     override = values['imu.angular_velocity_stddev_rad_s'] ** 2

@@ -30,8 +30,8 @@ import numpy as np
 
 from .. import config as cfg
 from .. import paramfile
-from ..csv_profiles import parse_profile
 from ..errors import ConfigError, ProfileError
+from ..formats.csv_profiles import parse_profile
 from ..physics.batch import SHARED
 
 SPEC_FORMAT = 1

@@ -17,9 +17,10 @@ import numpy as np
 from .. import kernel
 from ..errors import ConfigError
 from .carrier import CarrierBank
-from .config import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
+from .config import STANDARD_GRAVITY_M_S2
 from .design import design_ring
 from .envelope import EnvelopeBank
+from .quantities import FORCE, RATE, TEMPERATURE, TEMPERATURE_RANGE_K  # noqa: F401 (the range: analysis/datasheet.py)
 from .readout import Readout
 from .thermal import DieTemperature
 from .vibration import Vibration
@@ -31,24 +32,9 @@ SHARED = ('fidelity', 'steps_per_cycle', 'output_rate_hz')
 """The settings every ring of a batch must share."""
 
 
-MAX_SPECIFIC_FORCE_M_S2 = 1e5
-"""Largest specific force accepted [m/s^2] (10 000 g: beyond any MEMS shock rating, refused as
-non-physical)."""
-
-
-def _check_vector(value, limit: float, what: str) -> np.ndarray:
-    """``value`` as a (3,) array; ConfigError (``what``: its name and unit) unless finite and within +-limit."""
-    v = np.asarray(value, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(np.abs(v) > limit):
-        name, unit = what
-        msg = f'the {name} must be three finite numbers within +-{limit:g} {unit}'
-        raise ConfigError(msg)
-    return v
-
-
 def check_force(force_m_s2) -> np.ndarray:
-    """The specific force as a (3,) array; ConfigError unless finite and within MAX_SPECIFIC_FORCE_M_S2."""
-    return _check_vector(force_m_s2, MAX_SPECIFIC_FORCE_M_S2, ('specific force', 'm/s^2'))
+    """The specific force as a (3,) array; ConfigError unless :data:`.quantities.FORCE` accepts it."""
+    return FORCE.check(force_m_s2)
 
 
 TEMPERATURE_STEP_K = 0.01
@@ -56,26 +42,16 @@ TEMPERATURE_STEP_K = 0.01
 (omega0 then steps by 3e-7 of itself, well inside the drive loop's tracking)."""
 MAX_TEMPERATURE_PIECES = 200
 """At most this many such steps per call."""
-TEMPERATURE_RANGE_K = (1.0, 1000.0)
-"""Accepted temperatures [K]."""
 
 
 def check_temperature(temperature_k) -> float:
-    """The temperature as a float; ConfigError unless finite and within TEMPERATURE_RANGE_K."""
-    try:
-        t = float(temperature_k)
-    except (TypeError, ValueError):
-        t = math.nan
-    if not (math.isfinite(t) and TEMPERATURE_RANGE_K[0] <= t <= TEMPERATURE_RANGE_K[1]):
-        msg = (f'the temperature must be a finite number of kelvin in [{TEMPERATURE_RANGE_K[0]:g}, '
-               f'{TEMPERATURE_RANGE_K[1]:g}], got {temperature_k!r}')
-        raise ConfigError(msg)
-    return t
+    """The temperature [K] as a float; ConfigError unless :data:`.quantities.TEMPERATURE` accepts it."""
+    return TEMPERATURE.check(temperature_k)
 
 
 def check_rate(omega_body_rad_s) -> np.ndarray:
-    """The body rate as a (3,) array; ConfigError unless finite and within MAX_INPUT_RATE_RAD_S."""
-    return _check_vector(omega_body_rad_s, MAX_INPUT_RATE_RAD_S, ('body rate', 'rad/s'))
+    """The body rate as a (3,) array; ConfigError unless :data:`.quantities.RATE` accepts it."""
+    return RATE.check(omega_body_rad_s)
 
 
 class RingBatch:

@@ -11,9 +11,11 @@ A profile maps time [s] to the body angular velocity (x, y, z) [rad/s]. Specific
   y: +0.3 / -0.3 rad/s, switching every 4 s)
 - a CSV file with columns ``t,wx,wy,wz[,ax,ay,az][,temperature_k]`` (s, rad/s, m/s^2, K; one header
   line optional), linearly interpolated and held at its ends; at most MAX_PROFILE_BYTES. Its reader is
-  :mod:`ringgyro_ros.csv_profiles`.
+  :mod:`ringgyro_ros.formats.csv_profiles`, whose ``parse_profile`` takes every specification (it hands
+  the built-in ones to this module's); this module reads no file.
 
-Every profile follows the node's input rules: finite rates within +-MAX_INPUT_RATE_RAD_S on
+Every profile follows the node's input rules: finite rates within the limits of
+:data:`.quantities.RATE` on
 every axis at every time (a sine's offset plus its amplitude; every CSV value), checked when
 the specification is parsed.
 """
@@ -25,8 +27,8 @@ import pathlib
 import numpy as np
 
 from ..errors import ProfileError
-from .config import MAX_INPUT_RATE_RAD_S
 from .inputs import RateFunction
+from .quantities import RATE
 
 MAX_PROFILE_BYTES = 64 * 1024 * 1024
 """Largest CSV profile read [bytes]: about 1.5 million rows (4 hours at 100 Hz)."""
@@ -62,8 +64,8 @@ def _numbers(spec: str, parts, count_min: int, count_max: int):
 
 
 def _check_peak(spec: str, peak_rad_s: float) -> None:
-    if peak_rad_s > MAX_INPUT_RATE_RAD_S:
-        msg = (f'profile {spec!r} reaches {peak_rad_s:g} rad/s; input rates beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s '
+    if RATE.worst((peak_rad_s,)) is not None:
+        msg = (f'profile {spec!r} reaches {peak_rad_s:g} rad/s; input rates beyond {RATE.range_text} '
                'are refused (non-physical), as the node refuses them')
         raise ProfileError(msg)
 
@@ -95,8 +97,9 @@ def parse_profile(spec: str) -> Profile:
                        jumps=lambda t0, t1: [t_step] if t0 < t_step <= t1 else [])
     path = pathlib.Path(spec)
     if path.suffix.lower() == '.csv' or path.exists():
-        from ..csv_profiles import load_csv_profile  # the one CSV reader (its columns: docs/inputs.md)
-        return load_csv_profile(path)
+        msg = (f'profile {spec!r} is a file: CSV profiles are read by '
+               'ringgyro_ros.formats.csv_profiles.parse_profile (docs/inputs.md)')
+        raise ProfileError(msg)
     msg = f'unknown profile {spec!r}: use const:W, sine:AMP:FREQ_HZ[:OFFSET], step:T:W, demo or a CSV file'
     raise ProfileError(msg)
 

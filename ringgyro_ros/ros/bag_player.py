@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 
 from ..bag import bagio
 from ..errors import BagError
-from . import messages
+from ..formats import messages
 from .spin import spin_main
 
 TICK_S = 0.005

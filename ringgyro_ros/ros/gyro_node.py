@@ -10,8 +10,8 @@ samples that fell due on ``imu/data_raw`` (sensor_msgs/Imu, REP-145), ``ring_sta
 rules: docs/inputs.md.
 
 The node only translates: the physics is :class:`ringgyro_ros.physics.sensor.GyroSensor`,
-the command rules are :class:`ringgyro_ros.ros.commands.CommandBuffer`, the messages
-come from :mod:`ringgyro_ros.ros.messages`.
+the command rules are :class:`ringgyro_ros.session.commands.CommandBuffer`, the messages
+come from :mod:`ringgyro_ros.formats.messages`.
 """
 from __future__ import annotations
 
@@ -35,11 +35,11 @@ from ringgyro_msgs.msg import RingState
 
 from .. import config as cfg
 from ..errors import ConfigError
+from ..formats import messages
 from ..paramfile import ros_params_files
 from ..physics.samples import STATUS_NAMES, Status
 from ..physics.sensor import GyroSensor
-from . import messages
-from .commands import STATE_STALE, SensorInputs
+from ..session.commands import STATE_STALE, SensorInputs
 from .parameters import descriptor
 from .spin import spin_main
 

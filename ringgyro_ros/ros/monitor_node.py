@@ -9,7 +9,7 @@ from rclpy.qos import qos_profile_sensor_data
 
 from ringgyro_msgs.msg import RingState
 
-from ..display import rates_header, rates_row
+from ..formats.display import rates_header, rates_row
 from .spin import spin_main
 
 

@@ -13,7 +13,7 @@ from geometry_msgs.msg import Vector3, Vector3Stamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 
-from ..csv_profiles import parse_profile
+from ..formats.csv_profiles import parse_profile
 from .spin import spin_main
 
 

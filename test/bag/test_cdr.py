@@ -8,7 +8,7 @@ from sensor_msgs.msg import Imu
 
 from ringgyro_msgs.msg import RingSample, RingState
 from ringgyro_ros.bag import cdr
-from ringgyro_ros.ros.messages import time_msg
+from ringgyro_ros.formats.messages import time_msg
 
 
 def test_imu_bytes_equal_rclpy():

@@ -3,7 +3,7 @@ taken exactly, piecewise-linear profiles at their knots."""
 import numpy as np
 import pytest
 
-from ringgyro_ros.csv_profiles import load_csv_profile
+from ringgyro_ros.formats.csv_profiles import load_csv_profile
 from ringgyro_ros.physics import inputs
 from ringgyro_ros.physics.inputs import RateFunction, sample_adaptive
 from ringgyro_ros.physics.profiles import parse_profile

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from ringgyro_ros.ros.commands import (
+from ringgyro_ros.session.commands import (
     FORCE,
     REFUSED_FRAME,
     REFUSED_FUTURE,

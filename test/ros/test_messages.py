@@ -2,8 +2,8 @@
 import pytest
 from geometry_msgs.msg import Vector3
 
+from ringgyro_ros.formats import messages
 from ringgyro_ros.physics.samples import RingSample, SensorSample, Status
-from ringgyro_ros.ros import messages
 
 
 def ring(axis, rate):

@@ -5,7 +5,7 @@ Works on anything with ``axis``, ``true_rate_rad_s``, ``estimated_rate_rad_s`` a
 """
 from __future__ import annotations
 
-from .physics.samples import STATUS_NAMES
+from ..physics.samples import STATUS_NAMES
 
 
 def rates_header(axes) -> str:

@@ -1,4 +1,4 @@
-"""CSV profiles with the specific force and the ambient temperature (issue 15; docs/inputs.md).
+"""CSV profiles with the specific force and the ambient temperature (docs/inputs.md).
 
 A profile file holds rows ``t,wx,wy,wz`` (s, rad/s) as before, optionally followed by the specific
 force ``ax,ay,az`` (m/s^2, sensor frame: what an accelerometer reads, (0, 0, +9.80665) at rest) and the
@@ -10,8 +10,8 @@ so the envelope fidelity takes it exactly.
 
 Refused, with the file and line: a header naming other columns (or the first four in another order),
 a row with another number of columns, a value that is not a finite number, times that do not
-increase, rates beyond +-MAX_INPUT_RATE_RAD_S, a specific force beyond +-MAX_SPECIFIC_FORCE_M_S2, a
-temperature outside TEMPERATURE_RANGE_K.
+increase, a rate, a specific force or a temperature outside its limits
+(:mod:`ringgyro_ros.physics.quantities`, as the node refuses them).
 
 This is the CSV reader of ``ringgyro_sim`` and ``ringgyro_mc``; :func:`parse_profile` hands every other
 specification to :func:`ringgyro_ros.physics.profiles.parse_profile`. No ROS imports.
@@ -23,16 +23,15 @@ import pathlib
 
 import numpy as np
 
-from . import files
-from .errors import FileError, ProfileError
-from .physics import profiles
-from .physics.batch import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
-from .physics.config import MAX_INPUT_RATE_RAD_S
-from .physics.inputs import RateFunction
+from .. import files
+from ..errors import FileError, ProfileError
+from ..physics import profiles
+from ..physics.inputs import RateFunction
+from ..physics.quantities import FORCE, RATE, TEMPERATURE
 
-RATE_COLUMNS = ('t', 'wx', 'wy', 'wz')
-FORCE_COLUMNS = ('ax', 'ay', 'az')
-TEMPERATURE_COLUMN = 'temperature_k'
+RATE_COLUMNS = ('t', *RATE.csv_columns)
+FORCE_COLUMNS = FORCE.csv_columns
+(TEMPERATURE_COLUMN,) = TEMPERATURE.csv_columns
 KNOWN = (*RATE_COLUMNS, *FORCE_COLUMNS, TEMPERATURE_COLUMN)
 TAILS = ((), FORCE_COLUMNS, (TEMPERATURE_COLUMN,), (*FORCE_COLUMNS, TEMPERATURE_COLUMN))
 """What may follow ``t,wx,wy,wz``."""
@@ -103,22 +102,17 @@ def _check_row(path, number: int, columns, values) -> None:
     if not all(math.isfinite(v) for v in values):
         msg = f'profile {path}:{number}: values must be finite'
         raise ProfileError(msg)
-    rates = values[1:4]
-    if max(abs(v) for v in rates) > MAX_INPUT_RATE_RAD_S:
-        msg = (f'profile {path}:{number}: a rate of {max(rates, key=abs):g} rad/s is beyond '
-               f'+-{MAX_INPUT_RATE_RAD_S:g} rad/s (non-physical; the node refuses it too)')
-        raise ProfileError(msg)
+    checks = [(RATE, values[1:4], '(non-physical; the node refuses it too)')]
     if len(columns) > 4 and columns[4] == FORCE_COLUMNS[0]:
-        force = values[4:7]
-        if max(abs(v) for v in force) > MAX_SPECIFIC_FORCE_M_S2:
-            msg = (f'profile {path}:{number}: a specific force of {max(force, key=abs):g} m/s^2 is beyond '
-                   f'+-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2 (non-physical; the node refuses it too)')
-            raise ProfileError(msg)
+        checks.append((FORCE, values[4:7], '(non-physical; the node refuses it too)'))
     if columns[-1] == TEMPERATURE_COLUMN:
-        low, high = TEMPERATURE_RANGE_K
-        if not low <= values[-1] <= high:
-            msg = (f'profile {path}:{number}: a temperature of {values[-1]:g} K is outside [{low:g}, {high:g}] K '
-                   f'(the column {TEMPERATURE_COLUMN} is in kelvin)')
+        checks.append((TEMPERATURE, values[-1:], f'(the column {TEMPERATURE_COLUMN} is in kelvin)'))
+    for quantity, given, why in checks:
+        bad = quantity.worst(given)
+        if bad is not None:
+            word = 'beyond' if quantity.low == -quantity.high else 'outside'
+            msg = (f'profile {path}:{number}: a {quantity.short or quantity.name} of {bad:g} {quantity.unit} is '
+                   f'{word} {quantity.range_text} {why}')
             raise ProfileError(msg)
 
 

@@ -10,9 +10,8 @@ default), the specific force (:data:`FORCE`) or the ambient temperature (:func:`
 below are written for the rate and hold for each (docs/inputs.md). Rules (README.md, "Commands"):
 
 - A stamp of zero means "unstamped": the receive time is used instead.
-- Non-finite rates and rates beyond +-MAX_INPUT_RATE_RAD_S are refused (not stored, not
-  integrated); the caller warns. (A specific force: beyond +-MAX_SPECIFIC_FORCE_M_S2; a temperature:
-  outside TEMPERATURE_RANGE_K.)
+- Non-finite values and values beyond the quantity's limits are refused (not stored, not
+  integrated); the caller warns.
 - With ``frame_id`` set (``input.frame_id``), a command whose header.frame_id differs is refused.
 - A stamp more than ``timeout_s`` ahead of the receive time is refused as from the
   future (it would otherwise block every later command as out of order).
@@ -43,21 +42,19 @@ below are written for the rate and hold for each (docs/inputs.md). Rules (README
 from __future__ import annotations
 
 import bisect
-import dataclasses
 import math
 
 import numpy as np
 
 from ..config import INTERPOLATIONS, STALE_POLICIES
-from ..physics.batch import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
-from ..physics.config import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 from ..physics.inputs import BodyInput
+from ..physics.quantities import FORCE, RATE, TEMPERATURE, Quantity
 
 STATE_OK = 'ok'
 STATE_NO_INPUT = 'no_input'
 STATE_STALE = 'stale'
 
-REFUSED_NONFINITE = f'non-finite rate or beyond +-{MAX_INPUT_RATE_RAD_S:g} rad/s'
+REFUSED_NONFINITE = RATE.refused
 REFUSED_OUT_OF_ORDER = 'out-of-order stamp'
 REFUSED_FUTURE = 'stamp in the future'
 REFUSED_FRAME = 'header.frame_id is not input.frame_id'
@@ -70,35 +67,10 @@ NO_ACCEL = (math.nan,) * 3
 """No acceleration with a command (none passed through)."""
 
 
-@dataclasses.dataclass(frozen=True)
-class Quantity:
-    """What a :class:`CommandBuffer` holds: ``width`` numbers per command, each finite and within
-    [``low``, ``high``] (else refused with ``refused``), ``rest`` with no input and as the fall-back of
-    ``stale_policy: zero``."""
-
-    name: str
-    width: int
-    low: float
-    high: float
-    rest: tuple
-    refused: str
-
-    def accepts(self, value) -> bool:
-        return len(value) == self.width and all(math.isfinite(v) and self.low <= v <= self.high for v in value)
-
-
-RATE = Quantity('body rate', 3, -MAX_INPUT_RATE_RAD_S, MAX_INPUT_RATE_RAD_S, (0.0, 0.0, 0.0), REFUSED_NONFINITE)
-FORCE = Quantity('specific force', 3, -MAX_SPECIFIC_FORCE_M_S2, MAX_SPECIFIC_FORCE_M_S2,
-                 (0.0, 0.0, STANDARD_GRAVITY_M_S2),
-                 f'non-finite specific force or beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2')
-"""The specific force [m/s^2] (sensor frame, what an accelerometer reads); at rest (0, 0, +g)."""
-
-
 def temperature(rest_k: float) -> Quantity:
-    """The ambient temperature [K], ``rest_k`` (``temperature.k``) without input."""
-    low, high = TEMPERATURE_RANGE_K
-    return Quantity('temperature', 1, low, high, (float(rest_k),),
-                    f'non-finite temperature or outside [{low:g}, {high:g}] K')
+    """The ambient temperature [K] (:data:`ringgyro_ros.physics.quantities.TEMPERATURE`), ``rest_k``
+    (``temperature.k``) without input."""
+    return TEMPERATURE.at_rest((rest_k,))
 
 
 class CommandBuffer:
@@ -367,12 +339,14 @@ class SensorInputs:
     ``values``: resolved parameters (:func:`ringgyro_ros.config.resolve`)."""
 
     def __init__(self, values: dict):
-        self.rate = CommandBuffer(values['input.timeout_s'], values['input.stale_policy'],
-                                  values['input.interpolation'], frame_id=values['input.frame_id'])
-        self.force = CommandBuffer(values['input.timeout_s'], values['input.stale_policy'],
-                                   values['input.interpolation'], quantity=FORCE, frame_id=values['input.frame_id'])
-        self.temperature = CommandBuffer(values['input.temperature_timeout_s'], 'hold', 'linear',
-                                         quantity=temperature(values['temperature.k']))
+        self.rate, self.force, self.temperature = (
+            CommandBuffer(quantity=q, **q.rules(values))
+            for q in self.quantities(values))
+
+    @staticmethod
+    def quantities(values: dict) -> tuple:
+        """The rate, the specific force and the temperature (its rest value ``temperature.k``)."""
+        return RATE, FORCE, temperature(values['temperature.k'])
 
     @property
     def buffers(self) -> tuple:
@@ -380,12 +354,12 @@ class SensorInputs:
 
     def configure(self, values: dict) -> None:
         """Apply changed input rules (the run-time parameters ``input.*``)."""
-        for buffer in (self.rate, self.force):
-            buffer.timeout_ns = int(values['input.timeout_s'] * 1e9)
-            buffer.stale_policy = values['input.stale_policy']
-            buffer.interpolation = values['input.interpolation']
-            buffer.frame_id = values['input.frame_id']
-        self.temperature.timeout_ns = int(values['input.temperature_timeout_s'] * 1e9)
+        for buffer in self.buffers:
+            rules = buffer.quantity.rules(values)
+            buffer.timeout_ns = int(rules['timeout_s'] * 1e9)
+            buffer.stale_policy = rules['stale_policy']
+            buffer.interpolation = rules['interpolation']
+            buffer.frame_id = rules['frame_id']
 
     def body(self, t0_ns: int, t1_ns: int, now_ns: int, epoch_ns: int) -> BodyInput:
         """The sensor's input on [t0, t1] by the rules, judged at ``now_ns``: the body rate, and the specific

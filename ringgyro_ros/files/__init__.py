@@ -33,7 +33,7 @@ import stat
 
 import yaml
 
-from .errors import FileError
+from ..errors import FileError
 
 
 def size_text(n_bytes: float) -> str:

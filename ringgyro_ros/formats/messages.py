@@ -11,6 +11,8 @@
 """
 from __future__ import annotations
 
+import operator
+
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3, Vector3Stamped
@@ -20,6 +22,7 @@ from sensor_msgs.msg import Imu, Temperature
 from ringgyro_msgs.msg import RingSample, RingState
 
 from ..physics.config import AXES
+from ..physics.quantities import FORCE, RATE, TEMPERATURE
 from ..physics.samples import FIELDS, Status
 
 STOPPED = tuple(s for s in Status if s.stopped)
@@ -28,26 +31,31 @@ AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
 UNMEASURED_VARIANCE = 1e6
 """Variance [(rad/s)^2] reported for a body axis that carries no ring."""
 
-INPUT_MESSAGES = {
-    # input.type: (ROS type name, message class, accessor of the angular velocity [rad/s])
-    'vector3_stamped': ('geometry_msgs/msg/Vector3Stamped', Vector3Stamped, lambda m: m.vector),
-    'twist_stamped': ('geometry_msgs/msg/TwistStamped', TwistStamped, lambda m: m.twist.angular),
-    'imu': ('sensor_msgs/msg/Imu', Imu, lambda m: m.angular_velocity),
-    'odometry': ('nav_msgs/msg/Odometry', Odometry, lambda m: m.twist.twist.angular),
+MESSAGE_CLASSES = {
+    'geometry_msgs/msg/Vector3Stamped': Vector3Stamped, 'geometry_msgs/msg/TwistStamped': TwistStamped,
+    'geometry_msgs/msg/AccelStamped': AccelStamped, 'sensor_msgs/msg/Imu': Imu, 'nav_msgs/msg/Odometry': Odometry,
+    'sensor_msgs/msg/Temperature': Temperature,
 }
+"""The message class of each input type name of :mod:`ringgyro_ros.physics.quantities`."""
+
+
+def _sources(quantity, skip=()):
+    """selector: (ROS type name, message class, accessor of the field) of ``quantity``'s messages."""
+    return {key: (type_name, MESSAGE_CLASSES[type_name], operator.attrgetter(path))
+            for key, (type_name, path) in quantity.messages.items() if key not in skip}
+
+
+INPUT_MESSAGES = _sources(RATE)
+"""input.type: (ROS type name, message class, accessor of the angular velocity [rad/s])."""
 INPUT_BY_TYPE_NAME = {v[0]: k for k, v in INPUT_MESSAGES.items()}
 
-ACCELERATION_MESSAGES = {
-    # input.acceleration_type: (ROS type name, message class, accessor of the specific force [m/s^2])
-    'accel_stamped': ('geometry_msgs/msg/AccelStamped', AccelStamped, lambda m: m.accel.linear),
-    'vector3_stamped': ('geometry_msgs/msg/Vector3Stamped', Vector3Stamped, lambda m: m.vector),
-}
+ACCELERATION_MESSAGES = _sources(FORCE, skip=('imu',))
+"""input.acceleration_type: (ROS type name, message class, accessor of the specific force [m/s^2]) (an Imu
+input carries its own)."""
 ACCELERATION_BY_TYPE_NAME = {v[0]: k for k, v in ACCELERATION_MESSAGES.items()}
 
-TEMPERATURE_TYPE = 'sensor_msgs/msg/Temperature'
-TEMPERATURE_MESSAGE = Temperature
-ZERO_CELSIUS_K = 273.15
-"""0 degC in kelvin: sensor_msgs/Temperature's ``temperature`` is in degrees Celsius."""
+TEMPERATURE_TYPE, TEMPERATURE_MESSAGE, _ = _sources(TEMPERATURE)['temperature']
+ZERO_CELSIUS_K = TEMPERATURE.message_offset
 
 
 def kelvin(celsius: float) -> float:
@@ -60,8 +68,8 @@ def imu_specific_force(msg):
     has none (REP-145: linear_acceleration_covariance[0] = -1, no accelerometer)."""
     if msg.linear_acceleration_covariance[0] == -1.0:
         return None
-    a = msg.linear_acceleration
-    return (a.x, a.y, a.z)
+    return FORCE.read(msg, 'imu')
+
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 RING_STATE_TYPE = 'ringgyro_msgs/msg/RingState'

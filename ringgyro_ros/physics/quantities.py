@@ -1,0 +1,156 @@
+"""The sensor's input quantities, declared once: the body rate, the specific force, the ambient temperature.
+
+Each :class:`Quantity` says what every reader of an input needs of it: its unit and width, the limits a value
+must keep (finite and within [``low``, ``high``] per component), its ``rest`` value (before any input, and
+the fall-back of ``input.stale_policy: zero``), where a message carries it (:attr:`Quantity.messages`: by
+the parameter value that selects the message type, the ROS type name and the attribute path of the field;
+read with :meth:`Quantity.read`), its CSV profile columns, its ``ringgyro_bag convert`` option, and its
+stale rules (the parameters naming its timeout, stale policy and interpolation, or the fixed rule where
+it has no parameter).
+
+Used by the command buffers (:mod:`ringgyro_ros.session.commands`), the batch's checks
+(:mod:`.batch`), the profile readers (:mod:`.profiles`, :mod:`ringgyro_ros.formats.csv_profiles`), the
+message builders (:mod:`ringgyro_ros.formats.messages`) and the bag converter. No ROS imports: a message is
+read by attribute names, whatever its class.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import operator
+
+import numpy as np
+
+from ..errors import ConfigError
+from .config import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
+
+MAX_SPECIFIC_FORCE_M_S2 = 1e5
+"""Largest specific force accepted [m/s^2] (10 000 g: beyond any MEMS shock rating, refused as
+non-physical)."""
+TEMPERATURE_RANGE_K = (1.0, 1000.0)
+"""Accepted temperatures [K]."""
+ZERO_CELSIUS_K = 273.15
+"""0 degC in kelvin: sensor_msgs/Temperature's ``temperature`` is in degrees Celsius."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Quantity:
+    """One input quantity (module docstring).
+
+    ``name`` and ``unit`` as messages write them; ``width`` numbers per value, each finite and within
+    [``low``, ``high``]; ``rest`` (``width``,) with no input. ``messages``: selector -> (ROS type name,
+    attribute path of the field in that message); ``message_offset`` is added to what the message
+    holds (degC -> K). ``csv_columns``: its columns in a CSV profile. ``bag_option``: the option of
+    ``ringgyro_bag convert`` naming its topic (None: it comes with the rate's topic). ``timeout_param``,
+    ``stale_policy_param``, ``interpolation_param``: the parameters of its stale rules (None: the fixed
+    ``stale_policy`` / ``interpolation`` given here). ``short``: its name in a refusal, where shorter.
+    ``checks_frame``: a command's header.frame_id must be ``input.frame_id`` (where set). Values are one
+    number or three (a vector).
+    """
+
+    name: str
+    unit: str
+    width: int
+    low: float
+    high: float
+    rest: tuple
+    messages: dict
+    csv_columns: tuple
+    bag_option: str | None = None
+    timeout_param: str = 'input.timeout_s'
+    stale_policy_param: str | None = 'input.stale_policy'
+    interpolation_param: str | None = 'input.interpolation'
+    stale_policy: str = 'hold'
+    interpolation: str = 'linear'
+    message_offset: float = 0.0
+    short: str = ''
+    checks_frame: bool = True
+
+    @property
+    def range_text(self) -> str:
+        """The accepted range, as messages write it."""
+        if self.low == -self.high:
+            return f'+-{self.high:g} {self.unit}'
+        return f'[{self.low:g}, {self.high:g}] {self.unit}'
+
+    @property
+    def refused(self) -> str:
+        """Why a command buffer refuses a value outside the limits."""
+        word = 'beyond' if self.low == -self.high else 'outside'
+        return f'non-finite {self.short or self.name} or {word} {self.range_text}'
+
+    def accepts(self, value) -> bool:
+        """Whether ``value`` (``width`` numbers) is finite and within the limits."""
+        return len(value) == self.width and all(math.isfinite(v) and self.low <= v <= self.high for v in value)
+
+    def check(self, value) -> np.ndarray:
+        """``value`` as a (``width``,) array (a float for width 1); ConfigError unless finite and within the
+        limits."""
+        try:
+            v = np.asarray(value, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            v = np.array([math.nan])
+        if v.shape != (self.width,) or not self.accepts(v.tolist()):
+            if self.width == 1:
+                msg = f'the {self.name} must be a finite number in {self.range_text}, got {value!r}'
+            else:
+                msg = f'the {self.name} must be three finite numbers within {self.range_text}'
+            raise ConfigError(msg)
+        return float(v[0]) if self.width == 1 else v
+
+    def worst(self, values) -> float | None:
+        """The value of ``values`` furthest outside the limits (the first non-finite one first), or None
+        where every value is accepted."""
+        bad = [v for v in values if not (math.isfinite(v) and self.low <= v <= self.high)]
+        if not bad:
+            return None
+        return next((v for v in bad if not math.isfinite(v)), max(bad, key=lambda v: max(self.low - v, v - self.high)))
+
+    def read(self, msg, selector: str) -> tuple:
+        """The quantity's value (``width`` numbers, its unit) in ``msg``, the message type that
+        ``selector`` names in :attr:`messages`."""
+        field = operator.attrgetter(self.messages[selector][1])(msg)
+        if self.width == 1:
+            return (float(field) + self.message_offset,)
+        return (field.x + self.message_offset, field.y + self.message_offset, field.z + self.message_offset)
+
+    def at_rest(self, rest) -> Quantity:
+        """This quantity with another rest value (the temperature's is ``temperature.k``)."""
+        return dataclasses.replace(self, rest=tuple(float(v) for v in rest))
+
+    def rules(self, values: dict) -> dict:
+        """Its rules from resolved parameters: ``timeout_s``, ``stale_policy``, ``interpolation``, ``frame_id``."""
+        return {'timeout_s': values[self.timeout_param],
+                'frame_id': values['input.frame_id'] if self.checks_frame else '',
+                'stale_policy': values[self.stale_policy_param] if self.stale_policy_param else self.stale_policy,
+                'interpolation': values[self.interpolation_param] if self.interpolation_param else self.interpolation}
+
+
+RATE = Quantity(
+    'body rate', 'rad/s', 3, -MAX_INPUT_RATE_RAD_S, MAX_INPUT_RATE_RAD_S, (0.0, 0.0, 0.0),
+    messages={'vector3_stamped': ('geometry_msgs/msg/Vector3Stamped', 'vector'),
+              'twist_stamped': ('geometry_msgs/msg/TwistStamped', 'twist.angular'),
+              'imu': ('sensor_msgs/msg/Imu', 'angular_velocity'),
+              'odometry': ('nav_msgs/msg/Odometry', 'twist.twist.angular')},
+    csv_columns=('wx', 'wy', 'wz'), short='rate')
+"""The body rate [rad/s] about the sensor's axes (``input.type`` selects the message); at rest zero."""
+
+FORCE = Quantity(
+    'specific force', 'm/s^2', 3, -MAX_SPECIFIC_FORCE_M_S2, MAX_SPECIFIC_FORCE_M_S2, (0.0, 0.0, STANDARD_GRAVITY_M_S2),
+    messages={'accel_stamped': ('geometry_msgs/msg/AccelStamped', 'accel.linear'),
+              'vector3_stamped': ('geometry_msgs/msg/Vector3Stamped', 'vector'),
+              'imu': ('sensor_msgs/msg/Imu', 'linear_acceleration')},
+    csv_columns=('ax', 'ay', 'az'), bag_option='--acceleration-topic')
+"""The specific force [m/s^2] (sensor frame, what an accelerometer reads; ``input.acceleration_type``
+selects the message, an Imu input carries its own); at rest (0, 0, +g). The rate's stale rules."""
+
+TEMPERATURE = Quantity(
+    'temperature', 'K', 1, *TEMPERATURE_RANGE_K, (math.nan,),
+    messages={'temperature': ('sensor_msgs/msg/Temperature', 'temperature')}, message_offset=ZERO_CELSIUS_K,
+    csv_columns=('temperature_k',), bag_option='--temperature-topic', timeout_param='input.temperature_timeout_s',
+    stale_policy_param=None, interpolation_param=None, checks_frame=False)
+"""The ambient temperature [K] (sensor_msgs/Temperature carries degC); its rest value is ``temperature.k``
+(:meth:`Quantity.at_rest`); linear between messages and held when stale, after its own timeout."""
+
+QUANTITIES = (RATE, FORCE, TEMPERATURE)
+"""Every input quantity, in the order the sensor takes them."""
