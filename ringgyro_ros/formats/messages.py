@@ -122,7 +122,7 @@ def imu_message(stamp_ns: int, frame_id: str, sample, variance_rad2_s2: float, a
     variance_rad2_s2 : float
         Diagonal of angular_velocity_covariance for measured axes [(rad/s)^2]; 0 leaves the
         matrix all zeros ("covariance unknown", sensor_msgs convention).
-    accel : tuple of (Vector3, sequence of 9 float), optional
+    accel : tuple of (Vector3 or sequence of 3 float, sequence of 9 float), optional
         Linear acceleration [m/s^2] and covariance passed through from an input Imu.
     """
     msg = Imu()
@@ -135,7 +135,8 @@ def imu_message(stamp_ns: int, frame_id: str, sample, variance_rad2_s2: float, a
     if accel is None:
         msg.linear_acceleration_covariance = [-1.0] + [0.0] * 8
     else:
-        msg.linear_acceleration = accel[0]
+        a = accel[0]
+        msg.linear_acceleration = a if isinstance(a, Vector3) else Vector3(x=a[0], y=a[1], z=a[2])
         msg.linear_acceleration_covariance = [float(v) for v in accel[1]]
     return msg
 

@@ -155,9 +155,12 @@ class Readout:
                              'estimate not valid'),
         }
         x = np.ascontiguousarray(rows[:, [C['x0'], C['x1'], C['x2'], C['x3']]])
-        return SampleBlock(ax, design.nominal_axis, t_s, x, amp, phase, in_phase, quadrature,
-                           np.asarray(true_rate_rad_s, dtype=float), est, min_gap, status, kind, drive_hz, messages,
-                           np.where(good, quad_rate, 0.0), v_ac, locked)
+        return SampleBlock(axis=ax, axis_vector=design.nominal_axis, t_s=t_s, x=x, drive_amplitude_m=amp,
+                           drive_phase_rad=phase, sense_in_phase_m=in_phase, sense_quadrature_m=quadrature,
+                           true_rate_rad_s=np.asarray(true_rate_rad_s, dtype=float), estimated_rate_rad_s=est,
+                           min_gap_m=min_gap, status=status, kind=kind, drive_frequency_hz=drive_hz,
+                           messages=messages, quadrature_rate_rad_s=np.where(good, quad_rate, 0.0),
+                           drive_v_ac_v=v_ac, drive_locked=locked)
 
 
 def classify(n, saturated, amplitude_ratio, forcer_limit, locked, settling, valid, stopped_rows, stopped):

@@ -22,18 +22,14 @@ FMT_SIG9, FMT_FIXED9, FMT_NAME = 0.0, 1.0, 2.0
 
 
 class Status(enum.IntEnum):
-    """A ring's status at a sample; the worst condition wins (RingSample.msg's STATUS_* constants)."""
+    """A ring's status at a sample; the worst condition wins (RingSample.msg's STATUS_* constants, each
+    commented with its :attr:`doc`)."""
 
     OK = 0
-    """a measurement"""
     SETTLING = 1
-    """a transient, a drive off its operating point or a loop not locked: the estimate is not yet a measurement"""
     SATURATED = 2
-    """the rate beyond the configured range, or a rebalance forcer at its limit: the estimate is clipped"""
     PULL_IN = 3
-    """an electrode gap collapsed below the safe fraction: the ring stopped"""
     NONFINITE = 4
-    """the integrator produced a non-finite state: the ring stopped"""
 
     @property
     def label(self) -> str:
@@ -44,6 +40,22 @@ class Status(enum.IntEnum):
     def stopped(self) -> bool:
         return self in (Status.PULL_IN, Status.NONFINITE)
 
+    @property
+    def doc(self) -> str:
+        """What the status says (the constant's comment in RingSample.msg, word for word)."""
+        return STATUS_DOCS[self]
+
+
+STATUS_DOCS = {
+    Status.OK: 'a measurement',
+    Status.SETTLING: ('a transient, a drive off its operating point or a loop not locked: the estimate is not yet '
+                      'a measurement'),
+    Status.SATURATED: ('the estimated rate beyond the configured range (clipped to it), or a rebalance forcer at '
+                       'its limit'),
+    Status.PULL_IN: 'an electrode gap collapsed below the safe fraction: the ring stopped',
+    Status.NONFINITE: 'the integrator produced a non-finite state: the ring stopped',
+}
+"""What each status says."""
 
 STATUS_NAMES = {s.value: s.label for s in Status}
 """Status code -> label (``ok``, ``settling``, ...)."""
@@ -53,9 +65,10 @@ STATUS_NAMES = {s.value: s.label for s in Status}
 class Field:
     """One output field of a ring sample.
 
-    ``name`` and ``msg_type`` as in RingSample.msg; ``doc`` with the unit (the .msg comment); ``block``
-    reads the field's values of a :class:`SampleBlock` (n,); ``csv`` is its ``ringgyro_sim`` column
-    (``{axis}`` for the ring's axis) and ``csv_order`` the column's place, or None if not written there.
+    ``name`` and ``msg_type`` as in RingSample.msg; ``doc`` with the unit (the field's comment in the .msg,
+    word for word); ``block`` reads the field's values of a :class:`SampleBlock` (n,); ``csv`` is its
+    ``ringgyro_sim`` column (``{axis}`` for the ring's axis) and ``csv_order`` the column's place, or None if
+    not written there; ``diagnostic``: the node's per-ring /diagnostics entry carries it under its name.
     """
 
     name: str
@@ -65,6 +78,7 @@ class Field:
     csv: str | None = None
     csv_order: int = 0
     csv_format: float = FMT_SIG9
+    diagnostic: bool = False
 
 
 def _x(k):
@@ -80,32 +94,35 @@ FIELDS = (
     Field('sensitive_axis', 'geometry_msgs/Vector3', 'its unit vector in the sensor frame [-]',
           lambda b: np.broadcast_to(b.axis_vector, (len(b), 3))),
     Field('a_m', 'float64', 'drive coordinate A_n at the sample time [m]', _x(0), 'a_{axis}_m', 2),
-    Field('a_dot_m_s', 'float64', 'dA_n/dt [m/s]', _x(1)),
-    Field('b_m', 'float64', 'sense coordinate B_n [m]', _x(2), 'b_{axis}_m', 3),
-    Field('b_dot_m_s', 'float64', 'dB_n/dt [m/s]', _x(3)),
-    Field('drive_amplitude_m', 'float64', 'drive demodulator: amplitude of A [m]', _attr('drive_amplitude_m'),
-          'drive_amplitude_{axis}_m', 4),
+    Field('a_dot_m_s', 'float64', 'dA_n/dt at the sample time [m/s]', _x(1)),
+    Field('b_m', 'float64', 'sense coordinate B_n at the sample time [m]', _x(2), 'b_{axis}_m', 3),
+    Field('b_dot_m_s', 'float64', 'dB_n/dt at the sample time [m/s]', _x(3)),
+    Field('drive_amplitude_m', 'float64', 'drive demodulator: amplitude of A [m]',
+          _attr('drive_amplitude_m'), 'drive_amplitude_{axis}_m', 4, diagnostic=True),
     Field('drive_phase_rad', 'float64', 'drive demodulator: phase of A against the drive reference [rad]',
           _attr('drive_phase_rad')),
     Field('sense_in_phase_m', 'float64', 'sense demodulator: B in the direction that rate produces [m]',
           _attr('sense_in_phase_m'), 'sense_i_{axis}_m', 5),
     Field('sense_quadrature_m', 'float64', 'sense demodulator: B 90 degrees from it [m]',
-          _attr('sense_quadrature_m'), 'sense_q_{axis}_m', 6),
+          _attr('sense_quadrature_m'), 'sense_q_{axis}_m', 6, diagnostic=True),
     Field('true_rate_rad_s', 'float64', 'input rate about sensitive_axis [rad/s]', _attr('true_rate_rad_s'),
-          'true_rate_{axis}_rad_s', 0),
+          'true_rate_{axis}_rad_s', 0, diagnostic=True),
     Field('estimated_rate_rad_s', 'float64', "the sensor's measurement [rad/s] (clipped to range when saturated)",
-          _attr('estimated_rate_rad_s'), 'est_rate_{axis}_rad_s', 1),
-    Field('drive_frequency_hz', 'float64', 'electrical drive frequency, mean over the sample [Hz]',
-          _attr('drive_frequency_hz'), 'drive_frequency_{axis}_hz', 10, FMT_FIXED9),
+          _attr('estimated_rate_rad_s'), 'est_rate_{axis}_rad_s', 1, diagnostic=True),
+    Field('drive_frequency_hz', 'float64', 'electrical drive frequency, mean over the sample interval [Hz]',
+          _attr('drive_frequency_hz'), 'drive_frequency_{axis}_hz', 10, FMT_FIXED9, diagnostic=True),
     Field('min_gap_m', 'float64', 'smallest electrode gap in the sample interval [m]', _attr('min_gap_m'),
-          'min_gap_{axis}_m', 7),
+          'min_gap_{axis}_m', 7, diagnostic=True),
     Field('quadrature_rate_rad_s', 'float64', 'quadrature, rate-equivalent [rad/s]',
-          _attr('quadrature_rate_rad_s'), 'quadrature_rate_{axis}_rad_s', 8),
-    Field('drive_v_ac_v', 'float64', 'AC drive amplitude, mean over the sample [V]', _attr('drive_v_ac_v'),
-          'drive_v_ac_{axis}_v', 9),
-    Field('drive_locked', 'bool', 'the drive loops are locked (always true open loop)', _attr('drive_locked')),
-    Field('status', 'uint8', 'Status', _attr('status'), 'status_{axis}', 11, FMT_NAME),
-    Field('status_message', 'string', 'why, when the status is not OK', lambda b: b.status_messages()),
+          _attr('quadrature_rate_rad_s'), 'quadrature_rate_{axis}_rad_s', 8, diagnostic=True),
+    Field('drive_v_ac_v', 'float64', 'AC drive amplitude, mean over the sample interval [V]', _attr('drive_v_ac_v'),
+          'drive_v_ac_{axis}_v', 9, diagnostic=True),
+    Field('drive_locked', 'bool', 'the drive loops are locked (always true open loop)', _attr('drive_locked'),
+          diagnostic=True),
+    Field('status', 'uint8', 'a STATUS_* code: the worst condition of the sample', _attr('status'), 'status_{axis}',
+          11, FMT_NAME),
+    Field('status_message', 'string', 'why the status is not STATUS_OK (empty when it is)',
+          lambda b: b.status_messages()),
 )
 """Every field of a ring sample, in RingSample.msg's order."""
 FIELD = {f.name: f for f in FIELDS}
@@ -120,6 +137,19 @@ RingSample = dataclasses.make_dataclass(
 
 _SAMPLE_FIELDS = tuple((f, _PY_TYPES[f.msg_type]) for f in FIELDS if f.msg_type in _PY_TYPES)
 """RingSample's fields with their Python types, in order."""
+
+
+DIAGNOSTIC_FLAGS = (Status.SETTLING, Status.SATURATED)
+"""The statuses a ring's /diagnostics entry also reports as a true/false key named by their label."""
+
+
+def diagnostic_values(ring) -> dict:
+    """A ring sample's /diagnostics values (a :class:`RingSample`, or anything with its fields): ``status``
+    (its label), a flag per :data:`DIAGNOSTIC_FLAGS`, then every field marked ``diagnostic``, by name."""
+    out = {'status': STATUS_NAMES[ring.status]}
+    out.update({s.label: ring.status == s for s in DIAGNOSTIC_FLAGS})
+    out.update({f.name: getattr(ring, f.name) for f in FIELDS if f.diagnostic})
+    return out
 
 
 def csv_fields():
@@ -153,9 +183,11 @@ class Message(enum.IntEnum):
     FORCER = 7
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(kw_only=True)
 class SampleBlock:
-    """One ring's samples of one call as arrays (n samples; SI units, :data:`FIELDS`).
+    """One ring's samples of one call as arrays (n samples; SI units, :data:`FIELDS`), built by keyword:
+    each field of the output by its name, and the block's own ``axis_vector``, ``t_s``, ``x``, ``kind`` and
+    ``messages``.
 
     ``kind`` says which message of ``messages`` applies per sample (:class:`Message`; the drive-off
     message is a format with ``{amp}``).

@@ -32,6 +32,25 @@ def test_ring_sample_msg_is_the_field_table():
     assert fields == [(f.msg_type, f.name) for f in FIELDS]
 
 
+def msg_comments():
+    """{field or constant name: its trailing comment} of RingSample.msg."""
+    out = {}
+    for line in MSG.read_text().splitlines():
+        code, _, comment = line.partition('#')
+        words = code.replace('=', ' ').split()
+        if len(words) >= 2:
+            out[words[1]] = comment.strip()
+    return out
+
+
+def test_ring_sample_msg_comments_say_what_samples_py_says():
+    """Every field's and status constant's comment in RingSample.msg is its description in samples.py, word for
+    word (they had come to disagree on min_gap_m and on what STATUS_SATURATED tests)."""
+    comments = msg_comments()
+    assert {f.name: comments.get(f.name) for f in FIELDS} == {f.name: f.doc for f in FIELDS}
+    assert {s.name: comments.get(f'STATUS_{s.name}') for s in Status} == {s.name: s.doc for s in Status}
+
+
 def test_ring_sample_msg_constants_are_the_status_table():
     _, constants = msg_fields_and_constants()
     assert constants == {f'STATUS_{s.name}': s.value for s in Status}
@@ -51,11 +70,13 @@ def test_the_python_sample_and_the_csv_columns_follow_the_table():
 def test_every_field_reads_from_a_block():
     n = 3
     z = np.zeros(n)
-    block = samples.SampleBlock('y', np.array([0.0, 1.0, 0.0]), np.arange(n) * 0.005, np.ones((n, 4)), z + 1e-7, z,
-                                z, z, z + 0.5, z + 0.49, z + 4e-6, np.array([0, 1, 3]),
-                                np.array([0, samples.Message.DRIVE_OFF, samples.Message.STOPPED]), z + 38872.0,
-                                {samples.Message.DRIVE_OFF: 'amp {amp:.1g} m', samples.Message.STOPPED: 'stop'},
-                                z, z + 0.1, np.array([True, False, True]))
+    block = samples.SampleBlock(
+        axis='y', axis_vector=np.array([0.0, 1.0, 0.0]), t_s=np.arange(n) * 0.005, x=np.ones((n, 4)),
+        drive_amplitude_m=z + 1e-7, drive_phase_rad=z, sense_in_phase_m=z, sense_quadrature_m=z,
+        true_rate_rad_s=z + 0.5, estimated_rate_rad_s=z + 0.49, min_gap_m=z + 4e-6, status=np.array([0, 1, 3]),
+        kind=np.array([0, samples.Message.DRIVE_OFF, samples.Message.STOPPED]), drive_frequency_hz=z + 38872.0,
+        messages={samples.Message.DRIVE_OFF: 'amp {amp:.1g} m', samples.Message.STOPPED: 'stop'},
+        quadrature_rate_rad_s=z, drive_v_ac_v=z + 0.1, drive_locked=np.array([True, False, True]))
     for f in FIELDS:
         assert len(block.values(f.name)) == n, f.name
     rings = block.ring_samples()

@@ -64,12 +64,12 @@ def test_drive_change_applied_to_the_running_sensor():
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     try:
-        while node.sensor is None:
+        while node.session.sensor is None:
             executor.spin_once(timeout_sec=0.1)
         assert node.set_parameters([Parameter('drive.v_ac', value=0.05)])[0].successful
-        assert node.sensor.config.electrodes.v_ac_v == 0.05
+        assert node.session.sensor.config.electrodes.v_ac_v == 0.05
         assert node.set_parameters([Parameter('output_rate_hz', value=1000.0)])[0].successful
-        assert node.sensor.config.output_rate_hz == 1000.0
+        assert node.session.sensor.config.output_rate_hz == 1000.0
         assert abs(node.timer.timer_period_ns - 5_000_000) < 10     # tick_rate_hz 200 caps the ticks
         assert node.set_parameters([Parameter('tick_rate_hz', value=1000.0)])[0].successful
         assert abs(node.timer.timer_period_ns - 1_000_000) < 10
@@ -82,10 +82,10 @@ def test_restart_after_clock_jump_forgets_old_timeline():
     ctx, node = make_node(**{'axes': ['z']})
     try:
         now = 10**18
-        node._start(now)
-        assert node.buffer.push(now + 10**8, (0, 0, 0.5), now + 10**8) is None
-        node._start(now - 5 * 10**9)                  # the clock went back (bag loop)
-        assert node.buffer.push(now - 5 * 10**9 + 10**7, (0, 0, -1.0), now - 5 * 10**9) is None
+        node.session.start(now)
+        assert node.session.rate.push(now + 10**8, (0, 0, 0.5), now + 10**8) is None
+        node.session.start(now - 5 * 10**9)                  # the clock went back (bag loop)
+        assert node.session.rate.push(now - 5 * 10**9 + 10**7, (0, 0, -1.0), now - 5 * 10**9) is None
     finally:
         close(ctx, node)
 
@@ -94,7 +94,7 @@ def test_late_tick_integrates_the_whole_interval_and_counts_an_overrun():
     ctx, node = make_node(**{'axes': ['z']})
     try:
         now = 10**18
-        node._start(now)
+        node.session.start(now)
         class LateClock:
             """The node's clock read 50 ms after the start (the tick period is 5 ms)."""
 
@@ -103,9 +103,9 @@ def test_late_tick_integrates_the_whole_interval_and_counts_an_overrun():
 
         node.get_clock = LateClock
         node._on_tick()
-        assert node.stats['overruns'] == 1
-        assert node.sensor.t_s == 0.05                    # the whole interval integrated
-        assert node.stats['samples_published'] == 10      # 200 Hz for 50 ms
+        assert node.session.stats['overruns'] == 1
+        assert node.session.sensor.t_s == 0.05                    # the whole interval integrated
+        assert node.session.stats['samples_published'] == 10      # 200 Hz for 50 ms
     finally:
         close(ctx, node)
 
@@ -166,7 +166,7 @@ def test_closed_loops_by_default_and_a_drive_they_cannot_hold_refused():
     at the parameter (the AGC would have nothing to hold), with the reason, and the old value kept."""
     ctx, node = make_node(**{'axes': ['z']})
     try:
-        loops = node.sensor_config.loops
+        loops = node.session.config.loops
         assert loops.drive_mode == 'pll_agc' and loops.sense_mode == 'force_rebalance'
         result = node.set_parameters([Parameter('drive.v_ac', value=0.0)])[0]
         assert not result.successful and 'needs a drive to hold' in result.reason
@@ -175,11 +175,11 @@ def test_closed_loops_by_default_and_a_drive_they_cannot_hold_refused():
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
         deadline = time.monotonic() + 20.0
-        while node._last_samples is None and time.monotonic() < deadline:
+        while node.session.last_sample is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
-        assert node._last_samples is not None, 'no sample within 20 s'
-        ring = node._last_samples.rings[0]
-        values = node._loop_values(node.sensor.status()[0])
+        assert node.session.last_sample is not None, 'no sample within 20 s'
+        ring = node.session.last_sample.rings[0]
+        values = node.session.loop_values(node.session.sensor.status()[0])
         assert values['drive_mode'] == 'pll_agc' and values['sense_mode'] == 'force_rebalance'
         assert ring.drive_v_ac_v > 0.0 and isinstance(ring.drive_locked, bool)
         node._on_diagnostics()
@@ -295,15 +295,15 @@ def test_clock_jump_while_the_input_is_quiet_restarts_and_keeps_publishing(polic
     sim = SimClock(ctx, node)
     try:
         sim.run(0.5, rate_z=0.3)
-        assert node.sensor is not None and node.buffer.state(sim.t_ns) == 'ok'
+        assert node.session.sensor is not None and node.session.rate.state(sim.t_ns) == 'ok'
         if jump_s > 0:
             sim.run(1.0)                                        # commands stop: the input goes stale
-            assert node.buffer.state(sim.t_ns) == 'stale'
+            assert node.session.rate.state(sim.t_ns) == 'stale'
         before = len(sim.imu)
-        epoch = node.epoch_ns
+        epoch = node.session.epoch_ns
         sim.set(sim.t_ns * 1e-9 + jump_s)
         sim.run(0.5)                                            # no command on the new timeline
-        assert node.epoch_ns != epoch                           # the rings restarted ...
+        assert node.session.epoch_ns != epoch                           # the rings restarted ...
         after = sim.imu[before:]
         assert len(after) > 50                                  # ... and publish (200 Hz on the new clock)
         rates = [m.angular_velocity.z for m in after[-20:]]
@@ -343,9 +343,9 @@ def test_the_smallest_catchup_limit_publishes():
     executor.add_node(node)
     try:
         deadline = time.monotonic() + 15.0
-        while node.stats['samples_published'] < 100 and time.monotonic() < deadline:
+        while node.session.stats['samples_published'] < 100 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
-        assert node.stats['samples_published'] >= 100
+        assert node.session.stats['samples_published'] >= 100
     finally:
         executor.shutdown()
         close(ctx, node)
@@ -360,9 +360,9 @@ def test_slow_ticks_with_a_catchup_limit_to_match_publish_every_sample():
     node.get_logger().error = lambda text, **kw: jumps.append(text)
     try:
         deadline = time.monotonic() + 15.0
-        while node.stats['samples_published'] < 400 and time.monotonic() < deadline:
+        while node.session.stats['samples_published'] < 400 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
-        assert node.stats['samples_published'] >= 400 and not jumps, jumps
+        assert node.session.stats['samples_published'] >= 400 and not jumps, jumps
     finally:
         executor.shutdown()
         close(ctx, node)
@@ -398,7 +398,7 @@ def test_integers_are_taken_for_double_parameters_and_stored_as_doubles():
             assert p.type_ == Parameter.Type.DOUBLE and p.value == value and type(p.value) is float, name
         p = node.get_parameter('electrodes.custom.angle_deg')
         assert p.type_ == Parameter.Type.DOUBLE_ARRAY and list(p.value) == [0.0, 90.0]
-        assert node.sensor_config.output_rate_hz == 1000.0
+        assert node.session.config.output_rate_hz == 1000.0
         for value in (500, 400.0):
             assert node.set_parameters([Parameter('output_rate_hz', value=value)])[0].successful
             p = node.get_parameter('output_rate_hz')
@@ -437,7 +437,7 @@ def test_ros2_param_set_with_an_integer_and_a_float():
             assert future.result().results[0].successful, future.result().results[0].reason
             p = node.get_parameter('output_rate_hz')
             assert p.type_ == Parameter.Type.DOUBLE and p.value == expected
-            assert node.sensor_config.output_rate_hz == expected
+            assert node.session.config.output_rate_hz == expected
     finally:
         executor.shutdown()
         peer.destroy_node()
@@ -522,9 +522,10 @@ def test_each_sample_carries_the_acceleration_at_its_own_stamp(interpolation):
                 sent_a.append(a)
                 next_cmd += 10_000_000
             deadline = time.monotonic() + 5.0
-            while node.buffer.accepted < len(sent_t) and time.monotonic() < deadline:
+            while node.session.rate.accepted < len(sent_t) and time.monotonic() < deadline:
                 sim.executor.spin_once(timeout_sec=0.01)
-            assert node.buffer.accepted == len(sent_t), (node.buffer.accepted, node.buffer.refused_future)
+            rate = node.session.rate
+            assert rate.accepted == len(sent_t), (rate.accepted, rate.refused_future)
             sim.run(0.005)
         samples = [m for m in sim.imu if m.linear_acceleration_covariance[0] != -1.0]
         assert len(samples) > 250, len(sim.imu)
@@ -555,7 +556,7 @@ def test_per_axis_parameters_take_one_value_or_three():
     try:
         d = node.describe_parameter('imperfection.frequency_split_hz')
         assert d.dynamic_typing and 'list of three' in d.description
-        rings = [node.sensor_config.for_axis(axis) for axis in 'xyz']
+        rings = [node.session.config.for_axis(axis) for axis in 'xyz']
         assert [x.imperfections.frequency_split_hz for x in rings] == [0.0, 0.05, 0.1]
         assert [x.ring.damping_ratio for x in rings] == [2e-4] * 3
         assert [x.noise.bias_instability_rad_s for x in rings] == [0.0, 1e-4, 0.0]
@@ -585,9 +586,9 @@ def drive(sim, seconds, publish, step_ns=5_000_000, settle=None):
         node = sim.node
         if node.get_clock().now().nanoseconds != sim.t_ns or (settle is not None and not settle()):
             return False
-        if node.sensor is not None and node.epoch_ns + round(node.sensor.t_s * 1e9) != sim.t_ns:
+        if node.session.sensor is not None and node.session.epoch_ns + round(node.session.sensor.t_s * 1e9) != sim.t_ns:
             return False                                        # the tick at t_ns has not run yet
-        return lost is None or len(sim.imu) + lost == node.stats['samples_published']
+        return lost is None or len(sim.imu) + lost == node.session.stats['samples_published']
 
     def step():
         sim.t_ns += step_ns
@@ -604,7 +605,7 @@ def drive(sim, seconds, publish, step_ns=5_000_000, settle=None):
         for _ in range(5):
             sim.executor.spin_once(timeout_sec=0.0)
     assert sim.imu, 'no Imu from the node within 10 s'
-    lost = sim.node.stats['samples_published'] - len(sim.imu)
+    lost = sim.node.session.stats['samples_published'] - len(sim.imu)
     for _ in range(round(seconds * 1e9 / step_ns)):
         step()
 
@@ -658,19 +659,19 @@ def test_a_constant_specific_force_is_the_sensors_force(source):
 
     try:
         drive(sim, 0.3, publish)
-        assert node.force_buffer.accepted > 50 and node.force_buffer.refused == 0
-        samples = [m for m in sim.imu if stamp_of(m) >= node.epoch_ns + 50_000_000]   # the force well in
+        assert node.session.force.accepted > 50 and node.session.force.refused == 0
+        samples = [m for m in sim.imu if stamp_of(m) >= node.session.epoch_ns + 50_000_000]   # the force well in
         assert len(samples) > 40
         est = np.array([m.angular_velocity.z for m in samples])
         expected = float(np.dot(G_ROW_Z, f))
         np.testing.assert_allclose(est, expected, rtol=1e-9)
-        sensor = GyroSensor(node.sensor_config)
-        end_s = (sim.t_ns - node.epoch_ns) * 1e-9
+        sensor = GyroSensor(node.session.config)
+        end_s = (sim.t_ns - node.session.epoch_ns) * 1e-9
         constant = BodyInput.points([0.0, end_s], np.zeros((2, 3)), [f, f])
         direct = {round(s.t_s * 1e9): s.rings[0].estimated_rate_rad_s
                   for s in sensor.advance_to(end_s, (0.0, 0.0, 0.0), body=constant)}
         for m, value in zip(samples, est):
-            assert value == pytest.approx(direct[stamp_of(m) - node.epoch_ns], rel=1e-9)
+            assert value == pytest.approx(direct[stamp_of(m) - node.session.epoch_ns], rel=1e-9)
     finally:
         sim.close()
         close(ctx, node)
@@ -708,7 +709,7 @@ def test_a_temperature_step_on_temperature_cmd_reaches_the_output_through_the_di
         sent.append((t_ns + 5_000_000, celsius[0]))
 
     def settle():
-        return node.temperature_buffer.accepted == len(sent)
+        return node.session.temperature.accepted == len(sent)
 
     try:
         drive(sim, 0.2, publish, settle=settle)
@@ -716,14 +717,14 @@ def test_a_temperature_step_on_temperature_cmd_reaches_the_output_through_the_di
         drive(sim, 1.0, publish, settle=settle)
         celsius[0] = None
         drive(sim, 0.3, publish)
-        assert node.temperature_buffer.state(sim.t_ns) == 'stale' and node.temperature_buffer.refused == 0
+        assert node.session.temperature.state(sim.t_ns) == 'stale' and node.session.temperature.refused == 0
         t_a = max(t for t, c in sent if c == 26.85)
         t_b = min(t for t, c in sent if c == 36.85)
         assert t_b - t_a == 5_000_000
         stamps = np.array([stamp_of(m) for m in sim.imu])
         est = np.array([m.angular_velocity.z for m in sim.imu])
         # the timeline: every 5 ms from the epoch, none missing, none doubled, across the step
-        assert np.all((stamps - node.epoch_ns) % 5_000_000 == 0) and np.all(np.diff(stamps) == 5_000_000)
+        assert np.all((stamps - node.session.epoch_ns) % 5_000_000 == 0) and np.all(np.diff(stamps) == 5_000_000)
         assert stamps[-1] == sim.t_ns and stamps[0] < t_a - 100_000_000
         t = (stamps - t_b) * 1e-9
         r = (t_b - t_a) * 1e-9
@@ -732,7 +733,7 @@ def test_a_temperature_step_on_temperature_cmd_reaches_the_output_through_the_di
         during = 300.0 + (10.0 / r) * (u - tau * (1.0 - np.exp(-u / tau)))
         die = np.where(t >= 0.0, after, during)
         np.testing.assert_allclose(est, b * (die - 300.0), rtol=1e-6, atol=1e-10)
-        assert node.sensor.die_temperature_k == pytest.approx(after[-1], abs=1e-9)
+        assert node.session.sensor.die_temperature_k == pytest.approx(after[-1], abs=1e-9)
     finally:
         sim.close()
         close(ctx, node)
@@ -771,7 +772,7 @@ def test_bad_forces_and_temperatures_are_refused_with_a_warning_and_nothing_nan_
         return m
 
     try:
-        node._start(clock.t_ns)
+        node.session.start(clock.t_ns)
         for bad in (math.nan, math.inf, 1e6):
             node._on_force(accel(bad))
         node._on_force(accel(1.0, frame='base_link'))
@@ -781,15 +782,15 @@ def test_bad_forces_and_temperatures_are_refused_with_a_warning_and_nothing_nan_
         clock.t_ns += 50_000_000
         node._on_tick()
         node._on_diagnostics()
-        assert node.force_buffer.accepted == 1 and node.force_buffer.refused == 4
-        assert node.force_buffer.refused_frame == 1 and node.temperature_buffer.refused == 3
+        assert node.session.force.accepted == 1 and node.session.force.refused == 4
+        assert node.session.force.refused_frame == 1 and node.session.temperature.refused == 3
         texts = [text for text, _ in warnings]
         assert any('specific force on linear_acceleration_cmd refused (non-finite' in t for t in texts)
         assert any("header.frame_id is not input.frame_id 'imu_link': 'base_link'" in t for t in texts)
         assert any('temperature on temperature_cmd refused' in t and 'degC' in t for t in texts)
         assert all('\n' not in t and kw.get('throttle_duration_sec') for t, kw in warnings)
         assert len(published) == 10 and all(math.isfinite(m.angular_velocity.z) for m in published)
-        assert node.force_buffer.value_at(clock.t_ns, clock.t_ns)[0] == (1.0, 0.0, 9.8)
+        assert node.session.force.value_at(clock.t_ns, clock.t_ns)[0] == (1.0, 0.0, 9.8)
         values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
         assert (values['acceleration_refused'], values['temperature_refused']) == ('4', '3')
         assert values['acceleration_input_state'] == 'ok' and values['temperature_input_state'] == 'no_input'
@@ -809,26 +810,26 @@ def test_an_imu_without_accelerometer_leaves_gravity_and_a_clock_jump_keeps_the_
     clock = FakeClock(10**18)
     node.get_clock = lambda: clock
     try:
-        node._start(clock.t_ns)
+        node.session.start(clock.t_ns)
         m = Imu()
         m.linear_acceleration.z = 3.0
         m.linear_acceleration_covariance[0] = -1.0
         node._on_command(m)
         node._on_temperature(Temperature(temperature=46.85))        # 320 K
-        assert node.buffer.accepted == 1 and node.force_buffer.accepted == 0
-        assert node.force_buffer.value_at(clock.t_ns, clock.t_ns) == ((0.0, 0.0, 9.80665), 'no_input')
+        assert node.session.rate.accepted == 1 and node.session.force.accepted == 0
+        assert node.session.force.value_at(clock.t_ns, clock.t_ns) == ((0.0, 0.0, 9.80665), 'no_input')
         for _ in range(20):
             clock.t_ns += 5_000_000
             node._on_tick()
-        die = node.sensor.die_temperature_k
+        die = node.session.sensor.die_temperature_k
         assert die == pytest.approx(320.0 - 20.0 * math.exp(-0.1 / 0.1), abs=1e-9)     # 0.1 s at tau 0.1 s
         clock.t_ns -= 5 * 10**9                                      # the clock jumps back
         node._on_tick()
-        assert node.stats['time_jumps'] == 1 and node.sensor.die_temperature_k == die
-        assert node.temperature_buffer.value_at(clock.t_ns, clock.t_ns) == ((320.0,), 'ok')
+        assert node.session.stats['time_jumps'] == 1 and node.session.sensor.die_temperature_k == die
+        assert node.session.temperature.value_at(clock.t_ns, clock.t_ns) == ((320.0,), 'ok')
         clock.t_ns += 100_000_000
         node._on_tick()
-        assert node.sensor.die_temperature_k == pytest.approx(320.0 - (320.0 - die) * math.exp(-1.0), abs=1e-6)
+        assert node.session.sensor.die_temperature_k == pytest.approx(320.0 - (320.0 - die) * math.exp(-1.0), abs=1e-6)
     finally:
         close(ctx, node)
 
