@@ -50,8 +50,8 @@ from ..formats import messages
 from ..physics.inputs import BodyInput
 from ..physics.quantities import FORCE, RATE, TEMPERATURE
 from ..physics.samples import FIELDS, STATUS_NAMES
-from ..physics.sensor import GyroSensor
 from ..session.commands import CommandBuffer, SensorInputs, merged_breakpoints
+from ..session.sensor_session import SensorSession
 from . import bagio, cdr
 
 DEFAULT_MAX_GAP_S = 600.0
@@ -94,25 +94,21 @@ class _Output:
     """Writes the samples of each sensor call as /imu/data_raw and /ring_state, encoded by
     :mod:`.cdr` (the messages rclpy would build, at a tenth of the cost)."""
 
-    def __init__(self, writer, values, summary):
+    def __init__(self, writer, session: SensorSession, summary):
         self.writer = writer
-        self.frame_id = values['frame_id']
-        self.frame = self.frame_id.encode()
-        self.variance = values['imu.angular_velocity_stddev_rad_s'] ** 2
-        self.noise_variance = 0.0     # the configured noise's (set when the sensor starts), as the node
+        self.session = session
+        self.frame = session.values['frame_id'].encode()
         self.summary = summary
-        self.epoch_ns = 0
-        self.pass_accel = False   # an Imu input's acceleration goes through (set by convert)
 
-    def write_blocks(self, times, blocks, buffer):
-        """Write the samples; the input's acceleration at each sample's own stamp comes from the
-        command ``buffer`` by the input rules (:class:`ringgyro_ros.session.commands.CommandBuffer`)."""
+    def write_blocks(self, times, blocks):
+        """Write the samples, as the node would publish them (the session's covariance rule, and the input's
+        acceleration at each sample's own stamp where it goes through)."""
         if not len(times):
             return
-        variance = self.variance or self.noise_variance
+        variance = self.session.variance()
         none_accel, none_cov = (0.0, 0.0, 0.0), [-1.0] + [0.0] * 8
-        stamps = [self.epoch_ns + round(t * 1e9) for t in times.tolist()]
-        accels = [buffer.accel_at(stamp, stamp) if self.pass_accel else None for stamp in stamps]
+        stamps = [self.session.stamp_ns(t) for t in times.tolist()]
+        accels = [self.session.acceleration_at(stamp, stamp) for stamp in stamps]
         orientation_cov = [-1.0] + [0.0] * 8
         per_ring = [(b, sample_values(b), b.estimated_rate_rad_s.tolist(), b.status.tolist()) for b in blocks]
         for i, stamp in enumerate(stamps):
@@ -177,58 +173,53 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
         With a one-line message; nothing is left at ``out_path`` then.
     """
     config = cfg.sensor_config(values)
-    inputs = SensorInputs(values)
-    buffer = inputs.rate
     store = bagio.typestore()
     topic = _normalise(topic)
     summary = Summary()
     wall0 = time.perf_counter()
     with bagio.open_reader(in_path) as reader:
         conns, msgtype, kind = _input_connections(reader, topic, in_path)
-        aux = _aux_inputs(reader, in_path, topic, kind, inputs, temperature_topic, acceleration_topic)
+        session = SensorSession(values, input_type=kind)      # the node's, on the recording's timeline
+        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, temperature_topic, acceleration_topic)
         total_s = reader.duration * 1e-9 if reader.message_count else 0.0
         if copy_input and topic in (IMU_TOPIC, RING_STATE_TOPIC):
             msg = f'--copy-input: the input topic {topic} is also an output topic; rename it when recording'
             raise BagError(msg)
         writer = bagio.AtomicBagWriter(out_path, storage, force, store, protect=[in_path])
         try:
-            out = _Output(writer, values, summary)
-            out.pass_accel = kind == 'imu' and values['input.pass_linear_acceleration']
-            sensor = None
+            out = _Output(writer, session, summary)
             chunk_ns = prev_t = None
             pending = []             # a chunk read, waiting for the other topics' messages (LOOKAHEAD_NS)
             lookahead_ns = LOOKAHEAD_NS if aux.topics else 0
             last_progress = wall0
             copy = (lambda bag_ns, raw: writer.write(topic, msgtype, bag_ns, raw)) if copy_input else None
-            for t, w in _accepted(reader, conns, in_path, topic, kind, buffer, summary, max_gap_s, out.pass_accel,
-                                  copy, aux):
-                if sensor is None:
-                    out.epoch_ns = chunk_ns = t
-                    sensor = GyroSensor(config, w)
-                    out.noise_variance = sensor.rate_variance()
+            for t in _accepted(reader, conns, in_path, topic, session, summary, max_gap_s, copy, aux):
+                if session.sensor is None:
+                    chunk_ns = t
+                    session.start(t)       # epoch: the first usable message
                 elif t - chunk_ns >= CHUNK_NS:
                     pending.append((chunk_ns, t))
                     chunk_ns = t
                 while pending and t - pending[0][1] >= lookahead_ns:
-                    _advance(sensor, out, inputs, *pending.pop(0))
+                    session.advance(*pending.pop(0), out.write_blocks)
                 prev_t = t
                 now = time.perf_counter()
                 if progress is not None and now - last_progress > 0.5:
-                    progress((t - out.epoch_ns) * 1e-9, total_s, now - wall0)
+                    progress((t - session.epoch_ns) * 1e-9, total_s, now - wall0)
                     last_progress = now
-            _count(summary, buffer, aux)
-            if sensor is None:
+            _count(summary, session.rate, aux)
+            if session.sensor is None:
                 msg = f'topic {topic} in bag {in_path} has no usable message'
                 raise BagError(msg)
             for chunk in pending:
-                _advance(sensor, out, inputs, *chunk)
+                session.advance(*chunk, out.write_blocks)
             if prev_t > chunk_ns:
-                _advance(sensor, out, inputs, chunk_ns, prev_t)
+                session.advance(chunk_ns, prev_t, out.write_blocks)
             if not summary.samples_out:
-                why = _why_no_sample(summary, prev_t - out.epoch_ns, config)
+                why = _why_no_sample(summary, prev_t - session.epoch_ns, config)
                 msg = f'topic {topic} in bag {in_path} gives no output sample: {why}'
                 raise BagError(msg)
-            summary.recorded_s = (prev_t - out.epoch_ns) * 1e-9
+            summary.recorded_s = (prev_t - session.epoch_ns) * 1e-9
             writer.commit()
         except BaseException:
             writer.discard()
@@ -247,7 +238,7 @@ class AuxInputs:
     force: CommandBuffer
     temperature: CommandBuffer
     imu_force: bool = False
-    topics: dict = dataclasses.field(default_factory=dict)    # topic -> (connections, class, role, quantity, selector)
+    topics: dict = dataclasses.field(default_factory=dict)    # topic -> (connections, class, role, selector)
     last: dict = dataclasses.field(default_factory=dict)      # role -> (last accepted stamp, its bag time) [ns]
 
 
@@ -271,9 +262,8 @@ def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, te
         if msgtype not in types:
             msg = f'{option}: topic {name} has type {msgtype}, not {" or ".join(sorted(types))}'
             raise BagError(msg)
-        quantity, selector = ((TEMPERATURE, 'temperature') if role == 'temperature'
-                              else (FORCE, messages.ACCELERATION_BY_TYPE_NAME[msgtype]))
-        aux.topics[name] = (conns, messages.MESSAGE_CLASSES[msgtype], role, quantity, selector)
+        selector = 'temperature' if role == 'temperature' else messages.ACCELERATION_BY_TYPE_NAME[msgtype]
+        aux.topics[name] = (conns, messages.MESSAGE_CLASSES[msgtype], role, selector)
     return aux
 
 
@@ -288,9 +278,9 @@ def _count(summary: Summary, buffer: CommandBuffer, aux: AuxInputs) -> None:
             summary.warnings.add(f'refused {n} {what} (non-finite, out of range, out of order or another frame)')
 
 
-def _push_aux(aux: AuxInputs, conn, bag_ns: int, raw, in_path) -> None:
+def _push_aux(session: SensorSession, aux: AuxInputs, conn, bag_ns: int, raw, in_path) -> None:
     """A message of the specific-force or temperature topic into its buffer, on the recording's timeline."""
-    _, cls, role, quantity, selector = aux.topics[conn.topic]
+    _, cls, role, selector = aux.topics[conn.topic]
     msg = _decode(raw, cls, conn.topic, in_path)
     stamp = messages.stamp_ns(msg)
     t = stamp if stamp > 0 else int(bag_ns)
@@ -298,8 +288,7 @@ def _push_aux(aux: AuxInputs, conn, bag_ns: int, raw, in_path) -> None:
     # the stamps' timeline: the topic's last accepted stamp plus the recording time since it
     last = aux.last.get(role)
     ref = t if last is None else last[0] + (int(bag_ns) - last[1])
-    buffer = aux.temperature if role == 'temperature' else aux.force
-    refused = buffer.push(t, quantity.read(msg, selector), t, None, msg.header.frame_id, future_ref_ns=ref)
+    refused = session.receive(role, msg, t, future_ref_ns=ref, selector=selector)
     if refused is None:
         aux.last[role] = (t, int(bag_ns))
 
@@ -350,15 +339,16 @@ def _input_connections(reader, topic: str, in_path):
     return conns, msgtype, kind
 
 
-def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuffer, summary: Summary,
-              max_gap_s: float, pass_accel: bool, copy=None, aux: AuxInputs | None = None):
-    """Yield (time [ns], rate (3) [rad/s]) of every message of ``topic`` that the input rules of
-    ``buffer`` accept (pushed into it), on the recording's own timeline: its ``header.stamp``, or the bag
-    time where that is zero. Gaps longer than ``input.timeout_s`` are counted in ``summary``; one longer
+def _accepted(reader, conns, in_path, topic: str, session: SensorSession, summary: Summary, max_gap_s: float,
+              copy=None, aux: AuxInputs | None = None):
+    """Yield the time [ns] of every message of ``topic`` that the input rules of the ``session`` accept
+    (received by it), on the recording's own timeline: its ``header.stamp``, or the bag time where that is
+    zero. Gaps longer than ``input.timeout_s`` are counted in ``summary``; one longer
     than ``max_gap_s`` [s] is a BagError. ``copy(bag_ns, raw)`` receives every message as recorded.
     ``aux``: the specific force (an Imu input's, or its topic's messages) and the temperature topic's
     messages go into its buffers, in the bag's order."""
-    _, msg_class, extract = messages.INPUT_MESSAGES[kind]
+    msg_class = messages.INPUT_MESSAGES[session.input_type][1]
+    buffer = session.rate
     timeout_ns = buffer.timeout_ns
     max_gap_ns = max_gap_s * 1e9
     prev_t = None
@@ -366,25 +356,15 @@ def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuff
     every = list(conns) + [c for topic_conns, *_ in (aux.topics.values() if aux else ()) for c in topic_conns]
     for conn, bag_ns, raw in bagio.iter_messages(reader, every, in_path):
         if aux is not None and conn.topic in aux.topics:
-            _push_aux(aux, conn, bag_ns, raw, in_path)
+            _push_aux(session, aux, conn, bag_ns, raw, in_path)
             continue
         msg = _decode(raw, msg_class, topic, in_path)
         if copy is not None:
             copy(bag_ns, raw)
         stamp = messages.stamp_ns(msg)
         t = stamp if stamp > 0 else int(bag_ns)
-        v = extract(msg)
-        w = (v.x, v.y, v.z)
-        accel = None
-        if pass_accel:
-            a = msg.linear_acceleration
-            accel = ((a.x, a.y, a.z), msg.linear_acceleration_covariance.tolist())
-        if aux is not None and aux.imu_force:
-            f = messages.imu_specific_force(msg)
-            if f is not None:
-                aux.force.push(t, f, t, None, msg.header.frame_id)
         # the node's rules, on the recording's own timeline (each message received at its time)
-        if buffer.push(t, w, t, accel, msg.header.frame_id) is not None:
+        if session.receive('rate', msg, t) is not None:
             continue
         if prev_t is not None and t - prev_t > max_gap_ns:
             stamped = stamp > 0
@@ -402,7 +382,7 @@ def _accepted(reader, conns, in_path, topic: str, kind: str, buffer: CommandBuff
         prev_stamped = stamp > 0
         summary.messages_in += 1
         prev_t = t
-        yield t, w
+        yield t
 
 
 @dataclasses.dataclass
@@ -435,16 +415,16 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
     (The temperature and acceleration topics of :func:`convert` are not read here.)"""
     config = cfg.sensor_config(values)
     rate_hz = config.output_rate_hz
-    inputs = SensorInputs(values)
-    buffer = inputs.rate
     topic = _normalise(topic)
     summary = Summary()
     times, rates, forces = [], [], []
     acc_t, acc, acc_cov, acc_ok = [], [], [], []
     with bagio.open_reader(in_path) as reader:
         conns, _, kind = _input_connections(reader, topic, in_path)
-        pass_accel = kind == 'imu' and values['input.pass_linear_acceleration']
-        aux = _aux_inputs(reader, in_path, topic, kind, inputs, None, None)
+        session = SensorSession(values, input_type=kind)      # its inputs only: no sensor runs here
+        buffer = session.rate
+        pass_accel = session.pass_acceleration
+        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, None, None)
         epoch = chunk_ns = prev_t = None
         next_sample = 1
 
@@ -471,8 +451,7 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
             buffer.prune(t1_ns)
             aux.force.prune(t1_ns)
 
-        for t, _w in _accepted(reader, conns, in_path, topic, kind, buffer, summary, max_gap_s, pass_accel,
-                               aux=aux):
+        for t in _accepted(reader, conns, in_path, topic, session, summary, max_gap_s, aux=aux):
             if epoch is None:
                 epoch = chunk_ns = t
             elif t - chunk_ns >= CHUNK_NS:
@@ -498,15 +477,6 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
         out.accel_t_s, out.accel = np.array(acc_t), np.array(acc, dtype=float).reshape(-1, 3)
         out.accel_cov, out.accel_ok = np.array(acc_cov, dtype=float).reshape(-1, 9), np.array(acc_ok, dtype=bool)
     return out
-
-
-def _advance(sensor, out, inputs: SensorInputs, t0_ns: int, t1_ns: int):
-    """Advance the sensor over the recording from ``t0_ns`` to ``t1_ns`` (its inputs by their rules, judged
-    at ``t1_ns``, exactly as breakpoints) and write the samples."""
-    body = inputs.body(t0_ns, t1_ns, t1_ns, out.epoch_ns)
-    times, blocks = sensor.advance_blocks(float(body.t_s[-1]), body.w_rad_s[-1], body=body)
-    out.write_blocks(times, blocks, inputs.rate)
-    inputs.prune(t1_ns)
 
 
 def status_name(code: int) -> str:

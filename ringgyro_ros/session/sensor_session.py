@@ -36,7 +36,7 @@ FORCE_TOPIC = 'linear_acceleration_cmd'
 TEMPERATURE_TOPIC = 'temperature_cmd'
 DRIVE_PARAMS = ('drive.v_dc', 'drive.v_ac', 'drive.frequency_hz')
 PRUNE_NS = 1_000_000_000
-"""Commands older than this before the newest tick are forgotten [ns]."""
+"""Commands older than this before the newest live tick are forgotten [ns]."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,13 +152,13 @@ class SensorSession:
         ``now_ns``; None where none goes through."""
         return self.rate.accel_at(stamp_ns, now_ns) if self.pass_acceleration else None
 
-    def advance(self, t0_ns: int, t1_ns: int):
+    def advance(self, t0_ns: int, t1_ns: int, write) -> None:
         """Advance the rings over [t0, t1] on the input timeline (their inputs by the rules, judged at ``t1``)
-        and forget the commands no longer needed; (times (n,) [s since epoch], a SampleBlock per ring)."""
+        and hand their samples to ``write(times (n,) [s since epoch], a SampleBlock per ring)``; then forget
+        the commands before ``t1`` (a recording's input is read in order, never asked for earlier)."""
         body = self.inputs.body(t0_ns, t1_ns, t1_ns, self.epoch_ns)
-        out = self.sensor.advance_blocks(float(body.t_s[-1]), body.w_rad_s[-1], body=body)
-        self.inputs.prune(t1_ns - PRUNE_NS)
-        return out
+        write(*self.sensor.advance_blocks(float(body.t_s[-1]), body.w_rad_s[-1], body=body))
+        self.inputs.prune(t1_ns)
 
     def tick(self, now_ns: int, period_s: float, clock):
         """One live tick at ``now_ns`` on the node's clock (``clock()`` [ns], read again once rings are built),
