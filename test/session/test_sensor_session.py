@@ -1,0 +1,149 @@
+"""The sensor session the node and the bag converter both run, without a node or a graph: a clock jump's
+restart, stale reports, the covariance rule, and diagnostics that follow the output fields."""
+import dataclasses
+
+import pytest
+from geometry_msgs.msg import Vector3Stamped
+
+from ringgyro_ros import config as cfg
+from ringgyro_ros.physics import samples
+from ringgyro_ros.session.sensor_session import SensorSession
+
+T0_NS = 10**18
+TICK_NS = 5_000_000
+
+
+def session(**overrides):
+    values = cfg.resolve({'axes': ['z'], 'fidelity': 'envelope', 'noise.enabled': False, **overrides})
+    return SensorSession(values)
+
+
+def command(t_ns, rate_z):
+    msg = Vector3Stamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 10**9)
+    msg.vector.z = rate_z
+    return msg
+
+
+def run(s, t0_ns, t1_ns):
+    """Tick every TICK_NS from t0 to t1 (the clock reads each tick's time): (samples, events)."""
+    out, events = [], []
+    for t in range(t0_ns, t1_ns + 1, TICK_NS):
+        got, ev = s.tick(t, TICK_NS * 1e-9, lambda t=t: t)
+        out += got
+        events += ev
+    return out, events
+
+
+def rates(sample_list):
+    return [smp.rings[0].true_rate_rad_s for smp in sample_list]
+
+
+def test_a_clock_jump_back_restarts_the_rings_and_the_newest_rate_holds_for_the_timeout():
+    """The clock goes back 5 s (a bag looping): one error, the rings restart at the new time, the commands of
+    the old timeline are forgotten, and the newest rate holds for input.timeout_s (0.5 s) on the new clock
+    before the stale policy (zero) takes over, reported once."""
+    s = session()
+    assert s.receive('rate', command(T0_NS, 0.3), T0_NS) is None
+    _, events = run(s, T0_NS, T0_NS + 200_000_000)
+    assert s.epoch_ns == T0_NS and not [e for e in events if e.level != 'info']
+    new_ns = T0_NS - 5 * 10**9
+    got, events = s.tick(new_ns, TICK_NS * 1e-9, lambda: new_ns)
+    assert got == [] and [e.level for e in events] == ['error'] and 'clock jumped by -5.2' in events[0].text
+    assert s.epoch_ns == new_ns and s.sensor.t_s == 0.0 and s.stats['time_jumps'] == 1
+    got, events = run(s, new_ns + TICK_NS, new_ns + 1_000_000_000)
+    t_s = [smp.t_s for smp in got]
+    held = [r for t, r in zip(t_s, rates(got)) if t <= 0.5]
+    fallen = [r for t, r in zip(t_s, rates(got)) if t >= 0.51]
+    assert held and all(r == pytest.approx(0.3, abs=1e-12) for r in held)
+    assert fallen and all(r == pytest.approx(0.0, abs=1e-12) for r in fallen)
+    assert [e.level for e in events] == ['warning'] and 'input stale, rate zero' in events[0].text
+    assert s.stats['input_timeouts'] == 1
+
+
+def test_a_clock_jump_forward_past_max_catchup_restarts_and_stale_stays_stale():
+    """The input went stale (hold policy) and the clock jumps forward by more than max_catchup_s: restarted,
+    still stale with the held rate, and not reported stale a second time."""
+    s = session(**{'input.stale_policy': 'hold'})
+    s.receive('rate', command(T0_NS, -0.2), T0_NS)
+    _, events = run(s, T0_NS, T0_NS + 700_000_000)
+    assert [e.text for e in events if e.level == 'warning'] == [
+        'no command on angular_velocity_cmd for 0.5 s: input stale, rate held']
+    new_ns = T0_NS + 700_000_000 + 3 * 10**9
+    _, events = s.tick(new_ns, TICK_NS * 1e-9, lambda: new_ns)
+    assert [e.level for e in events] == ['error'] and s.rate.state(new_ns) == 'stale'
+    got, events = run(s, new_ns + TICK_NS, new_ns + 300_000_000)
+    assert all(r == pytest.approx(-0.2, abs=1e-12) for r in rates(got)) and not events
+    assert s.stats['input_timeouts'] == 1 and s.stats['time_jumps'] == 1
+
+
+def test_the_specific_force_and_temperature_inputs_report_going_stale_once_each():
+    s = session()
+    t = T0_NS
+    msg = Vector3Stamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 10**9)
+    msg.vector.z = 9.7
+    assert s.receive('force', msg, t, selector='vector3_stamped') is None
+    s.receive('rate', command(t, 0.0), t)
+    _, events = run(s, t, t + 1_000_000_000)
+    texts = [e.text for e in events if e.level == 'warning']
+    assert texts == ['no command on angular_velocity_cmd for 0.5 s: input stale, rate zero',
+                     'no specific force on linear_acceleration_cmd for 0.5 s: input stale, gravity assumed (at rest)']
+
+
+def test_the_covariance_rule():
+    """REP-145: the configured stddev squared where set, else the configured noise's per-sample variance at
+    the output rate (0 without noise: "unknown")."""
+    s = session(**{'noise.enabled': True})
+    s.start(T0_NS)
+    assert s.noise_variance > 0.0 and s.variance() == s.noise_variance
+    assert s.noise_variance == s.sensor.rate_variance()
+    s = session(**{'noise.enabled': True, 'imu.angular_velocity_stddev_rad_s': 0.01})
+    s.start(T0_NS)
+    assert s.variance() == pytest.approx(1e-4, rel=1e-15)
+    s = session()
+    s.start(T0_NS)
+    assert s.variance() == 0.0
+
+
+RING_KEYS = {'status', 'settling', 'saturated', 'estimated_rate_rad_s', 'true_rate_rad_s', 'drive_amplitude_m',
+             'drive_frequency_hz', 'sense_quadrature_m', 'min_gap_m', 'drive_locked', 'drive_v_ac_v',
+             'quadrature_rate_rad_s', 'drive_mode', 'sense_mode', 'time_to_lock_s'}
+"""The per-ring /diagnostics keys users have (README, docs): they must stay."""
+SENSOR_KEYS = {'input_state', 'commands_accepted', 'refused_nonfinite', 'refused_out_of_order', 'refused_future',
+               'refused_frame', 'input_timeouts', 'acceleration_input_state', 'acceleration_accepted',
+               'acceleration_refused', 'temperature_input_state', 'temperature_accepted', 'temperature_refused',
+               'die_temperature_k', 'samples_published', 'overruns', 'time_jumps', 'real_time_factor',
+               'pull_in_margin', 'output_rate_hz', 'duplicate_node_name'}
+
+
+def ran_session():
+    s = session()
+    s.receive('rate', command(T0_NS, 0.25), T0_NS)
+    run(s, T0_NS, T0_NS + 100_000_000)
+    return s
+
+
+def test_diagnostics_carry_the_fields_marked_diagnostic_with_their_values():
+    s = ran_session()
+    sensor, ring = s.diagnostics(T0_NS + 100_000_000, 'ring_gyro')
+    assert sensor.name == 'ring_gyro: sensor' and {kv.key for kv in sensor.values} == SENSOR_KEYS
+    values = {kv.key: kv.value for kv in ring.values}
+    assert ring.name == 'ring_gyro: z ring' and set(values) == RING_KEYS
+    last = s.last_sample.rings[0]
+    for f in samples.FIELDS:
+        if f.diagnostic:
+            v = getattr(last, f.name)
+            assert values[f.name] == ('true' if v else 'false') if isinstance(v, bool) else float(values[f.name]) == (
+                pytest.approx(v, rel=1e-5)), f.name
+    assert values['true_rate_rad_s'] == '0.25' and values['status'] == samples.STATUS_NAMES[last.status]
+
+
+def test_a_field_marked_diagnostic_is_in_the_diagnostics_with_no_other_change(monkeypatch):
+    """A new diagnostics value is one edit: the field's ``diagnostic`` flag in samples.py."""
+    fields = tuple(dataclasses.replace(f, diagnostic=True) if f.name == 'drive_phase_rad' else f
+                   for f in samples.FIELDS)
+    monkeypatch.setattr(samples, 'FIELDS', fields)
+    s = ran_session()
+    _, ring = s.diagnostics(T0_NS + 100_000_000, 'ring_gyro')
+    assert {kv.key for kv in ring.values} == RING_KEYS | {'drive_phase_rad'}
