@@ -129,7 +129,7 @@ def info_lines(path) -> list[str]:
                 raise BagError(msg)
         duration_s = reader.duration * 1e-9 if reader.message_count else 0.0
         lines = [f'Bag:       {pathlib.Path(path)}',
-                 f'Storage:   {_storage_identifier(path)}',
+                 f'Storage:   {storage_identifier(path)}',
                  f'Duration:  {duration_s:.3f} s',
                  f'Messages:  {reader.message_count}']
         if reader.message_count:
@@ -145,7 +145,8 @@ def _seconds(ns: int) -> str:
     return f'{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}'
 
 
-def _storage_identifier(path) -> str:
+def storage_identifier(path) -> str:
+    """The storage of the bag ``path`` as its metadata names it (``sqlite3``, ``mcap``), or ``unknown``."""
     try:
         text = files.read_text(pathlib.Path(path) / 'metadata.yaml', 'bag metadata', MAX_METADATA_BYTES)
         meta = yaml.safe_load(text)            # checked by _check_metadata when the bag was opened

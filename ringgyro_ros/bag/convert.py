@@ -150,7 +150,19 @@ far past its end [ns], so that their messages stamped inside it (or just after i
 to its end) but recorded up to this much later are in."""
 
 
-def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3', copy_input: bool = False,
+DEFAULT_STORAGE = 'mcap'
+"""The output storage where the input's is not one the writer knows (rosbag2's default on Jazzy)."""
+
+
+def output_storage(in_path, storage: str | None) -> str:
+    """``storage``, or without it the storage of the input bag (DEFAULT_STORAGE where that is unknown)."""
+    if storage is not None:
+        return storage
+    given = bagio.storage_identifier(in_path)
+    return given if given in bagio.STORAGES else DEFAULT_STORAGE
+
+
+def convert(in_path, out_path, topic: str, values: dict, storage: str | None = None, copy_input: bool = False,
             force: bool = False, progress=None, max_gap_s: float = DEFAULT_MAX_GAP_S,
             temperature_topic: str | None = None, acceleration_topic: str | None = None) -> Summary:
     """Run the sensor over ``topic`` of the bag ``in_path`` and write ``out_path``.
@@ -159,6 +171,8 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
     ----------
     values : dict
         Resolved parameters (:func:`ringgyro_ros.config.resolve`).
+    storage : str, optional
+        ``sqlite3`` or ``mcap``; default the input's (:func:`output_storage`).
     progress : callable, optional
         ``progress(recorded_s_done, recorded_s_total, wall_s)``, called about twice a second.
     max_gap_s : float
@@ -185,7 +199,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str = 'sqlite3
         if copy_input and topic in (IMU_TOPIC, RING_STATE_TOPIC):
             msg = f'--copy-input: the input topic {topic} is also an output topic; rename it when recording'
             raise BagError(msg)
-        writer = bagio.AtomicBagWriter(out_path, storage, force, store, protect=[in_path])
+        writer = bagio.AtomicBagWriter(out_path, output_storage(in_path, storage), force, store, protect=[in_path])
         try:
             out = _Output(writer, session, summary)
             chunk_ns = prev_t = None

@@ -31,7 +31,8 @@ def build_parser():
     c.add_argument('--params-file', type=pathlib.Path, help='ROS 2 parameters file of ring_gyro')
     c.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE', help='override a parameter')
     c.add_argument('--fidelity', choices=['carrier', 'envelope'], default=None, help='integration fidelity')
-    c.add_argument('--storage', choices=['sqlite3', 'mcap'], default='sqlite3', help='output storage')
+    c.add_argument('--storage', choices=['sqlite3', 'mcap'], default=None,
+                   help="output storage (default: the input's; mcap where that is unknown)")
     c.add_argument('--copy-input', action='store_true', help='copy the input topic into the output bag')
     c.add_argument('--force', action='store_true', help='replace an existing output')
     c.add_argument('--max-gap', type=float, default=None, metavar='S',

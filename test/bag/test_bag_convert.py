@@ -348,6 +348,22 @@ def test_info(tmp_path):
     assert 'mcap' in res.stdout and '/body_rate | geometry_msgs/msg/Vector3Stamped | 100 messages' in res.stdout
 
 
+@pytest.mark.parametrize('storage, option, expected', [('mcap', [], 'mcap'), ('sqlite3', [], 'sqlite3'),
+                                                      ('mcap', ['--storage', 'sqlite3'], 'sqlite3')])
+def test_the_output_is_written_in_the_inputs_storage_unless_told(tmp_path, storage, option, expected):
+    """Without --storage the output bag has the input's storage (an mcap recording gave sqlite3 before)."""
+    import yaml
+
+    write_bag(tmp_path / 'in', storage=storage, duration_s=0.5)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--param', 'axes:=["z"]', *option, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    meta = yaml.safe_load((tmp_path / 'out' / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['storage_identifier'] == expected
+    suffix = {'mcap': '.mcap', 'sqlite3': '.db3'}[expected]
+    assert [p.suffix for p in (tmp_path / 'out').iterdir() if p.name != 'metadata.yaml'] == [suffix]
+    assert len(read(tmp_path / 'out')['/imu/data_raw']) == 98        # 0.49 s of messages at 200 Hz
+
+
 @pytest.mark.parametrize('storage, suffix', [('sqlite3', '.db3'), ('mcap', '.mcap')])
 def test_truncated_bag_refused_without_output(tmp_path, storage, suffix):
     write_bag(tmp_path / 'in', storage=storage, duration_s=2.0)
