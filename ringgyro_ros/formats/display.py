@@ -8,6 +8,19 @@ from __future__ import annotations
 from ..physics.samples import STATUS_NAMES
 
 
+class Elapsed:
+    """Seconds elapsed since the first stamp it was given: ``Elapsed()(stamp_ns) -> float`` [s] (0 at the
+    first; a console reads this, not the stamps' epoch, e.g. 1.7e9 s of Unix time)."""
+
+    def __init__(self):
+        self.first_ns = None
+
+    def __call__(self, stamp_ns: int) -> float:
+        if self.first_ns is None:
+            self.first_ns = int(stamp_ns)
+        return (int(stamp_ns) - self.first_ns) * 1e-9
+
+
 def rates_header(axes) -> str:
     return '  '.join(f'{ax}: true / measured [rad/s]' for ax in axes)
 
