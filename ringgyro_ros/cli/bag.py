@@ -104,9 +104,13 @@ def _play(args) -> int:
     if not (math.isfinite(args.rate) and args.rate > 0):
         msg = f'--rate must be > 0, got {args.rate!r}'
         raise CliError(msg)
-    from ..ros.bag_player import play
+    try:
+        from ..ros.bag_player import play  # rclpy's import takes a second: an interrupt may come in it
 
-    return play(args.input, args.topic, args.rate, args.clock)
+        return play(args.input, args.topic, args.rate, args.clock)
+    except KeyboardInterrupt:
+        print(f'{PROG}: interrupted; no message published', file=sys.stderr)
+        return 130
 
 
 def main(argv=None) -> int:

@@ -4,7 +4,8 @@ Messages are published with their recorded header stamps at the pace of their ba
 timestamps (times ``rate``), reliable QoS (reaches sensor-data subscribers as well). With
 ``clock`` the bag time is published on /clock too, so a node with ``use_sim_time``
 lives on the recording's timeline. On a real install ``ros2 bag play IN --topics TOPIC
-[--clock]`` does the same. The player exits 0 when the topic is exhausted.
+[--clock]`` does the same. The player exits 0 when the topic is exhausted, or when interrupted (Ctrl-C),
+saying then how many of the topic's messages it published.
 
 Playback starts once a subscriber has matched (at most WAIT_FOR_SUBSCRIBER_S later):
 DDS discovery of a new process can take seconds, and messages published before it
@@ -12,6 +13,7 @@ completes are lost.
 """
 from __future__ import annotations
 
+import sys
 import time
 
 from builtin_interfaces.msg import Time
@@ -69,6 +71,7 @@ class BagPlayer(Node):
         self.wall_start = None
         self.created = time.monotonic()
         self.published = 0
+        self.total = sum(c.msgcount for c in conns)
         self.create_timer(TICK_S, self._tick)
         self.get_logger().info(f'playing {topic} ({conns[0].msgcount} messages) at {rate:g}x'
                                f'{" with /clock" if clock else ""}')
@@ -89,6 +92,7 @@ class BagPlayer(Node):
                 msg = deserialize_message(bytes(self.pending[2]), self.msg_class)
             except RuntimeError:  # rclpy's RMWError on malformed CDR; ends the run with one line
                 text = f'a message on {self.pub.topic_name} cannot be decoded (corrupt data)'
+                self.pending = None        # the run ends on this error, not on an interrupt
                 raise BagError(text) from None
             self.pub.publish(msg)
             self.published += 1
@@ -98,6 +102,8 @@ class BagPlayer(Node):
             self.context.try_shutdown()
 
     def destroy_node(self):
+        if self.pending is not None:       # stopped before the topic was exhausted (Ctrl-C, SIGTERM)
+            print(f'ringgyro_bag: interrupted; {self.published} of {self.total} messages published', file=sys.stderr)
         self._reader_cm.__exit__(None, None, None)
         return super().destroy_node()
 
