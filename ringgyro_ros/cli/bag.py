@@ -16,6 +16,7 @@ import math
 import pathlib
 import sys
 
+from ..physics.quantities import FORCE, TEMPERATURE
 from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_bag'
@@ -37,10 +38,10 @@ def build_parser():
     c.add_argument('--force', action='store_true', help='replace an existing output')
     c.add_argument('--max-gap', type=float, default=None, metavar='S',
                    help='longest gap between input messages converted [s] (default 600); a longer one is refused')
-    c.add_argument('--temperature-topic', metavar='T',
+    c.add_argument(TEMPERATURE.bag_option, metavar='T',
                    help='sensor_msgs/Temperature topic (degC) in the bag: the ambient temperature (default: '
                         'temperature.k)')
-    c.add_argument('--acceleration-topic', metavar='A',
+    c.add_argument(FORCE.bag_option, metavar='A',
                    help='AccelStamped or Vector3Stamped topic in the bag: the specific force [m/s^2] (default: an Imu '
                         "input's linear_acceleration, else gravity)")
     c.add_argument('--quiet', action='store_true', help='no progress bar or summary')
