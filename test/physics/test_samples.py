@@ -4,6 +4,7 @@ import pathlib
 import re
 
 import numpy as np
+import pytest
 
 from ringgyro_ros.physics import samples
 from ringgyro_ros.physics.samples import FIELDS, RingSample, Status
@@ -83,3 +84,20 @@ def test_every_field_reads_from_a_block():
     assert [r.status for r in rings] == [0, 1, 3]
     assert [r.status_message for r in rings] == ['', 'amp 1e-07 m', 'stop']
     assert rings[1].drive_locked is False and rings[0].axis == 'y'
+
+
+def test_saturated_tests_the_estimate_not_the_true_rate():
+    """STATUS_SATURATED (its description above): a true rate inside the range whose estimate, 20 % high by a
+    scale-factor error, leaves the range is saturated and clipped to it; a true rate beyond the range that
+    the estimate, 20 % low, keeps inside is a measurement."""
+    from ringgyro_ros.config import resolve, sensor_config
+    from ringgyro_ros.physics.sensor import GyroSensor
+
+    for sf, rate, expected in ((0.2, 0.9, Status.SATURATED), (-0.2, 1.1, Status.OK)):
+        config = sensor_config(resolve({'axes': ['z'], 'fidelity': 'envelope', 'noise.enabled': False,
+                                        'sense.range_rad_s': 1.0, 'triad.scale_factor_error': [0.0, 0.0, sf]}))
+        sensor = GyroSensor(config, (0.0, 0.0, rate))
+        last = sensor.advance_to(1.0, (0.0, 0.0, rate))[-1].rings[0]
+        assert last.true_rate_rad_s == rate and last.status == expected, (sf, last)
+        assert last.estimated_rate_rad_s == (1.0 if expected == Status.SATURATED else
+                                             pytest.approx((1.0 + sf) * rate, rel=1e-3))
