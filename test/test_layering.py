@@ -4,7 +4,9 @@
   (``ros/``), bag (``bag/``), Monte Carlo (``mc/``), analysis (``analysis/``) or CLI (``cli/``)
   layers (nor the wrapper from the physics);
 - ``bag/``, ``mc/`` and ``analysis/`` import nothing from ``ros/`` or ``cli/``;
-- only ``ros/`` imports rclpy or a ROS message package;
+- only ``ros/`` imports rclpy or a ROS message package, and the message builders
+  (``formats/messages.py``: ROS messages from samples, and their (de)serialization, which the bag tools and
+  analyses use too) the message packages and rclpy's serialization;
 - no two modules import each other, directly or through others.
 
 Every import statement counts, at module level or inside a function (a deferred import is still a
@@ -25,7 +27,7 @@ PACKAGE = 'ringgyro_ros'
 ROS_PACKAGES = frozenset({
     'rclpy', 'rosidl_runtime_py', 'rosbag2_py',
     'builtin_interfaces', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rosgraph_msgs',
-    'rcl_interfaces', 'ringgyro_msgs',
+    'rcl_interfaces', 'nav_msgs', 'ringgyro_msgs',
 })
 """Top-level packages that are ROS's client side: the client library, its serialization and the message
 packages. (ament_index_python, a lookup in the install tree that ``bag/`` uses to find the .msg files for
@@ -43,11 +45,16 @@ FORBIDDEN = {
 ROS_LAYER = 'ros'
 """The one layer that may import ROS_PACKAGES."""
 
-PENDING = pytest.mark.xfail(strict=True, reason='issue 21: the back-arrows bag/ -> ros/, mc/ -> ros/, rclpy '
-                            'outside ros/ and csv_profiles <-> physics/profiles are removed on other branches; '
-                            'drop this mark once merged (strict: it fails as soon as the check passes). '
-                            'pytest --runxfail test/test_layering.py lists the edges left.')
-"""The checks that fail until issue 21's layer moves are merged."""
+MESSAGE_BUILDERS = 'ringgyro_ros.formats.messages'
+
+
+def top(name: str) -> str:
+    return name.split('.')[0]
+
+
+def builders_may_import(name: str) -> bool:
+    """The message builders may import the message packages and rclpy's serialization, not the client."""
+    return name == 'rclpy.serialization' or top(name) in ROS_PACKAGES - {'rclpy', 'rosbag2_py'}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,7 +120,7 @@ def imports(module: str, path: pathlib.Path, known) -> tuple:
                 if target and target != module:
                     inner.append(Edge(module, target, rel, node.lineno))
             else:
-                outer.append(Edge(module, name.split('.')[0], rel, node.lineno))
+                outer.append(Edge(module, name, rel, node.lineno))
     return inner, outer
 
 
@@ -140,21 +147,20 @@ def test_the_scan_sees_the_package(graph):
     pairs = {(e.importer, e.imported) for e in inner}
     assert ('ringgyro_ros.physics.carrier', 'ringgyro_ros.kernel') in pairs
     assert ('ringgyro_ros.physics.carrier', 'ringgyro_ros.physics.inputs') in pairs
-    assert any(e.imported == 'rclpy' and layer(e.importer) == ROS_LAYER for e in outer)
+    assert any(top(e.imported) == 'rclpy' and layer(e.importer) == ROS_LAYER for e in outer)
 
 
-@pytest.mark.parametrize('importer', [pytest.param(name, marks=PENDING) if name in ('bag', 'mc') else name
-                                      for name in sorted(FORBIDDEN)])
+@pytest.mark.parametrize('importer', sorted(FORBIDDEN))
 def test_a_layer_imports_nothing_above_it(graph, importer):
     _, inner, _ = graph
     bad = [e for e in inner if layer(e.importer) == importer and layer(e.imported) in FORBIDDEN[importer]]
     assert not bad, report(f'{importer}/ imports from {", ".join(FORBIDDEN[importer])}', bad)
 
 
-@PENDING
 def test_only_the_ros_layer_imports_ros(graph):
     _, _, outer = graph
-    bad = [e for e in outer if e.imported in ROS_PACKAGES and layer(e.importer) != ROS_LAYER]
+    bad = [e for e in outer if top(e.imported) in ROS_PACKAGES and layer(e.importer) != ROS_LAYER
+           and not (e.importer == MESSAGE_BUILDERS and builders_may_import(e.imported))]
     assert not bad, report(f'ROS packages imported outside {ROS_LAYER}/', bad)
 
 
@@ -200,7 +206,6 @@ def test_the_cycle_finder_finds_a_cycle():
     assert _cycles('abc', [Edge('a', 'b', 'a.py', 1), Edge('b', 'c', 'b.py', 1)]) == []
 
 
-@PENDING
 def test_no_import_cycles(graph):
     known, inner, _ = graph
     cycles = _cycles(sorted(known), inner)

@@ -316,10 +316,8 @@ def read_csv(path):
 
 def read_bag(path, topic: str):
     """(tau0 [s], {'x','y','z': rate}) from the sensor_msgs/Imu messages of ``topic`` in a bag."""
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import Imu
-
     from ..bag.bagio import iter_messages, open_reader
+    from ..formats import messages
 
     with open_reader(path) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
@@ -336,11 +334,10 @@ def read_bag(path, topic: str):
             if len(t) >= MAX_SAMPLES:
                 msg = f'bag {path} {topic}: more than {MAX_SAMPLES} messages, the most an Allan analysis here holds'
                 raise ValueError(msg)
-            try:
-                m = deserialize_message(bytes(raw), Imu)
-            except RuntimeError:           # rclpy's RMWError on malformed CDR
+            m = messages.decode(raw, messages.Imu)
+            if m is None:
                 msg = f'bag {path}: a message on {topic} cannot be decoded (corrupt data)'
-                raise ValueError(msg) from None
+                raise ValueError(msg)
             t.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
             w.append((m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z))
     w = np.array(w).reshape(-1, 3)

@@ -166,7 +166,7 @@ class Durations:
         if not (isinstance(self.bandwidth_points, int) and 4 <= self.bandwidth_points <= 100):
             msg = f'the sine-response test needs 4 to 100 frequencies, got {self.bandwidth_points!r}'
             raise ConfigError(msg)
-        from ..physics.batch import TEMPERATURE_RANGE_K
+        from ..physics.quantities import TEMPERATURE_RANGE_K
 
         t = config.temperature
         for temp in (t.reference_k - self.temperature_span_k, t.reference_k + self.temperature_span_k):

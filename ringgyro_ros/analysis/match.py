@@ -21,7 +21,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .. import config as cfg
+from .. import parameters as cfg
 from ..errors import ConfigError
 from . import allan
 

@@ -16,6 +16,7 @@ import math
 import pathlib
 import sys
 
+from ..physics.quantities import FORCE, TEMPERATURE
 from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_bag'
@@ -31,15 +32,16 @@ def build_parser():
     c.add_argument('--params-file', type=pathlib.Path, help='ROS 2 parameters file of ring_gyro')
     c.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE', help='override a parameter')
     c.add_argument('--fidelity', choices=['carrier', 'envelope'], default=None, help='integration fidelity')
-    c.add_argument('--storage', choices=['sqlite3', 'mcap'], default='sqlite3', help='output storage')
+    c.add_argument('--storage', choices=['sqlite3', 'mcap'], default=None,
+                   help="output storage (default: the input's; mcap where that is unknown)")
     c.add_argument('--copy-input', action='store_true', help='copy the input topic into the output bag')
     c.add_argument('--force', action='store_true', help='replace an existing output')
     c.add_argument('--max-gap', type=float, default=None, metavar='S',
                    help='longest gap between input messages converted [s] (default 600); a longer one is refused')
-    c.add_argument('--temperature-topic', metavar='T',
+    c.add_argument(TEMPERATURE.bag_option, metavar='T',
                    help='sensor_msgs/Temperature topic (degC) in the bag: the ambient temperature (default: '
                         'temperature.k)')
-    c.add_argument('--acceleration-topic', metavar='A',
+    c.add_argument(FORCE.bag_option, metavar='A',
                    help='AccelStamped or Vector3Stamped topic in the bag: the specific force [m/s^2] (default: an Imu '
                         "input's linear_acceleration, else gravity)")
     c.add_argument('--quiet', action='store_true', help='no progress bar or summary')
@@ -103,9 +105,13 @@ def _play(args) -> int:
     if not (math.isfinite(args.rate) and args.rate > 0):
         msg = f'--rate must be > 0, got {args.rate!r}'
         raise CliError(msg)
-    from ..ros.bag_player import play
+    try:
+        from ..ros.bag_player import play  # rclpy's import takes a second: an interrupt may come in it
 
-    return play(args.input, args.topic, args.rate, args.clock)
+        return play(args.input, args.topic, args.rate, args.clock)
+    except KeyboardInterrupt:
+        print(f'{PROG}: interrupted; no message published', file=sys.stderr)
+        return 130
 
 
 def main(argv=None) -> int:

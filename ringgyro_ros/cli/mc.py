@@ -25,7 +25,7 @@ def build_parser() -> Parser:
     p = Parser(prog=PROG, description='Monte Carlo over manufactured ring gyros (Dask distributed).')
     sub = p.add_subparsers(dest='command', required=True, metavar='{run,report}')
     r = sub.add_parser('run', help='run (or complete) the Monte Carlo of a spec')
-    r.add_argument('spec', type=pathlib.Path, help='SPEC.yaml (README "ringgyro_mc")')
+    r.add_argument('spec', type=pathlib.Path, help='SPEC.yaml (docs/montecarlo.md)')
     r.add_argument('--out', type=pathlib.Path, required=True, help='results directory (created; resumable)')
     r.add_argument('--workers', type=int, help='worker processes of the local cluster (default: one per core)')
     r.add_argument('--scheduler', help='address of an existing Dask scheduler instead (tcp://HOST:PORT, or '

@@ -31,8 +31,8 @@ import yaml
 
 from .. import files
 from .. import parameters as cfg
-from ..csv_profiles import parse_profile
 from ..errors import ConfigError, ProfileError
+from ..formats.csv_profiles import parse_profile
 from ..parameters import paramfile
 from ..physics.batch import SHARED
 

@@ -17,8 +17,8 @@ import math
 import re
 
 from ..errors import ConfigError
-from ..physics.batch import MAX_SPECIFIC_FORCE_M_S2
 from ..physics.drive_modes import DRIVE_MODES
+from ..physics.quantities import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
 from ..physics.sense_modes import SENSE_MODES
 from ..physics.vibration import RANDOM_PERIOD_S
 
@@ -204,7 +204,7 @@ SCHEMA = (
     ParamSpec('output.lsb_rad_s', 0.0, 'Output quantisation step [rad/s]; 0 = off', (0.0, 1.0)),
     ParamSpec('temperature.k', 300.0,
               'Ambient (and initial die) temperature [K] while no temperature input is given: the thermal noise '
-              'bath and the tempcos', (1.0, 1000.0), setting=('temperature.k', 'noise.temperature_k')),
+              'bath and the tempcos', TEMPERATURE_RANGE_K, setting=('temperature.k', 'noise.temperature_k')),
     ParamSpec('temperature.reference_k', 300.0, 'Design and calibration temperature [K] (the ring.* values are its)',
               (1.0, 1000.0)),
     ParamSpec('temperature.modulus_coefficient_per_k', -60e-6,

@@ -5,7 +5,20 @@ Works on anything with ``axis``, ``true_rate_rad_s``, ``estimated_rate_rad_s`` a
 """
 from __future__ import annotations
 
-from .physics.samples import STATUS_NAMES
+from ..physics.samples import STATUS_NAMES
+
+
+class Elapsed:
+    """Seconds elapsed since the first stamp it was given: ``Elapsed()(stamp_ns) -> float`` [s] (0 at the
+    first; a console reads this, not the stamps' epoch, e.g. 1.7e9 s of Unix time)."""
+
+    def __init__(self):
+        self.first_ns = None
+
+    def __call__(self, stamp_ns: int) -> float:
+        if self.first_ns is None:
+            self.first_ns = int(stamp_ns)
+        return (int(stamp_ns) - self.first_ns) * 1e-9
 
 
 def rates_header(axes) -> str:
