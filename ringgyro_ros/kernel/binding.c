@@ -1,10 +1,11 @@
 /*
  * binding.c -- the Python module _ringkernel: buffers in, numerics out, nothing else.
  *
- * The numerics (rg_carrier.c, rg_envelope.c, rg_controller.c, rg_csv.c) take only C buffers and
- * scalars; this file turns Python buffers into them, checks every size once against the layouts of
- * rg_fields.h, releases the GIL while the steppers run, and exports the layouts by name (field name
- * tables, enum values) so that Python never writes an offset (ringgyro_ros.kernel reads them).
+ * The numerics (rg_carrier.c, the envelope's rg_envelope*.c and rg_affine.c, rg_controller.c,
+ * rg_csv.c) take only C buffers and scalars; this file turns Python buffers into them, checks every
+ * size once against the layouts of rg_fields.h, releases the GIL while the steppers run, and exports
+ * the layouts by name (field name tables, enum values) so that Python never writes an offset
+ * (ringgyro_ros.kernel reads them).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>

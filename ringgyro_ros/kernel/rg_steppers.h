@@ -16,6 +16,7 @@
 #include <stddef.h>
 
 #include "rg_fields.h"
+#include "rg_pool.h"
 
 /* the carrier's exactly propagated matrices (docs/model.md section 6), MATS_LEN doubles per rate:
  * L, E, E2, Q, F1, F2, F3 (4x4 row-major each), then three 4x2 blocks B, P, P2 of the drive force
@@ -65,7 +66,7 @@ int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrod
                        ptrdiff_t nkey_max, rg_input input, double t_end, rg_marks marks, double *rows,
                        double *raw, ptrdiff_t raw_cap, double *raw_n);
 
-/* the envelope's fast path (rg_envelope.c): a ring's linearisation and its last anchor, kept between
+/* the envelope's fast path (rg_affine.c): a ring's linearisation and its last anchor, kept between
  * calls; all zeros is "none yet" (Python allocates it and clears a ring's on any change of its design) */
 typedef struct {
     double valid;                /* 1: the matrices hold; -1: no fast path here; 0: none yet */
@@ -86,9 +87,8 @@ enum { RG_ENVLIN_LEN = sizeof(rg_envlin) / sizeof(double) };
  * Envelope (cycle-averaged amplitude equations, RK4 or the fast path). Per ring i: params, state, ctrl:
  * SoA; electrodes (n, ne) rows; cache (n, RG_ENVLIN_LEN) the fast path's; rows (n, marks.n). With a
  * non-NULL counts (n, 4): steps, fast steps, anchors and linearisations of the call. Up to threads
- * (at most RG_MAX_THREADS) threads share the rings; the results do not depend on how many.
+ * (at most RG_MAX_THREADS) threads share the rings (rg_pool.h); the results do not depend on how many.
  */
-#define RG_MAX_THREADS 64
 int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
                         double *state, double *ctrl, double *cache, rg_input input, double t_end, rg_marks marks,
                         double *rows, double *counts, int threads);
