@@ -33,7 +33,7 @@ ENVELOPE_CACHE_LEN = _ringkernel.ENVELOPE_CACHE_LEN
 """Doubles per ring of the envelope's fast-path cache (rg_envlin in rg_steppers.h; opaque here, zeros:
 none yet)."""
 MAX_THREADS = _ringkernel.MAX_THREADS
-"""Most threads one envelope call may share its rings among."""
+"""Most threads one stepper call may share its rings among (kernel/rg_pool.h)."""
 CHUNK_RATE_CHANGE_RAD_S = _ringkernel.CHUNK_RATE_CHANGE_RAD_S
 """Largest change of the input rate within one carrier propagator [rad/s] (docs/model.md section 6)."""
 
@@ -171,6 +171,12 @@ def _check_rings(params, electrodes, state, ctrl) -> int:
     return n
 
 
+def _check_threads(threads) -> None:
+    if not (isinstance(threads, int) and 1 <= threads <= MAX_THREADS):
+        msg = f'threads must be an integer from 1 to {MAX_THREADS}, got {threads!r}'
+        raise ValueError(msg)
+
+
 def check_electrodes(electrodes: np.ndarray, n: int) -> int:
     """The electrode count of an (n, ne, NELECTRODE) table (TypeError / ValueError otherwise)."""
     if not isinstance(electrodes, np.ndarray) or electrodes.dtype != np.float64 or not electrodes.flags.c_contiguous:
@@ -184,7 +190,7 @@ def check_electrodes(electrodes: np.ndarray, n: int) -> int:
 
 def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState, boxcar: np.ndarray,
                     ctrl: Controller, mats: np.ndarray, input_t, input_w, t_end_s: float, marks_s,
-                    raw: np.ndarray | None = None, input_f=None) -> tuple[Rows, np.ndarray | None]:
+                    raw: np.ndarray | None = None, input_f=None, threads: int = 1) -> tuple[Rows, np.ndarray | None]:
     """Advance N carrier rings to ``t_end_s`` (ETDRK4, docs/model.md section 6).
 
     Parameters
@@ -208,6 +214,9 @@ def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState,
     input_f : array_like, shape (m, 3), optional
         The body specific force at the breakpoints [m/s^2], linear between them: each ring translates on
         its support by its ``tr*`` parameters (quasi-static; docs/model.md section 13). None: no force.
+    threads : int
+        1 to MAX_THREADS threads share the rings (contiguous shares on the kernel's pool, the GIL
+        released); every ring computes exactly what it would alone.
 
     Returns
     -------
@@ -231,6 +240,7 @@ def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState,
         msg = ('mats: rows 0 and 2 of L must be (0, 1, 0, 0) and (0, 0, 0, 1) and the drive force must act on '
                'the velocities only (the kernel relies on it)')
         raise ValueError(msg)
+    _check_threads(threads)
     t, w, f = _input(input_t, input_w, input_f)
     marks = np.ascontiguousarray(marks_s, dtype=np.float64)
     rows = Rows(n, len(marks))
@@ -242,7 +252,7 @@ def carrier_advance(params: Params, electrodes: np.ndarray, state: CarrierState,
         _check('raw', raw, raw.shape)
         raw_n = np.zeros(n)
     _ringkernel.carrier_advance(params.data, electrodes, state.data, boxcar, ctrl.data, mats, t, w, float(t_end_s),
-                                marks, rows.data, raw, raw_n, f)
+                                marks, rows.data, raw, raw_n, f, threads)
     return rows, raw_n
 
 
@@ -264,9 +274,7 @@ def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeStat
     rows = Rows(n, len(marks))
     if counts is not None:
         _check('counts', counts, (n, 4))
-    if not (isinstance(threads, int) and 1 <= threads <= MAX_THREADS):
-        msg = f'threads must be an integer from 1 to {MAX_THREADS}, got {threads!r}'
-        raise ValueError(msg)
+    _check_threads(threads)
     _ringkernel.envelope_advance(params.data, electrodes, state.data, ctrl.data, cache, t, w, float(t_end_s), marks,
                                  rows.data, counts, threads, f)
     return rows

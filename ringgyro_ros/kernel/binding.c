@@ -99,19 +99,32 @@ static PyObject *status_result(int status)
 
 PyDoc_STRVAR(carrier_advance_doc,
              "carrier_advance(params, electrodes, state, boxcar, ctrl, mats, input_t, input_w, t_end, marks, rows,\n"
-             "                raw, raw_n, input_f)\n\n"
+             "                raw, raw_n, input_f, threads)\n\n"
              "Advance N carrier rings to t_end (rg_steppers.h). params (NPARAM, N), electrodes (N, ne, NELECTRODE),\n"
              "state (NCARRIER, N), boxcar (N, spc + 1, 4), ctrl (NCTRL, N), mats (N, nkey, MATS_LEN), input_t (m,),\n"
              "input_w (m, 3), marks (k,), rows (N, k, NROW); raw (N, cap, 5) and raw_n (N,) or None; input_f (m, 3)\n"
-             "the body specific force at the breakpoints [m/s^2], or None.");
+             "the body specific force at the breakpoints [m/s^2], or None; threads (1 ... MAX_THREADS) share the\n"
+             "rings, with results that do not depend on how many.");
+
+/* the thread count of a stepper call: 0, or -1 with the error set */
+static int check_threads(int threads)
+{
+    if (threads < 1 || threads > RG_MAX_THREADS) {
+        PyErr_Format(PyExc_ValueError, "_ringkernel: threads must be 1 to %d", RG_MAX_THREADS);
+        return -1;
+    }
+    return 0;
+}
 
 static PyObject *py_carrier_advance(PyObject *self, PyObject *args)
 {
     PyObject *o[13];
     double t_end;
+    int threads;
     (void)self;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOdOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &t_end,
-                          &o[8], &o[9], &o[10], &o[11], &o[12]))
+    if (!PyArg_ParseTuple(args, "OOOOOOOOdOOOOOi", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &t_end,
+                          &o[8], &o[9], &o[10], &o[11], &o[12], &threads) ||
+        check_threads(threads) < 0)
         return NULL;
     buffers b = {.n = 0};
     PyObject *result = NULL;
@@ -158,7 +171,7 @@ static PyObject *py_carrier_advance(PyObject *self, PyObject *args)
         int status;
         Py_BEGIN_ALLOW_THREADS
         status = rg_carrier_advance(n, params, el, ne, state, boxcar, spc, ctrl, mats, nkey, input, t_end, mk, rows,
-                                    raw, raw_cap, raw_n);
+                                    raw, raw_cap, raw_n, threads);
         Py_END_ALLOW_THREADS
         result = status_result(status);
     }
@@ -185,12 +198,9 @@ static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
     int threads;
     (void)self;
     if (!PyArg_ParseTuple(args, "OOOOOOOdOOOiO", &o[0], &o[1], &o[2], &o[3], &o[9], &o[4], &o[5], &t_end, &o[6],
-                          &o[7], &o[8], &threads, &o[10]))
+                          &o[7], &o[8], &threads, &o[10]) ||
+        check_threads(threads) < 0)
         return NULL;
-    if (threads < 1 || threads > RG_MAX_THREADS) {
-        PyErr_Format(PyExc_ValueError, "_ringkernel: threads must be 1 to %d", RG_MAX_THREADS);
-        return NULL;
-    }
     buffers b = {.n = 0};
     PyObject *result = NULL;
     Py_ssize_t lp, le, ls, lc, lcache, lt, lw, lk, lr, lsd = 0;

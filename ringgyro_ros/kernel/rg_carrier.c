@@ -19,10 +19,12 @@
  * The controller (rg_controller.h) runs every tick_steps steps on the interval's mean envelopes.
  */
 #include <math.h>
+#include <pthread.h>
 #include <string.h>
 
 #include "rg_controller.h"
 #include "rg_model.h"
+#include "rg_pool.h"
 #include "rg_rng.h"
 #include "rg_steppers.h"
 
@@ -164,7 +166,10 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
     double phase = s->phase;
     double mingap = s->mingap;
     ptrdiff_t pos = (ptrdiff_t)s->ringpos;
-    double *sum = ring + 4 * spc; /* running sum of the ring buffer */
+    /* the running sum of the ring buffer (held here: the buffer's last row, written back at the end,
+     * shares a cache line with the next ring's buffer, which another thread may be writing) */
+    double sum[4];
+    memcpy(sum, ring + 4 * spc, sizeof sum);
     double dphi_half = 0.5 * wd * h;
     const double inv_spc = 1.0 / (double)spc;
     const double kick = s->noise_v;
@@ -356,6 +361,7 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
         }
     }
     rg_rng_put(rng, &s->rng0);
+    memcpy(ring + 4 * spc, sum, sizeof sum);
     s->x0 = xs[0], s->x1 = xs[1], s->x2 = xs[2], s->x3 = xs[3];
     s->acc0 = acc[0], s->acc1 = acc[1], s->acc2 = acc[2], s->acc3 = acc[3];
     s->count = count;
@@ -473,10 +479,70 @@ static int advance_ring(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, const double *
     return 0;
 }
 
+/* one call's arguments, shared by the threads, and its first failure */
+typedef struct {
+    ptrdiff_t n, ne, spc, nkey_max, raw_cap;
+    const double *params, *electrodes, *mats;
+    double *state, *boxcar, *ctrl, *rows, *raw, *raw_n;
+    const rg_input *input;
+    double t_end;
+    const rg_marks *marks;
+    int shared;             /* more than one thread: the lock below holds */
+    pthread_mutex_t lock;   /* guards what follows */
+    ptrdiff_t failed;       /* the lowest ring that failed (n: none) */
+    int status;             /* and why */
+} carrier_call;
+
+static int ring_ok(const carrier_call *a, ptrdiff_t i)
+{
+    rg_carrier s;
+    rg_ctrl c;
+    rg_load((double *)&s, a->state, RG_NCARRIER, (size_t)a->n, (size_t)i);
+    rg_load((double *)&c, a->ctrl, RG_NCTRL, (size_t)a->n, (size_t)i);
+    return rg_ctrl_ok(&c, 1) && s.ringpos >= 0.0 && s.ringpos < (double)a->spc && s.h > 0.0 &&
+           s.nkey <= (double)a->nkey_max;
+}
+
+/* the rings [i0, i1) of the call (an rg_pool_work); a share stops at its first failing ring */
+static void advance_rings(void *arg, ptrdiff_t i0, ptrdiff_t i1)
+{
+    carrier_call *a = arg;
+    const ptrdiff_t n = a->n, ne = a->ne, spc = a->spc;
+    for (ptrdiff_t i = i0; i < i1; ++i) {
+        rg_params p;
+        rg_carrier s;
+        rg_ctrl c;
+        rg_load((double *)&p, a->params, RG_NPARAM, (size_t)n, (size_t)i);
+        rg_load((double *)&s, a->state, RG_NCARRIER, (size_t)n, (size_t)i);
+        rg_load((double *)&c, a->ctrl, RG_NCTRL, (size_t)n, (size_t)i);
+        chunk_ctx x_ = {.p = &p, .el_in = (const rg_electrode *)a->electrodes + i * ne, .ne = (int)ne,
+                        .boxcar = a->boxcar + i * (spc + 1) * 4, .spc = (int)spc,
+                        .raw = a->raw != NULL ? a->raw + i * a->raw_cap * 5 : NULL, .raw_cap = a->raw_cap,
+                        .raw_n = 0, .moving = rg_translates(&p, a->input->f, a->input->n, s.d1, s.d2)};
+        const int status = advance_ring(&s, &c, &x_, a->mats + i * a->nkey_max * RG_MATS_LEN, a->input, a->t_end,
+                                        a->marks, (rg_row *)a->rows + i * a->marks->n);
+        if (a->raw_n != NULL)
+            a->raw_n[i] = (double)x_.raw_n;
+        rg_store((const double *)&s, a->state, RG_NCARRIER, (size_t)n, (size_t)i);
+        rg_store((const double *)&c, a->ctrl, RG_NCTRL, (size_t)n, (size_t)i);
+        if (status != 0) {
+            if (a->shared)
+                pthread_mutex_lock(&a->lock);
+            if (i < a->failed) {
+                a->failed = i;
+                a->status = status;
+            }
+            if (a->shared)
+                pthread_mutex_unlock(&a->lock);
+            return;
+        }
+    }
+}
+
 int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
                        double *state, double *boxcar, ptrdiff_t spc, double *ctrl, const double *mats,
                        ptrdiff_t nkey_max, rg_input input, double t_end, rg_marks marks, double *rows,
-                       double *raw, ptrdiff_t raw_cap, double *raw_n)
+                       double *raw, ptrdiff_t raw_cap, double *raw_n, int threads)
 {
     if (ne > MAX_ELECTRODES || spc < 2)
         return RG_ERR_STATE;
@@ -484,29 +550,18 @@ int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrod
         if (!(isfinite(input.t[k]) && (k == 0 || input.t[k] >= input.t[k - 1])))
             return RG_ERR_INPUT;
     }
-    int status = 0;
-    for (ptrdiff_t i = 0; i < n && status == 0; ++i) {
-        rg_params p;
-        rg_carrier s;
-        rg_ctrl c;
-        rg_load((double *)&p, params, RG_NPARAM, (size_t)n, (size_t)i);
-        rg_load((double *)&s, state, RG_NCARRIER, (size_t)n, (size_t)i);
-        rg_load((double *)&c, ctrl, RG_NCTRL, (size_t)n, (size_t)i);
-        if (!rg_ctrl_ok(&c, 1) || !(s.ringpos >= 0.0 && s.ringpos < (double)spc) || !(s.h > 0.0) ||
-            s.nkey > (double)nkey_max) {
-            status = RG_ERR_STATE;
-            break;
-        }
-        chunk_ctx x_ = {.p = &p, .el_in = (const rg_electrode *)electrodes + i * ne, .ne = (int)ne,
-                        .boxcar = boxcar + i * (spc + 1) * 4, .spc = (int)spc,
-                        .raw = raw != NULL ? raw + i * raw_cap * 5 : NULL, .raw_cap = raw_cap, .raw_n = 0,
-                        .moving = rg_translates(&p, input.f, input.n, s.d1, s.d2)};
-        status = advance_ring(&s, &c, &x_, mats + i * nkey_max * RG_MATS_LEN, &input, t_end, &marks,
-                              (rg_row *)rows + i * marks.n);
-        if (raw_n != NULL)
-            raw_n[i] = (double)x_.raw_n;
-        rg_store((const double *)&s, state, RG_NCARRIER, (size_t)n, (size_t)i);
-        rg_store((const double *)&c, ctrl, RG_NCTRL, (size_t)n, (size_t)i);
-    }
-    return status;
+    carrier_call call = {.n = n, .ne = ne, .spc = spc, .nkey_max = nkey_max, .raw_cap = raw_cap, .params = params,
+                         .electrodes = electrodes, .mats = mats, .state = state, .boxcar = boxcar, .ctrl = ctrl,
+                         .rows = rows, .raw = raw, .raw_n = raw_n, .input = &input, .t_end = t_end,
+                         .marks = &marks, .failed = n, .status = 0};
+    /* every ring checked before any moves: a refused call changes nothing */
+    for (ptrdiff_t i = 0; i < n; ++i)
+        if (!ring_ok(&call, i))
+            return RG_ERR_STATE;
+    call.shared = threads > 1 && n > 1 && pthread_mutex_init(&call.lock, NULL) == 0;
+    /* the rings are independent: each thread steps a contiguous share, each ring exactly as alone */
+    rg_pool_run(advance_rings, &call, n, call.shared ? threads : 1);
+    if (call.shared)
+        pthread_mutex_destroy(&call.lock);
+    return call.status;
 }

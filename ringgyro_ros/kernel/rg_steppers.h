@@ -59,12 +59,15 @@ typedef struct {
  * params, state, ctrl: SoA (fields, n); electrodes (n, ne) rows; boxcar (n, spc + 1, 4) the one-cycle
  * demodulator buffer; mats (n, nkey_max, RG_MATS_LEN) the propagators at the rates
  * (state.key0 + j) * state.spacing, j < state.nkey; rows (n, marks.n). raw (optional, n x raw_cap x 5)
- * receives (t, A, A', B, B') after every step, raw_n (n) how many.
+ * receives (t, A, A', B, B') after every step, raw_n (n) how many. Up to threads (at most RG_MAX_THREADS)
+ * threads share the rings (rg_pool.h); the results do not depend on how many. A ring found out of its
+ * range refuses the call before any ring moves; a ring that fails on the way (its rate left its
+ * propagators) stops its thread's share there, and the call returns the failure of the lowest such ring.
  */
 int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
                        double *state, double *boxcar, ptrdiff_t spc, double *ctrl, const double *mats,
                        ptrdiff_t nkey_max, rg_input input, double t_end, rg_marks marks, double *rows,
-                       double *raw, ptrdiff_t raw_cap, double *raw_n);
+                       double *raw, ptrdiff_t raw_cap, double *raw_n, int threads);
 
 /* the envelope's fast path (rg_affine.c): a ring's linearisation and its last anchor, kept between
  * calls; all zeros is "none yet" (Python allocates it and clears a ring's on any change of its design) */

@@ -44,7 +44,7 @@ class RingBank:
     fidelity = ''
     last_input = None
     threads = 1
-    """Threads the rings of one call are shared among (the envelope's kernel; results do not depend on it)."""
+    """Threads the rings of one kernel call are shared among (results do not depend on it)."""
 
     def __init__(self, config, designs, omega_body_rad_s, seeds, force_m_s2=None):
         self.force_m_s2 = (np.array([0.0, 0.0, STANDARD_GRAVITY_M_S2]) if force_m_s2 is None

@@ -92,8 +92,8 @@ class RingBatch:
     omega_initial_rad_s : array_like, shape (3,)
         Body rate at t = 0 (x, y, z) [rad/s]: every ring starts on its steady orbit at its share.
     threads : int
-        Threads the envelope kernel shares the rings among (1 to ``kernel.MAX_THREADS``; each ring
-        computes exactly what it would alone). The carrier steps its rings on one.
+        Threads the kernel shares the rings among, either fidelity (1 to ``kernel.MAX_THREADS``; each
+        ring computes exactly what it would alone).
     """
 
     def __init__(self, configs, axes, seeds, omega_initial_rad_s=(0.0, 0.0, 0.0), threads: int = 1,

@@ -143,7 +143,7 @@ class CarrierBank(RingBank):
             params, state, ctrl = self.params.take(rings), self.state.take(rings), self.ctrl.take(rings)
             boxcar, el = np.ascontiguousarray(self.boxcar[rings]), np.ascontiguousarray(self.electrodes[rings])
         rows, raw_n = kernel.carrier_advance(params, el, state, boxcar, ctrl, mats, body.t_s, body.w_rad_s,
-                                             t_end_s, marks, raw_buf, body.f_m_s2)
+                                             t_end_s, marks, raw_buf, body.f_m_s2, self.threads)
         if not whole:
             self.state.put(rings, state)
             self.ctrl.put(rings, ctrl)

@@ -3,8 +3,9 @@
 The drive cycle is averaged out: the kernel steps the complex envelopes a, b of A and B
 (A = A0 + Re(a e^{i phi})) with steps of milliseconds instead of a fraction of a microsecond, every
 force of the carrier model projected on the first harmonic by quadrature; samples inside a step come
-from its cubic Hermite interpolant (kernel/rg_envelope.c; the affine fast path kernel/rg_affine.c). :class:`EnvelopeBank` sets the rings up and
-turns rate functions into breakpoints the kernel evaluates at every RK4 node.
+from its cubic Hermite interpolant (kernel/rg_envelope.c; the affine fast path kernel/rg_affine.c).
+:class:`EnvelopeBank` sets the rings up and turns rate functions into breakpoints the kernel evaluates at
+every RK4 node.
 """
 from __future__ import annotations
 
