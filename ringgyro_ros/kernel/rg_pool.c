@@ -63,7 +63,7 @@ static void *worker_main(void *arg)
     return NULL;
 }
 
-/* start workers up to `want` (pool.lock held); the number there is */
+/* start workers up to `want` (pool.lock held); the number there is (more, if an earlier call wanted more) */
 static int start_workers(int want)
 {
     while (pool.nworkers < want) {
@@ -100,7 +100,8 @@ void rg_pool_run(rg_pool_work work, void *ctx, ptrdiff_t n, int threads)
     }
     /* shares [n t / threads, n (t + 1) / threads); workers take the first ones, this thread the rest */
     pthread_mutex_lock(&pool.lock);
-    const int given = start_workers(threads - 1);
+    const int started = start_workers(threads - 1);
+    const int given = started < threads - 1 ? started : threads - 1;   /* (an earlier call may have started more) */
     for (int t = 0; t < given; ++t) {
         worker *w = &pool.w[t];
         w->work = work;

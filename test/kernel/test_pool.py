@@ -45,6 +45,16 @@ def test_carrier_triad_on_threads_equals_one_thread(threads):
     assert not np.array_equal(one[(1, 0, 'estimated_rate_rad_s')], one[(1, 2, 'estimated_rate_rad_s')])
 
 
+def test_a_call_after_a_larger_one_uses_its_own_shares():
+    """Eight envelope rings on eight threads leave seven workers waiting; a triad on two threads then gives
+    its three rings to two of them and the caller, in the shares of two threads."""
+    config = sensor_config(resolve({}, [('fidelity', 'envelope'), ('noise.seed', 3)]))
+    profile = parse_profile('demo')
+    big = RingBatch([config] * 8, ['z'] * 8, list(range(1, 9)), profile(0.0), threads=8)
+    big.advance_blocks(0.2, profile(0.2), None, profile.at)
+    assert_same(run_triad('carrier', 2, (0.03,)), run_triad('carrier', 1, (0.03,)))
+
+
 def _child(queue):
     queue.put(run_triad('envelope', 2, (0.5,)))
 
