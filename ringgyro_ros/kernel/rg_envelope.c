@@ -203,7 +203,7 @@ int rg_env_step(rg_env_ring *r, double t, double h, double om0, double omh, doub
     rg_ctrl *c = r->c;
     const rg_params *p = r->p;
     const int ne = r->ne;
-    const double decay = p->c / (2.0 * p->m0);
+    const double decay = p->decay;
     double *stv = &st->ar; /* ar, ai, br, bi, a0, b0 */
     double *k1 = &st->k1_0;
     const double omd = (om1 - om0) / h;

@@ -18,6 +18,7 @@
 #define RG_PARAM_FIELDS(X)                                                                         \
     X(m0, "modal mass coefficient [kg] (paper formulation: kg/m^2)")                               \
     X(c, "damping coefficient [N s/m] (paper: 2 zeta omega0 [1/s], as printed)")                   \
+    X(decay, "modal decay rate c / (2 m0) [1/s] (ModalCoefficients.decay_rate_per_s)")             \
     X(k, "linear elastic and support stiffness [N/m]")                                             \
     X(kcf, "centrifugal stiffness per Omega^2 [kg]")                                               \
     X(k3, "cubic stiffness [N/m^3]")                                                               \

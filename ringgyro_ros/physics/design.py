@@ -40,7 +40,7 @@ class RingDesign:
     pll_start_hz: float               # where the PLL starts (0: at the computed resonance)
     cycles: int                       # drive cycles per control interval
     interval_s: float                 # the control interval [s]
-    decay_rate_per_s: float           # the design's envelope decay rate lambda = c / (2 m0) [1/s]
+    decay_rate_per_s: float           # the design's decay rate (ModalCoefficients.decay_rate_per_s) [1/s]
     loop_gains: dict                  # (kp, ki) per loop: 'pll', 'agc', 'ftr'
     omega0_rad_s: float               # the mechanical frequency as simulated
     zeta_eff: float                   # the damping ratio as simulated
@@ -155,7 +155,7 @@ def design_ring(config: SensorConfig, axis: str, electrodes: ElectrodeConfig | N
     gain, r0 = linear.rate_transfer(design_coeffs, table, design_point.drive_omega_rad_s, design_point)
     cycles = loops.ticks_per_interval(point.drive_omega_rad_s)
     interval = cycles * 2.0 * math.pi / point.drive_omega_rad_s
-    lam = design_coeffs.c / (2.0 * design_coeffs.m0)
+    lam = design_coeffs.decay_rate_per_s
     gains = {**drive.gains(config, lam, interval), **sense.gains(config, lam, interval)}
     omega0 = config.temperature.ring(config.ring).omega0_rad_s
     nc = config.noise
@@ -168,5 +168,5 @@ def design_ring(config: SensorConfig, axis: str, electrodes: ElectrodeConfig | N
         electrode_config=electrodes, table=table, point=point, gain=complex(gain), r0=complex(r0),
         amplitude_set_m=amplitude_set if amplitude_set is not None else point.drive_amplitude_m,
         pll_start_hz=pll_start_hz, cycles=cycles, interval_s=interval, decay_rate_per_s=lam, loop_gains=gains,
-        omega0_rad_s=omega0, zeta_eff=coeffs.c / (2.0 * coeffs.m0 * omega0), loop_noise_sd_m=loop_noise,
+        omega0_rad_s=omega0, zeta_eff=coeffs.decay_rate_per_s / omega0, loop_noise_sd_m=loop_noise,
         kc=design_coeffs.g1 / (2.0 * design_coeffs.m0), translation=translation_params(config, axis))

@@ -48,7 +48,7 @@ class EnvelopeBank(RingBank):
         s.noise[i] = noise.envelope_density(coeffs, nc.temperature_k, w) if nc.thermal_on else 0.0
         lin = linear.linear_model(coeffs, design.table, 0.0)
         detuning = float(np.abs(np.sqrt(np.abs(np.diag(lin.stiffness)) / coeffs.m0) - w).max())
-        s.rate_floor[i] = coeffs.c / (2.0 * coeffs.m0) + detuning
+        s.rate_floor[i] = coeffs.decay_rate_per_s + detuning
         s.coriolis[i] = coeffs.g1 / (2.0 * coeffs.m0)
         s.duffing[i] = 0.375 * abs(coeffs.k3) / (coeffs.m0 * w)
 

@@ -213,6 +213,13 @@ class ModalCoefficients:
         return dataclasses.replace(self, dk_c=0.5 * dk * math.cos(ws), dk_s=0.5 * dk * math.sin(ws),
                                    dc_c=0.5 * dc * math.cos(wd), dc_s=0.5 * dc * math.sin(wd))
 
+    @property
+    def decay_rate_per_s(self) -> float:
+        """The modes' amplitude decay rate lambda = c / (2 m0) [1/s] (1 / tau; zeta omega0 in the consistent
+        formulation): the ring's linear damping as the envelope, the loops' plant and the thermal noise
+        (fluctuation-dissipation: force PSD 4 k_B T c = 8 k_B T m0 lambda) see it."""
+        return self.c / (2.0 * self.m0)
+
     def nominal(self) -> ModalCoefficients:
         """These coefficients without the imperfections (what the sensor's design assumes)."""
         return dataclasses.replace(self, dk_c=0.0, dk_s=0.0, dc_c=0.0, dc_s=0.0)
@@ -220,7 +227,8 @@ class ModalCoefficients:
     def kernel_values(self, input_axis=(0.0, 0.0, 1.0)) -> dict:
         """These coefficients under the kernel's names (rg_params), with the ring's input axis: the rate
         about the ring's axis per body rate about x, y, z [-]."""
-        return {'m0': self.m0, 'c': self.c, 'k': self.k, 'kcf': self.kcf, 'k3': self.k3, 'kv': self.kv,
+        return {'m0': self.m0, 'c': self.c, 'decay': self.decay_rate_per_s, 'k': self.k, 'kcf': self.kcf,
+                'k3': self.k3, 'kv': self.kv,
                 'g1': self.g1, 'g2': self.g2, 'kappa': self.kappa,
                 'physical': 1.0 if self.physical_force else 0.0, 'project_b': 1.0 if self.project_b else 0.0,
                 'dk_c': self.dk_c, 'dk_s': self.dk_s, 'dc_c': self.dc_c, 'dc_s': self.dc_s,

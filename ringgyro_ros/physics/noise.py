@@ -124,8 +124,9 @@ def xoshiro_state(seq: np.random.SeedSequence) -> np.ndarray:
 
 
 def thermal_force_psd(coeffs: ModalCoefficients, temperature_k: float) -> float:
-    """One-sided force noise PSD of each mode, 4 k_B T c [N^2/Hz]."""
-    return 4.0 * BOLTZMANN_J_K * temperature_k * coeffs.c
+    """One-sided force noise PSD of each mode, 4 k_B T c = 8 k_B T m0 lambda [N^2/Hz] (lambda the modes'
+    decay rate, :attr:`.model.ModalCoefficients.decay_rate_per_s`: every damping of the ring)."""
+    return 8.0 * BOLTZMANN_J_K * temperature_k * coeffs.m0 * coeffs.decay_rate_per_s
 
 
 def carrier_kick_std(coeffs: ModalCoefficients, temperature_k: float, step_s: float) -> float:
@@ -148,10 +149,9 @@ def thermal_arw_rad_s(coeffs: ModalCoefficients, temperature_k: float, drive_amp
 
     The Allan deviation at tau = 1 s, N = sigma(1 s) (IEEE Std 952: sigma(tau) = N / sqrt(tau)):
     N = (n / A0) sqrt(k_B T c) / (m0 w), i.e. (n / (2 A0)) sqrt(4 k_B T / (m0 w0 Q)) with
-    c = m0 w0 / Q (docs/model.md section 9 derives it).
+    c = m0 w0 / Q (docs/model.md section 9 derives it): n / A0 times the envelope's noise density.
     """
-    return (mode_number / drive_amplitude_m) * math.sqrt(BOLTZMANN_J_K * temperature_k * coeffs.c) / (
-        coeffs.m0 * drive_omega_rad_s)
+    return (mode_number / drive_amplitude_m) * envelope_density(coeffs, temperature_k, drive_omega_rad_s)
 
 
 def pickoff_arw_rad_s(density_m_rthz: float, gain_s: float, drive_amplitude_m: float) -> float:
