@@ -294,6 +294,20 @@ def format_rows(values, formats, names=()) -> bytes:
     return _ringkernel.format_rows(values, formats, tuple(names))
 
 
+def noise_factor(lmat: np.ndarray, span_s: float) -> np.ndarray | None:
+    """The envelope fast step's noise (kernel/rg_affine.c, Van Loan's exact discretisation): for
+    z' = L z + w with ``lmat`` = L (4, 4) [1/s] and w unit white noise on each component, the lower Cholesky
+    factor (8, 8) of the joint covariance of (z(T), the mean of z over [0, T]) at T = ``span_s`` [s]
+    (multiply by the noise density squared for the variance); None where it is not positive definite.
+    For tests."""
+    lmat = np.ascontiguousarray(lmat, dtype=np.float64)
+    _check('lmat', lmat, (4, 4))
+    out = np.zeros(64)
+    if not _ringkernel.noise_factor(lmat, float(span_s), out):
+        return None
+    return out.reshape(8, 8)
+
+
 def normals(state: np.ndarray, n: int) -> np.ndarray:
     """``n`` standard normal deviates as the steppers draw them (xoshiro256** and the ziggurat,
     kernel/rg_rng.h) from ``state`` (4,) float64 (uint64 bit patterns, :func:`.physics.noise.xoshiro_state`),

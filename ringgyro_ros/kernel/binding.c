@@ -278,6 +278,36 @@ cleanup:
     return result;
 }
 
+PyDoc_STRVAR(noise_factor_doc,
+             "noise_factor(L, T, out) -> bool\n\n"
+             "The envelope fast step's noise (rg_affine_noise_factor): for z' = L z + w, L (16,) float64 row-major\n"
+             "4 x 4 and w unit white noise on each component, the lower Cholesky factor of the joint covariance of\n"
+             "(z(T), the mean of z over [0, T]) into out (64,) float64, 8 x 8 row-major; False if it is not\n"
+             "positive definite (tests).");
+
+static PyObject *py_noise_factor(PyObject *self, PyObject *args)
+{
+    PyObject *o_l, *o_out, *result = NULL;
+    double T;
+    buffers b = {.n = 0};
+    Py_ssize_t ll, lo;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OdO", &o_l, &T, &o_out))
+        return NULL;
+    double *l = get_f64(&b, o_l, 0, "L", &ll);
+    double *out = l ? get_f64(&b, o_out, 1, "out", &lo) : NULL;
+    if (out == NULL)
+        goto cleanup;
+    if (ll != 16 || lo != 64 || !(T > 0.0 && isfinite(T))) {
+        size_error("L (16), T > 0 or out (64)");
+        goto cleanup;
+    }
+    result = PyBool_FromLong(rg_affine_noise_factor(l, T, out));
+cleanup:
+    release(&b);
+    return result;
+}
+
 /* ---- CSV -------------------------------------------------------------------------------------- */
 
 PyDoc_STRVAR(format_rows_doc,
@@ -356,6 +386,7 @@ static PyMethodDef methods[] = {
     {"envelope_advance", py_envelope_advance, METH_VARARGS, envelope_advance_doc},
     {"format_rows", py_format_rows, METH_VARARGS, format_rows_doc},
     {"normals", py_normals, METH_VARARGS, normals_doc},
+    {"noise_factor", py_noise_factor, METH_VARARGS, noise_factor_doc},
     {NULL, NULL, 0, NULL},
 };
 

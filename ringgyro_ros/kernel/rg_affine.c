@@ -83,6 +83,85 @@ static void phi_functions(const double *x, double *p0, double *p1, double *p2)
     }
 }
 
+/* ---- the noise over a fast step: the exact discretisation of the affine model driven by white noise -- */
+
+#define NOISE_DIM 8   /* z (4) and its mean over the step (4) */
+#define VAN_LOAN_DIM (2 * NOISE_DIM)
+
+/* e^X of a VAN_LOAN_DIM square X with ||X||_1 of order 1, by its Taylor series (the terms fall below
+ * 1e-22 of the first by j = 30 for norms up to 2) */
+static void expm_taylor(const double *x, double *e)
+{
+    enum { N = VAN_LOAN_DIM };
+    double term[N * N], next[N * N];
+    for (int k = 0; k < N * N; ++k)
+        e[k] = term[k] = (k % (N + 1) == 0) ? 1.0 : 0.0;
+    for (int j = 1; j < 40; ++j) {
+        double big = 0.0;
+        for (int a = 0; a < N; ++a)
+            for (int b = 0; b < N; ++b) {
+                double sum = 0.0;
+                for (int k = 0; k < N; ++k)
+                    sum += term[N * a + k] * x[N * k + b];
+                next[N * a + b] = sum / j;
+                big = fmax(big, fabs(next[N * a + b]));
+            }
+        memcpy(term, next, sizeof term);
+        for (int k = 0; k < N * N; ++k)
+            e[k] += term[k];
+        if (big < 1e-22)
+            break;
+    }
+}
+
+/*
+ * The noise of a fast step over T (Van Loan, "Computing integrals involving the matrix exponential",
+ * IEEE Trans. Autom. Control 23 (1978) 395-404): each component of z' = L z + ... + w driven by white
+ * noise of unit density, the joint covariance Q of the noise's part of z(T) and of z's mean over [0, T]
+ * is Phi F12, where F = e^C, C = T [[-A, G G^T], [0, A^T]], Phi = F22^T, A = [[L, 0], [I / T, 0]] (the
+ * mean's running integral) and G = [I; 0]. Its lower Cholesky factor S (S S^T = Q, 8 x 8 row-major) into
+ * s; 0 if Q is not positive definite.
+ */
+int rg_affine_noise_factor(const double *L, double T, double *s)
+{
+    enum { N = VAN_LOAN_DIM, M = NOISE_DIM };
+    double c[N * N] = {0.0}, f[N * N], q[M * M];
+    for (int i = 0; i < 4; ++i) {
+        for (int j = 0; j < 4; ++j) {
+            c[N * i + j] = -L[4 * i + j] * T;            /* -A T: its L block */
+            c[N * (M + j) + M + i] = L[4 * i + j] * T;   /* A^T T */
+        }
+        c[N * (4 + i) + i] = -1.0;                       /* -A T: the mean's I / T block */
+        c[N * (M + i) + M + 4 + i] = 1.0;                /* A^T T */
+        c[N * i + M + i] = T;                            /* G G^T T */
+    }
+    expm_taylor(c, f);
+    /* Q = F22^T F12 */
+    for (int a = 0; a < M; ++a)
+        for (int b = 0; b < M; ++b) {
+            double sum = 0.0;
+            for (int k = 0; k < M; ++k)
+                sum += f[N * (M + k) + M + a] * f[N * k + M + b];
+            q[M * a + b] = sum;
+        }
+    memset(s, 0, sizeof(double) * M * M);
+    for (int a = 0; a < M; ++a) {
+        for (int b = 0; b <= a; ++b) {
+            double sum = 0.5 * (q[M * a + b] + q[M * b + a]);
+            for (int k = 0; k < b; ++k)
+                sum -= s[M * a + k] * s[M * b + k];
+            if (a == b) {
+                if (!(sum > 0.0))
+                    return 0;
+                s[M * a + a] = sqrt(sum);
+            } else {
+                s[M * a + b] = sum / s[M * b + b];
+            }
+        }
+    }
+    return 1;
+}
+
 /* the full averaged slope at state y (6) with controller c's outputs applied to a copy of the table, the
  * electrodes shifted by shift (NULL: not) */
 static void slope_with(rg_env_ring *r, const rg_ctrl *c, const double *y, double om, const double *shift, double *f)

@@ -96,6 +96,12 @@ int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electro
                         double *state, double *ctrl, double *cache, rg_input input, double t_end, rg_marks marks,
                         double *rows, double *counts, int threads);
 
+/* the lower Cholesky factor s (8 x 8) of the joint covariance of the end state and the mean over T of
+ * z' = L z + w, w unit white noise on each of z's 4 components (rg_affine.c): the noise of an envelope
+ * step spanning T on the affine model, for steps over several control intervals (not yet taken; the
+ * one-interval fast step keeps the scalar variance, exact where L is the decay plus a rotation) */
+int rg_affine_noise_factor(const double *L, double T, double *s);
+
 /* the body rate at t (x, y, z) from the breakpoints, starting the search at *hint (updated) */
 void rg_input_at(const rg_input *in, double t, ptrdiff_t *hint, double *w);
 
