@@ -4,8 +4,11 @@
  * Workers are started on first use and kept: each waits on its own condition variable for a share,
  * runs it, and reports to the caller, which runs the last share itself and then waits for the rest.
  * One call uses the pool at a time (the busy lock); a call that finds it taken runs on its own thread.
+ * Workers start with every signal blocked: signals go to the process's own threads (Python's main thread).
  */
+#define _POSIX_C_SOURCE 200809L
 #include <pthread.h>
+#include <signal.h>
 
 #include "rg_pool.h"
 
@@ -66,23 +69,30 @@ static void *worker_main(void *arg)
 /* start workers up to `want` (pool.lock held); the number there is (more, if an earlier call wanted more) */
 static int start_workers(int want)
 {
+    if (pool.nworkers >= want)
+        return pool.nworkers;
+    sigset_t all, before;
+    sigfillset(&all);
+    pthread_sigmask(SIG_BLOCK, &all, &before);   /* inherited by the workers started here */
     while (pool.nworkers < want) {
         worker *w = &pool.w[pool.nworkers];
         pthread_cond_init(&w->wake, NULL);
         w->has_share = 0;
         pthread_attr_t attr;
         pthread_t tid;
-        if (pthread_attr_init(&attr) != 0)
-            break;
-        pthread_attr_setdetachstate(&attr, PTHREAD_CREATE_DETACHED);
-        const int failed = pthread_create(&tid, &attr, worker_main, w) != 0;
-        pthread_attr_destroy(&attr);
+        int failed = pthread_attr_init(&attr) != 0;
+        if (!failed) {
+            pthread_attr_setdetachstate(&attr, PTHREAD_CREATE_DETACHED);
+            failed = pthread_create(&tid, &attr, worker_main, w) != 0;
+            pthread_attr_destroy(&attr);
+        }
         if (failed) {
             pthread_cond_destroy(&w->wake);
             break;
         }
         ++pool.nworkers;
     }
+    pthread_sigmask(SIG_SETMASK, &before, NULL);
     return pool.nworkers;
 }
 
