@@ -372,7 +372,7 @@ void rg_affine_propagate(rg_env_ring *r, double h, double om0, double omd, doubl
 
 /* the fast step's slopes at its two ends, k1s at z and k1n at y1 (for the dense output of a sample) */
 void rg_affine_slopes(const rg_env_ring *r, const double *z, const double *y1, const double *g0, const double *g1,
-                        double h, double *k1s, double *k1n)
+                      double h, double *k1s, double *k1n)
 {
     double gend[4];
     for (int i = 0; i < 4; ++i)

@@ -41,8 +41,8 @@ void rg_env_weights(const rg_electrode *el, int ne, const double *cs, int K, dou
 
 /* slope of (a, b) at the envelope state y = (ar, ai, br, bi, a0, b0); mean acceleration to *mean (2) */
 void rg_env_rhs(const double *y, double wd, double omega, double omega_dot, const rg_params *p,
-                    const rg_electrode *el, int ne, const double *cs, int K, const double *wtab, const double *shift,
-                    double *dy, double *mean)
+                const rg_electrode *el, int ne, const double *cs, int K, const double *wtab, const double *shift,
+                double *dy, double *mean)
 {
     double far = 0.0, fai = 0.0, fbr = 0.0, fbi = 0.0, ma = 0.0, mb = 0.0;
     for (int j = 0; j < K; ++j) {
@@ -189,7 +189,7 @@ static void rk4_propagate(rg_env_ring *r, double h, double om0, double omh, doub
 /* one step over [t, t + h] at rates om0, omh, om1 (start, middle, end), by RK4 or on the fast path;
  * then the noise, the samples inside it, the integrals and the control update; 0, or the stop reason */
 int rg_env_step(rg_env_ring *r, double t, double h, double om0, double omh, double om1, const double *dA,
-                    const double *dH, const double *dE)
+                const double *dH, const double *dE)
 {
     if (r->moving) {
         /* the electrodes' shifts at the step's start, middle and end */
