@@ -19,7 +19,6 @@ report; drive and output-rate changes are the triad's own.
 from __future__ import annotations
 
 import dataclasses
-import os
 
 from . import noise
 from .batch import BANKS, RingBatch, check_rate
@@ -28,11 +27,6 @@ from .design import design_ring
 from .samples import SensorSample, Status
 
 __all__ = ['BANKS', 'GyroSensor', 'RingStatus', 'check_rate']
-
-SENSOR_THREADS = min(2, len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count() or 1)
-"""Threads a sensor's kernel calls share its rings among (RingBatch's ``threads``, either fidelity): two where
-the process may use two cores, so that a triad's carrier steps one ring beside the other two. The results do
-not depend on it (test/kernel/test_pool.py); one ring runs on the caller's thread alone."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,7 +58,7 @@ class GyroSensor(RingBatch):
         """The noise seed in use (``noise.seed``, or the one drawn for 0): reproduces this run."""
         config.validate()
         super().__init__([config.for_axis(axis) for axis in config.axes], list(config.axes),
-                         [self.seed] * len(config.axes), omega_initial_rad_s, threads=SENSOR_THREADS)
+                         [self.seed] * len(config.axes), omega_initial_rad_s)
         self.config = config
 
     @property
