@@ -1,10 +1,11 @@
 /*
  * binding.c -- the Python module _ringkernel: buffers in, numerics out, nothing else.
  *
- * The numerics (rg_carrier.c, rg_envelope.c, rg_controller.c, rg_csv.c) take only C buffers and
- * scalars; this file turns Python buffers into them, checks every size once against the layouts of
- * rg_fields.h, releases the GIL while the steppers run, and exports the layouts by name (field name
- * tables, enum values) so that Python never writes an offset (ringgyro_ros.kernel reads them).
+ * The numerics (rg_carrier.c, the envelope's rg_envelope*.c and rg_affine.c, rg_controller.c,
+ * rg_csv.c) take only C buffers and scalars; this file turns Python buffers into them, checks every
+ * size once against the layouts of rg_fields.h, releases the GIL while the steppers run, and exports
+ * the layouts by name (field name tables, enum values) so that Python never writes an offset
+ * (ringgyro_ros.kernel reads them).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -98,19 +99,32 @@ static PyObject *status_result(int status)
 
 PyDoc_STRVAR(carrier_advance_doc,
              "carrier_advance(params, electrodes, state, boxcar, ctrl, mats, input_t, input_w, t_end, marks, rows,\n"
-             "                raw, raw_n, input_f)\n\n"
+             "                raw, raw_n, input_f, threads)\n\n"
              "Advance N carrier rings to t_end (rg_steppers.h). params (NPARAM, N), electrodes (N, ne, NELECTRODE),\n"
              "state (NCARRIER, N), boxcar (N, spc + 1, 4), ctrl (NCTRL, N), mats (N, nkey, MATS_LEN), input_t (m,),\n"
              "input_w (m, 3), marks (k,), rows (N, k, NROW); raw (N, cap, 5) and raw_n (N,) or None; input_f (m, 3)\n"
-             "the body specific force at the breakpoints [m/s^2], or None.");
+             "the body specific force at the breakpoints [m/s^2], or None; threads (1 ... MAX_THREADS) share the\n"
+             "rings, with results that do not depend on how many.");
+
+/* the thread count of a stepper call: 0, or -1 with the error set */
+static int check_threads(int threads)
+{
+    if (threads < 1 || threads > RG_MAX_THREADS) {
+        PyErr_Format(PyExc_ValueError, "_ringkernel: threads must be 1 to %d", RG_MAX_THREADS);
+        return -1;
+    }
+    return 0;
+}
 
 static PyObject *py_carrier_advance(PyObject *self, PyObject *args)
 {
     PyObject *o[13];
     double t_end;
+    int threads;
     (void)self;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOdOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &t_end,
-                          &o[8], &o[9], &o[10], &o[11], &o[12]))
+    if (!PyArg_ParseTuple(args, "OOOOOOOOdOOOOOi", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &t_end,
+                          &o[8], &o[9], &o[10], &o[11], &o[12], &threads) ||
+        check_threads(threads) < 0)
         return NULL;
     buffers b = {.n = 0};
     PyObject *result = NULL;
@@ -157,7 +171,7 @@ static PyObject *py_carrier_advance(PyObject *self, PyObject *args)
         int status;
         Py_BEGIN_ALLOW_THREADS
         status = rg_carrier_advance(n, params, el, ne, state, boxcar, spc, ctrl, mats, nkey, input, t_end, mk, rows,
-                                    raw, raw_cap, raw_n);
+                                    raw, raw_cap, raw_n, threads);
         Py_END_ALLOW_THREADS
         result = status_result(status);
     }
@@ -184,12 +198,9 @@ static PyObject *py_envelope_advance(PyObject *self, PyObject *args)
     int threads;
     (void)self;
     if (!PyArg_ParseTuple(args, "OOOOOOOdOOOiO", &o[0], &o[1], &o[2], &o[3], &o[9], &o[4], &o[5], &t_end, &o[6],
-                          &o[7], &o[8], &threads, &o[10]))
+                          &o[7], &o[8], &threads, &o[10]) ||
+        check_threads(threads) < 0)
         return NULL;
-    if (threads < 1 || threads > RG_MAX_THREADS) {
-        PyErr_Format(PyExc_ValueError, "_ringkernel: threads must be 1 to %d", RG_MAX_THREADS);
-        return NULL;
-    }
     buffers b = {.n = 0};
     PyObject *result = NULL;
     Py_ssize_t lp, le, ls, lc, lcache, lt, lw, lk, lr, lsd = 0;
@@ -262,6 +273,36 @@ static PyObject *py_normals(PyObject *self, PyObject *args)
     rg_rng_put(s, slots);
     result = Py_None;
     Py_INCREF(result);
+cleanup:
+    release(&b);
+    return result;
+}
+
+PyDoc_STRVAR(noise_factor_doc,
+             "noise_factor(L, T, out) -> bool\n\n"
+             "The envelope fast step's noise (rg_affine_noise_factor): for z' = L z + w, L (16,) float64 row-major\n"
+             "4 x 4 and w unit white noise on each component, the lower Cholesky factor of the joint covariance of\n"
+             "(z(T), the mean of z over [0, T]) into out (64,) float64, 8 x 8 row-major; False if it is not\n"
+             "positive definite (tests).");
+
+static PyObject *py_noise_factor(PyObject *self, PyObject *args)
+{
+    PyObject *o_l, *o_out, *result = NULL;
+    double T;
+    buffers b = {.n = 0};
+    Py_ssize_t ll, lo;
+    (void)self;
+    if (!PyArg_ParseTuple(args, "OdO", &o_l, &T, &o_out))
+        return NULL;
+    double *l = get_f64(&b, o_l, 0, "L", &ll);
+    double *out = l ? get_f64(&b, o_out, 1, "out", &lo) : NULL;
+    if (out == NULL)
+        goto cleanup;
+    if (ll != 16 || lo != 64 || !(T > 0.0 && isfinite(T))) {
+        size_error("L (16), T > 0 or out (64)");
+        goto cleanup;
+    }
+    result = PyBool_FromLong(rg_affine_noise_factor(l, T, out));
 cleanup:
     release(&b);
     return result;
@@ -345,6 +386,7 @@ static PyMethodDef methods[] = {
     {"envelope_advance", py_envelope_advance, METH_VARARGS, envelope_advance_doc},
     {"format_rows", py_format_rows, METH_VARARGS, format_rows_doc},
     {"normals", py_normals, METH_VARARGS, normals_doc},
+    {"noise_factor", py_noise_factor, METH_VARARGS, noise_factor_doc},
     {NULL, NULL, 0, NULL},
 };
 

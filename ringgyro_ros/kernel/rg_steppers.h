@@ -16,6 +16,7 @@
 #include <stddef.h>
 
 #include "rg_fields.h"
+#include "rg_pool.h"
 
 /* the carrier's exactly propagated matrices (docs/model.md section 6), MATS_LEN doubles per rate:
  * L, E, E2, Q, F1, F2, F3 (4x4 row-major each), then three 4x2 blocks B, P, P2 of the drive force
@@ -58,14 +59,17 @@ typedef struct {
  * params, state, ctrl: SoA (fields, n); electrodes (n, ne) rows; boxcar (n, spc + 1, 4) the one-cycle
  * demodulator buffer; mats (n, nkey_max, RG_MATS_LEN) the propagators at the rates
  * (state.key0 + j) * state.spacing, j < state.nkey; rows (n, marks.n). raw (optional, n x raw_cap x 5)
- * receives (t, A, A', B, B') after every step, raw_n (n) how many.
+ * receives (t, A, A', B, B') after every step, raw_n (n) how many. Up to threads (at most RG_MAX_THREADS)
+ * threads share the rings (rg_pool.h); the results do not depend on how many. A ring found out of its
+ * range refuses the call before any ring moves; a ring that fails on the way (its rate left its
+ * propagators) stops its thread's share there, and the call returns the failure of the lowest such ring.
  */
 int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
                        double *state, double *boxcar, ptrdiff_t spc, double *ctrl, const double *mats,
                        ptrdiff_t nkey_max, rg_input input, double t_end, rg_marks marks, double *rows,
-                       double *raw, ptrdiff_t raw_cap, double *raw_n);
+                       double *raw, ptrdiff_t raw_cap, double *raw_n, int threads);
 
-/* the envelope's fast path (rg_envelope.c): a ring's linearisation and its last anchor, kept between
+/* the envelope's fast path (rg_affine.c): a ring's linearisation and its last anchor, kept between
  * calls; all zeros is "none yet" (Python allocates it and clears a ring's on any change of its design) */
 typedef struct {
     double valid;                /* 1: the matrices hold; -1: no fast path here; 0: none yet */
@@ -86,12 +90,17 @@ enum { RG_ENVLIN_LEN = sizeof(rg_envlin) / sizeof(double) };
  * Envelope (cycle-averaged amplitude equations, RK4 or the fast path). Per ring i: params, state, ctrl:
  * SoA; electrodes (n, ne) rows; cache (n, RG_ENVLIN_LEN) the fast path's; rows (n, marks.n). With a
  * non-NULL counts (n, 4): steps, fast steps, anchors and linearisations of the call. Up to threads
- * (at most RG_MAX_THREADS) threads share the rings; the results do not depend on how many.
+ * (at most RG_MAX_THREADS) threads share the rings (rg_pool.h); the results do not depend on how many.
  */
-#define RG_MAX_THREADS 64
 int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electrodes, ptrdiff_t ne,
                         double *state, double *ctrl, double *cache, rg_input input, double t_end, rg_marks marks,
                         double *rows, double *counts, int threads);
+
+/* the lower Cholesky factor s (8 x 8) of the joint covariance of the end state and the mean over T of
+ * z' = L z + w, w unit white noise on each of z's 4 components (rg_affine.c): the noise of an envelope
+ * step spanning T on the affine model, for steps over several control intervals (not yet taken; the
+ * one-interval fast step keeps the scalar variance, exact where L is the decay plus a rotation) */
+int rg_affine_noise_factor(const double *L, double T, double *s);
 
 /* the body rate at t (x, y, z) from the breakpoints, starting the search at *hint (updated) */
 void rg_input_at(const rg_input *in, double t, ptrdiff_t *hint, double *w);

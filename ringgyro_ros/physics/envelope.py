@@ -3,8 +3,9 @@
 The drive cycle is averaged out: the kernel steps the complex envelopes a, b of A and B
 (A = A0 + Re(a e^{i phi})) with steps of milliseconds instead of a fraction of a microsecond, every
 force of the carrier model projected on the first harmonic by quadrature; samples inside a step come
-from its cubic Hermite interpolant (kernel/rg_envelope.c). :class:`EnvelopeBank` sets the rings up and
-turns rate functions into breakpoints the kernel evaluates at every RK4 node.
+from its cubic Hermite interpolant (kernel/rg_envelope.c; the affine fast path kernel/rg_affine.c).
+:class:`EnvelopeBank` sets the rings up and turns rate functions into breakpoints the kernel evaluates at
+every RK4 node.
 """
 from __future__ import annotations
 
@@ -47,7 +48,7 @@ class EnvelopeBank(RingBank):
         s.noise[i] = noise.envelope_density(coeffs, nc.temperature_k, w) if nc.thermal_on else 0.0
         lin = linear.linear_model(coeffs, design.table, 0.0)
         detuning = float(np.abs(np.sqrt(np.abs(np.diag(lin.stiffness)) / coeffs.m0) - w).max())
-        s.rate_floor[i] = coeffs.c / (2.0 * coeffs.m0) + detuning
+        s.rate_floor[i] = coeffs.decay_rate_per_s + detuning
         s.coriolis[i] = coeffs.g1 / (2.0 * coeffs.m0)
         s.duffing[i] = 0.375 * abs(coeffs.k3) / (coeffs.m0 * w)
 
