@@ -7,7 +7,7 @@ import threading
 import numpy as np
 import pytest
 
-from ringgyro_ros.config import resolve, sensor_config
+from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.batch import RingBatch
 from ringgyro_ros.physics.profiles import parse_profile
 

@@ -93,7 +93,7 @@ FIELDS = ('true_rate_rad_s', 'estimated_rate_rad_s', 'quadrature_rate_rad_s', 'd
 def run_case(name, extra=()):
     """Replay case ``name`` (with the overrides ``extra``): {'t': (n,), '<axis>.<field>': (n,), '<axis>.x': (n, 4)}."""
     from ringgyro_ros.parameters import resolve, sensor_config
-    from ringgyro_ros.physics.profiles import parse_profile
+    from ringgyro_ros.formats.csv_profiles import parse_profile
     from ringgyro_ros.physics.sensor import GyroSensor
 
     fidelity, overrides, spec, duration, chunk, events = CASES[name]
