@@ -301,8 +301,8 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
             count += 1.0;
         }
         /* what the loops applied over this step, for the output sample */
-        c->out_r_re += c->r_re * h;
-        c->out_r_im += c->r_im * h;
+        c->out_sense_re += c->sense_out_re * h;
+        c->out_sense_im += c->sense_out_im * h;
         c->out_vac += c->vac * h;
         c->out_wd += wd * h;
         c->out_t += h;
@@ -331,7 +331,7 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
                 rg_ctrl_update(c, t + h, NULL);
                 rg_ctrl_apply(c, el, ne);
                 forced_blocks(c, x_->mats_in, mats);
-                if (c->drive_mode != RG_DRIVE_open_loop) {
+                if (rg_ctrl_drive_active(c)) {
                     wd = c->wd;
                     dphi_half = 0.5 * wd * h;
                     cr = cos(dphi_half);

@@ -192,8 +192,8 @@ static void ftr_update(rg_ctrl *c, const rg_means *m, int *sat)
         c->ftr_ir = ir;
         c->ftr_ii = ii;
     }
-    c->r_re = rr;
-    c->r_im = ri;
+    c->sense_out_re = rr;
+    c->sense_out_im = ri;
     c->u_re = ur;
     c->u_im = ui;
 }
@@ -318,11 +318,11 @@ void rg_ctrl_row(rg_ctrl *c, rg_row *row, double before_stop)
 {
     const double span = c->out_t;
     row->loop_span = span;
-    row->r_re = span > 0.0 ? c->out_r_re / span : 0.0;
-    row->r_im = span > 0.0 ? c->out_r_im / span : 0.0;
+    row->sense_out_re = span > 0.0 ? c->out_sense_re / span : 0.0;
+    row->sense_out_im = span > 0.0 ? c->out_sense_im / span : 0.0;
     row->vac = span > 0.0 ? c->out_vac / span : 0.0;
     row->wd = span > 0.0 ? c->out_wd / span : 0.0;
-    c->out_r_re = c->out_r_im = c->out_vac = c->out_wd = c->out_t = 0.0;
+    c->out_sense_re = c->out_sense_im = c->out_vac = c->out_wd = c->out_t = 0.0;
     row->locked = c->locked;
     row->sat = c->sat;
     row->before_stop = before_stop;

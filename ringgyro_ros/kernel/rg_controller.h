@@ -31,10 +31,16 @@ int rg_ctrl_ok(const rg_ctrl *c, int carrier);
  * then restart), lock and saturation, and before_stop */
 void rg_ctrl_row(rg_ctrl *c, rg_row *row, double before_stop);
 
+/* 1 if the drive loop runs (a drive mode other than open loop: the drive frequency moves) */
+static inline int rg_ctrl_drive_active(const rg_ctrl *c)
+{
+    return c->drive_mode != RG_DRIVE_open_loop;
+}
+
 /* 1 if any loop runs (a mode other than open loop) */
 static inline int rg_ctrl_active(const rg_ctrl *c)
 {
-    return c->drive_mode != RG_DRIVE_open_loop || c->sense_mode != RG_SENSE_open_loop;
+    return rg_ctrl_drive_active(c) || c->sense_mode != RG_SENSE_open_loop;
 }
 
 #endif

@@ -438,7 +438,7 @@ static int fast_ready(env_ring *r, double h, double om0, double omd)
     rg_envlin *lin = r->lin;
     if (r->st->fast == 0.0 || !r->loops || !(fabs(h - c->tick_s) <= 1e-9 * c->tick_s))
         return 0;
-    if (c->drive_mode != RG_DRIVE_open_loop && c->locked == 0.0)
+    if (rg_ctrl_drive_active(c) && c->locked == 0.0)
         return 0;     /* acquiring: large, fast changes; the RK4 path */
     const double *z = &r->st->ar;
     const int same = fabs(lin->T - h) <= 1e-9 * h && lin->K == r->K && fabs(r->wd - lin->wdL) <= LINEARISE_FREQUENCY &&
@@ -599,9 +599,9 @@ static int env_step(env_ring *r, double t, double h, double om0, double omh, dou
     /* samples inside this step: Hermite interpolation of the envelope (dense output) */
     const double t1 = t + h;
     double done_theta = 0.0, done_int[4] = {0.0, 0.0, 0.0, 0.0};
-    const double applied[4] = {c->r_re, c->r_im, c->vac, r->wd};
+    const double applied[4] = {c->sense_out_re, c->sense_out_im, c->vac, r->wd};
     double *acc = &st->acc0;
-    double *out = &c->out_r_re; /* out_r_re, out_r_im, out_vac, out_wd */
+    double *out = &c->out_sense_re; /* out_sense_re, out_sense_im, out_vac, out_wd */
     while (r->mi < r->mk->n && r->mk->t[r->mi] <= t1 + 1e-6 * h) {
         double th = (r->mk->t[r->mi] - t) / h;
         if (th > 1.0)

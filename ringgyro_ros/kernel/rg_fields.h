@@ -61,8 +61,10 @@
     X(mu, "area asymmetry of a pair (w+ - w-) / (w+ + w-) [-]; 1 for a single electrode")          \
     X(pair, "1: the row is two electrodes at theta and theta + pi (equal to the modes); 0: one")
 
-/* the closed loops of one ring (docs/model.md section 11); modes are enum rg_drive_mode, rg_sense_mode */
-#define RG_CTRL_FIELDS(X)                                                                          \
+/* the closed loops of one ring (docs/model.md section 11): the fields every mode shares, then each mode's
+ * own block, named for the mode (a new mode adds its block here and to RG_CTRL_FIELDS); the modes are
+ * enum rg_drive_mode, rg_sense_mode */
+#define RG_CTRL_COMMON_FIELDS(X)                                                                   \
     X(drive_mode, "drive mode (rg_drive_mode)")                                                    \
     X(sense_mode, "sense mode (rg_sense_mode)")                                                    \
     X(tick_s, "control interval T [s]")                                                            \
@@ -74,28 +76,14 @@
     X(acc_br, "integral of Re b [m s]")                                                            \
     X(acc_bi, "integral of Im b [m s]")                                                            \
     X(acc_t, "the interval's span so far [s]")                                                     \
-    X(wd, "drive frequency now [rad/s] (the PLL's output; fixed open loop)")                       \
-    X(wc, "PLL centre frequency [rad/s]")                                                          \
-    X(wrange, "PLL range |wd - wc| [rad/s]")                                                       \
-    X(pll_kp, "PLL proportional gain [rad/s per rad]")                                             \
-    X(pll_ki, "PLL integral gain [rad/s^2 per rad]")                                               \
-    X(pll_i, "PLL integrator [rad/s]")                                                             \
-    X(fc, "cos of the argument of the drive force phasor on A [-]")                                \
-    X(fs, "sin of it [-]")                                                                         \
+    X(wd, "drive frequency now [rad/s] (the drive loop's output; fixed open loop)")                \
     X(a_set, "drive amplitude set point [m]")                                                      \
-    X(agc_kp, "AGC proportional gain [-]")                                                         \
-    X(agc_ki, "AGC integral gain [1/s]")                                                           \
-    X(agc_i, "AGC integrator [-]")                                                                 \
     X(v0, "V_ac that holds a_set by the design [V]")                                               \
     X(vac, "drive AC amplitude now [V]")                                                           \
     X(vac_ref, "the V_ac the carrier's exactly propagated drive force assumes [V]")                \
-    X(vac_max, "largest V_ac the AGC may apply [V]")                                               \
-    X(ftr_kp, "force-to-rebalance proportional gain [1/s]")                                        \
-    X(ftr_ki, "force-to-rebalance integral gain [1/s^2]")                                          \
-    X(ftr_ir, "rebalance integrator, rate part [rad/s]")                                           \
-    X(ftr_ii, "rebalance integrator, quadrature part [rad/s]")                                     \
-    X(r_re, "rebalance command, rate [rad/s]")                                                     \
-    X(r_im, "rebalance command, quadrature [rad/s]")                                               \
+    X(sense_out_re, "the sense mode's output held over the interval, rate part [rad/s] (force-to-rebalance: " \
+                    "its command)")                                                                \
+    X(sense_out_im, "... quadrature part [rad/s]")                                                 \
     X(u_re, "forcer voltage phasor, real part [V]: v = Re(u e^{i phi})")                           \
     X(u_im, "forcer voltage phasor, imaginary part [V]")                                           \
     X(kc, "g1 / (2 m0) [-]")                                                                       \
@@ -114,8 +102,8 @@
     X(pherr_f, "phase error low-passed over lock_hold_s / 4: what the lock detector sees [rad]")   \
     X(amperr_f, "amplitude error, likewise [-]")                                                   \
     X(sat, "bits: 1 AGC at its limit, 2 forcer at its limit, 4 PLL at its range")                  \
-    X(out_r_re, "integral of r_re since the last sample [rad]")                                    \
-    X(out_r_im, "integral of r_im since the last sample [rad]")                                    \
+    X(out_sense_re, "integral of sense_out_re since the last sample [rad]")                        \
+    X(out_sense_im, "integral of sense_out_im since the last sample [rad]")                        \
     X(out_vac, "integral of V_ac since the last sample [V s]")                                     \
     X(out_wd, "integral of wd since the last sample [rad]")                                        \
     X(out_t, "span of those integrals [s]")                                                        \
@@ -124,6 +112,29 @@
     X(rng1, "")                                                                                    \
     X(rng2, "")                                                                                    \
     X(rng3, "")
+
+/* drive pll_agc: the PLL on the drive phase and the AGC on its amplitude */
+#define RG_CTRL_PLL_AGC_FIELDS(X)                                                                  \
+    X(wc, "PLL centre frequency [rad/s]")                                                          \
+    X(wrange, "PLL range |wd - wc| [rad/s]")                                                       \
+    X(pll_kp, "PLL proportional gain [rad/s per rad]")                                             \
+    X(pll_ki, "PLL integral gain [rad/s^2 per rad]")                                               \
+    X(pll_i, "PLL integrator [rad/s]")                                                             \
+    X(fc, "cos of the argument of the drive force phasor on A [-]")                                \
+    X(fs, "sin of it [-]")                                                                         \
+    X(agc_kp, "AGC proportional gain [-]")                                                         \
+    X(agc_ki, "AGC integral gain [1/s]")                                                           \
+    X(agc_i, "AGC integrator [-]")                                                                 \
+    X(vac_max, "largest V_ac the AGC may apply [V]")
+
+/* sense force_rebalance: the PI on e = -(b / a) / kc whose output is the rebalance command */
+#define RG_CTRL_FORCE_REBALANCE_FIELDS(X)                                                          \
+    X(ftr_kp, "force-to-rebalance proportional gain [1/s]")                                        \
+    X(ftr_ki, "force-to-rebalance integral gain [1/s^2]")                                          \
+    X(ftr_ir, "rebalance integrator, rate part [rad/s]")                                           \
+    X(ftr_ii, "rebalance integrator, quadrature part [rad/s]")
+
+#define RG_CTRL_FIELDS(X) RG_CTRL_COMMON_FIELDS(X) RG_CTRL_PLL_AGC_FIELDS(X) RG_CTRL_FORCE_REBALANCE_FIELDS(X)
 
 /* the carrier stepper's state of one ring (docs/model.md sections 5-6) */
 #define RG_CARRIER_FIELDS(X)                                                                       \
@@ -205,8 +216,8 @@
     X(x2, "B [m]")                                                                                 \
     X(x3, "B' [m/s]")                                                                              \
     X(min_gap, "smallest electrode gap in the interval [m]")                                       \
-    X(r_re, "mean rebalance command over the interval, rate [rad/s]")                              \
-    X(r_im, "mean rebalance command, quadrature [rad/s]")                                          \
+    X(sense_out_re, "mean of the sense mode's output over the interval, rate part [rad/s]")        \
+    X(sense_out_im, "... quadrature part [rad/s]")                                                 \
     X(vac, "mean drive AC amplitude [V]")                                                          \
     X(wd, "mean drive frequency [rad/s]")                                                          \
     X(loop_span, "span of the loop means [s] (0: none)")                                           \

@@ -10,6 +10,7 @@ import math
 
 from .. import kernel
 from . import noise
+from .modes import by_kernel_value
 
 
 def configure(ctrl: kernel.Controller, i: int, design, steps_per_cycle: int) -> None:
@@ -32,7 +33,7 @@ def configure(ctrl: kernel.Controller, i: int, design, steps_per_cycle: int) -> 
 def start(ctrl: kernel.Controller, i: int, design, omega_rad_s: float, phasor_a, steady: bool) -> None:
     """Start ring ``i``'s loops on the operating point at rate ``omega_rad_s`` [rad/s], drive phasor
     ``phasor_a`` [m] (``steady``: the ring starts on its orbit)."""
-    for name in ('acc_ar', 'acc_ai', 'acc_br', 'acc_bi', 'acc_t', 'out_r_re', 'out_r_im', 'out_vac', 'out_wd',
+    for name in ('acc_ar', 'acc_ai', 'acc_br', 'acc_bi', 'acc_t', 'out_sense_re', 'out_sense_im', 'out_vac', 'out_wd',
                  'out_t', 'tick_pos', 'sat', 'lock_time', 'pherr', 'amperr'):
         getattr(ctrl, name)[i] = 0.0
     design.drive.start(ctrl, i, design, steady and abs(phasor_a) > 0.0)
@@ -53,6 +54,9 @@ def restart_clock(ctrl: kernel.Controller, i: int, t_s: float) -> None:
 
 def schedule(ctrl: kernel.Controller, i: int, t_s: float) -> None:
     """The envelope's next control update after ``t_s`` [s] (none when no loop runs)."""
-    closed = ctrl.drive_mode[i] != kernel.DRIVE_MODES['open_loop'] or \
-        ctrl.sense_mode[i] != kernel.SENSE_MODES['open_loop']
+    from .drive_modes import DRIVE_MODES
+    from .sense_modes import SENSE_MODES
+
+    closed = (by_kernel_value(DRIVE_MODES, kernel.DRIVE_MODES, ctrl.drive_mode[i]).closed
+              or by_kernel_value(SENSE_MODES, kernel.SENSE_MODES, ctrl.sense_mode[i]).closed)
     ctrl.t_next[i] = t_s + ctrl.tick_s[i] if closed else math.inf

@@ -1,7 +1,7 @@
 """Drive modes: how each ring's drive is held (parameter ``drive.mode``; docs/model.md section 11).
 
 Every mode is one class here, and one case in the kernel (``drive_ops`` in kernel/rg_controller.c),
-matched by its ``name`` (the kernel exports its enum by name). A mode says what it needs of the
+matched by its ``name`` (:mod:`.modes`). A mode says what it needs of the
 configuration, where the drive's operating point is, how it fills and starts the controller, how fast
 its transients decay, and how to read its lock:
 
@@ -23,6 +23,7 @@ from .. import kernel
 from ..errors import ConfigError
 from . import linear, loops
 from .model import COL, ROLE_DRIVE
+from .modes import Mode, registry
 from .pull_in import pull_in_hint
 
 
@@ -59,20 +60,8 @@ def agc_voltage(coeffs, electrodes, mode_number: int, amplitude_m: float, v_ac_m
     return dataclasses.replace(electrodes, v_ac_v=v), amplitude_m
 
 
-class DriveMode:
+class DriveMode(Mode):
     """The interface of a drive mode (the base is also the open loop's defaults)."""
-
-    name = ''
-    closed = False
-    """A loop runs (the controller updates every control interval)."""
-    keeps_lag = True
-    """The envelope's own lag (1 / lambda) still shows in the drive's transients."""
-
-    def validate(self, config) -> None:
-        """ConfigError with a one-line reason if ``config`` cannot run this mode (checked first)."""
-
-    def validate_operating(self, config) -> None:
-        """ConfigError if the ring as simulated cannot run this mode (checked after the pull-in limit)."""
 
     def operating_drive(self, config, coeffs, electrodes, drive_frequency_hz: float):
         """(electrodes at the operating point, fixed drive frequency [Hz] or 0 for resonance, the AGC's set
@@ -99,14 +88,6 @@ class DriveMode:
         """A new operating point while running (a drive change): outputs continue without a jump."""
         ctrl.wc[i] = ctrl.wd[i] = design.drive_omega_rad_s
         ctrl.vac[i] = design.electrode_config.v_ac_v
-
-    def gains(self, config, lam: float, interval_s: float) -> dict:
-        """This mode's loop gains by loop name, (kp [1/s], ki [1/s^2]) (:func:`.loops.design_pi`)."""
-        return {}
-
-    def decay_rates(self, design) -> list:
-        """Decay rates of this mode's closed-loop transients [1/s] (none for the open loop)."""
-        return []
 
     def lock_status(self, ctrl, i: int) -> tuple:
         """(locked, time to lock [s], nan while acquiring)."""
@@ -221,7 +202,5 @@ class PllAgcDrive(DriveMode):
         return locked, (t_locked - t_lost) if locked and t_locked >= t_lost else math.nan
 
 
-DRIVE_MODES = {mode.name: mode for mode in (OpenLoopDrive(), PllAgcDrive())}
+DRIVE_MODES = registry((OpenLoopDrive(), PllAgcDrive()), kernel.DRIVE_MODES, 'drive')
 """``drive.mode`` -> the mode; every name is also a case of the kernel's (kernel.DRIVE_MODES)."""
-if set(DRIVE_MODES) != set(kernel.DRIVE_MODES):
-    raise ImportError(f'drive modes {sorted(DRIVE_MODES)} do not match the kernel\'s {sorted(kernel.DRIVE_MODES)}')

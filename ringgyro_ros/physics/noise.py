@@ -303,3 +303,68 @@ class OutputStage:
         if self.lsb > 0.0:
             out = np.where(valid, np.round(out / self.lsb) * self.lsb, out)
         return out
+
+
+# ---- what the configured noise predicts (the datasheet's and the tools' closed forms) ---------------------
+
+def flicker_processes(bias_instability_rad_s: float, sample_interval_s: float) -> tuple:
+    """(corner frequencies (m,) [Hz], variance of each [(rad/s)^2]) of the bias-instability model's
+    Gauss-Markov sum for B = ``bias_instability_rad_s`` at the output interval ``sample_interval_s`` [s]
+    (docs/model.md section 9; :class:`ElectronicsNoise`): FLICKER_PER_DECADE per decade over
+    FLICKER_BAND_HZ, capped at a quarter of the output rate, each of variance B^2 ln 10 / (pi d);
+    (empty, 0) without flicker."""
+    b = bias_instability_rad_s
+    lo, hi = FLICKER_BAND_HZ
+    hi = min(hi, 0.25 / sample_interval_s)
+    if b <= 0.0 or hi <= lo:
+        return np.zeros(0), 0.0
+    decades = math.log10(hi / lo)
+    count = max(2, int(round(decades * FLICKER_PER_DECADE)) + 1)
+    per_decade = (count - 1) / decades
+    return np.logspace(math.log10(lo), math.log10(hi), count), b * b * math.log(10.0) / (math.pi * per_decade)
+
+
+def electronics_avar(config: NoiseConfig, sample_interval_s: float, taus_s) -> np.ndarray:
+    """The Allan variance of the electronics' noise [(rad/s)^2] at ``taus_s`` (n,) [s]: the flicker's
+    Gauss-Markov sum (each v (2x - 3 + 4 e^-x - e^-2x) / x^2, x = 2 pi f_c tau) and the rate random walk
+    K^2 tau / 3; zeros with the noise off."""
+    tau = np.atleast_1d(np.asarray(taus_s, dtype=float))
+    var = np.zeros(len(tau))
+    if not config.enabled:
+        return var
+    corners, v = flicker_processes(config.bias_instability_rad_s, sample_interval_s)
+    for f in corners:
+        x = 2.0 * math.pi * f * tau
+        var = var + v * (2.0 * x - 3.0 + 4.0 * np.exp(-x) - np.exp(-2.0 * x)) / x ** 2
+    k = config.rate_random_walk_rad_s2_rthz
+    return var + k * k * tau / 3.0
+
+
+def electronics_mean_variance(config: NoiseConfig, sample_interval_s: float, start_s: float,
+                              average_s: float) -> float:
+    """The variance of a mean over ``average_s`` [s] starting at ``start_s`` [s] of the electronics' noise
+    [(rad/s)^2]: each stationary Gauss-Markov process of the flicker 2 v (x - 1 + e^-x) / x^2 (x = 2 pi f_c
+    T), and the rate random walk from 0 at t = 0, K^2 (t0 + T / 3); 0 with the noise off."""
+    if not config.enabled:
+        return 0.0
+    t = average_s
+    var = 0.0
+    corners, v = flicker_processes(config.bias_instability_rad_s, sample_interval_s)
+    for f in corners:
+        x = 2.0 * math.pi * f * t
+        var += 2.0 * v * (x - 1.0 + math.exp(-x)) / x ** 2
+    k = config.rate_random_walk_rad_s2_rthz
+    return var + k * k * (start_s + t / 3.0)
+
+
+def pole_white_adev(arw_rad_s_rthz: float, decay_rad_s: float, taus_s, detuning_rad_s: float = 0.0) -> np.ndarray:
+    """Analytic sigma(tau) [rad/s] of white rate noise N seen through a first-order pole p = decay + i detuning
+    (the open-loop sense envelope's): Re{N^2 conj(p) / (decay tau) [1 - (3 - 4 e^{-p tau} + e^{-2 p tau}) /
+    (2 p tau)]}; for p real (x = p tau) N^2 / tau [1 - (3 - 4 e^{-x} + e^{-2x}) / (2x)], the Allan variance
+    of a first-order Gauss-Markov process."""
+    tau = np.asarray(taus_s, dtype=float)
+    p = complex(decay_rad_s, detuning_rad_s)
+    x = p * tau
+    var = (arw_rad_s_rthz**2 * p.conjugate() / (decay_rad_s * tau)
+           * (1.0 - (3.0 - 4.0 * np.exp(-x) + np.exp(-2.0 * x)) / (2.0 * x))).real
+    return np.sqrt(var)

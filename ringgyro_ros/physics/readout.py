@@ -80,7 +80,7 @@ class Readout:
         g^2 sensitivities (``acceleration.*``). ``die``: (temperature (n,) [K], its rate (n,) [K/s]) of the
         die at the samples, for the electronics' tempcos (None: ``temperature.k`` throughout). The estimate
         is the sense mode's; the status is the first that applies of: stopped, no step in the interval,
-        settling (a transient), drive loop not locked, forcer at its limit, drive off its operating point,
+        settling (a transient), drive loop not locked, the sense mode at its limit, drive off its operating point,
         saturated, ok (:func:`classify`).
         """
         design = self.design
@@ -104,11 +104,11 @@ class Readout:
         a_safe = np.where(good, a, 1.0)
         loop_span = rows[:, C['loop_span']]
         has = loop_span > 0.0
-        command = np.where(has, rows[:, C['r_re']] + 1j * rows[:, C['r_im']], 0.0)
+        command = np.where(has, rows[:, C['sense_out_re']] + 1j * rows[:, C['sense_out_im']], 0.0)
         v_ac = np.where(has, rows[:, C['vac']], design.electrode_config.v_ac_v)
         drive_hz = np.where(has, rows[:, C['wd']], design.drive_omega_rad_s) / (2.0 * math.pi)
         locked = rows[:, C['locked']] != 0.0
-        forcer_limit = (rows[:, C['sat']].astype(np.int64) & kernel.SAT_BITS['forcer']) != 0
+        at_limit = design.sense.at_limit(rows[:, C['sat']])
         complex_est = np.where(good, design.sense.estimate(design, a, b, a_safe, command), 0.0)
         est = complex_est.real
         quad_rate = complex_est.imag
@@ -139,7 +139,7 @@ class Readout:
         min_gap = rows[:, C['min_gap']]
         min_gap = np.where(np.isfinite(min_gap) | valid, min_gap, 0.0)
         before_stop = rows[:, C['before_stop']] != 0.0
-        status, kind = classify(n, saturated, amp / design.point.drive_amplitude_m, forcer_limit, locked,
+        status, kind = classify(n, saturated, amp / design.point.drive_amplitude_m, at_limit, locked,
                                 t_s < settled_after_s, valid, None if stopped is None else ~before_stop,
                                 stopped)
         ax = design.axis
@@ -151,8 +151,7 @@ class Readout:
             Message.SATURATED: f'{ax} ring: rate beyond the {rng:.4g} rad/s range',
             Message.STOPPED: stop_message,
             Message.UNLOCKED: f'{ax} ring: drive loop not locked (acquiring)',
-            Message.FORCER: (f'{ax} ring: rebalance forcer at its {config.loops.forcer_v_max_v:g} V limit; '
-                             'estimate not valid'),
+            Message.FORCER: design.sense.limit_message(config, ax),
         }
         x = np.ascontiguousarray(rows[:, [C['x0'], C['x1'], C['x2'], C['x3']]])
         return SampleBlock(ax, design.nominal_axis, t_s, x, amp, phase, in_phase, quadrature,
@@ -160,14 +159,15 @@ class Readout:
                            np.where(good, quad_rate, 0.0), v_ac, locked)
 
 
-def classify(n, saturated, amplitude_ratio, forcer_limit, locked, settling, valid, stopped_rows, stopped):
-    """(status (n,), message kind (n,)) of the samples; a later condition overrides an earlier one."""
+def classify(n, saturated, amplitude_ratio, at_limit, locked, settling, valid, stopped_rows, stopped):
+    """(status (n,), message kind (n,)) of the samples; a later condition overrides an earlier one
+    (``at_limit``: the sense mode's actuator at its limit, :meth:`.sense_modes.SenseMode.at_limit`)."""
     status = np.zeros(n, dtype=np.int64)
     kind = np.zeros(n, dtype=np.int64)
     off = ~((amplitude_ratio >= DRIVE_LOST_FRACTION) & (amplitude_ratio <= 1.0 / DRIVE_LOST_FRACTION))
     for mask, code, message in ((saturated, Status.SATURATED, Message.SATURATED),
                                 (off, Status.SETTLING, Message.DRIVE_OFF),
-                                (forcer_limit, Status.SATURATED, Message.FORCER),
+                                (at_limit, Status.SATURATED, Message.FORCER),
                                 (~locked, Status.SETTLING, Message.UNLOCKED),
                                 (settling, Status.SETTLING, Message.SETTLING),
                                 (~valid, Status.SETTLING, Message.NO_STEP)):

@@ -100,3 +100,13 @@ class DiePath:
         if self.steady_k is not None:
             return 0.0
         return float(self.die.max() - self.die.min()) if len(self.die) else 0.0
+
+
+def die_along(knots_s, ambient_k, tau_s: float, times_s) -> tuple:
+    """(die temperature (n,) [K], its rate (n,) [K/s]) at ``times_s`` behind the piecewise-linear ambient
+    through the breakpoints (``knots_s`` (m,) from 0 [s], ``ambient_k`` (m,) [K]), the die starting in
+    equilibrium with ``ambient_k[0]``: what :class:`DieTemperature` gives the sensor for that ambient."""
+    knots = np.asarray(knots_s, dtype=float)
+    ambient = np.asarray(ambient_k, dtype=float)
+    path = DieTemperature(float(ambient[0]), tau_s).path(knots[1:], ambient[1:])
+    return path.at(times_s)

@@ -173,11 +173,26 @@ def test_a_rate_beyond_the_propagators_is_refused():
 
 
 def _c_fields(macro):
-    """The field names of an X-macro list in rg_fields.h, read from the header itself."""
+    """The field names of an X-macro list in rg_fields.h, read from the header itself (a list made of
+    other lists, as the controller's of its modes' blocks, expanded in order)."""
     text = (KERNEL_DIR / 'rg_fields.h').read_text()
-    start = text.index(f'#define {macro}(X)')
+    start = text.index(f'#define {macro}(X)') + len(f'#define {macro}(X)')
     body = text[start:text.index('\n\n', start)]
-    return re.findall(r'X\((\w+),', body)
+    names = []
+    for part, name in re.findall(r'(RG_\w+_FIELDS)\(X\)|X\((\w+),', body):
+        names += _c_fields(part) if part else [name]
+    return names
+
+
+def test_each_sense_and_drive_mode_has_its_own_controller_block():
+    """The controller's fields: the shared ones, then one block per closed-loop mode, named for it."""
+    from ringgyro_ros.physics.drive_modes import DRIVE_MODES
+    from ringgyro_ros.physics.sense_modes import SENSE_MODES
+
+    blocks = [f'RG_CTRL_{mode.name.upper()}_FIELDS' for mode in (*DRIVE_MODES.values(), *SENSE_MODES.values())
+              if mode.closed]
+    assert blocks and _c_fields('RG_CTRL_FIELDS') == _c_fields('RG_CTRL_COMMON_FIELDS') + sum(
+        (_c_fields(b) for b in blocks), [])
 
 
 @pytest.mark.parametrize('owner, macro', [(kernel.Params, 'RG_PARAM_FIELDS'), (kernel.Controller, 'RG_CTRL_FIELDS'),
