@@ -19,6 +19,8 @@ import time
 
 import numpy as np
 
+from ..physics import noise
+
 BIAS_INSTABILITY_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 """sigma at the flicker floor over the bias instability B: 0.664 (IEEE Std 952, C.2)."""
 
@@ -218,17 +220,33 @@ def _floor_search_start(logt, slope, tol) -> int:
     return int(falling[0]) if len(falling) else peak + 1
 
 
-def markov_white_adev(arw_rad_s_rthz: float, decay_rad_s: float, taus_s, detuning_rad_s: float = 0.0) -> np.ndarray:
-    """Analytic sigma(tau) of white rate noise N seen through the open-loop sense mode, pole
-    p = decay + i detuning: Re{N^2 conj(p) / (decay tau) [1 - (3 - 4 e^{-p tau} + e^{-2 p tau}) /
-    (2 p tau)]}; for matched modes (p real, x = p tau) N^2 / tau [1 - (3 - 4 e^{-x} + e^{-2x}) / (2x)],
-    the Allan variance of a first-order Gauss-Markov process."""
-    tau = np.asarray(taus_s, dtype=float)
-    p = complex(decay_rad_s, detuning_rad_s)
-    x = p * tau
-    var = (arw_rad_s_rthz**2 * p.conjugate() / (decay_rad_s * tau)
-           * (1.0 - (3.0 - 4.0 * np.exp(-x) + np.exp(-2.0 * x)) / (2.0 * x))).real
-    return np.sqrt(var)
+markov_white_adev = noise.pole_white_adev
+"""The closed form of white rate noise through the open-loop sense pole (:func:`.noise.pole_white_adev`)."""
+
+
+STATIC_SPAN_RAD_S = 0.05
+"""A record is static only if the means of its rate over each whole STATIC_WINDOW_S stay within this span
+[rad/s] (about 3 deg/s) on every axis: at rest a gyro's means move by its drift and noise alone, far less
+(2e-4 rad/s at the defaults); a moving platform turns at tenths of a rad/s."""
+STATIC_WINDOW_S = 1.0
+
+
+def motion(tau0_s: float, data: dict) -> tuple | None:
+    """(axis, span of its STATIC_WINDOW_S means [rad/s]) of the axis of ``data`` ({axis: rate (n,) at
+    ``tau0_s``}) whose means span the most, where that exceeds STATIC_SPAN_RAD_S (the record is not
+    static); None for a static record."""
+    m = max(1, int(round(STATIC_WINDOW_S / tau0_s)))
+    worst = None
+    for axis, rate in data.items():
+        rate = np.asarray(rate, dtype=float)
+        k = len(rate) // m
+        if k < 2:
+            continue
+        means = rate[:k * m].reshape(k, m).mean(axis=1)
+        span = float(np.ptp(means))
+        if span > STATIC_SPAN_RAD_S and (worst is None or span > worst[1]):
+            worst = (axis, span)
+    return worst
 
 
 # ---- data sources ------------------------------------------------------------------------

@@ -1,14 +1,14 @@
 """The sensor's response to input rate: frequency response (Bode) and scale-factor linearity.
 
 Measured by simulation of the configured sensor (noise off: these are transfer figures), with
-the analytic open-loop model beside them. No ROS imports.
+the sense mode's analytic response beside them. No ROS imports.
 
 Open loop (matched modes), the sense envelope is a first-order system with the pole
 p = -1/(n G) = lambda + i Delta (docs/model.md section 9) and the estimator scales by its DC gain,
 so H(j w) = Re-projection of p / (p + j w); for Delta = 0: H = lambda / (lambda + j w), the
 -3 dB bandwidth lambda / (2 pi) = zeta w0 / (2 pi) (3.9 Hz at the defaults) and the group delay
 1 / lambda at low frequency. The output decimator (the mean over an output interval T) adds
-sinc(f T) e^{-j w T / 2}.
+sinc(f T) e^{-j w T / 2}. Each sense mode gives its own (``SenseMode.rate_response``).
 """
 from __future__ import annotations
 
@@ -16,8 +16,6 @@ import dataclasses
 import math
 
 import numpy as np
-
-from ..physics import loops
 
 SETTLE_TIME_CONSTANTS = 12.0
 """Each frequency's run discards this many sense time constants before it measures."""
@@ -31,49 +29,20 @@ def _sensor(config, omega0=(0.0, 0.0, 0.0)):
     return GyroSensor(quiet, omega0)
 
 
-def open_loop_response(config, freqs_hz) -> np.ndarray:
-    """Analytic H(j 2 pi f) of the open-loop sensor (module docstring) times the output decimator's
-    boxcar over one output interval T, sinc(f T) e^{-j w T / 2}; complex, shape (n,)."""
-    ring = _sensor(config).designs[0]
-    p = ring.sense_pole()
-    f = np.asarray(freqs_hz, dtype=float)
-    s = 2j * math.pi * f
-    # the estimate reads the component along G: for a complex pole the response of that component
-    # to a real rate is the mean of the pole's response and its mirror
-    mech = 0.5 * (p / (p + s) + p.conjugate() / (p.conjugate() + s))
-    interval = 1.0 / config.output_rate_hz
-    return mech * np.sinc(f * interval) * np.exp(-0.5 * s * interval)
-
-
 def analytic_response(config, freqs_hz) -> np.ndarray:
-    """The analytic response of the configured sense mode, with the output decimator's boxcar:
-    open loop :func:`open_loop_response`; force-to-rebalance the discrete loop model
-    :func:`..physics.loops.loop_response` with the ring's designed gains."""
-    if not config.loops.sense_mode == 'force_rebalance':
-        return open_loop_response(config, freqs_hz)
-    ring = _sensor(config).designs[0]
-    kp, ki = ring.loop_gains['ftr']
-    return loops.loop_response(freqs_hz, ring.decay_rate_per_s, ring.interval_s, kp, ki,
-                               1.0 / config.output_rate_hz)
+    """The analytic response of the configured sense mode (its ``rate_response``: the open-loop pole, the
+    sampled rebalance loop, ...) with the output decimator's boxcar; complex, shape (n,)."""
+    from ..physics import sense_modes
+
+    return sense_modes.rate_response(_sensor(config).designs[0], freqs_hz)
 
 
 def analytic_bandwidth_hz(config) -> float:
-    """The analytic -3 dB frequency of the sense loop alone (no decimator) [Hz]: open loop
-    :func:`open_loop_bandwidth_hz`, force-to-rebalance that of the discrete loop model."""
-    if not config.loops.sense_mode == 'force_rebalance':
-        return open_loop_bandwidth_hz(config)
+    """The analytic -3 dB frequency of the configured sense mode alone (no decimator) [Hz]: lambda / (2 pi)
+    open loop with matched modes (the boxcar lowers it by 0.05 % at 200 Hz output), the discrete loop's under
+    force-to-rebalance."""
     ring = _sensor(config).designs[0]
-    kp, ki = ring.loop_gains['ftr']
-    tick = ring.interval_s
-    return loops.minus_3db_hz(lambda f: loops.loop_response(f, ring.decay_rate_per_s, tick, kp, ki),
-                              0.45 / tick)
-
-
-def open_loop_bandwidth_hz(config) -> float:
-    """The analytic -3 dB frequency of the sense mode alone, lambda / (2 pi) for matched modes [Hz]
-    (the boxcar lowers it by 0.05 % at 200 Hz output)."""
-    p = _sensor(config).designs[0].sense_pole()
-    return abs(p) / (2.0 * math.pi) if p.imag == 0.0 else p.real / (2.0 * math.pi)
+    return ring.sense.bandwidth_hz(ring)
 
 
 def measured_response(config, freqs_hz, amplitude_rad_s: float = 0.1, periods: int = 4):

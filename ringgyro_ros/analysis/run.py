@@ -275,12 +275,13 @@ def allan(out: pathlib.Path, tau0_s: float, data: dict, analytic=None, title: st
 
 
 def sense_modes(config) -> list:
-    """(mode, config) for each sense mode this configuration can run: open loop always,
-    force-to-rebalance where the formulation and layout allow it."""
+    """(mode name, config) for each sense mode (:data:`..physics.sense_modes.SENSE_MODES`) this configuration
+    can run (open loop always; force-to-rebalance where the formulation and layout allow it)."""
     from ..errors import ConfigError
+    from ..physics.sense_modes import SENSE_MODES
 
     out = []
-    for mode in ('open_loop', 'force_rebalance'):
+    for mode in SENSE_MODES:
         c = dataclasses.replace(config, loops=dataclasses.replace(config.loops, sense_mode=mode))
         try:
             c.validate()
@@ -299,12 +300,13 @@ def bode(config, out: pathlib.Path, points: int = 15, f_min_hz: float = 0.2, f_m
 
     rows, curves, summary = [], [], {}
     for mode, c in sense_modes(config):
-        rebalanced = c.loops.sense_mode == 'force_rebalance'
-        top = f_max_hz or min(0.45 * c.output_rate_hz, max(60.0, 4.0 * c.loops.bandwidth_hz if rebalanced else 60.0))
+        bw_analytic = response.analytic_bandwidth_hz(c)
+        # up to four bandwidths (at least 60 Hz), below the output's Nyquist
+        top = f_max_hz or min(0.45 * c.output_rate_hz, max(60.0, 4.0 * bw_analytic))
         freqs = np.logspace(math.log10(f_min_hz), math.log10(top), points)
         measured = response.measured_response(c, freqs)
         analytic = response.analytic_response(c, freqs)
-        bw, bw_analytic = response.bandwidth_hz(freqs, measured), response.analytic_bandwidth_hz(c)
+        bw = response.bandwidth_hz(freqs, measured)
         # the sense loop alone: the output decimator's boxcar divided out (at 200 Hz it costs 0.9 dB at 50 Hz)
         interval = 1.0 / c.output_rate_hz
         loop = measured / (np.sinc(freqs * interval) * np.exp(-1j * math.pi * freqs * interval))

@@ -8,7 +8,7 @@ units, titles naming the model) and the CSV data behind them into DIR. Files are
 to a temporary directory inside DIR and moved into place when the subcommand completes.
 allan, match, bode and linearity: the sensor's noise and response; datasheet: the standard
 tests of IEEE Std 952 / 1431 on the configured sensor, DIR/datasheet.md and DIR/datasheet.csv
-(quantity,axis,measured,expected,unit) with figures (docs/datasheet.md).
+(quantity,axis,measured,expected,unit,sigma) with figures (docs/datasheet.md).
 """
 from __future__ import annotations
 
@@ -180,11 +180,10 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
         ring = sensor.designs[0]
         thermal, pickoff = ring.angle_random_walk()
         taus = allan.tau_grid(len(next(iter(data.values()))), tau0)
-        pole = ring.sense_pole()
-        sigma = np.sqrt(allan.markov_white_adev(thermal, pole.real, taus, pole.imag) ** 2 + pickoff**2 / taus)
-        analytic = (taus, sigma)
+        analytic = (taus, np.sqrt(ring.sense.allan_variance(ring, taus)))   # through the configured sense mode
         title = (f'Allan deviation, {args.duration:g} s static, {config.fidelity} fidelity, seed {sensor.seed}\n'
-                 f'analytic: thermomechanical N = {thermal:.3g}, pickoff {pickoff:.3g} rad/s/√Hz')
+                 f'analytic ({ring.sense.describe(ring.config)}): thermomechanical N = {thermal:.3g}, pickoff '
+                 f'{pickoff:.3g} rad/s/√Hz')
     else:
         try:
             if args.input.is_dir():
@@ -197,6 +196,12 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
         except ValueError as exc:
             raise CliError(str(exc)) from None
         title = f'Allan deviation of {args.input.name}'
+        moving = allan.motion(tau0, data)
+        if moving is not None:
+            print(f'{PROG}: warning: {args.input} is not static: the {allan.STATIC_WINDOW_S:g} s means of its '
+                  f'{moving[0]} rate span {moving[1]:.3g} rad/s (a static record\'s stay within '
+                  f'{allan.STATIC_SPAN_RAD_S:g} rad/s); its Allan figures describe the motion, not the sensor',
+                  file=sys.stderr)
     with staged_output(out) as tmp:
         try:
             fits = run.allan(tmp, tau0, data, analytic, title)

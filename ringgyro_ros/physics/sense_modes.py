@@ -24,8 +24,8 @@ import numpy as np
 from .. import kernel
 from ..errors import ConfigError
 from . import loops, noise
-from .modes import Mode, registry
 from .model import COL, ROLE_FORCER
+from .modes import Mode, registry
 
 SETTLE_PAD_TIME_CONSTANTS = 12.0
 """:func:`ideal_output` holds the first and last true rate this many of the response's time constants

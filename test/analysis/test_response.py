@@ -20,7 +20,7 @@ def test_open_loop_frequency_response_is_the_analytic_one(fidelity, db, deg):
     config = sensor_config(resolve({}, [*OPEN_LOOP, ('fidelity', fidelity)]))
     f = np.array([1.0, 4.0, 20.0, 60.0])
     measured = response.measured_response(config, f, periods=3)
-    analytic = response.open_loop_response(config, f)
+    analytic = response.analytic_response(config, f)
     np.testing.assert_allclose(20 * np.log10(np.abs(measured)), 20 * np.log10(np.abs(analytic)), atol=db)
     np.testing.assert_allclose(np.degrees(np.angle(measured)), np.degrees(np.angle(analytic)), atol=deg)
 
@@ -31,7 +31,7 @@ def test_open_loop_bandwidth_is_the_mechanical_one():
     f = np.logspace(math.log10(1.0), math.log10(10.0), 25)
     bw = response.bandwidth_hz(f, response.measured_response(config, f, periods=3))
     zeta_w0 = 1e-4 * config.ring.omega0_rad_s
-    assert response.open_loop_bandwidth_hz(config) == pytest.approx(zeta_w0 / (2 * math.pi), rel=1e-3)
+    assert response.analytic_bandwidth_hz(config) == pytest.approx(zeta_w0 / (2 * math.pi), rel=1e-3)
     assert bw == pytest.approx(zeta_w0 / (2 * math.pi), rel=0.1)
     assert bw == pytest.approx(zeta_w0 / (2 * math.pi), rel=0.01)             # measured 0.3 %
 
