@@ -76,7 +76,9 @@ def _held_command(f_hz, lam: float, interval_s: float, kp: float, ki: float, mea
     else:
         s = 1j * w
         j = (z - math.exp(-lam * t)) / (lam + s)
-        m = ((z - 1.0) / s - (-math.expm1(-lam * t) / lam if lam > 0 else t)) / ((lam + s) * t)
+        # (z - 1) / s -> T at DC (a constant rate: the loop's DC gain)
+        held = np.where(w == 0.0, t, (z - 1.0) / np.where(w == 0.0, 1.0, s))
+        m = (held - (-math.expm1(-lam * t) / lam if lam > 0 else t)) / ((lam + s) * t)
     # unknowns E, I, R (e_k = E z^k, ...):  z E = phi E - gamma R + j
     #   z I = I + ki t ebar,  z R = z I + kp ebar,  ebar = alpha E - beta R + m
     a = ((z - phi, 0.0, gamma), (-ki * t * alpha, z - 1.0, ki * t * beta), (-kp * alpha, -z, z + kp * beta))

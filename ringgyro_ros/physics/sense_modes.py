@@ -31,6 +31,8 @@ SETTLE_PAD_TIME_CONSTANTS = 12.0
 """:func:`ideal_output` holds the first and last true rate this many of the response's time constants
 (1 / (2 pi bandwidth)) before and after the record: the ideal sensor starts settled, and the FFT's
 wrap-around decays to below 1e-5 before it reaches the record."""
+PAD_MIN_SAMPLES = 512
+"""... and at least this many samples each side (the band-limited response's ringing decays as 1 / n)."""
 
 
 def _boxcar(f, output_interval_s: float):
@@ -378,8 +380,9 @@ def rate_response(design, freqs_hz) -> np.ndarray:
 def ideal_output(design, true_rate_rad_s) -> np.ndarray:
     """What a noise-free sensor with ring ``design``'s response reads for the true rate about its axis
     ``true_rate_rad_s`` (n,) [rad/s], sampled at the output rate: the series through :func:`rate_response`
-    (by FFT), the ideal sensor settled on the first value before the record (it is held there
-    SETTLE_PAD_TIME_CONSTANTS before and after). Shape (n,)."""
+    (by FFT), the ideal sensor settled on the first value before the record (held there
+    SETTLE_PAD_TIME_CONSTANTS or PAD_MIN_SAMPLES before it; the record's continuation after it is its point
+    reflection). Shape (n,)."""
     x = np.asarray(true_rate_rad_s, dtype=float)
     n = len(x)
     if n == 0:
@@ -387,8 +390,11 @@ def ideal_output(design, true_rate_rad_s) -> np.ndarray:
     rate_hz = design.config.output_rate_hz
     bandwidth = design.sense.bandwidth_hz(design)
     pad = int(math.ceil(SETTLE_PAD_TIME_CONSTANTS * rate_hz / (2.0 * math.pi * bandwidth))) if bandwidth > 0 else n
+    pad = max(pad, PAD_MIN_SAMPLES)
     total = 1 << int(math.ceil(math.log2(n + 2 * pad)))
-    padded = np.concatenate([np.full(pad, x[0]), x, np.full(total - n - pad, x[-1])])
+    # before: settled on the first value; after: the record continued by its point reflection about its last
+    # sample (value and slope continuous, so the band limit rings nowhere near the record's end)
+    padded = np.pad(np.concatenate([np.full(pad, x[0]), x]), (0, total - n - pad), mode='reflect', reflect_type='odd')
     f = np.fft.rfftfreq(total, 1.0 / rate_hz)
     y = np.fft.irfft(np.fft.rfft(padded) * rate_response(design, f), total)
     return y[pad:pad + n]

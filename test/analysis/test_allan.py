@@ -2,6 +2,7 @@
 import csv
 import math
 import pathlib
+import re
 import subprocess
 
 import pytest
@@ -47,6 +48,27 @@ def test_csv_from_ringgyro_sim(tmp_path):
     assert res.returncode == 0, res.stderr
     z = figures(tmp_path / 'b')['z']
     assert float(z['arw_rad_s_rthz']) == pytest.approx(analytic_arw(), rel=0.2)
+    assert 'not static' not in res.stderr
+
+
+def test_a_moving_input_is_said_to_be_not_static(tmp_path):
+    """A record that turns (0.5 rad/s at 0.2 Hz about y) is analysed, with one warning line that names the axis,
+    the span of its 1 s means and the criterion."""
+    lines = ['t_s,est_rate_x_rad_s,est_rate_y_rad_s']
+    for k in range(4000):                       # 20 s at 200 Hz
+        t = k / 200.0
+        lines.append(f'{t!r},{1e-4 * math.sin(7.0 * k)!r},{0.5 * math.sin(2.0 * math.pi * 0.2 * t)!r}')
+    (tmp_path / 'moving.csv').write_text('\n'.join(lines) + '\n')
+    res = tool('ringgyro_analyze', 'allan', '--input', 'moving.csv', '--out', 'm', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    warnings = [line for line in res.stderr.splitlines() if 'warning' in line]
+    assert len(warnings) == 1 and 'moving.csv is not static' in warnings[0], res.stderr
+    span = float(re.search(r'its y rate span ([0-9.e+-]+) rad/s', warnings[0]).group(1))
+    # the 1 s mean over [k, k + 1] of A sin(w t) is A sinc(0.2) sin(w (k + 1/2))
+    means = [0.5 * math.sin(0.2 * math.pi) / (0.2 * math.pi) * math.sin(2.0 * math.pi * 0.2 * (k + 0.5))
+             for k in range(20)]
+    assert span == pytest.approx(max(means) - min(means), rel=2e-3)
+    assert 'within 0.05 rad/s' in warnings[0]
 
 
 @pytest.mark.parametrize('args, needle', [

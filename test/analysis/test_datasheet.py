@@ -54,7 +54,7 @@ PARAMS = f"""ring_gyro:
                   scale_factor_coefficient_per_k: {floats(SF_TC)},
                   bias_rate_coefficient_rad_s_per_k_s: {floats(RATE_TC)}}}
 """
-COLUMNS = ['quantity', 'axis', 'measured', 'expected', 'unit']
+COLUMNS = ['quantity', 'axis', 'measured', 'expected', 'unit', 'sigma']
 
 
 def analyze(*args, cwd):
@@ -69,10 +69,15 @@ def read(path):
     assert rows[0] == COLUMNS
     table = {}
     for r in rows[1:]:
-        assert len(r) == 5, r
-        quantity, axis, measured, expected, unit = r
+        assert len(r) == 6, r
+        quantity, axis, measured, expected, unit, sigma = r
         table[(quantity, axis)] = (float(measured) if measured else None, float(expected) if expected else None, unit)
+        SIGMA[(quantity, axis)] = float(sigma) if sigma else None
     return table
+
+
+SIGMA = {}
+"""(quantity, axis) -> the CSV's 1-sigma of the rows :func:`read` read last (None: none)."""
 
 
 @pytest.fixture(scope='module')
@@ -132,6 +137,19 @@ def test_csv_and_markdown_formats(sheet):
     assert len(table) == 3 * (len(per_axis) + 3 * len(matrix) + 2)
     md = (out / 'datasheet.md').read_text()
     assert '| quantity | axis | measured | expected | unit |' in md and '## Summary' in md
+    # the CSV's 1-sigma is the markdown's, and the summary shows it beside each measured figure
+    for line in md.splitlines():
+        cells = [c.strip() for c in line.strip('|').split('|')]
+        if len(cells) == 8 and (cells[0], cells[1]) in SIGMA:
+            sigma = SIGMA[(cells[0], cells[1])]
+            assert (cells[6] == '–') == (sigma is None or not math.isfinite(sigma)), line
+            if cells[6] != '–':
+                assert float(cells[6]) == pytest.approx(sigma, rel=0.06, abs=1e-300), line
+    bias = next(line for line in md.splitlines() if line.startswith('| bias | deg/h |'))
+    x_sigma = SIGMA[('bias', 'x')] * math.degrees(1.0) * 3600.0
+    first = re.match(r'\| bias \| deg/h \| (-?[0-9.e+-]+) ± ([0-9.e+-]+) \((-?[0-9.e+-]+)\) \|', bias)
+    assert first, bias
+    assert float(first.group(2)) == pytest.approx(x_sigma, rel=0.06)
     assert '--params-file sensor.yaml' in md and 'seed 11' in md
     for png in out.glob('*.png'):
         assert f'({png.name})' in md
@@ -170,15 +188,29 @@ def test_noise_figures(sheet):
         assert measured == pytest.approx(sigma, rel=0.3)        # 48 starts: 10 % sampling error
 
 
+def nonlinear_scale_factor(config):
+    """The rebalance's own scale-factor error from the ring's nonlinearity, kappa |a|^2 / (4 gap) (docs/model.md
+    section 11), kappa = n gamma / (2 r), gamma = n (1 - 1 / n^2)^2, |a| the drive amplitude the AGC holds."""
+    ring = config.ring
+    n = ring.mode_number
+    kappa = n * n * (1.0 - 1.0 / n ** 2) ** 2 / (2.0 * ring.radius_m)
+    a0 = GyroSensor(config).designs[0].amplitude_set_m
+    return kappa * a0 ** 2 / (4.0 * config.electrodes.gap_m)
+
+
 def test_rate_table_against_the_configured_triad(sheet):
     _, table, config = sheet
+    own = nonlinear_scale_factor(config)
+    assert own == pytest.approx(3.0e-7, rel=0.05)               # the default ring at its 51.5 nm
     for i, ax in enumerate('xyz'):
         m_ii = M[4 * i]
         sag = translation_45(config, ax, (0.0, 0.0, G))
-        expected = (1 + SF[i]) * (1 + m_ii) / forcer_gain(config, sag) - 1
+        expected = (1 + SF[i]) * (1 + m_ii) * (1 + own) / forcer_gain(config, sag) - 1
         measured, tool, _ = table[('scale_factor_error', ax)]
         assert tool == pytest.approx(expected, rel=1e-9, abs=1e-12)
-        assert measured == pytest.approx(expected, abs=2e-6)    # the model's own residual: 3e-7
+        sigma = SIGMA[('scale_factor_error', ax)]
+        assert 0.0 < sigma < 2e-6
+        assert abs(measured - expected) < max(4.0 * sigma, 2e-7)
         if ax != 'z':
             assert abs(1 / forcer_gain(config, sag) - 1) > 1e-4  # the sag shows
         assert abs(table[('scale_factor_nonlinearity', ax)][0]) < 1e-6
