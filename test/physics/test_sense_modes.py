@@ -127,8 +127,8 @@ def test_settle_times():
 @pytest.mark.parametrize('mode', sorted(MODES))
 def test_allan_prediction_against_a_simulated_record(mode):
     """The mode's Allan deviation of the configured noise against a 100 s static envelope record of the default
-    ring from 5 ms (open loop 50 ms) to 2 s, within the estimate's scatter (force-to-rebalance at 5 ms: 7.7e-3 rad/s predicted and
-    measured, where the open-loop pole would give 1e-3)."""
+    ring from 5 ms (open loop 50 ms) to 2 s, within the estimate's scatter (force-to-rebalance at 5 ms: 7.7e-3
+    rad/s predicted and measured, where the open-loop pole would give 1e-3)."""
     config = configured(MODES[mode], **{'noise.seed': 5})
     tau0, data, sensor = allan.simulate_static(config, 100.0)
     ring = sensor.designs[0]
