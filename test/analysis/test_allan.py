@@ -175,3 +175,24 @@ def test_match_refuses_to_write_unverified_numbers(monkeypatch):
 def test_options_of_another_subcommand_are_refused(tmp_path):
     res = tool('ringgyro_analyze', 'allan', '--arw', '5', '--out', 'o', cwd=tmp_path)
     assert res.returncode == 2 and 'belong to the match subcommand' in res.stderr
+
+
+def test_the_analytic_curve_follows_the_configured_sense_mode(tmp_path, monkeypatch):
+    """The default sense mode is force-to-rebalance at 50 Hz: the "analytic (configured noise)" curve follows the
+    simulated one down to one 5 ms sample (7.7e-3 rad/s, where the open-loop 3.9 Hz pole would give 1e-3)."""
+    from ringgyro_ros.analysis import figures as figures_mod
+    from ringgyro_ros.cli import analyze as cli
+
+    seen = {}
+
+    def capture(path, curves, fits, analytic=None, title=''):
+        seen.update(curves=curves, analytic=analytic, title=title)
+
+    monkeypatch.setattr(figures_mod, 'allan', capture)
+    assert cli.main(['allan', '--duration', '20', '--param', 'axes:=[z]', '--param', 'noise.seed:=3',
+                     '--out', str(tmp_path / 'a')]) in (0, None)
+    taus, sigma = seen['curves']['z']
+    a_taus, a_sigma = seen['analytic']
+    assert a_taus[0] == pytest.approx(0.005) and taus[0] == pytest.approx(0.005)
+    assert a_sigma[0] == pytest.approx(sigma[0], rel=0.1) and a_sigma[0] > 5e-3
+    assert 'force_rebalance (50 Hz)' in seen['title']
