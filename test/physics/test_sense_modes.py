@@ -147,7 +147,9 @@ def test_allan_prediction_against_a_simulated_record(mode):
 @pytest.mark.parametrize('mode', sorted(MODES))
 def test_the_ideal_output_is_what_a_noise_free_sensor_reads(mode):
     """:func:`sense_modes.ideal_output` of a moving true rate (a ramp and two sines, 1 and 13 Hz) against the
-    noise-free sensor on the same input, started settled: within 2e-4 of the 0.3 rad/s motion."""
+    noise-free sensor on the same input, started settled: within 1e-4 of the 0.35 rad/s motion (measured 3e-6
+    open loop, 3.7e-5 under force-to-rebalance, where the sensor itself departs from its true rate by 0.16 and
+    0.06 rad/s)."""
     config = configured(MODES[mode], **{'noise.enabled': False})
     t = np.linspace(0.0, 3.0, 3 * 4000 + 1)
     wave = 0.2 * np.sin(2 * math.pi * 1.0 * t) + 0.1 * np.sin(2 * math.pi * 13.0 * t) + 0.05 * t
@@ -158,7 +160,7 @@ def test_the_ideal_output_is_what_a_noise_free_sensor_reads(mode):
     ideal = sense_modes.ideal_output(sensor.designs[0], block.true_rate_rad_s)
     keep = times > 1.0
     error = block.estimated_rate_rad_s[keep] - ideal[keep]
-    assert np.max(np.abs(error)) < 2e-4
+    assert np.max(np.abs(error)) < 1e-4
     # and far from the true rate itself: the response matters
     assert np.max(np.abs(block.estimated_rate_rad_s[keep] - block.true_rate_rad_s[keep])) > 10 * np.max(np.abs(error))
 
