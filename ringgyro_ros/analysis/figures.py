@@ -127,7 +127,8 @@ def bode(path, curves, title):
     import numpy as np
 
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
-    for (label, freqs_hz, measured, analytic, bandwidth_hz), color in zip(curves, ('tab:blue', 'tab:red')):
+    colors = ('tab:blue', 'tab:red', *(f'C{k}' for k in range(2, max(2, len(curves)))))   # one per sense mode
+    for (label, freqs_hz, measured, analytic, bandwidth_hz), color in zip(curves, colors):
         ax1.semilogx(freqs_hz, 20 * np.log10(np.abs(analytic)), '-', color=color, lw=0.9, alpha=0.6,
                      label=f'{label}: analytic')
         ax1.semilogx(freqs_hz, 20 * np.log10(np.abs(measured)), 'o', color=color, ms=4,
