@@ -28,8 +28,8 @@ from .model import COL, ROLE_FORCER
 from .modes import Mode, registry
 
 SETTLE_PAD_TIME_CONSTANTS = 12.0
-""":func:`ideal_output` holds the first and last true rate this many of the response's time constants
-(1 / (2 pi bandwidth)) before and after the record: the ideal sensor starts settled, and the FFT's
+""":func:`ideal_output` pads the record this many of the response's time constants (1 / (2 pi bandwidth))
+before (the first true rate: the ideal sensor starts settled) and after (its point reflection): the FFT's
 wrap-around decays to below 1e-5 before it reaches the record."""
 PAD_MIN_SAMPLES = 512
 """... and at least this many samples each side (the band-limited response's ringing decays as 1 / n)."""
