@@ -290,7 +290,7 @@ int rg_affine_ready(rg_env_ring *r, double h, double om0, double omd)
     rg_envlin *lin = r->lin;
     if (r->st->fast == 0.0 || !r->loops || !(fabs(h - c->tick_s) <= 1e-9 * c->tick_s))
         return 0;
-    if (c->drive_mode != RG_DRIVE_open_loop && c->locked == 0.0)
+    if (rg_ctrl_drive_active(c) && c->locked == 0.0)
         return 0;     /* acquiring: large, fast changes; the RK4 path */
     const double *z = &r->st->ar;
     const int same = fabs(lin->T - h) <= 1e-9 * h && lin->K == r->K && fabs(r->wd - lin->wdL) <= LINEARISE_FREQUENCY &&

@@ -251,9 +251,9 @@ int rg_env_step(rg_env_ring *r, double t, double h, double om0, double omh, doub
     /* samples inside this step: Hermite interpolation of the envelope (dense output) */
     const double t1 = t + h;
     double done_theta = 0.0, done_int[4] = {0.0, 0.0, 0.0, 0.0};
-    const double applied[4] = {c->r_re, c->r_im, c->vac, r->wd};
+    const double applied[4] = {c->sense_out_re, c->sense_out_im, c->vac, r->wd};
     double *acc = &st->acc0;
-    double *out = &c->out_r_re; /* out_r_re, out_r_im, out_vac, out_wd */
+    double *out = &c->out_sense_re; /* out_sense_re, out_sense_im, out_vac, out_wd */
     while (r->mi < r->mk->n && r->mk->t[r->mi] <= t1 + 1e-6 * h) {
         double th = (r->mk->t[r->mi] - t) / h;
         if (th > 1.0)

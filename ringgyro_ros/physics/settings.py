@@ -468,7 +468,8 @@ class SensorConfig:
         drive.validate(self)
         sense.validate(self)
         self.temperature.validate()
-        decay = self.ring.damping_ratio * self.ring.omega0_rad_s if self.ring.formulation == 'consistent' else math.inf
+        decay = (ModalCoefficients.from_ring(self.ring).decay_rate_per_s if self.ring.formulation == 'consistent'
+                 else math.inf)
         if self.imperfections.damping_split_per_s >= 2.0 * decay:
             msg = (f'imperfection.damping_split_per_s = {self.imperfections.damping_split_per_s:g} 1/s is at least '
                    f'twice the decay rate 1/tau = {decay:.4g} 1/s: one mode would have negative damping')

@@ -2,6 +2,7 @@
 import csv
 import math
 import pathlib
+import re
 import subprocess
 
 import pytest
@@ -47,6 +48,27 @@ def test_csv_from_ringgyro_sim(tmp_path):
     assert res.returncode == 0, res.stderr
     z = figures(tmp_path / 'b')['z']
     assert float(z['arw_rad_s_rthz']) == pytest.approx(analytic_arw(), rel=0.2)
+    assert 'not static' not in res.stderr
+
+
+def test_a_moving_input_is_said_to_be_not_static(tmp_path):
+    """A record that turns (0.5 rad/s at 0.2 Hz about y) is analysed, with one warning line that names the axis,
+    the span of its 1 s means and the criterion."""
+    lines = ['t_s,est_rate_x_rad_s,est_rate_y_rad_s']
+    for k in range(4000):                       # 20 s at 200 Hz
+        t = k / 200.0
+        lines.append(f'{t!r},{1e-4 * math.sin(7.0 * k)!r},{0.5 * math.sin(2.0 * math.pi * 0.2 * t)!r}')
+    (tmp_path / 'moving.csv').write_text('\n'.join(lines) + '\n')
+    res = tool('ringgyro_analyze', 'allan', '--input', 'moving.csv', '--out', 'm', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    warnings = [line for line in res.stderr.splitlines() if 'warning' in line]
+    assert len(warnings) == 1 and 'moving.csv is not static' in warnings[0], res.stderr
+    span = float(re.search(r'its y rate span ([0-9.e+-]+) rad/s', warnings[0]).group(1))
+    # the 1 s mean over [k, k + 1] of A sin(w t) is A sinc(0.2) sin(w (k + 1/2))
+    means = [0.5 * math.sin(0.2 * math.pi) / (0.2 * math.pi) * math.sin(2.0 * math.pi * 0.2 * (k + 0.5))
+             for k in range(20)]
+    assert span == pytest.approx(max(means) - min(means), rel=2e-3)
+    assert 'within 0.05 rad/s' in warnings[0]
 
 
 @pytest.mark.parametrize('args, needle', [
@@ -153,3 +175,24 @@ def test_match_refuses_to_write_unverified_numbers(monkeypatch):
 def test_options_of_another_subcommand_are_refused(tmp_path):
     res = tool('ringgyro_analyze', 'allan', '--arw', '5', '--out', 'o', cwd=tmp_path)
     assert res.returncode == 2 and 'belong to the match subcommand' in res.stderr
+
+
+def test_the_analytic_curve_follows_the_configured_sense_mode(tmp_path, monkeypatch):
+    """The default sense mode is force-to-rebalance at 50 Hz: the "analytic (configured noise)" curve follows the
+    simulated one down to one 5 ms sample (7.7e-3 rad/s, where the open-loop 3.9 Hz pole would give 1e-3)."""
+    from ringgyro_ros.analysis import figures as figures_mod
+    from ringgyro_ros.cli import analyze as cli
+
+    seen = {}
+
+    def capture(path, curves, fits, analytic=None, title=''):
+        seen.update(curves=curves, analytic=analytic, title=title)
+
+    monkeypatch.setattr(figures_mod, 'allan', capture)
+    assert cli.main(['allan', '--duration', '20', '--param', 'axes:=[z]', '--param', 'noise.seed:=3',
+                     '--out', str(tmp_path / 'a')]) in (0, None)
+    taus, sigma = seen['curves']['z']
+    a_taus, a_sigma = seen['analytic']
+    assert a_taus[0] == pytest.approx(0.005) and taus[0] == pytest.approx(0.005)
+    assert a_sigma[0] == pytest.approx(sigma[0], rel=0.1) and a_sigma[0] > 5e-3
+    assert 'force_rebalance (50 Hz)' in seen['title']
