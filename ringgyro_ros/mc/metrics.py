@@ -1,9 +1,13 @@
 """What a realisation is judged by: per ring (axis) figures of its rate output against the true rate.
 
 For one ring with output samples k = 1 .. n at the output interval T = 1 / ``output_rate_hz``, estimate
-y_k (``estimated_rate_rad_s``), true rate x_k about its axis (``true_rate_rad_s``) and status s_k, the
-**settled samples** are those with s_k = ok (not settling, saturated or stopped). Over them, with
-e_k = y_k - x_k the rate error:
+y_k (``estimated_rate_rad_s``), reference x_k and status s_k, the **settled samples** are those with
+s_k = ok (not settling, saturated or stopped). The reference is what an ideal sensor of the ring's own
+response reads: the true rate about its axis (``true_rate_rad_s``) through its sense mode's transfer
+function and the output decimator (:func:`ringgyro_ros.physics.sense_modes.ideal_output`), so that the
+bandwidth acting on a moving input (a recording's own noise, a manoeuvre) is not read as an error of the
+sensor; on a constant rate it is the true rate. Over the settled samples, with e_k = y_k - x_k the rate
+error:
 
 - ``bias`` [rad/s] and ``scale_factor_error`` [-]: the least-squares line y = b + (1 + s) x; where the
   true rate hardly moves (its standard deviation over the settled samples at most SF_MIN_SPREAD_RAD_S,
@@ -77,7 +81,7 @@ def compute(t_s, est, true, status, locked, quadrature, output_rate_hz: float) -
     t_s : ndarray (n,)
         Sample times [s since start].
     est, true, quadrature : ndarray (rings, n)
-        Estimated rate, true rate about the ring's axis, quadrature rate [rad/s].
+        Estimated rate, the reference (module docstring) about the ring's axis, quadrature rate [rad/s].
     status : ndarray (rings, n) of int
         :class:`ringgyro_ros.physics.samples.Status` codes.
     locked : ndarray (rings, n) of bool

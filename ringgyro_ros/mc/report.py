@@ -133,7 +133,10 @@ def summary_text(spec: dict, sessions: list, columns: dict, stats: dict, series_
     if sessions and sessions[-1].get('versions'):
         lines.append('- versions: ' + ', '.join(f'{k} {v}' for k, v in sessions[-1]['versions'].items()))
     lines += ['', '## Percentiles', '', 'Over every row; n is the number of finite values (NaN: not '
-              'identifiable, e.g. the scale factor of an axis whose true rate is constant).', '',
+              'identifiable, e.g. the scale factor of an axis whose true rate is constant). Errors, bias and scale '
+              'factor are against what an ideal sensor of each ring\'s own response (its sense mode and the '
+              'output interval) reads of the true rate, so that its bandwidth acting on a moving input is not '
+              'read as an error of the sensor.', '',
               '| metric | n | ' + ' | '.join(f'P{p}' for p in PERCENTILES) + ' |',
               '|---|---|' + '---|' * len(PERCENTILES)]
     for name, s in stats.items():
@@ -156,7 +159,8 @@ def summary_text(spec: dict, sessions: list, columns: dict, stats: dict, series_
             lines.append(f'| {name} | {s["explains"] or "-"} | ' + ' | '.join(
                 'nan' if not math.isfinite(s['rho'][c]) else f'{s["rho"][c]:+.2f}' for c in drawn) + ' |')
     lines += ['', '## Figures', '', *(f'- `figures/{name}`' for name in figure_names(spec)),
-              *(f'- `figures/{name}`: realisation 0, measured against true rate in time' for name in series_names)]
+              *(f'- `figures/{name}`: realisation 0 in time: the true rate, the ideal sensor\'s reading, the '
+                'measured rate and its error' for name in series_names)]
     if note:
         lines.append(f'- no series figures: {note}')
     lines.append('')
@@ -276,14 +280,16 @@ def series_figure(path: pathlib.Path, item, axes, output) -> None:
     fig, grid = plt.subplots(2, len(axes), figsize=(4.2 * len(axes), 5.0), squeeze=False, sharex=True)
     for j, axis in enumerate(axes):
         true, est = output.true_rad_s[j][::step], output.estimated_rad_s[j][::step]
+        ideal = output.ideal_rad_s[j][::step]
         top, bottom = grid[0][j], grid[1][j]
         top.plot(t[::step], true, color='0.4', lw=1.2, label='true')
+        top.plot(t[::step], ideal, color='tab:orange', lw=0.8, ls='--', label='ideal sensor (its response)')
         top.plot(t[::step], est, color='tab:blue', lw=0.6, label='measured')
         top.set_title(f'{axis} ring', fontsize=8)
         top.set_ylabel('rate [rad/s]', fontsize=7)
         top.legend(fontsize=6, loc='upper right')
-        bottom.plot(t[::step], est - true, color='tab:red', lw=0.6)
-        bottom.set_ylabel('measured - true [rad/s]', fontsize=7)
+        bottom.plot(t[::step], est - ideal, color='tab:red', lw=0.6)
+        bottom.set_ylabel('measured - ideal [rad/s]', fontsize=7)
         bottom.set_xlabel('time since the start [s]', fontsize=7)
         for ax in (top, bottom):
             _ticks(ax)

@@ -21,6 +21,8 @@ from ..errors import ConfigError
 from ..physics.batch import RingBatch
 from ..physics.design import design_ring
 from ..physics.samples import STATUS_NAMES
+from ..physics.sense_modes import ideal_output
+from ..physics.settings import AXIS_INDEX
 from . import draws, metrics
 
 FIXED_COLUMNS = ('realisation', 'workload', 'seed')
@@ -42,6 +44,9 @@ class Output:
     """The measured rate of each of its rings, shape (axes, n) [rad/s]."""
     true_rad_s: np.ndarray
     """The true body rate about each ring's axis at the sample times, shape (axes, n) [rad/s]."""
+    ideal_rad_s: np.ndarray
+    """What an ideal sensor of each ring's response reads of it (the metrics' reference), shape (axes, n)
+    [rad/s]."""
     status: np.ndarray
     """Each sample's status code, shape (axes, n)."""
     variance: float
@@ -130,8 +135,11 @@ def run_batch(spec, item, indices, keep_outputs: bool = False) -> BatchResult:
         times = np.concatenate(chunks) if chunks else np.zeros(0)
         data = {k: np.concatenate(v, axis=1) if v else np.zeros((rings, 0)) for k, v in parts.items()}
         rate = batch.config.output_rate_hz
-        figures = metrics.compute(times, data['est'], data['true'], data['status'], data['locked'], data['quad'],
-                                  rate)
+        # the reference an estimate is judged against: what an ideal sensor of each ring's response reads
+        start = item.omega0()
+        ideal = np.array([ideal_output(d, data['true'][j], start[AXIS_INDEX[d.axis]])
+                          for j, d in enumerate(batch.designs)]).reshape(rings, -1)
+        figures = metrics.compute(times, data['est'], ideal, data['status'], data['locked'], data['quad'], rate)
         j = 0
         for real, _ in members:
             k = len(real.axes)
@@ -139,7 +147,7 @@ def run_batch(spec, item, indices, keep_outputs: bool = False) -> BatchResult:
             if keep_outputs:
                 variance = max(d.sample_variance(1.0 / rate) for d in batch.designs[j:j + k])
                 outputs[real.index] = Output(times, data['est'][j:j + k].copy(), data['true'][j:j + k].copy(),
-                                             data['status'][j:j + k].copy(), float(variance))
+                                             ideal[j:j + k].copy(), data['status'][j:j + k].copy(), float(variance))
             j += k
     rows = [_row(item, real, figures, offsets.get(real.index), refused.get(real.index)) for real in reals]
     wall = time.perf_counter() - wall0

@@ -377,16 +377,18 @@ def rate_response(design, freqs_hz) -> np.ndarray:
     return design.sense.rate_response(design, freqs_hz, 1.0 / design.config.output_rate_hz)
 
 
-def ideal_output(design, true_rate_rad_s) -> np.ndarray:
+def ideal_output(design, true_rate_rad_s, start_rad_s: float | None = None) -> np.ndarray:
     """What a noise-free sensor with ring ``design``'s response reads for the true rate about its axis
     ``true_rate_rad_s`` (n,) [rad/s], sampled at the output rate: the series through :func:`rate_response`
-    (by FFT), the ideal sensor settled on the first value before the record (held there
-    SETTLE_PAD_TIME_CONSTANTS or PAD_MIN_SAMPLES before it; the record's continuation after it is its point
-    reflection). Shape (n,)."""
+    (by FFT), the ideal sensor settled before the record on ``start_rad_s``, the rate one output interval
+    before the first sample (a sensor's start: the first sample falls an interval after it), or on the first
+    value where it is None (held there SETTLE_PAD_TIME_CONSTANTS or PAD_MIN_SAMPLES; the record's
+    continuation after it is its point reflection). Shape (n,)."""
     x = np.asarray(true_rate_rad_s, dtype=float)
     n = len(x)
     if n == 0:
         return x.copy()
+    x0 = x[0] if start_rad_s is None else float(start_rad_s)
     rate_hz = design.config.output_rate_hz
     bandwidth = design.sense.bandwidth_hz(design)
     pad = int(math.ceil(SETTLE_PAD_TIME_CONSTANTS * rate_hz / (2.0 * math.pi * bandwidth))) if bandwidth > 0 else n
@@ -394,7 +396,7 @@ def ideal_output(design, true_rate_rad_s) -> np.ndarray:
     total = 1 << int(math.ceil(math.log2(n + 2 * pad)))
     # before: settled on the first value; after: the record continued by its point reflection about its last
     # sample (value and slope continuous, so the band limit rings nowhere near the record's end)
-    padded = np.pad(np.concatenate([np.full(pad, x[0]), x]), (0, total - n - pad), mode='reflect', reflect_type='odd')
+    padded = np.pad(np.concatenate([np.full(pad, x0), x]), (0, total - n - pad), mode='reflect', reflect_type='odd')
     f = np.fft.rfftfreq(total, 1.0 / rate_hz)
     y = np.fft.irfft(np.fft.rfft(padded) * rate_response(design, f), total)
     return y[pad:pad + n]

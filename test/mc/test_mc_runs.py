@@ -201,7 +201,7 @@ def test_the_report_is_the_csv_s_percentiles_and_rank_correlations(reference, tm
     for name in ('histograms_x.png', 'histograms_z.png', 'histogram_heading_drift_deg.png',
                  'vs_ring.damping_ratio_x.png', 'vs_imperfection.frequency_split_hz.png', 'series_w0.png'):
         assert (out / 'figures' / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', name
-    assert '`figures/series_w0.png`: realisation 0' in text
+    assert '`figures/series_w0.png`: realisation 0 in time' in text
 
 
 def test_the_report_without_its_spec_file_says_why_it_has_no_series(reference, tmp_path, capsys):
@@ -249,14 +249,15 @@ def test_each_realisation_runs_over_every_bag_on_its_recorded_input(tmp_path, ca
     items = workload.prepare(spec.load(s))
     assert [it.duration_s for it in items] == pytest.approx([3.99, 2.995])
     # noise off: over bag a the sensor does what it does over the profile the bag recorded, 0.5 + 0.2 sin(0.2 pi t)
-    # (its 6 ms group delay shows as a 0.8 mrad/s error, and over this part of a period as bias and scale factor)
+    # (its 6 ms group delay, a 0.8 mrad/s error against the true rate, is the ideal sensor's too: the metrics'
+    # reference, so what is left is the start and the envelope's own error)
     same = spec.from_tree({**tree, 'workload': {'profile': 'sine:0.2:0.1:0.5', 'duration_s': 3.99}}, s)
     profile_rows = simulate.run_batch(same, workload.prepare(same)[0], [0, 1, 2]).rows
     metric_cols = [c for c in header if c.endswith(('_rad_s', '_error_z'))]
     for r, p in zip([r for r in rows if r[1] == 'a'], profile_rows):
         for c in metric_cols:
             assert float(r[col[c]]) == pytest.approx(p[col[c]], rel=1e-3, abs=1e-6), c
-        assert 5e-4 < float(r[col['max_abs_error_z_rad_s']]) < 1e-3
+        assert float(r[col['max_abs_error_z_rad_s']]) < 1e-4
     for r in [r for r in rows if r[1] == 'b']:
         # a constant -0.3 rad/s: no bias, and no scale factor to fit
         assert abs(float(r[col['bias_z_rad_s']])) < 1e-6 and r[col['worst_status_z']] == 'ok'

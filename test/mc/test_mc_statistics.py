@@ -92,3 +92,24 @@ def test_a_drawn_frequency_split_gives_the_closed_form_quadrature(loops, rel):
         assert row['quadrature_z_rad_s'] == pytest.approx(-omega_q, rel=rel)
         assert abs(row['bias_z_rad_s']) < 1e-5 * omega_q + 1e-12
     assert len({row['quadrature_z_rad_s'] for row in rows}) == 8
+
+
+@pytest.mark.parametrize('sense', ['force_rebalance', 'open_loop'])
+def test_a_moving_input_is_scored_against_the_sensor_s_own_response(sense):
+    """A noise-free, perfect ring on a 5 Hz sine: read against the true rate its lag (force-to-rebalance's
+    ~6 ms, the open loop's 41 ms) would be a scale-factor 'error' of -1 % to -40 % and an rms error of 2-20 %
+    of the amplitude (issue 25 B: the EuRoC bags' -11.6 % was this); against an ideal sensor of its own
+    response both vanish. The raw figures are recomputed here from the true rate, to show the size of what
+    the reference takes out."""
+    params = {'noise.enabled': False, 'sense.mode': sense}
+    s, rows = run(params, {}, 1, 4.0, profile='sine:0.5:5.0')
+    row = rows[0]
+    assert abs(row['scale_factor_error_z']) < 2e-3, row
+    assert row["rms_error_z_rad_s"] < 1e-3 * 0.5, row
+    assert abs(row['bias_z_rad_s']) < 1e-4, row
+    item = workload.prepare(s)[0]
+    res = simulate.run_batch(s, item, [0], keep_outputs=True)
+    out = res.outputs[0]
+    ok = out.status[0] == 0
+    raw = out.estimated_rad_s[0][ok] - out.true_rad_s[0][ok]
+    assert math.sqrt(np.mean(raw ** 2)) > 10 * row['rms_error_z_rad_s']
