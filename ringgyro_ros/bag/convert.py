@@ -47,14 +47,11 @@ from .. import parameters as cfg
 from ..errors import BagError
 from ..formats import messages
 from ..physics.inputs import BodyInput
-from ..physics.quantities import FORCE, RATE, TEMPERATURE
+from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, RATE, TEMPERATURE
 from ..physics.samples import FIELDS, STATUS_NAMES
 from ..session.commands import CommandBuffer, SensorInputs, merged_breakpoints
 from ..session.sensor_session import SensorSession
 from . import bagio, cdr
-
-DEFAULT_MAX_GAP_S = 600.0
-"""Longest gap between consecutive input messages converted [s] (``--max-gap``)."""
 
 IMU_TOPIC = '/imu/data_raw'
 RING_STATE_TOPIC = '/ring_state'

@@ -16,7 +16,7 @@ import math
 import pathlib
 import sys
 
-from ..physics.quantities import FORCE, TEMPERATURE
+from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, TEMPERATURE
 from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_bag'
@@ -37,7 +37,8 @@ def build_parser():
     c.add_argument('--copy-input', action='store_true', help='copy the input topic into the output bag')
     c.add_argument('--force', action='store_true', help='replace an existing output')
     c.add_argument('--max-gap', type=float, default=None, metavar='S',
-                   help='longest gap between input messages converted [s] (default 600); a longer one is refused')
+                   help=f'longest gap between input messages converted [s] (default {DEFAULT_MAX_GAP_S:g}); '
+                        'a longer one is refused')
     c.add_argument(TEMPERATURE.bag_option, metavar='T',
                    help='sensor_msgs/Temperature topic (degC) in the bag: the ambient temperature (default: '
                         'temperature.k)')
@@ -65,7 +66,7 @@ def _progress(done_s, total_s, wall_s):
 
 
 def _convert(args) -> int:
-    from ..bag.convert import DEFAULT_MAX_GAP_S, convert, status_name
+    from ..bag.convert import convert, status_name
 
     max_gap = DEFAULT_MAX_GAP_S if args.max_gap is None else args.max_gap
     if not (math.isfinite(max_gap) and max_gap > 0.0):

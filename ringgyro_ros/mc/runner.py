@@ -228,13 +228,18 @@ def client_for(workers: int | None, scheduler: str | None, dashboard: bool = Fal
         except ImportError:
             msg = "--dashboard needs the bokeh package, which is not installed (Dask's dashboard is drawn with it)"
             raise ClusterError(msg) from None
+    import dask
+
     n = workers or os.cpu_count() or 1
     # every server on loopback: the scheduler, the workers, and their HTTP endpoints (which would
-    # otherwise take port 8787 on every interface); the dashboard's pages only when asked
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOOPBACK, protocol='tls://',
-                           security=local_security(), dashboard_address=f'{LOOPBACK}:0',
-                           scheduler_kwargs={'dashboard': dashboard},
-                           silence_logs=logging.CRITICAL if quiet else logging.ERROR)
+    # otherwise take port 8787 on every interface); the dashboard's pages only when asked, and without it no
+    # HTTP route at all (the scheduler's and workers' /info and /json pages answer anyone, without TLS)
+    routes = {} if dashboard else {'distributed.scheduler.http.routes': [], 'distributed.worker.http.routes': []}
+    with dask.config.set(routes):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOOPBACK, protocol='tls://',
+                               security=local_security(), dashboard_address=f'{LOOPBACK}:0',
+                               scheduler_kwargs={'dashboard': dashboard},
+                               silence_logs=logging.CRITICAL if quiet else logging.ERROR)
     try:
         with _client_logs_quiet():
             client = Client(cluster, set_as_default=False)

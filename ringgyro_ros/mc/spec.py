@@ -35,6 +35,7 @@ from ..errors import ConfigError, ProfileError
 from ..formats.csv_profiles import parse_profile
 from ..parameters import paramfile
 from ..physics.batch import SHARED
+from ..physics.quantities import DEFAULT_MAX_GAP_S
 
 SPEC_FORMAT = 1
 """Version of the spec's identity (its hash) and of the results directory's layout."""
@@ -47,8 +48,6 @@ SEED_LIMIT = 2**64
 KEYS = ('params_file', 'params', 'realisations', 'seed', 'draws', 'workload')
 WORKLOAD_KEYS = ('profile', 'duration_s', 'bags', 'topic', 'max_gap_s')
 ANALYTIC_PROFILES = ('const', 'sine', 'step', 'demo')
-DEFAULT_MAX_GAP_S = 600.0
-"""A bag's longest gap between messages [s], as ``ringgyro_bag convert --max-gap``."""
 
 
 def _is_number(value) -> bool:

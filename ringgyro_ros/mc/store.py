@@ -135,7 +135,7 @@ class Store:
                            f'one {spec_hash[:12]}); use --force to discard them, or another directory')
                     raise ResultsError(msg)
                 elif old.get('columns') != list(columns):
-                    msg = f'{spec_path}: its columns are not this spec\'s; use --force to start afresh'
+                    msg = f'{spec_path}: its columns are not this spec\'s; `ringgyro_mc run --force` starts afresh'
                     raise ResultsError(msg)
             elif force:
                 clear(directory)
@@ -196,7 +196,7 @@ class Store:
                 msg = f'results part {path} is damaged ({exc}); remove it to rerun it'
                 raise ResultsError(msg) from None
             if not table or table[0] != self.columns:
-                msg = f'results part {path} has other columns than this spec; use --force to start afresh'
+                msg = f'results part {path} has other columns than this spec; `ringgyro_mc run --force` starts afresh'
                 raise ResultsError(msg)
             for row in table[1:]:
                 if len(row) != len(self.columns) or not row[0].isdigit():
@@ -237,10 +237,10 @@ def read_json(path: pathlib.Path) -> dict:
     try:
         data = json.loads(files.read_text(path, 'results file', MAX_META_BYTES))
     except json.JSONDecodeError as exc:
-        msg = f'{path} is damaged ({exc.msg} at line {exc.lineno}); use --force to start afresh'
+        msg = f'{path} is damaged ({exc.msg} at line {exc.lineno}); `ringgyro_mc run --force` starts afresh'
         raise ResultsError(msg) from None
     if not isinstance(data, (dict, list)):
-        msg = f'{path} is damaged; use --force to start afresh'
+        msg = f'{path} is damaged; `ringgyro_mc run --force` starts afresh'
         raise ResultsError(msg)
     return data
 
@@ -251,7 +251,7 @@ SESSION_KEYS = {'wall_s': (int, float), 'runs': int, 'workers': int, 'scheduler'
 
 
 def _damaged(path, text: str):
-    return ResultsError(f'{path} is damaged ({text}); use --force to start afresh')
+    return ResultsError(f'{path} is damaged ({text}); `ringgyro_mc run --force` starts afresh')
 
 
 def read_spec(path: pathlib.Path) -> dict:

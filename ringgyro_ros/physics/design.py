@@ -15,8 +15,9 @@ import math
 import numpy as np
 
 from . import linear, loops, noise
+from .frame import AXES, translation_params
 from .model import ModalCoefficients
-from .settings import AXES, PLANE_AXES, ElectrodeConfig, SensorConfig
+from .settings import ElectrodeConfig, SensorConfig
 
 SETTLE_DECADES = 4.0
 """A transient is over when it has decayed by 10^-4 (ln(1e4) amplitude time constants)."""
@@ -85,13 +86,9 @@ class RingDesign:
 
     @property
     def settle_time_s(self) -> float:
-        """Time for a transient to decay by 10^-SETTLE_DECADES [s]: at the envelope's decay rate where a
-        mode keeps its lag (the sense's: the estimate; the drive's: its amplitude), and at each closed
-        loop's own."""
-        drive, sense = self.drive, self.sense
-        rates = [self.zeta_eff * self.omega0_rad_s] if (drive.keeps_lag or sense.keeps_lag) else []
-        rates += sense.decay_rates(self) + drive.decay_rates(self)
-        return SETTLE_DECADES * math.log(10.0) / min(rates)
+        """Time for a transient to decay by 10^-SETTLE_DECADES [s]: the slower of the drive's and the sense's
+        own settle times (:meth:`.modes.Mode.settle_time_s`)."""
+        return max(self.drive.settle_time_s(self, SETTLE_DECADES), self.sense.settle_time_s(self, SETTLE_DECADES))
 
     def angle_random_walk(self) -> tuple:
         """(thermomechanical, pickoff) angle random walk of this ring from the configured noise, analytic
@@ -112,21 +109,6 @@ class RingDesign:
         matched modes lambda = zeta w0 and Delta = 0)."""
         p = -1.0 / (self.config.ring.mode_number * self.gain)
         return complex(abs(p.real), p.imag)
-
-
-def translation_params(config: SensorConfig, axis: str) -> dict:
-    """The ring's quasi-static translation on its support (docs/model.md section 13): per body specific
-    force, d_k = -(e_k . f) / omega_k^2 along its plane's axes e_1 (the drive axis) and e_2, where
-    omega_k^2 = k_t (1 +- m / 2) / mass; and the centre's offset. Rigid support: no compliance."""
-    ring, imp = config.ring, config.imperfections
-    off1, off2 = imp.center_offset_xy_m
-    out = {'off1': off1, 'off2': off2}
-    for k, (sign, plane) in enumerate(zip((1.0, -1.0), PLANE_AXES[axis]), start=1):
-        kt = ring.translation_stiffness_n_m * (1.0 + sign * 0.5 * imp.translation_stiffness_mismatch)
-        compliance = ring.mass_kg / kt if kt > 0.0 else 0.0
-        for name, component in zip('xyz', plane):
-            out[f'tr{k}{name}'] = -compliance * component
-    return out
 
 
 def operating_coefficients(config: SensorConfig):

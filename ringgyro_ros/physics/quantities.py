@@ -24,6 +24,10 @@ import numpy as np
 from ..errors import ConfigError
 from .settings import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 
+DEFAULT_MAX_GAP_S = 600.0
+"""Longest gap between consecutive messages of a recording that is simulated through [s] (``ringgyro_bag
+convert --max-gap``, a Monte Carlo spec's ``workload.max_gap_s``): a longer one is nearly always two
+timelines mixed."""
 MAX_SPECIFIC_FORCE_M_S2 = 1e5
 """Largest specific force accepted [m/s^2] (10 000 g: beyond any MEMS shock rating, refused as
 non-physical)."""

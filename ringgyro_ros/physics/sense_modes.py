@@ -24,6 +24,7 @@ import numpy as np
 from .. import kernel
 from ..errors import ConfigError
 from . import loops, noise
+from .frame import translation_params
 from .model import COL, ROLE_FORCER
 from .modes import Mode, registry
 
@@ -310,17 +311,10 @@ class ForceRebalanceSense(SenseMode):
         a_j / g_j^2 with the gap g_j = d - t . (cos theta_j, sin theta_j), the ring's quasi-static translation
         t = offset - (m / k) (e_k . f) along its plane axes (support stiffness k (1 +- m_k / 2)), the areas
         with their n = 1 tolerance."""
-        from .settings import PLANE_AXES
-
-        ring, imp, e = config.ring, config.imperfections, config.electrodes
+        imp, e = config.imperfections, config.electrodes
         f = np.atleast_2d(np.asarray(force_m_s2, dtype=float))
-        off = (imp.center_offset_m * math.cos(math.radians(imp.center_offset_axis_deg)),
-               imp.center_offset_m * math.sin(math.radians(imp.center_offset_axis_deg)))
-        trans = []
-        for k, (sign, plane) in enumerate(zip((1.0, -1.0), PLANE_AXES[axis])):
-            kt = ring.translation_stiffness_n_m * (1.0 + sign * 0.5 * imp.translation_stiffness_mismatch)
-            compliance = ring.mass_kg / kt if kt > 0.0 else 0.0
-            trans.append(off[k] - compliance * (f @ np.asarray(plane)))
+        tp = translation_params(config, axis)
+        trans = [tp[f'off{k}'] + f @ np.array([tp[f'tr{k}{name}'] for name in 'xyz']) for k in (1, 2)]
         gain = np.zeros(len(f))
         for theta_deg in (45.0, 225.0):
             th = math.radians(theta_deg)

@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import ConfigError
 from . import linear, noise
 from .drive_modes import DRIVE_MODES
+from .frame import AXES, AXIS_INDEX, PLANE_AXES  # noqa: F401 (the sensor frame, also read from here)
 from .model import (
     Electrode,
     ModalCoefficients,
@@ -26,13 +27,6 @@ from .model import (
 )
 from .pull_in import pull_in_hint
 from .sense_modes import SENSE_MODES
-
-AXES = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, 1.0)}
-AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
-PLANE_AXES = {'x': ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), 'y': ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0)),
-              'z': ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))}
-"""The plane of the ring on each body axis: its drive axis (the electrode at theta = 0) and the axis 90
-degrees from it, right-handed about the ring's axis."""
 
 MAX_INPUT_RATE_RAD_S = 1000.0
 """Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):

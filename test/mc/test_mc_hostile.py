@@ -83,9 +83,12 @@ def test_the_local_cluster_refuses_a_client_without_its_credentials_and_serves_n
             assert _refused(address.replace('tls://', 'tcp://'), None), address  # plain TCP
             assert _refused(address, runner.local_security()), address          # another certificate
         port = client.scheduler_info()['services']['dashboard']
-        with pytest.raises(urllib.error.HTTPError) as page:
-            urllib.request.urlopen(f'http://127.0.0.1:{port}/status', timeout=10)
-        assert page.value.code == 404
+        ports = [port, *(w['services'].get('dashboard') for w in client.scheduler_info()['workers'].values())]
+        for p in [p for p in ports if p]:
+            for page_path in ('/status', '/info/main/workers.html', '/json/identity.json', '/json/counts.json'):
+                with pytest.raises(urllib.error.HTTPError) as page:
+                    urllib.request.urlopen(f'http://127.0.0.1:{p}{page_path}', timeout=10)
+                assert page.value.code == 404, (p, page_path)
 
 
 @pytest.mark.parametrize('address, says', [
