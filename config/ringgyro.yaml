@@ -11,6 +11,7 @@ ring_gyro:
     model:
       formulation: consistent     # or: paper (Eqs. 12, 13, 15 exactly as printed)
       nonlinear: true             # false: gamma = 0 (linear model)
+      inertia: radial             # or: full (with the tangential inertia; docs/full_inertia.md)
     ring:
       radius_m: 500.0e-6
       thickness_m: 12.5e-6

@@ -18,6 +18,7 @@ import re
 
 from ..errors import ConfigError
 from ..physics.drive_modes import DRIVE_MODES
+from ..physics.model import INERTIA_MODELS
 from ..physics.quantities import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
 from ..physics.sense_modes import SENSE_MODES
 from ..physics.vibration import RANDOM_PERIOD_S
@@ -134,6 +135,10 @@ SCHEMA = (
               choices=('consistent', 'paper'), setting='ring.formulation'),
     ParamSpec('model.nonlinear', True, 'Keep the geometric nonlinearity gamma (false: gamma = 0)',
               setting='ring.nonlinear'),
+    ParamSpec('model.inertia', 'radial',
+              'radial (Eq. 1: the radial motion\'s inertia alone, angular gain 1/n^2) or full (with the tangential '
+              'motion of the inextensional mode: Bryan\'s gain 2/(n^2 + 1), omega0 lower by n/sqrt(n^2 + 1); '
+              'model.formulation consistent only)', choices=INERTIA_MODELS, setting='ring.inertia'),
     ParamSpec('ring.radius_m', 500e-6, 'Mean ring radius r [m]', (1e-6, 1.0)),
     ParamSpec('ring.thickness_m', 12.5e-6, 'Radial thickness h [m]', (1e-8, 1.0)),
     ParamSpec('ring.height_m', 30e-6, 'Axial height b [m]', (1e-8, 1.0)),

@@ -98,8 +98,8 @@ class RingDesign:
         (:mod:`.noise`) [rad/s/sqrt(Hz)]; 0 for a source that is off."""
         nc = self.config.noise
         amp = self.point.drive_amplitude_m
-        thermal = (noise.thermal_arw_rad_s(self.coeffs, nc.temperature_k, amp, self.config.ring.mode_number,
-                                           self.drive_omega_rad_s) if nc.thermal_on else 0.0)
+        thermal = (noise.thermal_arw_rad_s(self.coeffs, nc.temperature_k, amp, self.drive_omega_rad_s)
+                   if nc.thermal_on else 0.0)
         pickoff = noise.pickoff_arw_rad_s(nc.pickoff_density_m_rthz, self.gain, amp) if nc.pickoff_on else 0.0
         return thermal, pickoff
 
@@ -108,9 +108,9 @@ class RingDesign:
         return self.sense.sample_variance(self, interval_s)
 
     def sense_pole(self) -> complex:
-        """The sense envelope's pole p = lambda + i Delta [1/s]: -1 / (n G), G the rate transfer (for
-        matched modes lambda = zeta w0 and Delta = 0)."""
-        p = -1.0 / (self.config.ring.mode_number * self.gain)
+        """The sense envelope's pole p = lambda + i Delta [1/s]: -nu / G, G the rate transfer and nu = kc the
+        Coriolis ratio (for matched modes lambda = zeta w0 and Delta = 0)."""
+        p = -self.kc / self.gain
         return complex(abs(p.real), p.imag)
 
 
@@ -169,4 +169,4 @@ def design_ring(config: SensorConfig, axis: str, electrodes: ElectrodeConfig | N
         amplitude_set_m=amplitude_set if amplitude_set is not None else point.drive_amplitude_m,
         pll_start_hz=pll_start_hz, cycles=cycles, interval_s=interval, decay_rate_per_s=lam, loop_gains=gains,
         omega0_rad_s=omega0, zeta_eff=coeffs.decay_rate_per_s / omega0, loop_noise_sd_m=loop_noise,
-        kc=design_coeffs.g1 / (2.0 * design_coeffs.m0), translation=translation_params(config, axis))
+        kc=design_coeffs.coriolis_ratio, translation=translation_params(config, axis))

@@ -24,63 +24,34 @@ model's; the tangential second-order inertia, of relative size (kappa a)^2 / (8 
 from __future__ import annotations
 
 import dataclasses
-import math
 
-from ..errors import ConfigError
 from .model import ModalCoefficients, RingConfig
-
-INERTIA_MODELS = ('radial', 'full')
-"""``model.inertia``: Eq. 1's radial inertia (the paper's, the default) or the full inextensional ring's."""
 
 
 def full_inertia_coefficients(ring: RingConfig) -> ModalCoefficients:
     """The modal coefficients of ``ring`` with its tangential inertia (module docstring).
 
-    Same names and units as :meth:`ModalCoefficients.from_ring` (consistent formulation): m0 is the
-    full modal mass [kg], c = 2 zeta omega0 m0 with omega0 = sqrt(k / m0) of the full ring [N s/m],
-    kcf [kg], g1 and g2 [kg]; k, k3, kv and kappa are the radial model's.
+    :meth:`ModalCoefficients.from_ring` of ``ring`` with ``inertia='full'``: m0 is the full modal mass [kg],
+    c = 2 zeta omega0 m0 with omega0 = sqrt(k / m0) of the full ring [N s/m], kcf [kg], g1 and g2 [kg]; k, k3,
+    kv and kappa are the radial model's.
 
     Raises
     ------
     ConfigError
         For the paper formulation, which is Eq. 1 as printed (radial inertia only).
     """
-    if ring.formulation != 'consistent':
-        msg = ('model.inertia full needs model.formulation consistent (the paper formulation is Eq. 1 as printed, '
-               'with radial inertia only)')
-        raise ConfigError(msg)
-    radial = ModalCoefficients.from_ring(ring)
-    n = ring.mode_number
-    m_r = radial.m0
-    m = m_r * (1.0 + 1.0 / n**2)
-    return dataclasses.replace(
-        radial,
-        m0=m,
-        c=2.0 * ring.damping_ratio * math.sqrt(radial.k / m) * m,
-        kcf=m_r * (n**2 - 3),
-        g1=4.0 * m_r / n,
-        g2=2.0 * m_r / n,
-    )
+    return modal_coefficients(ring, 'full')
 
 
 def modal_coefficients(ring: RingConfig, inertia: str = 'radial') -> ModalCoefficients:
-    """The modal coefficients of ``ring`` for ``model.inertia`` (:data:`INERTIA_MODELS`)."""
-    if inertia == 'radial':
-        return ModalCoefficients.from_ring(ring)
-    if inertia == 'full':
-        return full_inertia_coefficients(ring)
-    msg = f'model.inertia must be one of {", ".join(INERTIA_MODELS)}, got {inertia!r}'
-    raise ConfigError(msg)
+    """The modal coefficients of ``ring`` for ``model.inertia`` ``inertia`` (:data:`.model.INERTIA_MODELS`; ConfigError
+    for another)."""
+    return ModalCoefficients.from_ring(dataclasses.replace(ring, inertia=inertia))
 
 
 def coriolis_ratio(coeffs: ModalCoefficients) -> float:
-    """nu = g1 / (2 m0) [-]: the rate at which the modal angle of (A, B) turns per rad/s of input.
-
-    1/n for the radial ring, 2n/(n^2 + 1) for the full one. Where the radial model's formulas write n they
-    mean 1/nu: the sense envelope's pole -nu / G (G the rate transfer) and the thermomechanical ARW
-    sigma_e / (nu A0) (docs/full_inertia.md section 5).
-    """
-    return coeffs.g1 / (2.0 * coeffs.m0)
+    """nu = g1 / (2 m0) [-] (:attr:`ModalCoefficients.coriolis_ratio`)."""
+    return coeffs.coriolis_ratio
 
 
 def angular_gain(coeffs: ModalCoefficients, mode_number: int) -> float:

@@ -197,11 +197,12 @@ class OperatingPoint:
     """Steady drive of the nonlinear ring by first-order harmonic balance.
 
     With A = a cos(phi) the first harmonic of Eq. 12 gives an effective drive stiffness
-    K_AA + (3/4) k3 |a|^2 and mass m0 (1 + kappa^2 |a|^2) (the nonlinear inertia and
-    velocity terms combined). In Eq. 13 the 2 omega parts of A^2 pump B parametrically:
+    K_AA + (3/4) k3 |a|^2 and mass m0 + kv |a|^2 / 2 (the nonlinear inertia and velocity terms
+    combined; m0 (1 + kappa^2 |a|^2) for the radial ring, whose kv is 2 m0 kappa^2). In Eq. 13 the
+    2 omega parts of A^2 pump B parametrically:
     the part of B in phase with A (where matched-mode Coriolis motion lies) sees
-    K_BB + (3/4) k3 |a|^2 and m0 (1 + kappa^2 |a|^2), the quadrature part
-    K_BB + k3 |a|^2 / 4 and m0 (1 - kappa^2 |a|^2); the rate scale factor uses the
+    K_BB + (3/4) k3 |a|^2 and m0 + kv |a|^2 / 2, the quadrature part
+    K_BB + k3 |a|^2 / 4 and m0 - kv |a|^2 / 2; the rate scale factor uses the
     in-phase pair (checked against a shooting solution of the full equations,
     docs/model.md). For gamma = 0 this reduces to the linear model.
     """
@@ -210,7 +211,7 @@ class OperatingPoint:
     drive_amplitude_m: float    # |a| at that frequency
     sense_stiffness_n_m: float  # K_BB + (3/4) k3 |a|^2 (in-phase part)
     drive_stiffness_n_m: float  # K_AA + (3/4) k3 |a|^2
-    drive_mass_kg: float        # m0 (1 + kappa^2 |a|^2), also the in-phase sense mass
+    drive_mass_kg: float        # m0 + kv |a|^2 / 2, also the in-phase sense mass
 
 
 def operating_point(coeffs: ModalCoefficients, electrodes: np.ndarray,
@@ -231,7 +232,7 @@ def operating_point(coeffs: ModalCoefficients, electrodes: np.ndarray,
     w = math.sqrt(kaa / coeffs.m0) if drive_omega_rad_s is None else drive_omega_rad_s
     for _ in range(iterations):
         k_eff = kaa + 0.75 * coeffs.k3 * amp * amp
-        m_eff = coeffs.m0 * (1.0 + coeffs.kappa**2 * amp * amp)
+        m_eff = coeffs.m0 + 0.5 * coeffs.kv * amp * amp
         if drive_omega_rad_s is None:
             w = math.sqrt(k_eff / m_eff)
         new = force / abs(k_eff - m_eff * w * w + 1j * w * lin.damping[0, 0])
@@ -240,5 +241,5 @@ def operating_point(coeffs: ModalCoefficients, electrodes: np.ndarray,
             break
         amp = 0.5 * (amp + new) if drive_omega_rad_s is not None else new
     k_eff = kaa + 0.75 * coeffs.k3 * amp * amp
-    m_eff = coeffs.m0 * (1.0 + coeffs.kappa**2 * amp * amp)
+    m_eff = coeffs.m0 + 0.5 * coeffs.kv * amp * amp
     return OperatingPoint(w, amp, kbb + 0.75 * coeffs.k3 * amp * amp, k_eff, m_eff)

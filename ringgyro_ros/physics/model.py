@@ -36,6 +36,10 @@ EPSILON0_F_M = 8.8541878128e-12
 
 FORMULATIONS = ('consistent', 'paper')
 
+INERTIA_MODELS = ('radial', 'full')
+"""``model.inertia``: Eq. 1's radial inertia (the paper's, the default) or the full inextensional ring's, radial
+plus tangential (docs/full_inertia.md)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class RingConfig:
@@ -61,6 +65,9 @@ class RingConfig:
         Stiffness of the support against the ring's in-plane translation, the n = 1 rigid motion [N/m]
         (0: a rigid support). With the ring's mass it sets the support frequency; a specific force f
         moves the ring by -f / omega_s^2 (docs/model.md section 13).
+    inertia : str
+        ``'radial'`` (Eq. 1: rho h u_r'' alone) or ``'full'`` (with the tangential motion u_theta = u_r' / n^2 of
+        the inextensional mode; consistent formulation only): :data:`INERTIA_MODELS`, docs/full_inertia.md.
     """
 
     radius_m: float = 500e-6
@@ -74,12 +81,20 @@ class RingConfig:
     support_stiffness_n_m3: float = 0.0
     formulation: str = 'consistent'
     translation_stiffness_n_m: float = 200.0
+    inertia: str = 'radial'
 
     def validate(self) -> None:
         """Raise ConfigError with a one-line reason if the parameters are unusable together (each one's
         range is the parameter registry's, :mod:`ringgyro_ros.parameters.registry`)."""
         if self.thickness_m >= self.radius_m:
             msg = 'ring.thickness_m must be much smaller than ring.radius_m (thin-ring model)'
+            raise ConfigError(msg)
+        if self.inertia not in INERTIA_MODELS:
+            msg = f'model.inertia must be one of {", ".join(INERTIA_MODELS)}, got {self.inertia!r}'
+            raise ConfigError(msg)
+        if self.inertia == 'full' and self.formulation != 'consistent':
+            msg = ('model.inertia full needs model.formulation consistent (the paper formulation is Eq. 1 as printed, '
+                   'with radial inertia only)')
             raise ConfigError(msg)
 
     @property
@@ -112,13 +127,19 @@ class RingConfig:
         return ei_over_b / self.radius_m**4 * n**2 * (n**2 - 1) + self.support_stiffness_n_m3
 
     @property
+    def modal_mass_factor(self) -> float:
+        """The modal mass over the radial motion's, m0 / m_r [-]: 1 (``radial``) or 1 + 1/n^2 (``full``: the
+        tangential motion u_theta = u_r' / n^2 adds its kinetic energy, docs/full_inertia.md section 3)."""
+        return 1.0 + 1.0 / self.mode_number**2 if self.inertia == 'full' else 1.0
+
+    @property
     def omega0_rad_s(self) -> float:
         """Mechanical natural frequency of the stationary ring [rad/s].
 
-        omega0^2 = [EI/(b r^4) n^2 (n^2 - 1) + k_r] / (rho h): the same in both
-        formulations (the common factor pi, or pi b r, cancels).
+        omega0^2 = [EI/(b r^4) n^2 (n^2 - 1) + k_r] / (rho h f), f the :attr:`modal_mass_factor`: the same in
+        both formulations (the common factor pi, or pi b r, cancels).
         """
-        return math.sqrt(self.bending_stiffness_n_m3 / (self.density_kg_m3 * self.thickness_m))
+        return math.sqrt(self.bending_stiffness_n_m3 / (self.density_kg_m3 * self.thickness_m * self.modal_mass_factor))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,8 +156,8 @@ class ModalCoefficients:
     kcf: float     # centrifugal stiffness per Omega^2 [kg] (k += kcf Omega^2)
     k3: float      # cubic stiffness [N/m^3] (paper: [N/m^5])
     kv: float      # nonlinear inertia 2 m0 kappa^2 [kg/m^2] (paper: [kg/m^4])
-    g1: float      # Coriolis coefficient 2 m0 / n [kg]
-    g2: float      # angular-acceleration coefficient m0 / n [kg]
+    g1: float      # Coriolis coefficient [kg]: 2 m_r / n (radial), 4 m_r / n (full), m_r = rho h pi b r
+    g2: float      # angular-acceleration coefficient g1 / 2 [kg]
     kappa: float   # n gamma / (2 r) [1/m]
     physical_force: bool  # force ~ (Vdc + Vac cos)^2 (True) or paper Vac^2 cos (False)
     project_b: bool       # electrode forces act on B (paper: f_Nes2 = 0)
@@ -148,14 +169,26 @@ class ModalCoefficients:
 
     @classmethod
     def from_ring(cls, ring: RingConfig) -> ModalCoefficients:
-        """Coefficients of Eqs. 12-13 for ``ring`` in its formulation."""
+        """Coefficients of Eqs. 12-13 for ``ring`` in its formulation and inertia.
+
+        ``full`` inertia (docs/full_inertia.md section 4), with m_r = rho h pi b r the radial motion's modal mass:
+        m0 = m_r (1 + 1/n^2), g1 = 2 g2 = 4 m_r / n (radial: 2 m_r / n) and kcf = m_r (n^2 - 3) (radial:
+        m_r (n^2 - 2)); c = 2 zeta omega0 m0 with the full ring's m0 and omega0; k, k3, kv and kappa are Eq. 1's.
+        """
         ring.validate()
         n = ring.mode_number
         kappa = ring.kappa_1_m
         rho_h = ring.density_kg_m3 * ring.thickness_m
         # consistent: multiply Eqs. 12-13 by the area element b r (model-notes section 2)
         scale = ring.height_m * ring.radius_m if ring.formulation == 'consistent' else 1.0
-        m0 = rho_h * math.pi * scale
+        m_r = rho_h * math.pi * scale
+        m0 = m_r * ring.modal_mass_factor
+        if ring.inertia == 'full':
+            # the tangential velocity doubles the gyroscopic terms; the tangential equation's share of the hoop
+            # prestress and centrifugal softening takes m_r off the Omega^2 stiffness
+            g1, g2, kcf = 4.0 * m_r / n, 2.0 * m_r / n, rho_h * (n**2 - 3) * math.pi * scale
+        else:
+            g1, g2, kcf = 2.0 * m_r / n, m_r / n, rho_h * (n**2 - 2) * math.pi * scale
         omega0 = ring.omega0_rad_s
         if ring.formulation == 'consistent':
             c = 2.0 * ring.damping_ratio * omega0 * m0
@@ -167,11 +200,11 @@ class ModalCoefficients:
             m0=m0,
             c=c,
             k=ring.bending_stiffness_n_m3 * math.pi * scale,
-            kcf=rho_h * (n**2 - 2) * math.pi * scale,
+            kcf=kcf,
             k3=(ea_over_br2 + ring.support_stiffness_n_m3) * kappa**2 * math.pi * scale,
-            kv=2.0 * m0 * kappa**2,
-            g1=2.0 * m0 / n,
-            g2=m0 / n,
+            kv=2.0 * m_r * kappa**2,
+            g1=g1,
+            g2=g2,
             kappa=kappa,
             physical_force=ring.formulation == 'consistent',
             project_b=ring.formulation == 'consistent',
@@ -200,6 +233,14 @@ class ModalCoefficients:
         formulation): the ring's linear damping as the envelope, the loops' plant and the thermal noise
         (fluctuation-dissipation: force PSD 4 k_B T c = 8 k_B T m0 lambda) see it."""
         return self.c / (2.0 * self.m0)
+
+    @property
+    def coriolis_ratio(self) -> float:
+        """nu = g1 / (2 m0) [-]: the rate at which the modal angle of (A, B) turns per rad/s of input, 1/n
+        (radial) or 2n/(n^2 + 1) (full). The rate scalings use it: the sense envelope's pole -nu / G (G the rate
+        transfer), the thermomechanical ARW sigma_e / (nu A0), force-to-rebalance's kc (docs/full_inertia.md
+        section 5); the angular gain is nu / n."""
+        return self.g1 / (2.0 * self.m0)
 
     def nominal(self) -> ModalCoefficients:
         """These coefficients without the imperfections (what the sensor's design assumes)."""

@@ -127,14 +127,16 @@ def envelope_density(coeffs: ModalCoefficients, temperature_k: float, drive_omeg
 
 
 def thermal_arw_rad_s(coeffs: ModalCoefficients, temperature_k: float, drive_amplitude_m: float,
-                      mode_number: int, drive_omega_rad_s: float) -> float:
+                      drive_omega_rad_s: float) -> float:
     """Thermomechanical angle random walk of the open-loop matched-mode sensor [rad/s/sqrt(Hz)].
 
     The Allan deviation at tau = 1 s, N = sigma(1 s) (IEEE Std 952: sigma(tau) = N / sqrt(tau)):
-    N = (n / A0) sqrt(k_B T c) / (m0 w), i.e. (n / (2 A0)) sqrt(4 k_B T / (m0 w0 Q)) with
-    c = m0 w0 / Q (docs/model.md section 9 derives it): n / A0 times the envelope's noise density.
+    N = (1 / (nu A0)) sqrt(k_B T c) / (m0 w), i.e. (1 / (2 nu A0)) sqrt(4 k_B T / (m0 w0 Q)) with
+    c = m0 w0 / Q and nu = g1 / (2 m0) the Coriolis ratio (1/n for the radial ring; docs/model.md section 9
+    derives it): 1 / (nu A0) times the envelope's noise density.
     """
-    return (mode_number / drive_amplitude_m) * envelope_density(coeffs, temperature_k, drive_omega_rad_s)
+    return (1.0 / coeffs.coriolis_ratio / drive_amplitude_m) * envelope_density(coeffs, temperature_k,
+                                                                                  drive_omega_rad_s)
 
 
 def pickoff_arw_rad_s(density_m_rthz: float, gain_s: float, drive_amplitude_m: float) -> float:
