@@ -81,6 +81,40 @@ def test_kernel_free_precession_reads_bryans_gain():
     assert gain == pytest.approx(2.0 / (N**2 + 1), rel=1e-4)
 
 
+def _downward_crossings(raw):
+    """Times of A's downward zero crossings [s], by the cubic Hermite interpolant of (A, A') over each step."""
+    t, a, ad = raw[:, 0], raw[:, 1], raw[:, 2]
+    out = []
+    for i in np.where((a[:-1] > 0.0) & (a[1:] <= 0.0))[0]:
+        h = t[i + 1] - t[i]
+        p0, p1, m0, m1 = a[i], a[i + 1], ad[i] * h, ad[i + 1] * h
+        roots = np.roots([2 * p0 - 2 * p1 + m0 + m1, -3 * p0 + 3 * p1 - 2 * m0 - m1, m0, p0])
+        s = [r.real for r in roots if abs(r.imag) < 1e-12 and -1e-9 <= r.real <= 1.0 + 1e-9]
+        out.append(t[i] + h * s[0])
+    return np.array(out)
+
+
+def test_harmonic_balance_mass_is_the_kernels_backbone():
+    """The drive's effective mass is m0 + kv a^2 / 2 (kv = 2 m_r kappa^2 stays the radial motion's): the
+    C kernel's free oscillation of the full ring at a = 10 um (k3 = 0, undamped) over 200 cycles has
+    w = sqrt(k / (m0 + kv a^2 / 2)) to 1.7e-8, where m0 (1 + kappa^2 a^2), the radial ring's form, is 5e-5 off;
+    and the operating point uses that mass."""
+    amp = 1e-5
+    ring = make_ring(damping_ratio=0.0, nonlinear=True, inertia='full')
+    ring.coeffs = c = dataclasses.replace(ring.coeffs, k3=0.0)
+    raw, _, _ = ring.run([amp, 0.0, 0.0, 0.0], 200 * 16)
+    cross = _downward_crossings(raw)
+    measured = 2 * math.pi * (len(cross) - 1) / (cross[-1] - cross[0])
+    assert c.kv == pytest.approx(2 * M_R * c.kappa**2, rel=1e-12)
+    assert measured == pytest.approx(math.sqrt(c.k / (M_FULL + M_R * c.kappa**2 * amp**2)), rel=1e-7)
+    assert abs(measured / math.sqrt(c.k / (M_FULL * (1 + c.kappa**2 * amp**2))) - 1) > 4e-5
+    design = design_ring(config('envelope', [('drive.amplitude_m', 1e-6), ('drive.v_ac_max_v', 100.0)])
+                         .for_axis('z'), 'z')
+    a0 = design.point.drive_amplitude_m
+    assert a0 == pytest.approx(1e-6, rel=1e-3)
+    assert design.point.drive_mass_kg == pytest.approx(M_FULL + M_R * c.kappa**2 * a0**2, rel=1e-14)
+
+
 @pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])
 def test_rebalance_reads_the_true_rate(fidelity):
     """As test_loops' radial ring: the command is the rate to 2e-6, the sense motion nulled."""
