@@ -1,6 +1,7 @@
 """Shared helpers of the test suite (pure numerics; no ROS graph)."""
 import dataclasses
 import os
+import signal
 
 import numpy as np
 import pytest
@@ -16,6 +17,14 @@ from ringgyro_ros.physics.model import (
 )
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+# A suite started as a background job (``scripts/test &``, or from a script's subshell) inherits SIGINT
+# ignored, and so would every process it starts: a node or scripts/run sent SIGINT by a test would never
+# see it (a signal ignored at a process's start is lost until the process resets it, and bash cannot
+# trap one at all). The tests send signals as a terminal's Ctrl-C does, to processes that start with the
+# default dispositions.
+signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 STRICT = os.environ.get('RINGGYRO_STRICT') == '1'
 """scripts/test sets RINGGYRO_STRICT=1: there an optional tool missing is a failure, not a skip."""

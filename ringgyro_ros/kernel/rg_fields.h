@@ -22,9 +22,9 @@
     X(k, "linear elastic and support stiffness [N/m]")                                             \
     X(kcf, "centrifugal stiffness per Omega^2 [kg]")                                               \
     X(k3, "cubic stiffness [N/m^3]")                                                               \
-    X(kv, "nonlinear inertia 2 m0 kappa^2 [kg/m^2]")                                               \
-    X(g1, "Coriolis coefficient 2 m0 / n [kg]")                                                    \
-    X(g2, "angular-acceleration coefficient m0 / n [kg]")                                          \
+    X(kv, "nonlinear inertia (2 m0 kappa^2 for the radial ring) [kg/m^2]")                         \
+    X(g1, "Coriolis coefficient (2 m0 / n radial, 4 m_r / n full) [kg]")                           \
+    X(g2, "angular-acceleration coefficient (m0 / n radial, 2 m_r / n full) [kg]")                  \
     X(kappa, "n gamma / (2 r) [1/m]")                                                              \
     X(physical, "1: electrode force ~ (Vdc + Vac cos)^2; 0: the paper's Vac^2 cos")                \
     X(project_b, "1: electrode forces act on B; 0: the paper's f_Nes2 = 0")                        \

@@ -19,6 +19,7 @@ import re
 from ..errors import ConfigError
 from ..physics.drive_modes import DRIVE_MODES
 from ..physics.model import INERTIA_MODELS
+from ..physics.modes import choices_text
 from ..physics.quantities import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
 from ..physics.sense_modes import SENSE_MODES
 from ..physics.vibration import RANDOM_PERIOD_S
@@ -170,9 +171,7 @@ SCHEMA = (
               'Drive frequency [Hz]; 0 = the drive-mode resonance at the operating amplitude '
               '(drive.mode pll_agc: the frequency the PLL starts from, 0 = the computed resonance)',
               (0.0, 1e7), live=True, setting='drive_frequency_hz'),
-    ParamSpec('drive.mode', 'pll_agc',
-              'open_loop (fixed drive voltage and frequency, the paper\'s operation) or pll_agc (a PLL keeps the '
-              'drive at resonance, an AGC holds drive.amplitude_m)', choices=tuple(DRIVE_MODES),
+    ParamSpec('drive.mode', 'pll_agc', choices_text(DRIVE_MODES), choices=tuple(DRIVE_MODES),
               setting='loops.drive_mode'),
     ParamSpec('drive.amplitude_m', 0.0,
               'AGC set point of the drive amplitude [m]; 0 = the amplitude drive.v_ac gives at resonance',
@@ -183,10 +182,8 @@ SCHEMA = (
               setting='loops.agc_bandwidth_hz'),
     ParamSpec('drive.v_ac_max_v', 1.0, 'Largest AC drive amplitude the AGC may apply [V]', (1e-3, 1e4),
               setting='loops.v_ac_max_v'),
-    ParamSpec('sense.mode', 'force_rebalance',
-              'open_loop (rate from the sense motion, the paper\'s operation) or force_rebalance (forcers at '
-              '45/225 deg null the sense motion; the rate is read from the rebalance force)',
-              choices=tuple(SENSE_MODES), setting='loops.sense_mode'),
+    ParamSpec('sense.mode', 'force_rebalance', choices_text(SENSE_MODES), choices=tuple(SENSE_MODES),
+              setting='loops.sense_mode'),
     ParamSpec('sense.bandwidth_hz', 50.0, 'Closed-loop bandwidth of force-to-rebalance [Hz]', (1.0, 200.0),
               setting='loops.bandwidth_hz'),
     ParamSpec('sense.forcer_v_max_v', 2.0, 'Largest AC amplitude of the rebalance forcers [V]', (1e-3, 1e4),

@@ -98,12 +98,14 @@ class OpenLoopDrive(DriveMode):
     """Fixed V_ac (``drive.v_ac``) at a fixed frequency (``drive.frequency_hz``, 0: the resonance)."""
 
     name = 'open_loop'
+    summary = "fixed drive voltage and frequency, the paper's operation"
 
 
 class PllAgcDrive(DriveMode):
     """A PLL on the drive phase and an AGC on the drive amplitude (docs/model.md section 11)."""
 
     name = 'pll_agc'
+    summary = 'a PLL keeps the drive at resonance, an AGC holds drive.amplitude_m'
     closed = True
     keeps_lag = False
 

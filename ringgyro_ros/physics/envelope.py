@@ -49,7 +49,7 @@ class EnvelopeBank(RingBank):
         lin = linear.linear_model(coeffs, design.table, 0.0)
         detuning = float(np.abs(np.sqrt(np.abs(np.diag(lin.stiffness)) / coeffs.m0) - w).max())
         s.rate_floor[i] = coeffs.decay_rate_per_s + detuning
-        s.coriolis[i] = coeffs.g1 / (2.0 * coeffs.m0)
+        s.coriolis[i] = coeffs.coriolis_ratio
         s.duffing[i] = 0.375 * abs(coeffs.k3) / (coeffs.m0 * w)
 
     def time_s(self, i: int) -> float:

@@ -16,6 +16,8 @@ class Mode:
     """The interface both families share (the base is also an open loop's defaults)."""
 
     name = ''
+    summary = ''
+    """What the mode does, in a few words: the parameter's description is made of its modes' summaries."""
     closed = False
     """A loop runs (the controller updates every control interval)."""
     keeps_lag = True
@@ -66,3 +68,8 @@ def by_kernel_value(registry_: dict, kernel_modes: dict, value: float) -> Mode:
     """The mode whose kernel enum value is ``value`` (a controller's ``drive_mode`` / ``sense_mode``)."""
     names = {v: k for k, v in kernel_modes.items()}
     return registry_[names[int(value)]]
+
+
+def choices_text(modes: dict) -> str:
+    """The description of a mode parameter's choices, from the modes' own summaries (``registry`` order)."""
+    return ' or '.join(f'{name} ({mode.summary})' for name, mode in modes.items())

@@ -175,6 +175,7 @@ class OpenLoopSense(SenseMode):
     """The rate from b / a (docs/model.md section 4): Re((b/a - r0) conj(G)) / |G|^2."""
 
     name = 'open_loop'
+    summary = "rate from the sense motion, the paper's operation"
 
 
 def forcer_rows(table: np.ndarray) -> np.ndarray:
@@ -190,6 +191,7 @@ class ForceRebalanceSense(SenseMode):
     """Force-to-rebalance (docs/model.md section 11): e = -(b / a) / kc is nulled by the forcers."""
 
     name = 'force_rebalance'
+    summary = 'forcers at the sense antinodes null the sense motion; the rate is read from the rebalance force'
     closed = True
     keeps_lag = False
 
