@@ -146,3 +146,9 @@ def test_hostile_files_one_line(tmp_path, make, reason):
     make(path)
     with pytest.raises(ConfigError, match=reason):
         cfg.load_params_file(path)
+
+
+def test_the_command_line_overrides_of_this_node_are_found():
+    argv = ['ringgyro_node', '-p', 'not:=ros', '--ros-args', '-p', 'drive.vdc:=10.0', '--param', 'axes:=[z]',
+            '-p', 'other_node:frame_id:=x', '-p', 'ring_gyro:noise.seed:=3', '-r', 'a:=b', '--', '-p', 'x:=1']
+    assert paramfile.ros_param_overrides(argv, 'ring_gyro') == ['drive.vdc', 'axes', 'noise.seed']

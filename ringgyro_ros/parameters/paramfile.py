@@ -356,6 +356,29 @@ _ROS_FLAGS_WITH_VALUE = frozenset(('-r', '--remap', '-p', '--param', '--params-f
                                    '--log-level', '--log-file-name', '--log-config-file'))
 
 
+def ros_param_overrides(argv, node_name: str = None) -> list[str]:
+    """The parameter names of the ``-p``/``--param NAME:=VALUE`` arguments inside ``--ros-args ... [--]``
+    sections of ``argv``, in order: those without a node prefix, and those prefixed ``node_name:`` (rcl's
+    ``NODE:NAME:=VALUE``), which are this node's."""
+    found, in_ros, i = [], False, 0
+    argv = list(argv or ())
+    while i < len(argv):
+        arg = argv[i]
+        if arg == '--ros-args':
+            in_ros = True
+        elif in_ros and arg == '--':
+            in_ros = False
+        elif in_ros and arg in _ROS_FLAGS_WITH_VALUE:
+            if arg in ('-p', '--param') and i + 1 < len(argv) and ':=' in argv[i + 1]:
+                name = argv[i + 1].split(':=', 1)[0]
+                prefix, _, bare = name.rpartition(':')
+                if not prefix or prefix.lstrip('/') == (node_name or '').lstrip('/'):
+                    found.append(bare)
+            i += 1
+        i += 1
+    return found
+
+
 def ros_params_files(argv) -> list[str]:
     """The ``--params-file`` arguments inside ``--ros-args ... [--]`` sections of ``argv``, in order
     (the files rcl reads at ``rclpy.init``)."""

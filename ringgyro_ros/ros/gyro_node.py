@@ -29,7 +29,7 @@ from ringgyro_msgs.msg import RingState
 from .. import parameters as cfg
 from ..errors import ConfigError
 from ..formats import messages
-from ..parameters.paramfile import ros_params_files
+from ..parameters.paramfile import ros_param_overrides, ros_params_files
 from ..physics.sensor import GyroSensor
 from ..session import sensor_session
 from ..session.sensor_session import FORCE_TOPIC, RATE_TOPIC, TEMPERATURE_TOPIC, SensorSession
@@ -48,12 +48,16 @@ class RingGyroNode(Node):
     """The virtual gyroscope node (module docstring): subscriptions, timers, publishers and parameter
     callbacks around one :class:`SensorSession` (``session``)."""
 
-    def __init__(self, params_files=(), **kwargs):
+    def __init__(self, params_files=(), overrides=(), **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        # the tools' verdict on the parameters files rcl has read (README "Parameters files"): a key
-        # of this node's own section that is no parameter of it is refused, not silently ignored
+        # the tools' verdict on the parameters files rcl has read (README "Parameters files") and on the
+        # command line's -p overrides: a name that is no parameter of this node is refused, not silently
+        # ignored (rclpy would run the default)
         for path in params_files:
             cfg.load_params_file(path, self.get_fully_qualified_name(), require_section=False)
+        for name in overrides:
+            if name not in cfg.SPECS and name not in cfg.ROS_NODE_PARAMETERS:
+                raise cfg.unknown_parameter(name)
         for spec in cfg.SPECS.values():
             declare(self, spec)
         self.values = {name: plain(self.get_parameter(name).value) for name in cfg.SPECS}
@@ -171,8 +175,9 @@ class RingGyroNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``ringgyro_node``."""
-    files = ros_params_files(sys.argv if args is None else args)
-    return spin_main(lambda: RingGyroNode(params_files=files), 'ringgyro_node', args)
+    argv = sys.argv if args is None else args
+    files, overrides = ros_params_files(argv), ros_param_overrides(argv, NODE_NAME)
+    return spin_main(lambda: RingGyroNode(params_files=files, overrides=overrides), 'ringgyro_node', args)
 
 
 if __name__ == '__main__':

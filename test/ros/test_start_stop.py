@@ -190,3 +190,13 @@ def test_scripts_run_stopped_in_quick_succession_always_returns_and_leaves_nothi
         assert proc.returncode == 0, (delay, sig.name, out[-2000:])
         assert 'Traceback' not in out and 'killed it' not in out, out[-2000:]
         assert _group_left(proc.pid) == [], (delay, sig.name, out[-2000:])
+
+
+def test_a_misspelt_command_line_parameter_stops_the_node_in_one_line():
+    """``-p drive.vdc:=10.0`` used to run the default drive without a word (rclpy ignores an override it
+    does not declare); it is refused as a parameters file's unknown key is, with the nearest name."""
+    proc = subprocess.run([str(NODE), '--ros-args', '-p', 'drive.vdc:=10.0'], capture_output=True, text=True,
+                          timeout=STOP_LIMIT_S)
+    assert proc.returncode == 2, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "unknown parameter 'drive.vdc' (did you mean drive.v_dc?)" in lines[0], proc.stderr
