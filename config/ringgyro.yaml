@@ -6,7 +6,7 @@
 ring_gyro:
   ros__parameters:
     axes: ["x", "y", "z"]
-    fidelity: carrier             # or: envelope (cycle-averaged, ~1000x faster; docs/model.md section 8)
+    fidelity: carrier             # or: envelope (cycle-averaged, ~50x faster; docs/model.md section 8)
     output_rate_hz: 200.0
     model:
       formulation: consistent     # or: paper (Eqs. 12, 13, 15 exactly as printed)

@@ -128,7 +128,8 @@ SCHEMA = (
               choices=('x', 'y', 'z')),
     ParamSpec('fidelity', 'carrier',
               'Integration fidelity: carrier (resolves every drive cycle) or envelope (cycle-averaged '
-              'amplitude equations stepped at the output rate, about 1000x faster)',
+              'amplitude equations stepped at the output rate, about 50x faster than the carrier: '
+              'docs/performance.md)',
               choices=('carrier', 'envelope')),
     ParamSpec('output_rate_hz', 200.0, 'Output data rate [Hz]', (1.0, 10000.0), live=True),
     ParamSpec('model.formulation', 'consistent',
