@@ -16,6 +16,7 @@ from ringgyro_ros.parameters.table import parameters_table
 from ringgyro_ros.physics import settings
 from ringgyro_ros.physics.model import RingConfig
 from ringgyro_ros.physics.noise import NoiseConfig
+from ringgyro_ros.physics.timing import TimingConfig
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -64,18 +65,18 @@ def test_every_setting_is_set_by_exactly_one_parameter():
 
 
 def test_settings_types_have_no_defaults_but_the_registrys():
-    """One default per parameter. The settings types of physics/settings.py have none; RingConfig and
-    NoiseConfig (physics/model.py, physics/noise.py, used directly by the physics tests) keep theirs, held
-    equal to the registry's here."""
+    """One default per parameter. The settings types of physics/settings.py have none; RingConfig,
+    NoiseConfig and TimingConfig (physics/model.py, physics/noise.py, physics/timing.py, used directly by
+    the physics tests) keep theirs, held equal to the registry's here."""
     problems = []
     for cls in (*SECTION_TYPES.values(), settings.SensorConfig):
-        if cls in (RingConfig, NoiseConfig):
+        if cls in (RingConfig, NoiseConfig, TimingConfig):
             continue
         problems += [f'{cls.__name__}.{f.name} has a default of its own' for f in dataclasses.fields(cls)
                      if f.name != 'per_axis' and (f.default is not dataclasses.MISSING
                                                   or f.default_factory is not dataclasses.MISSING)]
     defaults = cfg.default_settings()
-    for section, cls in (('ring', RingConfig), ('noise', NoiseConfig)):
+    for section, cls in (('ring', RingConfig), ('noise', NoiseConfig), ('timing', TimingConfig)):
         own = cls()
         for f in dataclasses.fields(cls):
             if getattr(own, f.name) != getattr(getattr(defaults, section), f.name):

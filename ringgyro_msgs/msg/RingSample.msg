@@ -39,3 +39,6 @@ bool drive_locked             # the drive loops are locked (always true open loo
 
 uint8 status                  # a STATUS_* code: the worst condition of the sample
 string status_message         # why the status is not STATUS_OK (empty when it is)
+
+# The sensor's clock (docs/timing.md): the message's header.stamp is this instant's stamp.
+float64 sample_time_s         # the true sampling instant [s since the sensor's start]; header.stamp is its stamp (docs/timing.md)

@@ -75,6 +75,7 @@ class Summary:
     gaps: int = 0
     gap_s: float = 0.0
     samples_out: int = 0
+    samples_dropped: int = 0
     recorded_s: float = 0.0
     wall_s: float = 0.0
     worst_status: int = 0
@@ -233,6 +234,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
                 msg = f'topic {topic} in bag {in_path} gives no output sample: {why}'
                 raise BagError(msg)
             summary.recorded_s = (prev_t - session.epoch_ns) * 1e-9
+            summary.samples_dropped = session.stats['samples_dropped']
             writer.commit()
         except BaseException:
             writer.discard()

@@ -82,6 +82,9 @@ def _convert(args) -> int:
         print(f'{PROG}: {summary.messages_in} messages in, {summary.samples_out} samples out, '
               f'{summary.recorded_s:.3f} s recorded in {summary.wall_s:.2f} s ({summary.speedup:.1f}x real time), '
               f'worst ring status {status_name(summary.worst_status)} -> {args.output}', file=sys.stderr)
+        if summary.samples_dropped:
+            print(f'{PROG}: {summary.samples_dropped} samples lost by the sensor (timing.drop_probability)',
+                  file=sys.stderr)
         if summary.forces_in or summary.temperatures_in:
             print(f'{PROG}: {summary.forces_in} specific forces and {summary.temperatures_in} temperatures in',
                   file=sys.stderr)

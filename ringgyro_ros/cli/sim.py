@@ -5,8 +5,11 @@ ambient temperature where a CSV profile has them: :mod:`ringgyro_ros.formats.csv
                  --profile SPEC --duration SECONDS --out FILE.csv
                  [--fidelity carrier|envelope] [--raw FILE]
 
-No ROS graph is involved. The CSV has one row per output sample; every column is named
-with its unit. Files are written through :class:`ringgyro_ros.files.AtomicOutput`: a
+No ROS graph is involved. The CSV has one row per output sample that the sensor's clock keeps
+(``timing.*``: lost samples have no row), ``t_s`` its stamp; every column is named with its unit.
+Where the clock is not the identity a ``sample_time_s`` column after ``t_s`` gives the true
+sampling instant (at the defaults it would equal ``t_s`` and the file is as without a clock).
+Files are written through :class:`ringgyro_ros.files.AtomicOutput`: a
 temporary name moved into place when complete, so an interrupted or failed run (a full disk
 included) never leaves a file that looks finished; a character device or FIFO is written
 straight through and never replaced. A run whose output would not fit the free space is
@@ -55,15 +58,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _block_text(times, blocks) -> bytes:
-    """CSV lines of one advance's samples (columns of :func:`ringgyro_ros.physics.samples.csv_columns`)."""
+def _block_text(times, blocks, per_sensor: bool = False) -> bytes:
+    """CSV lines of one advance's samples (columns of :func:`ringgyro_ros.physics.samples.csv_columns`):
+    ``times`` the stamps, ``per_sensor`` with the per-sensor fields (the first ring's values)."""
     fields = csv_fields()
-    values = np.empty((len(times), 1 + len(fields) * len(blocks)))
+    shared = csv_fields(True) if per_sensor else []
+    first = 1 + len(shared)
+    values = np.empty((len(times), first + len(fields) * len(blocks)))
     values[:, 0] = times
+    for k, f in enumerate(shared):
+        values[:, 1 + k] = blocks[0].values(f.name)
     for j, b in enumerate(blocks):
         for k, f in enumerate(fields):
-            values[:, 1 + len(fields) * j + k] = b.values(f.name)
-    formats = [kernel.FMT_FIXED9] + [f.csv_format for f in fields] * len(blocks)
+            values[:, first + len(fields) * j + k] = b.values(f.name)
+    formats = [kernel.FMT_FIXED9] + [f.csv_format for f in shared] + [f.csv_format for f in fields] * len(blocks)
     return kernel.format_rows(values, formats, STATUS_TABLE)
 
 
@@ -190,7 +198,10 @@ def run(args) -> dict:
     try:
         out = _Output(args.out, 'output')
         outputs.append(out)
-        out.write((','.join(csv_columns(config.axes)) + '\n').encode())
+        # the true sampling instants where the clock makes them differ from the stamps: at the identity
+        # the file is as without a clock
+        per_sensor = not config.timing.is_identity
+        out.write((','.join(csv_columns(config.axes, per_sensor)) + '\n').encode())
         raw_sink = None
         if args.raw:
             raw = _Output(args.raw, 'raw output')
@@ -209,7 +220,7 @@ def run(args) -> dict:
         for t_end in _advance_points(config, args.duration):
             times, blocks = sensor.advance_blocks(t_end, profile(t_end), raw_sink, profile.at)
             if len(times):
-                out.write(_block_text(times, blocks))
+                out.write(_block_text(times, blocks, per_sensor))
                 count += len(times)
                 for b in blocks:
                     worst = max(worst, int(b.status.max()))
@@ -227,7 +238,8 @@ def run(args) -> dict:
         for f in outputs:
             f.discard()
         raise
-    return {'samples': count, 'wall_s': wall, 'sim_s': args.duration, 'worst_status': worst,
+    return {'samples': count, 'dropped': sensor.clock.dropped, 'wall_s': wall, 'sim_s': args.duration,
+            'worst_status': worst,
             'messages': sorted(messages), 'rings': len(config.axes)}
 
 
@@ -260,7 +272,8 @@ def _body(args) -> int:
     summary = run(args)
     if not args.quiet:
         rtf = summary['sim_s'] / summary['wall_s'] if summary['wall_s'] > 0 else float('inf')
-        print(f'{PROG}: {summary["samples"]} samples, {summary["sim_s"]:g} s simulated in '
+        lost = f' ({summary["dropped"]} lost: timing.drop_probability)' if summary['dropped'] else ''
+        print(f'{PROG}: {summary["samples"]} samples{lost}, {summary["sim_s"]:g} s simulated in '
               f'{summary["wall_s"]:.2f} s ({rtf:.2f}x real time, {summary["rings"]} ring'
               f'{"s" if summary["rings"] != 1 else ""}) -> {args.out}',
               file=sys.stderr)

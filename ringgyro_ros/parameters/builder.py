@@ -22,12 +22,13 @@ from ..physics.settings import (
     TriadConfig,
     VibrationConfig,
 )
+from ..physics.timing import TimingConfig
 from .registry import SCHEMA
 
 SECTION_TYPES = {
     'ring': RingConfig, 'electrodes': ElectrodeConfig, 'noise': NoiseConfig, 'imperfections': ImperfectionConfig,
     'temperature': TemperatureConfig, 'output': OutputConfig, 'loops': LoopConfig, 'triad': TriadConfig,
-    'acceleration': AccelerationConfig, 'vibration': VibrationConfig,
+    'acceleration': AccelerationConfig, 'vibration': VibrationConfig, 'timing': TimingConfig,
 }
 """The sections of SensorConfig by attribute name, each built from the parameters that set its fields."""
 

@@ -20,6 +20,7 @@ from ..errors import ConfigError
 from ..physics.drive_modes import DRIVE_MODES
 from ..physics.quantities import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
 from ..physics.sense_modes import SENSE_MODES
+from ..physics.timing import CLOCK_ERROR_MAX_PPM, STAMP_OFFSET_MAX_S
 from ..physics.vibration import RANDOM_PERIOD_S
 
 SECTIONS = {'imperfection': 'imperfections'}
@@ -292,6 +293,20 @@ SCHEMA = (
     ParamSpec('noise.rate_random_walk_rad_s2_rthz', 0.0,
               'Electronics rate random walk K, sigma(tau) = K sqrt(tau/3) [rad/s/sqrt(s)]; 0 = off', (0.0, 1.0),
               per_axis=True),
+    ParamSpec('timing.clock_error_ppm', 0.0,
+              "The sensor's clock error epsilon [ppm]: it samples at output_rate_hz (1 + epsilon) and its stamps "
+              'run (1 + epsilon) fast (docs/timing.md)', (-CLOCK_ERROR_MAX_PPM, CLOCK_ERROR_MAX_PPM)),
+    ParamSpec('timing.stamp_offset_s', 0.0,
+              'Stamp minus the sensor clock at the true sampling instant, t_d [s], either sign',
+              (-STAMP_OFFSET_MAX_S, STAMP_OFFSET_MAX_S)),
+    ParamSpec('timing.stamp_jitter_s', 0.0,
+              'White jitter of the stamps, standard deviation [s] (bounded: the stamps stay strictly increasing; '
+              'at most 0.148 / output_rate_hz)', (0.0, math.inf)),
+    ParamSpec('timing.drop_probability', 0.0, 'Long-run fraction of samples lost [-] (the stream skips them)',
+              (0.0, 1.0), check=lambda v: 'the fraction of samples lost must be below 1' if v >= 1.0 else None),
+    ParamSpec('timing.drop_burst_mean', 0.0,
+              'Mean length of a run of lost samples [samples]; with losses at least max(1, p / (1 - p)), '
+              'p = timing.drop_probability', (0.0, math.inf)),
 )
 INPUT_TYPES = ('vector3_stamped', 'twist_stamped', 'imu', 'odometry')
 ACCELERATION_TYPES = ('accel_stamped', 'vector3_stamped', 'none')

@@ -23,6 +23,7 @@ from .quantities import FORCE, RATE, TEMPERATURE
 from .readout import Readout
 from .settings import STANDARD_GRAVITY_M_S2
 from .thermal import DieTemperature
+from .timing import grid_instants
 from .vibration import Vibration
 
 BANKS = {'carrier': CarrierBank, 'envelope': EnvelopeBank}
@@ -108,8 +109,14 @@ class RingBatch:
         """The vibration added to the specific force (:mod:`.vibration`; the first ring's seed), or None."""
         self.t_s = 0.0
         self._last_sample_t_s = 0.0
-        self._grid_t0_s = 0.0      # output samples at _grid_t0_s + k / output_rate_hz
+        self._grid_t0_s = 0.0      # output samples at _grid_t0_s + k / sample_rate_hz
         self._grid_index = 0
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """The rate the rings are sampled at in true time [Hz]: the output rate (a sensor with a clock
+        error samples at its own, :class:`.sensor.GyroSensor`)."""
+        return self.config.output_rate_hz
 
     @property
     def n(self) -> int:
@@ -146,12 +153,7 @@ class RingBatch:
         if t_s <= t_start:
             empty = np.zeros((0, len(kernel.ROW_FIELDS)))
             return np.zeros(0), [self._block(i, empty, np.zeros(0), np.zeros(0)) for i in range(bank.n)]
-        rate = self.config.output_rate_hz
-        first = self._grid_index + 1
-        last = int(math.floor((t_s - self._grid_t0_s) * rate + 1e-9))
-        idx = np.arange(first, max(first, last + 1))
-        times = self._grid_t0_s + idx / rate
-        times = times[times <= t_s]
+        times = grid_instants(self._grid_t0_s, self.sample_rate_hz, self._grid_index, t_s)
         # the call's whole input as the fidelity samples it, with the specific force, the ambient
         # temperature and the vibration
         if body is None:

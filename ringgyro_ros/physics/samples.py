@@ -68,7 +68,9 @@ class Field:
     ``name`` and ``msg_type`` as in RingSample.msg; ``doc`` with the unit (the field's comment in the .msg,
     word for word); ``block`` reads the field's values of a :class:`SampleBlock` (n,); ``csv`` is its
     ``ringgyro_sim`` column (``{axis}`` for the ring's axis) and ``csv_order`` the column's place, or None if
-    not written there; ``diagnostic``: the node's per-ring /diagnostics entry carries it under its name.
+    not written there; ``diagnostic``: the node's per-ring /diagnostics entry carries it under its name;
+    ``per_sensor``: the same for every ring of a sample (its CSV column once, after ``t_s``, and only where
+    :func:`csv_columns` is asked for it).
     """
 
     name: str
@@ -79,6 +81,7 @@ class Field:
     csv_order: int = 0
     csv_format: float = FMT_SIG9
     diagnostic: bool = False
+    per_sensor: bool = False
 
 
 def _x(k):
@@ -123,6 +126,9 @@ FIELDS = (
           11, FMT_NAME),
     Field('status_message', 'string', 'why the status is not STATUS_OK (empty when it is)',
           lambda b: b.status_messages()),
+    Field('sample_time_s', 'float64',
+          "the true sampling instant [s since the sensor's start]; header.stamp is its stamp (docs/timing.md)",
+          _attr('t_s'), 'sample_time_s', -1, FMT_FIXED9, per_sensor=True),
 )
 """Every field of a ring sample, in RingSample.msg's order."""
 FIELD = {f.name: f for f in FIELDS}
@@ -152,19 +158,22 @@ def diagnostic_values(ring) -> dict:
     return out
 
 
-def csv_fields():
-    """The fields ``ringgyro_sim`` writes per ring, in column order."""
-    return sorted((f for f in FIELDS if f.csv), key=lambda f: f.csv_order)
+def csv_fields(per_sensor: bool = False):
+    """The fields ``ringgyro_sim`` writes per ring (``per_sensor``: once per sample), in column order."""
+    return sorted((f for f in FIELDS if f.csv and f.per_sensor == per_sensor), key=lambda f: f.csv_order)
 
 
-def csv_columns(axes) -> list:
-    """The ``ringgyro_sim`` CSV header: ``t_s``, then every CSV field per axis."""
-    return ['t_s'] + [f.csv.format(axis=axis) for axis in axes for f in csv_fields()]
+def csv_columns(axes, per_sensor: bool = False) -> list:
+    """The ``ringgyro_sim`` CSV header: ``t_s`` (the stamp), the per-sensor fields where ``per_sensor``
+    (``sample_time_s``: written where the clock is not the identity), then every CSV field per axis."""
+    shared = [f.csv for f in csv_fields(True)] if per_sensor else []
+    return ['t_s'] + shared + [f.csv.format(axis=axis) for axis in axes for f in csv_fields()]
 
 
 @dataclasses.dataclass
 class SensorSample:
-    """All rings at one output instant ``t_s`` [s since sensor start]."""
+    """All rings at one output sample, stamped ``t_s`` [s since sensor start] (the stamp: each ring's
+    ``sample_time_s`` is the true sampling instant)."""
 
     t_s: float
     rings: list
@@ -195,7 +204,7 @@ class SampleBlock:
 
     axis: str
     axis_vector: np.ndarray        # (3,)
-    t_s: np.ndarray
+    t_s: np.ndarray                # the true sampling instants [s since the sensor's start]
     x: np.ndarray                  # (n, 4): A [m], A' [m/s], B [m], B' [m/s] at t_s
     drive_amplitude_m: np.ndarray
     drive_phase_rad: np.ndarray
@@ -214,6 +223,12 @@ class SampleBlock:
 
     def __len__(self) -> int:
         return len(self.t_s)
+
+    def take(self, keep) -> SampleBlock:
+        """The block of the samples where ``keep`` (bool, (n,)) is true."""
+        per_sample = {f.name: getattr(self, f.name)[keep] for f in dataclasses.fields(self)
+                      if f.name != 'axis_vector' and isinstance(getattr(self, f.name), np.ndarray)}
+        return dataclasses.replace(self, **per_sample)
 
     def values(self, name: str):
         """The values of field ``name`` over the block (n,), or (n, 3) for sensitive_axis."""

@@ -15,6 +15,12 @@ The rings are a :class:`.batch.RingBatch` of one configuration and seed: one ban
 fidelity (:mod:`.carrier`, :mod:`.envelope`), each ring with its design (:mod:`.design`) and readout
 (:mod:`.readout`). :meth:`GyroSensor.status` is the view of their loops and faults that front ends
 report; drive and output-rate changes are the triad's own.
+
+The triad has one clock (:class:`.timing.SensorClock`, parameters ``timing.*``, docs/timing.md): the
+rings are sampled at its true instants (the rate f (1 + epsilon)), each sample is stamped by it, and
+the samples it loses are not returned. So the times a front end gets are the stamps (``header.stamp``,
+the CSV's ``t_s``) and each block's ``t_s`` the true sampling instants (the output field
+``sample_time_s``). All ``timing.*`` 0: the stamps are the instants, nothing is lost.
 """
 from __future__ import annotations
 
@@ -25,6 +31,7 @@ from .batch import BANKS, RingBatch, check_rate
 from .design import design_ring
 from .samples import SensorSample, Status
 from .settings import SensorConfig
+from .timing import SensorClock, timing_stream
 
 __all__ = ['BANKS', 'GyroSensor', 'RingStatus', 'check_rate']
 
@@ -60,6 +67,13 @@ class GyroSensor(RingBatch):
         super().__init__([config.for_axis(axis) for axis in config.axes], list(config.axes),
                          [self.seed] * len(config.axes), omega_initial_rad_s)
         self.config = config
+        self.clock = SensorClock(config.timing, config.output_rate_hz, timing_stream(self.seed))
+        """The sensor's clock (:mod:`.timing`): true instants, stamps, losses (``clock.dropped``)."""
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """The true sampling rate f (1 + epsilon) [Hz] of the sensor's clock (f at epsilon 0)."""
+        return self.clock.sample_rate_hz
 
     @property
     def axes(self) -> tuple:
@@ -85,6 +99,7 @@ class GyroSensor(RingBatch):
         closes the interval since the last one (nothing is emitted late)."""
         new = dataclasses.replace(self.config, output_rate_hz=output_rate_hz)
         new.validate()
+        self.clock.retime(output_rate_hz, self.t_s)
         self._grid_t0_s = self.t_s
         self._grid_index = 0
         self._adopt(new)
@@ -124,9 +139,22 @@ class GyroSensor(RingBatch):
                 bank.settled_after_s[i] = t_now + design.settle_time_s
         self.designs = bank.designs
 
+    def advance_blocks(self, t_s: float, omega_body_rad_s, raw_sink=None, rate_fn=None, body=None,
+                       force_m_s2=None, temperature_k=None):
+        """Integrate every ring to ``t_s`` [s since start] (:meth:`.batch.RingBatch.advance_blocks`, the
+        arguments alike) and return (the stamps (n,) [s on the same origin], one
+        :class:`.samples.SampleBlock` per ring) of the samples that fell due and were not lost; each
+        block's ``t_s`` holds their true sampling instants."""
+        _, blocks = super().advance_blocks(t_s, omega_body_rad_s, raw_sink, rate_fn, body, force_m_s2, temperature_k)
+        taken = self.clock.until(t_s)          # the same grid as the rings': its instants are theirs
+        if taken.kept.all():
+            return taken.stamp_s, blocks
+        return taken.stamp_s[taken.kept], [block.take(taken.kept) for block in blocks]
+
     def advance_to(self, t_s: float, omega_body_rad_s, raw_sink=None, body=None,
                    force_m_s2=None, temperature_k=None) -> list[SensorSample]:
-        """Integrate every ring to ``t_s`` and return the samples that fell due.
+        """Integrate every ring to ``t_s`` and return the samples that fell due (and were not lost),
+        each at its stamp (:meth:`advance_blocks`).
 
         Parameters
         ----------

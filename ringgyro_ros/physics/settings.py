@@ -26,6 +26,7 @@ from .model import (
 )
 from .pull_in import pull_in_hint
 from .sense_modes import SENSE_MODES
+from .timing import TimingConfig
 
 AXES = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, 1.0)}
 AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
@@ -431,6 +432,7 @@ class SensorConfig:
     triad: TriadConfig
     acceleration: AccelerationConfig
     vibration: VibrationConfig
+    timing: TimingConfig
     per_axis: tuple = ()
     """Settings the rings have each their own of: (((section, field), (x, y, z)), ...) (the registry's
     per-axis parameters); the sections above hold the first ring's. :meth:`for_axis` gives a ring's."""
@@ -475,6 +477,7 @@ class SensorConfig:
                    f'twice the decay rate 1/tau = {decay:.4g} 1/s: one mode would have negative damping')
             raise ConfigError(msg)
         self.output.validate(self.output_rate_hz)
+        self.timing.validate(self.output_rate_hz)
         if self.ring.formulation == 'paper' and self.noise.enabled:
             msg = ('noise needs model.formulation consistent: the paper\'s per-area equations have no physical '
                    'mass or damping to set it (set noise.enabled false)')

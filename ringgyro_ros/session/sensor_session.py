@@ -15,6 +15,9 @@ timeline [ns]), and the rules between them:
 - **The covariance rule** (REP-145): the angular velocity's variance is
   ``imu.angular_velocity_stddev_rad_s`` squared where that is set, else the configured noise's per-sample
   variance at the output rate (:meth:`SensorSession.variance`; 0 without noise: "unknown").
+- **The sensor's clock** (``timing.*``, :class:`ringgyro_ros.physics.timing.SensorClock`, one per sensor
+  start): the samples handed out are the kept ones at their stamps (:meth:`SensorSession.stamp_ns`); the
+  lost ones are counted (``samples_dropped``, over restarts too).
 - **Diagnostics** (:meth:`SensorSession.diagnostics`): one status of the sensor (inputs, counters) and one
   per ring, whose values follow the output fields (:func:`ringgyro_ros.physics.samples.diagnostic_values`)
   and the ring's loops.
@@ -78,8 +81,8 @@ class SensorSession:
         self.epoch_ns: int | None = None
         self.noise_variance = 0.0
         self.pull_in_margin = self.config.pull_in_margin()
-        self.stats = {'samples_published': 0, 'overruns': 0, 'time_jumps': 0, 'input_timeouts': 0,
-                      'sim_s': 0.0, 'wall_s': 0.0}
+        self.stats = {'samples_published': 0, 'samples_dropped': 0, 'overruns': 0, 'time_jumps': 0,
+                      'input_timeouts': 0, 'sim_s': 0.0, 'wall_s': 0.0}
         self.last_sample = None
         self.force_topic = None if self.values['input.acceleration_type'] == 'none' else FORCE_TOPIC
         if self.input_type == 'imu':
@@ -144,7 +147,8 @@ class SensorSession:
         return stddev ** 2 if stddev > 0.0 else self.noise_variance
 
     def stamp_ns(self, t_s: float) -> int:
-        """The input-timeline time [ns] of the sensor time ``t_s`` [s]."""
+        """The input-timeline time [ns] of the sensor time ``t_s`` [s] (a sample's stamp: the epoch plus the
+        sensor clock's stamp)."""
         return self.epoch_ns + round(t_s * 1e9)
 
     def acceleration_at(self, stamp_ns: int, now_ns: int):
@@ -157,7 +161,10 @@ class SensorSession:
         and hand their samples to ``write(times (n,) [s since epoch], a SampleBlock per ring)``; then forget
         the commands before ``t1`` (a recording's input is read in order, never asked for earlier)."""
         body = self.inputs.body(t0_ns, t1_ns, t1_ns, self.epoch_ns)
-        write(*self.sensor.advance_blocks(float(body.t_s[-1]), body.w_rad_s[-1], body=body))
+        dropped = self.sensor.clock.dropped
+        stamps, blocks = self.sensor.advance_blocks(float(body.t_s[-1]), body.w_rad_s[-1], body=body)
+        self.stats['samples_dropped'] += self.sensor.clock.dropped - dropped
+        write(stamps, blocks)
         self.inputs.prune(t1_ns)
 
     def tick(self, now_ns: int, period_s: float, clock):
@@ -177,8 +184,10 @@ class SensorSession:
         events = self._stale_events(now_ns)
         wall0 = time.perf_counter()
         body = self.inputs.body(self.stamp_ns(self.sensor.t_s), now_ns, now_ns, self.epoch_ns)
+        dropped = self.sensor.clock.dropped
         samples = self.sensor.advance_to(t_s, body.w_rad_s[-1], body=body)
         wall = time.perf_counter() - wall0
+        self.stats['samples_dropped'] += self.sensor.clock.dropped - dropped
         self.stats['sim_s'] += dt
         self.stats['wall_s'] += wall
         if wall > period_s or dt > 2.0 * period_s:
@@ -269,7 +278,8 @@ class SensorSession:
             'acceleration_refused': f.refused, 'temperature_input_state': temperature_state,
             'temperature_accepted': t.accepted, 'temperature_refused': t.refused,
             'die_temperature_k': self.sensor.die_temperature_k if self.sensor is not None else math.nan,
-            'samples_published': s['samples_published'], 'overruns': s['overruns'], 'time_jumps': s['time_jumps'],
+            'samples_published': s['samples_published'], 'samples_dropped': s['samples_dropped'],
+            'overruns': s['overruns'], 'time_jumps': s['time_jumps'],
             'real_time_factor': s['sim_s'] / s['wall_s'] if s['wall_s'] > 0 else 0.0,
             'pull_in_margin': self.pull_in_margin, 'output_rate_hz': self.values['output_rate_hz'],
             'duplicate_node_name': bool(duplicate_name)}
