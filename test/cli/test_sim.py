@@ -1,5 +1,6 @@
 """ringgyro_sim as a user runs it: resolved through the ament index like `ros2 run`."""
 import csv
+import math
 import os
 import pathlib
 import subprocess
@@ -220,3 +221,45 @@ def test_a_csv_with_force_and_temperature_columns_is_the_run_given_them_directly
     settled = t > 0.3
     expected = 0.2 + force @ np.array(g_row) + b * (ambient - 300.0)
     np.testing.assert_allclose(est[settled], expected[settled], rtol=0.0, atol=2e-7)
+
+
+def test_the_sensors_clock_reaches_the_csv_stamps_and_the_lost_samples_have_no_row(tmp_path):
+    """timing.*: t_s is the stamp and sample_time_s the true instant, a regression of one on the other
+    gives the configured drift and offset (six standard errors) and jitter (5 %); the lost samples' rows are
+    missing, as many as the summary says, and the same seed writes the same file. At the defaults the CSV
+    has no sample_time_s column (it would equal t_s)."""
+    from ringgyro_ros.physics.samples import csv_columns
+
+    clock = ['--param', 'timing.clock_error_ppm:=-400.0', '--param', 'timing.stamp_offset_s:=0.0125',
+             '--param', 'timing.stamp_jitter_s:=1e-4', '--param', 'timing.drop_probability:=0.05',
+             '--param', 'timing.drop_burst_mean:=2.0', '--param', 'axes:=[z]', '--param', 'noise.seed:=5',
+             '--fidelity', 'envelope']
+    texts = []
+    for name in ('a', 'b'):
+        out = tmp_path / f'{name}.csv'
+        res = sim('--profile', 'const:0.2', '--duration', '50', '--out', str(out), *clock, cwd=tmp_path)
+        assert res.returncode == 0, res.stderr
+        texts.append(out.read_text())
+    assert texts[0] == texts[1]
+    rows = read(tmp_path / 'a.csv')
+    assert list(rows[0])[:2] == ['t_s', 'sample_time_s']
+    stamp = np.array([float(r['t_s']) for r in rows])
+    true = np.array([float(r['sample_time_s']) for r in rows])
+    eps = -400e-6
+    k = np.round(true * 200.0 * (1.0 + eps)).astype(int)
+    np.testing.assert_allclose(true, k / (200.0 * (1.0 + eps)), rtol=0.0, atol=2e-9)   # 9 decimals
+    taken = int(np.floor(50.0 * 200.0 * (1.0 + eps)))
+    lost = taken - len(rows)
+    assert lost == len(np.setdiff1d(np.arange(1, taken + 1), k)) and 0.03 < lost / taken < 0.07
+    assert f'({lost} lost' in res.stderr
+    (slope, intercept), cov = np.polyfit(true, stamp, 1, cov=True)
+    assert abs(slope - 1.0 - eps) < 6.0 * math.sqrt(cov[0, 0])
+    assert abs(intercept - 0.0125) < 6.0 * math.sqrt(cov[1, 1])
+    resid = stamp - np.polyval((slope, intercept), true)
+    assert np.std(resid, ddof=2) == pytest.approx(1e-4, rel=0.05)
+    plain = tmp_path / 'plain.csv'
+    res = sim('--profile', 'const:0.2', '--duration', '0.1', '--out', str(plain), '--param', 'axes:=[z]',
+              cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert plain.read_text().splitlines()[0] == ','.join(csv_columns(['z']))
+    assert len(read(plain)) == 20

@@ -866,3 +866,54 @@ def test_the_force_and_temperature_topics_can_be_left_unsubscribed(accel, temper
         assert node.get_parameter('input.temperature_type').value == temperature
     finally:
         close(ctx, node)
+
+
+def test_the_sensors_clock_reaches_the_published_stamps_and_lost_samples_are_counted():
+    """timing.*: on simulated time, every Imu and RingState stamp is the node's epoch plus the clock's
+    stamp of the sample's true instant (each ring's sample_time_s): a regression of the stamps on the
+    instants gives the configured drift and offset within six standard errors; the lost samples are not
+    published (their instants missing from the grid k / (f (1 + epsilon))) and /diagnostics counts them."""
+    import numpy as np
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from ringgyro_msgs.msg import RingState
+
+    eps, offset_s = 800e-6, 0.003
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'use_sim_time': True, 'noise.seed': 3,
+                             'timing.clock_error_ppm': 800.0, 'timing.stamp_offset_s': offset_s,
+                             'timing.stamp_jitter_s': 2e-5, 'timing.drop_probability': 0.2,
+                             'timing.drop_burst_mean': 2.0})
+    sim = SimClock(ctx, node)
+    states = []
+    sim.peer.create_subscription(RingState, 'ring_state', states.append,
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        deadline = time.monotonic() + 10.0           # both subscriptions matched before the first sample
+        while (node.imu_pub.get_subscription_count() < 1 or node.state_pub.get_subscription_count() < 1) and (
+                time.monotonic() < deadline):
+            sim.executor.spin_once(timeout_sec=0.01)
+        sim.run(2.0)
+        deadline = time.monotonic() + 5.0
+        while len(states) < node.session.stats['samples_published'] and time.monotonic() < deadline:
+            sim.executor.spin_once(timeout_sec=0.01)
+        s = node.session
+        assert len(sim.imu) == len(states) == s.stats['samples_published'] > 250
+        imu_ns = np.array([stamp_of(m) for m in sim.imu])
+        state_ns = np.array([stamp_of(m) for m in states])
+        np.testing.assert_array_equal(imu_ns, state_ns)
+        assert np.all(np.diff(imu_ns) > 0)
+        true = np.array([m.rings[0].sample_time_s for m in states])
+        stamp = (state_ns - s.epoch_ns) * 1e-9
+        (slope, intercept), cov = np.polyfit(true, stamp, 1, cov=True)
+        assert abs(slope - 1.0 - eps) < 6.0 * math.sqrt(cov[0, 0])
+        assert abs(intercept - offset_s) < 6.0 * math.sqrt(cov[1, 1])
+        k = np.round(true * 200.0 * (1.0 + eps)).astype(int)
+        np.testing.assert_allclose(true, k / (200.0 * (1.0 + eps)), rtol=0.0, atol=1e-12)
+        taken = s.sensor.clock.samples
+        lost = len(np.setdiff1d(np.arange(1, taken + 1), k))
+        assert lost == s.stats['samples_dropped'] == taken - len(states) > 0
+        sensor_status = s.diagnostics(node.get_clock().now().nanoseconds, node.get_name())[0]
+        assert {kv.key: kv.value for kv in sensor_status.values}['samples_dropped'] == str(lost)
+    finally:
+        sim.close()
+        close(ctx, node)

@@ -113,7 +113,7 @@ RING_KEYS = {'status', 'settling', 'saturated', 'estimated_rate_rad_s', 'true_ra
 SENSOR_KEYS = {'input_state', 'commands_accepted', 'refused_nonfinite', 'refused_out_of_order', 'refused_future',
                'refused_frame', 'input_timeouts', 'acceleration_input_state', 'acceleration_accepted',
                'acceleration_refused', 'temperature_input_state', 'temperature_accepted', 'temperature_refused',
-               'die_temperature_k', 'samples_published', 'overruns', 'time_jumps', 'real_time_factor',
+               'die_temperature_k', 'samples_published', 'samples_dropped', 'overruns', 'time_jumps', 'real_time_factor',
                'pull_in_margin', 'output_rate_hz', 'duplicate_node_name'}
 
 
@@ -147,3 +147,25 @@ def test_a_field_marked_diagnostic_is_in_the_diagnostics_with_no_other_change(mo
     s = ran_session()
     _, ring = s.diagnostics(T0_NS + 100_000_000, 'ring_gyro')
     assert {kv.key for kv in ring.values} == RING_KEYS | {'drive_phase_rad'}
+
+
+def test_the_sensors_clock_stamps_the_samples_and_its_losses_are_counted_in_the_diagnostics():
+    """Ticks of 5 ms for 20 s at 200 Hz with a clock that loses 30 % in bursts of 4 and stamps 2 ms late:
+    the samples handed out are the kept ones (no two at one instant, none at a lost one), each stamped
+    t_d after its true instant (no drift or jitter here), and the losses counted in the diagnostics."""
+    import numpy as np
+
+    s = session(**{'timing.drop_probability': 0.3, 'timing.drop_burst_mean': 4.0, 'timing.stamp_offset_s': 0.002})
+    s.receive('rate', command(T0_NS, 0.1), T0_NS)
+    got, _ = run(s, T0_NS, T0_NS + 20 * 10**9)
+    instants = np.array([smp.rings[0].sample_time_s for smp in got])
+    stamps = np.array([smp.t_s for smp in got])
+    np.testing.assert_allclose(stamps - instants, 0.002, rtol=0.0, atol=1e-12)
+    k = np.round(instants * 200.0).astype(int)
+    taken = s.sensor.clock.samples
+    assert len(set(k.tolist())) == len(k) and taken == 20 * 200
+    lost = taken - len(got)
+    assert lost == len(np.setdiff1d(np.arange(1, taken + 1), k)) and 0.25 < lost / taken < 0.35
+    assert s.stats['samples_dropped'] == lost
+    sensor_status = s.diagnostics(T0_NS + 20 * 10**9, 'ring_gyro')[0]
+    assert {kv.key: kv.value for kv in sensor_status.values}['samples_dropped'] == str(lost)
