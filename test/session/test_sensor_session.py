@@ -113,8 +113,8 @@ RING_KEYS = {'status', 'settling', 'saturated', 'estimated_rate_rad_s', 'true_ra
 SENSOR_KEYS = {'input_state', 'commands_accepted', 'refused_nonfinite', 'refused_out_of_order', 'refused_future',
                'refused_frame', 'input_timeouts', 'acceleration_input_state', 'acceleration_accepted',
                'acceleration_refused', 'temperature_input_state', 'temperature_accepted', 'temperature_refused',
-               'die_temperature_k', 'samples_published', 'samples_dropped', 'overruns', 'time_jumps', 'real_time_factor',
-               'pull_in_margin', 'output_rate_hz', 'duplicate_node_name'}
+               'die_temperature_k', 'samples_published', 'samples_dropped', 'overruns', 'time_jumps',
+               'real_time_factor', 'pull_in_margin', 'output_rate_hz', 'duplicate_node_name'}
 
 
 def ran_session():
