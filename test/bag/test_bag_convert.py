@@ -455,3 +455,31 @@ def test_output_storage_files_carry_the_output_name(tmp_path):
     assert bag_cli('convert', 'in', 'out', '--topic', '/body_rate', cwd=tmp_path).returncode == 0
     names = sorted(p.name for p in (tmp_path / 'out').iterdir())
     assert 'metadata.yaml' in names and all(not n.startswith('.') for n in names), names
+
+
+def test_the_sensors_clock_stamps_the_converted_samples_and_loses_some(tmp_path):
+    """timing.*: the output's stamps (and bag times) are the input's epoch plus the clock's stamps of the
+    true instants (ring_state's sample_time_s): offset and drift by regression within six standard errors,
+    the lost samples missing from the grid k / (f (1 + epsilon)) and counted in the summary."""
+    write_bag(tmp_path / 'in', 'vector3_stamped', 'sqlite3', duration_s=10.0)
+    eps, offset_s = 2000e-6, -0.02
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--fidelity', 'envelope', '--param', 'axes:=["z"]',
+                  '--param', 'noise.seed:=4', '--param', 'timing.clock_error_ppm:=2000.0',
+                  '--param', f'timing.stamp_offset_s:={offset_s}', '--param', 'timing.stamp_jitter_s:=5e-5',
+                  '--param', 'timing.drop_probability:=0.1', '--param', 'timing.drop_burst_mean:=1.5', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    data = read(tmp_path / 'out')
+    imu, states = data['/imu/data_raw'], data['/ring_state']
+    stamps = np.array([stamp(m) for _, m in imu])
+    assert [t for t, _ in imu] == stamps.tolist() == [stamp(m) for _, m in states]
+    true = np.array([m.rings[0].sample_time_s for _, m in states])
+    (slope, intercept), cov = np.polyfit(true, (stamps - T0_NS) * 1e-9, 1, cov=True)
+    assert abs(slope - 1.0 - eps) < 6.0 * math.sqrt(cov[0, 0])
+    assert abs(intercept - offset_s) < 6.0 * math.sqrt(cov[1, 1])
+    k = np.round(true * 200.0 * (1.0 + eps)).astype(int)
+    np.testing.assert_allclose(true, k / (200.0 * (1.0 + eps)), rtol=0.0, atol=1e-12)
+    taken = math.floor(9.99 * 200.0 * (1.0 + eps))          # the recording's 9.99 s on the clock's grid
+    lost = taken - len(imu)
+    assert len(np.setdiff1d(np.arange(1, k.max() + 1), k)) == lost - (taken - k.max())   # (a burst at the end)
+    assert 0.05 < lost / taken < 0.15
+    assert f'{lost} samples lost by the sensor' in res.stderr
