@@ -77,9 +77,9 @@ def test_lost_samples_are_skipped_and_counted():
     assert len(np.unique(k)) == len(k) == len(stamps)
     assert len(missing) == s.clock.dropped == s.clock.samples - len(stamps)
     runs = np.count_nonzero(np.diff(missing) != 1) + 1
-    # 20000 samples: the fraction within 3 sd of a Gilbert chain's count (about 0.006 here), bursts within 15 %
+    # 20000 samples: the fraction within 4 sd of the Gilbert chain's (0.0045 here), the mean burst within 4 sd (3 %)
     assert len(missing) / s.clock.samples == pytest.approx(CLOCK['timing.drop_probability'], abs=0.02)
-    assert len(missing) / runs == pytest.approx(CLOCK['timing.drop_burst_mean'], rel=0.15)
+    assert len(missing) / runs == pytest.approx(CLOCK['timing.drop_burst_mean'], rel=0.12)
 
 
 def test_the_physics_is_sampled_at_the_true_instant_not_at_the_stamp():

@@ -155,7 +155,8 @@ def test_the_sensors_clock_stamps_the_samples_and_its_losses_are_counted_in_the_
     t_d after its true instant (no drift or jitter here), and the losses counted in the diagnostics."""
     import numpy as np
 
-    s = session(**{'timing.drop_probability': 0.3, 'timing.drop_burst_mean': 4.0, 'timing.stamp_offset_s': 0.002})
+    s = session(**{'timing.drop_probability': 0.3, 'timing.drop_burst_mean': 4.0, 'timing.stamp_offset_s': 0.002,
+                   'noise.seed': 9})
     s.receive('rate', command(T0_NS, 0.1), T0_NS)
     got, _ = run(s, T0_NS, T0_NS + 20 * 10**9)
     instants = np.array([smp.rings[0].sample_time_s for smp in got])
