@@ -27,6 +27,7 @@ from .model import (
 )
 from .pull_in import pull_in_hint
 from .sense_modes import SENSE_MODES
+from .timing import TimingConfig
 
 MAX_INPUT_RATE_RAD_S = 1000.0
 """Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):
@@ -425,6 +426,7 @@ class SensorConfig:
     triad: TriadConfig
     acceleration: AccelerationConfig
     vibration: VibrationConfig
+    timing: TimingConfig
     per_axis: tuple = ()
     """Settings the rings have each their own of: (((section, field), (x, y, z)), ...) (the registry's
     per-axis parameters); the sections above hold the first ring's. :meth:`for_axis` gives a ring's."""
@@ -469,6 +471,7 @@ class SensorConfig:
                    f'twice the decay rate 1/tau = {decay:.4g} 1/s: one mode would have negative damping')
             raise ConfigError(msg)
         self.output.validate(self.output_rate_hz)
+        self.timing.validate(self.output_rate_hz)
         if self.ring.formulation == 'paper' and self.noise.enabled:
             msg = ('noise needs model.formulation consistent: the paper\'s per-area equations have no physical '
                    'mass or damping to set it (set noise.enabled false)')
