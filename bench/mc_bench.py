@@ -4,10 +4,10 @@ Run (after scripts/setup):
 
     scripts/env python bench/mc_bench.py [--case goal small] [--workers 2]
 
-Cases (one envelope ring on z, the default closed loops and noise, the issue's draws: damping ratio
+Cases (one envelope ring on z, the default closed loops and noise, the draws of docs/performance.md: damping ratio
 normal, frequency split uniform; profile sine:0.5:1.0):
 
-- ``goal``:  1000 realisations x 60 s (issue 16: under 15 s on this 2-core machine, cluster start included)
+- ``goal``:  1000 realisations x 60 s (the goal: under 15 s on this 2-core machine, cluster start included)
 - ``small``: 100 realisations x 10 s
 
 Each case runs ``ringgyro_mc run`` in-process (a fresh LocalCluster, a fresh results directory) and prints

@@ -9,7 +9,7 @@ Each row is the best and the median of ``--repeats`` runs of a child process, fr
 - ``python -c pass`` (the interpreter and site, the ROS wheels' path set-up included: the floor);
 - ``python -c "import numpy"`` (what every tool needs);
 - ``ringgyro_sim`` for 10 ms of one envelope ring to /dev/null (argument parsing, parameters, the
-  sensor's design, the kernel, one call: "process start to the first step" in issue 14);
+  sensor's design, the kernel, one call: "process start to the first step" of docs/performance.md);
 - ``ringgyro_sim --help`` (the imports of the command line alone).
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Vibration rectification of the ring model over frequency and amplitude (issue 15, item 4).
+"""Vibration rectification of the ring model over frequency and amplitude (docs/model.md section 13).
 
 Run (after scripts/setup; about a minute):
 

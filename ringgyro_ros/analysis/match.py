@@ -27,7 +27,7 @@ from . import allan
 
 DEG = math.pi / 180.0
 MATCH_TOLERANCE = 0.05
-"""The loop stops when every figure is within 5 % of its target (the issue asks 10 %)."""
+"""The loop stops when every figure is within 5 % of its target (a margin inside the 10 % a match promises)."""
 MAX_ITERATIONS = 5
 VERIFY_RATE_HZ = 10.0
 """Output rate of the verification runs [Hz]: N, B and K do not depend on it (the noise

@@ -390,7 +390,7 @@ def ideal_output(design, true_rate_rad_s, start_rad_s: float | None = None) -> n
     pad = int(math.ceil(SETTLE_PAD_TIME_CONSTANTS * rate_hz / (2.0 * math.pi * bandwidth))) if bandwidth > 0 else n
     pad = max(pad, PAD_MIN_SAMPLES)
     total = 1 << int(math.ceil(math.log2(n + 2 * pad)))
-    # before: settled on the first value; after: the record continued by its point reflection about its last
+    # ahead of the record: settled on the start value; past its end: its point reflection about its last
     # sample (value and slope continuous, so the band limit rings nowhere near the record's end)
     padded = np.pad(np.concatenate([np.full(pad, x0), x]), (0, total - n - pad), mode='reflect', reflect_type='odd')
     f = np.fft.rfftfreq(total, 1.0 / rate_hz)

@@ -19,8 +19,8 @@ note) and the data of its figure. What the tests share:
   settling time (transients decayed by 1e-4) before it averages;
 - the configured vibration is an environment, not a property of the part: every test runs without it,
   the vibration test with its own sine;
-- the vibration test runs the carrier fidelity (the issue's "integrated by the carrier at full
-  rate"); the others the configured fidelity; the bandwidth test runs with the noise off (a transfer
+- the vibration test runs the carrier fidelity (vibration is integrated at full rate only there); the
+  others the configured fidelity; the bandwidth test runs with the noise off (a transfer
   figure, as ``ringgyro_analyze bode``).
 """
 from __future__ import annotations
