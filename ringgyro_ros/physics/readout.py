@@ -139,7 +139,9 @@ class Readout:
         min_gap = rows[:, C['min_gap']]
         min_gap = np.where(np.isfinite(min_gap) | valid, min_gap, 0.0)
         before_stop = rows[:, C['before_stop']] != 0.0
-        status, kind = classify(n, saturated, amp / design.point.drive_amplitude_m, at_limit, locked,
+        with np.errstate(divide='ignore', invalid='ignore'):   # no operating amplitude (a layout with no AC drive)
+            ratio = amp / design.point.drive_amplitude_m
+        status, kind = classify(n, saturated, ratio, at_limit, locked,
                                 t_s < settled_after_s, valid, None if stopped is None else ~before_stop,
                                 stopped)
         ax = design.axis
