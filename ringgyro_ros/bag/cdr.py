@@ -1,4 +1,5 @@
-"""CDR (XCDR1, little endian) encoders for the two messages the bag converter writes.
+"""CDR (XCDR1, little endian) encoders for the messages the bag writers write (Imu, RingState, and the
+truth topic's geometry_msgs/Vector3Stamped).
 
 ``rclpy.serialization.serialize_message`` on a message built from Python classes costs about
 85 us per Imu + RingState pair, which made the conversion of long recordings slow; these
@@ -17,6 +18,7 @@ ENCAPSULATION = b'\x00\x01\x00\x00'
 _STAMP = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
 _IMU_BODY = struct.Struct('<37d')          # quaternion 4, cov 9, vector 3, cov 9, vector 3, cov 9
+_VECTOR3 = struct.Struct('<3d')
 _ORIENTATION = (0.0, 0.0, 0.0, 1.0)        # geometry_msgs/Quaternion's default (no orientation)
 
 
@@ -48,6 +50,15 @@ def imu(stamp_ns: int, frame_id: bytes, orientation_covariance, angular_velocity
     _align(buf, 8)
     buf += _IMU_BODY.pack(*_ORIENTATION, *orientation_covariance, *angular_velocity, *angular_velocity_covariance,
                           *linear_acceleration, *linear_acceleration_covariance)
+    return bytes(buf)
+
+
+def vector3_stamped(stamp_ns: int, frame_id: bytes, vector) -> bytes:
+    """geometry_msgs/msg/Vector3Stamped: ``vector`` three floats (x, y, z)."""
+    buf = bytearray(ENCAPSULATION)
+    _header(buf, stamp_ns, frame_id)
+    _align(buf, 8)
+    buf += _VECTOR3.pack(*vector)
     return bytes(buf)
 
 

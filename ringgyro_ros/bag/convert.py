@@ -87,27 +87,55 @@ def _normalise(topic: str) -> str:
     return topic if topic.startswith('/') else '/' + topic
 
 
-class _Output:
-    """Writes the samples of each sensor call as /imu/data_raw and /ring_state, encoded by
-    :mod:`.cdr` (the messages rclpy would build, at a tenth of the cost)."""
+TRUTH_TYPE = 'geometry_msgs/msg/Vector3Stamped'
+"""The truth topic's type: the true body rate [rad/s] at each kept sample's true sampling instant."""
 
-    def __init__(self, writer, session: SensorSession, summary):
+
+class BagOutput:
+    """Writes the samples of each sensor call as /imu/data_raw and /ring_state, encoded by :mod:`.cdr` (the
+    messages rclpy would build, at a tenth of the cost), and, with a ``truth_topic``, the true body rate at
+    each of those samples' true sampling instants (:data:`TRUTH_TYPE`, stamped with the instant).
+
+    Parameters
+    ----------
+    writer : bagio.AtomicBagWriter
+    frame_id : str
+    variance : callable
+        ``variance()``: the angular velocity's variance per measured axis [(rad/s)^2].
+    stamp_ns : callable
+        ``stamp_ns(t_s)``: the bag time [ns] of the sensor time ``t_s`` [s since the sensor's start].
+    summary : Summary
+        Counts the samples written and the worst status.
+    acceleration_at : callable, optional
+        ``acceleration_at(stamp_ns, now_ns)``: the linear acceleration passed through, or None.
+    truth_topic : str, optional
+    """
+
+    def __init__(self, writer, frame_id: str, variance, stamp_ns, summary, acceleration_at=None, truth_topic=None):
         self.writer = writer
-        self.session = session
-        self.frame = session.values['frame_id'].encode()
+        self.frame = frame_id.encode()
+        self.variance = variance
+        self.stamp_ns = stamp_ns
+        self.acceleration_at = acceleration_at
         self.summary = summary
+        self.truth_topic = truth_topic
 
-    def write_blocks(self, times, blocks):
-        """Write the samples, as the node would publish them (the session's covariance rule, and the input's
-        acceleration at each sample's own stamp where it goes through)."""
+    def write_blocks(self, times, blocks, truth_rad_s=None):
+        """Write the samples at their stamps ``times`` (n,) [s], as the node would publish them (the covariance
+        rule, and the input's acceleration at each sample's own stamp where it goes through); ``truth_rad_s``
+        (n, 3) the true body rate at the blocks' true instants ``t_s`` (written with a truth topic)."""
         if not len(times):
             return
-        variance = self.session.variance()
+        variance = self.variance()
         none_accel, none_cov = (0.0, 0.0, 0.0), [-1.0] + [0.0] * 8
-        stamps = [self.session.stamp_ns(t) for t in times.tolist()]
-        accels = [self.session.acceleration_at(stamp, stamp) for stamp in stamps]
+        stamps = [self.stamp_ns(t) for t in times.tolist()]
+        accels = ([self.acceleration_at(stamp, stamp) for stamp in stamps] if self.acceleration_at is not None
+                  else [None] * len(stamps))
         orientation_cov = [-1.0] + [0.0] * 8
         per_ring = [(b, sample_values(b), b.estimated_rate_rad_s.tolist(), b.status.tolist()) for b in blocks]
+        truth = None
+        if self.truth_topic is not None:
+            truth = zip([self.stamp_ns(t) for t in blocks[0].t_s.tolist()], np.asarray(truth_rad_s).tolist())
         for i, stamp in enumerate(stamps):
             omega, cov = messages.imu_rate_fields(((b.axis, est[i], status[i]) for b, _, est, status in per_ring),
                                                   variance)
@@ -116,10 +144,27 @@ class _Output:
                               cdr.imu(stamp, self.frame, orientation_cov, omega, cov, accel, accel_cov))
             self.writer.write(RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamp,
                               cdr.ring_state(stamp, self.frame, (values[i] for _, values, _, _ in per_ring)))
+            if truth is not None:
+                instant, rate = next(truth)
+                self.writer.write(self.truth_topic, TRUTH_TYPE, instant, cdr.vector3_stamped(instant, self.frame, rate))
             self.summary.samples_out += 1
         for b in blocks:
             if len(b.status):
                 self.summary.worst_status = max(self.summary.worst_status, int(b.status.max()))
+
+
+def truth_topic_name(name: str | None, *taken: str) -> str | None:
+    """The truth topic ``name`` with a leading slash; BagError (one line) if it is empty or one of ``taken``."""
+    if name is None:
+        return None
+    topic = _normalise(name.strip())
+    if topic == '/' or any(c.isspace() for c in topic):
+        msg = f'--truth-topic must be a topic name, got {name!r}'
+        raise BagError(msg)
+    if topic in (IMU_TOPIC, RING_STATE_TOPIC, *taken):
+        msg = f'--truth-topic {topic} is already a topic of the bag; name another'
+        raise BagError(msg)
+    return topic
 
 
 def sample_values(block) -> list:
@@ -161,7 +206,8 @@ def output_storage(in_path, storage: str | None) -> str:
 
 def convert(in_path, out_path, topic: str, values: dict, storage: str | None = None, copy_input: bool = False,
             force: bool = False, progress=None, max_gap_s: float = DEFAULT_MAX_GAP_S,
-            temperature_topic: str | None = None, acceleration_topic: str | None = None) -> Summary:
+            temperature_topic: str | None = None, acceleration_topic: str | None = None,
+            truth_topic: str | None = None) -> Summary:
     """Run the sensor over ``topic`` of the bag ``in_path`` and write ``out_path``.
 
     Parameters
@@ -196,9 +242,20 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
         if copy_input and topic in (IMU_TOPIC, RING_STATE_TOPIC):
             msg = f'--copy-input: the input topic {topic} is also an output topic; rename it when recording'
             raise BagError(msg)
+        truth = truth_topic_name(truth_topic, *([topic] if copy_input else []))
         writer = bagio.AtomicBagWriter(out_path, output_storage(in_path, storage), force, store, protect=[in_path])
         try:
-            out = _Output(writer, session, summary)
+            out = BagOutput(writer, session.values['frame_id'], session.variance, session.stamp_ns, summary,
+                            session.acceleration_at if session.pass_acceleration else None, truth)
+
+            def advance(t0_ns, t1_ns):
+                def write(times, blocks):
+                    rates = None
+                    if truth is not None and len(times):   # the rules' input over the chunk, before it is pruned
+                        rates = session.inputs.body(t0_ns, t1_ns, t1_ns, session.epoch_ns).at(blocks[0].t_s)
+                    out.write_blocks(times, blocks, rates)
+                session.advance(t0_ns, t1_ns, write)
+
             chunk_ns = prev_t = None
             pending = []             # a chunk read, waiting for the other topics' messages (LOOKAHEAD_NS)
             lookahead_ns = LOOKAHEAD_NS if aux.topics else 0
@@ -212,7 +269,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
                     pending.append((chunk_ns, t))
                     chunk_ns = t
                 while pending and t - pending[0][1] >= lookahead_ns:
-                    session.advance(*pending.pop(0), out.write_blocks)
+                    advance(*pending.pop(0))
                 prev_t = t
                 now = time.perf_counter()
                 if progress is not None and now - last_progress > 0.5:
@@ -223,9 +280,9 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
                 msg = f'topic {topic} in bag {in_path} has no usable message'
                 raise BagError(msg)
             for chunk in pending:
-                session.advance(*chunk, out.write_blocks)
+                advance(*chunk)
             if prev_t > chunk_ns:
-                session.advance(chunk_ns, prev_t, out.write_blocks)
+                advance(chunk_ns, prev_t)
             if not summary.samples_out:
                 why = _why_no_sample(summary, prev_t - session.epoch_ns, config)
                 msg = f'topic {topic} in bag {in_path} gives no output sample: {why}'

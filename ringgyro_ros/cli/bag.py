@@ -2,7 +2,7 @@
 
     ringgyro_bag convert IN OUT --topic TOPIC [--params-file F] [--param N:=V ...]
                          [--fidelity carrier|envelope] [--storage sqlite3|mcap] [--copy-input] [--force]
-                         [--max-gap S] [--temperature-topic T] [--acceleration-topic A]
+                         [--max-gap S] [--temperature-topic T] [--acceleration-topic A] [--truth-topic NAME]
     ringgyro_bag info IN
     ringgyro_bag play IN --topic TOPIC [--rate X] [--clock]
 
@@ -45,6 +45,9 @@ def build_parser():
     c.add_argument(FORCE.bag_option, metavar='A',
                    help='AccelStamped or Vector3Stamped topic in the bag: the specific force [m/s^2] (default: an Imu '
                         "input's linear_acceleration, else gravity)")
+    c.add_argument('--truth-topic', metavar='NAME',
+                   help="also write the recording's body rate at each sample's true sampling instant on this topic "
+                        '(geometry_msgs/Vector3Stamped [rad/s], stamped with the instant)')
     c.add_argument('--quiet', action='store_true', help='no progress bar or summary')
     i = sub.add_parser('info', help='topics, types, counts and duration of a bag')
     i.add_argument('input', type=pathlib.Path)
@@ -76,7 +79,7 @@ def _convert(args) -> int:
     show = not args.quiet and sys.stderr.isatty()
     summary = convert(args.input, args.output, args.topic, values, args.storage, args.copy_input, args.force,
                       _progress if show else None, max_gap_s=max_gap, temperature_topic=args.temperature_topic,
-                      acceleration_topic=args.acceleration_topic)
+                      acceleration_topic=args.acceleration_topic, truth_topic=args.truth_topic)
     if show:
         print(file=sys.stderr)
     if not args.quiet:

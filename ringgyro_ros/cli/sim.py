@@ -2,7 +2,8 @@
 ambient temperature where a CSV profile has them: :mod:`ringgyro_ros.formats.csv_profiles`), to CSV.
 
     ringgyro_sim --params-file config/ringgyro.yaml [--param NAME:=VALUE ...]
-                 --profile SPEC --duration SECONDS --out FILE.csv
+                 --profile SPEC --duration SECONDS [--out FILE.csv]
+                 [--bag DIR [--storage mcap|sqlite3] [--truth-topic NAME] [--force]]
                  [--fidelity carrier|envelope] [--raw FILE]
 
 No ROS graph is involved. The CSV has one row per output sample that the sensor's clock keeps
@@ -14,6 +15,14 @@ temporary name moved into place when complete, so an interrupted or failed run (
 included) never leaves a file that looks finished; a character device or FIFO is written
 straight through and never replaced. A run whose output would not fit the free space is
 refused after its first chunk.
+
+``--bag DIR`` (with or without ``--out``) writes the same kept samples as a rosbag2, as
+``ringgyro_bag convert`` writes its output (:class:`ringgyro_ros.bag.convert.BagOutput`,
+:class:`ringgyro_ros.bag.bagio.AtomicBagWriter`: atomic, an existing DIR refused without ``--force``):
+``/imu/data_raw``, ``/ring_state`` and the truth topic (``--truth-topic``, default
+:data:`DEFAULT_TRUTH_TOPIC`), the profile's body rate at each kept sample's true sampling instant.
+The bag's epoch is :data:`BAG_EPOCH_S` (the largest stamp offset, so every stamp is positive): a
+message's stamp is BAG_EPOCH_S plus the CSV's ``t_s``, a truth message's the epoch plus the instant.
 """
 from __future__ import annotations
 
@@ -32,9 +41,15 @@ from ..formats.csv_profiles import parse_profile
 from ..formats.display import rates_header, rates_row
 from ..physics.samples import Status, csv_columns, csv_fields
 from ..physics.sensor import GyroSensor
+from ..physics.timing import STAMP_OFFSET_MAX_S
 from .common import CliError, Parser, Progress, resolved_values, run_main
 
 PROG = 'ringgyro_sim'
+DEFAULT_TRUTH_TOPIC = '/imu/truth'
+"""The --bag truth topic without --truth-topic."""
+BAG_EPOCH_S = STAMP_OFFSET_MAX_S
+"""The --bag stamps' origin [s of bag time]: the sensor's start, late enough that a negative
+timing.stamp_offset_s gives no stamp before 0."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,6 +64,13 @@ def build_parser() -> argparse.ArgumentParser:
                         'naming the columns (docs/inputs.md)')
     p.add_argument('--duration', type=float, help='simulated time [s] (required unless --live)')
     p.add_argument('--out', type=pathlib.Path, help='output CSV, one row per output sample')
+    p.add_argument('--bag', type=pathlib.Path, metavar='DIR',
+                   help='also (or instead of --out) write a rosbag2: /imu/data_raw, /ring_state and the truth topic')
+    p.add_argument('--storage', choices=['mcap', 'sqlite3'], default=None, help='--bag storage (default mcap)')
+    p.add_argument('--truth-topic', metavar='NAME', default=None,
+                   help="--bag topic of the true body rate at each sample's true sampling instant "
+                        f'(geometry_msgs/Vector3Stamped [rad/s]; default {DEFAULT_TRUTH_TOPIC})')
+    p.add_argument('--force', action='store_true', help='replace an existing --bag directory')
     p.add_argument('--live', action='store_true',
                    help='run paced to the wall clock and print true vs measured rate until Ctrl-C')
     p.add_argument('--fidelity', choices=['carrier', 'envelope'], default=None,
@@ -181,27 +203,35 @@ class _Output(files.AtomicOutput):
 
 def run(args) -> dict:
     """Run the simulation described by parsed ``args``; return a summary dict."""
-    if args.duration is None or args.out is None:
-        msg = '--duration and --out are required (or use --live)'
+    if args.duration is None or (args.out is None and args.bag is None):
+        msg = '--duration and --out or --bag are required (or use --live)'
+        raise CliError(msg)
+    if args.bag is None and (args.storage is not None or args.truth_topic is not None or args.force):
+        msg = '--storage, --truth-topic and --force apply to --bag: give --bag DIR or leave them out'
         raise CliError(msg)
     if not (math.isfinite(args.duration) and 0.0 < args.duration <= MAX_DURATION_S):
         msg = (f'--duration must be a positive number of seconds up to {MAX_DURATION_S:.0f} (48.5 days), '
                f'got {args.duration!r}')
         raise CliError(msg)
-    if args.raw is not None and args.raw.resolve() == args.out.resolve():
+    if args.raw is not None and args.out is not None and args.raw.resolve() == args.out.resolve():
         msg = '--raw and --out must be different files'
         raise CliError(msg)
     config, profile, sensor = _sensor(args)
 
     outputs = []
+    bag = None
     progress = Progress(PROG, sys.stderr.isatty() and not args.quiet)
     try:
-        out = _Output(args.out, 'output')
-        outputs.append(out)
-        # the true sampling instants where the clock makes them differ from the stamps: at the identity
-        # the file is as without a clock
-        per_sensor = not config.timing.is_identity
-        out.write((','.join(csv_columns(config.axes, per_sensor)) + '\n').encode())
+        if args.bag is not None:
+            bag = _bag_output(args, sensor)
+        out = None
+        if args.out is not None:
+            out = _Output(args.out, 'output')
+            outputs.append(out)
+            # the true sampling instants where the clock makes them differ from the stamps: at the identity
+            # the file is as without a clock
+            per_sensor = not config.timing.is_identity
+            out.write((','.join(csv_columns(config.axes, per_sensor)) + '\n').encode())
         raw_sink = None
         if args.raw:
             raw = _Output(args.raw, 'raw output')
@@ -220,7 +250,10 @@ def run(args) -> dict:
         for t_end in _advance_points(config, args.duration):
             times, blocks = sensor.advance_blocks(t_end, profile(t_end), raw_sink, profile.at)
             if len(times):
-                out.write(_block_text(times, blocks, per_sensor))
+                if out is not None:
+                    out.write(_block_text(times, blocks, per_sensor))
+                if bag is not None:
+                    bag.write_blocks(times, blocks, np.asarray(profile.at(blocks[0].t_s)).T)
                 count += len(times)
                 for b in blocks:
                     worst = max(worst, int(b.status.max()))
@@ -233,14 +266,35 @@ def run(args) -> dict:
         progress.done()
         for f in outputs:
             f.commit()
+        if bag is not None:
+            bag.writer.commit()
     except BaseException:
         progress.done()
         for f in outputs:
             f.discard()
+        if bag is not None:
+            bag.writer.discard()
         raise
     return {'samples': count, 'dropped': sensor.clock.dropped, 'wall_s': wall, 'sim_s': args.duration,
             'worst_status': worst,
             'messages': sorted(messages), 'rings': len(config.axes)}
+
+
+def _bag_output(args, sensor):
+    """The --bag writer (:class:`ringgyro_ros.bag.convert.BagOutput`) of a run of ``sensor``."""
+    from ..bag import bagio
+    from ..bag.convert import DEFAULT_STORAGE, BagOutput, Summary, truth_topic_name
+    from ..session.sensor_session import SensorSession
+
+    topic = truth_topic_name(DEFAULT_TRUTH_TOPIC if args.truth_topic is None else args.truth_topic)
+    protect = [p for p in (args.out, args.raw, args.params_file) if p is not None]
+    writer = bagio.AtomicBagWriter(args.bag, args.storage or DEFAULT_STORAGE, args.force, bagio.typestore(),
+                                   protect=protect)
+    session = SensorSession(resolved_values(args))     # the node's covariance rule, on this sensor's noise
+    session.noise_variance = sensor.rate_variance()
+    epoch_ns = round(BAG_EPOCH_S * 1e9)
+    return BagOutput(writer, session.values['frame_id'], session.variance, lambda t_s: epoch_ns + round(t_s * 1e9),
+                     Summary(), truth_topic=topic)
 
 
 AXIS_NAMES = ('x', 'y', 'z')
@@ -275,7 +329,7 @@ def _body(args) -> int:
         lost = f' ({summary["dropped"]} lost: timing.drop_probability)' if summary['dropped'] else ''
         print(f'{PROG}: {summary["samples"]} samples{lost}, {summary["sim_s"]:g} s simulated in '
               f'{summary["wall_s"]:.2f} s ({rtf:.2f}x real time, {summary["rings"]} ring'
-              f'{"s" if summary["rings"] != 1 else ""}) -> {args.out}',
+              f'{"s" if summary["rings"] != 1 else ""}) -> {" and ".join(str(p) for p in (args.out, args.bag) if p)}',
               file=sys.stderr)
     for message in summary['messages']:            # (warnings are not the summary: --quiet keeps them)
         print(f'{PROG}: warning: {message}', file=sys.stderr)

@@ -53,3 +53,19 @@ def test_ring_state_bytes_equal_rclpy():
         ours = cdr.ring_state(stamp, frame.encode(), rings)
         assert len(ours) == len(serialize_message(m)), (n_rings, frame)
         assert deserialize_message(ours, RingState) == m, (n_rings, frame)
+
+
+def test_vector3_stamped_bytes_equal_rclpy():
+    from geometry_msgs.msg import Vector3Stamped
+
+    rng = np.random.default_rng(3)
+    for frame in ('', 'a', 'imu_link', 'abc', 'x' * 13):
+        stamp = int(rng.integers(0, 2**31 - 1)) * 1_000_000_000 + int(rng.integers(0, 10**9))
+        v = rng.standard_normal(3).tolist()
+        m = Vector3Stamped()
+        m.header.stamp = time_msg(stamp)
+        m.header.frame_id = frame
+        m.vector = Vector3(x=v[0], y=v[1], z=v[2])
+        ours = cdr.vector3_stamped(stamp, frame.encode(), v)
+        assert len(ours) == len(serialize_message(m)), frame
+        assert deserialize_message(ours, Vector3Stamped) == m, frame
