@@ -10,6 +10,7 @@ the 4-byte encapsulation header, as rmw's CDR.
 """
 from __future__ import annotations
 
+import functools
 import struct
 
 from ..physics.samples import FIELDS
@@ -85,21 +86,72 @@ RING_SAMPLE_LAYOUT = _ring_sample_layout()
 def ring_state(stamp_ns: int, frame_id: bytes, rings) -> bytes:
     """ringgyro_msgs/msg/RingState; ``rings`` yields each ring's values in the order of the output fields
     (:data:`ringgyro_ros.physics.samples.FIELDS`): strings as bytes, a Vector3 as three floats, bools and
-    uint8 as ints."""
-    buf = bytearray(ENCAPSULATION)
-    _header(buf, stamp_ns, frame_id)
+    uint8 as ints. The whole message is one Struct (:func:`_ring_state_struct`) per frame id and string
+    lengths, so that a message costs one pack."""
+    args = [stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(frame_id) + 1, frame_id]
+    lengths = []
     rings = list(rings)
-    _align(buf, 4)
-    buf += _U32.pack(len(rings))
+    args.append(len(rings))
     for values in rings:
         k = 0
-        for kind, packer, count in RING_SAMPLE_LAYOUT:
+        for kind, _, count in RING_SAMPLE_LAYOUT:
             if kind == 'doubles':
-                _align(buf, 8)
-                buf += packer.pack(*values[k:k + count])
+                args.extend(values[k:k + count])
             elif kind == 'string':
-                _string(buf, values[k])
+                text = values[k]
+                lengths.append(len(text))
+                args.append(len(text) + 1)
+                args.append(text)
             else:   # bool, uint8
-                buf.append(int(values[k]))
+                args.append(int(values[k]))
             k += count
-    return bytes(buf)
+    return _ring_state_struct(len(frame_id), len(rings), tuple(lengths)).pack(*args)
+
+
+@functools.lru_cache(maxsize=1024)
+def _ring_state_struct(frame_len: int, n_rings: int, string_lengths: tuple) -> struct.Struct:
+    """The Struct of a RingState whose frame id has ``frame_len`` bytes and whose strings (ring by ring, in
+    field order) have ``string_lengths`` bytes: the encapsulation header as a constant, CDR's alignment
+    (relative to the payload after it) as pad bytes, each string as its length and its bytes with the NUL."""
+    fmt = ['<']
+    offset = 0
+
+    def pad(n):
+        nonlocal offset
+        p = -offset % n
+        if p:
+            fmt.append(f'{p}x')
+            offset += p
+
+    def string(n):
+        nonlocal offset
+        pad(4)
+        fmt.append(f'I{n + 1}s')
+        offset += 4 + n + 1
+
+    fmt.append('iI')
+    offset += 8
+    string(frame_len)
+    pad(4)
+    fmt.append('I')
+    offset += 4
+    lengths = iter(string_lengths)
+    for _ in range(n_rings):
+        for kind, _, count in RING_SAMPLE_LAYOUT:
+            if kind == 'doubles':
+                pad(8)
+                fmt.append(f'{count}d')
+                offset += 8 * count
+            elif kind == 'string':
+                string(next(lengths))
+            else:
+                fmt.append('B')
+                offset += 1
+    return _Prefixed(''.join(fmt))
+
+
+class _Prefixed(struct.Struct):
+    """A Struct whose packed bytes follow the encapsulation header."""
+
+    def pack(self, *args) -> bytes:
+        return ENCAPSULATION + super().pack(*args)
