@@ -4,8 +4,10 @@ process start, the bag's size and the child's peak memory, extrapolated to a tar
 Run (after scripts/setup, in a shell where scripts/env has set up the environment):
 
     scripts/env python bench/bag_out_bench.py [--minutes 10] [--storage mcap sqlite3] [--csv] [--target-h 3]
+                                              [--rings 3]
 
-Each case runs the installed ``ringgyro_sim`` (default configuration: three rings, 200 Hz, closed loops;
+Each case runs the installed ``ringgyro_sim`` (default configuration: three rings unless ``--rings 1`` (z),
+200 Hz, closed loops;
 ``--profile const:0``, envelope fidelity, noise on) in a child process writing ``--bag`` (/imu/data_raw,
 /ring_state, /imu/truth) and, with ``--csv``, the same run writing only the CSV, for the bag's share of
 the cost. The extrapolation to ``--target-h`` hours is linear in the simulated time (the run streams:
@@ -21,13 +23,15 @@ import time
 
 from ament_index_python.packages import get_package_prefix
 
+AXES = {1: '["z"]', 3: '["x","y","z"]'}
 
-def run_case(exe, minutes: float, storage: str | None):
+
+def run_case(exe, minutes: float, storage: str | None, rings: int = 3):
     """(wall [s], output size [MB], peak RSS [MiB], exit status) of one run; ``storage`` None: CSV only."""
     with tempfile.TemporaryDirectory() as tmp:
         out = pathlib.Path(tmp) / ('bag' if storage else 'out.csv')
         argv = [str(exe), '--profile', 'const:0', '--duration', str(minutes * 60.0), '--fidelity', 'envelope',
-                '--quiet']
+                '--quiet', '--param', f'axes:={AXES[rings]}']
         argv += ['--bag', str(out), '--storage', storage] if storage else ['--out', str(out)]
         t0 = time.perf_counter()
         pid = os.fork()
@@ -45,15 +49,17 @@ def main():
     ap.add_argument('--minutes', type=float, nargs='+', default=[10.0], help='simulated durations [min]')
     ap.add_argument('--storage', nargs='+', default=['mcap', 'sqlite3'], choices=['mcap', 'sqlite3'])
     ap.add_argument('--csv', action='store_true', help='also the CSV-only run of each duration')
+    ap.add_argument('--rings', type=int, choices=sorted(AXES), default=3)
     ap.add_argument('--target-h', type=float, default=3.0, help='extrapolate the wall time to this [h]')
     args = ap.parse_args()
     exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_sim'
+    print(f'{args.rings} ring(s)')
     print(f'| output | simulated | wall (process start included) | extrapolated to {args.target_h:g} h | size | '
           'peak RSS |')
     print('|---|---|---|---|---|---|')
     for minutes in args.minutes:
         for storage in [*args.storage, *([None] if args.csv else [])]:
-            wall, size_mb, rss, status = run_case(exe, minutes, storage)
+            wall, size_mb, rss, status = run_case(exe, minutes, storage, args.rings)
             if status != 0:
                 print(f'| {storage or "csv"} | {minutes:g} min | failed (status {status}) | | | |')
                 continue

@@ -195,6 +195,7 @@ class AtomicBagWriter:
         self.tmp = self.tmp_root / self.out.name
         self.store = store
         self.connections = {}
+        self.written = 0                 # message bytes written so far (a disk budget's estimate)
         try:
             if self.tmp_root.exists():
                 shutil.rmtree(self.tmp_root)
@@ -227,6 +228,7 @@ class AtomicBagWriter:
         conn = self.connection(topic, msgtype)
         try:
             self.writer.write(conn, int(bag_ns), raw)
+            self.written += len(raw)
         except (WriterError, *WRITE_ERRORS) as exc:     # e.g. the disk full: sqlite3 or the mcap file
             raise self._failed(exc) from None
 

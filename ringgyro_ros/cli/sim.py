@@ -224,6 +224,7 @@ def run(args) -> dict:
     try:
         if args.bag is not None:
             bag = _bag_output(args, sensor)
+            outputs.append(_BagFile(bag.writer))
         out = None
         if args.out is not None:
             out = _Output(args.out, 'output')
@@ -266,18 +267,35 @@ def run(args) -> dict:
         progress.done()
         for f in outputs:
             f.commit()
-        if bag is not None:
-            bag.writer.commit()
     except BaseException:
         progress.done()
         for f in outputs:
             f.discard()
-        if bag is not None:
-            bag.writer.discard()
         raise
     return {'samples': count, 'dropped': sensor.clock.dropped, 'wall_s': wall, 'sim_s': args.duration,
             'worst_status': worst,
             'messages': sorted(messages), 'rings': len(config.axes)}
+
+
+class _BagFile:
+    """The --bag writer as one of the run's outputs (commit, discard, and the disk budget's figures)."""
+
+    streamed = False
+
+    def __init__(self, writer):
+        self.writer = writer
+        self.path = writer.out
+        self.tmp = writer.tmp
+
+    @property
+    def written(self) -> int:
+        return self.writer.written
+
+    def commit(self) -> None:
+        self.writer.commit()
+
+    def discard(self) -> None:
+        self.writer.discard()
 
 
 def _bag_output(args, sensor):

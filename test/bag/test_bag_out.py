@@ -13,6 +13,7 @@ from conftest import require
 
 require('rosbags', 'pip install rosbags==0.11.9; scripts/setup installs it')
 from bagtools import T0_NS, slow_profile, write_bag  # noqa: E402
+from test_hostile_inputs import mounts, refused  # noqa: E402, F401  (the tmpfs fixture, the one-line check)
 
 from ringgyro_ros.bag.bagio import typestore  # noqa: E402
 
@@ -157,3 +158,15 @@ def test_converts_truth_topic_onto_an_output_or_copied_topic_is_refused(tmp_path
         assert res.returncode == 2 and 'is already a topic of the bag' in res.stderr, res.stderr
         assert len(res.stderr.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ['in']
+
+
+def test_a_bag_beyond_the_free_space_is_refused_after_its_first_chunk(tmp_path, capsys, mounts):  # noqa: F811
+    disk = mounts(tmp_path / 'disk', '8m')            # room for the first chunk (10 s), not for 1e5 s
+    refused('ringgyro_sim', ['--profile', 'const:1', '--duration', '1e5', '--fidelity', 'envelope', '--bag', 'b',
+                             '--param', 'axes:=[z]'], capsys, 'would write about', disk)
+
+
+def test_a_full_disk_leaves_no_bag(tmp_path, capsys, mounts):  # noqa: F811
+    disk = mounts(tmp_path / 'disk', '64k')
+    refused('ringgyro_sim', ['--profile', 'const:1', '--duration', '2', '--fidelity', 'envelope', '--bag', 'b',
+                             '--param', 'axes:=[z]'], capsys, 'cannot write b', disk)
