@@ -10,7 +10,8 @@ def ring(axis, rate):
     return RingSample(axis=axis, a_m=1e-8, a_dot_m_s=0.1, b_m=2e-10, b_dot_m_s=0.0, drive_amplitude_m=5e-8,
                       drive_phase_rad=0.1, sense_in_phase_m=1e-10, sense_quadrature_m=1e-17, true_rate_rad_s=rate,
                       estimated_rate_rad_s=rate * 0.999, drive_frequency_hz=38872.0, min_gap_m=4.95e-6,
-                      quadrature_rate_rad_s=0.0, drive_v_ac_v=0.1, drive_locked=True, status=0, status_message='')
+                      quadrature_rate_rad_s=0.0, drive_v_ac_v=0.1, drive_locked=True, status=0, status_message='',
+                      sample_time_s=0.005)
 
 
 def sample(axes=('x', 'y', 'z')):
