@@ -79,29 +79,13 @@
     X(acc_t, "the interval's span so far [s]")                                                     \
     X(wd, "drive frequency now [rad/s] (the drive loop's output; fixed open loop)")                \
     X(a_set, "drive amplitude set point [m]")                                                      \
-    X(v0, "V_ac that holds a_set by the design [V]")                                               \
     X(vac, "drive AC amplitude now [V]")                                                           \
-    X(vac_ref, "the V_ac the carrier's exactly propagated drive force assumes [V]")                \
     X(sense_out_re, "the sense mode's output held over the interval, rate part [rad/s] (force-to-rebalance: " \
                     "its command)")                                                                \
     X(sense_out_im, "... quadrature part [rad/s]")                                                 \
     X(u_re, "forcer voltage phasor, real part [V]: v = Re(u e^{i phi})")                           \
     X(u_im, "forcer voltage phasor, imaginary part [V]")                                           \
-    X(kc, "g1 / (2 m0) [-]")                                                                       \
-    X(g1m, "g1 / m0 [-]")                                                                          \
-    X(kf, "forcer gain: B acceleration per forcer volt [m/s^2/V]")                                 \
-    X(umax, "forcer AC amplitude limit [V]")                                                       \
-    X(lock_phase, "lock: |phase error| below this [rad] ...")                                      \
-    X(lock_amp, "... and |relative amplitude error| below this ...")                               \
-    X(lock_hold_s, "... for this long [s]")                                                        \
-    X(lock_time, "time in lock so far [s]")                                                        \
     X(locked, "1 while locked")                                                                    \
-    X(t_locked, "time the lock was last acquired [s] (-1: not yet)")                               \
-    X(t_lost, "time the lock was last lost, or acquisition began [s]")                             \
-    X(pherr, "last phase error [rad]")                                                             \
-    X(amperr, "last relative amplitude error [-]")                                                 \
-    X(pherr_f, "phase error low-passed over lock_hold_s / 4: what the lock detector sees [rad]")   \
-    X(amperr_f, "amplitude error, likewise [-]")                                                   \
     X(sat, "bits: 1 AGC at its limit, 2 forcer at its limit, 4 PLL at its range")                  \
     X(out_sense_re, "integral of sense_out_re since the last sample [rad]")                        \
     X(out_sense_im, "integral of sense_out_im since the last sample [rad]")                        \
@@ -126,14 +110,30 @@
     X(agc_kp, "AGC proportional gain [-]")                                                         \
     X(agc_ki, "AGC integral gain [1/s]")                                                           \
     X(agc_i, "AGC integrator [-]")                                                                 \
-    X(vac_max, "largest V_ac the AGC may apply [V]")
+    X(vac_max, "largest V_ac the AGC may apply [V]")                                               \
+    X(v0, "V_ac that holds a_set by the design [V]")                                               \
+    X(vac_ref, "the V_ac the carrier's exactly propagated drive force assumes [V]")                \
+    X(lock_phase, "lock: |phase error| below this [rad] ...")                                      \
+    X(lock_amp, "... and |relative amplitude error| below this ...")                               \
+    X(lock_hold_s, "... for this long [s]")                                                        \
+    X(lock_time, "time in lock so far [s]")                                                        \
+    X(t_locked, "time the lock was last acquired [s] (-1: not yet)")                               \
+    X(t_lost, "time the lock was last lost, or acquisition began [s]")                             \
+    X(pherr, "last phase error [rad]")                                                             \
+    X(amperr, "last relative amplitude error [-]")                                                 \
+    X(pherr_f, "phase error low-passed over lock_hold_s / 4: what the lock detector sees [rad]")   \
+    X(amperr_f, "amplitude error, likewise [-]")
 
 /* sense force_rebalance: the PI on e = -(b / a) / kc whose output is the rebalance command */
 #define RG_CTRL_FORCE_REBALANCE_FIELDS(X)                                                          \
     X(ftr_kp, "force-to-rebalance proportional gain [1/s]")                                        \
     X(ftr_ki, "force-to-rebalance integral gain [1/s^2]")                                          \
     X(ftr_ir, "rebalance integrator, rate part [rad/s]")                                           \
-    X(ftr_ii, "rebalance integrator, quadrature part [rad/s]")
+    X(ftr_ii, "rebalance integrator, quadrature part [rad/s]")                                     \
+    X(kc, "g1 / (2 m0) [-]")                                                                       \
+    X(g1m, "g1 / m0 [-]")                                                                          \
+    X(kf, "forcer gain: B acceleration per forcer volt [m/s^2/V]")                                 \
+    X(umax, "forcer AC amplitude limit [V]")
 
 #define RG_CTRL_FIELDS(X) RG_CTRL_COMMON_FIELDS(X) RG_CTRL_PLL_AGC_FIELDS(X) RG_CTRL_FORCE_REBALANCE_FIELDS(X)
 

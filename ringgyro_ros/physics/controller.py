@@ -21,11 +21,7 @@ def configure(ctrl: kernel.Controller, i: int, design, steps_per_cycle: int) -> 
     ctrl.tick_s[i] = design.interval_s
     ctrl.tick_steps[i] = design.cycles * steps_per_cycle
     ctrl.noise_sd[i] = design.loop_noise_sd_m
-    v_ac = design.electrode_config.v_ac_v
-    ctrl.v0[i] = ctrl.vac_ref[i] = v_ac
     ctrl.a_set[i] = design.amplitude_set_m
-    ctrl.kc[i] = design.kc
-    ctrl.g1m[i] = design.design_coeffs.g1 / design.design_coeffs.m0
     drive.configure(ctrl, i, design, design.config)
     sense.configure(ctrl, i, design, design.config)
 

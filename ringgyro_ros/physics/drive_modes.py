@@ -143,6 +143,7 @@ class PllAgcDrive(DriveMode):
     def configure(self, ctrl, i: int, design, config) -> None:
         lc = config.loops
         wd_point = design.drive_omega_rad_s
+        ctrl.v0[i] = ctrl.vac_ref[i] = design.electrode_config.v_ac_v
         ctrl.wc[i] = wd_point
         ctrl.wrange[i] = loops.PLL_RANGE_FRACTION * wd_point
         ctrl.vac_max[i] = lc.v_ac_max_v

@@ -220,6 +220,8 @@ class ForceRebalanceSense(SenseMode):
         # B acceleration per forcer volt: the cross term 2 V_f v of (V_f + v)^2
         kf = float(np.sum(2.0 * e[:, COL['coef']] * e[:, COL['vdc']] * e[:, COL['s']] / e[:, COL['gap']] ** 2)) / m0
         ctrl.kf[i] = kf
+        ctrl.kc[i] = design.kc
+        ctrl.g1m[i] = design.design_coeffs.g1 / m0
         ctrl.umax[i] = config.loops.forcer_v_max_v
         ctrl.ftr_kp[i], ctrl.ftr_ki[i] = design.loop_gains['ftr']
 

@@ -195,6 +195,45 @@ def test_each_sense_and_drive_mode_has_its_own_controller_block():
         (_c_fields(b) for b in blocks), [])
 
 
+def _c_functions(text):
+    """{name: body} of the function definitions in a C source."""
+    found = re.findall(r'^[a-z][\w \*]*?\b(\w+)\([^;{]*?\)\s*\{\n(.*?)^\}', text, re.MULTILINE | re.DOTALL)
+    return dict(found)
+
+
+def _mode_functions(text):
+    """{controller block: the functions of that mode's ops table}, the block named from the mode's case in
+    drive_ops / sense_ops (case RG_DRIVE_<mode>: return &<table>;)."""
+    tables = {name: re.findall(r'\w+', members)
+              for name, members in re.findall(r'static const rg_\w+_ops (\w+) = \{([^}]*)\};', text)}
+    return {f'RG_CTRL_{mode.upper()}_FIELDS': set(tables[table])
+            for mode, table in re.findall(r'case RG_(?:DRIVE|SENSE)_(\w+):\s*return &(\w+);', text)}
+
+
+def test_a_field_one_mode_uses_is_in_that_modes_block():
+    """Read from the C: a controller field that only one mode's functions use (its ops table's, in
+    rg_controller.c) is in that mode's block, and a field of a mode's block is used by no other function of
+    the kernel (another mode's, the shared update, the steppers)."""
+    fields = set(_c_fields('RG_CTRL_FIELDS'))
+    users = {f: set() for f in fields}
+    for path in sorted(KERNEL_DIR.glob('*.[ch]')):
+        for function, body in _c_functions(path.read_text()).items():
+            for field in set(re.findall(r'(?:->|\.)(\w+)', body)) & fields:
+                users[field].add(function)
+    modes = _mode_functions((KERNEL_DIR / 'rg_controller.c').read_text())
+    assert {'RG_CTRL_PLL_AGC_FIELDS', 'RG_CTRL_FORCE_REBALANCE_FIELDS'} <= set(modes)
+    misplaced = []
+    for block, functions in modes.items():
+        own = set(_c_fields(block)) if f'#define {block}(X)' in (KERNEL_DIR / 'rg_fields.h').read_text() else set()
+        for field in sorted(fields):
+            only_this_mode = users[field] and users[field] <= functions
+            if only_this_mode and field not in own:
+                misplaced.append(f'{field}: used only by {sorted(users[field])}, not in {block}')
+            if field in own and not users[field] <= functions:
+                misplaced.append(f'{field} in {block}: also used by {sorted(users[field] - functions)}')
+    assert not misplaced, '\n'.join(misplaced)
+
+
 @pytest.mark.parametrize('owner, macro', [(kernel.Params, 'RG_PARAM_FIELDS'), (kernel.Controller, 'RG_CTRL_FIELDS'),
                                           (kernel.CarrierState, 'RG_CARRIER_FIELDS'),
                                           (kernel.EnvelopeState, 'RG_ENVELOPE_FIELDS')])
