@@ -6,12 +6,14 @@ the fall-back of ``input.stale_policy: zero``), where a message carries it (:att
 the parameter value that selects the message type, the ROS type name and the attribute path of the field;
 read with :meth:`Quantity.read`), its CSV profile columns, its ``ringgyro_bag convert`` option, and its
 stale rules (the parameters naming its timeout, stale policy and interpolation, or the fixed rule where
-it has no parameter).
+it has no parameter), and where the sensor takes it: its topic, the parameter selecting its message type,
+the node's refusal and stale reports, its argument of the sensor's input.
 
 Used by the command buffers (:mod:`ringgyro_ros.session.commands`), the batch's checks
 (:mod:`.batch`), the profile readers (:mod:`.profiles`, :mod:`ringgyro_ros.formats.csv_profiles`), the
-message builders (:mod:`ringgyro_ros.formats.messages`) and the bag converter. No ROS imports: a message is
-read by attribute names, whatever its class.
+message builders (:mod:`ringgyro_ros.formats.messages`), the sensor session's topics and stale reports
+(:mod:`ringgyro_ros.session.sensor_session`), the node's subscriptions and the bag converter. No ROS
+imports: a message is read by attribute names, whatever its class.
 """
 from __future__ import annotations
 
@@ -50,6 +52,15 @@ class Quantity:
     ``stale_policy`` / ``interpolation`` given here). ``short``: its name in a refusal, where shorter.
     ``checks_frame``: a command's header.frame_id must be ``input.frame_id`` (where set). Values are one
     number or three (a vector).
+
+    Where the sensor takes it: ``role``, its key in the session's inputs; ``topic``, the node's
+    subscription; ``type_param``, the parameter whose value selects its message type in :attr:`messages`
+    (``none``: not subscribed); ``with_rate``, the rate's message types that carry it too (it then comes
+    with the rate, not on its own topic); ``refusal``, the node's warning when a message is refused
+    (``{topic}`` and ``{reason}`` filled in); ``rest_param``, the parameter holding its rest value (None:
+    ``rest``); ``body_arg``, its argument of :meth:`ringgyro_ros.physics.inputs.BodyInput.points`;
+    ``stale_text``, the report as it goes stale (``{topic}``, ``{timeout_s}`` and ``{fallback}``, the word
+    of ``stale_fallbacks`` for its stale policy, filled in by :meth:`stale_report`).
     """
 
     name: str
@@ -69,6 +80,15 @@ class Quantity:
     message_offset: float = 0.0
     short: str = ''
     checks_frame: bool = True
+    role: str = ''
+    topic: str = ''
+    type_param: str = ''
+    with_rate: tuple = ()
+    refusal: str = '{topic}: message refused ({reason}); not integrated'
+    rest_param: str | None = None
+    body_arg: str = ''
+    stale_text: str = 'no message on {topic} for {timeout_s:g} s: input stale, {fallback}'
+    stale_fallbacks: tuple = (('hold', 'held'), ('zero', 'zero'))
 
     @property
     def range_text(self) -> str:
@@ -118,6 +138,10 @@ class Quantity:
             return (float(field) + self.message_offset,)
         return (field.x + self.message_offset, field.y + self.message_offset, field.z + self.message_offset)
 
+    def stale_report(self, topic: str, timeout_s: float, policy: str) -> str:
+        """The report as it goes stale on ``topic`` after ``timeout_s`` [s] under stale ``policy``."""
+        return self.stale_text.format(topic=topic, timeout_s=timeout_s, fallback=dict(self.stale_fallbacks)[policy])
+
     def at_rest(self, rest) -> Quantity:
         """This quantity with another rest value (the temperature's is ``temperature.k``)."""
         return dataclasses.replace(self, rest=tuple(float(v) for v in rest))
@@ -136,7 +160,9 @@ RATE = Quantity(
               'twist_stamped': ('geometry_msgs/msg/TwistStamped', 'twist.angular'),
               'imu': ('sensor_msgs/msg/Imu', 'angular_velocity'),
               'odometry': ('nav_msgs/msg/Odometry', 'twist.twist.angular')},
-    csv_columns=('wx', 'wy', 'wz'), short='rate')
+    csv_columns=('wx', 'wy', 'wz'), short='rate', role='rate', topic='angular_velocity_cmd', type_param='input.type',
+    refusal='command refused ({reason}); not integrated', body_arg='rates',
+    stale_text='no command on {topic} for {timeout_s:g} s: input stale, rate {fallback}')
 """The body rate [rad/s] about the sensor's axes (``input.type`` selects the message); at rest zero."""
 
 FORCE = Quantity(
@@ -144,7 +170,11 @@ FORCE = Quantity(
     messages={'accel_stamped': ('geometry_msgs/msg/AccelStamped', 'accel.linear'),
               'vector3_stamped': ('geometry_msgs/msg/Vector3Stamped', 'vector'),
               'imu': ('sensor_msgs/msg/Imu', 'linear_acceleration')},
-    csv_columns=('ax', 'ay', 'az'), bag_option='--acceleration-topic')
+    csv_columns=('ax', 'ay', 'az'), bag_option='--acceleration-topic', role='force', topic='linear_acceleration_cmd',
+    type_param='input.acceleration_type', with_rate=('imu',),
+    refusal='specific force on {topic} refused ({reason}); not integrated', body_arg='forces',
+    stale_text='no specific force on {topic} for {timeout_s:g} s: input stale, {fallback}',
+    stale_fallbacks=(('hold', 'held'), ('zero', 'gravity assumed (at rest)')))
 """The specific force [m/s^2] (sensor frame, what an accelerometer reads; ``input.acceleration_type``
 selects the message, an Imu input carries its own); at rest (0, 0, +g). The rate's stale rules."""
 
@@ -152,7 +182,11 @@ TEMPERATURE = Quantity(
     'temperature', 'K', 1, *TEMPERATURE_RANGE_K, (math.nan,),
     messages={'temperature': ('sensor_msgs/msg/Temperature', 'temperature')}, message_offset=ZERO_CELSIUS_K,
     csv_columns=('temperature_k',), bag_option='--temperature-topic', timeout_param='input.temperature_timeout_s',
-    stale_policy_param=None, interpolation_param=None, checks_frame=False)
+    stale_policy_param=None, interpolation_param=None, checks_frame=False, role='temperature', topic='temperature_cmd',
+    type_param='input.temperature_type',
+    refusal='temperature on {topic} refused ({reason}; the message is in degC); not integrated',
+    rest_param='temperature.k', body_arg='temps',
+    stale_text='no message on {topic} for {timeout_s:g} s: ambient temperature held')
 """The ambient temperature [K] (sensor_msgs/Temperature carries degC); its rest value is ``temperature.k``
 (:meth:`Quantity.at_rest`); linear between messages and held when stale, after its own timeout."""
 

@@ -22,7 +22,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from sensor_msgs.msg import Imu, Temperature
+from sensor_msgs.msg import Imu
 
 from ringgyro_msgs.msg import RingState
 
@@ -30,14 +30,14 @@ from .. import parameters as cfg
 from ..errors import ConfigError
 from ..formats import messages
 from ..parameters.paramfile import ros_param_overrides, ros_params_files
+from ..physics.quantities import FORCE, QUANTITIES, RATE, TEMPERATURE
 from ..physics.sensor import GyroSensor
 from ..session import sensor_session
-from ..session.sensor_session import FORCE_TOPIC, RATE_TOPIC, TEMPERATURE_TOPIC, SensorSession
+from ..session.sensor_session import SensorSession
 from .declare import declare, doubles_from_integers, plain
 from .spin import spin_main
 
 NODE_NAME = cfg.NODE_NAME
-INPUT_TOPIC, ACCELERATION_TOPIC = RATE_TOPIC, FORCE_TOPIC
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 WARN_PERIOD_S = 5.0
 GRAPH_CHECK_PERIOD_S = 1.0
@@ -65,18 +65,14 @@ class RingGyroNode(Node):
         # (deferred imports, propagators) and publish late: the rings start at the first tick
         GyroSensor(sensor_session.check(self.values))
         self.session = SensorSession(self.values)
-        _, msg_type, _ = messages.INPUT_MESSAGES[self.values['input.type']]
-        self._on_command = self._receiver('rate', 'command refused ({}); not integrated')
-        self._on_force = self._receiver('force', f'specific force on {ACCELERATION_TOPIC} refused ({{}}); not '
-                                                 'integrated')
-        self._on_temperature = self._receiver('temperature', f'temperature on {TEMPERATURE_TOPIC} refused ({{}}; '
-                                                             'the message is in degC); not integrated')
-        self.create_subscription(msg_type, INPUT_TOPIC, self._on_command, qos_profile_sensor_data)
-        accel_source = messages.ACCELERATION_MESSAGES.get(self.values['input.acceleration_type'])
-        if self.session.force_topic == ACCELERATION_TOPIC and accel_source is not None:
-            self.create_subscription(accel_source[1], ACCELERATION_TOPIC, self._on_force, qos_profile_sensor_data)
-        if self.session.temperature_topic is not None:
-            self.create_subscription(Temperature, TEMPERATURE_TOPIC, self._on_temperature, qos_profile_sensor_data)
+        # one receiver per input quantity, subscribed where it comes on a topic of its own
+        self.receivers = {q.role: self._receiver(q.role, q.refusal.format(topic=q.topic, reason='{}'))
+                          for q in QUANTITIES}
+        self._on_command, self._on_force, self._on_temperature = (self.receivers[q.role]
+                                                                  for q in (RATE, FORCE, TEMPERATURE))
+        for quantity, topic, type_name in self.session.subscriptions():
+            self.create_subscription(messages.MESSAGE_CLASSES[type_name], topic, self.receivers[quantity.role],
+                                     qos_profile_sensor_data)
         self.imu_pub = self.create_publisher(Imu, 'imu/data_raw', RELIABLE)
         self.state_pub = self.create_publisher(RingState, 'ring_state', RELIABLE)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
@@ -93,7 +89,7 @@ class RingGyroNode(Node):
         self.get_logger().info(
             f'ring gyro on axes {",".join(self.session.config.axes)}, fidelity {self.values["fidelity"]}, output '
             f'{self.values["output_rate_hz"]:g} Hz, input {self.values["input.type"]} on '
-            f'{self.resolve_topic_name(INPUT_TOPIC)}, specific force {force}, temperature {temperature}')
+            f'{self.resolve_topic_name(RATE.topic)}, specific force {force}, temperature {temperature}')
 
     def _topic_text(self, topic, otherwise: str) -> str:
         return f'on {self.resolve_topic_name(topic)}' if topic else f'not subscribed ({otherwise} throughout)'

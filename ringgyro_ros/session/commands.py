@@ -48,7 +48,7 @@ import numpy as np
 
 from ..parameters import INTERPOLATIONS, STALE_POLICIES
 from ..physics.inputs import BodyInput
-from ..physics.quantities import FORCE, RATE, TEMPERATURE, Quantity
+from ..physics.quantities import FORCE, QUANTITIES, RATE, TEMPERATURE, Quantity
 
 STATE_OK = 'ok'
 STATE_NO_INPUT = 'no_input'
@@ -331,7 +331,8 @@ def merged_breakpoints(buffers, t0_ns: int, t1_ns: int, now_ns: int):
 
 
 class SensorInputs:
-    """The sensor's three inputs, each a :class:`CommandBuffer` with the rules the parameters set: ``rate``
+    """The sensor's inputs, a :class:`CommandBuffer` per input quantity (``by_role``) with the rules the
+    parameters set: ``rate``
     (the body rate, with an Imu's acceleration for the pass-through), ``force`` (the specific force: the
     rate's timeout, stale policy, interpolation and frame) and ``temperature`` (the ambient: its own
     timeout ``input.temperature_timeout_s``, linear, held when stale, ``temperature.k`` before any).
@@ -339,18 +340,18 @@ class SensorInputs:
     ``values``: resolved parameters (:func:`ringgyro_ros.parameters.resolve`)."""
 
     def __init__(self, values: dict):
-        self.rate, self.force, self.temperature = (
-            CommandBuffer(quantity=q, **q.rules(values))
-            for q in self.quantities(values))
+        self.by_role = {q.role: CommandBuffer(quantity=q, **q.rules(values)) for q in self.quantities(values)}
+        self.rate, self.force, self.temperature = (self.by_role[q.role] for q in (RATE, FORCE, TEMPERATURE))
 
     @staticmethod
     def quantities(values: dict) -> tuple:
-        """The rate, the specific force and the temperature (its rest value ``temperature.k``)."""
-        return RATE, FORCE, temperature(values['temperature.k'])
+        """Every input quantity (:data:`ringgyro_ros.physics.quantities.QUANTITIES`), each at its rest value
+        (the temperature's ``temperature.k``)."""
+        return tuple(q.at_rest((values[q.rest_param],)) if q.rest_param else q for q in QUANTITIES)
 
     @property
     def buffers(self) -> tuple:
-        return self.rate, self.force, self.temperature
+        return tuple(self.by_role.values())
 
     def configure(self, values: dict) -> None:
         """Apply changed input rules (the run-time parameters ``input.*``)."""
@@ -365,11 +366,10 @@ class SensorInputs:
         """The sensor's input on [t0, t1] by the rules, judged at ``now_ns``: the body rate, and the specific
         force and the ambient temperature where they have had input (else None: the sensor's own, gravity
         and ``temperature.k`` or its present ambient), on one time grid in seconds since ``epoch_ns``."""
-        extra = [b for b in (self.force, self.temperature) if b.state(now_ns) != STATE_NO_INPUT]
-        times_ns, values = merged_breakpoints([self.rate, *extra], t0_ns, t1_ns, now_ns)
-        given = dict(zip(map(id, extra), values[1:]))
-        forces, temps = given.get(id(self.force)), given.get(id(self.temperature))
-        return BodyInput.points((times_ns - epoch_ns) * 1e-9, values[0], forces, None if temps is None else temps[:, 0])
+        given = [b for b in self.buffers if b is self.rate or b.state(now_ns) != STATE_NO_INPUT]
+        times_ns, values = merged_breakpoints(given, t0_ns, t1_ns, now_ns)
+        return BodyInput.points((times_ns - epoch_ns) * 1e-9, **{
+            b.quantity.body_arg: v if b.quantity.width > 1 else v[:, 0] for b, v in zip(given, values)})
 
     def restart(self, now_ns: int) -> None:
         """A clock jump: every input's :meth:`CommandBuffer.restart`."""

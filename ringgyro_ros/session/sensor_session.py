@@ -30,13 +30,11 @@ import time
 
 from .. import parameters as cfg
 from ..formats import messages
+from ..physics.quantities import FORCE, QUANTITIES, RATE, TEMPERATURE
 from ..physics.samples import STATUS_NAMES, Status, diagnostic_values
 from ..physics.sensor import GyroSensor
 from .commands import STATE_NO_INPUT, STATE_OK, STATE_STALE, SensorInputs
 
-RATE_TOPIC = 'angular_velocity_cmd'
-FORCE_TOPIC = 'linear_acceleration_cmd'
-TEMPERATURE_TOPIC = 'temperature_cmd'
 DRIVE_PARAMS = ('drive.v_dc', 'drive.v_ac', 'drive.frequency_hz')
 PRUNE_NS = 1_000_000_000
 """Commands older than this before the newest live tick are forgotten [ns]."""
@@ -84,11 +82,25 @@ class SensorSession:
         self.stats = {'samples_published': 0, 'samples_dropped': 0, 'overruns': 0, 'time_jumps': 0,
                       'input_timeouts': 0, 'sim_s': 0.0, 'wall_s': 0.0}
         self.last_sample = None
-        self.force_topic = None if self.values['input.acceleration_type'] == 'none' else FORCE_TOPIC
-        if self.input_type == 'imu':
-            self.force_topic = RATE_TOPIC             # an Imu's linear_acceleration is the specific force
-        self.temperature_topic = None if self.values['input.temperature_type'] == 'none' else TEMPERATURE_TOPIC
+        self.topics = {q.role: self._topic(q) for q in QUANTITIES}
+        self.force_topic, self.temperature_topic = self.topics[FORCE.role], self.topics[TEMPERATURE.role]
         self._states = {}
+
+    def _selector(self, quantity) -> str:
+        """The parameter value selecting ``quantity``'s message type (the rate's: this session's input type)."""
+        return self.input_type if quantity is RATE else self.values[quantity.type_param]
+
+    def _topic(self, quantity) -> str | None:
+        """Where ``quantity`` comes from: its own topic, the rate's (its message carries it: an Imu's
+        linear_acceleration is the specific force), or None (not subscribed)."""
+        if quantity is not RATE and self.input_type in quantity.with_rate:
+            return RATE.topic
+        return None if self._selector(quantity) == 'none' else quantity.topic
+
+    def subscriptions(self) -> list:
+        """(quantity, topic, ROS message type name) of each input that comes on a topic of its own."""
+        return [(q, q.topic, q.messages[self._selector(q)][0]) for q in QUANTITIES
+                if self.topics[q.role] == q.topic and self._selector(q) in q.messages]
 
     @property
     def pass_acceleration(self) -> bool:
@@ -105,12 +117,13 @@ class SensorSession:
         (``input.acceleration_type`` unless given)."""
         stamp = messages.stamp_ns(msg)
         frame = msg.header.frame_id
-        if role == 'temperature':
-            value = self.temperature.quantity.read(msg, 'temperature')
-            return self.temperature.push(stamp, value, receive_ns, None, frame, future_ref_ns)
-        if role == 'force':
-            value = self.force.quantity.read(msg, selector or self.values['input.acceleration_type'])
-            return self.force.push(stamp, value, receive_ns, None, frame, future_ref_ns)
+        if role != RATE.role:
+            buffer = self.inputs.by_role[role]
+            q = buffer.quantity
+            selector = selector or self._selector(q)
+            if selector not in q.messages:    # a recording's topic given while its parameter says none
+                selector = next(iter(q.messages))
+            return buffer.push(stamp, q.read(msg, selector), receive_ns, None, frame, future_ref_ns)
         accel = None
         if self.input_type == 'imu':     # kept with the rate (passed through by pass_acceleration), and the force
             a = msg.linear_acceleration
@@ -211,15 +224,8 @@ class SensorSession:
 
     def _stale_events(self, now_ns: int) -> list[Event]:
         """Once per input as it goes stale (the rate's also counted)."""
-        timeout, policy = self.values['input.timeout_s'], self.rate.stale_policy
-        checks = [(self.rate, f'no command on {RATE_TOPIC} for {timeout:g} s: input stale, rate '
-                              f'{"held" if policy == "hold" else "zero"}'),
-                  (self.temperature, f'no message on {TEMPERATURE_TOPIC} for '
-                                     f'{self.values["input.temperature_timeout_s"]:g} s: ambient temperature held')]
-        if self.force_topic != RATE_TOPIC:
-            fallback = 'held' if self.force.stale_policy == 'hold' else 'gravity assumed (at rest)'
-            checks.append((self.force, f'no specific force on {FORCE_TOPIC} for {timeout:g} s: input stale, '
-                                       f'{fallback}'))
+        checks = [(b, b.quantity.stale_report(b.quantity.topic, self.values[b.quantity.timeout_param], b.stale_policy))
+                  for b in self.inputs.buffers if b is self.rate or self.topics[b.quantity.role] != RATE.topic]
         events = []
         for buffer, text in checks:
             state = buffer.state(now_ns)

@@ -170,3 +170,24 @@ def test_the_sensors_clock_stamps_the_samples_and_its_losses_are_counted_in_the_
     assert s.stats['samples_dropped'] == lost
     sensor_status = s.diagnostics(T0_NS + 20 * 10**9, 'ring_gyro')[0]
     assert {kv.key: kv.value for kv in sensor_status.values}['samples_dropped'] == str(lost)
+
+
+@pytest.mark.parametrize('overrides, expected', [
+    ({}, [('angular_velocity_cmd', 'geometry_msgs/msg/Vector3Stamped'),
+          ('linear_acceleration_cmd', 'geometry_msgs/msg/AccelStamped'),
+          ('temperature_cmd', 'sensor_msgs/msg/Temperature')]),
+    ({'input.type': 'imu', 'input.temperature_type': 'none'}, [('angular_velocity_cmd', 'sensor_msgs/msg/Imu')]),
+    ({'input.type': 'odometry', 'input.acceleration_type': 'vector3_stamped'},
+     [('angular_velocity_cmd', 'nav_msgs/msg/Odometry'),
+      ('linear_acceleration_cmd', 'geometry_msgs/msg/Vector3Stamped'),
+      ('temperature_cmd', 'sensor_msgs/msg/Temperature')]),
+    ({'input.acceleration_type': 'none'}, [('angular_velocity_cmd', 'geometry_msgs/msg/Vector3Stamped'),
+                                           ('temperature_cmd', 'sensor_msgs/msg/Temperature')]),
+])
+def test_the_subscriptions_follow_the_quantities_and_their_type_parameters(overrides, expected):
+    """The node subscribes what the session lists: one topic per input quantity on its own topic, of the type
+    its parameter selects (docs/inputs.md: an Imu carries the specific force; none is not subscribed)."""
+    s = session(**overrides)
+    assert [(topic, type_name) for _, topic, type_name in s.subscriptions()] == expected
+    assert s.force_topic == ('angular_velocity_cmd' if overrides.get('input.type') == 'imu' else
+                             None if overrides.get('input.acceleration_type') == 'none' else 'linear_acceleration_cmd')
