@@ -304,3 +304,34 @@ def write(path, imu: ImuNoise, header: str = '') -> None:
         output.commit()
     finally:
         output.discard()
+
+
+ROSTOPIC = '/imu/data_raw'
+"""The topic the files name: the node's Imu output (``imu/data_raw``, resolved at the root namespace)."""
+MODEL_FILE = 'imu.yaml'
+"""The file of the configured model's closed forms (:func:`from_model`)."""
+MEASURED_FILE = 'imu_measured.yaml'
+"""The file of the Allan fit (:func:`from_allan`)."""
+
+
+def write_files(out, update_rate_hz: float, header: str, designs=None, fits=None, duration_s: float = 0.0) -> list:
+    """Write :data:`MODEL_FILE` (from ``designs``, when given) and :data:`MEASURED_FILE` (from ``fits`` over a
+    record of ``duration_s`` [s], when the fit found a white-noise slope on every axis) into directory
+    ``out``, topic :data:`ROSTOPIC`, ``update_rate`` ``update_rate_hz`` [Hz]. Returns (the names written,
+    a one-line reason why the measured file was not written or '')."""
+    import pathlib
+
+    out = pathlib.Path(out)
+    names, why = [], ''
+    if designs is not None:
+        write(out / MODEL_FILE, from_model(designs, update_rate_hz, ROSTOPIC), header)
+        names.append(MODEL_FILE)
+    if fits is not None:
+        try:
+            measured = from_allan(fits, duration_s, update_rate_hz, ROSTOPIC)
+        except ValueError as exc:
+            why = f'{MEASURED_FILE} not written: {exc}'
+        else:
+            write(out / MEASURED_FILE, measured, header)
+            names.append(MEASURED_FILE)
+    return names, why

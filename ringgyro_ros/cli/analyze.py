@@ -8,7 +8,9 @@ units, titles naming the model) and the CSV data behind them into DIR. Files are
 to a temporary directory inside DIR and moved into place when the subcommand completes.
 allan, match, bode and linearity: the sensor's noise and response; datasheet: the standard
 tests of IEEE Std 952 / 1431 on the configured sensor, DIR/datasheet.md and DIR/datasheet.csv
-(quantity,axis,measured,expected,unit,sigma) with figures (docs/datasheet.md).
+(quantity,axis,measured,expected,unit,sigma) with figures (docs/datasheet.md). allan and datasheet also
+write Kalibr's DIR/imu.yaml (the configured model's closed forms; not with allan --input: a recording's
+model is unknown) and DIR/imu_measured.yaml (the Allan fit) (docs/timing.md).
 """
 from __future__ import annotations
 
@@ -157,8 +159,9 @@ def staged_output(out: pathlib.Path):
 
 
 def run_allan(args, config, out: pathlib.Path) -> dict:
-    """``allan``: simulate a static run (or read --input), write the Allan deviation and figures."""
-    from ..analysis import allan
+    """``allan``: simulate a static run (or read --input), write the Allan deviation, figures and Kalibr's
+    imu.yaml (simulated only) and imu_measured.yaml."""
+    from ..analysis import allan, kalibr
 
     analytic = None
     if args.topic is not None and args.input is None:
@@ -208,11 +211,18 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
                   f'{moving[0]} rate span {moving[1]:.3g} rad/s (a static record\'s stay within '
                   f'{allan.STATIC_SPAN_RAD_S:g} rad/s); its Allan figures describe the motion, not the sensor',
                   file=sys.stderr)
+    n_samples = len(next(iter(data.values()))) if data else 0
     with staged_output(out) as tmp:
         try:
             fits = run.allan(tmp, tau0, data, analytic, title)
         except ValueError as exc:
             raise CliError(str(exc)) from None
+        # Kalibr's files: the model's closed forms only of the simulated sensor (a recording's model is unknown)
+        _, why = kalibr.write_files(tmp, 1.0 / tau0, title.replace('\n', ' '),
+                                    designs=sensor.designs if args.input is None else None,
+                                    fits=fits, duration_s=n_samples * tau0)
+    if why:
+        print(f'{PROG}: {why}', file=sys.stderr)
     for axis, f in fits.items():
         b = (f'B = {f.bias_instability_rad_s:.4g} rad/s ({f.bias_instability_deg_h:.4g} deg/h) at tau = '
              f'{f.tau_min_s:.3g} s' if math.isfinite(f.bias_instability_rad_s) else

@@ -33,7 +33,8 @@ def test_simulated_static_run_gives_the_analytic_arw(tmp_path):
     res = tool('ringgyro_analyze', 'allan', '--duration', '200', '--out', 'a', '--param', 'noise.seed:=4',
                '--param', 'axes:=[z]', cwd=tmp_path)
     assert res.returncode == 0, res.stderr
-    assert {p.name for p in (tmp_path / 'a').iterdir()} == {'allan.csv', 'allan_figures.csv', 'allan.png'}
+    assert {p.name for p in (tmp_path / 'a').iterdir()} == {'allan.csv', 'allan_figures.csv', 'allan.png', 'imu.yaml',
+                                                            'imu_measured.yaml'}
     z = figures(tmp_path / 'a')['z']
     assert float(z['arw_rad_s_rthz']) == pytest.approx(analytic_arw(), rel=0.15)
     assert float(z['arw_deg_rt_h']) == pytest.approx(math.degrees(float(z['arw_rad_s_rthz'])) * 60, rel=1e-9)
@@ -49,6 +50,8 @@ def test_csv_from_ringgyro_sim(tmp_path):
     z = figures(tmp_path / 'b')['z']
     assert float(z['arw_rad_s_rthz']) == pytest.approx(analytic_arw(), rel=0.2)
     assert 'not static' not in res.stderr
+    # a recording's model is unknown: only the fit's Kalibr file
+    assert (tmp_path / 'b' / 'imu_measured.yaml').is_file() and not (tmp_path / 'b' / 'imu.yaml').exists()
 
 
 def test_a_moving_input_is_said_to_be_not_static(tmp_path):
@@ -196,3 +199,36 @@ def test_the_analytic_curve_follows_the_configured_sense_mode(tmp_path, monkeypa
     assert a_taus[0] == pytest.approx(0.005) and taus[0] == pytest.approx(0.005)
     assert a_sigma[0] == pytest.approx(sigma[0], rel=0.1) and a_sigma[0] > 5e-3
     assert 'force_rebalance (50 Hz)' in seen['title']
+
+
+KALIBR_KEYS = {'accelerometer_noise_density', 'accelerometer_random_walk', 'gyroscope_noise_density',
+               'gyroscope_random_walk', 'rostopic', 'update_rate'}
+
+
+def test_kalibr_files_of_a_simulated_run_are_its_model_and_its_fit(tmp_path):
+    """The files are wired to the run: imu.yaml is kalibr.from_model of the configured rings, imu_measured.yaml
+    kalibr.from_allan of this run's fit (the physics of the density: test_kalibr)."""
+    import yaml
+
+    from ringgyro_ros.analysis import allan, kalibr
+    from ringgyro_ros.cli import analyze as cli
+
+    params = ['--param', 'axes:=[z]', '--param', 'noise.seed:=3', '--param', 'output_rate_hz:=100.0']
+    assert cli.main(['allan', '--duration', '20', *params, '--out', str(tmp_path / 'a')]) in (0, None)
+    model = yaml.safe_load((tmp_path / 'a' / 'imu.yaml').read_text())
+    measured = yaml.safe_load((tmp_path / 'a' / 'imu_measured.yaml').read_text())
+    assert set(model) == set(measured) == KALIBR_KEYS
+    assert model['rostopic'] == measured['rostopic'] == '/imu/data_raw'
+    assert model['update_rate'] == measured['update_rate'] == pytest.approx(100.0)
+    config = sensor_config(resolve({}, [('axes', ['z']), ('noise.seed', 3), ('output_rate_hz', 100.0),
+                                        ('fidelity', 'envelope')]))
+    expected = kalibr.from_model(GyroSensor(config).designs, 100.0, '/imu/data_raw')
+    assert model['gyroscope_noise_density'] == expected.gyroscope_noise_density
+    assert model['gyroscope_random_walk'] == expected.gyroscope_random_walk
+    tau0, data, _ = allan.simulate_static(config, 20.0)
+    taus, sig, _ = allan.overlapping_adev(data['z'], tau0)
+    fit = kalibr.from_allan({'z': allan.fit_figures(taus, sig, duration_s=20.0)}, 20.0, 100.0, '/imu/data_raw')
+    assert measured['gyroscope_noise_density'] == pytest.approx(fit.gyroscope_noise_density, rel=1e-12)
+    assert measured['gyroscope_random_walk'] == pytest.approx(fit.gyroscope_random_walk, rel=1e-12)
+    assert measured['accelerometer_noise_density'] is None and '# accelerometer_noise_density: not modelled' in \
+        (tmp_path / 'a' / 'imu_measured.yaml').read_text()

@@ -121,7 +121,8 @@ def test_csv_and_markdown_formats(sheet):
     out, table, config = sheet
     assert {p.name for p in out.iterdir()} == {'datasheet.md', 'datasheet.csv', 'datasheet_allan.png',
                                               'datasheet_rate_table.png', 'datasheet_temperature.png',
-                                              'datasheet_vibration.png', 'datasheet_bandwidth.png'}
+                                              'datasheet_vibration.png', 'datasheet_bandwidth.png', 'imu.yaml',
+                                              'imu_measured.yaml'}
     per_axis = ('angle_random_walk', 'bias_instability', 'rate_random_walk', 'turn_on_bias_repeatability', 'bias',
                 'scale_factor_error', 'scale_factor_nonlinearity', 'scale_factor_asymmetry', 'bias_tempco',
                 'bias_temperature_rate_coefficient', 'scale_factor_tempco', 'bandwidth', 'group_delay')
@@ -161,6 +162,29 @@ def test_csv_and_markdown_formats(sheet):
         assert f'| {q} | {ax} | ' in md
     # an expected value is left empty only with a reason: this configuration defines every one
     assert all(v[1] is not None for v in table.values())
+
+
+def test_kalibr_files_are_the_configured_model_and_the_static_tests_fit(sheet):
+    """Wiring: imu.yaml is kalibr.from_model of the configured rings; imu_measured.yaml's density is the largest
+    angle_random_walk the static test measured (kalibr.from_allan takes the largest axis)."""
+    import yaml
+
+    from ringgyro_ros.analysis import kalibr
+
+    out, table, config = sheet
+    model = yaml.safe_load((out / 'imu.yaml').read_text())
+    measured = yaml.safe_load((out / 'imu_measured.yaml').read_text())
+    keys = {'accelerometer_noise_density', 'accelerometer_random_walk', 'gyroscope_noise_density',
+            'gyroscope_random_walk', 'rostopic', 'update_rate'}
+    assert set(model) == set(measured) == keys
+    assert model['rostopic'] == measured['rostopic'] == '/imu/data_raw'
+    assert model['update_rate'] == measured['update_rate'] == config.output_rate_hz
+    expected = kalibr.from_model(GyroSensor(config).designs, config.output_rate_hz, '/imu/data_raw')
+    assert model['gyroscope_noise_density'] == pytest.approx(expected.gyroscope_noise_density, rel=1e-12)
+    assert model['gyroscope_random_walk'] == pytest.approx(expected.gyroscope_random_walk, rel=1e-12)
+    arw = max(table[('angle_random_walk', ax)][0] for ax in 'xyz')
+    assert measured['gyroscope_noise_density'] == pytest.approx(arw, rel=1e-12)
+    assert measured['gyroscope_random_walk'] > 0.0
 
 
 def test_noise_figures(sheet):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from .. import kalibr
 from .harness import Durations, G
 
 CSV_COLUMNS = ('quantity', 'axis', 'measured', 'expected', 'unit', 'sigma')
@@ -178,11 +179,16 @@ def write_figures(out, config, results) -> None:
 
 
 def write(out, config, results, d: Durations, command: str) -> list:
-    """datasheet.md, datasheet.csv and the figures into directory ``out``; returns the names written."""
+    """datasheet.md, datasheet.csv, the figures and Kalibr's imu.yaml (the closed forms) and imu_measured.yaml
+    (the static test's Allan fit, where it has one) into directory ``out``; returns the names written."""
     from ...physics.design import design_ring
 
     designs = [design_ring(config.for_axis(ax), ax) for ax in config.axes]
     write_figures(out, config, results)
     (out / 'datasheet.csv').write_text(csv_text(results))
     (out / 'datasheet.md').write_text(markdown(config, results, d, command, designs) + '\n')
+    allan = next((r.figure for r in results if r.key == 'allan' and r.figure), None)
+    fits = {ax: curve[3] for ax, curve in allan['curves'].items()} if allan else {}
+    kalibr.write_files(out, config.output_rate_hz, command, designs=designs, fits=fits or None,
+                       duration_s=d.allan_s)
     return sorted(p.name for p in out.iterdir())
