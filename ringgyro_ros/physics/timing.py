@@ -399,3 +399,40 @@ def measure(instant_s, stamp_s, kept) -> TimingFigures:
     bursts = int(np.count_nonzero(edges == 1))
     return TimingFigures(ppm, offset, jitter, lost / len(k) if len(k) else math.nan,
                          lost / bursts if bursts else math.nan, lost)
+
+
+def measure_stream(instant_s, stamp_s, sample_rate_hz: float, taken: int, t0_s: float = 0.0) -> TimingFigures:
+    """:func:`measure` of a stream as the sensor returns it: only the kept samples, each with its true instant
+    (``SampleBlock.t_s``, CSV ``sample_time_s``) and its stamp. The lost ones are where the grid
+    t0 + k / rate, k = 1 .. ``taken`` (the clock's ``samples``), has no kept instant.
+
+    Parameters
+    ----------
+    instant_s, stamp_s : array_like, shape (m,)
+        The kept samples' true instants and stamps [s since the sensor's start].
+    sample_rate_hz : float
+        The clock's true rate (:attr:`SensorClock.sample_rate_hz`) [Hz].
+    taken : int
+        Samples taken since ``t0_s`` [s], the grid's origin, kept and lost.
+
+    Raises
+    ------
+    ValueError
+        An instant that is not on the grid, or a grid index beyond ``taken``.
+    """
+    t = np.asarray(instant_s, dtype=float)
+    s = np.asarray(stamp_s, dtype=float)
+    if t.shape != s.shape or t.ndim != 1:
+        msg = f'instants and stamps must be equally long 1-d arrays, got {t.shape} and {s.shape}'
+        raise ValueError(msg)
+    index = np.rint((t - t0_s) * sample_rate_hz).astype(np.int64)
+    grid = t0_s + np.arange(1, taken + 1) / sample_rate_hz
+    if len(index) and (index.min() < 1 or index.max() > taken
+                       or np.max(np.abs(grid[index - 1] - t)) > 1e-6 / sample_rate_hz):
+        msg = f'the kept instants are not on the clock\'s grid of {taken} samples at {sample_rate_hz:.9g} Hz'
+        raise ValueError(msg)
+    kept = np.zeros(taken, dtype=bool)
+    kept[index - 1] = True
+    stamps = np.full(taken, np.nan)
+    stamps[index - 1] = s
+    return measure(grid, stamps, kept)

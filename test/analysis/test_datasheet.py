@@ -135,7 +135,9 @@ def test_csv_and_markdown_formats(sheet):
                 assert (q, ax + j) in table
             if j != ax:
                 assert ('cross_axis_sensitivity', ax + j) in table
-    assert len(table) == 3 * (len(per_axis) + 3 * len(matrix) + 2)
+    timing = ('clock_error', 'stamp_offset', 'stamp_jitter', 'drop_fraction', 'drop_burst_mean')
+    assert all((q, 'clock') in table for q in timing)
+    assert len(table) == 3 * (len(per_axis) + 3 * len(matrix) + 2) + len(timing)
     md = (out / 'datasheet.md').read_text()
     assert '| quantity | axis | measured | expected | unit |' in md and '## Summary' in md
     # the CSV's 1-sigma is the markdown's, and the summary shows it beside each measured figure
@@ -160,8 +162,10 @@ def test_csv_and_markdown_formats(sheet):
     # every row of the CSV is in the markdown
     for q, ax in table:
         assert f'| {q} | {ax} | ' in md
-    # an expected value is left empty only with a reason: this configuration defines every one
-    assert all(v[1] is not None for v in table.values())
+    # an expected value is left empty only with a reason: this configuration defines every one but the burst length
+    # of a clock that loses nothing
+    assert all(v[1] is not None for k, v in table.items() if k != ('drop_burst_mean', 'clock'))
+    assert table[('drop_burst_mean', 'clock')] == (None, None, 'samples')
 
 
 def test_kalibr_files_are_the_configured_model_and_the_static_tests_fit(sheet):
@@ -185,6 +189,50 @@ def test_kalibr_files_are_the_configured_model_and_the_static_tests_fit(sheet):
     arw = max(table[('angle_random_walk', ax)][0] for ax in 'xyz')
     assert measured['gyroscope_noise_density'] == pytest.approx(arw, rel=1e-12)
     assert measured['gyroscope_random_walk'] > 0.0
+
+
+TIMING = {'clock_error_ppm': 150.0, 'stamp_offset_s': -4e-3, 'stamp_jitter_s': 2e-4, 'drop_probability': 0.02,
+          'drop_burst_mean': 3.0}
+
+
+def timing_config(seed):
+    return sensor_config(resolve({}, [('axes', ['z']), ('noise.seed', seed),
+                                      *((f'timing.{k}', v) for k, v in TIMING.items())]))
+
+
+def test_timing_reads_the_configured_clock():
+    """500 s at 200 Hz (1e5 samples): each figure within 4 of its 1-sigma of the configured value, the jitter within
+    5 % and the drop fraction and burst length within 10 % (issue 24's tolerances)."""
+    from ringgyro_ros.analysis import datasheet
+
+    rows = {r.quantity: r for r in datasheet.timing(timing_config(4), datasheet.Durations(allan_s=500.0)).rows}
+    for q, name in (('clock_error', 'clock_error_ppm'), ('stamp_offset', 'stamp_offset_s'),
+                    ('stamp_jitter', 'stamp_jitter_s'), ('drop_fraction', 'drop_probability'),
+                    ('drop_burst_mean', 'drop_burst_mean')):
+        row = rows[q]
+        assert row.expected == TIMING[name]
+        assert abs(row.measured - TIMING[name]) < 4.0 * row.uncertainty, row
+    assert rows['stamp_jitter'].measured == pytest.approx(TIMING['stamp_jitter_s'], rel=0.05)
+    assert rows['drop_fraction'].measured == pytest.approx(TIMING['drop_probability'], rel=0.1)
+    assert rows['drop_burst_mean'].measured == pytest.approx(TIMING['drop_burst_mean'], rel=0.1)
+    # an ideal clock reads as one, and no burst is expected of it
+    ideal = {r.quantity: r for r in datasheet.timing(sensor_config(resolve({}, [('axes', ['z'])])),
+                                                      datasheet.Durations(allan_s=20.0)).rows}
+    assert abs(ideal['clock_error'].measured) < 1e-6 and abs(ideal['stamp_offset'].measured) < 1e-12
+    assert ideal['drop_fraction'].measured == 0.0 and ideal['drop_burst_mean'].expected is None
+
+
+def test_timing_uncertainties_are_the_scatter_over_seeds():
+    """The 1-sigma the test reports against the standard deviation of its figures over 32 seeds (a factor 1.5
+    either way: about 3 times the chi distribution's spread at 31 degrees of freedom, 13 %)."""
+    from ringgyro_ros.analysis import datasheet
+
+    runs = [{r.quantity: r for r in datasheet.timing(timing_config(100 + k), datasheet.Durations(allan_s=60.0)).rows}
+            for k in range(32)]
+    for q in ('clock_error', 'stamp_offset', 'stamp_jitter', 'drop_fraction', 'drop_burst_mean'):
+        scatter = float(np.std([r[q].measured for r in runs], ddof=1))
+        sigma = float(np.mean([r[q].uncertainty for r in runs]))
+        assert sigma / 1.5 < scatter < 1.5 * sigma, (q, scatter, sigma)
 
 
 def test_noise_figures(sheet):

@@ -1,6 +1,7 @@
 """The datasheet of a configured sensor: the standard tests of IEEE Std 952 (the single-axis
 interferometric gyro's test procedures, whose Allan analysis every MEMS datasheet uses) and IEEE Std
-1431 (Coriolis vibratory gyros: rate table, tumble, temperature, vibration), run on the simulated
+1431 (Coriolis vibratory gyros: rate table, tumble, temperature, vibration) and the sensor clock's timing
+figures (docs/timing.md), run on the simulated
 sensor, every measured figure beside the one its configuration or the model's closed forms give
 (docs/datasheet.md). Pure NumPy; no ROS.
 
@@ -32,14 +33,15 @@ from .procedures.allan import static_allan
 from .procedures.bandwidth import bandwidth
 from .procedures.rate_table import rate_table
 from .procedures.temperature import temperature_ramp
+from .procedures.timing import timing
 from .procedures.tumble import tumble
 from .procedures.turn_on import turn_on
 from .procedures.vibration import vibration
 from .report import CSV_COLUMNS, FIGURES, csv_text, markdown, write
 
 __all__ = ['CSV_COLUMNS', 'FIGURES', 'TESTS', 'Durations', 'Row', 'TestResult', 'bandwidth', 'batch_standard_error',
-           'csv_text', 'markdown', 'prepared', 'rate_table', 'run', 'static_allan', 'temperature_ramp', 'tumble',
-           'turn_on', 'vibration', 'write']
+           'csv_text', 'markdown', 'prepared', 'rate_table', 'run', 'static_allan', 'temperature_ramp', 'timing',
+           'tumble', 'turn_on', 'vibration', 'write']
 
 TESTS = (
     ('allan', static_allan),
@@ -49,6 +51,7 @@ TESTS = (
     ('vibration', vibration),
     ('temperature', temperature_ramp),
     ('bandwidth', bandwidth),
+    ('timing', timing),
 )
 
 
