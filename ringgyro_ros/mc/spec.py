@@ -249,6 +249,10 @@ def from_tree(tree, path) -> Spec:
         cfg.sensor_config(values)
     except ConfigError as exc:
         raise w.fail('the base sensor (params_file and params)', str(exc)) from None
+    clocked = [name for name, value in values.items() if name.startswith(CLOCK_PREFIX)
+               and name in cfg.SPECS and value != cfg.SPECS[name].default]
+    if clocked:
+        raise w.fail(f'params.{clocked[0]}', CLOCK_REFUSAL)
     realisations = tree.get('realisations')
     if realisations is None:
         raise w.fail('realisations', 'is missing (how many sensors to draw)')
@@ -266,6 +270,12 @@ def from_tree(tree, path) -> Spec:
                 workload=workload)
 
 
+CLOCK_PREFIX = 'timing.'
+CLOCK_REFUSAL = ('the Monte Carlo runs its realisations\' rings on one nominal sample grid without the sensor '
+                 'clock (docs/montecarlo.md section 7): timing.* must keep its defaults here')
+"""Why a spec may not set or draw the sensor clock's parameters (the runs would ignore them)."""
+
+
 def _draws(w: _Where, tree, params: dict) -> list:
     tree = w.mapping(tree, 'draws', 'a mapping of parameter names to distributions')
     out = []
@@ -280,6 +290,8 @@ def _draws(w: _Where, tree, params: dict) -> list:
             raise w.fail(key, "each realisation's noise seed comes from the spec's seed; it cannot be drawn")
         if name in SHARED:
             raise w.fail(key, 'every ring of a batch shares it; it cannot be drawn (set it in params)')
+        if name.startswith(CLOCK_PREFIX):
+            raise w.fail(key, CLOCK_REFUSAL)
         if not isinstance(spec.default, float):
             kind = paramfile.TYPE_NAMES.get(type(spec.default), 'list')
             article = 'an' if kind[0] in 'aeiou' else 'a'
