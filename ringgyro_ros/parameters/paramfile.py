@@ -356,11 +356,9 @@ _ROS_FLAGS_WITH_VALUE = frozenset(('-r', '--remap', '-p', '--param', '--params-f
                                    '--log-level', '--log-file-name', '--log-config-file'))
 
 
-def ros_param_overrides(argv, node_name: str = None) -> list[str]:
-    """The parameter names of the ``-p``/``--param NAME:=VALUE`` arguments inside ``--ros-args ... [--]``
-    sections of ``argv``, in order: those without a node prefix, and those prefixed ``node_name:`` (rcl's
-    ``NODE:NAME:=VALUE``), which are this node's."""
-    found, in_ros, i = [], False, 0
+def _ros_args(argv):
+    """Yield (flag, value) of every flag with a value inside the ``--ros-args ... [--]`` sections of ``argv``."""
+    in_ros, i = False, 0
     argv = list(argv or ())
     while i < len(argv):
         arg = argv[i]
@@ -369,33 +367,29 @@ def ros_param_overrides(argv, node_name: str = None) -> list[str]:
         elif in_ros and arg == '--':
             in_ros = False
         elif in_ros and arg in _ROS_FLAGS_WITH_VALUE:
-            if arg in ('-p', '--param') and i + 1 < len(argv) and ':=' in argv[i + 1]:
-                name = argv[i + 1].split(':=', 1)[0]
-                prefix, _, bare = name.rpartition(':')
-                if not prefix or prefix.lstrip('/') == (node_name or '').lstrip('/'):
-                    found.append(bare)
+            if i + 1 < len(argv):
+                yield arg, argv[i + 1]
             i += 1
         i += 1
+
+
+def ros_param_overrides(argv, node_name: str = None) -> list[str]:
+    """The parameter names of the ``-p``/``--param NAME:=VALUE`` arguments inside ``--ros-args ... [--]``
+    sections of ``argv``, in order: those without a node prefix, and those prefixed ``node_name:`` (rcl's
+    ``NODE:NAME:=VALUE``), which are this node's."""
+    found = []
+    for flag, value in _ros_args(argv):
+        if flag in ('-p', '--param') and ':=' in value:
+            prefix, _, bare = value.split(':=', 1)[0].rpartition(':')
+            if not prefix or prefix.lstrip('/') == (node_name or '').lstrip('/'):
+                found.append(bare)
     return found
 
 
 def ros_params_files(argv) -> list[str]:
     """The ``--params-file`` arguments inside ``--ros-args ... [--]`` sections of ``argv``, in order
     (the files rcl reads at ``rclpy.init``)."""
-    found, in_ros, i = [], False, 0
-    argv = list(argv or ())
-    while i < len(argv):
-        arg = argv[i]
-        if arg == '--ros-args':
-            in_ros = True
-        elif in_ros and arg == '--':
-            in_ros = False
-        elif in_ros and arg in _ROS_FLAGS_WITH_VALUE:
-            if arg == '--params-file' and i + 1 < len(argv):
-                found.append(argv[i + 1])
-            i += 1
-        i += 1
-    return found
+    return [value for flag, value in _ros_args(argv) if flag == '--params-file']
 
 
 NODE_NAME = 'ring_gyro'

@@ -64,3 +64,19 @@ def stamped(msg, t_ns):
     """``msg`` with header.stamp = ``t_ns``."""
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
     return msg
+
+
+def read_bag(path):
+    """{topic: [(bag_ns, message)]} deserialised by rosbags (independent of rclpy)."""
+    from rosbags.rosbag2 import Reader
+    ts = typestore()
+    out = {}
+    with Reader(path) as reader:
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, ts.deserialize_cdr(raw, conn.msgtype)))
+    return out
+
+
+def stamp_ns(msg):
+    """A message's header.stamp [ns]."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec

@@ -13,6 +13,8 @@ from conftest import require
 
 require('rosbags', 'pip install rosbags==0.11.9; scripts/setup installs it')
 from bagtools import T0_NS, slow_profile, write_bag  # noqa: E402
+from bagtools import read_bag as read  # noqa: E402
+from bagtools import stamp_ns as stamp  # noqa: E402
 
 from ringgyro_ros.bag.bagio import typestore  # noqa: E402
 
@@ -22,21 +24,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 def bag_cli(*args, cwd):
     exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_bag'
     return subprocess.run([str(exe), *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=300)
-
-
-def read(path):
-    """{topic: [(bag_ns, message)]} deserialised by rosbags (independent of rclpy)."""
-    from rosbags.rosbag2 import Reader
-    ts = typestore()
-    out = {}
-    with Reader(path) as reader:
-        for conn, t, raw in reader.messages():
-            out.setdefault(conn.topic, []).append((t, ts.deserialize_cdr(raw, conn.msgtype)))
-    return out
-
-
-def stamp(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 @pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])

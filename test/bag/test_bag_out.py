@@ -13,9 +13,9 @@ from conftest import require
 
 require('rosbags', 'pip install rosbags==0.11.9; scripts/setup installs it')
 from bagtools import T0_NS, slow_profile, write_bag  # noqa: E402
+from bagtools import read_bag as read  # noqa: E402
+from bagtools import stamp_ns as stamp  # noqa: E402
 from test_hostile_inputs import mounts, refused  # noqa: E402, F401  (the tmpfs fixture, the one-line check)
-
-from ringgyro_ros.bag.bagio import typestore  # noqa: E402
 
 EPOCH_NS = 1_000_000_000          # ringgyro_sim's bag epoch: 1 s (docs/tools.md)
 AMP, FREQ_HZ, OFFSET = 0.4, 3.0, 0.1
@@ -25,21 +25,6 @@ CLOCK = ['--param', 'timing.stamp_offset_s:=0.0125', '--param', 'noise.seed:=7']
 def run(name, *args, cwd):
     exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / name
     return subprocess.run([str(exe), *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=300)
-
-
-def read(path):
-    """{topic: [(bag_ns, message)]}."""
-    from rosbags.rosbag2 import Reader
-    ts = typestore()
-    out = {}
-    with Reader(path) as reader:
-        for conn, t, raw in reader.messages():
-            out.setdefault(conn.topic, []).append((t, ts.deserialize_cdr(raw, conn.msgtype)))
-    return out
-
-
-def stamp(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
