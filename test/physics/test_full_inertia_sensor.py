@@ -1,10 +1,11 @@
 """The sensor under ``model.inertia: full`` (docs/full_inertia.md) against independent figures.
 
 The figures: the true rate (the rate modes scale by the coefficients' g1 and m0, so they read it to the radial
-ring's tolerances of test_loops and test_sensor); Bryan's angular gain 2 / (n^2 + 1) of free precession in the
-C kernel; the eigenproblem of the full ring's matrices written here from the ring's parameters (m = m_r (1 +
-1/n^2), g1 = 4 m_r / n, kcf = m_r (n^2 - 3), m_r = rho h pi b r); the Brownian floor of docs/model.md section 9
-with the Coriolis ratio nu = 2n / (n^2 + 1): N = (1 / (2 nu A0)) sqrt(4 k_B T / (m w0 Q)).
+ring's tolerances of test_sensor; force-to-rebalance under both inertias is test_loops'); Bryan's angular gain
+2 / (n^2 + 1) of free precession in the C kernel; the eigenproblem of the full ring's matrices written here
+from the ring's parameters (m = m_r (1 + 1/n^2), g1 = 4 m_r / n, kcf = m_r (n^2 - 3), m_r = rho h pi b r); the
+Brownian floor of docs/model.md section 9 with the Coriolis ratio nu = 2n / (n^2 + 1): N = (1 / (2 nu A0))
+sqrt(4 k_B T / (m w0 Q)).
 """
 import dataclasses
 import math
@@ -20,11 +21,9 @@ from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics import linear, noise
 from ringgyro_ros.physics.design import design_ring
 from ringgyro_ros.physics.model import ModalCoefficients, RingConfig
-from ringgyro_ros.physics.samples import Status
 from ringgyro_ros.physics.sensor import GyroSensor
 
 FULL = [('model.inertia', 'full')]
-REBALANCE = [('sense.mode', 'force_rebalance')]
 N = 2
 RING = RingConfig()
 M_R = RING.density_kg_m3 * RING.thickness_m * math.pi * RING.height_m * RING.radius_m   # radial modal mass [kg]
@@ -113,20 +112,6 @@ def test_harmonic_balance_mass_is_the_kernels_backbone():
     a0 = design.point.drive_amplitude_m
     assert a0 == pytest.approx(1e-6, rel=1e-3)
     assert design.point.drive_mass_kg == pytest.approx(M_FULL + M_R * c.kappa**2 * a0**2, rel=1e-14)
-
-
-@pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])
-def test_rebalance_reads_the_true_rate(fidelity):
-    """As test_loops' radial ring: the command is the rate to 2e-6, the sense motion nulled."""
-    for rate in (0.5, -3.0):
-        sensor = GyroSensor(config(fidelity, REBALANCE), (0.0, 0.0, rate))
-        times, blocks = sensor.advance_blocks(0.1, (0.0, 0.0, rate))
-        b = blocks[0]
-        tail = slice(len(times) // 2, None)
-        assert np.all(b.status[tail] == Status.OK)
-        np.testing.assert_allclose(b.estimated_rate_rad_s[tail], rate, rtol=2e-6)
-        open_loop_motion = abs(rate * sensor.designs[0].gain) * b.drive_amplitude_m[tail]
-        assert np.all(np.abs(b.sense_in_phase_m[tail]) < 1e-3 * open_loop_motion)
 
 
 @pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])

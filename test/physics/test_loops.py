@@ -57,12 +57,14 @@ def test_designed_loops_are_stable_with_margin_at_the_corners(bw, lam, zeta):
 
 # ---- force-to-rebalance ------------------------------------------------------------------------
 
+@pytest.mark.parametrize('inertia', ['radial', 'full'])
 @pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])
-def test_rebalance_reads_the_rate_at_constant_rate(fidelity):
+def test_rebalance_reads_the_rate_at_constant_rate(fidelity, inertia):
     """At B = 0 the forcer balances g1 Omega w a exactly: the command is the rate (3e-7 with gamma,
-    the gap's mean widening by kappa |a|^2 / 4 at the forcers)."""
+    the gap's mean widening by kappa |a|^2 / 4 at the forcers), with the radial ring's inertia and the
+    full one's (model.inertia: the rate scaling follows the Coriolis ratio)."""
     for rate in (0.5, -3.0):
-        sensor = GyroSensor(config(fidelity), (0.0, 0.0, rate))
+        sensor = GyroSensor(config(fidelity, **{'model.inertia': inertia}), (0.0, 0.0, rate))
         times, blocks = sensor.advance_blocks(0.1, (0.0, 0.0, rate))
         b = blocks[0]
         tail = slice(len(times) // 2, None)
