@@ -7,8 +7,8 @@ from setuptools.command.develop import develop
 from setuptools.command.install_scripts import install_scripts
 
 PACKAGE = 'ringgyro_ros'
-KERNEL_SOURCES = ('binding', 'rg_carrier', 'rg_envelope', 'rg_affine', 'rg_envelope_driver', 'rg_pool', 'rg_controller',
-                  'rg_input', 'rg_csv', 'rg_rng')
+KERNEL_SOURCES = ('binding', 'rg_carrier', 'rg_envelope', 'rg_affine', 'rg_compose', 'rg_envelope_driver', 'rg_pool',
+                  'rg_controller', 'rg_input', 'rg_csv', 'rg_rng')
 
 CONSOLE_SCRIPTS = {
     'ringgyro_sim': 'ringgyro_ros.cli.sim:main',

@@ -262,8 +262,9 @@ def envelope_advance(params: Params, electrodes: np.ndarray, state: EnvelopeStat
 
     Parameters as for :func:`carrier_advance`; the input is evaluated at every RK4 node. ``cache``
     (N, ENVELOPE_CACHE_LEN) holds each ring's fast-path linearisation between calls (zeros: none; clear
-    a ring's whenever its design changes). ``counts`` (N, 4) receives each ring's steps, fast steps,
-    anchors and linearisations of the call. ``threads`` (1 to MAX_THREADS) share the rings (contiguous
+    a ring's whenever its design changes). ``counts`` (N, 4) receives each ring's steps (a span of
+    intervals composed into one step counts one), control intervals on the fast path, anchors and
+    linearisations of the call. ``threads`` (1 to MAX_THREADS) share the rings (contiguous
     shares, the GIL released); every ring computes exactly what it would alone.
     """
     n = _check_rings(params, electrodes, state, ctrl)

@@ -28,7 +28,6 @@
 #define ANCHOR_STATE 1e-4          /* the state's distance from the anchor, over the drive amplitude */
 #define ANCHOR_VOLTAGE 1e-4        /* the drive voltage's relative change */
 #define ANCHOR_ROTATION 1e-4       /* the drive frequency's change times the interval [rad] */
-#define ANCHOR_MAX_INTERVALS 64.0
 #define LINEARISE_STATE 1e-2       /* the anchor's distance from the linearisation point, relative */
 #define LINEARISE_FREQUENCY 1.0    /* the drive frequency's change [rad/s] */
 #define LINEARISE_VOLTAGE 1e-2     /* the drive voltage's relative change */
@@ -283,6 +282,21 @@ static void anchor(rg_env_ring *r, double om, double omd)
     ++r->anchors;
 }
 
+/* 1 if the state, the drive voltage and frequency and the translation lie within the fraction part of
+ * the anchor's region (ANCHOR_*), for an interval h */
+int rg_affine_near_anchor(const rg_env_ring *r, double h, double part)
+{
+    const rg_envlin *lin = r->lin;
+    const double *z = &r->st->ar;
+    double d[4];
+    for (int i = 0; i < 4; ++i)
+        d[i] = z[i] - lin->zN[i];
+    return !(norm4(d) > part * ANCHOR_STATE * lin->ampN ||
+             fabs(r->c->vac - lin->vacN) > part * ANCHOR_VOLTAGE * fabs(lin->vacN) ||
+             fabs(r->wd - lin->wdN) * h > part * ANCHOR_ROTATION ||
+             fmax(fabs(r->d0[0] - lin->dN[0]), fabs(r->d0[1] - lin->dN[1])) > part * ANCHOR_TRANSLATION_M);
+}
+
 /* whether the step [t, t + h] can take the fast path (linearising or anchoring as needed) */
 int rg_affine_ready(rg_env_ring *r, double h, double om0, double omd)
 {
@@ -302,15 +316,9 @@ int rg_affine_ready(rg_env_ring *r, double h, double om0, double omd)
         if (!linearise(r, h, om0))
             return 0;
     }
-    int stale = lin->anchored == 0.0 || lin->since >= ANCHOR_MAX_INTERVALS;
-    if (!stale) {
-        double d[4];
-        for (int i = 0; i < 4; ++i)
-            d[i] = z[i] - lin->zN[i];
-        stale = norm4(d) > ANCHOR_STATE * lin->ampN || fabs(c->vac - lin->vacN) > ANCHOR_VOLTAGE * fabs(lin->vacN) ||
-                fabs(r->wd - lin->wdN) * h > ANCHOR_ROTATION ||
-                fmax(fabs(r->d0[0] - lin->dN[0]), fabs(r->d0[1] - lin->dN[1])) > ANCHOR_TRANSLATION_M;
-    }
+    int stale = lin->anchored == 0.0 || lin->since >= RG_ANCHOR_MAX_INTERVALS;
+    if (!stale)
+        stale = !rg_affine_near_anchor(r, h, 1.0);
     if (stale) {
         /* a new anchor; L again first if the state has moved from where it was taken */
         double d[4];

@@ -71,7 +71,7 @@ void rg_env_rhs(const double *y, double wd, double omega, double omega_dot, cons
 }
 
 /* the smallest gap over the cycle of state y and its margin to pull-in (rg_gap_cycle_min) */
-static void env_gaps(const double *y, const rg_electrode *el, int ne, const double *shift, double *gmin,
+void rg_env_gaps(const double *y, const rg_electrode *el, int ne, const double *shift, double *gmin,
                      double *margin)
 {
     double g = INFINITY, m = INFINITY;
@@ -100,18 +100,6 @@ static inline double hermite_value(double th, double y0, double y1, double hk0, 
     const double t2 = th * th, t3 = t2 * th;
     return (2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + th) * hk0 + (3.0 * t2 - 2.0 * t3) * y1 +
            (t3 - t2) * hk1;
-}
-
-/* a phase >= 0 [rad] reduced to [0, 2 pi) (fmod's exact reduction costs 10x this; the error here is
- * an ulp of the phase, which is under a few hundred radians) */
-static inline double wrap_phase(double phi)
-{
-    double w = phi - RG_TWO_PI * floor(phi * (1.0 / RG_TWO_PI));
-    if (w >= RG_TWO_PI)
-        w -= RG_TWO_PI;
-    if (w < 0.0)
-        w += RG_TWO_PI;
-    return w;
 }
 
 /* the state (A, A', B, B') at drive phase phi from envelope state y, drive frequency w */
@@ -243,7 +231,7 @@ int rg_env_step(rg_env_ring *r, double t, double h, double om0, double omh, doub
         for (int i = 0; i < 4; ++i)
             dk[i] = k1s[i] - k1n[i];
     }
-    env_gaps(y1, r->el, ne, r->s1, &g, &m);
+    rg_env_gaps(y1, r->el, ne, r->s1, &g, &m);
     if (!isfinite(y1[0] + y1[1] + y1[2] + y1[3] + dk[0] + dk[1] + dk[2] + dk[3] + mean[0] + mean[1]))
         return RG_STOP_nonfinite;
     if (g < st->gmin)
@@ -290,7 +278,7 @@ int rg_env_step(rg_env_ring *r, double t, double h, double om0, double omh, doub
         for (int i = 0; i < 4; ++i)
             out[i] += applied[i] * dth * h;
         c->out_t += dth * h;
-        rg_env_finish_row(r, row, ys, wrap_phase(st->phase + r->wd * th * h), 1.0);
+        rg_env_finish_row(r, row, ys, rg_env_wrap_phase(st->phase + r->wd * th * h), 1.0);
         ++r->mi;
     }
     double step_int[4];
@@ -312,7 +300,7 @@ int rg_env_step(rg_env_ring *r, double t, double h, double om0, double omh, doub
         memcpy(k1, k1n, sizeof k1n);
     st->k1ok = fast ? 0.0 : 1.0;       /* after a fast step the slope is taken afresh when needed */
     st->omd = omd;
-    st->phase = wrap_phase(st->phase + r->wd * h);
+    st->phase = rg_env_wrap_phase(st->phase + r->wd * h);
     st->t = t1;
     st->omega = om1;
     st->d1 = r->d1[0];

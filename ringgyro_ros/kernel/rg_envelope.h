@@ -11,9 +11,11 @@
 #ifndef RG_ENVELOPE_H
 #define RG_ENVELOPE_H
 
+#include <math.h>
 #include <stdint.h>
 
 #include "rg_fields.h"
+#include "rg_model.h"
 #include "rg_steppers.h"
 
 #define RG_ENV_MAX_ELECTRODES 64
@@ -47,9 +49,26 @@ typedef struct {
     rg_row *rows;
     ptrdiff_t mi;   /* next sample */
     ptrdiff_t nsteps, fast_steps, anchors, linearisations;
+    ptrdiff_t compose_hold;   /* no span is composed while mi is this (a span from here was refused) */
 } rg_env_ring;
 
 /* ---- the averaged model and the step (rg_envelope.c) ------------------------------------------ */
+
+/* a phase >= 0 [rad] reduced to [0, 2 pi) (fmod's exact reduction costs 10x this; the error here is
+ * an ulp of the phase, which is under a few hundred radians) */
+static inline double rg_env_wrap_phase(double phi)
+{
+    double w = phi - RG_TWO_PI * floor(phi * (1.0 / RG_TWO_PI));
+    if (w >= RG_TWO_PI)
+        w -= RG_TWO_PI;
+    if (w < 0.0)
+        w += RG_TWO_PI;
+    return w;
+}
+
+/* the smallest gap over the cycle of state y (6) and its margin to pull-in (rg_gap_cycle_min) */
+void rg_env_gaps(const double *y, const rg_electrode *el, int ne, const double *shift, double *gmin, double *margin);
+
 
 /* cos, sin of the K quadrature nodes phi_j = 2 pi j / K */
 void rg_env_nodes(double *cs, int K);
@@ -76,6 +95,13 @@ int rg_env_step(rg_env_ring *r, double t, double h, double om0, double omh, doub
 
 /* ---- the affine fast path (rg_affine.c) -------------------------------------------------------- */
 
+/* an anchor serves at most this many control intervals */
+#define RG_ANCHOR_MAX_INTERVALS 64.0
+
+/* 1 if the state, the drive voltage and frequency and the translation lie within the fraction part of
+ * the anchor's region */
+int rg_affine_near_anchor(const rg_env_ring *r, double h, double part);
+
 /* whether the step [t, t + h] can take the fast path (linearising or anchoring as needed) */
 int rg_affine_ready(rg_env_ring *r, double h, double om0, double omd);
 
@@ -89,5 +115,14 @@ void rg_affine_slopes(const rg_env_ring *r, const double *z, const double *y1, c
 /* k1s - k1n of the affine model over the step from z to y1, L (z - y1) - g1 h (all its integral needs) */
 void rg_affine_slope_change(const rg_env_ring *r, const double *z, const double *y1, const double *g1, double h,
                             double *dk);
+
+/* ---- steps over several control intervals (rg_compose.c) ------------------------------------- */
+
+/* the next intervals of the fast path as one step: from the ring's time, up to nmax whole control
+ * intervals ending at ends[0..nmax), the input rate om[0..nmax] at the start and those ends (the fast
+ * path takes it as linear across each interval), with no sample, jump or the call's end inside;
+ * *taken the intervals stepped (0: none, the driver steps them one by one); RG_STOP_running or the stop
+ * reason */
+int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, int nmax, int *taken);
 
 #endif

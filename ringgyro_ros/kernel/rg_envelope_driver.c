@@ -211,8 +211,10 @@ static int advance_ring(rg_env_ring *r, const rg_input *in, double t_end)
         if (nticks < 0.0)
             nticks = 0.0;
     }
-    double ku = 1.0, kt = 0.0, last_merged = t0, prev = t0, pending = t0;
+    double ku = 1.0, kt = 0.0, last_merged = t0, prev = t0, pending = t0, pending_k = -1.0;
     int have_pending = 0, stop = RG_STOP_running;
+    ptrdiff_t after = 0;   /* the first input breakpoint after prev (for the spans) */
+    const int compose = r->loops && st->fast >= 2.0 && nuni == 1.0 && !r->moving;
     hint = 0;
     for (;;) {
         const double tu = ku < nuni ? t0 + (t_end - t0) * ku / nuni : (ku == nuni ? t_end : INFINITY);
@@ -224,9 +226,10 @@ static int advance_ring(rg_env_ring *r, const rg_input *in, double t_end)
         }
         if (!(tu < INFINITY) && !(tt < INFINITY))
             break;
-        double e;
+        double e, e_k = -1.0;
         if (tt < tu) {
             e = tt;
+            e_k = tt == t_end ? -1.0 : kt;
             kt += 1.0;
         } else {
             e = tu;
@@ -237,12 +240,55 @@ static int advance_ring(rg_env_ring *r, const rg_input *in, double t_end)
         if (!keep)
             continue;
         if (have_pending) {
+            if (compose && pending_k >= 0.0) {
+                /* whole control intervals from prev as one step: those ending before the next sample,
+                 * the next input breakpoint and the call's end */
+                double ends[RG_COMPOSE_MAX_INTERVALS], om[RG_COMPOSE_MAX_INTERVALS + 1];
+                while (after < in->n && in->t[after] <= prev)
+                    ++after;
+                om[0] = axis_rate(p, in, prev, &hint);
+                ptrdiff_t b = after;
+                int nmax = 0;
+                double ea = prev;
+                while (nmax < RG_COMPOSE_MAX_INTERVALS && pending_k + nmax < nticks) {
+                    const double ej = t_next0 + tick * (pending_k + nmax);
+                    if (!(ej + tol < t_end) || (r->mi < r->mk->n && !(ej + 1e-6 * tick < r->mk->t[r->mi])))
+                        break;
+                    /* no jump in the interval, and the input as near linear across it as refined_step asks */
+                    int inside = 0, jump = 0;
+                    for (; b < in->n && in->t[b] <= ej; ++b) {
+                        inside = 1;
+                        jump |= b > 0 && in->t[b] == in->t[b - 1];
+                    }
+                    if (jump)
+                        break;
+                    const double oj = axis_rate(p, in, ej, &hint);
+                    if (inside && fabs(axis_rate(p, in, 0.5 * (ea + ej), &hint) - 0.5 * (om[nmax] + oj)) > RATE_CURVATURE)
+                        break;
+                    ends[nmax++] = ej;
+                    om[nmax] = oj;
+                    ea = ej;
+                }
+                int taken = 0;
+                if (nmax >= 2)
+                    stop = rg_compose_span(r, ends, om, nmax, &taken);
+                if (taken > 0) {
+                    prev = ends[taken - 1];
+                    last_merged = prev;
+                    kt = pending_k + taken;
+                    have_pending = 0;
+                    if (stop != RG_STOP_running)
+                        break;
+                    continue;
+                }
+            }
             stop = refined_step(r, in, prev, pending, &hint);
             if (stop != RG_STOP_running)
                 break;
             prev = pending;
         }
         pending = e;
+        pending_k = e_k;
         have_pending = 1;
     }
     if (stop == RG_STOP_running && have_pending)
@@ -314,6 +360,7 @@ static void advance_rings(void *arg, ptrdiff_t i0, ptrdiff_t i1)
         r.moving = rg_translates(&p, a->input->f, a->input->n, st.d1, st.d2);
         r.d0[0] = r.d0[1] = r.d1[0] = r.d1[1] = 0.0;
         r.in_valid = 0;
+        r.compose_hold = -1;
         r.s0 = r.sh = r.s1 = NULL;
         rg_rng_get(r.rng, &st.rng0);
         rg_rng_get(r.crng, &c.rng0);

@@ -192,7 +192,8 @@
     X(rng2, "")                                                                                    \
     X(rng3, "")                                                                                    \
     X(nodes, "quadrature nodes per drive cycle (0: chosen from the excursion over the gap)")       \
-    X(fast, "1: locked control intervals on the fast path (the affine model); 0: RK4 on every step") \
+    X(fast, "1: locked control intervals on the fast path (the affine model); 2: and those between two " \
+            "samples composed into one step (rg_compose.c); 0: RK4 on every step")                 \
     X(phase, "drive phase at t [rad] in [0, 2 pi)")                                                \
     X(omd, "angular acceleration the cached slope was taken with [rad/s^2]")                       \
     X(t, "time [s]")                                                                               \

@@ -69,6 +69,29 @@ int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrod
                        ptrdiff_t nkey_max, rg_input input, double t_end, rg_marks marks, double *rows,
                        double *raw, ptrdiff_t raw_cap, double *raw_n, int threads);
 
+/* the envelope's steps over several control intervals (rg_compose.c): the one-interval map of the full
+ * state x (RG_COMPOSE_NX at most: the envelopes, their integrals since the sample, the loop outputs'
+ * integrals, the input rate and its slope, then the controller's state fields) differentiated at a point,
+ * and for up to RG_COMPOSE_SLOTS spans of K intervals the sum of its powers, the responses to the input's
+ * departures from its line over the span and the lower factor of the noise's covariance over it */
+#define RG_COMPOSE_NX 36
+#define RG_COMPOSE_NW 8      /* noise inputs per interval: 4 thermomechanical, 4 readout */
+#define RG_COMPOSE_SLOTS 4
+#define RG_COMPOSE_MAX_INTERVALS 16   /* the longest span of control intervals composed into one step */
+typedef struct {
+    double valid;                       /* 1: J and G hold; -1: not at this linearisation; 0: none yet */
+    double key[12];                     /* the affine linearisation and noise scales they were made at */
+    double zJ[4];                       /* the envelopes they were taken at [m] */
+    double n;                           /* the state's dimension */
+    double field[RG_COMPOSE_NX];        /* the controller field of each state component from X_CTRL on */
+    double J[RG_COMPOSE_NX * RG_COMPOSE_NX];   /* d x1 / d x0, n x n row-major */
+    double G[RG_COMPOSE_NX * RG_COMPOSE_NW];   /* d x1 / d (unit normals of the interval), n x 8 */
+    double slot_k[RG_COMPOSE_SLOTS], slot_age[RG_COMPOSE_SLOTS], age;
+    double S[RG_COMPOSE_SLOTS][RG_COMPOSE_NX * RG_COMPOSE_NX];  /* sum_{j<K} J^j */
+    double C[RG_COMPOSE_SLOTS][RG_COMPOSE_NX * RG_COMPOSE_NX];  /* lower factor of sum_{j<K} J^j G G^T J^jT */
+    double D[RG_COMPOSE_SLOTS][RG_COMPOSE_NX * 2 * RG_COMPOSE_MAX_INTERVALS]; /* J^(K-1-j) B, n x 2K */
+} rg_envcomp;
+
 /* the envelope's fast path (rg_affine.c): a ring's linearisation and its last anchor, kept between
  * calls; all zeros is "none yet" (Python allocates it and clears a ring's on any change of its design) */
 typedef struct {
@@ -83,6 +106,7 @@ typedef struct {
     double dN[2];                /* the translation then [m] */
     double vacN, urN, uiN, wdN, omN, omdN;
     double since;                /* fast steps since */
+    rg_envcomp comp;             /* the composed map (rg_compose.c) */
 } rg_envlin;
 enum { RG_ENVLIN_LEN = sizeof(rg_envlin) / sizeof(double) };
 

@@ -29,10 +29,11 @@ class EnvelopeBank(RingBank):
     def _init_state(self) -> None:
         self.state = kernel.EnvelopeState(self.n)
         self.state.gmin = np.inf
-        self.state.fast = 1.0        # the affine model on locked control intervals (docs/model.md section 8)
+        self.state.fast = 2.0        # the affine model, composed between samples (docs/model.md section 8)
         self.cache = np.zeros((self.n, kernel.ENVELOPE_CACHE_LEN))
         self.counts = np.zeros((self.n, 4))
-        """The last call's steps, fast steps, anchors and linearisations per ring (docs/performance.md)."""
+        """The last call's steps (a composed span one), intervals on the fast path, anchors and linearisations per
+        ring (docs/performance.md)."""
 
     def _seed_state(self, i: int, seed: int, axis: str) -> None:
         self.state.set_rng('rng0', i, noise.xoshiro_state(noise.stream(seed, axis, noise.STREAM_THERMAL)))

@@ -1,0 +1,517 @@
+/*
+ * rg_compose.c -- envelope steps over several control intervals (docs/model.md section 8), for the
+ * driver (rg_envelope_driver.c).
+ *
+ * On the fast path one control interval maps the ring's full state x -- the envelopes z, their
+ * integrals since the last sample, the integrals of the loop outputs, the input rate and its slope, and
+ * the controller's state fields -- to the next: x1 = Phi(x0) + G w, w the interval's 8 unit normals
+ * (thermomechanical on z, readout on the controller's means). Phi is the one-interval fast step
+ * itself: rg_affine_propagate, the step's integral and rg_ctrl_update on copies of the ring. So a new
+ * mode's update and its fields come with it: its state fields are found as the fields of the controller
+ * that Phi changes (the stepper's own accumulators, the noise streams and the status fields locked and
+ * sat aside).
+ *
+ * J = dPhi/dx and G are taken by central differences once per affine linearisation (rg_affine.c). A
+ * span of K intervals from x0 is then
+ *
+ *     x_K = x0 + S_K (Phi(x0) - x0) + C_K zeta,      S_K = sum_{j<K} J^j,
+ *
+ * the first-order expansion of the K-fold composition about x0 (Phi evaluated once at x0 per span), and
+ * C_K the lower factor of the noise's covariance over the span, Q_K = sum_{j<K} J^j G G^T J^jT: the
+ * exact discretisation of the linearised interval map driven by its per-interval noise (the discrete
+ * counterpart of Van Loan's integral), so that the span's single Gaussian increment has the covariance
+ * of the K intervals' noises as the fast path propagates them, including its cross-covariance with the
+ * envelopes' integrals (the sample's mean). S_K and C_K are kept for a few K per linearisation.
+ *
+ * A span is taken only where the one-interval fast path holds at its start, no status changes in Phi at
+ * its start nor in any of the differences, nothing saturates, and its end lies in the anchor's region;
+ * otherwise the driver steps the intervals one by one.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "rg_controller.h"
+#include "rg_envelope.h"
+#include "rg_model.h"
+#include "rg_rng.h"
+
+/* the components of x before the controller's fields */
+enum { X_Z = 0, X_ACC = 4, X_OUT = 8, X_OM = 12, X_OMD = 13, X_CTRL = 14 };
+
+#define CTRL_INDEX(name) ((int)(offsetof(rg_ctrl, name) / sizeof(double)))
+
+/* J is taken afresh once the envelopes have moved this far from where it was taken, over their
+ * amplitude (the modes' Jacobians move with the state: force-to-rebalance's with b / a) */
+#define RELINEARISE_STATE 1e-3
+
+/* a span's drift -- the envelopes' change over it, noise aside -- at most this over their amplitude,
+ * beyond their noise's spread over it: the one-interval map moves with its anchor (the drive
+ * frequency's and the rate's offsets from the anchor's multiply the state in its slope) and with the
+ * modes' own nonlinearity, which J, taken at one point, does not follow; the error that brings is of
+ * the order of the drift times that change of J, so a span is taken where the state moves little
+ * across it (settled loops; a transient goes interval by interval) */
+#define SPAN_DRIFT 3e-5
+
+/* a span starts from a new anchor unless the state lies within this part of its anchor's region (so
+ * that its end, the noise's spread on, rarely leaves it) */
+#define SPAN_ANCHOR_PART 0.5
+
+/* a span's end may lie up to this many times the anchor's region from it (noise moves it there: the
+ * affine model's error, quadratic in the distance, is then 4 times that at the region's edge, of order
+ * 1e-8 of the amplitude) */
+#define SPAN_END_PART 2.0
+
+/* a span's noise covariance pivot below this (relative to its diagonal) is taken as no noise there */
+#define PIVOT_FLOOR 1e-12
+
+/* the controller fields that are not its state: the stepper's accumulators, schedule and noise, the
+ * status (locked, sat: a span is taken only where they do not change) and the mode's constants (these
+ * are found by Phi leaving them unchanged) */
+static int excluded(int f)
+{
+    static const int ex[] = {
+        CTRL_INDEX(drive_mode), CTRL_INDEX(sense_mode), CTRL_INDEX(tick_s), CTRL_INDEX(tick_steps),
+        CTRL_INDEX(tick_pos), CTRL_INDEX(t_next), CTRL_INDEX(acc_ar), CTRL_INDEX(acc_ai), CTRL_INDEX(acc_br),
+        CTRL_INDEX(acc_bi), CTRL_INDEX(acc_t), CTRL_INDEX(locked), CTRL_INDEX(sat), CTRL_INDEX(out_sense_re),
+        CTRL_INDEX(out_sense_im), CTRL_INDEX(out_vac), CTRL_INDEX(out_wd), CTRL_INDEX(out_t),
+        CTRL_INDEX(noise_sd), CTRL_INDEX(rng0), CTRL_INDEX(rng1), CTRL_INDEX(rng2), CTRL_INDEX(rng3),
+    };
+    for (size_t i = 0; i < sizeof ex / sizeof ex[0]; ++i)
+        if (ex[i] == f)
+            return 1;
+    return 0;
+}
+
+static void load_x(const rg_envcomp *cp, int n, const rg_envelope *st, const rg_ctrl *c, double om, double omd,
+                   double *x)
+{
+    const double *cv = (const double *)c;
+    memcpy(x + X_Z, &st->ar, 4 * sizeof(double));
+    memcpy(x + X_ACC, &st->acc0, 4 * sizeof(double));
+    memcpy(x + X_OUT, &c->out_sense_re, 4 * sizeof(double));
+    x[X_OM] = om;
+    x[X_OMD] = omd;
+    for (int i = X_CTRL; i < n; ++i)
+        x[i] = cv[(int)cp->field[i]];
+}
+
+static void store_x(const rg_envcomp *cp, int n, const double *x, rg_envelope *st, rg_ctrl *c)
+{
+    double *cv = (double *)c;
+    memcpy(&st->ar, x + X_Z, 4 * sizeof(double));
+    memcpy(&st->acc0, x + X_ACC, 4 * sizeof(double));
+    memcpy(&c->out_sense_re, x + X_OUT, 4 * sizeof(double));
+    for (int i = X_CTRL; i < n; ++i)
+        cv[(int)cp->field[i]] = x[i];
+}
+
+/* the controller's status: a span must not change it */
+static inline double status_of(const rg_ctrl *c)
+{
+    return 8.0 * c->locked + c->sat;
+}
+
+/* Phi: one control interval h of the fast path from x (the first n components of the layout; the
+ * ring's other fields as they are), with the noises w (8, scaled; NULL: none) -> xo; the controller
+ * after the update to *cout (NULL: not wanted); returns its status */
+static double phi(rg_env_ring *r, const rg_envcomp *cp, int n, const double *x, const double *w, double h,
+                  double *xo, rg_ctrl *cout)
+{
+    rg_envelope st = *r->st;
+    rg_ctrl c = *r->c;
+    store_x(cp, n, x, &st, &c);
+    rg_envelope *st_keep = r->st;
+    rg_ctrl *c_keep = r->c;
+    const double wd_keep = r->wd;
+    r->st = &st;
+    r->c = &c;
+    r->wd = c.wd;
+    const double om = x[X_OM], omd = x[X_OMD];
+    double y1[6], g0[4], g1[4], dk[4], si[4];
+    rg_affine_propagate(r, h, om, omd, y1, g0, g1);
+    if (w != NULL)
+        for (int i = 0; i < 4; ++i)
+            y1[i] += w[i];
+    rg_affine_slope_change(r, &st.ar, y1, g1, h, dk);
+    const double applied[4] = {c.sense_out_re, c.sense_out_im, c.vac, c.wd};
+    double *acc = &st.acc0, *out = &c.out_sense_re;
+    for (int i = 0; i < 4; ++i) {
+        si[i] = 0.5 * h * ((&st.ar)[i] + y1[i]) + h * h / 12.0 * dk[i];
+        acc[i] += si[i];
+        out[i] += applied[i] * h;
+    }
+    memcpy(&st.ar, y1, 4 * sizeof(double));
+    /* the readout noise on the interval's means: added to their integrals */
+    c.acc_ar = si[0] + (w != NULL ? w[4] * h : 0.0);
+    c.acc_ai = si[1] + (w != NULL ? w[5] * h : 0.0);
+    c.acc_br = si[2] + (w != NULL ? w[6] * h : 0.0);
+    c.acc_bi = si[3] + (w != NULL ? w[7] * h : 0.0);
+    c.acc_t = h;
+    c.noise_sd = 0.0;
+    rg_ctrl_update(&c, st.t + h, NULL);
+    load_x(cp, n, &st, &c, om + omd * h, omd, xo);
+    r->st = st_keep;
+    r->c = c_keep;
+    r->wd = wd_keep;
+    if (cout != NULL)
+        *cout = c;
+    return status_of(&c);
+}
+
+/* the central-difference step of component i at x [its unit]: 1e-4 of the envelopes' amplitude for
+ * them, 1e-6 of the value (plus a unit's 1e-6) for the rest, whose Phi is affine but for the modes'
+ * smooth nonlinearities */
+static double diff_step(int i, const double *x, double amp, double h)
+{
+    if (i < X_ACC)
+        return 1e-4 * amp;
+    if (i < X_OUT)
+        return 1e-6 * (fabs(x[i]) + amp * h);
+    if (i == X_OM || i == X_OMD)
+        return 1e-3;
+    return 1e-6 * (fabs(x[i]) + 1.0);
+}
+
+static void fill_key(const rg_env_ring *r, double th_sd, double rd_sd, double *key)
+{
+    const rg_envlin *lin = r->lin;
+    key[0] = lin->T, key[1] = lin->K, key[2] = lin->wdL, key[3] = lin->omL, key[4] = lin->vacL;
+    key[5] = lin->zL[0], key[6] = lin->zL[1], key[7] = lin->zL[2], key[8] = lin->zL[3];
+    key[9] = lin->movL, key[10] = th_sd, key[11] = rd_sd;
+}
+
+/* J and G at the present state (om, omd the input), and the controller's state fields; 0 if no span
+ * may be composed at this linearisation */
+static int linearise_map(rg_env_ring *r, rg_envcomp *cp, double h, double om, double omd, double th_sd,
+                         double rd_sd)
+{
+    enum { NX = RG_COMPOSE_NX };
+    cp->valid = -1.0;
+    fill_key(r, th_sd, rd_sd, cp->key);
+    for (int s = 0; s < RG_COMPOSE_SLOTS; ++s)
+        cp->slot_k[s] = 0.0;
+    const double status0 = status_of(r->c);
+    if (r->c->sat != 0.0)
+        return 0;
+    const double amp = fmax(fmax(fabs(r->st->ar), fabs(r->st->ai)), fmax(fabs(r->st->br), fabs(r->st->bi)));
+    double x[NX], xp[NX], xm[NX];
+    /* the controller's state: the fields Phi changes, at the state or as the envelopes move */
+    int n = X_CTRL;
+    load_x(cp, n, r->st, r->c, om, omd, x);
+    rg_ctrl cb, cq;
+    if (phi(r, cp, n, x, NULL, h, xp, &cb) != status0)
+        return 0;
+    const double *cin = (const double *)r->c, *cbv = (const double *)&cb, *cqv = (const double *)&cq;
+    int moved[RG_NCTRL];
+    for (int f = 0; f < RG_NCTRL; ++f)
+        moved[f] = cbv[f] != cin[f];
+    for (int k = 0; k < 4; ++k) {
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+            memcpy(xm, x, sizeof x);
+            xm[k] += sgn * diff_step(k, x, amp, h);
+            if (phi(r, cp, n, xm, NULL, h, xp, &cq) != status0)
+                return 0;
+            for (int f = 0; f < RG_NCTRL; ++f)
+                moved[f] |= cqv[f] != cbv[f];
+        }
+    }
+    for (int f = 0; f < RG_NCTRL; ++f) {
+        if (moved[f] && !excluded(f)) {
+            if (n >= NX)
+                return 0;
+            cp->field[n++] = (double)f;
+        }
+    }
+    cp->n = (double)n;
+    load_x(cp, n, r->st, r->c, om, omd, x);
+    for (int i = 0; i < n; ++i) {
+        if (i >= X_ACC && i < X_OM) {
+            /* the integrals do not feed back: their columns are the identity (differences would put the
+             * round-off of the large components, the drive phase's integral, in their place) */
+            for (int k = 0; k < n; ++k)
+                cp->J[n * k + i] = k == i ? 1.0 : 0.0;
+            continue;
+        }
+        const double d = diff_step(i, x, amp, h);
+        double xi[NX];
+        memcpy(xi, x, sizeof x);
+        xi[i] = x[i] + d;
+        if (phi(r, cp, n, xi, NULL, h, xp, NULL) != status0)
+            return 0;
+        xi[i] = x[i] - d;
+        if (phi(r, cp, n, xi, NULL, h, xm, NULL) != status0)
+            return 0;
+        for (int k = 0; k < n; ++k)
+            cp->J[n * k + i] = (xp[k] - xm[k]) / (2.0 * d);
+    }
+    /* the loop outputs' integrals gain the outputs held over the interval, exactly */
+    static const int held[4] = {CTRL_INDEX(sense_out_re), CTRL_INDEX(sense_out_im), CTRL_INDEX(vac), CTRL_INDEX(wd)};
+    for (int a = 0; a < 4; ++a) {
+        double *row = cp->J + n * (X_OUT + a);
+        for (int k = 0; k < n; ++k)
+            row[k] = k == X_OUT + a ? 1.0 : 0.0;
+        for (int k = X_CTRL; k < n; ++k)
+            if ((int)cp->field[k] == held[a])
+                row[k] = h;
+    }
+    for (int j = 0; j < RG_COMPOSE_NW; ++j) {
+        const double sd = j < 4 ? th_sd : rd_sd;
+        double w[RG_COMPOSE_NW] = {0.0};
+        if (!(sd > 0.0)) {
+            for (int k = 0; k < n; ++k)
+                cp->G[RG_COMPOSE_NW * k + j] = 0.0;
+            continue;
+        }
+        w[j] = sd;
+        if (phi(r, cp, n, x, w, h, xp, NULL) != status0)
+            return 0;
+        w[j] = -sd;
+        if (phi(r, cp, n, x, w, h, xm, NULL) != status0)
+            return 0;
+        for (int k = 0; k < n; ++k)
+            cp->G[RG_COMPOSE_NW * k + j] = 0.5 * (xp[k] - xm[k]);
+    }
+    memcpy(cp->zJ, &r->st->ar, sizeof cp->zJ);
+    cp->valid = 1.0;
+    return 1;
+}
+
+/* y += a x (n) */
+static inline void axpy(int n, double a, const double *x, double *y)
+{
+    for (int i = 0; i < n; ++i)
+        y[i] += a * x[i];
+}
+
+/* the lower factor of the positive semidefinite q (n x n), scaled to its diagonal first; a pivot at
+ * most PIVOT_FLOOR of its diagonal is no noise in that direction (its column zero) */
+static void factor_semidefinite(const double *q, int n, double *l)
+{
+    enum { NX = RG_COMPOSE_NX };
+    double d[NX];
+    memset(l, 0, sizeof(double) * (size_t)(n * n));
+    for (int i = 0; i < n; ++i)
+        d[i] = q[n * i + i] > 0.0 ? sqrt(q[n * i + i]) : 0.0;
+    for (int j = 0; j < n; ++j) {
+        if (!(d[j] > 0.0))
+            continue;
+        double s = 1.0;
+        for (int k = 0; k < j; ++k)
+            s -= l[n * j + k] * l[n * j + k];
+        if (!(s > PIVOT_FLOOR))
+            continue;
+        const double ljj = sqrt(s);
+        l[n * j + j] = ljj;
+        for (int i = j + 1; i < n; ++i) {
+            if (!(d[i] > 0.0))
+                continue;
+            double v = q[n * i + j] / (d[i] * d[j]);
+            for (int k = 0; k < j; ++k)
+                v -= l[n * i + k] * l[n * j + k];
+            l[n * i + j] = v / ljj;
+        }
+    }
+    /* back to the state's units */
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j <= i; ++j)
+            l[n * i + j] *= d[i];
+}
+
+/* the slot holding S_K (and C_K if noisy) for span k, made if none does */
+static int slot_for(rg_envcomp *cp, int k, int noisy)
+{
+    enum { NX = RG_COMPOSE_NX, NW = RG_COMPOSE_NW };
+    const int n = (int)cp->n;
+    cp->age += 1.0;
+    int oldest = 0;
+    for (int s = 0; s < RG_COMPOSE_SLOTS; ++s) {
+        if (cp->slot_k[s] == (double)k) {
+            cp->slot_age[s] = cp->age;
+            return s;
+        }
+        if (cp->slot_age[s] < cp->slot_age[oldest])
+            oldest = s;
+    }
+    double *S = cp->S[oldest], *C = cp->C[oldest], *D = cp->D[oldest];
+    double P[NX * NX], next[NX * NX], Q[NX * NX], W[NX * NW], B[2 * NX];
+    /* the input's columns of J, without the input's own rows: a departure of one interval's input */
+    for (int a = 0; a < n; ++a) {
+        const int own = a == X_OM || a == X_OMD;
+        B[2 * a] = own ? 0.0 : cp->J[n * a + X_OM];
+        B[2 * a + 1] = own ? 0.0 : cp->J[n * a + X_OMD];
+    }
+    memset(P, 0, sizeof(double) * (size_t)(n * n));
+    for (int i = 0; i < n; ++i)
+        P[n * i + i] = 1.0;
+    memset(S, 0, sizeof(double) * (size_t)(n * n));
+    memset(Q, 0, sizeof(double) * (size_t)(n * n));
+    /* (S, D and C are kept by columns: the span's products then run down contiguous columns) */
+    for (int j = 0; j < k; ++j) {
+        for (int a = 0; a < n; ++a)
+            for (int b = 0; b < n; ++b)
+                S[n * b + a] += P[n * a + b];
+        const int col = 2 * (k - 1 - j);
+        for (int a = 0; a < n; ++a) {
+            double s0 = 0.0, s1 = 0.0;
+            for (int m = 0; m < n; ++m) {
+                s0 += P[n * a + m] * B[2 * m];
+                s1 += P[n * a + m] * B[2 * m + 1];
+            }
+            D[n * col + a] = s0;
+            D[n * (col + 1) + a] = s1;
+        }
+        if (noisy) {
+            for (int a = 0; a < n; ++a)
+                for (int b = 0; b < NW; ++b) {
+                    double sum = 0.0;
+                    for (int m = 0; m < n; ++m)
+                        sum += P[n * a + m] * cp->G[NW * m + b];
+                    W[NW * a + b] = sum;
+                }
+            for (int a = 0; a < n; ++a)
+                for (int b = 0; b <= a; ++b) {
+                    double sum = 0.0;
+                    for (int m = 0; m < NW; ++m)
+                        sum += W[NW * a + m] * W[NW * b + m];
+                    Q[n * a + b] += sum;
+                    if (b != a)
+                        Q[n * b + a] += sum;
+                }
+        }
+        if (j + 1 < k) {
+            for (int a = 0; a < n; ++a)
+                for (int b = 0; b < n; ++b) {
+                    double sum = 0.0;
+                    for (int m = 0; m < n; ++m)
+                        sum += cp->J[n * a + m] * P[n * m + b];
+                    next[n * a + b] = sum;
+                }
+            memcpy(P, next, sizeof(double) * (size_t)(n * n));
+        }
+    }
+    if (noisy) {
+        factor_semidefinite(Q, n, next);
+        for (int a = 0; a < n; ++a)
+            for (int b = 0; b < n; ++b)
+                C[n * b + a] = next[n * a + b];
+    }
+    cp->slot_k[oldest] = (double)k;
+    cp->slot_age[oldest] = cp->age;
+    return oldest;
+}
+
+int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, int nmax, int *taken)
+{
+    enum { NX = RG_COMPOSE_NX };
+    rg_envelope *st = r->st;
+    rg_ctrl *c = r->c;
+    rg_envlin *lin = r->lin;
+    rg_envcomp *cp = &lin->comp;
+    *taken = 0;
+    const double t0 = st->t, h = c->tick_s;
+    int k = nmax < RG_COMPOSE_MAX_INTERVALS ? nmax : RG_COMPOSE_MAX_INTERVALS;
+    if (k < 2 || st->fast < 2.0 || !r->loops || r->moving || c->acc_t != 0.0 || c->sat != 0.0 ||
+        r->compose_hold == r->mi || !(fabs(ends[0] - t0 - h) <= 1e-9 * h))
+        return RG_STOP_running;
+    if (lin->valid > 0.0 && (lin->since + k > RG_ANCHOR_MAX_INTERVALS || !rg_affine_near_anchor(r, h, SPAN_ANCHOR_PART)))
+        lin->anchored = 0.0;   /* the span takes a new anchor rather than outliving this one */
+    /* the input: its line through the span's ends, and its departures from it at the interval ends */
+    const double om0 = om[0], omd = (om[k] - om[0]) / (ends[k - 1] - t0);
+    double dev[RG_COMPOSE_MAX_INTERVALS + 1];
+    int departs = 0;
+    dev[0] = dev[k] = 0.0;
+    for (int j = 1; j < k; ++j) {
+        dev[j] = om[j] - (om0 + omd * (ends[j - 1] - t0));
+        departs |= dev[j] != 0.0;
+    }
+    if (!rg_affine_ready(r, h, om0, omd))
+        return RG_STOP_running;
+    const double decay = r->p->decay;
+    const double th_sd = st->noise > 0.0 ? st->noise * sqrt(decay > 0.0 ? -expm1(-2.0 * decay * h) / (2.0 * decay) : h)
+                                         : 0.0;
+    const double rd_sd = c->noise_sd > 0.0 ? c->noise_sd : 0.0;
+    const int noisy = th_sd > 0.0 || rd_sd > 0.0;
+    double key[12];
+    fill_key(r, th_sd, rd_sd, key);
+    const double *z = &st->ar;
+    const double moved = fmax(fmax(fabs(z[0] - cp->zJ[0]), fabs(z[1] - cp->zJ[1])),
+                              fmax(fabs(z[2] - cp->zJ[2]), fabs(z[3] - cp->zJ[3])));
+    if (cp->valid == 0.0 || memcmp(key, cp->key, sizeof key) != 0 || moved > RELINEARISE_STATE * lin->ampN) {
+        if (!linearise_map(r, cp, h, om0, omd, th_sd, rd_sd))
+            return RG_STOP_running;
+    }
+    if (cp->valid < 0.0)
+        return RG_STOP_running;
+    const int n = (int)cp->n;
+    double x0[NX], x1[NX], dx[NX], xk[NX];
+    load_x(cp, n, st, c, om0, omd, x0);
+    const double status0 = status_of(c);
+    if (phi(r, cp, n, x0, NULL, h, x1, NULL) != status0) {
+        r->compose_hold = r->mi;
+        return RG_STOP_running;
+    }
+    for (int i = 0; i < n; ++i)
+        dx[i] = x1[i] - x0[i];
+    for (int i = 0; i < n; ++i)
+        dx[i] = x1[i] - x0[i];
+    const double drift = k * fmax(fmax(fabs(dx[0]), fabs(dx[1])), fmax(fabs(dx[2]), fabs(dx[3])));
+    if (drift > SPAN_DRIFT * lin->ampN + 4.0 * sqrt((double)k) * (th_sd + rd_sd)) {
+        r->compose_hold = r->mi;
+        return RG_STOP_running;
+    }
+    const int s = slot_for(cp, k, noisy);
+    const double *S = cp->S[s], *C = cp->C[s], *D = cp->D[s];
+    uint64_t rng_keep[4];
+    memcpy(rng_keep, r->rng, sizeof rng_keep);
+    memcpy(xk, x0, sizeof(double) * (size_t)n);
+    for (int m = 0; m < n; ++m)
+        axpy(n, dx[m], S + n * m, xk);
+    if (departs) {
+        /* interval j's input is the line's plus (dev_j, (dev_{j+1} - dev_j) / h) */
+        for (int j = 0; j < k; ++j) {
+            axpy(n, dev[j], D + n * (2 * j), xk);
+            axpy(n, (dev[j + 1] - dev[j]) / h, D + n * (2 * j + 1), xk);
+        }
+    }
+    if (noisy) {
+        for (int j = 0; j < n; ++j)
+            if (C[n * j + j] != 0.0)
+                axpy(n - j, rg_normal(r->rng), C + n * j + j, xk + j);
+    }
+    /* the span's end: in the anchor's region, or the intervals one by one */
+    const rg_envelope st_keep = *st;
+    const rg_ctrl c_keep = *c;
+    const double wd_keep = r->wd;
+    store_x(cp, n, xk, st, c);
+    r->wd = c->wd;
+    double g, m;
+    rg_env_gaps(&st->ar, r->el, r->ne, NULL, &g, &m);
+    if (!rg_affine_near_anchor(r, h, SPAN_END_PART) || !isfinite(xk[0] + xk[1] + xk[2] + xk[3])) {
+        *st = st_keep;
+        *c = c_keep;
+        r->wd = wd_keep;
+        memcpy(r->rng, rng_keep, sizeof rng_keep);
+        r->compose_hold = r->mi;
+        return RG_STOP_running;
+    }
+    const double t1 = ends[k - 1];
+    st->span += t1 - t0;
+    c->out_t += t1 - t0;
+    for (int j = 0; j < k; ++j)
+        c->t_next += h;
+    st->phase = rg_env_wrap_phase(st->phase + (xk[X_OUT + 3] - x0[X_OUT + 3]));
+    st->t = t1;
+    st->omega = om[k];
+    st->omd = omd;
+    st->k1ok = 0.0;
+    if (g < st->gmin)
+        st->gmin = g;
+    rg_ctrl_apply(c, r->el, r->ne);
+    r->wstale = 1;
+    r->in_valid = 0;
+    lin->since += (double)k;
+    ++r->nsteps;
+    r->fast_steps += k;
+    *taken = k;
+    return m < 0.0 ? RG_STOP_pull_in : RG_STOP_running;
+}
