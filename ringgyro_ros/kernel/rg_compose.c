@@ -36,7 +36,8 @@
 #include "rg_rng.h"
 
 /* the components of x before the controller's fields */
-enum { X_Z = 0, X_ACC = 4, X_OUT = 8, X_OM = 12, X_OMD = 13, X_CTRL = 14 };
+enum { X_Z = 0, X_ACC = 4, X_OUT = 8, X_OM = 12, X_OMD = 13, X_D = 14, X_DD = 16, X_CTRL = 18 };
+#define NIN 6   /* the input's components: rate, its slope, the translation (2) and its slope (2) */
 
 #define CTRL_INDEX(name) ((int)(offsetof(rg_ctrl, name) / sizeof(double)))
 
@@ -50,7 +51,7 @@ enum { X_Z = 0, X_ACC = 4, X_OUT = 8, X_OM = 12, X_OMD = 13, X_CTRL = 14 };
  * modes' own nonlinearity, which J, taken at one point, does not follow; the error that brings is of
  * the order of the drift times that change of J, so a span is taken where the state moves little
  * across it (settled loops; a transient goes interval by interval) */
-#define SPAN_DRIFT 3e-5
+#define SPAN_DRIFT 1e-5
 
 /* a span starts from a new anchor unless the state lies within this part of its anchor's region (so
  * that its end, the noise's spread on, rarely leaves it) */
@@ -61,8 +62,20 @@ enum { X_Z = 0, X_ACC = 4, X_OUT = 8, X_OM = 12, X_OMD = 13, X_CTRL = 14 };
  * 1e-8 of the amplitude) */
 #define SPAN_END_PART 2.0
 
+/* a span starts from a new anchor once the rate or the drive frequency is this far from the anchor's
+ * [rad/s]: their offsets from the anchor's multiply the state in the one-interval map's slope (Coriolis,
+ * the drive frame's rotation), so J, taken near an anchor, holds within h k_c 4e-2 and h 4e-2 of it */
+#define SPAN_RATE_OFFSET 2e-2
+#define SPAN_FREQUENCY_OFFSET 2e-2
+
 /* a span's noise covariance pivot below this (relative to its diagonal) is taken as no noise there */
 #define PIVOT_FLOOR 1e-12
+
+/* the central-difference step of the translation [m] (as the fast path's B_d) */
+#define TRANSLATION_STEP_M 1e-10
+
+/* a translating ring's translation within this of its line over a span [m] (else the intervals one by one) */
+#define TRANSLATION_LINE_M 1e-16
 
 /* the controller fields that are not its state: the stepper's accumulators, schedule and noise, the
  * status (locked, sat: a span is taken only where they do not change) and the mode's constants (these
@@ -82,15 +95,13 @@ static int excluded(int f)
     return 0;
 }
 
-static void load_x(const rg_envcomp *cp, int n, const rg_envelope *st, const rg_ctrl *c, double om, double omd,
-                   double *x)
+static void load_x(const rg_envcomp *cp, int n, const rg_envelope *st, const rg_ctrl *c, const double *inp, double *x)
 {
     const double *cv = (const double *)c;
     memcpy(x + X_Z, &st->ar, 4 * sizeof(double));
     memcpy(x + X_ACC, &st->acc0, 4 * sizeof(double));
     memcpy(x + X_OUT, &c->out_sense_re, 4 * sizeof(double));
-    x[X_OM] = om;
-    x[X_OMD] = omd;
+    memcpy(x + X_OM, inp, NIN * sizeof(double));
     for (int i = X_CTRL; i < n; ++i)
         x[i] = cv[(int)cp->field[i]];
 }
@@ -127,6 +138,9 @@ static double phi(rg_env_ring *r, const rg_envcomp *cp, int n, const double *x, 
     r->c = &c;
     r->wd = c.wd;
     const double om = x[X_OM], omd = x[X_OMD];
+    const double d_keep[4] = {r->d0[0], r->d0[1], r->d1[0], r->d1[1]};
+    r->d0[0] = x[X_D], r->d0[1] = x[X_D + 1];
+    r->d1[0] = x[X_D] + h * x[X_DD], r->d1[1] = x[X_D + 1] + h * x[X_DD + 1];
     double y1[6], g0[4], g1[4], dk[4], si[4];
     rg_affine_propagate(r, h, om, omd, y1, g0, g1);
     if (w != NULL)
@@ -149,7 +163,9 @@ static double phi(rg_env_ring *r, const rg_envcomp *cp, int n, const double *x, 
     c.acc_t = h;
     c.noise_sd = 0.0;
     rg_ctrl_update(&c, st.t + h, NULL);
-    load_x(cp, n, &st, &c, om + omd * h, omd, xo);
+    const double next[NIN] = {om + omd * h, omd, r->d1[0], r->d1[1], x[X_DD], x[X_DD + 1]};
+    load_x(cp, n, &st, &c, next, xo);
+    r->d0[0] = d_keep[0], r->d0[1] = d_keep[1], r->d1[0] = d_keep[2], r->d1[1] = d_keep[3];
     r->st = st_keep;
     r->c = c_keep;
     r->wd = wd_keep;
@@ -169,6 +185,10 @@ static double diff_step(int i, const double *x, double amp, double h)
         return 1e-6 * (fabs(x[i]) + amp * h);
     if (i == X_OM || i == X_OMD)
         return 1e-3;
+    if (i == X_D || i == X_D + 1)
+        return TRANSLATION_STEP_M;
+    if (i == X_DD || i == X_DD + 1)
+        return TRANSLATION_STEP_M / h;
     return 1e-6 * (fabs(x[i]) + 1.0);
 }
 
@@ -180,10 +200,9 @@ static void fill_key(const rg_env_ring *r, double th_sd, double rd_sd, double *k
     key[9] = lin->movL, key[10] = th_sd, key[11] = rd_sd;
 }
 
-/* J and G at the present state (om, omd the input), and the controller's state fields; 0 if no span
+/* J and G at the present state (inp the input, NIN), and the controller's state fields; 0 if no span
  * may be composed at this linearisation */
-static int linearise_map(rg_env_ring *r, rg_envcomp *cp, double h, double om, double omd, double th_sd,
-                         double rd_sd)
+static int linearise_map(rg_env_ring *r, rg_envcomp *cp, double h, const double *inp, double th_sd, double rd_sd)
 {
     enum { NX = RG_COMPOSE_NX };
     cp->valid = -1.0;
@@ -197,7 +216,7 @@ static int linearise_map(rg_env_ring *r, rg_envcomp *cp, double h, double om, do
     double x[NX], xp[NX], xm[NX];
     /* the controller's state: the fields Phi changes, at the state or as the envelopes move */
     int n = X_CTRL;
-    load_x(cp, n, r->st, r->c, om, omd, x);
+    load_x(cp, n, r->st, r->c, inp, x);
     rg_ctrl cb, cq;
     if (phi(r, cp, n, x, NULL, h, xp, &cb) != status0)
         return 0;
@@ -223,7 +242,7 @@ static int linearise_map(rg_env_ring *r, rg_envcomp *cp, double h, double om, do
         }
     }
     cp->n = (double)n;
-    load_x(cp, n, r->st, r->c, om, omd, x);
+    load_x(cp, n, r->st, r->c, inp, x);
     for (int i = 0; i < n; ++i) {
         if (i >= X_ACC && i < X_OM) {
             /* the integrals do not feed back: their columns are the identity (differences would put the
@@ -400,7 +419,7 @@ static int slot_for(rg_envcomp *cp, int k, int noisy)
     return oldest;
 }
 
-int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, int nmax, int *taken)
+int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const double *d, int nmax, int *taken)
 {
     enum { NX = RG_COMPOSE_NX };
     rg_envelope *st = r->st;
@@ -410,13 +429,31 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, int nm
     *taken = 0;
     const double t0 = st->t, h = c->tick_s;
     int k = nmax < RG_COMPOSE_MAX_INTERVALS ? nmax : RG_COMPOSE_MAX_INTERVALS;
-    if (k < 2 || st->fast < 2.0 || !r->loops || r->moving || c->acc_t != 0.0 || c->sat != 0.0 ||
+    if (k < 2 || st->fast < 2.0 || !r->loops || (r->moving && d == NULL) || c->acc_t != 0.0 || c->sat != 0.0 ||
         r->compose_hold == r->mi || !(fabs(ends[0] - t0 - h) <= 1e-9 * h))
         return RG_STOP_running;
-    if (lin->valid > 0.0 && (lin->since + k > RG_ANCHOR_MAX_INTERVALS || !rg_affine_near_anchor(r, h, SPAN_ANCHOR_PART)))
+    /* the translation: on its line over the span (a constant specific force, or a linear one) */
+    double inp[NIN] = {0.0};
+    if (r->moving) {
+        const double span = ends[k - 1] - t0;
+        for (int a = 0; a < 2; ++a) {
+            inp[2 + a] = d[a];
+            inp[4 + a] = (d[2 * k + a] - d[a]) / span;
+            for (int j = 1; j < k; ++j)
+                if (fabs(d[2 * j + a] - (d[a] + inp[4 + a] * (ends[j - 1] - t0))) > TRANSLATION_LINE_M)
+                    return RG_STOP_running;
+        }
+        r->d0[0] = d[0], r->d0[1] = d[1];
+        r->d1[0] = d[2], r->d1[1] = d[3];
+        rg_shifts(r->el, r->ne, r->d0, r->sh0);
+    }
+    if (lin->valid > 0.0 && (lin->since + k > RG_ANCHOR_MAX_INTERVALS || !rg_affine_near_anchor(r, h, SPAN_ANCHOR_PART) ||
+                             fabs(om[0] - lin->omN) > SPAN_RATE_OFFSET || fabs(r->wd - lin->wdN) > SPAN_FREQUENCY_OFFSET))
         lin->anchored = 0.0;   /* the span takes a new anchor rather than outliving this one */
     /* the input: its line through the span's ends, and its departures from it at the interval ends */
     const double om0 = om[0], omd = (om[k] - om[0]) / (ends[k - 1] - t0);
+    inp[0] = om0;
+    inp[1] = omd;
     double dev[RG_COMPOSE_MAX_INTERVALS + 1];
     int departs = 0;
     dev[0] = dev[k] = 0.0;
@@ -437,21 +474,19 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, int nm
     const double moved = fmax(fmax(fabs(z[0] - cp->zJ[0]), fabs(z[1] - cp->zJ[1])),
                               fmax(fabs(z[2] - cp->zJ[2]), fabs(z[3] - cp->zJ[3])));
     if (cp->valid == 0.0 || memcmp(key, cp->key, sizeof key) != 0 || moved > RELINEARISE_STATE * lin->ampN) {
-        if (!linearise_map(r, cp, h, om0, omd, th_sd, rd_sd))
+        if (!linearise_map(r, cp, h, inp, th_sd, rd_sd))
             return RG_STOP_running;
     }
     if (cp->valid < 0.0)
         return RG_STOP_running;
     const int n = (int)cp->n;
     double x0[NX], x1[NX], dx[NX], xk[NX];
-    load_x(cp, n, st, c, om0, omd, x0);
+    load_x(cp, n, st, c, inp, x0);
     const double status0 = status_of(c);
     if (phi(r, cp, n, x0, NULL, h, x1, NULL) != status0) {
         r->compose_hold = r->mi;
         return RG_STOP_running;
     }
-    for (int i = 0; i < n; ++i)
-        dx[i] = x1[i] - x0[i];
     for (int i = 0; i < n; ++i)
         dx[i] = x1[i] - x0[i];
     const double drift = k * fmax(fmax(fabs(dx[0]), fabs(dx[1])), fmax(fabs(dx[2]), fabs(dx[3])));
@@ -484,8 +519,13 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, int nm
     const double wd_keep = r->wd;
     store_x(cp, n, xk, st, c);
     r->wd = c->wd;
+    if (r->moving) {
+        r->d0[0] = r->d1[0] = d[2 * k];
+        r->d0[1] = r->d1[1] = d[2 * k + 1];
+        rg_shifts(r->el, r->ne, r->d1, r->sh1);
+    }
     double g, m;
-    rg_env_gaps(&st->ar, r->el, r->ne, NULL, &g, &m);
+    rg_env_gaps(&st->ar, r->el, r->ne, r->s1, &g, &m);
     if (!rg_affine_near_anchor(r, h, SPAN_END_PART) || !isfinite(xk[0] + xk[1] + xk[2] + xk[3])) {
         *st = st_keep;
         *c = c_keep;
@@ -502,6 +542,8 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, int nm
     st->phase = rg_env_wrap_phase(st->phase + (xk[X_OUT + 3] - x0[X_OUT + 3]));
     st->t = t1;
     st->omega = om[k];
+    st->d1 = r->d1[0];
+    st->d2 = r->d1[1];
     st->omd = omd;
     st->k1ok = 0.0;
     if (g < st->gmin)

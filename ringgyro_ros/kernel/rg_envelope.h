@@ -120,9 +120,9 @@ void rg_affine_slope_change(const rg_env_ring *r, const double *z, const double 
 
 /* the next intervals of the fast path as one step: from the ring's time, up to nmax whole control
  * intervals ending at ends[0..nmax), the input rate om[0..nmax] at the start and those ends (the fast
- * path takes it as linear across each interval), with no sample, jump or the call's end inside;
- * *taken the intervals stepped (0: none, the driver steps them one by one); RG_STOP_running or the stop
- * reason */
-int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, int nmax, int *taken);
+ * path takes it as linear across each interval) and a translating ring's translation d[0..2 nmax + 2)
+ * there (NULL: it does not move), with no sample, jump or the call's end inside; *taken the intervals
+ * stepped (0: none, the driver steps them one by one); RG_STOP_running or the stop reason */
+int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const double *d, int nmax, int *taken);
 
 #endif

@@ -214,7 +214,7 @@ static int advance_ring(rg_env_ring *r, const rg_input *in, double t_end)
     double ku = 1.0, kt = 0.0, last_merged = t0, prev = t0, pending = t0, pending_k = -1.0;
     int have_pending = 0, stop = RG_STOP_running;
     ptrdiff_t after = 0;   /* the first input breakpoint after prev (for the spans) */
-    const int compose = r->loops && st->fast >= 2.0 && nuni == 1.0 && !r->moving;
+    const int compose = r->loops && st->fast >= 2.0 && nuni == 1.0;
     hint = 0;
     for (;;) {
         const double tu = ku < nuni ? t0 + (t_end - t0) * ku / nuni : (ku == nuni ? t_end : INFINITY);
@@ -244,9 +244,10 @@ static int advance_ring(rg_env_ring *r, const rg_input *in, double t_end)
                 /* whole control intervals from prev as one step: those ending before the next sample,
                  * the next input breakpoint and the call's end */
                 double ends[RG_COMPOSE_MAX_INTERVALS], om[RG_COMPOSE_MAX_INTERVALS + 1];
+                double dt[2 * RG_COMPOSE_MAX_INTERVALS + 2];
                 while (after < in->n && in->t[after] <= prev)
                     ++after;
-                om[0] = axis_rate(p, in, prev, &hint);
+                axis_input(r, in, prev, &hint, om, dt);
                 ptrdiff_t b = after;
                 int nmax = 0;
                 double ea = prev;
@@ -262,7 +263,8 @@ static int advance_ring(rg_env_ring *r, const rg_input *in, double t_end)
                     }
                     if (jump)
                         break;
-                    const double oj = axis_rate(p, in, ej, &hint);
+                    double oj;
+                    axis_input(r, in, ej, &hint, &oj, dt + 2 * (nmax + 1));
                     if (inside && fabs(axis_rate(p, in, 0.5 * (ea + ej), &hint) - 0.5 * (om[nmax] + oj)) > RATE_CURVATURE)
                         break;
                     ends[nmax++] = ej;
@@ -271,7 +273,7 @@ static int advance_ring(rg_env_ring *r, const rg_input *in, double t_end)
                 }
                 int taken = 0;
                 if (nmax >= 2)
-                    stop = rg_compose_span(r, ends, om, nmax, &taken);
+                    stop = rg_compose_span(r, ends, om, r->moving ? dt : NULL, nmax, &taken);
                 if (taken > 0) {
                     prev = ends[taken - 1];
                     last_merged = prev;

@@ -236,30 +236,30 @@ def _closed_loop_run(fast, profile, duration_s, **over):
 
 
 @pytest.mark.parametrize('fast', [1.0, 2.0], ids=['one_interval', 'composed'])
-@pytest.mark.parametrize('profile, over, tol', [
-    ('demo', {}, 5e-7),                                   # measured 3.8e-7 both ways (jumps of 0.6 rad/s every 4 s)
-    ('demo', {'start.steady_state': False}, 2e-6),        # from rest, through acquisition: 4.4e-7 / 4.3e-7
-    ('sine:0.5:2.0:0.1', {'axes': ['z']}, 5e-6),           # 1.7e-6 both ways: the rate moves 6 rad/s^2
+@pytest.mark.parametrize('profile, over, tol, steps_share', [
+    ('demo', {}, 5e-7, 0.3),                         # 3.8e-7 / 1.1e-7 (jumps of 0.6 rad/s every 4 s); 0.2 steps
+    ('demo', {'start.steady_state': False}, 2e-6, 0.3),  # from rest, through acquisition: 4.4e-7 / 5.8e-7; 0.23
+    ('sine:0.5:2.0:0.1', {'axes': ['z']}, 5e-6, 0.9),    # 1.7e-6 / 1.6e-6, the rate moving 6 rad/s^2: 0.78
 ])
-def test_fast_path_agrees_with_rk4_on_every_step(profile, over, tol, fast):
+def test_fast_path_agrees_with_rk4_on_every_step(profile, over, tol, steps_share, fast):
     """The locked control intervals' affine model (kernel/rg_envelope.c, docs/model.md section 8), one
     interval a step or composed over the intervals between two samples (kernel/rg_compose.c), against
     the envelope's RK4 on every interval, the reference integration of the same averaged equations:
     the rate estimates within ``tol`` [rad/s], far inside the envelope's agreement with the carrier
     (2e-6 of the rate settled, 1.4e-4 of the amplitude on a 2 Hz sine). The fast path must carry the
-    run: most intervals on it, few linearisations; composed, most intervals in spans (a step per
-    sample and one between: 200 Hz output, 2046 intervals per second). RK4's steps are the intervals
-    (or their parts)."""
+    run: most intervals on it, few linearisations; composed, the settled intervals in spans (a step
+    per sample and one between: 200 Hz output, 2046 intervals per second, so a share of 0.2 steps per
+    interval where all are settled; the noise-free 2 Hz sine moves the envelopes too fast for most).
+    RK4's steps are the intervals (or their parts)."""
     got, counts = _closed_loop_run(fast, profile, 8.0, **over)
     exact, exact_counts = _closed_loop_run(0.0, profile, 8.0, **over)
     assert exact_counts[1] == 0
     steps, fast_steps, anchors, linearisations = counts
     intervals = exact_counts[0]
     assert fast_steps > 0.9 * intervals
-    assert linearisations < 1e-3 * intervals and anchors < 0.05 * intervals
+    assert linearisations < 1e-3 * intervals and anchors < 0.2 * intervals
     if fast == 2.0:
-        # (the triad's x and y rings translate in 1 g: those take the intervals one by one)
-        assert steps < (0.3 if over.get('axes') == ['z'] else 0.8) * intervals
+        assert steps < steps_share * intervals
     else:
         assert steps > 0.99 * intervals
     assert np.max(np.abs(got - exact)) < tol
