@@ -499,8 +499,12 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
     uint64_t rng_keep[4];
     memcpy(rng_keep, r->rng, sizeof rng_keep);
     memcpy(xk, x0, sizeof(double) * (size_t)n);
-    for (int m = 0; m < n; ++m)
-        axpy(n, dx[m], S + n * m, xk);
+    for (int m = 0; m < n; ++m) {
+        if (m >= X_ACC && m < X_OM)
+            xk[m] += k * dx[m];   /* an integral's column of S: k times its own (J's is the identity) */
+        else if (dx[m] != 0.0)
+            axpy(n, dx[m], S + n * m, xk);
+    }
     if (departs) {
         /* interval j's input is the line's plus (dev_j, (dev_{j+1} - dev_j) / h) */
         for (int j = 0; j < k; ++j) {
@@ -514,8 +518,6 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
                 axpy(n - j, rg_normal(r->rng), C + n * j + j, xk + j);
     }
     /* the span's end: in the anchor's region, or the intervals one by one */
-    const rg_envelope st_keep = *st;
-    const rg_ctrl c_keep = *c;
     const double wd_keep = r->wd;
     store_x(cp, n, xk, st, c);
     r->wd = c->wd;
@@ -527,8 +529,7 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
     double g, m;
     rg_env_gaps(&st->ar, r->el, r->ne, r->s1, &g, &m);
     if (!rg_affine_near_anchor(r, h, SPAN_END_PART) || !isfinite(xk[0] + xk[1] + xk[2] + xk[3])) {
-        *st = st_keep;
-        *c = c_keep;
+        store_x(cp, n, x0, st, c);   /* (x0 holds all that store_x wrote) */
         r->wd = wd_keep;
         memcpy(r->rng, rng_keep, sizeof rng_keep);
         r->compose_hold = r->mi;
