@@ -23,9 +23,12 @@
  * of the K intervals' noises as the fast path propagates them, including its cross-covariance with the
  * envelopes' integrals (the sample's mean). S_K and C_K are kept for a few K per linearisation.
  *
- * A span is taken only where the one-interval fast path holds at its start, no status changes in Phi at
- * its start nor in any of the differences, nothing saturates, and its end lies in the anchor's region;
- * otherwise the driver steps the intervals one by one.
+ * The input's rate enters as its line over the span plus its departures from it at each interval
+ * (their response J^(K-1-j) B, B the input's columns of J); a translating ring's translation must be on
+ * its line. A span is taken only where the one-interval fast path holds at its start, Phi keeps the
+ * status there and in every difference, nothing saturates, the envelopes' noise-free drift over it is
+ * small (SPAN_DRIFT) and its end lies near the anchor (SPAN_END_PART); otherwise the driver steps the
+ * intervals one by one.
  */
 #include <math.h>
 #include <string.h>

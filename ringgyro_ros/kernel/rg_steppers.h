@@ -121,9 +121,10 @@ int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electro
                         double *rows, double *counts, int threads);
 
 /* the lower Cholesky factor s (8 x 8) of the joint covariance of the end state and the mean over T of
- * z' = L z + w, w unit white noise on each of z's 4 components (rg_affine.c): the noise of an envelope
- * step spanning T on the affine model, for steps over several control intervals (not yet taken; the
- * one-interval fast step keeps the scalar variance, exact where L is the decay plus a rotation) */
+ * z' = L z + w, w unit white noise on each of z's 4 components (rg_affine.c): the continuous-time
+ * noise of an envelope step spanning T on the affine model (not used by the steppers: the one-interval
+ * fast step keeps the scalar variance, exact where L is the decay plus a rotation, and the spans of
+ * rg_compose.c sum the intervals' noise as the fast step draws it, closed loop included) */
 int rg_affine_noise_factor(const double *L, double T, double *s);
 
 /* the body rate at t (x, y, z) from the breakpoints, starting the search at *hint (updated) */

@@ -235,6 +235,26 @@ def _closed_loop_run(fast, profile, duration_s, **over):
     return np.concatenate(estimates, axis=1), counts
 
 
+def test_spans_carry_a_noisy_closed_loop_run():
+    """With the noise on (the default configuration), the settled intervals between samples are still
+    composed (their drift bound allows the noise's own spread): a step per sample and one between, as
+    noise-free. The spans' noise statistics are test_noise.py's closed-loop cases."""
+    p = parse_profile('const:0.1')
+    config = sensor_config(resolve({}, [('fidelity', 'envelope'), ('axes', ['z'])]))
+    counts = {}
+    for fast in (1.0, 2.0):
+        sensor = GyroSensor(config, p(0.0))
+        sensor.bank.state.fast[:] = fast
+        total = np.zeros(4)
+        for t_end in (1.0, 2.0, 3.0):
+            sensor.advance_blocks(t_end, p(t_end), rate_fn=p.at)
+            total += sensor.bank.counts.sum(axis=0)
+        counts[fast] = total
+    intervals = counts[1.0][0]
+    assert counts[1.0][1] > 0.99 * intervals and counts[2.0][1] > 0.99 * intervals
+    assert counts[2.0][0] < 0.25 * intervals
+
+
 @pytest.mark.parametrize('fast', [1.0, 2.0], ids=['one_interval', 'composed'])
 @pytest.mark.parametrize('profile, over, tol, steps_share', [
     ('demo', {}, 5e-7, 0.3),                         # 3.8e-7 / 1.1e-7 (jumps of 0.6 rad/s every 4 s); 0.2 steps
