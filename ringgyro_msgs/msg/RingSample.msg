@@ -40,5 +40,10 @@ bool drive_locked             # the drive loops are locked (always true open loo
 uint8 status                  # a STATUS_* code: the worst condition of the sample
 string status_message         # why the status is not STATUS_OK (empty when it is)
 
+# The vibration pattern (docs/whole_angle.md section 1; sense.mode whole_angle reads the rate from its angle).
+float64 pattern_angle_rad     # the vibration pattern's antinode against the case, unwrapped: atan2(S, R) / (2 n) of the sample's mean envelopes [rad] (docs/whole_angle.md section 1)
+float64 pattern_energy_m2     # the pattern's energy E = |a|^2 + |b|^2 of the sample's mean envelopes [m^2]
+float64 pattern_quadrature_m2 # the pattern's quadrature Q = 2 Im(a conj(b)) [m^2]
+
 # The sensor's clock (docs/timing.md): the message's header.stamp is this instant's stamp.
 float64 sample_time_s         # the true sampling instant [s since the sensor's start]; header.stamp is its stamp (docs/timing.md)

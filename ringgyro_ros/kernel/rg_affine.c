@@ -292,6 +292,8 @@ int rg_affine_ready(rg_env_ring *r, double h, double om0, double omd)
         return 0;
     if (rg_ctrl_drive_active(c) && c->locked == 0.0)
         return 0;     /* acquiring: large, fast changes; the RK4 path */
+    if (!rg_ctrl_affine_ok(c))
+        return 0;     /* outputs B_u does not linearise (a turning drive phasor): the RK4 path */
     const double *z = &r->st->ar;
     const int same = fabs(lin->T - h) <= 1e-9 * h && lin->K == r->K && fabs(r->wd - lin->wdL) <= LINEARISE_FREQUENCY &&
                      lin->movL == (double)r->moving;

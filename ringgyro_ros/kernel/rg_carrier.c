@@ -72,10 +72,20 @@ static inline double etd_remainder(const double *x, double cph, double sph, cons
 /* the exactly propagated force blocks (B, P, P2) for the controller's present outputs */
 static void forced_blocks(const rg_ctrl *c, const double *base, double *mats)
 {
-    double kd, fr, fi;
-    rg_ctrl_forcing(c, &kd, &fr, &fi);
-    for (int j = 0; j < 24; ++j)
-        mats[RG_OFF_B + j] = kd * base[RG_OFF_B + j] + fr * base[RG_OFF_UR + j] + fi * base[RG_OFF_UI + j];
+    double kr, ki, fr, fi;
+    rg_ctrl_forcing(c, &kr, &ki, &fr, &fi);
+    if (ki == 0.0) {
+        for (int j = 0; j < 24; ++j)
+            mats[RG_OFF_B + j] = kr * base[RG_OFF_B + j] + fr * base[RG_OFF_UR + j] + fi * base[RG_OFF_UI + j];
+        return;
+    }
+    /* the drive's phasor scaled by kr + i ki: each 4x2 block's row (m0, m1), which multiplies (cos, sin) of
+     * the drive phase, becomes (kr m0 + ki m1, kr m1 - ki m0) */
+    for (int j = 0; j < 24; j += 2) {
+        const double m0 = base[RG_OFF_B + j], m1 = base[RG_OFF_B + j + 1];
+        mats[RG_OFF_B + j] = kr * m0 + ki * m1 + fr * base[RG_OFF_UR + j] + fi * base[RG_OFF_UI + j];
+        mats[RG_OFF_B + j + 1] = kr * m1 - ki * m0 + fr * base[RG_OFF_UR + j + 1] + fi * base[RG_OFF_UI + j + 1];
+    }
 }
 
 /* the propagators at rate omega, linear between the grid rates around it (0, or RG_ERR_PROPAGATOR) */

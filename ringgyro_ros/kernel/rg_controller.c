@@ -9,6 +9,13 @@
  *        r = I + Kp e, I += Ki e T (complex: rate and quadrature), applied as the forcer voltage phasor
  *        u = i wd (g1 / m0) r a / kf, so that the forcer's first-harmonic force on B cancels the
  *        Coriolis force when r equals the rate.
+ *   WA (sense whole_angle, docs/whole_angle.md section 6): the pattern precesses freely; from the means
+ *        the ring's phase eps = arg(-(a^2 + b^2)) / 2 (the PLL's error, phi0 = eps - pi / 2), the
+ *        antinode's unit vector e = Re(e^{-i phi0} w) / |.| turned by the last interval's turn of the
+ *        pattern, E = |a|^2 + |b|^2, Q = 2 Im(a conj b); the energy loop's velocity-phased force along e,
+ *        the quadrature loop's displacement-phased force across it (J e), the virtual precession's
+ *        Coriolis force -i wd g1 Omega_v J w; the mode runs the drive electrodes itself (A) and the
+ *        forcers (B).
  * Limits: the PLL range, V_ac in [0, V_ac_max], |u| <= u_max; an output at its limit freezes its
  * integrator (conditional integration, no windup) and sets a bit of sat.
  *
@@ -40,6 +47,11 @@ typedef struct {
     void (*apply)(const rg_ctrl *c, rg_electrode *e);
     void (*forcing)(const rg_ctrl *c, double *re, double *im); /* the forcer's propagated force */
     int (*ok)(const rg_ctrl *c);
+    /* a mode that runs the drive electrodes itself (NULL: the drive mode does): their voltages, and the
+     * complex scale of the exactly propagated drive force; the drive mode's update does not run */
+    void (*apply_drive)(const rg_ctrl *c, rg_electrode *e);
+    void (*drive_forcing)(const rg_ctrl *c, double *re, double *im);
+    int affine; /* 1: its outputs are what the envelope's fast path linearises (V_ac, forcer phasor) */
 } rg_sense_ops;
 
 enum { ROLE_DRIVE = 1, ROLE_FORCER = 2 };
@@ -70,47 +82,33 @@ static int always_ok(const rg_ctrl *c)
 
 /* ---- drive: PLL and AGC ------------------------------------------------------------------------ */
 
-static void pll_agc_update(rg_ctrl *c, const rg_means *m, int *sat)
+#define NO_PHASE 3.14159265358979323846 /* the phase error reported while there is no phase to measure */
+#define TWO_PI 6.28318530717958647693
+
+/* the PLL's frequency from phase error eps [rad]: wd = wc + I + Kp eps within the range (conditional
+ * integration at its edge) */
+static void pll_step(rg_ctrl *c, double eps, double T, int *sat)
 {
-    const double aset = c->a_set, T = m->T;
-    const double ea = (aset - m->amp) / aset;
-    double eps;
-    if (m->amp > PLL_MIN_AMPLITUDE * aset) {
-        /* i a conj(F) = i (xr + i xi) = -xi + i xr */
-        const double xr = m->ar * c->fc + m->ai * c->fs, xi = m->ai * c->fc - m->ar * c->fs;
-        eps = atan2(xr, -xi);
-        const double integ = c->pll_i + c->pll_ki * eps * T;
-        double wd = c->wc + integ + c->pll_kp * eps;
-        const double lim = c->wrange;
-        if (wd > c->wc + lim || wd < c->wc - lim) {
-            const int high = wd > c->wc;
-            wd = high ? c->wc + lim : c->wc - lim;
-            *sat |= RG_SAT_PLL;
-            /* at the range: the integrator may only move back into it */
-            if ((high && integ < c->pll_i) || (!high && integ > c->pll_i))
-                c->pll_i = integ;
-        } else {
+    const double integ = c->pll_i + c->pll_ki * eps * T;
+    double wd = c->wc + integ + c->pll_kp * eps;
+    const double lim = c->wrange;
+    if (wd > c->wc + lim || wd < c->wc - lim) {
+        const int high = wd > c->wc;
+        wd = high ? c->wc + lim : c->wc - lim;
+        *sat |= RG_SAT_PLL;
+        /* at the range: the integrator may only move back into it */
+        if ((high && integ < c->pll_i) || (!high && integ > c->pll_i))
             c->pll_i = integ;
-        }
-        c->wd = wd;
     } else {
-        eps = 3.14159265358979323846; /* no phase to measure yet */
+        c->pll_i = integ;
     }
-    double ia = c->agc_i + c->agc_ki * ea * T;
-    double v = c->v0 * (ia + c->agc_kp * ea);
-    if (v > c->vac_max) {
-        v = c->vac_max;
-        *sat |= RG_SAT_AGC;
-        if (ea > 0.0)
-            ia = c->agc_i;
-    } else if (v < 0.0) {
-        v = 0.0;
-        *sat |= RG_SAT_AGC;
-        if (ea < 0.0)
-            ia = c->agc_i;
-    }
-    c->agc_i = ia;
-    c->vac = v;
+    c->wd = wd;
+}
+
+/* the lock detector on the phase error eps [rad] and the relative amplitude error ea */
+static void lock_detect(rg_ctrl *c, double eps, double ea, const rg_means *m)
+{
+    const double T = m->T;
     c->pherr = eps;
     c->amperr = ea;
     /* the lock detector looks at the errors low-passed (readout noise scatters single intervals) */
@@ -129,6 +127,37 @@ static void pll_agc_update(rg_ctrl *c, const rg_means *m, int *sat)
         c->lock_time = 0.0;
         c->locked = 0.0;
     }
+}
+
+static void pll_agc_update(rg_ctrl *c, const rg_means *m, int *sat)
+{
+    const double aset = c->a_set, T = m->T;
+    const double ea = (aset - m->amp) / aset;
+    double eps;
+    if (m->amp > PLL_MIN_AMPLITUDE * aset) {
+        /* i a conj(F) = i (xr + i xi) = -xi + i xr */
+        const double xr = m->ar * c->fc + m->ai * c->fs, xi = m->ai * c->fc - m->ar * c->fs;
+        eps = atan2(xr, -xi);
+        pll_step(c, eps, T, sat);
+    } else {
+        eps = NO_PHASE;
+    }
+    double ia = c->agc_i + c->agc_ki * ea * T;
+    double v = c->v0 * (ia + c->agc_kp * ea);
+    if (v > c->vac_max) {
+        v = c->vac_max;
+        *sat |= RG_SAT_AGC;
+        if (ea > 0.0)
+            ia = c->agc_i;
+    } else if (v < 0.0) {
+        v = 0.0;
+        *sat |= RG_SAT_AGC;
+        if (ea < 0.0)
+            ia = c->agc_i;
+    }
+    c->agc_i = ia;
+    c->vac = v;
+    lock_detect(c, eps, ea, m);
 }
 
 static void pll_agc_apply(const rg_ctrl *c, rg_electrode *e)
@@ -217,6 +246,144 @@ static int ftr_ok(const rg_ctrl *c)
     return c->a_set > 0.0 && c->kc != 0.0 && c->kf != 0.0;
 }
 
+/* ---- sense: whole-angle ------------------------------------------------------------------------ */
+
+/* the voltage phasor g that makes the force of g at zero displacement, to first order in nl |x|^2, on
+ * electrodes whose force's first harmonic is (1 + 2 nl |x|^2) v + nl x^2 conj(v) at displacement phasor x */
+static void linearise_gap(double *gr, double *gi, double xr, double xi, double nl)
+{
+    const double vr = *gr, vi = *gi;
+    const double x2 = xr * xr + xi * xi, sr = xr * xr - xi * xi, si = 2.0 * xr * xi;
+    /* g = v (1 - 2 nl |x|^2) - nl x^2 conj(v) */
+    *gr = vr * (1.0 - 2.0 * nl * x2) - nl * (sr * vr + si * vi);
+    *gi = vi * (1.0 - 2.0 * nl * x2) - nl * (si * vr - sr * vi);
+}
+
+static void wa_update(rg_ctrl *c, const rg_means *m, int *sat)
+{
+    const double ar = m->ar, ai = m->ai, br = m->br, bi = m->bi, T = m->T;
+    const double e2 = ar * ar + ai * ai + br * br + bi * bi;
+    const double amp = sqrt(e2);
+    const double aset = c->a_set;
+    const double ea = (aset - amp) / aset;
+    if (!(amp > PLL_MIN_AMPLITUDE * aset)) {
+        lock_detect(c, NO_PHASE, ea, m);
+        return;
+    }
+    /* the ring's phase: eps = arg(-(a^2 + b^2)) / 2 = phi0 + pi / 2 */
+    const double z2r = ar * ar - ai * ai + br * br - bi * bi, z2i = 2.0 * (ar * ai + br * bi);
+    const double eps = 0.5 * atan2(-z2i, -z2r);
+    pll_step(c, eps, T, sat);
+    /* the pattern: 2 psi = atan2(S, R), unwrapped; its turn over the last interval */
+    const double psi2 = atan2(2.0 * (ar * br + ai * bi), ar * ar + ai * ai - br * br - bi * bi);
+    double turn = 0.0;
+    if (c->wa_started != 0.0) {
+        const double d = remainder(psi2 - c->wa_psi2, TWO_PI);
+        c->wa_psi2 += d;
+        turn = 0.5 * d;
+    } else {
+        c->wa_psi2 = psi2;
+        c->wa_started = 1.0;
+    }
+    /* the frame at the measured phase phi0 = eps - pi / 2, turned one interval ahead (where the force
+     * acts): e^{-i phi0} w = a0 e + i q0 J e */
+    const double cp = sin(eps), sp = -cos(eps);          /* cos phi0, sin phi0 */
+    double ex = cp * ar + sp * ai, ey = cp * br + sp * bi;
+    const double en = sqrt(ex * ex + ey * ey);
+    if (!(en > 0.0))
+        return;
+    const double ct = cos(turn), st = sin(turn);
+    const double ux = (ct * ex - st * ey) / en, uy = (st * ex + ct * ey) / en;
+    ex = ux;
+    ey = uy;
+    /* energy: velocity-phased along e */
+    const double iE = c->wa_iE + c->wa_kiE * ea * T;
+    const double fE = c->wa_f0 * (iE + c->wa_kpE * ea);
+    /* quadrature: displacement-phased across e, e_Q = Q / (2 E) */
+    const double eq = (ai * br - ar * bi) / e2;
+    const double iQ = c->wa_quad_on != 0.0 ? c->wa_iQ + c->wa_kiQ * eq * T : c->wa_iQ;
+    const double rq = -(iQ + (c->wa_quad_on != 0.0 ? c->wa_kpQ * eq : 0.0));
+    const double sq = 2.0 * c->wd * amp * rq;
+    /* F / m0 = e^{i phi0} (i fE e + sq J e), J e = (-ey, ex) */
+    const double pa_r = -sq * ey, pa_i = fE * ex, pb_r = sq * ex, pb_i = fE * ey;
+    double fa_r = cp * pa_r - sp * pa_i, fa_i = sp * pa_r + cp * pa_i;
+    double fb_r = cp * pb_r - sp * pb_i, fb_i = sp * pb_r + cp * pb_i;
+    /* virtual precession: -i wd (g1 / m0) Omega_v J w of the turned w, J w = (-b, a) */
+    if (c->wa_vrate != 0.0) {
+        const double g = c->wd * c->g1m * c->wa_vrate;
+        const double tar = ct * ar - st * br, tai = ct * ai - st * bi;
+        const double tbr = st * ar + ct * br, tbi = st * ai + ct * bi;
+        /* A: i g b; B: -i g a */
+        fa_r += -g * tbi;
+        fa_i += g * tbr;
+        fb_r += g * tai;
+        fb_i += -g * tar;
+    }
+    /* the voltages: u_A = F_A / kA on the drive electrodes, u = F_B / kf on the forcers, each linearised
+     * for its gap's 3 u^2 / d^2 term at the pattern's displacement there (a on the drive electrodes, b on
+     * the forcers; turned one interval ahead): unequal on the two, that term's gain drags the pattern at
+     * -(3/16) lambda (a0/d)^2 sin 4n theta (docs/whole_angle.md section 5) */
+    const double kn = c->wa_kA_re * c->wa_kA_re + c->wa_kA_im * c->wa_kA_im;
+    double uar = (fa_r * c->wa_kA_re + fa_i * c->wa_kA_im) / kn, uai = (fa_i * c->wa_kA_re - fa_r * c->wa_kA_im) / kn;
+    double ubr = fb_r / c->kf, ubi = fb_i / c->kf;
+    {
+        const double tar = ct * ar - st * br, tai = ct * ai - st * bi;
+        const double tbr = st * ar + ct * br, tbi = st * ai + ct * bi;
+        linearise_gap(&uar, &uai, tar, tai, c->wa_nlA);
+        linearise_gap(&ubr, &ubi, tbr, tbi, c->wa_nlB);
+    }
+    const double uam = sqrt(uar * uar + uai * uai), ubm = sqrt(ubr * ubr + ubi * ubi);
+    int held_e = 0, held_q = 0;
+    if (uam > c->vac_max) {
+        uar *= c->vac_max / uam;
+        uai *= c->vac_max / uam;
+        *sat |= RG_SAT_AGC;
+        held_e = held_q = 1;
+    }
+    if (ubm > c->umax) {
+        ubr *= c->umax / ubm;
+        ubi *= c->umax / ubm;
+        *sat |= RG_SAT_FORCER;
+        held_e = held_q = 1;
+    }
+    if (!held_e)
+        c->wa_iE = iE;
+    if (!held_q)
+        c->wa_iQ = iQ;
+    c->uA_re = uar;
+    c->uA_im = uai;
+    c->vac = sqrt(uar * uar + uai * uai);
+    c->u_re = ubr;
+    c->u_im = ubi;
+    c->sense_out_re = 0.0;
+    c->sense_out_im = rq;
+    lock_detect(c, eps, ea, m);
+}
+
+/* the drive electrodes: |u_A| at the row's own phase (push-pull: 0 where cos n theta = +1, pi where -1)
+ * composed with arg u_A */
+static void wa_apply_drive(const rg_ctrl *c, rg_electrode *e)
+{
+    const double mag = sqrt(c->uA_re * c->uA_re + c->uA_im * c->uA_im);
+    const double sign = e->c >= 0.0 ? 1.0 : -1.0;
+    e->vac = mag;
+    e->cph = sign * (mag > 0.0 ? c->uA_re / mag : 1.0);
+    e->sph = sign * (mag > 0.0 ? c->uA_im / mag : 0.0);
+}
+
+/* the drive blocks were propagated for vac_ref at the rows' own phases: the scale is u_A / vac_ref */
+static void wa_drive_forcing(const rg_ctrl *c, double *re, double *im)
+{
+    *re = c->uA_re / c->vac_ref;
+    *im = c->uA_im / c->vac_ref;
+}
+
+static int wa_ok(const rg_ctrl *c)
+{
+    return c->a_set > 0.0 && c->kf != 0.0 && c->vac_ref > 0.0 && (c->wa_kA_re != 0.0 || c->wa_kA_im != 0.0) &&
+           c->drive_mode == RG_DRIVE_pll_agc;
+}
+
 /* ---- the one switch per family ----------------------------------------------------------------- */
 
 static const rg_drive_ops *drive_ops(double mode)
@@ -235,13 +402,16 @@ static const rg_drive_ops *drive_ops(double mode)
 
 static const rg_sense_ops *sense_ops(double mode)
 {
-    static const rg_sense_ops open = {open_sense_update, open_sense_apply, open_sense_forcing, always_ok};
-    static const rg_sense_ops ftr = {ftr_update, ftr_apply, ftr_forcing, ftr_ok};
+    static const rg_sense_ops open = {open_sense_update, open_sense_apply, open_sense_forcing, always_ok, NULL, NULL, 1};
+    static const rg_sense_ops ftr = {ftr_update, ftr_apply, ftr_forcing, ftr_ok, NULL, NULL, 1};
+    static const rg_sense_ops wa = {wa_update, ftr_apply, ftr_forcing, wa_ok, wa_apply_drive, wa_drive_forcing, 0};
     switch ((int)mode) {
     case RG_SENSE_open_loop:
         return &open;
     case RG_SENSE_force_rebalance:
         return &ftr;
+    case RG_SENSE_whole_angle:
+        return &wa;
     default:
         return NULL;
     }
@@ -279,8 +449,10 @@ void rg_ctrl_update(rg_ctrl *c, double t_end, uint64_t *rng_state)
     }
     m.amp = sqrt(m.ar * m.ar + m.ai * m.ai);   /* [m]: no overflow, hypot not needed */
     int sat = 0;
-    drive_ops(c->drive_mode)->update(c, &m, &sat);
-    sense_ops(c->sense_mode)->update(c, &m, &sat);
+    const rg_sense_ops *s = sense_ops(c->sense_mode);
+    if (s->apply_drive == NULL)
+        drive_ops(c->drive_mode)->update(c, &m, &sat);
+    s->update(c, &m, &sat);
     c->sat = (double)sat;
 }
 
@@ -289,17 +461,30 @@ void rg_ctrl_apply(const rg_ctrl *c, rg_electrode *el, int ne)
     const rg_drive_ops *d = drive_ops(c->drive_mode);
     const rg_sense_ops *s = sense_ops(c->sense_mode);
     for (int i = 0; i < ne; ++i) {
-        if (el[i].role == ROLE_DRIVE)
+        if (el[i].role == ROLE_DRIVE && s->apply_drive != NULL)
+            s->apply_drive(c, el + i);
+        else if (el[i].role == ROLE_DRIVE)
             d->apply(c, el + i);
         else if (el[i].role == ROLE_FORCER)
             s->apply(c, el + i);
     }
 }
 
-void rg_ctrl_forcing(const rg_ctrl *c, double *drive, double *forcer_re, double *forcer_im)
+void rg_ctrl_forcing(const rg_ctrl *c, double *drive_re, double *drive_im, double *forcer_re, double *forcer_im)
 {
-    *drive = drive_ops(c->drive_mode)->forcing(c);
-    sense_ops(c->sense_mode)->forcing(c, forcer_re, forcer_im);
+    const rg_sense_ops *s = sense_ops(c->sense_mode);
+    if (s->drive_forcing != NULL) {
+        s->drive_forcing(c, drive_re, drive_im);
+    } else {
+        *drive_re = drive_ops(c->drive_mode)->forcing(c);
+        *drive_im = 0.0;
+    }
+    s->forcing(c, forcer_re, forcer_im);
+}
+
+int rg_ctrl_affine_ok(const rg_ctrl *c)
+{
+    return sense_ops(c->sense_mode)->affine;
 }
 
 int rg_ctrl_ok(const rg_ctrl *c, int carrier)

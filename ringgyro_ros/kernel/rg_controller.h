@@ -21,8 +21,13 @@ void rg_ctrl_update(rg_ctrl *c, double t_end, uint64_t *rng_state);
 void rg_ctrl_apply(const rg_ctrl *c, rg_electrode *el, int ne);
 
 /* the exactly propagated forcing of the carrier for the present outputs: the drive's blocks scaled by
- * *drive, plus the unit forcer blocks scaled by (*forcer_re, *forcer_im) */
-void rg_ctrl_forcing(const rg_ctrl *c, double *drive, double *forcer_re, double *forcer_im);
+ * the complex *drive_re + i *drive_im (its phasor turned: the blocks' columns mixed), plus the unit
+ * forcer blocks scaled by (*forcer_re, *forcer_im) */
+void rg_ctrl_forcing(const rg_ctrl *c, double *drive_re, double *drive_im, double *forcer_re, double *forcer_im);
+
+/* 1 if the envelope's affine fast path may take this controller's intervals: its outputs are the drive's
+ * V_ac and the forcer phasor (rg_affine.c's B_u); 0 for a mode that turns the drive's phasor */
+int rg_ctrl_affine_ok(const rg_ctrl *c);
 
 /* 1 if the controller is usable by a stepper (carrier: 1 for the carrier, 0 for the envelope) */
 int rg_ctrl_ok(const rg_ctrl *c, int carrier);

@@ -62,8 +62,8 @@
     X(mu, "area asymmetry of a pair (w+ - w-) / (w+ + w-) [-]; 1 for a single electrode")          \
     X(pair, "1: the row is two electrodes at theta and theta + pi (equal to the modes); 0: one")
 
-/* the closed loops of one ring (docs/model.md section 11): the fields every mode shares, then each mode's
- * own block, named for the mode (a new mode adds its block here and to RG_CTRL_FIELDS); the modes are
+/* the closed loops of one ring (docs/model.md section 11): the fields every mode shares (with the PLL's and
+ * the forcers', which more than one mode uses), then each mode's own block, named for the mode (a new mode adds its block here and to RG_CTRL_FIELDS); the modes are
  * enum rg_drive_mode, rg_sense_mode */
 #define RG_CTRL_COMMON_FIELDS(X)                                                                   \
     X(drive_mode, "drive mode (rg_drive_mode)")                                                    \
@@ -96,22 +96,18 @@
     X(rng0, "xoshiro256** state of the readout noise (uint64 bit patterns)")                       \
     X(rng1, "")                                                                                    \
     X(rng2, "")                                                                                    \
-    X(rng3, "")
+    X(rng3, "")                                                                                    \
+    RG_CTRL_PLL_FIELDS(X) RG_CTRL_FORCER_FIELDS(X)
 
-/* drive pll_agc: the PLL on the drive phase and the AGC on its amplitude */
-#define RG_CTRL_PLL_AGC_FIELDS(X)                                                                  \
+/* the PLL on the ring's phase, its lock detector and the drive electrodes' limits: shared by the modes that run
+ * the drive electrodes (drive pll_agc; sense whole_angle, which runs them itself) */
+#define RG_CTRL_PLL_FIELDS(X)                                                                      \
     X(wc, "PLL centre frequency [rad/s]")                                                          \
     X(wrange, "PLL range |wd - wc| [rad/s]")                                                       \
     X(pll_kp, "PLL proportional gain [rad/s per rad]")                                             \
     X(pll_ki, "PLL integral gain [rad/s^2 per rad]")                                               \
     X(pll_i, "PLL integrator [rad/s]")                                                             \
-    X(fc, "cos of the argument of the drive force phasor on A [-]")                                \
-    X(fs, "sin of it [-]")                                                                         \
-    X(agc_kp, "AGC proportional gain [-]")                                                         \
-    X(agc_ki, "AGC integral gain [1/s]")                                                           \
-    X(agc_i, "AGC integrator [-]")                                                                 \
-    X(vac_max, "largest V_ac the AGC may apply [V]")                                               \
-    X(v0, "V_ac that holds a_set by the design [V]")                                               \
+    X(vac_max, "largest V_ac the drive loop may apply [V]")                                        \
     X(vac_ref, "the V_ac the carrier's exactly propagated drive force assumes [V]")                \
     X(lock_phase, "lock: |phase error| below this [rad] ...")                                      \
     X(lock_amp, "... and |relative amplitude error| below this ...")                               \
@@ -124,18 +120,56 @@
     X(pherr_f, "phase error low-passed over lock_hold_s / 4: what the lock detector sees [rad]")   \
     X(amperr_f, "amplitude error, likewise [-]")
 
+/* drive pll_agc: the AGC on the drive amplitude, the PLL's reference the drive force */
+#define RG_CTRL_PLL_AGC_FIELDS(X)                                                                  \
+    X(fc, "cos of the argument of the drive force phasor on A [-]")                                \
+    X(fs, "sin of it [-]")                                                                         \
+    X(agc_kp, "AGC proportional gain [-]")                                                         \
+    X(agc_ki, "AGC integral gain [1/s]")                                                           \
+    X(agc_i, "AGC integrator [-]")                                                                 \
+    X(v0, "V_ac that holds a_set by the design [V]")
+
+/* the forcers at the sense antinodes: shared by the sense modes that drive them (force_rebalance, whole_angle) */
+#define RG_CTRL_FORCER_FIELDS(X)                                                                   \
+    X(kf, "forcer gain: B acceleration per forcer volt [m/s^2/V]")                                 \
+    X(umax, "forcer AC amplitude limit [V]")                                                       \
+    X(g1m, "g1 / m0 [-]")
+
 /* sense force_rebalance: the PI on e = -(b / a) / kc whose output is the rebalance command */
 #define RG_CTRL_FORCE_REBALANCE_FIELDS(X)                                                          \
     X(ftr_kp, "force-to-rebalance proportional gain [1/s]")                                        \
     X(ftr_ki, "force-to-rebalance integral gain [1/s^2]")                                          \
     X(ftr_ir, "rebalance integrator, rate part [rad/s]")                                           \
     X(ftr_ii, "rebalance integrator, quadrature part [rad/s]")                                     \
-    X(kc, "g1 / (2 m0) [-]")                                                                       \
-    X(g1m, "g1 / m0 [-]")                                                                          \
-    X(kf, "forcer gain: B acceleration per forcer volt [m/s^2/V]")                                 \
-    X(umax, "forcer AC amplitude limit [V]")
+    X(kc, "g1 / (2 m0) [-]")
 
-#define RG_CTRL_FIELDS(X) RG_CTRL_COMMON_FIELDS(X) RG_CTRL_PLL_AGC_FIELDS(X) RG_CTRL_FORCE_REBALANCE_FIELDS(X)
+/* sense whole_angle: the pattern precesses freely; an energy loop, a quadrature loop and the PLL (its
+ * fields above, designed with no plant pole) run on the pattern's frame (docs/whole_angle.md section 6);
+ * the B side's forcers reuse kf and umax, the drive electrodes' limit vac_max */
+#define RG_CTRL_WHOLE_ANGLE_FIELDS(X)                                                              \
+    X(wa_kpE, "energy loop proportional gain over the decay rate [-]")                             \
+    X(wa_kiE, "energy loop integral gain over the decay rate [1/s]")                               \
+    X(wa_iE, "energy loop integrator [-] (1: the force f0)")                                       \
+    X(wa_kpQ, "quadrature loop proportional gain [1/s]")                                           \
+    X(wa_kiQ, "quadrature loop integral gain [1/s^2]")                                             \
+    X(wa_iQ, "quadrature loop integrator [rad/s]")                                                 \
+    X(wa_quad_on, "1: the quadrature loop runs; 0: its command is held at -wa_iQ (0 from the start)")   \
+    X(wa_f0, "the force that holds a_set against the damping, over m0 [m/s^2]")                    \
+    X(wa_kA_re, "drive electrodes' modal acceleration of A per volt of their common phasor, real "  \
+                "part [m/s^2 per V]")                                                              \
+    X(wa_kA_im, "... imaginary part [m/s^2 per V]")                                                \
+    X(wa_nlA, "3 / (4 d^2) of the drive electrodes' gap d [1/m^2]: their force's gain grows as "   \
+              "(1 + 2 nl |a|^2) V + nl a^2 conj(V) with the pattern (the gap's 3 u^2 / d^2 term)")   \
+    X(wa_nlB, "... of the forcers, with b [1/m^2]")                                                \
+    X(wa_vrate, "virtual precession rate Omega_v [rad/s]")                                         \
+    X(wa_psi2, "twice the modal angle of the last interval's means, unwrapped [rad]")              \
+    X(wa_started, "1 once wa_psi2 holds an interval's angle")                                      \
+    X(uA_re, "drive electrodes' common voltage phasor, real part [V]")                             \
+    X(uA_im, "... imaginary part [V]")
+
+#define RG_CTRL_FIELDS(X)                                                                          \
+    RG_CTRL_COMMON_FIELDS(X) RG_CTRL_PLL_AGC_FIELDS(X) RG_CTRL_FORCE_REBALANCE_FIELDS(X)          \
+    RG_CTRL_WHOLE_ANGLE_FIELDS(X)
 
 /* the carrier stepper's state of one ring (docs/model.md sections 5-6) */
 #define RG_CARRIER_FIELDS(X)                                                                       \
@@ -262,7 +296,7 @@ static inline void rg_store(const double *src, double *soa, size_t nfields, size
 
 /* drive and sense modes, and why a ring stopped: the names are exported with their values */
 #define RG_DRIVE_MODES(X) X(open_loop, 0) X(pll_agc, 1)
-#define RG_SENSE_MODES(X) X(open_loop, 0) X(force_rebalance, 1)
+#define RG_SENSE_MODES(X) X(open_loop, 0) X(force_rebalance, 1) X(whole_angle, 2)
 #define RG_STOPS(X) X(running, 0) X(pull_in, 1) X(nonfinite, 2)
 #define RG_ENUM_ENTRY_DRIVE(name, value) RG_DRIVE_##name = value,
 #define RG_ENUM_ENTRY_SENSE(name, value) RG_SENSE_##name = value,

@@ -194,6 +194,13 @@ SCHEMA = (
               (0.0, 1e5), setting='electrodes.pickoff_bias_v'),
     ParamSpec('sense.range_rad_s', math.radians(300.0), 'Full-scale range [rad/s]; beyond it the output saturates',
               (1e-3, 1e3), setting='range_rad_s'),
+    ParamSpec('sense.virtual_rate_rad_s', 0.0,
+              'Virtual precession rate of sense.mode whole_angle [rad/s]: the pattern is turned as by this input '
+              'rate and the output takes it out (escapes lock-in, averages the angle-dependent drift); 0 = off',
+              (-400.0, 400.0), setting='loops.virtual_rate_rad_s'),
+    ParamSpec('sense.quadrature_loop', True,
+              'Run the quadrature loop of sense.mode whole_angle (false: no quadrature force)',
+              setting='loops.quadrature_loop'),
     ParamSpec('integrator.steps_per_cycle', 8, 'Integrator steps per drive period [-]', (8, 1024),
               setting='steps_per_cycle'),
     ParamSpec('start.steady_state', True,

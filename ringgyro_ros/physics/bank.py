@@ -175,7 +175,7 @@ class RingBank:
         controller.start(self.ctrl, i, design, omega_rad_s, phasor[0], design.config.start_steady_state)
         q_static, phasor, settle = self._steady(
             design, omega_rad_s, design.sense.table_with_outputs(design.table, self.ctrl, i))
-        return q_static, design.sense.start_phasor(phasor), settle
+        return q_static, design.sense.start_phasor(phasor, design), settle
 
     def _steady(self, design, omega_rad_s: float, table):
         if design.config.start_steady_state:

@@ -55,6 +55,48 @@ class Readout:
         self._g_rows = config.acceleration.rows(design.axis) if config.acceleration.active else None
         phase_error = config.imperfections.demodulator_phase_error_rad
         self._demod_turn = complex(math.cos(phase_error), -math.sin(phase_error))
+        self._psi2 = 0.0
+        """Twice the modal angle of the last sample with a pattern, unwrapped [rad] (the start: 0, the drive axis)."""
+        self._angle_t = None
+        """Its window's centre [s] (None: the start, the first window's beginning)."""
+        self._window_end = None
+        """The end of the last sample's window [s]: the windows are contiguous, so their centres follow from
+        their spans (the carrier's end on a step, not on the sample's stamp)."""
+
+    def pattern(self, a, b, t_s, span, ok):
+        """(pattern angle unwrapped [rad], its increment from the last sample with a pattern [rad], the span
+        between the two windows' centres [s], E [m^2], Q [m^2]) of samples with mean envelopes ``a``, ``b`` (n,)
+        over windows of ``span`` (n,) [s] ending at ``t_s`` (n,) (docs/whole_angle.md section 1): 2 psi =
+        atan2(S, R) unwrapped from sample to sample (and across calls), theta = psi / n. Samples not ``ok``
+        hold the last angle (increment and span 0)."""
+        n = len(t_s)
+        ab = a * np.conj(b)
+        energy = np.abs(a) ** 2 + np.abs(b) ** 2
+        quadrature = 2.0 * ab.imag
+        psi2 = np.arctan2(2.0 * ab.real, np.abs(a) ** 2 - np.abs(b) ** 2)
+        start = (t_s[0] - span[0] if n else 0.0) if self._window_end is None else self._window_end
+        ends = start + np.cumsum(span)
+        centre = ends - 0.5 * span
+        if n:
+            self._window_end = float(ends[-1])
+        idx = np.flatnonzero(ok)
+        un = np.full(n, self._psi2)
+        step = np.zeros(n)
+        dt = np.zeros(n)
+        if len(idx):
+            seq = np.unwrap(np.concatenate([[self._psi2], psi2[idx]]))
+            t_prev = ends[idx[0]] - span[idx[0]] if self._angle_t is None else self._angle_t
+            times = np.concatenate([[t_prev], centre[idx]])
+            un[idx] = seq[1:]
+            step[idx] = np.diff(seq)
+            dt[idx] = np.diff(times)
+            # the held angle after each pattern sample
+            last = np.maximum.accumulate(np.where(ok, np.arange(n), -1))
+            un = np.where(last >= 0, un[np.maximum(last, 0)], self._psi2)
+            self._psi2 = float(seq[-1])
+            self._angle_t = float(times[-1])
+        mode_number = self.design.config.ring.mode_number
+        return un / (2.0 * mode_number), step / (2.0 * mode_number), dt, energy, quadrature
 
     def configure_output(self, output_rate_hz: float) -> None:
         """The per-sample processes, which depend on the output rate: electronics noise (retimed on a rate
@@ -109,7 +151,9 @@ class Readout:
         drive_hz = np.where(has, rows[:, C['wd']], design.drive_omega_rad_s) / (2.0 * math.pi)
         locked = rows[:, C['locked']] != 0.0
         at_limit = design.sense.at_limit(rows[:, C['sat']])
-        complex_est = np.where(good, design.sense.estimate(design, a, b, a_safe, command), 0.0)
+        pattern_ok = valid & (np.abs(a) ** 2 + np.abs(b) ** 2 > 0.0)
+        angle, angle_step, angle_dt, energy, quad_m2 = self.pattern(a, b, t_s, span, pattern_ok)
+        complex_est = np.where(good, design.sense.estimate(design, a, b, a_safe, command, angle_step, angle_dt), 0.0)
         est = complex_est.real
         quad_rate = complex_est.imag
         if self._electronics is not None and n:
@@ -140,7 +184,7 @@ class Readout:
         min_gap = np.where(np.isfinite(min_gap) | valid, min_gap, 0.0)
         before_stop = rows[:, C['before_stop']] != 0.0
         with np.errstate(divide='ignore', invalid='ignore'):   # no operating amplitude (a layout with no AC drive)
-            ratio = amp / design.point.drive_amplitude_m
+            ratio = np.where(valid, design.sense.held_amplitude(a, b), 0.0) / design.point.drive_amplitude_m
         status, kind = classify(n, saturated, ratio, at_limit, locked,
                                 t_s < settled_after_s, valid, None if stopped is None else ~before_stop,
                                 stopped)
@@ -161,7 +205,9 @@ class Readout:
                            true_rate_rad_s=np.asarray(true_rate_rad_s, dtype=float), estimated_rate_rad_s=est,
                            min_gap_m=min_gap, status=status, kind=kind, drive_frequency_hz=drive_hz,
                            messages=messages, quadrature_rate_rad_s=np.where(good, quad_rate, 0.0),
-                           drive_v_ac_v=v_ac, drive_locked=locked)
+                           drive_v_ac_v=v_ac, drive_locked=locked, pattern_angle_rad=angle,
+                           pattern_energy_m2=np.where(valid, energy, 0.0),
+                           pattern_quadrature_m2=np.where(valid, quad_m2, 0.0))
 
 
 def classify(n, saturated, amplitude_ratio, at_limit, locked, settling, valid, stopped_rows, stopped):

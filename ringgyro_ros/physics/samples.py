@@ -126,6 +126,14 @@ FIELDS = (
           11, FMT_NAME),
     Field('status_message', 'string', 'why the status is not STATUS_OK (empty when it is)',
           lambda b: b.status_messages()),
+    Field('pattern_angle_rad', 'float64',
+          "the vibration pattern's antinode against the case, unwrapped: atan2(S, R) / (2 n) of the sample's mean "
+          'envelopes [rad] (docs/whole_angle.md section 1)', _attr('pattern_angle_rad'), 'pattern_angle_{axis}_rad',
+          12, diagnostic=True),
+    Field('pattern_energy_m2', 'float64', "the pattern's energy E = |a|^2 + |b|^2 of the sample's mean envelopes "
+          '[m^2]', _attr('pattern_energy_m2'), diagnostic=True),
+    Field('pattern_quadrature_m2', 'float64', "the pattern's quadrature Q = 2 Im(a conj(b)) [m^2]",
+          _attr('pattern_quadrature_m2'), diagnostic=True),
     Field('sample_time_s', 'float64',
           "the true sampling instant [s since the sensor's start]; header.stamp is its stamp (docs/timing.md)",
           _attr('t_s'), 'sample_time_s', -1, FMT_FIXED9, per_sensor=True),
@@ -220,6 +228,9 @@ class SampleBlock:
     quadrature_rate_rad_s: np.ndarray
     drive_v_ac_v: np.ndarray       # mean AC drive amplitude [V]
     drive_locked: np.ndarray       # bool
+    pattern_angle_rad: np.ndarray  # unwrapped [rad]
+    pattern_energy_m2: np.ndarray  # E [m^2]
+    pattern_quadrature_m2: np.ndarray  # Q [m^2]
 
     def __len__(self) -> int:
         return len(self.t_s)

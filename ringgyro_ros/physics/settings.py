@@ -55,6 +55,10 @@ class LoopConfig:
         Closed-loop bandwidth of force-to-rebalance [Hz].
     forcer_v_max_v : float
         Largest AC amplitude of the forcer electrodes [V].
+    virtual_rate_rad_s : float
+        Whole-angle's virtual precession rate Omega_v [rad/s] (``sense.virtual_rate_rad_s``).
+    quadrature_loop : bool
+        Whole-angle's quadrature loop runs (``sense.quadrature_loop``).
     """
 
     drive_mode: str
@@ -65,6 +69,8 @@ class LoopConfig:
     sense_mode: str
     bandwidth_hz: float
     forcer_v_max_v: float
+    virtual_rate_rad_s: float
+    quadrature_loop: bool
 
     @property
     def drive(self):

@@ -77,7 +77,8 @@ def test_every_field_reads_from_a_block():
         true_rate_rad_s=z + 0.5, estimated_rate_rad_s=z + 0.49, min_gap_m=z + 4e-6, status=np.array([0, 1, 3]),
         kind=np.array([0, samples.Message.DRIVE_OFF, samples.Message.STOPPED]), drive_frequency_hz=z + 38872.0,
         messages={samples.Message.DRIVE_OFF: 'amp {amp:.1g} m', samples.Message.STOPPED: 'stop'},
-        quadrature_rate_rad_s=z, drive_v_ac_v=z + 0.1, drive_locked=np.array([True, False, True]))
+        quadrature_rate_rad_s=z, drive_v_ac_v=z + 0.1, drive_locked=np.array([True, False, True]),
+        pattern_angle_rad=z + 0.1, pattern_energy_m2=z + 1e-14, pattern_quadrature_m2=z)
     for f in FIELDS:
         assert len(block.values(f.name)) == n, f.name
     rings = block.ring_samples()
