@@ -248,15 +248,18 @@ static int ftr_ok(const rg_ctrl *c)
 
 /* ---- sense: whole-angle ------------------------------------------------------------------------ */
 
-/* the voltage phasor g that makes the force of g at zero displacement, to first order in nl |x|^2, on
- * electrodes whose force's first harmonic is (1 + 2 nl |x|^2) v + nl x^2 conj(v) at displacement phasor x */
-static void linearise_gap(double *gr, double *gi, double xr, double xi, double nl)
+/* the voltage phasor that makes the force of v at zero displacement, to first order in its corrections, on
+ * electrodes whose force's first harmonic, per volt of the linear term, is
+ *     v (1 + 2 nl |x|^2) + nl x^2 conj(v) + mu (|v|^2 x / 2 + v^2 conj(x) / 4)
+ * at displacement phasor x (the gap's 3 u^2 / d^2 on 2 V_dc v, and its 2 u / d on v^2) */
+static void linearise_gap(double *gr, double *gi, double xr, double xi, double nl, double mu)
 {
     const double vr = *gr, vi = *gi;
     const double x2 = xr * xr + xi * xi, sr = xr * xr - xi * xi, si = 2.0 * xr * xi;
-    /* g = v (1 - 2 nl |x|^2) - nl x^2 conj(v) */
-    *gr = vr * (1.0 - 2.0 * nl * x2) - nl * (sr * vr + si * vi);
-    *gi = vi * (1.0 - 2.0 * nl * x2) - nl * (si * vr - sr * vi);
+    const double v2 = vr * vr + vi * vi, wr = vr * vr - vi * vi, wi = 2.0 * vr * vi;
+    /* g = v - 2 nl |x|^2 v - nl x^2 conj(v) - mu (|v|^2 x / 2 + v^2 conj(x) / 4) */
+    *gr = vr * (1.0 - 2.0 * nl * x2) - nl * (sr * vr + si * vi) - mu * (0.5 * v2 * xr + 0.25 * (wr * xr + wi * xi));
+    *gi = vi * (1.0 - 2.0 * nl * x2) - nl * (si * vr - sr * vi) - mu * (0.5 * v2 * xi + 0.25 * (wi * xr - wr * xi));
 }
 
 static void wa_update(rg_ctrl *c, const rg_means *m, int *sat)
@@ -320,17 +323,18 @@ static void wa_update(rg_ctrl *c, const rg_means *m, int *sat)
         fb_i += -g * tar;
     }
     /* the voltages: u_A = F_A / kA on the drive electrodes, u = F_B / kf on the forcers, each linearised
-     * for its gap's 3 u^2 / d^2 term at the pattern's displacement there (a on the drive electrodes, b on
-     * the forcers; turned one interval ahead): unequal on the two, that term's gain drags the pattern at
-     * -(3/16) lambda (a0/d)^2 sin 4n theta (docs/whole_angle.md section 5) */
+     * for its gap's terms at the pattern's displacement there (a on the drive electrodes, b on the forcers;
+     * turned one interval ahead): unequal on the two, the 3 u^2 / d^2 term's gain drags the pattern at
+     * -(3/16) lambda (a0/d)^2 sin 4n theta, and the v^2 2u/d term turns part of the quadrature force into
+     * a drag (docs/whole_angle.md section 8) */
     const double kn = c->wa_kA_re * c->wa_kA_re + c->wa_kA_im * c->wa_kA_im;
     double uar = (fa_r * c->wa_kA_re + fa_i * c->wa_kA_im) / kn, uai = (fa_i * c->wa_kA_re - fa_r * c->wa_kA_im) / kn;
     double ubr = fb_r / c->kf, ubi = fb_i / c->kf;
     {
         const double tar = ct * ar - st * br, tai = ct * ai - st * bi;
         const double tbr = st * ar + ct * br, tbi = st * ai + ct * bi;
-        linearise_gap(&uar, &uai, tar, tai, c->wa_nlA);
-        linearise_gap(&ubr, &ubi, tbr, tbi, c->wa_nlB);
+        linearise_gap(&uar, &uai, tar, tai, c->wa_nlA, c->wa_muA);
+        linearise_gap(&ubr, &ubi, tbr, tbi, c->wa_nlB, c->wa_muB);
     }
     const double uam = sqrt(uar * uar + uai * uai), ubm = sqrt(ubr * ubr + ubi * ubi);
     int held_e = 0, held_q = 0;
@@ -402,7 +406,8 @@ static const rg_drive_ops *drive_ops(double mode)
 
 static const rg_sense_ops *sense_ops(double mode)
 {
-    static const rg_sense_ops open = {open_sense_update, open_sense_apply, open_sense_forcing, always_ok, NULL, NULL, 1};
+    static const rg_sense_ops open = {open_sense_update, open_sense_apply, open_sense_forcing, always_ok,
+                                      NULL, NULL, 1};
     static const rg_sense_ops ftr = {ftr_update, ftr_apply, ftr_forcing, ftr_ok, NULL, NULL, 1};
     static const rg_sense_ops wa = {wa_update, ftr_apply, ftr_forcing, wa_ok, wa_apply_drive, wa_drive_forcing, 0};
     switch ((int)mode) {

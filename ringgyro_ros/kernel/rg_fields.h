@@ -63,8 +63,8 @@
     X(pair, "1: the row is two electrodes at theta and theta + pi (equal to the modes); 0: one")
 
 /* the closed loops of one ring (docs/model.md section 11): the fields every mode shares (with the PLL's and
- * the forcers', which more than one mode uses), then each mode's own block, named for the mode (a new mode adds its block here and to RG_CTRL_FIELDS); the modes are
- * enum rg_drive_mode, rg_sense_mode */
+ * the forcers', which more than one mode uses), then each mode's own block, named for the mode (a new mode
+ * adds its block here and to RG_CTRL_FIELDS); the modes are enum rg_drive_mode, rg_sense_mode */
 #define RG_CTRL_COMMON_FIELDS(X)                                                                   \
     X(drive_mode, "drive mode (rg_drive_mode)")                                                    \
     X(sense_mode, "sense mode (rg_sense_mode)")                                                    \
@@ -161,6 +161,9 @@
     X(wa_nlA, "3 / (4 d^2) of the drive electrodes' gap d [1/m^2]: their force's gain grows as "   \
               "(1 + 2 nl |a|^2) V + nl a^2 conj(V) with the pattern (the gap's 3 u^2 / d^2 term)")   \
     X(wa_nlB, "... of the forcers, with b [1/m^2]")                                                \
+    X(wa_muA, "1 / (V_dc d) of the drive electrodes [1/(V m)]: the v^2 2u/d term, mu (|v|^2 x / 2 + "   \
+              "v^2 conj(x) / 4)")                                                                  \
+    X(wa_muB, "... of the forcers [1/(V m)]")                                                      \
     X(wa_vrate, "virtual precession rate Omega_v [rad/s]")                                         \
     X(wa_psi2, "twice the modal angle of the last interval's means, unwrapped [rad]")              \
     X(wa_started, "1 once wa_psi2 holds an interval's angle")                                      \

@@ -506,9 +506,12 @@ class WholeAngleSense(SenseMode):
         ctrl.wa_kpQ[i], ctrl.wa_kiQ[i] = design.loop_gains['quadrature']
         ctrl.wa_quad_on[i] = 1.0 if config.loops.quadrature_loop else 0.0
         ctrl.wa_vrate[i] = config.loops.virtual_rate_rad_s
-        # the gap's 3 u^2 / d^2 term of the force's gain, which the electronics linearise (their own gaps)
-        ctrl.wa_nlA[i] = 0.75 / float(np.mean(drive_rows[:, COL['gap']])) ** 2
-        ctrl.wa_nlB[i] = 0.75 / float(np.mean(e[:, COL['gap']])) ** 2
+        # the gap's terms of the force's first harmonic, which the electronics linearise (their own gaps and
+        # biases): 3 u^2 / d^2 on the linear 2 V_dc v, 2 u / d on v^2
+        for side, rows in (('A', drive_rows), ('B', e)):
+            gap = float(np.mean(rows[:, COL['gap']]))
+            getattr(ctrl, f'wa_nl{side}')[i] = 0.75 / gap ** 2
+            getattr(ctrl, f'wa_mu{side}')[i] = 1.0 / (float(np.mean(rows[:, COL['vdc']])) * gap)
 
     def quadrature_hold_rad_s(self, design, theta_rad: float = 0.0) -> float:
         """The quadrature loop's integrator that holds the frequency split's disturbance with the pattern at

@@ -81,6 +81,30 @@ def test_convert_with_the_envelope_fidelity(tmp_path):
     assert rms < 1.2 * np.sqrt(variance) + 1e-3, (rms, np.sqrt(variance))
 
 
+def test_convert_in_whole_angle_mode(tmp_path):
+    """sense.mode whole_angle through the converter: finite rates following the profile, the pattern angle,
+    E and Q in ring_state (the CDR writer's new fields), the pattern turning against the rate."""
+    write_bag(tmp_path / 'in', 'vector3_stamped', 'sqlite3', duration_s=2.0)
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--fidelity', 'envelope', '--param', 'axes:=["z"]',
+                  '--param', 'sense.mode:=whole_angle', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    data = read(tmp_path / 'out')
+    imu = data['/imu/data_raw']
+    t = np.array([(stamp(m) - T0_NS) * 1e-9 for _, m in imu])
+    est = np.array([m.angular_velocity.z for _, m in imu])
+    assert np.all(np.isfinite(est)) and len(imu) > 300
+    sigma = math.sqrt(imu[-1][1].angular_velocity_covariance[8])
+    settled = t > 0.3
+    assert np.sqrt(np.mean((est[settled] - slow_profile(t[settled])) ** 2)) < 1.5 * sigma + 1e-3
+    rings = [m.rings[0] for _, m in data['/ring_state']]
+    angle = np.array([r.pattern_angle_rad for r in rings])
+    assert np.all(np.isfinite(angle)) and all(r.pattern_energy_m2 > 0.0 for r in rings)
+    assert all(math.isfinite(r.pattern_quadrature_m2) for r in rings)
+    # the pattern turns at -k Omega (k = 1/4): its angle is -k times the integrated rate, to the noise's walk
+    integrated = np.cumsum(slow_profile(t)) * (t[1] - t[0])
+    assert angle[-1] == pytest.approx(-0.25 * integrated[-1], abs=0.01)
+
+
 def test_zero_stamps_use_bag_time_and_copy_input(tmp_path):
     write_bag(tmp_path / 'in', zero_stamps=True, duration_s=1.0)
     res = bag_cli('convert', 'in', 'out', '--topic', 'body_rate', '--copy-input', '--param', 'axes:=["z"]',

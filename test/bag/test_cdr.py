@@ -38,7 +38,7 @@ def test_ring_state_bytes_equal_rclpy():
         m.header.frame_id = frame
         rings = []
         for k in range(n_rings):
-            v = rng.standard_normal(18).tolist()
+            v = rng.standard_normal(21).tolist()
             locked = bool(k % 2)
             axis = 'xyz'[k]
             status = int(rng.integers(0, 5))
@@ -48,8 +48,10 @@ def test_ring_state_bytes_equal_rclpy():
                 b_dot_m_s=v[6], drive_amplitude_m=v[7], drive_phase_rad=v[8], sense_in_phase_m=v[9],
                 sense_quadrature_m=v[10], true_rate_rad_s=v[11], estimated_rate_rad_s=v[12],
                 drive_frequency_hz=v[13], min_gap_m=v[14], quadrature_rate_rad_s=v[15], drive_v_ac_v=v[16],
-                drive_locked=locked, status=status, status_message=text, sample_time_s=v[17]))
-            rings.append([axis.encode(), *v[:17], locked, status, text.encode(), v[17]])   # the fields in .msg order
+                drive_locked=locked, status=status, status_message=text, pattern_angle_rad=v[18],
+                pattern_energy_m2=v[19], pattern_quadrature_m2=v[20], sample_time_s=v[17]))
+            # the fields in .msg order
+            rings.append([axis.encode(), *v[:17], locked, status, text.encode(), *v[18:21], v[17]])
         ours = cdr.ring_state(stamp, frame.encode(), rings)
         assert len(ours) == len(serialize_message(m)), (n_rings, frame)
         assert deserialize_message(ours, RingState) == m, (n_rings, frame)

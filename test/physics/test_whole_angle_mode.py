@@ -135,3 +135,152 @@ def test_bad_combinations_are_refused(params, word):
 def test_whole_angle_settings_need_the_mode(params, word):
     with pytest.raises(ConfigError, match=word):
         sensor_config(resolve({'axes': ['z'], 'sense.mode': 'force_rebalance', **params}))
+
+
+# ---- the angle-dependent errors (docs/whole_angle.md section 4), envelope, noise-free -------------------------
+
+def _angles(rings):
+    return _series(rings, 'pattern_angle_rad')
+
+
+def _drift(rings, k, rate, t_o=0.005, skip=5):
+    """(mid angles, d theta / dt + k Omega) per sample pair from sample ``skip`` on [rad], [rad/s]."""
+    th = _angles(rings)
+    return 0.5 * (th[1:] + th[:-1])[skip:], (np.diff(th) / t_o + k * rate)[skip:]
+
+
+def _mean_output(rings, k, skip=20, period_rad=math.pi / 2.0, t_o=0.005):
+    """The output's mean over whole periods of the pattern's 4 theta drift, -(theta_1 - theta_0) / (k (t_1 -
+    t_0)) between the first sample (from ``skip``) and the interpolated time the pattern is whole periods on."""
+    th = _angles(rings)[skip:]
+    t = t_o * np.arange(len(th))
+    periods = math.floor(abs(th[-1] - th[0]) / period_rad)
+    target = th[0] + math.copysign(periods * period_rad, th[-1] - th[0])
+    t1 = np.interp(target, th[::-1], t[::-1]) if th[-1] < th[0] else np.interp(target, th, t)
+    return -(target - th[0]) / (k * t1), periods
+
+
+@pytest.mark.parametrize('inertia, axis_deg', [('radial', 10.0), ('full', -25.0)])
+def test_damping_split_drift_against_angle(inertia, axis_deg):
+    """d theta / dt + k Omega = (Delta(1/tau) / (2n)) sin 2n(theta - theta_tau): amplitude and phase fitted."""
+    split, rate, k = 0.5, 10.0, BRYAN_GAIN[inertia]
+    rings, _ = _run(_config(**{'model.inertia': inertia, 'imperfection.damping_split_per_s': split,
+                               'imperfection.damping_axis_deg': axis_deg, 'sense.range_rad_s': 20.0}),
+                    [(0.7, rate)], rate)
+    mid, drift = _drift(rings, k, rate)
+    s, c = np.linalg.lstsq(np.column_stack([np.sin(4 * mid), np.cos(4 * mid)]), drift, rcond=None)[0]
+    assert math.hypot(s, c) == pytest.approx(split / 4.0, rel=0.02)
+    assert math.degrees(math.atan2(-c, s) / 4.0) == pytest.approx(axis_deg, abs=2.0)
+
+
+def test_lock_in_threshold_from_the_slip_rate():
+    """Above Omega_L = Delta(1/tau) / (2 n k) the mean output over whole slips is sqrt(Omega^2 - Omega_L^2):
+    Omega_L from it at 1.5 and 2 Omega_L."""
+    split, k = 8.0, BRYAN_GAIN['radial']
+    lock_in = split / (4.0 * k)
+    config = _config(**{'imperfection.damping_split_per_s': split, 'sense.range_rad_s': 20.0})
+    for factor in (1.5, 2.0):
+        rate = factor * lock_in
+        rings, _ = _run(config, [(2.0, rate)], rate)
+        mean, periods = _mean_output(rings, k)
+        assert periods >= 2
+        assert math.sqrt(rate ** 2 - mean ** 2) == pytest.approx(lock_in, rel=0.05)
+
+
+def test_locked_below_the_threshold_and_virtual_precession_frees_it():
+    """At Omega_L / 2 the pattern locks where -k Omega + D sin 4 theta = 0 on the stable side (the output reads
+    0); with Omega_v = 10 Omega_L it reads sqrt((Omega + Omega_v)^2 - Omega_L^2) - Omega_v over whole slips."""
+    split, k = 8.0, BRYAN_GAIN['radial']
+    lock_in = split / (4.0 * k)
+    rate = 0.5 * lock_in
+    params = {'imperfection.damping_split_per_s': split, 'sense.range_rad_s': 20.0}
+    rings, _ = _run(_config(**params), [(3.0, rate)], rate)      # it settles at 4 D cos(4 theta) = 6.9 /s
+    locked = (-math.pi - math.asin(k * rate / (split / 4.0))) / 4.0       # 4 theta = -pi - asin(k Omega / D)
+    assert rings[-1].pattern_angle_rad == pytest.approx(locked, abs=1e-3)
+    assert np.max(np.abs(_series(rings, 'estimated_rate_rad_s')[-20:])) < 1e-3
+    virtual = 10.0 * lock_in
+    rings, _ = _run(_config(**params, **{'sense.virtual_rate_rad_s': virtual}), [(1.0, rate)], rate)
+    mean, periods = _mean_output(rings, k)
+    assert periods >= 5
+    expected = math.sqrt((rate + virtual) ** 2 - lock_in ** 2) - virtual
+    assert mean - virtual == pytest.approx(expected, abs=1e-3)
+
+
+def _quadrature_run(**params):
+    config = _config(**{'imperfection.frequency_split_hz': 0.5, 'model.nonlinear': False, **params})
+    return config
+
+
+def test_quadrature_loop_holds_q_and_the_residual_drift_is_the_splits():
+    """0.5 Hz split at 20 deg, 1 rad/s, the loop on: Q/E <= 1e-3 (the loop model's Delta w 2nk Omega /
+    (sqrt(lam^2 + (2nk Omega)^2) sqrt(kp^2 + (2nk Omega)^2)) within 5 %), and the drift is the split's
+    -(Delta w / 2n) (Q / sqrt(E^2 - Q^2)) cos 2n(theta - theta_w) at each sample (rms within 2 %). Without
+    gamma (model.nonlinear false), whose elliptic precession adds its own Q term (section 5)."""
+    rate, k, n, axis = 1.0, BRYAN_GAIN['radial'], 2, math.radians(20.0)
+    dw = 2.0 * math.pi * 0.5
+    config = _quadrature_run(**{'imperfection.stiffness_axis_deg': 20.0})
+    rings, _ = _run(config, [(3.0, rate)], rate)
+    q = _series(rings, 'pattern_quadrature_m2') / _series(rings, 'pattern_energy_m2')
+    design = design_ring(config, 'z')
+    lam, kp = design.decay_rate_per_s, design.loop_gains['quadrature'][0]
+    w = 2 * n * k * rate
+    bound = dw * w / (math.hypot(lam, w) * math.hypot(kp, w))
+    assert np.max(np.abs(q[40:])) <= 1e-3
+    assert np.max(np.abs(q[40:])) == pytest.approx(bound, rel=0.05)
+    mid, drift = _drift(rings, k, rate, skip=40)
+    qm = (0.5 * (q[1:] + q[:-1]))[40:]
+    expected = -(dw / (2 * n)) * qm / np.sqrt(1.0 - qm ** 2) * np.cos(2 * n * (mid - axis))
+    assert np.sqrt(np.mean((drift - expected) ** 2)) < 0.02 * np.sqrt(np.mean(expected ** 2))
+
+
+def test_quadrature_loop_off_the_drift_grows_as_derived():
+    """At rest, 2n(theta - theta_w) = pi/4, no quadrature force: Q/E = (Delta w / lam) sin 2n(theta - theta_w)
+    (1 - e^{-lam t}) (within 3 %) and the drift is -(Delta w / 2n) (Q / sqrt(E^2 - Q^2)) cos 2n(theta -
+    theta_w) (rms within 2 %): 0.05 rad/s at 0.5 Hz."""
+    k, n = BRYAN_GAIN['radial'], 2
+    dw = 2.0 * math.pi * 0.5
+    axis = -math.pi / 16.0
+    config = _quadrature_run(**{'imperfection.stiffness_axis_deg': math.degrees(axis), 'sense.quadrature_loop': False})
+    rings, _ = _run(config, [(0.3, 0.0)])
+    t_o = 1.0 / config.output_rate_hz
+    th = _angles(rings)
+    q = _series(rings, 'pattern_quadrature_m2') / _series(rings, 'pattern_energy_m2')
+    lam = design_ring(config, 'z').decay_rate_per_s
+    t = t_o * np.arange(1, len(th) + 1) - 0.5 * t_o
+    expected_q = (dw / lam) * np.sin(2 * n * (th - axis)) * (1.0 - np.exp(-lam * t))
+    assert np.max(np.abs(q[5:] / expected_q[5:] - 1.0)) < 0.03
+    mid, drift = _drift(rings, k, 0.0)
+    qm = (0.5 * (q[1:] + q[:-1]))[5:]
+    expected = -(dw / (2 * n)) * qm / np.sqrt(1.0 - qm ** 2) * np.cos(2 * n * (mid - axis))
+    assert np.sqrt(np.mean((drift - expected) ** 2)) < 0.02 * np.sqrt(np.mean(expected ** 2))
+    assert np.mean(drift[-10:]) == pytest.approx(-(dw ** 2 / (4 * n * lam)) * math.sin(math.pi / 2.0), rel=0.05)
+
+
+def _brownian_arw(config, axis='z'):
+    """N = sigma_e / (nu a0) [rad/sqrt(s)], sigma_e = sqrt(k_B T c) / (omega m0) (docs/model.md section 9,
+    docs/whole_angle.md section 7), from the ring's coefficients."""
+    design = design_ring(config, axis)
+    c = design.coeffs
+    sigma_e = math.sqrt(K_B_J_K * config.noise.temperature_k * c.c) / (design.drive_omega_rad_s * c.m0)
+    return sigma_e / (c.g1 / (2.0 * c.m0) * design.point.drive_amplitude_m)
+
+
+def test_angle_random_walk_is_the_brownian_floor():
+    """The Brownian force alone (no pickoff or electronics noise): the integrated output's increments over
+    tau = 50 ms, differences of two window means of a random walk, have variance N^2 (tau - T_o / 3); three
+    rings x 20 s (1200 increments: the estimate's own scatter is 4 %)."""
+    config = sensor_config(resolve({'axes': ['x', 'y', 'z'], 'fidelity': 'envelope', 'sense.mode': 'whole_angle',
+                                    'noise.pickoff_density_m_rthz': 0.0, 'noise.seed': 7}))
+    sensor = GyroSensor(config)
+    samples = sensor.advance_to(20.0, (0.0, 0.0, 0.0))
+    t_o = 1.0 / config.output_rate_hz
+    m = 10
+    increments = []
+    for ring in range(3):
+        est = np.array([s.rings[ring].estimated_rate_rad_s for s in samples])[20:]
+        angle = np.cumsum(est) * t_o
+        increments.append(np.diff(angle[::m]))
+    var = np.var(np.concatenate(increments))
+    arw = _brownian_arw(config)
+    expected = arw ** 2 * (m * t_o - t_o / 3.0)
+    assert var == pytest.approx(expected, rel=0.2)

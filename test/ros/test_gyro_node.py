@@ -917,3 +917,48 @@ def test_the_sensors_clock_reaches_the_published_stamps_and_lost_samples_are_cou
     finally:
         sim.close()
         close(ctx, node)
+
+
+def test_whole_angle_publishes_finite_rates_pattern_angles_and_its_covariance():
+    """sense.mode whole_angle in the node: imu/data_raw's rate and covariance (the mode's own noise,
+    docs/whole_angle.md section 7) and ring_state's pattern angle, E and Q are finite; the pattern turns at
+    -k Omega (k = 1/4) under a commanded rate."""
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu
+
+    from ringgyro_msgs.msg import RingState
+
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'sense.mode': 'whole_angle'})
+    peer = rclpy.node.Node('whole_angle_listener', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    executor.add_node(peer)
+    qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
+    imu, states = [], []
+    peer.create_subscription(Imu, 'imu/data_raw', imu.append, qos)
+    peer.create_subscription(RingState, 'ring_state', states.append, qos)
+    pub = peer.create_publisher(Vector3Stamped, 'angular_velocity_cmd', 10)
+    try:
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and len(states) < 60:
+            m = Vector3Stamped()
+            m.header.stamp = peer.get_clock().now().to_msg()
+            m.vector.z = 2.0
+            pub.publish(m)
+            for _ in range(3):
+                executor.spin_once(timeout_sec=0.003)
+        assert len(imu) >= 60 and len(states) >= 60
+        rings = [s.rings[0] for s in states]
+        values = [(r.pattern_angle_rad, r.pattern_energy_m2, r.pattern_quadrature_m2, r.estimated_rate_rad_s)
+                  for r in rings]
+        assert all(math.isfinite(v) for row in values for v in row)
+        assert all(math.isfinite(m.angular_velocity.z) for m in imu)
+        assert imu[-1].angular_velocity_covariance[8] == pytest.approx(node.session.sensor.rate_variance())
+        assert 0.0 < imu[-1].angular_velocity_covariance[8] < 1e-3
+        assert rings[-1].pattern_angle_rad < rings[0].pattern_angle_rad          # turned against the rate
+        assert rings[-1].pattern_energy_m2 > 0.0
+    finally:
+        executor.shutdown()
+        peer.destroy_node()
+        close(ctx, node)

@@ -11,6 +11,7 @@ def ring(axis, rate):
                       drive_phase_rad=0.1, sense_in_phase_m=1e-10, sense_quadrature_m=1e-17, true_rate_rad_s=rate,
                       estimated_rate_rad_s=rate * 0.999, drive_frequency_hz=38872.0, min_gap_m=4.95e-6,
                       quadrature_rate_rad_s=0.0, drive_v_ac_v=0.1, drive_locked=True, status=0, status_message='',
+                      pattern_angle_rad=-0.2, pattern_energy_m2=2.5e-15, pattern_quadrature_m2=1e-19,
                       sample_time_s=0.005)
 
 
