@@ -5,7 +5,8 @@ Run (after scripts/setup):
     scripts/env python bench/whole_angle_bench.py [--repeats N] [--envelope-s S] [--carrier-s S]
 
 Each case runs a one-ring GyroSensor (default configuration, noise on, ``sense.mode`` the case's) through
-a body rate 1 + 0.5 sin(2 pi 0.2 t) rad/s in calls of 20 ms (as the node's ticks), and prints the wall
+a body rate 1 + 0.5 sin(2 pi 0.2 t) rad/s in calls of 20 ms (as the node's ticks) and, for the envelope,
+also of 1 s (where the kernel's share dominates), and prints the wall
 time per simulated second (min .. max over the repeats; the two modes interleaved, so they share the
 machine's load) and the load average beside it. Whole-angle's envelope takes the RK4 path on every
 control interval (the affine fast path linearises a fixed drive phasor, and the whole-angle drive phasor
@@ -22,18 +23,18 @@ from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.sensor import GyroSensor
 
 MODES = ('force_rebalance', 'whole_angle')
-CALL_S = 0.02
+NODE_CALL_S = 0.02
 """Simulated time per call [s] (the node's tick)."""
 
 
-def run(fidelity: str, mode: str, duration_s: float) -> float:
+def run(fidelity: str, mode: str, duration_s: float, call_s: float = NODE_CALL_S) -> float:
     """Wall time [s] of ``duration_s`` simulated seconds (the sensor's construction not included)."""
     config = sensor_config(resolve({'axes': ['z'], 'fidelity': fidelity, 'sense.mode': mode, 'noise.seed': 3}))
     sensor = GyroSensor(config, (0.0, 0.0, 1.0))
-    steps = int(round(duration_s / CALL_S))
+    steps = int(round(duration_s / call_s))
     t0 = time.perf_counter()
     for k in range(1, steps + 1):
-        t = k * CALL_S
+        t = k * call_s
         sensor.advance_to(t, (0.0, 0.0, 1.0 + 0.5 * math.sin(2.0 * math.pi * 0.2 * t)))
     return time.perf_counter() - t0
 
@@ -44,19 +45,22 @@ def main() -> None:
     parser.add_argument('--envelope-s', type=float, default=60.0, help='simulated seconds per envelope run')
     parser.add_argument('--carrier-s', type=float, default=5.0, help='simulated seconds per carrier run')
     args = parser.parse_args()
-    for fidelity, duration in (('envelope', args.envelope_s), ('carrier', args.carrier_s)):
+    cases = (('envelope', args.envelope_s, NODE_CALL_S), ('envelope', args.envelope_s, 1.0),
+             ('carrier', args.carrier_s, NODE_CALL_S))
+    for fidelity, duration, call_s in cases:
         times = {mode: [] for mode in MODES}
         loads = []
         for _ in range(args.repeats):
             for mode in MODES:
-                times[mode].append(run(fidelity, mode, duration) / duration)
+                times[mode].append(run(fidelity, mode, duration, call_s) / duration)
             loads.append(os.getloadavg()[0])
+        name = f'{fidelity} {1e3 * call_s:g} ms calls'
         for mode in MODES:
             ms = [1e3 * t for t in times[mode]]
-            print(f'{fidelity:8s} {mode:16s} {min(ms):8.2f} .. {max(ms):8.2f} ms per simulated s '
+            print(f'{name:24s} {mode:16s} {min(ms):8.2f} .. {max(ms):8.2f} ms per simulated s '
                   f'({args.repeats} runs of {duration:g} s; load {min(loads):.2f} .. {max(loads):.2f})')
         ratio = [w / f for w, f in zip(times['whole_angle'], times['force_rebalance'])]
-        print(f'{fidelity:8s} whole_angle / force_rebalance: {min(ratio):.2f} .. {max(ratio):.2f}')
+        print(f'{name:24s} whole_angle / force_rebalance: {min(ratio):.2f} .. {max(ratio):.2f}')
 
 
 if __name__ == '__main__':

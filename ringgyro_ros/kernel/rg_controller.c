@@ -289,7 +289,7 @@ static void wa_update(rg_ctrl *c, const rg_means *m, int *sat)
         c->wa_started = 1.0;
     }
     /* the frame at the measured phase phi0 = eps - pi / 2, turned one interval ahead (where the force
-     * acts): e^{-i phi0} w = a0 e + i q0 J e */
+     * acts): e^{-i phi0} w = a0 e - i q0 J e */
     const double cp = sin(eps), sp = -cos(eps);          /* cos phi0, sin phi0 */
     double ex = cp * ar + sp * ai, ey = cp * br + sp * bi;
     const double en = sqrt(ex * ex + ey * ey);

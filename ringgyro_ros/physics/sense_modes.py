@@ -28,7 +28,7 @@ from .. import kernel
 from ..errors import ConfigError
 from . import inertia, linear, loops, noise
 from .frame import translation_params
-from .model import COL, ROLE_DRIVE, ROLE_FORCER
+from .model import COL, ROLE_DRIVE, ROLE_FORCER, ModalCoefficients
 from .modes import Mode, registry
 
 SETTLE_PAD_TIME_CONSTANTS = 12.0
@@ -441,7 +441,6 @@ class WholeAngleSense(SenseMode):
     @staticmethod
     def angular_gain_of(config) -> float:
         """The angular gain k [-] of ``config``'s ring (:func:`.inertia.angular_gain`)."""
-        from .model import ModalCoefficients
         return inertia.angular_gain(ModalCoefficients.from_ring(config.ring), config.ring.mode_number)
 
     def angular_gain(self, design) -> float:
