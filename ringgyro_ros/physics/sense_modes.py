@@ -198,6 +198,33 @@ def forcer_acceleration_per_volt(table: np.ndarray, m0: float) -> float:
     return float(np.sum(2.0 * e[:, COL['coef']] * e[:, COL['vdc']] * e[:, COL['s']] / e[:, COL['gap']] ** 2)) / m0
 
 
+def require_forcers(config, mode_name: str, layout_why: str) -> None:
+    """ConfigError unless ``config`` has linear forcers: the consistent formulation, the push-pull layout
+    (``layout_why`` says what of it the mode uses) and a pickoff bias."""
+    if config.ring.formulation == 'paper':
+        msg = (f'sense.mode {mode_name} needs model.formulation consistent (the paper\'s force Vac^2 cos has no '
+               'linear forcer)')
+        raise ConfigError(msg)
+    if config.electrodes.layout != 'push_pull':
+        msg = f'sense.mode {mode_name} needs electrodes.layout push_pull ({layout_why})'
+        raise ConfigError(msg)
+    if not config.electrodes.pickoff_bias_v > 0.0:
+        msg = (f'sense.mode {mode_name} needs sense.pickoff_bias_v > 0 V: the forcers\' force is linear in their AC '
+               'voltage through that bias')
+        raise ConfigError(msg)
+
+
+def with_forcer_phasor(table: np.ndarray, ctrl, i: int) -> np.ndarray:
+    """``table`` (a copy) with ring ``i``'s forcer phasor u (ctrl.u_re + i ctrl.u_im) on its forcer rows."""
+    out = table.copy()
+    u = complex(ctrl.u_re[i], ctrl.u_im[i])
+    rows = out[:, COL['role']] == ROLE_FORCER
+    out[rows, COL['vac']] = abs(u)
+    out[rows, COL['cph']] = u.real / abs(u) if abs(u) > 0 else 1.0
+    out[rows, COL['sph']] = u.imag / abs(u) if abs(u) > 0 else 0.0
+    return out
+
+
 def refuse_pattern_settings(config, mode_name: str) -> None:
     """ConfigError if ``config`` sets what only whole-angle runs: virtual precession, the quadrature loop off."""
     lc = config.loops
@@ -229,17 +256,7 @@ class ForceRebalanceSense(SenseMode):
 
     def validate(self, config) -> None:
         super().validate(config)
-        if config.ring.formulation == 'paper':
-            msg = ('sense.mode force_rebalance needs model.formulation consistent (the paper\'s force Vac^2 cos '
-                   'has no linear forcer)')
-            raise ConfigError(msg)
-        if config.electrodes.layout != 'push_pull':
-            msg = 'sense.mode force_rebalance needs electrodes.layout push_pull (its 45/225 deg forcers)'
-            raise ConfigError(msg)
-        if not config.electrodes.pickoff_bias_v > 0.0:
-            msg = ('sense.mode force_rebalance needs sense.pickoff_bias_v > 0 V: the forcers\' force is linear in '
-                   'their AC voltage through that bias')
-            raise ConfigError(msg)
+        require_forcers(config, self.name, 'its 45/225 deg forcers')
 
     def describe(self, config) -> str:
         return f'{self.name} ({config.loops.bandwidth_hz:g} Hz)'
@@ -263,13 +280,7 @@ class ForceRebalanceSense(SenseMode):
         ctrl.u_re[i], ctrl.u_im[i] = u.real, u.imag
 
     def table_with_outputs(self, table: np.ndarray, ctrl, i: int) -> np.ndarray:
-        out = table.copy()
-        u = complex(ctrl.u_re[i], ctrl.u_im[i])
-        rows = out[:, COL['role']] == ROLE_FORCER
-        out[rows, COL['vac']] = abs(u)
-        out[rows, COL['cph']] = u.real / abs(u) if abs(u) > 0 else 1.0
-        out[rows, COL['sph']] = u.imag / abs(u) if abs(u) > 0 else 0.0
-        return out
+        return with_forcer_phasor(table, ctrl, i)
 
     def start_phasor(self, phasor, design=None):
         # the rebalanced orbit: the loop holds b at zero (the linear start with the forcer's force leaves
@@ -415,17 +426,7 @@ class WholeAngleSense(SenseMode):
             msg = (f'sense.mode whole_angle needs drive.mode pll_agc (its PLL; the mode\'s energy loop replaces the '
                    f'AGC), not {lc.drive_mode}')
             raise ConfigError(msg)
-        if config.ring.formulation == 'paper':
-            msg = ('sense.mode whole_angle needs model.formulation consistent (the paper\'s force Vac^2 cos has no '
-                   'linear forcer)')
-            raise ConfigError(msg)
-        if config.electrodes.layout != 'push_pull':
-            msg = 'sense.mode whole_angle needs electrodes.layout push_pull (drive electrodes and 45/225 deg forcers)'
-            raise ConfigError(msg)
-        if not config.electrodes.pickoff_bias_v > 0.0:
-            msg = ('sense.mode whole_angle needs sense.pickoff_bias_v > 0 V: the forcers\' force is linear in '
-                   'their AC voltage through that bias')
-            raise ConfigError(msg)
+        require_forcers(config, self.name, 'drive electrodes and 45/225 deg forcers')
 
     def describe(self, config) -> str:
         lc = config.loops
@@ -538,18 +539,13 @@ class WholeAngleSense(SenseMode):
         ctrl.u_re[i], ctrl.u_im[i] = u.real, u.imag
 
     def table_with_outputs(self, table: np.ndarray, ctrl, i: int) -> np.ndarray:
-        out = table.copy()
+        out = with_forcer_phasor(table, ctrl, i)
         ua = complex(ctrl.uA_re[i], ctrl.uA_im[i])
         rows = out[:, COL['role']] == ROLE_DRIVE
-        sign = np.where(out[rows, COL['c']] >= 0.0, 1.0, -1.0)
+        sign = np.where(out[rows, COL['c']] >= 0.0, 1.0, -1.0)      # the row's own phase, 0 or pi (push-pull)
         out[rows, COL['vac']] = abs(ua)
         out[rows, COL['cph']] = sign * (ua.real / abs(ua) if abs(ua) > 0 else 1.0)
         out[rows, COL['sph']] = sign * (ua.imag / abs(ua) if abs(ua) > 0 else 0.0)
-        u = complex(ctrl.u_re[i], ctrl.u_im[i])
-        rows = out[:, COL['role']] == ROLE_FORCER
-        out[rows, COL['vac']] = abs(u)
-        out[rows, COL['cph']] = u.real / abs(u) if abs(u) > 0 else 1.0
-        out[rows, COL['sph']] = u.imag / abs(u) if abs(u) > 0 else 0.0
         return out
 
     def start_phasor(self, phasor, design=None):
