@@ -63,6 +63,13 @@ class Readout:
         """The end of the last sample's window [s]: the windows are contiguous, so their centres follow from
         their spans (the carrier's end on a step, not on the sample's stamp)."""
 
+    def restart(self, t_s: float) -> None:
+        """The ring restarted at ``t_s`` [s] on its start orbit: the pattern angle starts again from the drive
+        axis there (its unwrapping and the next increment do not reach across the restart)."""
+        self._psi2 = 0.0
+        self._angle_t = None
+        self._window_end = t_s
+
     def pattern(self, a, b, t_s, span, ok):
         """(pattern angle unwrapped [rad], its increment from the last sample with a pattern [rad], the span
         between the two windows' centres [s], E [m^2], Q [m^2]) of samples with mean envelopes ``a``, ``b`` (n,)

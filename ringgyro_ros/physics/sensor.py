@@ -135,6 +135,7 @@ class GyroSensor(RingBatch):
             t_now = bank.time_s(i)
             if bank.stop_reason(i) is not None:
                 bank.restart_at(i, t_now, self.omega_rad_s)
+                self.readouts[i].restart(t_now)
             else:
                 bank.settled_after_s[i] = t_now + design.settle_time_s
         self.designs = bank.designs

@@ -284,3 +284,20 @@ def test_angle_random_walk_is_the_brownian_floor():
     arw = _brownian_arw(config)
     expected = arw ** 2 * (m * t_o - t_o / 3.0)
     assert var == pytest.approx(expected, rel=0.2)
+
+
+def test_a_restarted_ring_reads_from_its_new_start():
+    """A ring that stopped and restarts on a drive change starts its pattern angle again from the drive axis:
+    the first sample after it reads the rate within its start's transient (1 %, as at the sensor's own start),
+    not the jump back to 0 (-10 rad/s here, clipped at the range), the later ones within 1e-3."""
+    rate = 3.0
+    config = _config(**{'sense.range_rad_s': 10.0})
+    sensor = GyroSensor(config, (0.0, 0.0, rate))
+    sensor.advance_to(0.1, (0.0, 0.0, rate))
+    sensor.bank.state.stop[0] = 1.0                       # as if it had pulled in
+    sensor.set_drive(v_ac_v=0.1)
+    rings = [s.rings[0] for s in sensor.advance_to(0.2, (0.0, 0.0, rate))]
+    est = _series(rings, 'estimated_rate_rad_s')
+    assert rings[0].pattern_angle_rad == pytest.approx(-BRYAN_GAIN['radial'] * rate * 0.0025, abs=1e-4)
+    assert abs(est[0] - rate) < 1e-2 * rate
+    assert np.max(np.abs(est[1:] - rate)) < 1e-3 * rate
