@@ -526,16 +526,29 @@ class WholeAngleSense(SenseMode):
         ctrl.ftr_ir[i] = ctrl.ftr_ii[i] = ctrl.sense_out_re[i] = ctrl.sense_out_im[i] = 0.0
         ctrl.wa_iE[i] = 1.0
         ctrl.wa_iQ[i] = self.quadrature_hold_rad_s(design) if design.config.loops.quadrature_loop else 0.0
-        ctrl.wa_started[i] = 0.0
-        ctrl.wa_psi2[i] = 0.0
-        ctrl.uA_re[i], ctrl.uA_im[i] = design.electrode_config.v_ac_v, 0.0
+        # a steady start: the pattern has been turning at -nu (Omega + Omega_v), so the frame's prediction starts
+        # with that interval's turn (2 psi half an interval before the first interval's centre); from rest it
+        # waits for the first measured angle
+        steady = abs(complex(phasor_a)) > 0.0
+        turning = design.kc * (omega_rad_s + design.config.loops.virtual_rate_rad_s) * design.interval_s
+        ctrl.wa_started[i] = 1.0 if steady else 0.0
+        ctrl.wa_psi2[i] = turning if steady else 0.0
+        # the first interval's forces (docs/whole_angle.md section 6) on the pattern at that interval's centre,
+        # psi_c = -nu (Omega + Omega_v) T / 2 on a steady start: F / m0 = e^{i phi0} (i f0 e + s_Q J e) -
+        # i wd (g1 / m0) Omega_v J w, s_Q = -2 wd a0 I_Q
         a = complex(phasor_a)
-        amp = abs(a)
-        unit = a / amp if amp > 0.0 else 1.0
+        unit = a / abs(a) if abs(a) > 0.0 else 1.0
+        amp = design.amplitude_set_m
+        psi = -0.5 * turning if steady else 0.0
+        along = np.array([math.cos(psi), math.sin(psi)])
+        across = np.array([-along[1], along[0]])
         wd = ctrl.wd[i]
-        # F_B / m0 = e^{i phi0} s_Q - i wd (g1 / m0) Omega_v a, s_Q = -2 wd a0 I_Q
-        fb = unit * (-2.0 * wd * amp * ctrl.wa_iQ[i]) - 1j * wd * ctrl.g1m[i] * ctrl.wa_vrate[i] * a
-        u = fb / ctrl.kf[i]
+        w = amp * unit * along
+        force = (unit * (1j * ctrl.wa_f0[i] * along - 2.0 * wd * amp * ctrl.wa_iQ[i] * across)
+                 - 1j * wd * ctrl.g1m[i] * ctrl.wa_vrate[i] * np.array([-w[1], w[0]]))
+        ua = force[0] / complex(ctrl.wa_kA_re[i], ctrl.wa_kA_im[i])
+        u = force[1] / ctrl.kf[i]
+        ctrl.uA_re[i], ctrl.uA_im[i] = ua.real, ua.imag
         ctrl.u_re[i], ctrl.u_im[i] = u.real, u.imag
 
     def table_with_outputs(self, table: np.ndarray, ctrl, i: int) -> np.ndarray:
