@@ -280,3 +280,45 @@ def datasheet_bandwidth(path, data, title):
     ax2.grid(alpha=0.3, which='both')
     ax1.set_title(title, fontsize=9)
     _save(fig, path)
+
+
+# ---- the whole-angle mode (ringgyro_analyze whole-angle) ---------------------------------------------------
+
+def angle_drift(path, angle_deg, drift_rad_s, expected_rad_s, title):
+    """The rate-equivalent drift against the pattern angle: simulated samples and the closed form."""
+    import numpy as np
+
+    order = np.argsort(angle_deg)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(angle_deg, drift_rad_s, 'o', ms=3, mfc='none', color='tab:blue',
+            label='simulated: reading minus the input rate')
+    ax.plot(np.asarray(angle_deg)[order], np.asarray(expected_rad_s)[order], '-', color='tab:red', lw=0.9,
+            label='closed form (docs/whole_angle.md section 4)')
+    ax.set_xlabel('pattern angle θ against the case [deg]')
+    ax.set_ylabel('rate-equivalent drift [rad/s]')
+    ax.set_xlim(0.0, 360.0)
+    ax.set_xticks(range(0, 361, 45))
+    ax.set_title(title, fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def lock_in(path, input_rad_s, measured_rad_s, closed_form, threshold_rad_s, title):
+    """The mean reading against the input rate, the closed form (``closed_form``: (inputs, readings) on a fine
+    grid) and the closed-form threshold +-Omega_L marked."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(input_rad_s, input_rad_s, ':', color='k', lw=0.8, label='ideal: reading = input')
+    ax.plot(closed_form[0], closed_form[1], '-', color='tab:gray', lw=1.6,
+            label='closed form (docs/whole_angle.md section 4)')
+    ax.plot(input_rad_s, measured_rad_s, 'o', ms=4, mfc='none', color='tab:blue', label='simulated mean reading')
+    if threshold_rad_s > 0.0:
+        for sign in (1.0, -1.0):
+            ax.axvline(sign * threshold_rad_s, ls='--', color='tab:red', lw=0.9,
+                       label=f'closed-form threshold ±{threshold_rad_s:.4g} rad/s' if sign > 0 else None)
+    ax.set_xlabel('input rate Ω [rad/s]')
+    ax.set_ylabel('mean rate reading [rad/s]')
+    ax.set_title(title, fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)

@@ -10,7 +10,10 @@ allan, match, bode and linearity: the sensor's noise and response; datasheet: th
 tests of IEEE Std 952 / 1431 on the configured sensor, DIR/datasheet.md and DIR/datasheet.csv
 (quantity,axis,measured,expected,unit,sigma) with figures (docs/datasheet.md). allan and datasheet also
 write Kalibr's DIR/imu.yaml (the configured model's closed forms; not with allan --input: a recording's
-model is unknown) and DIR/imu_measured.yaml (the Allan fit) (docs/timing.md).
+model is unknown) and DIR/imu_measured.yaml (the Allan fit) (docs/timing.md). whole-angle: the configured
+ring run in sense.mode whole_angle (set here), its drift against the pattern angle over one turn and its
+dead zone, DIR/angle_drift.csv (pattern_angle_deg,drift_rad_s,expected_drift_rad_s), DIR/lock_in.csv
+(input_rate_rad_s,measured_rate_rad_s) and their figures, beside the closed forms (docs/whole_angle.md).
 """
 from __future__ import annotations
 
@@ -30,7 +33,7 @@ from .. import files
 from .. import parameters as cfg
 from ..analysis import run
 from ..physics.drive_modes import OpenLoopDrive
-from ..physics.sense_modes import OpenLoopSense
+from ..physics.sense_modes import OpenLoopSense, WholeAngleSense
 from .common import CliError, Parser, resolved_values, run_main
 from .common import Progress as Bar
 
@@ -38,7 +41,7 @@ PROG = 'ringgyro_analyze'
 DEFAULT_TOPIC = '/imu/data_raw'
 """allan --input's Imu topic in a bag when --topic is not given."""
 SUBCOMMANDS = ('frequencies', 'amplitude-ratio', 'time-response', 'phase', 'poincare', 'reproduce', 'allan', 'match',
-               'bode', 'linearity', 'datasheet')
+               'bode', 'linearity', 'datasheet', 'whole-angle')
 
 
 def build_parser():
@@ -56,7 +59,7 @@ def build_parser():
     a.add_argument('--fidelity', dest='allan_fidelity', choices=['carrier', 'envelope'], default=None,
                    help='allan: fidelity of the static simulation (default envelope: 10 min in under a second); '
                    'datasheet: of every test but the vibration test, which runs the carrier (default: the '
-                   'configured fidelity)')
+                   'configured fidelity); whole-angle: of its runs (default envelope: its slow slips in seconds)')
     a.add_argument('--input', type=pathlib.Path,
                    help='allan: analyse this ringgyro_sim CSV or rosbag2 directory instead of simulating')
     a.add_argument('--topic', help=f'allan: the Imu topic in --input bag (default {DEFAULT_TOPIC})')
@@ -330,6 +333,41 @@ def run_datasheet(args, config, out: pathlib.Path) -> list:
     return names
 
 
+def run_whole_angle(args, config, out: pathlib.Path) -> dict:
+    """``whole-angle``: the configured z ring in sense.mode whole_angle (this verb's mode: it sets it), its drift
+    against the pattern angle and its dead zone (:mod:`..analysis.whole_angle`), files moved into place when
+    complete."""
+    from ..analysis import whole_angle
+    from ..errors import ConfigError
+
+    if args.input is not None:
+        msg = '--input belongs to the allan subcommand: whole-angle simulates the configured sensor'
+        raise CliError(msg)
+    loops = dataclasses.replace(config.loops, sense_mode=WholeAngleSense.name)
+    try:
+        ring = whole_angle.ring_config(dataclasses.replace(config, loops=loops), 'z',
+                                       args.allan_fidelity or WHOLE_ANGLE_FIDELITY)
+    except ConfigError as exc:
+        raise CliError(f'whole-angle: {exc}') from None
+    progress = Progress(sys.stderr.isatty())
+    try:
+        with staged_output(out) as tmp:
+            summary = whole_angle.write(tmp, ring, progress=lambda k, n: progress.stage(k, n, 'lock-in sweep'))
+    finally:
+        progress.done()
+    print(f'drift: amplitude {summary["drift_amplitude_rad_s"]:.5g} rad/s at {summary["drift_axis_deg"]:.3f} deg '
+          f'(closed form {summary["expected_drift_amplitude_rad_s"]:.5g} rad/s at '
+          f'{summary["expected_drift_axis_deg"]:.3f} deg), turned at {summary["turn_rate_rad_s"]:.4g} rad/s')
+    print(f'lock-in threshold: {summary["lock_in_threshold_rad_s"]:.5g} rad/s by Adler\'s law from the sweep '
+          f'(closed form {summary["expected_lock_in_threshold_rad_s"]:.5g} rad/s)')
+    print(f'{PROG}: whole-angle -> {out}', file=sys.stderr)
+    return summary
+
+
+WHOLE_ANGLE_FIDELITY = 'envelope'
+"""whole-angle's runs without --fidelity: the slip periods near the threshold are tens of seconds."""
+
+
 def execute_one(command, config, out: pathlib.Path) -> dict:
     """``bode`` / ``linearity``: the sensor's response to rate (noise off), files moved into place
     when complete."""
@@ -370,8 +408,8 @@ def _body(args) -> int:
     if args.command != 'datasheet' and given:
         msg = f'{", ".join(given)} belong to the datasheet subcommand, not {args.command}'
         raise CliError(msg)
-    if args.allan_fidelity and args.command not in ('allan', 'datasheet'):
-        msg = (f'--fidelity belongs to the allan and datasheet subcommands, not {args.command} '
+    if args.allan_fidelity and args.command not in ('allan', 'datasheet', 'whole-angle'):
+        msg = (f'--fidelity belongs to the allan, datasheet and whole-angle subcommands, not {args.command} '
                '(use --param fidelity:=...)')
         raise CliError(msg)
     config = cfg.sensor_config(resolved_values(args))
@@ -385,6 +423,9 @@ def _body(args) -> int:
         return 0
     if args.command == 'match':
         run_match(args, config)
+        return 0
+    if args.command == 'whole-angle':
+        run_whole_angle(args, config, args.out)
         return 0
     if args.command in ('bode', 'linearity'):
         execute_one(args.command, config, args.out)

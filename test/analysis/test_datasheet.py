@@ -402,7 +402,7 @@ def test_bad_arguments_refused_in_one_line_leaving_nothing(tmp_path, args, needl
 def test_datasheet_options_belong_to_it(tmp_path):
     exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_analyze'
     for args, needle in ((['allan', '--quick'], 'belong to the datasheet subcommand'),
-                         (['bode', '--fidelity', 'envelope'], 'belongs to the allan and datasheet')):
+                         (['bode', '--fidelity', 'envelope'], 'belongs to the allan, datasheet and whole-angle')):
         res = subprocess.run([str(exe), *args, '--out', 'o'], cwd=tmp_path, capture_output=True, text=True)
         assert res.returncode == 2 and needle in res.stderr, res.stderr
         assert not (tmp_path / 'o').exists()
