@@ -13,7 +13,8 @@ the pattern angle's increments, -dtheta / (k T_o) - Omega_v, the mode's estimato
 
 - :func:`angle_drift`: one full turn of the pattern (360 deg) at a constant rate; per output sample the
   rate-equivalent drift (the reading minus the input) at the angle the sample's increment spans, beside
-  :meth:`.sense_modes.WholeAngleSense.drift_rate_rad_s` there (with the sample's own Q / E);
+  :meth:`.sense_modes.WholeAngleSense.drift_rate_rad_s` there (with the sample's own Q / E) and the
+  nonlinearity's elliptic turn (:func:`elliptic_drift_rad_s`, with its Q);
 - :func:`lock_in`: the mean reading over whole slip periods at inputs about the closed-form threshold (both
   signs), beside :meth:`.sense_modes.WholeAngleSense.locked_rate_rad_s`;
 - :func:`fit_drift`, :func:`lock_in_from_sweep`: the amplitude and axis of the drift's 2n-th harmonic, and
@@ -66,13 +67,20 @@ def offers_pattern(mode) -> bool:
     return all(callable(getattr(mode, name, None)) for name in PATTERN_FIGURES)
 
 
-def ring_config(config, axis: str = 'z', fidelity: str | None = None):
-    """The one ring on ``axis`` of ``config`` as these runs take it: its own per-axis values, noise and the
-    configured vibration off, a steady start, ``fidelity`` (None: the configured one); ConfigError (one line)
-    if its sense mode does not offer the pattern's figures."""
+def lock_in_threshold_rad_s(axis_config) -> float:
+    """The lock-in threshold of ring ``axis_config``'s sense mode [rad/s]: its closed form where the mode offers
+    one (:data:`PATTERN_FIGURES`), 0 for a mode that holds the pattern still (it has no dead zone)."""
+    mode = axis_config.loops.sense
+    return float(mode.lock_in_threshold_rad_s(axis_config)) if offers_pattern(mode) else 0.0
+
+
+def ring_config(config, axis: str = 'z', fidelity: str | None = None, quiet: bool = True):
+    """The one ring on ``axis`` of ``config`` as these runs take it: its own per-axis values, the configured
+    vibration off, a steady start, the noise off where ``quiet``, ``fidelity`` (None: the configured one);
+    ConfigError (one line) if its sense mode does not offer the pattern's figures."""
     c = config.for_axis(axis)
     c = dataclasses.replace(c, axes=(axis,), fidelity=fidelity or c.fidelity, start_steady_state=True,
-                            noise=dataclasses.replace(c.noise, enabled=False),
+                            noise=dataclasses.replace(c.noise, enabled=c.noise.enabled and not quiet),
                             vibration=dataclasses.replace(c.vibration, sine_hz=(), sine_amplitude_m_s2=(),
                                                           random_psd_m2_s4_hz=(0.0, 0.0, 0.0)))
     if not offers_pattern(c.loops.sense):
@@ -86,11 +94,12 @@ def ring_config(config, axis: str = 'z', fidelity: str | None = None):
 @dataclasses.dataclass
 class Run:
     """One constant-rate run of one ring after its settling: the output samples' times [s], the pattern angle
-    [rad] (unwrapped), Q / E [-], and the ring's design."""
+    [rad] (unwrapped), Q / E [-], Q [m^2], and the ring's design."""
 
     t_s: np.ndarray
     theta_rad: np.ndarray
     q_over_e: np.ndarray
+    quadrature_m2: np.ndarray
     design: object
     omega_rad_s: float
 
@@ -122,8 +131,9 @@ def run_constant(config, omega_rad_s: float, window_s: float, settle_extra_s: fl
         msg = f'the {axis} ring at {omega_rad_s:.4g} rad/s: {b.status_messages()[k]}; nothing to measure'
         raise ConfigError(msg)
     energy = np.asarray(b.pattern_energy_m2)[keep]
-    return Run(np.asarray(b.t_s)[keep], np.asarray(b.pattern_angle_rad)[keep],
-               np.asarray(b.pattern_quadrature_m2)[keep] / energy, design, float(omega_rad_s))
+    quad = np.asarray(b.pattern_quadrature_m2)[keep]
+    return Run(np.asarray(b.t_s)[keep], np.asarray(b.pattern_angle_rad)[keep], quad / energy, quad, design,
+               float(omega_rad_s))
 
 
 def reading(run: Run) -> tuple:
@@ -133,6 +143,18 @@ def reading(run: Run) -> tuple:
     k = mode.angular_gain(run.design)
     rate = -np.diff(run.theta_rad) / (k * np.diff(run.t_s)) - run.design.config.loops.virtual_rate_rad_s
     return 0.5 * (run.theta_rad[1:] + run.theta_rad[:-1]), rate, 0.5 * (run.q_over_e[1:] + run.q_over_e[:-1])
+
+
+def elliptic_drift_rad_s(design, quadrature_m2) -> np.ndarray:
+    """The nonlinearity's turn of an elliptical orbit, theta'_gamma = -((k3 - 2 kv omega^2) / (8 m0 omega)) Q / n
+    [rad/s] at the quadrature ``quadrature_m2`` (n,) [m^2] (docs/whole_angle.md section 5); 0 with gamma off.
+    The mode's own drift (:meth:`.sense_modes.WholeAngleSense.pattern_drift_rad_s`) leaves it out; with the
+    quadrature loop off it is the largest angle term per unit Q."""
+    q = np.asarray(quadrature_m2, dtype=float)
+    if not design.config.ring.nonlinear:
+        return np.zeros_like(q)
+    c, w = design.coeffs, design.drive_omega_rad_s
+    return -((c.k3 - 2.0 * c.kv * w * w) / (8.0 * c.m0 * w)) * q / design.config.ring.mode_number
 
 
 def turn_rate_rad_s(config) -> float:
@@ -160,8 +182,10 @@ def angle_drift(config, omega_rad_s: float | None = None) -> dict:
     window = 2.0 * math.pi / mean_speed + 2.0 / config.output_rate_hz
     run = run_constant(config, omega, window)
     angle, rate, qe = reading(run)
-    return {'angle_rad': angle, 'drift_rad_s': rate - omega,
-            'expected_rad_s': mode.drift_rate_rad_s(config, angle, qe), 'omega_rad_s': omega, 'window_s': window}
+    gamma = elliptic_drift_rad_s(run.design, 0.5 * (run.quadrature_m2[1:] + run.quadrature_m2[:-1]))
+    expected = mode.drift_rate_rad_s(config, angle, qe) - gamma / k
+    return {'angle_rad': angle, 'drift_rad_s': rate - omega, 'expected_rad_s': expected, 'omega_rad_s': omega,
+            'window_s': window}
 
 
 def fit_drift(angle_rad, drift_rad_s, mode_number: int) -> dict:
@@ -192,14 +216,14 @@ def mean_reading(config, omega_rad_s: float) -> float:
     lock = mode.lock_in_threshold_rad_s(config)
     w = omega_rad_s + config.loops.virtual_rate_rad_s
     extra = 0.0
+    window = MIN_WINDOW_S
     if abs(w) > lock:
         period = (math.pi / n) / (k * math.sqrt(w * w - lock * lock))
         window = min(max(SLIP_PERIODS * period, MIN_WINDOW_S), max(MAX_WINDOW_S, min(1.1 * period, MAX_PERIOD_S)))
-    else:
+    elif lock > 0.0:
         split = abs(config.imperfections.damping_split_per_s)
         x = abs(w) / lock
         extra = min(LOCK_TIME_CONSTANTS / (split * math.sqrt(max(1.0 - x * x, 1e-12))), MAX_LOCK_S)
-        window = MIN_WINDOW_S
     run = run_constant(config, omega_rad_s, window, extra)
     return whole_period_mean(run, n)
 
@@ -210,11 +234,19 @@ def whole_period_mean(run: Run, mode_number: int) -> float:
     k = run.design.sense.angular_gain(run.design)
     # the first sample is at the drift's phase 0 by definition; each further pi / n the pattern has turned
     # from it is the same phase again
-    turns = np.floor(np.abs(run.theta_rad - run.theta_rad[0]) / (math.pi / mode_number))
+    period = math.pi / mode_number
+    theta, t = run.theta_rad - run.theta_rad[0], run.t_s - run.t_s[0]
+    turns = np.floor(np.abs(theta) / period)
     crossings = np.flatnonzero(np.diff(turns) > 0) + 1
-    i0, i1 = (0, crossings[-1]) if len(crossings) else (0, len(run.t_s) - 1)
-    return float(-(run.theta_rad[i1] - run.theta_rad[i0]) / (k * (run.t_s[i1] - run.t_s[i0]))
-                 - run.design.config.loops.virtual_rate_rad_s)
+    if len(crossings):
+        # the instant the pattern reaches the last whole period, between its two samples (linear)
+        i = crossings[-1]
+        target = math.copysign(turns[i] * period, theta[i])
+        span_s = t[i - 1] + (target - theta[i - 1]) / (theta[i] - theta[i - 1]) * (t[i] - t[i - 1])
+        turned = target
+    else:
+        span_s, turned = t[-1], theta[-1]
+    return float(-turned / (k * span_s) - run.design.config.loops.virtual_rate_rad_s)
 
 
 def lock_in(config, progress=None) -> dict:

@@ -334,19 +334,17 @@ def run_datasheet(args, config, out: pathlib.Path) -> list:
 
 
 def run_whole_angle(args, config, out: pathlib.Path) -> dict:
-    """``whole-angle``: the configured z ring in sense.mode whole_angle (this verb's mode: it sets it), its drift
-    against the pattern angle and its dead zone (:mod:`..analysis.whole_angle`), files moved into place when
-    complete."""
+    """``whole-angle``: the configured z ring in sense.mode whole_angle (this verb's mode: :func:`_body` sets
+    it), its drift against the pattern angle and its dead zone (:mod:`..analysis.whole_angle`), files moved into
+    place when complete."""
     from ..analysis import whole_angle
     from ..errors import ConfigError
 
     if args.input is not None:
         msg = '--input belongs to the allan subcommand: whole-angle simulates the configured sensor'
         raise CliError(msg)
-    loops = dataclasses.replace(config.loops, sense_mode=WholeAngleSense.name)
     try:
-        ring = whole_angle.ring_config(dataclasses.replace(config, loops=loops), 'z',
-                                       args.allan_fidelity or WHOLE_ANGLE_FIDELITY)
+        ring = whole_angle.ring_config(config, 'z', args.allan_fidelity or WHOLE_ANGLE_FIDELITY)
     except ConfigError as exc:
         raise CliError(f'whole-angle: {exc}') from None
     progress = Progress(sys.stderr.isatty())
@@ -412,7 +410,10 @@ def _body(args) -> int:
         msg = (f'--fidelity belongs to the allan, datasheet and whole-angle subcommands, not {args.command} '
                '(use --param fidelity:=...)')
         raise CliError(msg)
-    config = cfg.sensor_config(resolved_values(args))
+    values = resolved_values(args)
+    if args.command == 'whole-angle':
+        values = {**values, 'sense.mode': WholeAngleSense.name}    # the verb's mode (the pattern's own settings)
+    config = cfg.sensor_config(values)
     if args.command == 'datasheet':
         names = run_datasheet(args, config, args.out)
         print(f'{PROG}: datasheet -> {args.out} ({", ".join(names)})', file=sys.stderr)

@@ -117,3 +117,19 @@ def test_refused_in_one_line_leaving_nothing(tmp_path, args, needle):
     assert res.returncode == 2 and needle in res.stderr, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
     assert not (tmp_path / 'o').exists()
+
+
+def test_virtual_precession_removes_the_dead_zone(tmp_path):
+    """The pattern's own settings pass (the verb sets the mode first): with Omega_v = 10 Omega_L the inputs
+    inside the former dead zone read sqrt((Omega + Omega_v)^2 - Omega_L^2) - Omega_v (docs/whole_angle.md
+    section 4), worked out here."""
+    virtual = 40.0
+    res = analyze('--param', f'imperfection.damping_split_per_s:={SPLIT_PER_S}', '--param',
+                  f'sense.virtual_rate_rad_s:={virtual}', '--out', 'o', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    lock = table(tmp_path / 'o' / 'lock_in.csv', ['input_rate_rad_s', 'measured_rate_rad_s'])
+    threshold = SPLIT_PER_S / (2 * N * CASES['radial'][2])
+    inside = np.abs(lock[:, 0]) <= 0.9 * threshold
+    expected = np.sqrt((lock[inside, 0] + virtual) ** 2 - threshold ** 2) - virtual
+    assert np.max(np.abs(lock[inside, 1] - expected)) < 1e-3 * threshold
+    assert np.ptp(lock[inside, 1]) > threshold
