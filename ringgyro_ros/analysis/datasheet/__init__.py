@@ -31,6 +31,7 @@ import time
 from .harness import Durations, Row, TestResult, batch_standard_error, prepared
 from .procedures.allan import static_allan
 from .procedures.bandwidth import bandwidth
+from .procedures.pattern import pattern
 from .procedures.rate_table import rate_table
 from .procedures.temperature import temperature_ramp
 from .procedures.timing import timing
@@ -40,8 +41,8 @@ from .procedures.vibration import vibration
 from .report import CSV_COLUMNS, FIGURES, csv_text, markdown, write
 
 __all__ = ['CSV_COLUMNS', 'FIGURES', 'TESTS', 'Durations', 'Row', 'TestResult', 'bandwidth', 'batch_standard_error',
-           'csv_text', 'markdown', 'prepared', 'rate_table', 'run', 'static_allan', 'temperature_ramp', 'timing',
-           'tumble', 'turn_on', 'vibration', 'write']
+           'csv_text', 'markdown', 'pattern', 'prepared', 'rate_table', 'run', 'static_allan', 'temperature_ramp',
+           'timing', 'tumble', 'turn_on', 'vibration', 'write']
 
 TESTS = (
     ('allan', static_allan),
@@ -51,8 +52,11 @@ TESTS = (
     ('vibration', vibration),
     ('temperature', temperature_ramp),
     ('bandwidth', bandwidth),
+    ('pattern', pattern),
     ('timing', timing),
 )
+"""The tests in order; a test that does not apply to the configured sense mode returns None (the free pattern's
+in a mode that holds the pattern still) and is left out."""
 
 
 def run(config, d: Durations, stage=None, progress=None) -> list:
@@ -70,6 +74,8 @@ def run(config, d: Durations, stage=None, progress=None) -> list:
                 progress(done, total)
 
         result = fn(config, d, progress=inner)
+        if result is None:
+            continue
         result.wall_s = time.perf_counter() - t0
         results.append(result)
     return results

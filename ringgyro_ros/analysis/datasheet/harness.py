@@ -286,3 +286,19 @@ def layer_bias(axis_config, axis, force) -> float:
     g_row, g2_row = axis_config.acceleration.rows(axis)
     f = np.asarray(force, dtype=float)
     return float(g_row @ f + g2_row @ (f * f))
+
+
+def dead_zone(axis_config, rate_rad_s: float | None = None) -> str | None:
+    """Why ring ``axis_config``'s output does not follow the rate through a line at rates up to ``rate_rad_s``
+    [rad/s] (None: at rest): its sense mode's pattern locks below the lock-in threshold (a free pattern with a
+    damping split, docs/whole_angle.md section 4); None where it has no dead zone or the rate is above it."""
+    from ..whole_angle import lock_in_threshold_rad_s
+
+    lock = lock_in_threshold_rad_s(axis_config)
+    if lock <= 0.0 or (rate_rad_s is not None and abs(rate_rad_s) > lock):
+        return None
+    where = 'at rest' if rate_rad_s is None else f'up to {abs(rate_rad_s):.4g} rad/s'
+    return (f'{where} the pattern locks (the lock-in threshold {lock:.4g} rad/s of the damping split): its output '
+            'there is the dead zone and the angle-dependent drift, not this figure (the free-pattern test gives '
+            'both)')
+

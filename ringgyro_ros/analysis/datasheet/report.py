@@ -62,9 +62,13 @@ SUMMARY = (
     ('scale_factor_tempco', 'ppm/K', 1e6, None),
     ('bandwidth', 'Hz', 1.0, None),
     ('group_delay', 'ms', 1e3, None),
+    ('angular_gain', '-', 1.0, None),
+    ('angle_dependent_bias_amplitude', 'deg/s', DEG, None),
+    ('lock_in_threshold', 'deg/s', DEG, None),
 )
 """The summary table: each figure in a datasheet's usual unit; for a matrix (axis "ij"), ring i's entry of
-largest magnitude (and the expected value of the same entry); ± its 1σ where it has one."""
+largest magnitude (and the expected value of the same entry); ± its 1σ where it has one. A figure no test gave
+(the free pattern's, in a mode that holds the pattern still) is left out."""
 
 
 def summary_lines(config, results) -> list:
@@ -73,6 +77,8 @@ def summary_lines(config, results) -> list:
     lines = ['| figure | unit | ' + ' | '.join(f'{ax}: measured ± 1σ (expected)' for ax in axes) + ' |',
              '|---|---|' + '---|' * len(axes)]
     for quantity, unit, factor, mode in SUMMARY:
+        if not any(r.quantity == quantity for r in rows):
+            continue
         cells = []
         for ax in axes:
             mine = [r for r in rows if r.quantity == quantity and (r.axis == ax if mode is None else

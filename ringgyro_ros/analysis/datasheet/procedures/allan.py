@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..harness import Durations, Row, TestResult, adev_relative_error, finite, rel
+from ..harness import Durations, Row, TestResult, adev_relative_error, dead_zone, finite, rel
 
 
 def analytic_adev(design, taus) -> np.ndarray:
@@ -71,8 +71,10 @@ def static_allan(config, d: Durations, progress=None) -> TestResult:
             note = f'no floor found in the record; expected: {how}'
         else:
             note = 'none configured (noise.bias_instability_rad_s 0) and no floor in the record'
-        rows.append(Row('bias_instability', ax, finite(fit.bias_instability_rad_s), b_read, 'rad/s',
-                        rel(fit.bias_instability_rad_s, adev_relative_error(d.allan_s, tau_b)), note))
+        locked = dead_zone(cfg)
+        rows.append(Row('bias_instability', ax, finite(fit.bias_instability_rad_s), None if locked else b_read,
+                        'rad/s', rel(fit.bias_instability_rad_s, adev_relative_error(d.allan_s, tau_b)),
+                        locked or note))
         if math.isfinite(fit.rrw_rad_s2_rthz):
             note = f'{math.degrees(fit.rrw_rad_s2_rthz) * 3600 * 60:.4g} deg/h/sqrt(h) (expected ' \
                    f'{math.degrees(k_exp) * 3600 * 60:.4g})'
@@ -81,5 +83,6 @@ def static_allan(config, d: Durations, progress=None) -> TestResult:
             note = ('none configured and no +1/2 slope in the record' if k_exp == 0.0 else
                     'no +1/2 slope within the record: it rises above the other terms later; record longer')
             u = None
-        rows.append(Row('rate_random_walk', ax, finite(fit.rrw_rad_s2_rthz), k_exp, 'rad/s/sqrt(s)', u, note))
+        rows.append(Row('rate_random_walk', ax, finite(fit.rrw_rad_s2_rthz), None if locked else k_exp,
+                        'rad/s/sqrt(s)', u, locked or note))
     return TestResult('allan', title, method, rows, {'curves': curves, 'seed': sensor.seed})

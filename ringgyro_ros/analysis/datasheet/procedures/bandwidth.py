@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..harness import Durations, Row, TestResult, check_ok, finite, triad
+from ..harness import Durations, Row, TestResult, check_ok, dead_zone, designs, finite, triad
 
 BANDWIDTH_AMPLITUDE_RAD_S = 0.1
 BANDWIDTH_LOW_HZ = 0.5
@@ -111,19 +111,31 @@ def bandwidth(config, d: Durations, progress=None) -> TestResult:
     freqs = np.array(sorted(points))
     measured = np.array([points[f] for f in freqs]).T
     rows, fig = [], {'freqs': freqs, 'measured': {}, 'analytic': {}}
+    by_axis = designs(config)
     w = 2.0 * math.pi * freqs[:2]
     for i, ax in enumerate(axes):
         an = an_funcs[ax](freqs)
         h = measured[i] * abs(an[0]) / abs(measured[i, 0])        # relative to the low-frequency gain
         bw = response.bandwidth_hz(freqs, h)
-        note = (f'{config.for_axis(ax).loops.sense_mode}; '
+        cfg = config.for_axis(ax)
+        note = (f'{cfg.loops.sense_mode}; '
                 + ('not crossed within the frequencies tested' if not math.isfinite(bw) else
                    f'{20 * math.log10(abs(h[-1])):.1f} dB at {freqs[-1]:.3g} Hz'))
-        rows.append(Row('bandwidth', ax, finite(bw), finite(expected_bw[ax]), 'Hz', None, note))
+        design = by_axis[ax]
+        if math.isinf(design.sense.bandwidth_hz(design)):
+            note += ('; the sense mode has no loop bandwidth (the pattern angle integrates the rate): this is the '
+                     'output decimator\'s and low-pass\'s')
         gd = -float(np.diff(np.unwrap(np.angle(h[:2])))[0] / np.diff(w)[0])
         gd_an = -float(np.diff(np.unwrap(np.angle(an[:2])))[0] / np.diff(w)[0])
-        rows.append(Row('group_delay', ax, gd, gd_an, 's', None,
-                        f'between {freqs[0]:.3g} and {freqs[1]:.3g} Hz'))
+        gd_note = f'between {freqs[0]:.3g} and {freqs[1]:.3g} Hz'
+        locked = dead_zone(cfg, BANDWIDTH_AMPLITUDE_RAD_S)
+        if locked is not None:
+            # the sine stays inside the dead zone: the output is no transfer of it
+            bw = gd = None
+            note = gd_note = f'not measured: the sine of {BANDWIDTH_AMPLITUDE_RAD_S:g} rad/s, {locked}'
+        rows.append(Row('bandwidth', ax, finite(bw) if bw is not None else None, finite(expected_bw[ax]), 'Hz', None,
+                        note))
+        rows.append(Row('group_delay', ax, gd, gd_an, 's', None, gd_note))
         fig['measured'][ax] = h
         fig['analytic'][ax] = an
     return TestResult('bandwidth', title, method, rows, fig)

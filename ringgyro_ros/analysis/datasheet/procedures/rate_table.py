@@ -16,6 +16,7 @@ from ..harness import (
     Row,
     TestResult,
     batch_standard_error,
+    dead_zone,
     designs,
     fit,
     window,
@@ -79,18 +80,20 @@ def rate_table(config, d: Durations, progress=None) -> TestResult:
         # means, with the line's own in quadrature
         se_batch = batch_standard_error(slope_weights @ series[i, j])
         se_sf = float(math.hypot(ses[j], se_batch)) if math.isfinite(se_batch) else float(ses[j])
-        rows.append(Row('scale_factor_error', ax, float(own - 1.0), expected_sf, '-', se_sf,
-                        '(1 + triad.scale_factor_error)(1 + M_ii)(1 + tempco dT) times the physics\' share, - 1; '
-                        + share if phys is not None else share))
+        # a dead zone that reaches the lowest levels bends the line: none of its three figures is expected
+        locked = dead_zone(cfg, float(np.min(np.abs(levels[levels != 0.0]))))
+        rows.append(Row('scale_factor_error', ax, float(own - 1.0), None if locked else expected_sf, '-', se_sf,
+                        locked or ('(1 + triad.scale_factor_error)(1 + M_ii)(1 + tempco dT) times the physics\' '
+                                   'share, - 1; ' + share if phys is not None else share)))
         nl = float(np.max(np.abs(residuals[ax])))
-        rows.append(Row('scale_factor_nonlinearity', ax, nl, 0.0, 'of full scale', None,
-                        'no nonlinear term is configured; under force-to-rebalance the model is linear to 1e-8, open '
-                        'loop with gamma to about 4e-5 (docs/model.md section 11)'))
+        rows.append(Row('scale_factor_nonlinearity', ax, nl, None if locked else 0.0, 'of full scale', None,
+                        locked or ('no nonlinear term is configured; under force-to-rebalance the model is linear to '
+                                   '1e-8, open loop with gamma to about 4e-5 (docs/model.md section 11)')))
         pos, neg = levels >= 0.0, levels <= 0.0
         bp, _ = fit(x[pos], out[i, j, pos])
         bn, _ = fit(x[neg], out[i, j, neg])
-        rows.append(Row('scale_factor_asymmetry', ax, float((bp[0] - bn[0]) / own), 0.0, '-', None,
-                        'no term of the model is even in rate at the output'))
+        rows.append(Row('scale_factor_asymmetry', ax, float((bp[0] - bn[0]) / own), None if locked else 0.0, '-',
+                        None, locked or 'no term of the model is even in rate at the output'))
         for jj, inp in enumerate(AXIS_NAMES):
             if jj == j:
                 continue
