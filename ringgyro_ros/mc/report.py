@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import files
 from ..errors import ResultsError
-from . import metrics, store
+from . import metrics, pattern_metrics, store
 
 PERCENTILES = (1, 5, 50, 95, 99)
 EXPLAINS_RHO = 0.3
@@ -93,7 +93,8 @@ def analyse(spec: dict, columns: dict) -> dict:
     """The numbers of the summary: per metric its percentiles, its finite count and its correlations."""
     axes = spec['identity']['parameters']['axes']
     drawn = spec['draw_columns']
-    numeric = [c for c in metrics.columns(axes) if not c.startswith('worst_status_')]
+    numeric = [c for c in metrics.columns(axes) + pattern_metrics.present(spec['columns'])
+               if not c.startswith('worst_status_')]
     params = {c: _floats(columns[c]) for c in drawn}
     out = {}
     for name in numeric:

@@ -23,7 +23,7 @@ from ..physics.design import design_ring
 from ..physics.samples import STATUS_NAMES
 from ..physics.sense_modes import ideal_output
 from ..physics.settings import AXIS_INDEX
-from . import draws, metrics
+from . import draws, metrics, pattern_metrics
 
 FIXED_COLUMNS = ('realisation', 'workload', 'seed')
 REFUSED_COLUMN = 'refused'
@@ -31,7 +31,8 @@ REFUSED_COLUMN = 'refused'
 
 def columns(spec) -> list:
     """The columns of realisations.csv, in order."""
-    return [*FIXED_COLUMNS, *spec.draw_columns(), *metrics.columns(spec.axes), REFUSED_COLUMN]
+    return [*FIXED_COLUMNS, *spec.draw_columns(), *metrics.columns(spec.axes),
+            *pattern_metrics.columns(spec.values, spec.axes), REFUSED_COLUMN]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,6 +151,10 @@ def run_batch(spec, item, indices, keep_outputs: bool = False) -> BatchResult:
                                              ideal[j:j + k].copy(), data['status'][j:j + k].copy(), float(variance))
             j += k
     rows = [_row(item, real, figures, offsets.get(real.index), refused.get(real.index)) for real in reals]
+    if pattern_metrics.applies(spec.values):          # the free pattern's closed forms, before REFUSED_COLUMN
+        configs = {real.index: cs for real, cs in members}
+        rows = [[*row[:-1], *pattern_metrics.values(configs.get(real.index) if not row[-1] else None, real.axes),
+                 row[-1]] for real, row in zip(reals, rows)]
     wall = time.perf_counter() - wall0
     phases['metrics'] = wall - sum(phases.values())
     return BatchResult(item.index, [int(i) for i in indices], rows, outputs, wall, rings, phases)
