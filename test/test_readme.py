@@ -10,8 +10,8 @@ import pytest
 from conftest import require
 from ringgyro_ros import parameters as cfg
 from ringgyro_ros.physics.pull_in import pull_in_voltage
+from ringgyro_ros.physics.quantities import MAX_INPUT_RATE_RAD_S
 from ringgyro_ros.physics.sensor import GyroSensor
-from ringgyro_ros.physics.settings import MAX_INPUT_RATE_RAD_S
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = '\n'.join((ROOT / name).read_text() for name in ('README.md', 'docs/node.md', 'docs/tools.md'))

@@ -39,6 +39,7 @@ from .. import files, kernel
 from .. import parameters as cfg
 from ..formats.csv_profiles import parse_profile
 from ..formats.display import rates_header, rates_row
+from ..physics.profiles import MAX_DURATION_S
 from ..physics.samples import Status, csv_columns, csv_fields
 from ..physics.sensor import GyroSensor
 from ..physics.timing import STAMP_OFFSET_MAX_S
@@ -138,8 +139,6 @@ def _temperature_at(profile, t_s: float):
     return profile.temperature_at(t_s) if hasattr(profile, 'temperature_at') else None
 
 
-MAX_DURATION_S = 2.0**22
-"""Longest --duration [s] (48.5 days): up to it a float64 time in seconds resolves 1 ns (2^-30 s)."""
 LONG_RUN_S = 30.0
 """A run expected to take longer than this [s of wall time] says so, with its disk use, when it starts."""
 

@@ -37,7 +37,6 @@ TAILS = ((), FORCE_COLUMNS, (TEMPERATURE_COLUMN,), (*FORCE_COLUMNS, TEMPERATURE_
 """What may follow ``t,wx,wy,wz``."""
 POSITIONAL = {len(RATE_COLUMNS) + len(tail): tail for tail in TAILS if len(tail) != 1}
 """Column counts that need no header (4, 7, 8) and what they mean."""
-ANALYTIC = ('const', 'sine', 'step', 'demo')
 
 
 class CsvProfile(profiles.Profile):
@@ -81,7 +80,7 @@ class CsvProfile(profiles.Profile):
 def parse_profile(spec: str):
     """A profile specification as ``ringgyro_sim --profile`` takes it: a CSV file by :func:`load_csv_profile`,
     anything else by :func:`ringgyro_ros.physics.profiles.parse_profile`; ProfileError if invalid."""
-    if spec.partition(':')[0] not in ANALYTIC:
+    if spec.partition(':')[0] not in profiles.ANALYTIC_KINDS:
         path = pathlib.Path(spec)
         if path.suffix.lower() == '.csv' or path.exists():
             return load_csv_profile(path)

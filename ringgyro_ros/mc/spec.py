@@ -35,6 +35,7 @@ from ..errors import ConfigError, ProfileError
 from ..formats.csv_profiles import parse_profile
 from ..parameters import paramfile
 from ..physics.batch import SHARED
+from ..physics.profiles import ANALYTIC_KINDS, MAX_DURATION_S
 from ..physics.quantities import DEFAULT_MAX_GAP_S
 
 SPEC_FORMAT = 1
@@ -42,12 +43,9 @@ SPEC_FORMAT = 1
 MAX_SPEC_BYTES = 1024 * 1024
 """Largest spec file read [bytes]."""
 MAX_REALISATIONS = 10_000_000
-MAX_DURATION_S = 2.0**22
-"""Longest profile workload [s], as ringgyro_sim's --duration."""
 SEED_LIMIT = 2**64
 KEYS = ('params_file', 'params', 'realisations', 'seed', 'draws', 'workload')
 WORKLOAD_KEYS = ('profile', 'duration_s', 'bags', 'topic', 'max_gap_s')
-ANALYTIC_PROFILES = ('const', 'sine', 'step', 'demo')
 
 
 def _is_number(value) -> bool:
@@ -369,7 +367,7 @@ def _workload(w: _Where, tree, base_dir: pathlib.Path) -> Workload:
         if not 0.0 < duration <= MAX_DURATION_S:
             raise w.fail('workload.duration_s', f'must be a positive number of seconds up to {MAX_DURATION_S:.0f}, '
                          f'got {duration:g}')
-        csv = text.partition(':')[0] not in ANALYTIC_PROFILES
+        csv = text.partition(':')[0] not in ANALYTIC_KINDS
         where = base_dir / text if csv else None
         try:
             profile = parse_profile(str(where) if csv else text)

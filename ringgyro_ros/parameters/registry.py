@@ -20,7 +20,12 @@ from ..errors import ConfigError
 from ..physics.drive_modes import DRIVE_MODES
 from ..physics.model import INERTIA_MODELS
 from ..physics.modes import choices_text
-from ..physics.quantities import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
+from ..physics.quantities import (
+    MAX_INPUT_RATE_RAD_S,
+    MAX_SPECIFIC_FORCE_M_S2,
+    STANDARD_GRAVITY_M_S2,
+    TEMPERATURE_RANGE_K,
+)
 from ..physics.sense_modes import SENSE_MODES
 from ..physics.timing import CLOCK_ERROR_MAX_PPM, STAMP_OFFSET_MAX_S
 from ..physics.vibration import RANDOM_PERIOD_S
@@ -193,7 +198,7 @@ SCHEMA = (
     ParamSpec('sense.pickoff_bias_v', 5.0, 'DC bias of the pickoff electrodes (push_pull layout) [V]',
               (0.0, 1e5), setting='electrodes.pickoff_bias_v'),
     ParamSpec('sense.range_rad_s', math.radians(300.0), 'Full-scale range [rad/s]; beyond it the output saturates',
-              (1e-3, 1e3), setting='range_rad_s'),
+              (1e-3, MAX_INPUT_RATE_RAD_S), setting='range_rad_s'),
     ParamSpec('integrator.steps_per_cycle', 8, 'Integrator steps per drive period [-]', (8, 1024),
               setting='steps_per_cycle'),
     ParamSpec('start.steady_state', True,
@@ -210,7 +215,7 @@ SCHEMA = (
               'Ambient (and initial die) temperature [K] while no temperature input is given: the thermal noise '
               'bath and the tempcos', TEMPERATURE_RANGE_K, setting=('temperature.k', 'noise.temperature_k')),
     ParamSpec('temperature.reference_k', 300.0, 'Design and calibration temperature [K] (the ring.* values are its)',
-              (1.0, 1000.0)),
+              TEMPERATURE_RANGE_K),
     ParamSpec('temperature.modulus_coefficient_per_k', -60e-6,
               "Young's modulus tempco dE/(E dT) [1/K] (silicon about -60e-6): w0 moves by half", (-1e-2, 1e-2),
               per_axis=True),
@@ -321,6 +326,14 @@ STALE_POLICIES = ('zero', 'hold')
 
 # Parameters of the live node (and of ringgyro_bag, which runs the node's input rules
 # offline); they live in the same parameters file, so every tool accepts them.
+CATCHUP_TICK_PERIODS = 2.0
+"""``max_catchup_s`` must span at least this many tick periods: a tick that comes late by up to a
+period (counted as an overrun) is integrated, not taken for a clock jump."""
+AUTO_CATCHUP_S = 1.0
+"""``max_catchup_s: 0`` means the larger of this [s] and CATCHUP_TICK_PERIODS tick periods."""
+MIN_CATCHUP_S = 0.01
+"""The smallest ``max_catchup_s`` other than 0 [s]: building the rings at a start takes tens of ms."""
+
 NODE_SCHEMA = (
     ParamSpec('frame_id', 'imu_link',
               f'header.frame_id of imu/data_raw and ring_state: a tf2 frame name (printable ASCII, no whitespace, '
@@ -340,7 +353,8 @@ NODE_SCHEMA = (
               live=True, choices=INTERPOLATIONS),
     ParamSpec('input.acceleration_type', 'accel_stamped',
               'Message type on linear_acceleration_cmd, the specific force (what an accelerometer reads, '
-              'm/s^2, sensor frame; gravity (0, 0, +9.80665) while none has come): geometry_msgs AccelStamped '
+              f'm/s^2, sensor frame; gravity (0, 0, +{STANDARD_GRAVITY_M_S2:g}) while none has come): '
+              'geometry_msgs AccelStamped '
               '(accel.linear) or Vector3Stamped (vector); none: not subscribed (gravity throughout). Not '
               'subscribed with input.type imu, whose linear_acceleration is the specific force',
               choices=ACCELERATION_TYPES),
@@ -370,8 +384,9 @@ NODE_SCHEMA = (
     ParamSpec('diagnostics.period_s', 1.0, 'Period of /diagnostics [s]', (0.05, 60.0)),
     ParamSpec('max_catchup_s', 0.0,
               'A clock jump longer than this [s] restarts the rings instead of integrating it (reported); '
-              'at least 2 tick periods, 2 / min(tick_rate_hz, output_rate_hz); 0 = the larger of 1 s and 2 tick '
-              'periods', (0.0, 60.0), live=True,
+              f'at least {CATCHUP_TICK_PERIODS:g} tick periods, {CATCHUP_TICK_PERIODS:g} / min(tick_rate_hz, '
+              f'output_rate_hz); 0 = the larger of {AUTO_CATCHUP_S:g} s and {CATCHUP_TICK_PERIODS:g} tick periods',
+              (0.0, 60.0), live=True,
               check=lambda v: None if v == 0.0 or v >= MIN_CATCHUP_S else f'0 (automatic) or at least '
                                                                           f'{MIN_CATCHUP_S:g} s'),
 )
@@ -392,15 +407,6 @@ def did_you_mean(name: str, known=SPECS) -> str:
 def unknown_parameter(name: str) -> ConfigError:
     """The error of a name that is no parameter, with the nearest one."""
     return ConfigError(f'unknown parameter {name!r}{did_you_mean(name)}')
-
-
-CATCHUP_TICK_PERIODS = 2.0
-"""``max_catchup_s`` must span at least this many tick periods: a tick that comes late by up to a
-period (counted as an overrun) is integrated, not taken for a clock jump."""
-AUTO_CATCHUP_S = 1.0
-"""``max_catchup_s: 0`` means the larger of this [s] and CATCHUP_TICK_PERIODS tick periods."""
-MIN_CATCHUP_S = 0.01
-"""The smallest ``max_catchup_s`` other than 0 [s]: building the rings at a start takes tens of ms."""
 
 
 def tick_period_s(values: dict) -> float:

@@ -18,8 +18,8 @@ from .. import kernel
 from . import controller, linear
 from .inputs import BodyInput
 from .model import COL
+from .quantities import STANDARD_GRAVITY_M_S2
 from .samples import Status
-from .settings import STANDARD_GRAVITY_M_S2
 
 STOPS = {kernel.STOPS['pull_in']: Status.PULL_IN, kernel.STOPS['nonfinite']: Status.NONFINITE}
 """The kernel's stop reasons as sample statuses."""

@@ -19,9 +19,8 @@ from ..errors import ConfigError
 from .carrier import CarrierBank
 from .design import design_ring
 from .envelope import EnvelopeBank
-from .quantities import FORCE, RATE, TEMPERATURE
+from .quantities import FORCE, RATE, STANDARD_GRAVITY_M_S2, TEMPERATURE
 from .readout import Readout
-from .settings import STANDARD_GRAVITY_M_S2
 from .thermal import DieTemperature
 from .timing import grid_instants
 from .vibration import Vibration

@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from .settings import STANDARD_GRAVITY_M_S2
+from .quantities import STANDARD_GRAVITY_M_S2
 
 ADAPTIVE_BASE_STEP_S = 2e-3
 """Adaptive sampling starts from intervals this long [s], the function evaluated at their ends and

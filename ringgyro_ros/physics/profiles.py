@@ -32,6 +32,11 @@ from .quantities import RATE
 
 MAX_PROFILE_BYTES = 64 * 1024 * 1024
 """Largest CSV profile read [bytes]: about 1.5 million rows (4 hours at 100 Hz)."""
+ANALYTIC_KINDS = ('const', 'sine', 'step', 'demo')
+"""The built-in profiles' names (the specification's part before the first ``:``), as parsed below."""
+MAX_DURATION_S = 2.0**22
+"""Longest run of a profile [s] (48.5 days: ``ringgyro_sim --duration``, a Monte Carlo workload's
+``duration_s``): up to it a float64 time in seconds resolves 1 ns (2^-30 s)."""
 
 
 class Profile:

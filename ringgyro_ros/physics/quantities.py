@@ -24,8 +24,13 @@ import operator
 import numpy as np
 
 from ..errors import ConfigError
-from .settings import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 
+MAX_INPUT_RATE_RAD_S = 1000.0
+"""Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):
+larger values are refused as non-physical instead of overflowing the model."""
+STANDARD_GRAVITY_M_S2 = 9.80665
+"""g [m/s^2]: the specific force of a sensor at rest, (0, 0, +g) in the sensor frame (z up), when no
+acceleration is given."""
 DEFAULT_MAX_GAP_S = 600.0
 """Longest gap between consecutive messages of a recording that is simulated through [s] (``ringgyro_bag
 convert --max-gap``, a Monte Carlo spec's ``workload.max_gap_s``): a longer one is nearly always two

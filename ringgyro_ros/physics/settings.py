@@ -29,10 +29,6 @@ from .pull_in import pull_in_hint
 from .sense_modes import SENSE_MODES
 from .timing import TimingConfig
 
-MAX_INPUT_RATE_RAD_S = 1000.0
-"""Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):
-larger values are refused as non-physical instead of overflowing the model."""
-
 
 @dataclasses.dataclass(frozen=True)
 class LoopConfig:
@@ -307,9 +303,6 @@ class TriadConfig:
         return float(self.turn_on_bias_rad_s[AXIS_INDEX[axis]])
 
 
-STANDARD_GRAVITY_M_S2 = 9.80665
-"""g [m/s^2]: the specific force of a sensor at rest, (0, 0, +g) in the sensor frame (z up), when no
-acceleration is given."""
 VIBRATION_SUPPORT_FRACTION = 0.2
 """Vibration is taken quasi-statically by the support (docs/model.md section 13): up to this fraction of
 its natural frequency (the response there is 4 % above the static one)."""

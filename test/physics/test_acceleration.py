@@ -24,9 +24,9 @@ import pytest
 from ringgyro_ros.errors import ConfigError
 from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.model import EPSILON0_F_M, ModalCoefficients, push_pull_layout
+from ringgyro_ros.physics.quantities import STANDARD_GRAVITY_M_S2
 from ringgyro_ros.physics.samples import Status
 from ringgyro_ros.physics.sensor import GyroSensor
-from ringgyro_ros.physics.settings import STANDARD_GRAVITY_M_S2
 
 GAP, AREA, V_DC, V_AC, V_BIAS = 5e-6, 4.5e-9, 5.0, 0.1, 5.0
 SOFT = 2.0

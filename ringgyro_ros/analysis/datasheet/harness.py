@@ -11,7 +11,8 @@ import numpy as np
 
 from ...errors import ConfigError
 from ...physics import noise as noise_mod
-from ...physics.settings import STANDARD_GRAVITY_M_S2, VIBRATION_SUPPORT_FRACTION
+from ...physics.quantities import STANDARD_GRAVITY_M_S2
+from ...physics.settings import VIBRATION_SUPPORT_FRACTION
 
 G = STANDARD_GRAVITY_M_S2
 GRAVITY = (0.0, 0.0, STANDARD_GRAVITY_M_S2)
