@@ -30,12 +30,14 @@ import time
 
 from .. import parameters as cfg
 from ..formats import messages
+from ..parameters.registry import SPECS
 from ..physics.quantities import FORCE, QUANTITIES, RATE, TEMPERATURE
 from ..physics.samples import STATUS_NAMES, Status, diagnostic_values
 from ..physics.sensor import GyroSensor
 from .commands import STATE_NO_INPUT, STATE_OK, STATE_STALE, SensorInputs
 
-DRIVE_PARAMS = ('drive.v_dc', 'drive.v_ac', 'drive.frequency_hz')
+DRIVE_PARAMS = frozenset(name for name, spec in SPECS.items() if spec.live and name.startswith('drive.'))
+"""The drive parameters that may change live (the registry's ``live``): a change retunes the running rings."""
 PRUNE_NS = 1_000_000_000
 """Commands older than this before the newest live tick are forgotten [ns]."""
 
@@ -242,7 +244,7 @@ class SensorSession:
         self.values = dict(values)
         resolved = cfg.resolve(self.values)
         self.config = cfg.sensor_config(resolved)
-        if self.sensor is not None and changed & set(DRIVE_PARAMS):
+        if self.sensor is not None and changed & DRIVE_PARAMS:
             e = self.config.electrodes
             self.sensor.set_drive(e.v_dc_v, e.v_ac_v, self.config.drive_frequency_hz)
             self.noise_variance = self.sensor.rate_variance()      # the drive amplitude sets the noise
