@@ -22,6 +22,7 @@ ring_gyro:
       mode_number: 2
       support_stiffness_n_m3: 0.0
       translation_stiffness_n_m: 200.0   # the support against in-plane translation: 22 kHz, 0.51 nm sag in 1 g
+      support_stiffness_n_m: 0.0         # the suspension on each n-th mode (0: the paper's free ring)
     electrodes:
       layout: push_pull           # 4 push-pull drive electrodes + 4 biased pickoffs
       gap_m: 5.0e-6

@@ -68,6 +68,10 @@ class RingConfig:
     inertia : str
         ``'radial'`` (Eq. 1: rho h u_r'' alone) or ``'full'`` (with the tangential motion u_theta = u_r' / n^2 of
         the inextensional mode; consistent formulation only): :data:`INERTIA_MODELS`, docs/full_inertia.md.
+    support_stiffness_n_m : float
+        The suspension's modal stiffness k_s on each n-th mode [N/m] (0: the paper's free ring): 4n radial spokes
+        of stiffness k_s / (2n) each, symmetric, so both modes stiffen alike; to the two-mode model exactly the
+        support k_r = k_s / (pi b r) (:attr:`radial_support_n_m3`; docs/model.md, "Suspension").
     """
 
     radius_m: float = 500e-6
@@ -82,6 +86,7 @@ class RingConfig:
     formulation: str = 'consistent'
     translation_stiffness_n_m: float = 200.0
     inertia: str = 'radial'
+    support_stiffness_n_m: float = 0.0
 
     def validate(self) -> None:
         """Raise ConfigError with a one-line reason if the parameters are unusable together (each one's
@@ -120,11 +125,20 @@ class RingConfig:
         return self.mode_number * self.gamma / (2.0 * self.radius_m)
 
     @property
+    def radial_support_n_m3(self) -> float:
+        """The support per unit mid-surface area, k_r + k_s / (pi b r) [N/m^3]: the suspension's 4n spokes,
+        whose tips move with u_r (Eq. 2), add k_s to the modal stiffness and k_s kappa^2 to the cubic one, as a
+        foundation k_s / (pi b r) does (docs/model.md, "Suspension"). The paper formulation's modal stiffness is
+        per area, k_s / (b r): the same omega0 in both."""
+        return self.support_stiffness_n_m3 + self.support_stiffness_n_m / (math.pi * self.height_m * self.radius_m)
+
+    @property
     def bending_stiffness_n_m3(self) -> float:
-        """EI / (b r^4) n^2 (n^2 - 1) + k_r per unit area [N/m^3] (I = b h^3 / 12)."""
+        """EI / (b r^4) n^2 (n^2 - 1) + the support (:attr:`radial_support_n_m3`) per unit area [N/m^3]
+        (I = b h^3 / 12)."""
         n = self.mode_number
         ei_over_b = self.youngs_modulus_pa * self.thickness_m**3 / 12.0
-        return ei_over_b / self.radius_m**4 * n**2 * (n**2 - 1) + self.support_stiffness_n_m3
+        return ei_over_b / self.radius_m**4 * n**2 * (n**2 - 1) + self.radial_support_n_m3
 
     @property
     def modal_mass_factor(self) -> float:
@@ -136,8 +150,8 @@ class RingConfig:
     def omega0_rad_s(self) -> float:
         """Mechanical natural frequency of the stationary ring [rad/s].
 
-        omega0^2 = [EI/(b r^4) n^2 (n^2 - 1) + k_r] / (rho h f), f the :attr:`modal_mass_factor`: the same in
-        both formulations (the common factor pi, or pi b r, cancels).
+        omega0^2 = [EI/(b r^4) n^2 (n^2 - 1) + k_r + k_s / (pi b r)] / (rho h f), f the :attr:`modal_mass_factor`:
+        the same in both formulations (the common factor pi, or pi b r, cancels); consistent, (k + k_s) / m0.
         """
         return math.sqrt(self.bending_stiffness_n_m3 / (self.density_kg_m3 * self.thickness_m * self.modal_mass_factor))
 
@@ -201,7 +215,7 @@ class ModalCoefficients:
             c=c,
             k=ring.bending_stiffness_n_m3 * math.pi * scale,
             kcf=kcf,
-            k3=(ea_over_br2 + ring.support_stiffness_n_m3) * kappa**2 * math.pi * scale,
+            k3=(ea_over_br2 + ring.radial_support_n_m3) * kappa**2 * math.pi * scale,
             kv=2.0 * m_r * kappa**2,
             g1=g1,
             g2=g2,

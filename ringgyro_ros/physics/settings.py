@@ -264,10 +264,12 @@ class TemperatureConfig:
 
     def ring(self, ring: RingConfig) -> RingConfig:
         """``ring`` (given at the reference temperature) at the operating temperature: Young's modulus and the
-        damping ratio by their tempcos."""
+        damping ratio by their tempcos; the suspension's stiffness k_s with the modulus (its spokes are of the ring's
+        material), so omega0 moves as sqrt(E) still."""
         factor = 1.0 + self.modulus_coefficient_per_k * self.delta_k
         zeta = ring.damping_ratio * (1.0 + self.damping_coefficient_per_k * self.delta_k)
-        return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor, damping_ratio=zeta)
+        return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor, damping_ratio=zeta,
+                                   support_stiffness_n_m=ring.support_stiffness_n_m * factor)
 
 
 @dataclasses.dataclass(frozen=True)
