@@ -24,7 +24,13 @@ error:
   drive), else the time of the first sample at which it does; NaN if it never does.
 
 Every figure is NaN where there is no settled sample. Computed for all rings of a batch at once
-(arrays (rings, samples)); each ring's figures depend only on its own samples. No ROS imports.
+(arrays (rings, samples)); each ring's figures depend only on its own samples.
+
+With a sensor clock (``timing.*``, docs/timing.md) the samples are those of the clock's grid at its true
+instants, and a lost sample (``kept`` False) is not in the stream: it counts nowhere (not among the
+samples, not settled), and it ends a run of consecutive samples for the Allan deviation. The clock's own
+figures, per realisation (:data:`TIMING_METRICS`), are :func:`ringgyro_ros.physics.timing.measure`'s of the
+stamps against the true instants, the datasheet's timing test's estimators. No ROS imports.
 """
 from __future__ import annotations
 
@@ -33,6 +39,7 @@ import math
 import numpy as np
 
 from ..analysis import allan
+from ..physics import timing
 from ..physics.samples import Status
 
 SF_MIN_SPREAD_RAD_S = 1e-6
@@ -54,12 +61,34 @@ RING_METRICS = (
 )
 """Per ring: (key, realisations.csv column, meaning)."""
 HEADING = ('heading_drift_deg', 'the z ring\'s error integrated over the run [deg]')
+TIMING_METRICS = (
+    ('clock_error_ppm', 'measured_clock_error_ppm', 'timing.clock_error_ppm',
+     'slope of the stamps on the true instants, minus 1 [ppm]'),
+    ('stamp_offset_s', 'measured_stamp_offset_s', 'timing.stamp_offset_s',
+     'intercept of that line: the stamp minus the true instant, t_d [s]'),
+    ('stamp_jitter_s', 'measured_stamp_jitter_s', 'timing.stamp_jitter_s',
+     'standard deviation of the residuals about that line [s]'),
+    ('drop_fraction', 'measured_drop_fraction', 'timing.drop_probability', 'samples lost over samples taken [-]'),
+    ('drop_burst_mean', 'measured_drop_burst_mean', 'timing.drop_burst_mean',
+     'mean length of a run of lost samples [samples] (NaN: none lost)'),
+)
+"""Per realisation with a sensor clock: (field of :class:`ringgyro_ros.physics.timing.TimingFigures`,
+realisations.csv column, the parameter it measures, meaning)."""
 
 
-def columns(axes) -> list:
-    """The metric columns of realisations.csv for a sensor on ``axes``."""
+def columns(axes, clocked: bool = False) -> list:
+    """The metric columns of realisations.csv for a sensor on ``axes`` (``clocked``: with a sensor clock,
+    its :data:`TIMING_METRICS` too)."""
     out = [template.format(axis=axis) for axis in axes for _, template, _ in RING_METRICS]
-    return out + ([HEADING[0]] if 'z' in axes else [])
+    out += [HEADING[0]] if 'z' in axes else []
+    return out + ([column for _, column, _, _ in TIMING_METRICS] if clocked else [])
+
+
+def timing_figures(instant_s, stamp_s, kept) -> list:
+    """The :data:`TIMING_METRICS` values of one realisation's clock over a workload item: every sample
+    taken, its true instant and stamp [s], ``kept`` False where lost (:func:`.timing.measure`)."""
+    figures = timing.measure(instant_s, stamp_s, kept)
+    return [float(getattr(figures, key)) for key, _, _, _ in TIMING_METRICS]
 
 
 def longest_run(mask) -> tuple:
@@ -73,7 +102,7 @@ def longest_run(mask) -> tuple:
     return int(starts[k]), int(ends[k] - starts[k])
 
 
-def compute(t_s, est, true, status, locked, quadrature, output_rate_hz: float) -> dict:
+def compute(t_s, est, true, status, locked, quadrature, output_rate_hz: float, kept=None) -> dict:
     """Every ring's figures (module docstring).
 
     Parameters
@@ -86,6 +115,10 @@ def compute(t_s, est, true, status, locked, quadrature, output_rate_hz: float) -
         :class:`ringgyro_ros.physics.samples.Status` codes.
     locked : ndarray (rings, n) of bool
         The drive loop reads locked.
+    output_rate_hz : float
+        The nominal output rate [Hz]: T = 1 / output_rate_hz.
+    kept : ndarray (rings, n) of bool, optional
+        False where the sensor clock lost the sample (module docstring); None: every sample kept.
 
     Returns
     -------
@@ -96,7 +129,9 @@ def compute(t_s, est, true, status, locked, quadrature, output_rate_hz: float) -
     true = np.asarray(true, dtype=float)
     status = np.asarray(status)
     rings, n = est.shape
-    ok = status == int(Status.OK)
+    kept = np.ones((rings, n), dtype=bool) if kept is None else np.asarray(kept, dtype=bool)
+    ok = (status == int(Status.OK)) & kept
+    n_kept = kept.sum(axis=1)
     n_ok = ok.sum(axis=1)
     count = np.where(n_ok > 0, n_ok, np.nan)
     interval = 1.0 / output_rate_hz
@@ -122,14 +157,15 @@ def compute(t_s, est, true, status, locked, quadrature, output_rate_hz: float) -
         if length >= 2 * m:
             seg = est[r, start:start + length] - true[r, start:start + length]
             adev[r] = allan.overlapping_adev(seg, interval, [m * interval])[1][0]
-    locked = np.asarray(locked, dtype=bool)
+    locked = np.asarray(locked, dtype=bool) & kept
     first = np.argmax(locked, axis=1) if n else np.zeros(rings, dtype=np.int64)
+    first_kept = np.argmax(kept, axis=1) if n else np.zeros(rings, dtype=np.int64)
     ever = locked.any(axis=1) if n else np.zeros(rings, dtype=bool)
     t = np.asarray(t_s, dtype=float)
-    lock = np.where(~ever, np.nan, np.where(first == 0, 0.0, t[first] if n else np.nan))
-    worst = status.max(axis=1) if n else np.zeros(rings, dtype=np.int64)
+    lock = np.where(~ever, np.nan, np.where(first == first_kept, 0.0, t[first] if n else np.nan))
+    worst = np.where(kept, status, 0).max(axis=1) if n else np.zeros(rings, dtype=np.int64)
     return {'bias': bias, 'scale_factor_error': slope - 1.0, 'adev_1s': adev, 'rms_error': rms,
-            'max_abs_error': max_abs, 'quadrature': quad, 'ok_fraction': n_ok / max(n, 1),
+            'max_abs_error': max_abs, 'quadrature': quad, 'ok_fraction': n_ok / np.maximum(n_kept, 1),
             'worst_status': worst.astype(np.int64), 'time_to_lock': lock, 'angle_error': angle}
 
 

@@ -4,7 +4,8 @@ user's own estimator.
 One bag per realisation and workload item, ``DIR/outputs/r<realisation>[-w<item>]``, with topic
 ``/imu/data_raw`` exactly as ``ringgyro_bag convert`` writes it (:mod:`ringgyro_ros.bag.cdr`, the node's
 REP-145 rules of :func:`ringgyro_ros.formats.messages.imu_rate_fields`): stamps at the sensor's sample times
-(a recording's own timeline for a bag workload, from 0 for a profile), the angular velocity of the
+(a recording's own timeline for a bag workload, from 0 for a profile; with a sensor clock the stamps of the
+kept samples, from CLOCK_EPOCH_S for a profile, as ``ringgyro_sim --bag``), the angular velocity of the
 realisation's rings, the covariance of its configured noise (or ``imu.angular_velocity_stddev_rad_s``),
 and an Imu recording's linear acceleration passed through (``input.pass_linear_acceleration``). Written
 by the process that collects the results (:class:`ringgyro_ros.bag.bagio.AtomicBagWriter`: whole or
@@ -16,6 +17,10 @@ import pathlib
 
 import numpy as np
 
+from ..physics.timing import STAMP_OFFSET_MAX_S
+
+CLOCK_EPOCH_S = STAMP_OFFSET_MAX_S
+"""A profile's bag epoch [s] with a sensor clock: the largest stamp offset, so that no stamp is negative."""
 NO_ACCEL_COV = [-1.0] + [0.0] * 8
 ORIENTATION_COV = [-1.0] + [0.0] * 8
 
@@ -33,21 +38,27 @@ def write_imu_bag(path, item, axes, output, values: dict) -> None:
     from ..formats import messages
 
     times, est, status, variance = output.times_s, output.estimated_rad_s, output.status, output.variance
+    epoch_ns = item.epoch_ns
+    if output.stamps_s is not None:
+        times = output.stamps_s
+        if item.profile is not None:
+            epoch_ns += round(CLOCK_EPOCH_S * 1e9)
     override = values['imu.angular_velocity_stddev_rad_s'] ** 2
     variance = override or variance
     frame = values['frame_id'].encode()
+    index = list(range(len(times))) if output.sample_index is None else output.sample_index.tolist()
     accel = item.accel
-    if accel is not None and len(accel[0]) < len(times):
+    if accel is not None and index and len(accel[0]) <= index[-1]:
         accel = None            # a recording shorter than its samples' grid cannot happen; be safe
     writer = bagio.AtomicBagWriter(path, 'mcap', True, bagio.typestore())
     try:
         est_l, status_l = np.asarray(est).tolist(), np.asarray(status).tolist()
-        for k, t in enumerate(np.asarray(times).tolist()):
-            stamp = item.epoch_ns + round(t * 1e9)
+        for k, (t, i) in enumerate(zip(np.asarray(times).tolist(), index)):
+            stamp = epoch_ns + round(t * 1e9)
             omega, cov = messages.imu_rate_fields(((axis, est_l[j][k], status_l[j][k]) for j, axis in enumerate(axes)),
                                                   variance)
-            if accel is not None and accel[3][k] and values['input.pass_linear_acceleration']:
-                a, a_cov = accel[1][k].tolist(), accel[2][k].tolist()
+            if accel is not None and accel[3][i] and values['input.pass_linear_acceleration']:
+                a, a_cov = accel[1][i].tolist(), accel[2][i].tolist()
             else:
                 a, a_cov = (0.0, 0.0, 0.0), NO_ACCEL_COV
             raw = cdr.imu(stamp, frame, ORIENTATION_COV, omega, cov, a, a_cov)

@@ -4,6 +4,8 @@
   with the count of finite values (NaN: not identifiable, see :mod:`.metrics`), and the worst statuses;
 - Spearman's rank correlation of every metric with every drawn parameter (rows where both are finite),
   and per metric the drawn parameter that explains it best (|rho| >= EXPLAINS_RHO);
+- with a sensor clock, each timing figure configured (the value, or its draw) and measured (percentiles, and
+  of measured minus configured row by row);
 - the spec (its hash, the draws, the workload), the software versions and the wall time of each session;
 - figures (matplotlib, Agg): histograms of each axis' metrics; each metric against each drawn parameter
   where their rank correlation is worth showing (|rho| >= EXPLAINS_RHO); and per workload item the first
@@ -93,7 +95,7 @@ def analyse(spec: dict, columns: dict) -> dict:
     """The numbers of the summary: per metric its percentiles, its finite count and its correlations."""
     axes = spec['identity']['parameters']['axes']
     drawn = spec['draw_columns']
-    numeric = [c for c in metrics.columns(axes) if not c.startswith('worst_status_')]
+    numeric = [c for c in metrics.columns(axes, clocked(spec)) if not c.startswith('worst_status_')]
     params = {c: _floats(columns[c]) for c in drawn}
     out = {}
     for name in numeric:
@@ -105,6 +107,37 @@ def analyse(spec: dict, columns: dict) -> dict:
         explains = best if best is not None and math.isfinite(rho[best]) and abs(rho[best]) >= EXPLAINS_RHO else None
         out[name] = {'values': v, 'finite': len(finite), 'percentiles': pct, 'rho': rho, 'explains': explains}
     return out
+
+
+def clocked(spec: dict) -> bool:
+    """Whether the run's realisations have a sensor clock (its figures are among the columns)."""
+    return metrics.TIMING_METRICS[0][1] in spec['columns']
+
+
+def clock_lines(spec: dict, columns: dict) -> list:
+    """The summary's section on the sensor clock: each figure configured and measured."""
+    ident = spec['identity']
+    draws = {d['name']: d for d in ident['draws']}
+    lines = ['', '## Sensor clock', '',
+             'Each realisation\'s clock (docs/timing.md) as configured, and as its stamps show it against the true '
+             'sampling instants (the datasheet\'s timing estimators: the least-squares line of the stamps on the '
+             'instants, its residuals, the runs of lost samples); measured - configured row by row. '
+             f'Percentiles {PERCENTILES[1]}, 50, {PERCENTILES[-2]}.', '',
+             '| figure | configured | measured | measured - configured |', '|---|---|---|---|']
+    for _key, column, param, _ in metrics.TIMING_METRICS:
+        measured = _floats(columns[column])
+        if param in draws:
+            configured_text, configured = _draw_text(draws[param]), _floats(columns[param])
+        else:
+            value = float(ident['parameters'][param])
+            configured_text, configured = f'`{param}` {value:g}', np.full(len(measured), value)
+        cells = []
+        for v in (measured, measured - configured):
+            v = v[np.isfinite(v)]
+            cells.append(' / '.join(_g(x) for x in np.percentile(v, (PERCENTILES[1], 50, PERCENTILES[-2])))
+                         if len(v) else 'nan')
+        lines.append(f'| `{column}` | {configured_text} | {cells[0]} | {cells[1]} |')
+    return lines
 
 
 def summary_text(spec: dict, sessions: list, columns: dict, stats: dict, series_names=(), note: str = '') -> str:
@@ -148,6 +181,8 @@ def summary_text(spec: dict, sessions: list, columns: dict, stats: dict, series_
     for axis in axes:
         col = columns[f'worst_status_{axis}']
         lines.append(f'| {axis} | ' + ' | '.join(str(col.count(s)) for s in STATUS_ORDER) + ' |')
+    if clocked(spec):
+        lines += clock_lines(spec, columns)
     drawn = spec['draw_columns']
     if drawn:
         lines += ['', '## What explains each metric', '',
@@ -192,7 +227,8 @@ def figure_names(spec: dict) -> list:
 
 
 UNITS = (('_rad_s', 'rad/s'), ('_deg', 'deg'), ('_s', 's'), ('scale_factor_error', '1'), ('ok_fraction', '1'),
-         ('damping_ratio', '1'), ('_hz', 'Hz'), ('_per_s', '1/s'), ('_m', 'm'), ('_v', 'V'), ('_k', 'K'))
+         ('damping_ratio', '1'), ('_hz', 'Hz'), ('_per_s', '1/s'), ('_m', 'm'), ('_v', 'V'), ('_k', 'K'),
+         ('_ppm', 'ppm'))
 """A column's unit from its name's suffix (the project's names carry their units; '1': dimensionless), for
 axis labels."""
 

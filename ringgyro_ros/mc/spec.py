@@ -22,6 +22,7 @@ parameter's range, so every drawn value is one the node would accept. No ROS imp
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import pathlib
 import re
@@ -184,6 +185,8 @@ class Spec:
     realisations: int
     seed: int
     workload: Workload
+    clocked: bool = False
+    """The realisations have a sensor clock (``timing.*`` drawn, or set so that the clock is not the ideal one)."""
 
     @property
     def axes(self) -> tuple:
@@ -245,14 +248,14 @@ def from_tree(tree, path) -> Spec:
         values = cfg.resolve(flat, list(params.items()))
     except ConfigError as exc:
         raise w.fail('params', str(exc)) from None
+    draws = _draws(w, tree.get('draws', {}), params)
+    # the base sensor with each drawn parameter at its draw's median (its own value is never used)
+    medians = {d.name: cfg.coerce(d.name, float(d.dist.quantile([0.5])[0])) for d in draws}
     try:
-        cfg.sensor_config(values)
+        base = cfg.sensor_config({**values, **medians})
     except ConfigError as exc:
         raise w.fail('the base sensor (params_file and params)', str(exc)) from None
-    clocked = [name for name, value in values.items() if name.startswith(CLOCK_PREFIX)
-               and name in cfg.SPECS and value != cfg.SPECS[name].default]
-    if clocked:
-        raise w.fail(f'params.{clocked[0]}', CLOCK_REFUSAL)
+    _check_clock(w, base, draws)
     realisations = tree.get('realisations')
     if realisations is None:
         raise w.fail('realisations', 'is missing (how many sensors to draw)')
@@ -262,18 +265,37 @@ def from_tree(tree, path) -> Spec:
     seed = tree.get('seed', 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:
         raise w.fail('seed', f'must be an integer from 0 to 2^64 - 1, got {seed!r}')
-    draws = _draws(w, tree.get('draws', {}), params)
+    clocked = not base.timing.is_identity or any(d.name.startswith(CLOCK_PREFIX) for d in draws)
     if 'workload' not in tree:
         raise w.fail('workload', 'is missing: give a profile (with duration_s) or bags (with topic)')
     workload = _workload(w, tree['workload'], base_dir)
     return Spec(path=path, values=values, draws=tuple(draws), realisations=realisations, seed=seed,
-                workload=workload)
+                workload=workload, clocked=clocked)
 
 
 CLOCK_PREFIX = 'timing.'
-CLOCK_REFUSAL = ('the Monte Carlo runs its realisations\' rings on one nominal sample grid without the sensor '
-                 'clock (docs/montecarlo.md section 7): timing.* must keep its defaults here')
-"""Why a spec may not set or draw the sensor clock's parameters (the runs would ignore them)."""
+"""The sensor clock's parameters (docs/timing.md): one clock per sensor, so never drawn per axis."""
+
+
+def _check_clock(w: _Where, base, draws) -> None:
+    """Refuse drawn clock parameters some of whose values the clock refuses together (a jitter too large for
+    the output rate, a burst too short for the drop probability): :meth:`.timing.TimingConfig.validate` at
+    every corner of the drawn supports (its conditions are monotone in each parameter, so the corners are the
+    worst cases), the key named the first drawn parameter its message names."""
+    drawn = [d for d in draws if d.name.startswith(CLOCK_PREFIX)]
+    if not drawn:
+        return
+    fields = [d.name[len(CLOCK_PREFIX):] for d in drawn]
+    for corner in itertools.product(*(d.dist.support() for d in drawn)):
+        timing = dataclasses.replace(base.timing, **dict(zip(fields, corner)))
+        try:
+            timing.validate(base.output_rate_hz)
+        except ConfigError as exc:
+            text = str(exc)
+            named = sorted((text.find(d.name), d.name) for d in drawn if d.name in text)
+            key = named[0][1] if named else drawn[0].name
+            where = ', '.join(f'{d.name} {v:.6g}' for d, v in zip(drawn, corner))
+            raise w.fail(f'draws.{key}', f'the draws reach {where}, which the clock refuses: {text}') from None
 
 
 def _draws(w: _Where, tree, params: dict) -> list:
@@ -290,8 +312,6 @@ def _draws(w: _Where, tree, params: dict) -> list:
             raise w.fail(key, "each realisation's noise seed comes from the spec's seed; it cannot be drawn")
         if name in SHARED:
             raise w.fail(key, 'every ring of a batch shares it; it cannot be drawn (set it in params)')
-        if name.startswith(CLOCK_PREFIX):
-            raise w.fail(key, CLOCK_REFUSAL)
         if not isinstance(spec.default, float):
             kind = paramfile.TYPE_NAMES.get(type(spec.default), 'list')
             article = 'an' if kind[0] in 'aeiou' else 'a'
@@ -299,6 +319,8 @@ def _draws(w: _Where, tree, params: dict) -> list:
         if name in params:
             raise w.fail(key, 'is also set in params; a drawn parameter takes its value from the draw')
         dist, per_axis = _distribution(w, body, key)
+        if per_axis and name.startswith(CLOCK_PREFIX):
+            raise w.fail(f'{key}.per_axis', 'the sensor has one clock for all its rings; draw it without per_axis')
         lo, hi = dist.support()
         if spec.range is not None and (lo < spec.range[0] or hi > spec.range[1]):
             if math.isinf(lo) or math.isinf(hi):
@@ -306,6 +328,11 @@ def _draws(w: _Where, tree, params: dict) -> list:
                              f'in [{spec.range[0]:g}, {spec.range[1]:g}]; give truncate_sigma')
             raise w.fail(key, f'{dist.text()} reaches [{lo:.6g}, {hi:.6g}], outside the range of {name}, '
                          f'[{spec.range[0]:g}, {spec.range[1]:g}]')
+        for bound in (b for b in (lo, hi) if math.isfinite(b)):
+            try:
+                cfg.coerce(name, bound)       # the parameter's own check (e.g. a drop probability below 1)
+            except ConfigError as exc:
+                raise w.fail(key, f'{dist.text()} reaches {bound:.6g}: {exc}') from None
         out.append(Draw(name, dist, per_axis))
     return out
 

@@ -107,18 +107,3 @@ def test_the_identity_excludes_only_the_number_of_realisations():
     assert a.identity() != make({'ring.damping_ratio': DAMPING}, seed=8).identity()
     assert a.identity() != make({'ring.damping_ratio': {**DAMPING, 'per_axis': True}}).identity()
     assert a.identity() != make({'ring.damping_ratio': DAMPING}, params={'temperature.k': 310.0}).identity()
-
-
-@pytest.mark.parametrize('draws_tree, params', [
-    ({'timing.clock_error_ppm': {'normal': {'mean': 0.0, 'sd': 50.0, 'truncate_sigma': 3}}}, None),
-    ({}, {'timing.stamp_jitter_s': 1e-4}),
-])
-def test_the_sensor_clock_is_refused_in_one_line_naming_it(draws_tree, params):
-    """The runs sample every ring on the nominal grid without the sensor clock: a spec that sets or draws
-    timing.* is refused rather than run as if it had no clock."""
-    with pytest.raises(spec.ConfigError) as err:
-        make(draws_tree, params=params)
-    text = str(err.value)
-    assert '\n' not in text and 'timing.' in text and 'without the sensor clock' in text
-    # the defaults stay accepted
-    make({}, params={'timing.clock_error_ppm': 0.0})
