@@ -32,27 +32,45 @@ def tau_grid(n_samples: int, tau0_s: float, per_decade: int = 10) -> np.ndarray:
     return m.astype(np.int64) * tau0_s
 
 
-def overlapping_adev(rate, tau0_s: float, taus_s=None):
-    """Overlapping Allan deviation of a rate sequence.
+def overlapping_adev(rate, tau0_s: float, taus_s=None, kept=None):
+    """Overlapping Allan deviation of a rate sequence, over its whole clusters where samples are lost.
 
     Parameters
     ----------
     rate : array_like, shape (n,)
-        Rate samples [rad/s], uniformly spaced by ``tau0_s`` [s].
+        Rate samples [rad/s] on a uniform grid of spacing ``tau0_s`` [s] (the true sampling instants).
     taus_s : array_like, optional
         Cluster times (multiples of tau0); default :func:`tau_grid`.
+    kept : array_like of bool, shape (n,), optional
+        False where the sample was lost (its ``rate`` is ignored, NaN or not). A term
+        (theta_{k+2m} - 2 theta_{k+m} + theta_k) is averaged only where both its clusters are whole (none of
+        their 2m samples lost): the loss does not depend on the noise, so the terms kept are a sample of
+        all of them, and the estimate is unbiased for any noise (docs/timing.md section 7). None: every
+        sample kept (then every term counts, as without the argument).
 
     Returns
     -------
     taus_s : ndarray
-        The cluster times used [s].
+        The cluster times used [s] (with losses: those with at least one whole term).
     adev_rad_s : ndarray
         sigma(tau) [rad/s].
     clusters : ndarray
-        Number of overlapping differences averaged at each tau (n + 1 - 2m).
+        Number of overlapping differences averaged at each tau (n + 1 - 2m without losses).
     """
     w = np.asarray(rate, dtype=float)
-    if w.ndim != 1 or len(w) < 3 or not np.all(np.isfinite(w)):
+    lost = None
+    if kept is not None:
+        kept = np.asarray(kept, dtype=bool)
+        if kept.shape != w.shape:
+            msg = f'the kept mask must be as long as the rate samples, got {kept.shape} and {w.shape}'
+            raise ValueError(msg)
+        if kept.all():
+            kept = None
+        else:
+            lost = np.concatenate([[0], np.cumsum(~kept)])
+            w = np.where(kept, w, 0.0)
+    usable = len(w) if kept is None else int(np.count_nonzero(kept))
+    if w.ndim != 1 or usable < 3 or not np.all(np.isfinite(w)):
         msg = 'the Allan deviation needs at least 3 finite rate samples'
         raise ValueError(msg)
     theta = np.concatenate([[0.0], np.cumsum(w) * tau0_s])
@@ -64,9 +82,25 @@ def overlapping_adev(rate, tau0_s: float, taus_s=None):
     counts = np.empty(len(ms), dtype=np.int64)
     for i, m in enumerate(ms):
         d = theta[2 * m:] - 2.0 * theta[m:-m] + theta[:-2 * m]
-        out[i] = math.sqrt(np.mean(d * d) / (2.0 * (m * tau0_s) ** 2))
+        if lost is not None:
+            d = d[lost[2 * m:] == lost[:-2 * m]]        # both clusters whole
         counts[i] = len(d)
+        out[i] = math.sqrt(np.mean(d * d) / (2.0 * (m * tau0_s) ** 2)) if len(d) else math.nan
+    if lost is not None:
+        ms, out, counts = ms[counts > 0], out[counts > 0], counts[counts > 0]
     return ms * tau0_s, out, counts
+
+
+MIN_TERMS_PER_CLUSTER = 2
+"""With losses, a cluster time is reported only where its whole terms number at least this many times its
+cluster length m (a lossless record's longest tau_grid point, m = n / 4, has n + 1 - 2m >= 2m)."""
+
+
+def reliable(taus_s, clusters, tau0_s: float, per_cluster: float = MIN_TERMS_PER_CLUSTER) -> np.ndarray:
+    """Mask of the cluster times [s] whose whole terms ``clusters`` (of :func:`overlapping_adev`) number at least
+    ``per_cluster`` times their cluster length tau / tau0."""
+    m = np.round(np.asarray(taus_s, dtype=float) / tau0_s)
+    return np.asarray(clusters) >= per_cluster * m
 
 
 @dataclasses.dataclass(frozen=True)
@@ -220,6 +254,33 @@ def _floor_search_start(logt, slope, tol) -> int:
     return int(falling[0]) if len(falling) else peak + 1
 
 
+def record_curve(rate, tau0_s: float, duration_s: float | None = None) -> tuple:
+    """(taus [s], sigma [rad/s], :class:`NoiseFigures`) of one axis' record on its grid of spacing ``tau0_s``
+    [s], NaN where a sample was lost.
+
+    Lossless: :func:`overlapping_adev` at :func:`tau_grid`, fitted over ``duration_s`` (default the record's
+    length). With losses: the whole clusters only (:func:`overlapping_adev` with ``kept``), shown where
+    :func:`reliable` and fitted where there are MIN_CLUSTERS - 2 whole terms per cluster sample (a lossless
+    record's tau <= duration / MIN_CLUSTERS); figures NaN with fewer than three such points. ValueError
+    where no two cluster times are left.
+    """
+    rate = np.asarray(rate, dtype=float)
+    kept = ~np.isnan(rate)
+    if kept.all():
+        taus, sig, _ = overlapping_adev(rate, tau0_s)
+        return taus, sig, fit_figures(taus, sig, duration_s=len(rate) * tau0_s if duration_s is None else duration_s)
+    taus, sig, counts = overlapping_adev(rate, tau0_s, kept=kept)
+    shown = reliable(taus, counts, tau0_s)
+    if shown.sum() < 2:
+        msg = ('the lost samples leave whole clusters for fewer than two cluster times: no Allan deviation can be '
+               'estimated')
+        raise ValueError(msg)
+    fitted = reliable(taus, counts, tau0_s, MIN_CLUSTERS - 2)
+    figures = (fit_figures(taus[fitted], sig[fitted]) if fitted.sum() >= 3 else
+               NoiseFigures(math.nan, math.nan, math.nan, float(taus[shown][np.argmin(sig[shown])])))
+    return taus[shown], sig[shown], figures
+
+
 markov_white_adev = noise.pole_white_adev
 """The closed form of white rate noise through the open-loop sense pole (:func:`.noise.pole_white_adev`)."""
 
@@ -234,7 +295,7 @@ STATIC_WINDOW_S = 1.0
 def motion(tau0_s: float, data: dict) -> tuple | None:
     """(axis, span of its STATIC_WINDOW_S means [rad/s]) of the axis of ``data`` ({axis: rate (n,) at
     ``tau0_s``}) whose means span the most, where that exceeds STATIC_SPAN_RAD_S (the record is not
-    static); None for a static record."""
+    static); None for a static record. NaN marks a lost sample."""
     m = max(1, int(round(STATIC_WINDOW_S / tau0_s)))
     worst = None
     for axis, rate in data.items():
@@ -242,7 +303,14 @@ def motion(tau0_s: float, data: dict) -> tuple | None:
         k = len(rate) // m
         if k < 2:
             continue
-        means = rate[:k * m].reshape(k, m).mean(axis=1)
+        blocks = rate[:k * m].reshape(k, m)
+        if np.isnan(blocks).any():             # lost samples: the means of what each window kept
+            whole = ~np.isnan(blocks).all(axis=1)
+            if whole.sum() < 2:
+                continue
+            means = np.nanmean(blocks[whole], axis=1)
+        else:
+            means = blocks.mean(axis=1)
         span = float(np.ptp(means))
         if span > STATIC_SPAN_RAD_S and (worst is None or span > worst[1]):
             worst = (axis, span)
@@ -259,32 +327,59 @@ simulation or input is refused before it is run or read to the end."""
 def simulate_static(config, duration_s: float, settle_s: float = 1.0, chunk_s: float = 10.0, progress=None):
     """Rate estimates of every ring of ``config`` at rest for ``duration_s`` after ``settle_s``
     (the noise builds up over the sense mode's time constant first). Returns
-    (tau0 [s], {axis: rate (n,) [rad/s]}, the sensor). ``progress(done_s, total_s, wall_s)`` is
-    called after every chunk."""
+    (tau0 [s], {axis: rate (n,) [rad/s]}, the sensor). With a sensor clock the samples are on the grid of
+    their true sampling instants, tau0 the clock's true interval, and a lost sample is NaN.
+    ``progress(done_s, total_s, wall_s)`` is called after every chunk."""
     from ..physics.sensor import GyroSensor
 
     sensor = GyroSensor(config)
     chunk_s = max(chunk_s, 2000.0 / config.output_rate_hz)
     end = settle_s + duration_s
     out = {ax: [] for ax in config.axes}
+    instants = []
     t = 0.0
     wall0 = time.perf_counter()
     while t < end - 1e-12:
         t = min(t + chunk_s, end)
-        times, blocks = sensor.advance_blocks(t, (0.0, 0.0, 0.0))
-        keep = times > settle_s
+        _, blocks = sensor.advance_blocks(t, (0.0, 0.0, 0.0))
+        keep = blocks[0].t_s > settle_s                     # true instants (the stamps without a clock)
+        instants.append(blocks[0].t_s[keep])
         for ax, b in zip(config.axes, blocks):
             out[ax].append(b.estimated_rate_rad_s[keep])
         if progress is not None:
             progress(t, end, time.perf_counter() - wall0)
-    return 1.0 / config.output_rate_hz, {ax: np.concatenate(v) for ax, v in out.items()}, sensor
+    rate_hz = sensor.sample_rate_hz
+    data = {ax: np.concatenate(v) for ax, v in out.items()}
+    if sensor.clock.dropped:
+        index = np.rint(np.concatenate(instants) * rate_hz).astype(np.int64)
+        data = {ax: on_grid(index - index[0], v) for ax, v in data.items()}
+    return 1.0 / rate_hz, data, sensor
+
+
+def on_grid(index, values) -> np.ndarray:
+    """``values`` (n,) placed at grid ``index`` (n,) (increasing, from 0), NaN where the grid has no sample."""
+    out = np.full(int(index[-1]) + 1 if len(index) else 0, np.nan)
+    out[index] = values
+    return out
 
 
 MIN_RECORD_S = 10.0
 MIN_SAMPLES = 100
 
 
-def _uniform_tau0(t_s, what: str) -> float:
+GRID_TOLERANCE = 1e-3
+"""A sample's time may lie this fraction of the spacing off its point of the uniform grid."""
+GRID_FIT_START = 1000
+"""The grid's spacing is fitted on this many samples first, then on twice as many, ... (each fit places the
+next samples on the grid exactly, however long the record)."""
+
+
+def sample_grid(t_s, what: str) -> tuple:
+    """(tau0 [s], index (n,) from 0) of samples at times ``t_s`` [s] on a uniform grid, lost samples being the
+    grid points without one: tau0 the median spacing where every spacing is within GRID_TOLERANCE of it (no
+    loss; index 0 .. n-1), else the least-squares spacing of the times on their grid indices. ValueError (one
+    line) for a record too short, or times not on such a grid (jittered stamps: the true sampling instants,
+    ringgyro_sim's ``sample_time_s``, are)."""
     t = np.asarray(t_s, dtype=float)
     if len(t) < MIN_SAMPLES or t[-1] - t[0] < MIN_RECORD_S:
         msg = (f'{what}: {len(t)} samples over {t[-1] - t[0] if len(t) else 0.0:.3g} s; an Allan deviation needs at '
@@ -292,10 +387,40 @@ def _uniform_tau0(t_s, what: str) -> float:
         raise ValueError(msg)
     d = np.diff(t)
     tau0 = float(np.median(d))
-    if not (tau0 > 0.0) or np.max(np.abs(d - tau0)) > 1e-3 * tau0:
-        msg = f'{what}: samples are not uniformly spaced (median {tau0:.6g} s); the Allan deviation needs a fixed rate'
+    refusal = (f'{what}: samples are not uniformly spaced (median {tau0:.6g} s): the Allan deviation needs a fixed '
+               f'rate, its samples (lost ones aside) within {GRID_TOLERANCE:g} of a period of their grid points '
+               '(jittered stamps are not; ringgyro_sim\'s sample_time_s, the true sampling instants, are)')
+    if not (tau0 > 0.0 and np.all(d > 0.0)):
+        raise ValueError(refusal)
+    if np.max(np.abs(d - tau0)) <= GRID_TOLERANCE * tau0:
+        return tau0, np.arange(len(t))
+    n = 0
+    while n < len(t):
+        n = min(len(t), max(2 * n, GRID_FIT_START))
+        k = np.rint((t[:n] - t[0]) / tau0)
+        dk = k - k.mean()
+        tau0 = float(np.dot(dk, t[:n] - t[:n].mean()) / np.dot(dk, dk))
+    k = np.rint((t - t[0]) / tau0)
+    resid = t - t.mean() - tau0 * (k - k.mean())
+    if not (np.all(np.diff(k) >= 1.0) and np.max(np.abs(resid)) <= GRID_TOLERANCE * tau0):
+        raise ValueError(refusal)
+    if k[-1] >= MAX_SAMPLES:
+        msg = (f'{what}: its gaps put {k[-1] + 1:.0f} points on the {tau0:.6g} s grid, more than the {MAX_SAMPLES} an '
+               'Allan analysis here holds')
         raise ValueError(msg)
-    return tau0
+    return tau0, k.astype(np.int64)
+
+
+def _placed(t_s, columns: dict, what: str) -> tuple:
+    """(tau0 [s], {axis: rate on the grid, NaN where lost}) of rates ``columns`` at times ``t_s``."""
+    for axis, rate in columns.items():
+        if not np.all(np.isfinite(rate)):
+            msg = f'{what}: the {axis} rate is not finite at some sample (a ring that stopped?)'
+            raise ValueError(msg)
+    tau0, index = sample_grid(t_s, what)
+    if index[-1] == len(index) - 1:
+        return tau0, columns
+    return tau0, {axis: on_grid(index, rate) for axis, rate in columns.items()}
 
 
 MAX_CSV_LINE_BYTES = 64 * 1024
@@ -304,8 +429,9 @@ MAX_CSV_LINE_BYTES = 64 * 1024
 
 def read_csv(path):
     """(tau0 [s], {axis: rate}) from a ringgyro_sim CSV (columns t_s, est_rate_<axis>_rad_s), read
-    line by line: lines of at most MAX_CSV_LINE_BYTES, at most MAX_SAMPLES rows. ValueError or
-    FileError (one line) otherwise."""
+    line by line: lines of at most MAX_CSV_LINE_BYTES, at most MAX_SAMPLES rows. The samples are placed at
+    their true sampling instants (``sample_time_s`` where the file has it, else the stamps ``t_s``) on
+    their grid (:func:`sample_grid`), a lost sample NaN. ValueError or FileError (one line) otherwise."""
     from .. import files
 
     lines = files.text_lines(path, 'input', MAX_CSV_LINE_BYTES)
@@ -315,7 +441,7 @@ def read_csv(path):
     if 't_s' not in header or not cols:
         msg = f'{path}: not a ringgyro_sim CSV (needs t_s and est_rate_<axis>_rad_s columns)'
         raise ValueError(msg)
-    wanted = [header.index('t_s'), *cols]
+    wanted = [header.index('sample_time_s' if 'sample_time_s' in header else 't_s'), *cols]
     rows = []
     for number, line in lines:
         if len(rows) >= MAX_SAMPLES:
@@ -329,11 +455,12 @@ def read_csv(path):
             raise ValueError(msg) from None
     table = np.array(rows, dtype=float).reshape(-1, len(wanted))
     data = {header[c][len('est_rate_'):-len('_rad_s')]: table[:, j + 1] for j, c in enumerate(cols)}
-    return _uniform_tau0(table[:, 0], str(path)), data
+    return _placed(table[:, 0], data, str(path))
 
 
 def read_bag(path, topic: str):
-    """(tau0 [s], {'x','y','z': rate}) from the sensor_msgs/Imu messages of ``topic`` in a bag."""
+    """(tau0 [s], {'x','y','z': rate}) from the sensor_msgs/Imu messages of ``topic`` in a bag, on the grid of
+    their stamps (:func:`sample_grid`: lost samples NaN; jittered stamps refused)."""
     from ..bag.bagio import iter_messages, open_reader
     from ..formats import messages
 
@@ -359,4 +486,4 @@ def read_bag(path, topic: str):
             t.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
             w.append((m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z))
     w = np.array(w).reshape(-1, 3)
-    return _uniform_tau0(t, f'bag {path} {topic}'), {ax: w[:, i] for i, ax in enumerate('xyz')}
+    return _placed(t, {ax: w[:, i] for i, ax in enumerate('xyz')}, f'bag {path} {topic}')

@@ -137,9 +137,9 @@ def match(config, arw_deg_rt_h: float, bias_deg_h: float, rrw_deg_h_rt_h: float 
         # N at the configured output rate (the rate's own bandwidth shapes the short-tau curve);
         # B and K from a long run at VERIFY_RATE_HZ (figures independent of the rate)
         tau0, data, _ = allan.simulate_static(trial, ARW_RUN_S)
-        short = allan.fit_figures(*allan.overlapping_adev(data['z'], tau0)[:2], duration_s=ARW_RUN_S)
+        short = allan.record_curve(data['z'], tau0, ARW_RUN_S)[2]
         tau0, data, _ = allan.simulate_static(dataclasses.replace(trial, output_rate_hz=VERIFY_RATE_HZ), duration)
-        long = allan.fit_figures(*allan.overlapping_adev(data['z'], tau0)[:2], duration_s=duration)
+        long = allan.record_curve(data['z'], tau0, duration)[2]
         measured = dataclasses.replace(long, arw_rad_s_rthz=short.arw_rad_s_rthz)
         if progress:
             progress(iteration, measured)

@@ -243,7 +243,8 @@ def report(config, out: pathlib.Path, results: dict) -> pathlib.Path:
 def allan(out: pathlib.Path, tau0_s: float, data: dict, analytic=None, title: str = '') -> dict:
     """Overlapping Allan deviation per axis, the fitted N, B, K (IEEE Std 952), CSV and PNG.
 
-    ``data`` maps an axis name to its rate samples [rad/s] spaced by ``tau0_s``; axes whose
+    ``data`` maps an axis name to its rate samples [rad/s] spaced by ``tau0_s``, NaN where a sample was
+    lost (:func:`.allan.record_curve`: then the whole clusters only); axes whose
     samples are all equal (no ring there, or no noise) are skipped. ``analytic`` is an optional
     (tau, sigma) curve of the configured noise. Writes allan.csv (sigma per axis at every
     tau), allan_figures.csv and allan.png; returns {axis: NoiseFigures}.
@@ -253,11 +254,15 @@ def allan(out: pathlib.Path, tau0_s: float, data: dict, analytic=None, title: st
     curves, fits = {}, {}
     for axis, rate in data.items():
         rate = np.asarray(rate, dtype=float)
-        if len(rate) < 8 or np.ptp(rate) == 0.0:
+        kept = ~np.isnan(rate)
+        if kept.sum() < 8 or np.ptp(rate[kept]) == 0.0:
             continue
-        taus, sig, counts = adev_mod.overlapping_adev(rate, tau0_s)
+        try:
+            taus, sig, fits[axis] = adev_mod.record_curve(rate, tau0_s)
+        except ValueError as exc:
+            msg = f'{axis}: {exc}'
+            raise ValueError(msg) from None
         curves[axis] = (taus, sig)
-        fits[axis] = adev_mod.fit_figures(taus, sig, duration_s=len(rate) * tau0_s)
     if not curves:
         msg = 'no axis has varying rate samples: nothing to analyse (is the noise off?)'
         raise ValueError(msg)

@@ -212,6 +212,10 @@ def run_allan(args, config, out: pathlib.Path) -> dict:
                   f'{allan.STATIC_SPAN_RAD_S:g} rad/s); its Allan figures describe the motion, not the sensor',
                   file=sys.stderr)
     n_samples = len(next(iter(data.values()))) if data else 0
+    lost = int(np.count_nonzero(np.isnan(next(iter(data.values()))))) if data else 0
+    if lost:
+        print(f'{PROG}: {lost} of {n_samples} samples lost: the Allan deviation averages the clusters they leave '
+              f'whole, on the grid of the true sampling instants ({tau0:.9g} s)', file=sys.stderr)
     with staged_output(out) as tmp:
         try:
             fits = run.allan(tmp, tau0, data, analytic, title)

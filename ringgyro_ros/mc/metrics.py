@@ -14,7 +14,8 @@ error:
   e.g. an axis at rest) the scale factor cannot be told from the bias: s is NaN and b the mean error;
 - ``adev_1s`` [rad/s]: the overlapping Allan deviation (IEEE Std 952, :mod:`ringgyro_ros.analysis.allan`)
   of e at tau = m T, m = round(1 s / T) (1 s for a whole-number output rate), over the longest run of
-  consecutive settled samples; NaN if that run is shorter than 2 m samples;
+  consecutive settled samples (lost ones aside: its whole clusters only); NaN if that run is shorter than
+  2 m samples or has no whole pair of clusters;
 - ``rms_error``, ``max_abs_error`` [rad/s]: sqrt(mean e^2) and max |e| (bias and noise together);
 - ``quadrature`` [rad/s]: the mean of ``quadrature_rate_rad_s``;
 - ``angle_error`` [rad]: T sum(e), the angle a strapdown integration of the settled samples gains; the
@@ -28,7 +29,7 @@ Every figure is NaN where there is no settled sample. Computed for all rings of 
 
 With a sensor clock (``timing.*``, docs/timing.md) the samples are those of the clock's grid at its true
 instants, and a lost sample (``kept`` False) is not in the stream: it counts nowhere (not among the
-samples, not settled), and it ends a run of consecutive samples for the Allan deviation. The clock's own
+samples, not settled); the Allan deviation averages the clusters the losses leave whole. The clock's own
 figures, per realisation (:data:`TIMING_METRICS`), are :func:`ringgyro_ros.physics.timing.measure`'s of the
 stamps against the true instants, the datasheet's timing test's estimators. No ROS imports.
 """
@@ -152,11 +153,14 @@ def compute(t_s, est, true, status, locked, quadrature, output_rate_hz: float, k
         angle = np.where(n_ok > 0, error.sum(axis=1) * interval, np.nan)
     m = max(1, round(ADEV_TAU_S * output_rate_hz))
     adev = np.full(rings, np.nan)
+    bridged = ok | ~kept                    # a lost sample does not end a run of settled ones
     for r in range(rings):
-        start, length = longest_run(ok[r])
-        if length >= 2 * m:
+        start, length = longest_run(bridged[r])
+        whole = kept[r, start:start + length]
+        if length >= 2 * m and whole.sum() >= 3:
             seg = est[r, start:start + length] - true[r, start:start + length]
-            adev[r] = allan.overlapping_adev(seg, interval, [m * interval])[1][0]
+            _, value, _ = allan.overlapping_adev(seg, interval, [m * interval], kept=whole)
+            adev[r] = value[0] if len(value) else np.nan
     locked = np.asarray(locked, dtype=bool) & kept
     first = np.argmax(locked, axis=1) if n else np.zeros(rings, dtype=np.int64)
     first_kept = np.argmax(kept, axis=1) if n else np.zeros(rings, dtype=np.int64)

@@ -85,7 +85,7 @@ def test_a_moving_input_is_said_to_be_not_static(tmp_path):
 def test_bad_input_refused_in_one_line_without_output(tmp_path, args, needle):
     (tmp_path / 'bad.csv').write_text('a,b\n1,2\n')
     times = [0.005 * k for k in range(1, 3001)]
-    times[1500:] = [t + 0.05 for t in times[1500:]]                 # a 50 ms gap in 15 s
+    times[1500:] = [t + 0.0525 for t in times[1500:]]               # 10.5 samples: off the 5 ms grid
     (tmp_path / 'gappy.csv').write_text('t_s,est_rate_z_rad_s\n' + ''.join(
         f'{t:.3f},{0.001 * (-1) ** k}\n' for k, t in enumerate(times)))
     (tmp_path / 'short.csv').write_text('t_s,est_rate_z_rad_s\n' + ''.join(

@@ -42,6 +42,11 @@ def tree(draws_tree, params=None, realisations=8, duration_s=DURATION_S):
             'workload': {'profile': 'sine:0.5:1.0', 'duration_s': duration_s}}
 
 
+def taken_samples(clock_error_ppm, duration_s=DURATION_S):
+    """Samples the clock takes in ``duration_s``: its grid points k / (f (1 + epsilon)) <= duration."""
+    return math.floor(duration_s * RATE_HZ * (1 + clock_error_ppm * 1e-6) + 1e-9)
+
+
 def make(draws_tree, params=None, **kw):
     return spec.from_tree(tree(draws_tree, params, **kw), ROOT / 'spec.yaml')
 
@@ -89,7 +94,8 @@ def test_the_measured_clock_regresses_on_the_drawn_one(tmp_path, capsys):
 
     path = tmp_path / 'spec.yaml'
     path.write_text(yaml.safe_dump(tree(CLOCK_DRAW, CLOCK), sort_keys=False))
-    code = mc_cli.main(['run', str(path), '--out', str(tmp_path / 'out'), '--workers', '1', '--quiet'])
+    code = mc_cli.main(['run', str(path), '--out', str(tmp_path / 'out'), '--workers', '1', '--keep-outputs',
+                        '--quiet'])
     assert code == 0, capsys.readouterr().err
     table = list(csv.DictReader(io.StringIO((tmp_path / 'out' / 'realisations.csv').read_text())))
     assert len(table) == 8 and not any(r['refused'] for r in table)
@@ -98,7 +104,7 @@ def test_the_measured_clock_regresses_on_the_drawn_one(tmp_path, capsys):
     drawn, measured = col['timing.clock_error_ppm'], col['measured_clock_error_ppm']
     sigmas = []
     for r in range(len(table)):
-        taken = round(DURATION_S * RATE_HZ * (1 + drawn[r] * 1e-6))
+        taken = taken_samples(drawn[r])
         dropped = round(col['measured_drop_fraction'][r] * taken)
         fig = TimingFigures(measured[r], col['measured_stamp_offset_s'][r], col['measured_stamp_jitter_s'][r],
                             col['measured_drop_fraction'][r], col['measured_drop_burst_mean'][r], dropped)
@@ -116,8 +122,18 @@ def test_the_measured_clock_regresses_on_the_drawn_one(tmp_path, capsys):
                                   ('measured_drop_burst_mean', DROP_B, 'drop_burst_mean')):
         sd = math.sqrt(sum(s[key] ** 2 for s in sigmas)) / n
         assert col[column].mean() == pytest.approx(expected, abs=5 * sd), column
-    # the rate figures are over the kept samples; the losses leave runs too short for a 1 s Allan point
-    assert np.all(col['ok_fraction_z'] == 1.0)
+    # the rate figures are over the kept samples (a loss every ~40 samples leaves no whole pair of 1 s clusters)
+    assert np.all(col['ok_fraction_z'] == 1.0) and np.all(np.isnan(col['adev_1s_z_rad_s']))
+    # --keep-outputs: the kept samples only, at their stamps, from a profile's epoch of 1 s
+    from rosbags.rosbag2 import Reader
+
+    spec_obj = spec.load(path)
+    out = simulate.run_batch(spec_obj, workload.prepare(spec_obj)[0], [2], keep_outputs=True).outputs[2]
+    with Reader(tmp_path / 'out' / 'outputs' / 'r0000002') as reader:
+        stamps = [t for _, t, _ in reader.messages()]
+    assert stamps == [10**9 + round(t * 1e9) for t in out.stamps_s]
+    taken = taken_samples(drawn[2])
+    assert len(stamps) == taken - round(col['measured_drop_fraction'][2] * taken)
     summary = (tmp_path / 'out' / 'summary.md').read_text()
     assert '## Sensor clock' in summary and '| `measured_clock_error_ppm` | `timing.clock_error_ppm` normal' in summary
     assert '| `measured_stamp_jitter_s` | `timing.stamp_jitter_s` 0.0002 |' in summary
@@ -151,3 +167,26 @@ def test_a_drawn_clock_within_its_limits_is_accepted():
     s = make({'timing.stamp_jitter_s': {'uniform': [0.0, 7e-4]}, 'timing.drop_probability': {'uniform': [0.0, 0.5]},
               'timing.drop_burst_mean': {'uniform': [1.0, 4.0]}})
     assert s.clocked and len(s.draws) == 3
+
+
+def test_the_allan_point_averages_the_clusters_the_losses_leave_whole():
+    """White error of 0.01 rad/s per sample at 200 Hz for 120 s, 40 isolated samples lost (their values made
+    1e3 rad/s, so that reading one would show): adev_1s against 0.01 / sqrt(200) within three times the
+    estimate's relative scatter, 1 / sqrt(2 terms / m)."""
+    from ringgyro_ros.mc import metrics
+
+    rng = np.random.default_rng(8)
+    n = 200 * 120
+    est = 0.01 * rng.standard_normal((1, n))
+    kept = np.ones((1, n), dtype=bool)
+    lost = rng.choice(n, 40, replace=False)
+    kept[0, lost] = False
+    est[0, lost] = 1e3
+    zeros = np.zeros((1, n))
+    fig = metrics.compute(np.arange(1, n + 1) / RATE_HZ, est, zeros, zeros.astype(np.int8), np.ones((1, n), bool),
+                          zeros, RATE_HZ, kept)
+    m = 200
+    whole = sum(kept[0, k:k + 2 * m].all() for k in range(0, n - 2 * m + 1))
+    assert whole > 0.3 * (n - 2 * m)              # each loss takes 2m starts: (1 - 2m/n)^40 of them are left
+    assert fig['adev_1s'][0] == pytest.approx(0.01 / math.sqrt(m), rel=3.0 / math.sqrt(2.0 * whole / m))
+    assert fig['ok_fraction'][0] == 1.0 and fig['max_abs_error'][0] < 1.0

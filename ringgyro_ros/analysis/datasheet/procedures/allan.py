@@ -35,8 +35,7 @@ def static_allan(config, d: Durations, progress=None) -> TestResult:
     for i, ax in enumerate(config.axes):
         cfg = config.for_axis(ax)
         design = sensor.designs[i]
-        taus, sig, _ = allan.overlapping_adev(data[ax], tau0)
-        fit = allan.fit_figures(taus, sig, duration_s=len(data[ax]) * tau0)
+        taus, sig, fit = allan.record_curve(data[ax], tau0)
         thermal, pickoff = design.angle_random_walk()
         n_exp = math.hypot(thermal, pickoff)
         b_exp = cfg.noise.bias_instability_rad_s
