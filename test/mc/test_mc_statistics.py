@@ -13,6 +13,8 @@
   quadrature Omega_q = (n / 2) 2 pi df sin(2 n theta) = 2 pi df for n = 2 (docs/model.md section 10), read
   with the opposite sign, and no bias (gamma = 0, no noise). Open loop it holds to 1e-4; under
   force-to-rebalance the quadrature channel reads 0.18 % low (the rate channel stays exact).
+- **Damping split.** A drawn damping split and axis give the bias Omega_b = (n / 2) d(1/tau) sin(2 n theta_tau)
+  (docs/model.md section 10) ring by ring, open loop, within 1 %.
 """
 import math
 import pathlib
@@ -92,6 +94,21 @@ def test_a_drawn_frequency_split_gives_the_closed_form_quadrature(loops, rel):
         assert row['quadrature_z_rad_s'] == pytest.approx(-omega_q, rel=rel)
         assert abs(row['bias_z_rad_s']) < 1e-5 * omega_q + 1e-12
     assert len({row['quadrature_z_rad_s'] for row in rows}) == 8
+
+
+def test_a_drawn_damping_split_and_axis_give_the_closed_form_bias():
+    """Both damping imperfections drawn (the split per ring, the axis per sensor), open loop, no noise, gamma = 0:
+    each ring's bias against Omega_b = (n / 2) d(1/tau) sin(2 n theta_tau) (docs/model.md section 10) within the
+    physics test's 1 %, so a run that dropped either draw would miss."""
+    params = {**OPEN, 'axes': ['x', 'z'], 'noise.enabled': False, 'model.nonlinear': False}
+    _, rows = run(params, {'imperfection.damping_split_per_s': {'uniform': [0.02, 0.1], 'per_axis': True},
+                           'imperfection.damping_axis_deg': {'uniform': [5.0, 40.0]}}, realisations=6, duration_s=2.0)
+    for row in rows:
+        theta = math.radians(row['imperfection.damping_axis_deg'])
+        for axis in 'xz':
+            omega_b = 2.0 / 2.0 * row[f'imperfection.damping_split_per_s[{axis}]'] * math.sin(2 * 2 * theta)
+            assert row[f'bias_{axis}_rad_s'] == pytest.approx(omega_b, rel=0.01), (axis, row)
+    assert len({row['imperfection.damping_axis_deg'] for row in rows}) == 6
 
 
 @pytest.mark.parametrize('sense', ['force_rebalance', 'open_loop'])
