@@ -9,6 +9,10 @@ normal, frequency split uniform; profile sine:0.5:1.0):
 
 - ``goal``:  1000 realisations x 60 s (the goal: under 15 s on this 2-core machine, cluster start included)
 - ``small``: 100 realisations x 10 s
+- ``clock-drawn``: ``small`` with the clock error drawn (normal, sd 50 ppm): every realisation samples at its
+  own rate, so each is its own RingBatch
+- ``clock-fixed``: ``small`` with a fixed clock (300 ppm, 0.2 ms jitter, 5 % lost in bursts of 2): one rate, the
+  batching kept; the clock's figures measured per realisation
 
 Each case runs ``ringgyro_mc run`` in-process (a fresh LocalCluster, a fresh results directory) and prints
 a Markdown table: wall time of the run (cluster start, tasks, results; without the report), the report's
@@ -27,13 +31,18 @@ import yaml
 
 from ringgyro_ros.mc import runner, spec
 
-CASES = {'goal': (1000, 60.0), 'small': (100, 10.0)}
+CLOCK_DRAWN = ({}, {'timing.clock_error_ppm': {'normal': {'mean': 0.0, 'sd': 50.0, 'truncate_sigma': 4}}})
+CLOCK_FIXED = ({'timing.clock_error_ppm': 300.0, 'timing.stamp_jitter_s': 2e-4, 'timing.drop_probability': 0.05,
+                'timing.drop_burst_mean': 2.0}, {})
+CASES = {'goal': (1000, 60.0, ({}, {})), 'small': (100, 10.0, ({}, {})), 'clock-drawn': (100, 10.0, CLOCK_DRAWN),
+         'clock-fixed': (100, 10.0, CLOCK_FIXED)}
 
 
-def tree(realisations: int, duration_s: float) -> dict:
-    return {'params': {'fidelity': 'envelope', 'axes': ['z']}, 'realisations': realisations, 'seed': 1,
+def tree(realisations: int, duration_s: float, clock=({}, {})) -> dict:
+    params, draws = clock
+    return {'params': {'fidelity': 'envelope', 'axes': ['z'], **params}, 'realisations': realisations, 'seed': 1,
             'draws': {'ring.damping_ratio': {'normal': {'mean': 1.0e-4, 'sd': 1.0e-5, 'truncate_sigma': 3}},
-                      'imperfection.frequency_split_hz': {'uniform': [0.0, 0.5]}},
+                      'imperfection.frequency_split_hz': {'uniform': [0.0, 0.5]}, **draws},
             'workload': {'profile': 'sine:0.5:1.0', 'duration_s': duration_s}}
 
 
@@ -52,18 +61,19 @@ def machine() -> str:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--case', nargs='+', choices=sorted(CASES), default=['small', 'goal'])
+    ap.add_argument('--repeat', type=int, default=1, help='run the cases this many times, interleaved')
     ap.add_argument('--workers', type=int, default=os.cpu_count())
     args = ap.parse_args()
     print(f'machine: {machine()}; {args.workers} workers\n')
     print('| case | realisations x s | run wall [s] | cluster start [s] | report [s] | realisations/s | '
           'setup [ms/ring] | advance [ms/ring] | metrics [ms/ring] | advance [us per ring and control interval] |')
     print('|---|---|---|---|---|---|---|---|---|---|')
-    for name in args.case:
-        n, duration = CASES[name]
+    for name in [c for _ in range(args.repeat) for c in args.case]:
+        n, duration, clock = CASES[name]
         with tempfile.TemporaryDirectory() as tmp:
             tmp = pathlib.Path(tmp)
             path = tmp / 'spec.yaml'
-            path.write_text(yaml.safe_dump(tree(n, duration), sort_keys=False))
+            path.write_text(yaml.safe_dump(tree(n, duration, clock), sort_keys=False))
             s = spec.load(path)
             out = runner.run(s, tmp / 'out', workers=args.workers)
             phases = out['tasks_s']
