@@ -45,6 +45,9 @@ MAX_SPEC_BYTES = 1024 * 1024
 """Largest spec file read [bytes]."""
 MAX_REALISATIONS = 10_000_000
 SEED_LIMIT = 2**64
+NORMAL_REACH_SD = 8.209536151601387
+"""How far a normal without ``truncate_sigma`` reaches [standard deviations]: the inverse normal CDF of the
+smallest and largest float64 uniform numbers, 2^-53 and 1 - 2^-53 (a tail of 1.1e-16 each side)."""
 KEYS = ('params_file', 'params', 'realisations', 'seed', 'draws', 'workload')
 WORKLOAD_KEYS = ('profile', 'duration_s', 'bags', 'topic', 'max_gap_s')
 
@@ -83,24 +86,28 @@ class _Where:
 @dataclasses.dataclass(frozen=True)
 class Normal:
     """A normal distribution of ``mean`` and ``sd``, truncated at ``truncate_sigma`` standard deviations
-    (None: not truncated); drawn by its inverse CDF, so one uniform number gives one value."""
+    (None: not truncated); drawn by its inverse CDF, so one uniform number gives one value. Not truncated,
+    it reaches :data:`NORMAL_REACH_SD` standard deviations, as far as a float64 uniform number takes it."""
 
     mean: float
     sd: float
     truncate_sigma: float | None = None
 
+    @property
+    def reach_sd(self) -> float:
+        """How many standard deviations from the mean a draw can lie [-]."""
+        return NORMAL_REACH_SD if self.truncate_sigma is None else self.truncate_sigma
+
     def support(self) -> tuple:
-        if self.truncate_sigma is None:
-            return -math.inf, math.inf
-        half = self.truncate_sigma * self.sd
+        half = self.reach_sd * self.sd
         return self.mean - half, self.mean + half
 
     def quantile(self, u) -> np.ndarray:
         """The values at cumulative probabilities ``u`` in [0, 1) of the truncated distribution."""
         from scipy.special import ndtr, ndtri
 
-        k = math.inf if self.truncate_sigma is None else self.truncate_sigma
-        lo, hi = ndtr(-k), ndtr(k)
+        k = self.reach_sd
+        lo, hi = (0.0, 1.0) if self.truncate_sigma is None else (ndtr(-k), ndtr(k))
         z = np.clip(ndtri(lo + np.asarray(u, dtype=float) * (hi - lo)), -k, k)
         return self.mean + self.sd * z
 
@@ -321,12 +328,9 @@ def _draws(w: _Where, tree, params: dict) -> list:
             raise w.fail(f'{key}.per_axis', 'the sensor has one clock for all its rings; draw it without per_axis')
         lo, hi = dist.support()
         if spec.range is not None and (lo < spec.range[0] or hi > spec.range[1]):
-            if math.isinf(lo) or math.isinf(hi):
-                raise w.fail(f'{key}.normal', f'without truncate_sigma it reaches any value, and {name} must lie '
-                             f'in [{spec.range[0]:g}, {spec.range[1]:g}]; give truncate_sigma')
             raise w.fail(key, f'{dist.text()} reaches [{lo:.6g}, {hi:.6g}], outside the range of {name}, '
                          f'[{spec.range[0]:g}, {spec.range[1]:g}]')
-        for bound in (b for b in (lo, hi) if math.isfinite(b)):
+        for bound in (lo, hi):
             try:
                 cfg.coerce(name, bound)       # the parameter's own check (e.g. a drop probability below 1)
             except ConfigError as exc:

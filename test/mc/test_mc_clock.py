@@ -140,8 +140,8 @@ def test_the_measured_clock_regresses_on_the_drawn_one(tmp_path, capsys):
 
 
 @pytest.mark.parametrize('draws_tree, params, key, says', [
-    ({'timing.clock_error_ppm': {'normal': {'mean': 0.0, 'sd': 50.0}}}, None,
-     'draws.timing.clock_error_ppm.normal', 'give truncate_sigma'),
+    ({'timing.clock_error_ppm': {'normal': {'mean': 0.0, 'sd': 2000.0}}}, None,
+     'draws.timing.clock_error_ppm', 'reaches [-16419.1, 16419.1], outside the range'),
     ({'timing.clock_error_ppm': {'uniform': [-2e4, 0.0]}}, None, 'draws.timing.clock_error_ppm', 'outside the range'),
     ({'timing.stamp_jitter_s': {'normal': {'mean': 1e-4, 'sd': 1e-4, 'truncate_sigma': 3}}}, None,
      'draws.timing.stamp_jitter_s', 'outside the range'),

@@ -13,6 +13,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from ringgyro_ros.errors import ConfigError
 from ringgyro_ros.mc import draws, spec
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -107,3 +108,17 @@ def test_the_identity_excludes_only_the_number_of_realisations():
     assert a.identity() != make({'ring.damping_ratio': DAMPING}, seed=8).identity()
     assert a.identity() != make({'ring.damping_ratio': {**DAMPING, 'per_axis': True}}).identity()
     assert a.identity() != make({'ring.damping_ratio': DAMPING}, params={'temperature.k': 310.0}).identity()
+
+
+def test_a_normal_without_truncation_reaches_what_a_float64_uniform_takes_it_to():
+    """The issue's example, timing.clock_error_ppm: {normal: {mean: 0, sd: 50}}, is accepted: drawn from
+    float64 uniforms in [0, 1) it reaches -ndtri(2^-53) = 8.2095 sd, far inside the clock's +-1e4 ppm; the
+    extreme uniforms (0 included) give finite values at that reach."""
+    s = make({'timing.clock_error_ppm': {'normal': {'mean': 0.0, 'sd': 50.0}}})
+    dist = s.draws[0].dist
+    assert dist.support() == pytest.approx((-50.0 * 8.209536151601387, 50.0 * 8.209536151601387), rel=1e-15)
+    edge = dist.quantile(np.array([0.0, 2.0**-53, 0.5, 1.0 - 2.0**-53]))
+    assert np.all(np.isfinite(edge))
+    assert edge == pytest.approx([-410.4768, -410.4768, 0.0, 410.4768], abs=1e-3)
+    with pytest.raises(ConfigError, match='draws.timing.clock_error_ppm: normal .* reaches .*outside the range'):
+        make({'timing.clock_error_ppm': {'normal': {'mean': 0.0, 'sd': 2000.0}}})
