@@ -8,7 +8,9 @@ files (their RIHS01 type hashes match the ones rosidl generates).
 """
 from __future__ import annotations
 
+import collections
 import contextlib
+import io
 import os
 import pathlib
 import re
@@ -16,13 +18,15 @@ import shutil
 import sqlite3
 import struct
 
+import numpy as np
 import yaml
 
 from .. import files
 from ..errors import BagError, FileError
 
 try:
-    from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
+    from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError, storage_mcap, storage_sqlite3
+    from rosbags.rosbag2.enums import CompressionMode
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 except ImportError:  # pragma: no cover - exercised only where rosbags is missing
     Reader = None
@@ -232,10 +236,63 @@ class AtomicBagWriter:
         except (WriterError, *WRITE_ERRORS) as exc:     # e.g. the disk full: sqlite3 or the mcap file
             raise self._failed(exc) from None
 
+    def write_interleaved(self, streams) -> None:
+        """Write n messages on each of ``streams``, interleaved: for each k < n, message k of every stream, in
+        the streams' order (the order :meth:`write` called message by message would give, and the same
+        bytes in the bag file).
+
+        ``streams``: (topic, msgtype, bag times (n,) [ns], runs) per stream, ``runs`` the messages as
+        :func:`ringgyro_ros.bag.cdr.encode` gives them. mcap and sqlite3 bags (uncompressed, as written here)
+        take each run of equal layouts in one pass (:data:`MCAP_MESSAGE`, one ``executemany``); others
+        message by message.
+        """
+        if not streams:
+            return
+        n = len(streams[0][2])
+        first = 0
+        if n and any(topic not in self.connections for topic, *_ in streams):
+            # a topic's first message adds its connection, as write() does
+            for topic, msgtype, stamps, runs in streams:
+                self.write(topic, msgtype, int(stamps[0]), _rows(runs, 0, 1)[0].tobytes())
+            first = 1
+        conns = [self.connection(topic, msgtype) for topic, msgtype, _, _ in streams]
+        bounds = sorted({first, n, *(a for *_, runs in streams for a, _, _ in runs if a > first)})
+        try:
+            for a, b in zip(bounds[:-1], bounds[1:]):
+                parts = [(conn, np.asarray(stamps[a:b], dtype=np.int64), _rows(runs, a, b))
+                         for conn, (_, _, stamps, runs) in zip(conns, streams)]
+                self._write_segment(parts)
+        except (WriterError, *WRITE_ERRORS) as exc:
+            raise self._failed(exc) from None
+
+    def _write_segment(self, parts) -> None:
+        """One message of every part per row: [(connection, bag times (m,), rows (m, length) uint8)]."""
+        storage = self.writer.storage
+        m = len(parts[0][1])
+        plain = self.writer.compression_mode == CompressionMode.NONE
+        if plain and isinstance(storage, storage_mcap.McapWriter):
+            _mcap_write(storage, parts)
+        elif plain and isinstance(storage, storage_sqlite3.Sqlite3Writer):
+            columns = [(conn.id, stamps.tolist(), [row.tobytes() for row in rows]) for conn, stamps, rows in parts]
+            storage.cursor.executemany('INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)',
+                                       [(cid, ts[i], data[i]) for i in range(m) for cid, ts, data in columns])
+        else:
+            for i in range(m):
+                for conn, stamps, rows in parts:
+                    storage.write(conn, int(stamps[i]), rows[i].tobytes())
+        for conn, stamps, rows in parts:
+            self.writer.counts[conn.id] += m
+            self.writer.min_timestamp = min(int(stamps.min()), self.writer.min_timestamp)
+            self.writer.max_timestamp = max(int(stamps.max()), self.writer.max_timestamp)
+            self.written += rows.size
+
     def commit(self) -> None:
         backup = None
         try:
             self._writer_open = False            # rosbags' close() runs once, failing or not
+            storage = self.writer.storage
+            if isinstance(storage, storage_mcap.McapWriter) and storage.chunk.bio.tell():
+                _mcap_close_chunk(storage)
             self.writer.close()
             if self.out.exists():
                 backup = self.out.parent / f'.{self.out.name}.old-{os.getpid()}'
@@ -257,3 +314,103 @@ class AtomicBagWriter:
             with contextlib.suppress(WriterError, *WRITE_ERRORS):
                 self.writer.close()
         shutil.rmtree(self.tmp_root, ignore_errors=True)
+
+
+def _rows(runs, a: int, b: int) -> np.ndarray:
+    """Rows a..b of the runs (:func:`ringgyro_ros.bag.cdr.encode`), which lie in one run."""
+    for start, stop, rows in runs:
+        if start <= a and b <= stop:
+            return rows[a - start:b - start]
+    msg = f'messages {a}..{b} span two layouts'
+    raise ValueError(msg)
+
+
+MCAP_MESSAGE = np.dtype([('op', 'u1'), ('length', '<u8'), ('channel', '<u2'), ('sequence', '<u4'),
+                         ('log_time', '<u8'), ('publish_time', '<u8')])
+"""An mcap Message record's opcode, length and fields before its data (packed: 31 bytes), as rosbags'
+``McapWriter.write`` frames each message."""
+MCAP_CHUNK_BYTES = 2 ** 20
+"""rosbags' mcap writer closes a chunk once its records pass this size [bytes]."""
+
+
+def _mcap_write(storage, parts) -> None:
+    """Append the messages of ``parts`` (:meth:`AtomicBagWriter._write_segment`) to rosbags' mcap writer
+    ``storage`` as its ``write`` would one by one: the same records, message index, statistics and chunk
+    boundaries, built for the whole segment at once."""
+    m = len(parts[0][1])
+    blocks, sizes, cids = [], [], []
+    for conn, stamps, rows in parts:
+        head = np.zeros(m, dtype=MCAP_MESSAGE)
+        head['op'] = 0x05
+        head['length'] = MCAP_MESSAGE.itemsize - 9 + rows.shape[1]
+        head['channel'] = conn.id
+        head['log_time'] = head['publish_time'] = stamps
+        blocks += [head.view(np.uint8).reshape(m, MCAP_MESSAGE.itemsize), rows]
+        sizes.append(MCAP_MESSAGE.itemsize + rows.shape[1])
+        cids.append(conn.id)
+        storage.channel_stats[conn.id] += m
+    data = np.hstack(blocks).ravel()
+    size = np.tile(np.array(sizes, dtype=np.int64), m)
+    ends = np.cumsum(size)
+    cid = np.tile(np.array(cids), m)
+    stamp = np.column_stack([stamps for _, stamps, _ in parts]).ravel()
+    storage.message_start_time = min(int(stamp.min()), storage.message_start_time)
+    storage.message_end_time = max(int(stamp.max()), storage.message_end_time)
+    pos, byte0, total = 0, 0, len(size)
+    while pos < total:
+        chunk = storage.chunk
+        p0 = chunk.bio.tell()
+        full = int(np.searchsorted(ends, MCAP_CHUNK_BYTES - p0 + byte0, side='right'))
+        stop = min(full + 1, total)
+        byte1 = int(ends[stop - 1])
+        chunk.bio.write(data[byte0:byte1].data)
+        offsets = p0 + ends[pos:stop] - size[pos:stop] - byte0
+        here, times = cid[pos:stop], stamp[pos:stop]
+        _, first = np.unique(here, return_index=True)
+        for c in here[np.sort(first)].tolist():
+            sel = here == c
+            chunk.msgs[c].extend(zip(times[sel].tolist(), offsets[sel].tolist()))
+        chunk.message_start_time = min(int(times.min()), chunk.message_start_time)
+        chunk.message_end_time = max(int(times.max()), chunk.message_end_time)
+        if full < total:
+            _mcap_close_chunk(storage)
+        pos, byte0 = stop, byte1
+
+
+def _mcap_close_chunk(storage) -> None:
+    """rosbags' ``McapWriter.close_chunk`` with the message index built by NumPy: the same bytes."""
+    w = storage_mcap
+    chunk = storage.chunk
+    rec = io.BytesIO()
+    w.write_uint64(rec, chunk.message_start_time)
+    w.write_uint64(rec, chunk.message_end_time)
+    w.write_uint64(rec, chunk.bio.tell())
+    w.write_uint32(rec, 0)
+    compressed = storage.compressor(chunk.bio.getvalue())
+    w.write_string(rec, storage.compression)
+    w.write_uint64(rec, len(compressed))
+    rec.write(compressed)
+    chunk_start = storage.bio.tell()
+    w.write_record(storage.bio, 0x06, rec)
+    chunk_end = storage.bio.tell()
+    offsets = []
+    for cid, msgs in chunk.msgs.items():
+        offsets.append((cid, storage.bio.tell()))
+        index = np.array(msgs, dtype='<u8').reshape(-1, 2)
+        storage.bio.write(struct.pack('<BQHI', 0x07, 6 + index.nbytes, cid, index.nbytes))
+        storage.bio.write(index.tobytes())
+    rec = io.BytesIO()
+    w.write_uint64(rec, chunk.message_start_time)
+    w.write_uint64(rec, chunk.message_end_time)
+    w.write_uint64(rec, chunk_start)
+    w.write_uint64(rec, chunk_end - chunk_start)
+    w.write_uint32(rec, len(offsets) * 10)
+    for cid, offset in offsets:
+        w.write_uint16(rec, cid)
+        w.write_uint64(rec, offset)
+    w.write_uint64(rec, storage.bio.tell() - chunk_end)
+    w.write_string(rec, storage.compression)
+    w.write_uint64(rec, len(compressed))
+    w.write_uint64(rec, chunk.bio.tell())
+    storage.chunks.append(rec)
+    storage.chunk = w.PendingChunk(2**63 - 1, 0, io.BytesIO(), collections.defaultdict(list))

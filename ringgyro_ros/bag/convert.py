@@ -48,7 +48,7 @@ from ..errors import BagError
 from ..formats import messages
 from ..physics.inputs import BodyInput
 from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, RATE, TEMPERATURE
-from ..physics.samples import FIELDS, STATUS_NAMES
+from ..physics.samples import STATUS_NAMES
 from ..session.commands import CommandBuffer, SensorInputs, merged_breakpoints
 from ..session.sensor_session import SensorSession
 from . import bagio, cdr
@@ -123,34 +123,36 @@ class BagOutput:
     def write_blocks(self, times, blocks, truth_rad_s=None):
         """Write the samples at their stamps ``times`` (n,) [s], as the node would publish them (the covariance
         rule, and the input's acceleration at each sample's own stamp where it goes through); ``truth_rad_s``
-        (n, 3) the true body rate at the blocks' true instants ``t_s`` (written with a truth topic)."""
-        if not len(times):
+        (n, 3) the true body rate at the blocks' true instants ``t_s`` (written with a truth topic). The block's
+        messages are encoded together (:mod:`.cdr`) and written in one batch."""
+        n = len(times)
+        if not n:
             return
-        variance = self.variance()
-        none_accel, none_cov = (0.0, 0.0, 0.0), [-1.0] + [0.0] * 8
-        stamps = [self.stamp_ns(t) for t in times.tolist()]
-        accels = ([self.acceleration_at(stamp, stamp) for stamp in stamps] if self.acceleration_at is not None
-                  else [None] * len(stamps))
-        orientation_cov = [-1.0] + [0.0] * 8
-        per_ring = [(b, sample_values(b), b.estimated_rate_rad_s.tolist(), b.status.tolist()) for b in blocks]
-        truth = None
+        stamps = np.fromiter(map(self.stamp_ns, times.tolist()), np.int64, n)
+        accel, accel_cov = NO_ACCELERATION, NO_ACCELERATION_COVARIANCE
+        if self.acceleration_at is not None:
+            accels = [self.acceleration_at(stamp, stamp) for stamp in stamps.tolist()]
+            accel = np.array([a[0] if a else NO_ACCELERATION for a in accels], dtype=float)
+            accel_cov = np.array([a[1] if a else NO_ACCELERATION_COVARIANCE for a in accels], dtype=float)
+        omega, cov = messages.imu_rate_arrays([b.axis for b in blocks], [b.estimated_rate_rad_s for b in blocks],
+                                              [b.status for b in blocks], self.variance())
+        streams = [(IMU_TOPIC, messages.IMU_TYPE, stamps,
+                    cdr.imu_runs(stamps, self.frame, omega, cov, accel, accel_cov, NO_ORIENTATION_COVARIANCE)),
+                   (RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamps,
+                    cdr.ring_state_runs(stamps, self.frame, blocks))]
         if self.truth_topic is not None:
-            truth = zip([self.stamp_ns(t) for t in blocks[0].t_s.tolist()], np.asarray(truth_rad_s).tolist())
-        for i, stamp in enumerate(stamps):
-            omega, cov = messages.imu_rate_fields(((b.axis, est[i], status[i]) for b, _, est, status in per_ring),
-                                                  variance)
-            accel, accel_cov = accels[i] or (none_accel, none_cov)
-            self.writer.write(IMU_TOPIC, messages.IMU_TYPE, stamp,
-                              cdr.imu(stamp, self.frame, orientation_cov, omega, cov, accel, accel_cov))
-            self.writer.write(RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamp,
-                              cdr.ring_state(stamp, self.frame, (values[i] for _, values, _, _ in per_ring)))
-            if truth is not None:
-                instant, rate = next(truth)
-                self.writer.write(self.truth_topic, TRUTH_TYPE, instant, cdr.vector3_stamped(instant, self.frame, rate))
-            self.summary.samples_out += 1
+            instants = np.fromiter(map(self.stamp_ns, blocks[0].t_s.tolist()), np.int64, n)
+            streams.append((self.truth_topic, TRUTH_TYPE, instants,
+                            cdr.vector3_stamped_runs(instants, self.frame, np.asarray(truth_rad_s, dtype=float))))
+        self.writer.write_interleaved(streams)
+        self.summary.samples_out += n
         for b in blocks:
-            if len(b.status):
-                self.summary.worst_status = max(self.summary.worst_status, int(b.status.max()))
+            self.summary.worst_status = max(self.summary.worst_status, int(b.status.max()))
+
+
+NO_ACCELERATION = (0.0, 0.0, 0.0)
+"""An Imu's linear acceleration where it has none (its covariance then :data:`messages.ABSENT_COVARIANCE`)."""
+NO_ACCELERATION_COVARIANCE = NO_ORIENTATION_COVARIANCE = messages.ABSENT_COVARIANCE
 
 
 def truth_topic_name(name: str | None, *taken: str) -> str | None:
@@ -165,21 +167,6 @@ def truth_topic_name(name: str | None, *taken: str) -> str | None:
         msg = f'--truth-topic {topic} is already a topic of the bag; name another'
         raise BagError(msg)
     return topic
-
-
-def sample_values(block) -> list:
-    """A ring's samples as :func:`.cdr.ring_state` takes them: per sample the values of every output field
-    (:data:`ringgyro_ros.physics.samples.FIELDS`), strings encoded, a Vector3 as three floats."""
-    columns = []
-    for f in FIELDS:
-        values = block.values(f.name)
-        if f.msg_type == 'string':
-            columns.append([text.encode() for text in values])
-        elif f.msg_type == 'geometry_msgs/Vector3':
-            columns.extend(np.asarray(values, dtype=float).T.tolist())
-        else:
-            columns.append(np.asarray(values).tolist())
-    return [list(row) for row in zip(*columns)]
 
 
 CHUNK_NS = 1_000_000_000
@@ -347,10 +334,9 @@ def _count(summary: Summary, buffer: CommandBuffer, aux: AuxInputs) -> None:
             summary.warnings.add(f'refused {n} {what} (non-finite, out of range, out of order or another frame)')
 
 
-def _push_aux(session: SensorSession, aux: AuxInputs, conn, bag_ns: int, raw, in_path) -> None:
+def _push_aux(session: SensorSession, aux: AuxInputs, conn, bag_ns: int, msg) -> None:
     """A message of the specific-force or temperature topic into its buffer, on the recording's timeline."""
-    _, cls, role, selector = aux.topics[conn.topic]
-    msg = _decode(raw, cls, conn.topic, in_path)
+    _, _, role, selector = aux.topics[conn.topic]
     stamp = messages.stamp_ns(msg)
     t = stamp if stamp > 0 else int(bag_ns)
     # received at its stamp (staleness on one timeline); "from the future" judged as the node would, on
@@ -362,12 +348,41 @@ def _push_aux(session: SensorSession, aux: AuxInputs, conn, bag_ns: int, raw, in
         aux.last[role] = (t, int(bag_ns))
 
 
-def _decode(raw, cls, topic: str, in_path):
-    msg = messages.decode(raw, cls)
-    if msg is None:
-        text = f'bag {in_path}: a message on {topic} cannot be decoded (corrupt data)'
-        raise BagError(text)
-    return msg
+DECODE_BLOCK = 4096
+"""Messages read and decoded together (:func:`_decoded`)."""
+
+
+def _decoded(reader, connections, in_path):
+    """(connection, bag time [ns], raw CDR, message) of every message of ``connections`` in the bag's order,
+    decoded in blocks of DECODE_BLOCK by :func:`.cdr.decode` (the message an object with its attributes,
+    :func:`.cdr.views`); a message of a layout it does not read goes to the generic deserializer; one that
+    does not decode is a BagError (one line) at its turn."""
+    block = []
+    for item in bagio.iter_messages(reader, connections, in_path):
+        block.append(item)
+        if len(block) == DECODE_BLOCK:
+            yield from _decode_block(block, in_path)
+            block = []
+    yield from _decode_block(block, in_path)
+
+
+def _decode_block(block, in_path):
+    decoded = [None] * len(block)
+    by_type = {}
+    for i, (conn, _, _) in enumerate(block):
+        by_type.setdefault(conn.msgtype, []).append(i)
+    for msgtype, rows in by_type.items():
+        fields, ok = cdr.decode(msgtype, [block[i][2] for i in rows])
+        good = np.flatnonzero(ok)
+        for i, view in zip([rows[k] for k in good.tolist()], cdr.views(msgtype, fields, good)):
+            decoded[i] = view
+    for (conn, bag_ns, raw), msg in zip(block, decoded):
+        if msg is None:
+            msg = messages.decode(raw, messages.MESSAGE_CLASSES[conn.msgtype])
+        if msg is None:
+            text = f'bag {in_path}: a message on {conn.topic} cannot be decoded (corrupt data)'
+            raise BagError(text)
+        yield conn, bag_ns, raw, msg
 
 
 def _warn_gaps(summary: Summary) -> None:
@@ -416,18 +431,16 @@ def _accepted(reader, conns, in_path, topic: str, session: SensorSession, summar
     than ``max_gap_s`` [s] is a BagError. ``copy(bag_ns, raw)`` receives every message as recorded.
     ``aux``: the specific force (an Imu input's, or its topic's messages) and the temperature topic's
     messages go into its buffers, in the bag's order."""
-    msg_class = messages.INPUT_MESSAGES[session.input_type][1]
     buffer = session.rate
     timeout_ns = buffer.timeout_ns
     max_gap_ns = max_gap_s * 1e9
     prev_t = None
     prev_stamped = True
     every = list(conns) + [c for topic_conns, *_ in (aux.topics.values() if aux else ()) for c in topic_conns]
-    for conn, bag_ns, raw in bagio.iter_messages(reader, every, in_path):
+    for conn, bag_ns, raw, msg in _decoded(reader, every, in_path):
         if aux is not None and conn.topic in aux.topics:
-            _push_aux(session, aux, conn, bag_ns, raw, in_path)
+            _push_aux(session, aux, conn, bag_ns, msg)
             continue
-        msg = _decode(raw, msg_class, topic, in_path)
         if copy is not None:
             copy(bag_ns, raw)
         stamp = messages.stamp_ns(msg)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import operator
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3, Vector3Stamped
@@ -28,6 +29,9 @@ from ..physics.settings import AXES
 STOPPED = tuple(s for s in Status if s.stopped)
 
 AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
+ABSENT_COVARIANCE = (-1.0,) + (0.0,) * 8
+"""A covariance whose field carries no data (REP-145: element 0 is -1): the Imu's orientation, and its linear
+acceleration where none is passed through."""
 UNMEASURED_VARIANCE = 1e6
 """Variance [(rad/s)^2] reported for a body axis that carries no ring."""
 
@@ -93,25 +97,34 @@ def time_msg(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def imu_rate_fields(rings, variance_rad2_s2: float):
-    """angular_velocity (3) and its covariance (9) from (axis, estimate [rad/s], status) per ring:
-    a stopped ring, or an axis without one, reads 0 with UNMEASURED_VARIANCE; measured axes carry
-    ``variance_rad2_s2`` (0: all zeros, "unknown")."""
-    omega = [0.0, 0.0, 0.0]
-    measured = set()
-    for axis, estimate, status in rings:
-        if status in STOPPED:
-            continue
+def imu_rate_arrays(axes, estimates, statuses, variance_rad2_s2: float):
+    """angular_velocity (n, 3) and its covariance (n, 9) of n samples from the rings on ``axes`` (one axis
+    name per ring), their ``estimates`` [rad/s] and ``statuses`` ((rings, n) each): a stopped ring, or an axis
+    without one, reads 0 with UNMEASURED_VARIANCE; measured axes carry ``variance_rad2_s2`` (0: all zeros,
+    "unknown"). Where two rings sense one axis, the later running one gives the reading."""
+    shape = (len(axes), -1) if len(axes) else (0, 1)
+    estimates = np.asarray(estimates, dtype=float).reshape(shape)
+    statuses = np.asarray(statuses).reshape(shape)
+    n = estimates.shape[1]
+    omega = np.zeros((n, 3))
+    measured = np.zeros((n, 3), dtype=bool)
+    for axis, estimate, status in zip(axes, estimates, statuses):
+        running = ~np.isin(status, STOPPED)
         i = AXIS_INDEX[axis]
-        omega[i] = float(estimate)
-        measured.add(i)
-    cov = [0.0] * 9
-    for i in range(3):
-        if i not in measured:
-            cov[4 * i] = UNMEASURED_VARIANCE
-        elif variance_rad2_s2 > 0.0:
-            cov[4 * i] = variance_rad2_s2
+        omega[running, i] = estimate[running]
+        measured[:, i] |= running
+    cov = np.zeros((n, 9))
+    cov[:, ::4] = np.where(measured, max(variance_rad2_s2, 0.0), UNMEASURED_VARIANCE)
     return omega, cov
+
+
+def imu_rate_fields(rings, variance_rad2_s2: float):
+    """angular_velocity (3) and its covariance (9) of one sample from (axis, estimate [rad/s], status) per
+    ring, by the rule of :func:`imu_rate_arrays`."""
+    rings = list(rings)
+    omega, cov = imu_rate_arrays([r[0] for r in rings], [r[1] for r in rings], [int(r[2]) for r in rings],
+                                 variance_rad2_s2)
+    return omega[0].tolist(), cov[0].tolist()
 
 
 def imu_message(stamp_ns: int, frame_id: str, sample, variance_rad2_s2: float, accel=None) -> Imu:
@@ -131,9 +144,9 @@ def imu_message(stamp_ns: int, frame_id: str, sample, variance_rad2_s2: float, a
     omega, cov = imu_rate_fields(((r.axis, r.estimated_rate_rad_s, r.status) for r in sample.rings), variance_rad2_s2)
     msg.angular_velocity = Vector3(x=omega[0], y=omega[1], z=omega[2])
     msg.angular_velocity_covariance = cov
-    msg.orientation_covariance = [-1.0] + [0.0] * 8
+    msg.orientation_covariance = list(ABSENT_COVARIANCE)
     if accel is None:
-        msg.linear_acceleration_covariance = [-1.0] + [0.0] * 8
+        msg.linear_acceleration_covariance = list(ABSENT_COVARIANCE)
     else:
         a = accel[0]
         msg.linear_acceleration = a if isinstance(a, Vector3) else Vector3(x=a[0], y=a[1], z=a[2])
