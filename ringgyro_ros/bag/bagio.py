@@ -8,7 +8,7 @@ files (their RIHS01 type hashes match the ones rosidl generates).
 """
 from __future__ import annotations
 
-import collections
+import array
 import contextlib
 import io
 import os
@@ -231,7 +231,14 @@ class AtomicBagWriter:
     def write(self, topic: str, msgtype: str, bag_ns: int, raw) -> None:
         conn = self.connection(topic, msgtype)
         try:
-            self.writer.write(conn, int(bag_ns), raw)
+            storage = self.writer.storage
+            if self._plain_mcap():         # its message index is ours (_mcap_write)
+                self.writer.counts[conn.id] += 1
+                self.writer.min_timestamp = min(int(bag_ns), self.writer.min_timestamp)
+                self.writer.max_timestamp = max(int(bag_ns), self.writer.max_timestamp)
+                _mcap_write_one(storage, conn.id, int(bag_ns), raw)
+            else:
+                self.writer.write(conn, int(bag_ns), raw)
             self.written += len(raw)
         except (WriterError, *WRITE_ERRORS) as exc:     # e.g. the disk full: sqlite3 or the mcap file
             raise self._failed(exc) from None
@@ -265,12 +272,16 @@ class AtomicBagWriter:
         except (WriterError, *WRITE_ERRORS) as exc:
             raise self._failed(exc) from None
 
+    def _plain_mcap(self) -> bool:
+        return (self.writer.compression_mode == CompressionMode.NONE
+                and isinstance(self.writer.storage, storage_mcap.McapWriter))
+
     def _write_segment(self, parts) -> None:
         """One message of every part per row: [(connection, bag times (m,), rows (m, length) uint8)]."""
         storage = self.writer.storage
         m = len(parts[0][1])
         plain = self.writer.compression_mode == CompressionMode.NONE
-        if plain and isinstance(storage, storage_mcap.McapWriter):
+        if self._plain_mcap():
             _mcap_write(storage, parts)
         elif plain and isinstance(storage, storage_sqlite3.Sqlite3Writer):
             columns = [(conn.id, stamps.tolist(), [row.tobytes() for row in rows]) for conn, stamps, rows in parts]
@@ -290,10 +301,7 @@ class AtomicBagWriter:
         backup = None
         try:
             self._writer_open = False            # rosbags' close() runs once, failing or not
-            storage = self.writer.storage
-            if isinstance(storage, storage_mcap.McapWriter) and storage.chunk.bio.tell():
-                _mcap_close_chunk(storage)
-            self.writer.close()
+            self._close_writer()
             if self.out.exists():
                 backup = self.out.parent / f'.{self.out.name}.old-{os.getpid()}'
                 os.replace(self.out, backup)
@@ -312,8 +320,14 @@ class AtomicBagWriter:
         if self._writer_open:
             self._writer_open = False
             with contextlib.suppress(WriterError, *WRITE_ERRORS):
-                self.writer.close()
+                self._close_writer()
         shutil.rmtree(self.tmp_root, ignore_errors=True)
+
+    def _close_writer(self) -> None:
+        """rosbags' close(), our mcap chunk (whose index rosbags' close_chunk cannot read) closed first."""
+        if self._plain_mcap() and self.writer.storage.chunk.bio.tell():
+            _mcap_close_chunk(self.writer.storage)
+        self.writer.close()
 
 
 def _rows(runs, a: int, b: int) -> np.ndarray:
@@ -369,12 +383,36 @@ def _mcap_write(storage, parts) -> None:
         _, first = np.unique(here, return_index=True)
         for c in here[np.sort(first)].tolist():
             sel = here == c
-            chunk.msgs[c].extend(zip(times[sel].tolist(), offsets[sel].tolist()))
+            _index(chunk, c).frombytes(np.column_stack([times[sel], offsets[sel]]).astype('<u8').tobytes())
         chunk.message_start_time = min(int(times.min()), chunk.message_start_time)
         chunk.message_end_time = max(int(times.max()), chunk.message_end_time)
         if full < total:
             _mcap_close_chunk(storage)
         pos, byte0 = stop, byte1
+
+
+def _index(chunk, cid: int) -> array.array:
+    """The chunk's message index of channel ``cid``: (log time, offset) pairs, flat, uint64 (where rosbags'
+    own ``write`` began it, a list of tuples: carried over)."""
+    index = chunk.msgs.get(cid)
+    if not isinstance(index, array.array):
+        index = chunk.msgs[cid] = array.array('Q', [v for pair in index or () for v in pair])
+    return index
+
+
+def _mcap_write_one(storage, cid: int, timestamp: int, data) -> None:
+    """One message as rosbags' ``McapWriter.write`` writes it, into our message index (:func:`_index`)."""
+    chunk = storage.chunk
+    storage.message_start_time = min(timestamp, storage.message_start_time)
+    storage.message_end_time = max(timestamp, storage.message_end_time)
+    storage.channel_stats[cid] += 1
+    chunk.message_start_time = min(timestamp, chunk.message_start_time)
+    chunk.message_end_time = max(timestamp, chunk.message_end_time)
+    _index(chunk, cid).extend((timestamp, chunk.bio.tell()))
+    chunk.bio.write(struct.pack('<BQHIQQ', 0x05, MCAP_MESSAGE.itemsize - 9 + len(data), cid, 0, timestamp, timestamp))
+    chunk.bio.write(data)
+    if chunk.bio.tell() > MCAP_CHUNK_BYTES:
+        _mcap_close_chunk(storage)
 
 
 def _mcap_close_chunk(storage) -> None:
@@ -394,11 +432,11 @@ def _mcap_close_chunk(storage) -> None:
     w.write_record(storage.bio, 0x06, rec)
     chunk_end = storage.bio.tell()
     offsets = []
-    for cid, msgs in chunk.msgs.items():
+    for cid, index in chunk.msgs.items():
         offsets.append((cid, storage.bio.tell()))
-        index = np.array(msgs, dtype='<u8').reshape(-1, 2)
-        storage.bio.write(struct.pack('<BQHI', 0x07, 6 + index.nbytes, cid, index.nbytes))
-        storage.bio.write(index.tobytes())
+        pairs = np.asarray(index, dtype='<u8')     # ours (flat, native order) or rosbags' (tuples)
+        storage.bio.write(struct.pack('<BQHI', 0x07, 6 + pairs.nbytes, cid, pairs.nbytes))
+        storage.bio.write(pairs.tobytes())
     rec = io.BytesIO()
     w.write_uint64(rec, chunk.message_start_time)
     w.write_uint64(rec, chunk.message_end_time)
@@ -413,4 +451,4 @@ def _mcap_close_chunk(storage) -> None:
     w.write_uint64(rec, len(compressed))
     w.write_uint64(rec, chunk.bio.tell())
     storage.chunks.append(rec)
-    storage.chunk = w.PendingChunk(2**63 - 1, 0, io.BytesIO(), collections.defaultdict(list))
+    storage.chunk = w.PendingChunk(2**63 - 1, 0, io.BytesIO(), {})

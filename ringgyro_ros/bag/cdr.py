@@ -293,9 +293,8 @@ def ring_state_runs(stamps_ns, frame_id: bytes, blocks) -> list:
         for f in FIELDS:
             v = b.values(f.name)
             if f.msg_type == 'string':
-                v = [text.encode() for text in v]
-                if v and v.count(v[0]) == len(v):
-                    v = v[0]
+                encoded = {text: text.encode() for text in set(v)}
+                v = next(iter(encoded.values())) if len(encoded) == 1 else [encoded[text] for text in v]
             values[f'rings.{i}.{f.name}'] = v
     return encode(ring_state_slots(len(blocks)), len(values['header.stamp.sec']), values)
 

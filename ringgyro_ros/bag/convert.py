@@ -102,8 +102,9 @@ class BagOutput:
     frame_id : str
     variance : callable
         ``variance()``: the angular velocity's variance per measured axis [(rad/s)^2].
-    stamp_ns : callable
-        ``stamp_ns(t_s)``: the bag time [ns] of the sensor time ``t_s`` [s since the sensor's start].
+    stamps_ns : callable
+        ``stamps_ns(t_s)``: the bag times (n,) int64 [ns] of the sensor times ``t_s`` (n,) [s since the
+        sensor's start] (:meth:`SensorSession.stamps_ns`).
     summary : Summary
         Counts the samples written and the worst status.
     acceleration_at : callable, optional
@@ -111,11 +112,11 @@ class BagOutput:
     truth_topic : str, optional
     """
 
-    def __init__(self, writer, frame_id: str, variance, stamp_ns, summary, acceleration_at=None, truth_topic=None):
+    def __init__(self, writer, frame_id: str, variance, stamps_ns, summary, acceleration_at=None, truth_topic=None):
         self.writer = writer
         self.frame = frame_id.encode()
         self.variance = variance
-        self.stamp_ns = stamp_ns
+        self.stamps_ns = stamps_ns
         self.acceleration_at = acceleration_at
         self.summary = summary
         self.truth_topic = truth_topic
@@ -128,7 +129,7 @@ class BagOutput:
         n = len(times)
         if not n:
             return
-        stamps = np.fromiter(map(self.stamp_ns, times.tolist()), np.int64, n)
+        stamps = self.stamps_ns(times)
         accel, accel_cov = NO_ACCELERATION, NO_ACCELERATION_COVARIANCE
         if self.acceleration_at is not None:
             accels = [self.acceleration_at(stamp, stamp) for stamp in stamps.tolist()]
@@ -141,7 +142,7 @@ class BagOutput:
                    (RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamps,
                     cdr.ring_state_runs(stamps, self.frame, blocks))]
         if self.truth_topic is not None:
-            instants = np.fromiter(map(self.stamp_ns, blocks[0].t_s.tolist()), np.int64, n)
+            instants = self.stamps_ns(blocks[0].t_s)
             streams.append((self.truth_topic, TRUTH_TYPE, instants,
                             cdr.vector3_stamped_runs(instants, self.frame, np.asarray(truth_rad_s, dtype=float))))
         self.writer.write_interleaved(streams)
@@ -232,7 +233,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
         truth = truth_topic_name(truth_topic, *([topic] if copy_input else []))
         writer = bagio.AtomicBagWriter(out_path, output_storage(in_path, storage), force, store, protect=[in_path])
         try:
-            out = BagOutput(writer, session.values['frame_id'], session.variance, session.stamp_ns, summary,
+            out = BagOutput(writer, session.values['frame_id'], session.variance, session.stamps_ns, summary,
                             session.acceleration_at if session.pass_acceleration else None, truth)
 
             def advance(t0_ns, t1_ns):

@@ -310,9 +310,9 @@ def _bag_output(args, sensor):
                                    protect=protect)
     session = SensorSession(resolved_values(args))     # the node's covariance rule, on this sensor's noise
     session.noise_variance = sensor.rate_variance()
-    epoch_ns = round(BAG_EPOCH_S * 1e9)
-    return BagOutput(writer, session.values['frame_id'], session.variance, lambda t_s: epoch_ns + round(t_s * 1e9),
-                     Summary(), truth_topic=topic)
+    session.epoch_ns = round(BAG_EPOCH_S * 1e9)
+    return BagOutput(writer, session.values['frame_id'], session.variance, session.stamps_ns, Summary(),
+                     truth_topic=topic)
 
 
 AXIS_NAMES = ('x', 'y', 'z')

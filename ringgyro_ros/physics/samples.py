@@ -236,12 +236,12 @@ class SampleBlock:
 
     def status_messages(self) -> list:
         """The status message of every sample (empty where the status is OK)."""
-        out = []
-        for i, kind in enumerate(self.kind.tolist()):
-            text = self.messages.get(kind, '')
-            if kind == Message.DRIVE_OFF:
-                text = text.format(amp=float(self.drive_amplitude_m[i]))
-            out.append(text)
+        kinds = self.kind.tolist()
+        texts = {kind: self.messages.get(kind, '') for kind in set(kinds)}
+        out = [texts[kind] for kind in kinds]
+        if Message.DRIVE_OFF in texts:
+            for i in np.flatnonzero(self.kind == Message.DRIVE_OFF).tolist():
+                out[i] = texts[Message.DRIVE_OFF].format(amp=float(self.drive_amplitude_m[i]))
         return out
 
     def ring_samples(self) -> list:

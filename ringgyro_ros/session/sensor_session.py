@@ -28,6 +28,8 @@ import dataclasses
 import math
 import time
 
+import numpy as np
+
 from .. import parameters as cfg
 from ..formats import messages
 from ..physics.quantities import FORCE, QUANTITIES, RATE, TEMPERATURE
@@ -163,6 +165,11 @@ class SensorSession:
         """The input-timeline time [ns] of the sensor time ``t_s`` [s] (a sample's stamp: the epoch plus the
         sensor clock's stamp)."""
         return self.epoch_ns + round(t_s * 1e9)
+
+    def stamps_ns(self, t_s) -> np.ndarray:
+        """:meth:`stamp_ns` of every sensor time ``t_s`` (n,) [s]: (n,) int64 [ns] (the same rounding, half to
+        even, of the same products)."""
+        return self.epoch_ns + np.rint(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64)
 
     def acceleration_at(self, stamp_ns: int, now_ns: int):
         """The input's acceleration passed through at ``stamp_ns`` ((3) [m/s^2], covariance (9)), judged at

@@ -43,20 +43,24 @@ def generic_write_blocks(self, times, blocks, truth_rad_s=None):
     def normalised(msg, type_name):    # rclpy leaves its padding bytes uninitialised; rosbags zeroes them
         return store.serialize_cdr(store.deserialize_cdr(serialize_message(msg), type_name), type_name)
 
+    stamps = self.stamps_ns(times).tolist()
+    instants = self.stamps_ns(blocks[0].t_s).tolist()
+
+    def write(topic, type_name, stamp, msg):      # rosbags' own writer, one message at a time
+        self.writer.writer.write(self.writer.connection(topic, type_name), stamp, normalised(msg, type_name))
+
     for i, t in enumerate(times.tolist()):
-        stamp = self.stamp_ns(t)
+        stamp = stamps[i]
         sample = SensorSample(t, list(rings[i]))
         accel = self.acceleration_at(stamp, stamp) if self.acceleration_at is not None else None
-        self.writer.write(convert.IMU_TOPIC, messages.IMU_TYPE, stamp,
-                          normalised(messages.imu_message(stamp, frame, sample, variance, accel), messages.IMU_TYPE))
-        self.writer.write(convert.RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamp,
-                          normalised(messages.ring_state_message(stamp, frame, sample), messages.RING_STATE_TYPE))
+        write(convert.IMU_TOPIC, messages.IMU_TYPE, stamp, messages.imu_message(stamp, frame, sample, variance, accel))
+        write(convert.RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamp,
+              messages.ring_state_message(stamp, frame, sample))
         if self.truth_topic is not None:
-            instant = self.stamp_ns(float(blocks[0].t_s[i]))
-            msg = stamped(Vector3Stamped(), instant)
+            msg = stamped(Vector3Stamped(), instants[i])
             msg.header.frame_id = frame
             msg.vector.x, msg.vector.y, msg.vector.z = map(float, truth_rad_s[i])
-            self.writer.write(self.truth_topic, convert.TRUTH_TYPE, instant, normalised(msg, convert.TRUTH_TYPE))
+            write(self.truth_topic, convert.TRUTH_TYPE, instants[i], msg)
         self.summary.samples_out += 1
     for b in blocks:
         self.summary.worst_status = max(self.summary.worst_status, int(b.status.max()))
