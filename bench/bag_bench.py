@@ -1,19 +1,32 @@
-"""Benchmark of ringgyro_bag convert: speed-up over real time for a one-minute recording.
+"""Benchmark of the bag path: ``ringgyro_bag convert`` over a recording, and ``ringgyro_sim --bag``.
 
 Run (after scripts/setup):
 
-    scripts/env python bench/bag_bench.py [--minutes 1]
+    scripts/env python bench/bag_bench.py [--minutes 1] [--fidelity carrier envelope]
+    scripts/env python bench/bag_bench.py --goal [--goal-minutes 60] [--repeats 3]
+    scripts/env python bench/bag_bench.py --sim-bag-hours 3 [--repeats 2] [--split-minutes 20]
 
-Writes a 100 Hz Vector3Stamped recording (slow three-axis manoeuvre) with rosbags,
-converts it with 1 and 3 rings at the default 200 Hz output (sqlite3 and mcap), in each
-fidelity, and
-prints a Markdown table: recorded seconds / wall seconds of the whole conversion
+Without ``--goal`` / ``--sim-bag-hours``: writes a 100 Hz Vector3Stamped recording (slow three-axis
+manoeuvre) with rosbags, converts it with 1 and 3 rings at the default 200 Hz output (sqlite3 and mcap), in
+each fidelity, and prints a Markdown table: recorded seconds / wall seconds of the whole conversion
 (reading, simulating, writing), with the peak RSS of the process.
+
+``--goal``: issue 23's case, a ``--goal-minutes`` (60) recording converted with three envelope rings, each
+storage ``--repeats`` times, in-process, the wall time split into the sensor's advance (the simulation), the
+output's encoding and writing, and the rest (reading, decoding, the input rules).
+
+``--sim-bag-hours H``: issue 24's case, a static bag of H hours (three envelope rings, 200 Hz,
+``--profile const:0``) written by the installed ``ringgyro_sim --bag`` in a child process, wall time from
+exec to exit, each storage ``--repeats`` times; then ``--split-minutes`` of the same run in-process for the
+simulation's share. Hours of wall time on a slow machine: only on request (CI never runs it).
+
+Every row gives the load average (``os.getloadavg``) at its start beside it.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import pathlib
 import resource
 import sys
@@ -26,10 +39,12 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from ringgyro_ros import parameters as cfg
 from ringgyro_ros.bag.bagio import typestore
-from ringgyro_ros.bag.convert import convert
+from ringgyro_ros.bag.convert import BagOutput, convert
+from ringgyro_ros.physics.sensor import GyroSensor
 
 LOOPS = {'closed': ('pll_agc', 'force_rebalance'), 'open': ('open_loop', 'open_loop')}
 """--loops: (drive.mode, sense.mode); closed is the default configuration."""
+STORAGES = ('mcap', 'sqlite3')
 
 
 def record(path, seconds):
@@ -47,28 +62,142 @@ def record(path, seconds):
             w.write(c, t0 + k * 10_000_000, serialize_message(m))
 
 
+def load() -> str:
+    return '/'.join(f'{x:.1f}' for x in os.getloadavg())
+
+
+class Split:
+    """Wall time spent in the sensor's advance and in the bag output's writing, while active."""
+
+    def __init__(self):
+        self.sim_s = self.write_s = 0.0
+        self._saved = []
+
+    def _timed(self, owner, name, attr):
+        orig = getattr(owner, name)
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return orig(*args, **kwargs)
+            finally:
+                setattr(self, attr, getattr(self, attr) + time.perf_counter() - t0)
+
+        self._saved.append((owner, name, orig))
+        setattr(owner, name, timed)
+
+    def __enter__(self):
+        self._timed(GyroSensor, 'advance_blocks', 'sim_s')
+        self._timed(BagOutput, 'write_blocks', 'write_s')
+        return self
+
+    def __exit__(self, *exc):
+        for owner, name, orig in self._saved:
+            setattr(owner, name, orig)
+
+
+def values_for(fidelity, axes, loops):
+    return cfg.resolve({'axes': axes, 'fidelity': fidelity, 'drive.mode': LOOPS[loops][0],
+                        'sense.mode': LOOPS[loops][1]})
+
+
+def table(args, tmp):
+    record(tmp / 'in', args.minutes * 60)
+    print('| fidelity | rings | storage | recorded | wall | speed-up | load |')
+    print('|---|---|---|---|---|---|---|')
+    for fidelity in args.fidelity:
+        for axes in (['z'], ['x', 'y', 'z']):
+            for storage in ('sqlite3', 'mcap'):
+                out = tmp / f'out-{fidelity}-{len(axes)}-{storage}'
+                la = load()
+                t0 = time.perf_counter()
+                s = convert(tmp / 'in', out, '/body_rate', values_for(fidelity, axes, args.loops), storage)
+                wall = time.perf_counter() - t0
+                print(f'| {fidelity} | {len(axes)} | {storage} | {s.recorded_s:.1f} s | {wall:.1f} s | '
+                      f'{s.recorded_s / wall:.1f}x | {la} |', flush=True)
+
+
+def goal(args, tmp):
+    record(tmp / 'in', args.goal_minutes * 60)
+    values = values_for('envelope', ['x', 'y', 'z'], args.loops)
+    print(f'`ringgyro_bag convert`, {args.goal_minutes:g} min recorded at 100 Hz, 3 envelope rings, 200 Hz out')
+    print('| storage | wall | simulation | output (encode + write) | rest (read, decode, input rules) | load |')
+    print('|---|---|---|---|---|---|')
+    for _ in range(args.repeats):
+        for storage in STORAGES:
+            out = tmp / f'goal-{storage}'
+            la = load()
+            with Split() as split:
+                t0 = time.perf_counter()
+                convert(tmp / 'in', out, '/body_rate', values, storage, force=True)
+                wall = time.perf_counter() - t0
+            rest = wall - split.sim_s - split.write_s
+            print(f'| {storage} | {wall:.2f} s | {split.sim_s:.2f} s | {split.write_s:.2f} s | {rest:.2f} s | {la} |',
+                  flush=True)
+
+
+def sim_argv(seconds, bag, storage):
+    return ['--profile', 'const:0', '--duration', str(seconds), '--fidelity', 'envelope', '--quiet',
+            '--param', 'axes:=["x","y","z"]', '--bag', str(bag), '--storage', storage, '--force']
+
+
+def sim_bag(args, tmp):
+    from ament_index_python.packages import get_package_prefix
+
+    from ringgyro_ros.cli import sim
+
+    exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_sim'
+    seconds = args.sim_bag_hours * 3600.0
+    print(f'`ringgyro_sim --bag`, {args.sim_bag_hours:g} h static, 3 envelope rings, 200 Hz, whole process')
+    print('| storage | wall | bag size | peak RSS | load |')
+    print('|---|---|---|---|---|')
+    for _ in range(args.repeats):
+        for storage in STORAGES:
+            bag = tmp / f'sim-{storage}'
+            la = load()
+            t0 = time.perf_counter()
+            pid = os.fork()
+            if pid == 0:  # child: exec the simulator so its rusage is its own
+                os.execv(str(exe), [str(exe), *sim_argv(seconds, bag, storage)])
+            _, status, usage = os.wait4(pid, 0)
+            wall = time.perf_counter() - t0
+            size = sum(p.stat().st_size for p in bag.rglob('*') if p.is_file()) / 1e9 if status == 0 else 0.0
+            print(f'| {storage} | {wall:.1f} s{"" if status == 0 else f" (failed: {status})"} | {size:.2f} GB | '
+                  f'{usage.ru_maxrss / 1024:.0f} MiB | {la} |', flush=True)
+    print(f'\nIn-process, {args.split_minutes:g} min of the same run (the simulation\'s share):')
+    print('| storage | wall | simulation | output (encode + write) | rest | load |')
+    print('|---|---|---|---|---|---|')
+    for storage in STORAGES:
+        bag = tmp / f'split-{storage}'
+        la = load()
+        with Split() as split:
+            t0 = time.perf_counter()
+            sim.run(sim.build_parser().parse_args(sim_argv(args.split_minutes * 60.0, bag, storage)))
+            wall = time.perf_counter() - t0
+        rest = wall - split.sim_s - split.write_s
+        print(f'| {storage} | {wall:.2f} s | {split.sim_s:.2f} s ({100 * split.sim_s / wall:.0f} %) | '
+              f'{split.write_s:.2f} s | {rest:.2f} s | {la} |', flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--minutes', type=float, default=1.0)
     ap.add_argument('--fidelity', nargs='+', default=['carrier', 'envelope'])
     ap.add_argument('--loops', choices=sorted(LOOPS), default='closed')
+    ap.add_argument('--goal', action='store_true', help="issue 23's convert case (module docstring)")
+    ap.add_argument('--goal-minutes', type=float, default=60.0)
+    ap.add_argument('--sim-bag-hours', type=float, default=None, help="issue 24's ringgyro_sim --bag case")
+    ap.add_argument('--split-minutes', type=float, default=20.0)
+    ap.add_argument('--repeats', type=int, default=2)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
-        record(tmp / 'in', args.minutes * 60)
-        print('| fidelity | rings | storage | recorded | wall | speed-up |')
-        print('|---|---|---|---|---|---|')
-        for fidelity in args.fidelity:
-            for axes in (['z'], ['x', 'y', 'z']):
-                for storage in ('sqlite3', 'mcap'):
-                    values = cfg.resolve({'axes': axes, 'fidelity': fidelity, 'drive.mode': LOOPS[args.loops][0],
-                                          'sense.mode': LOOPS[args.loops][1]})
-                    out = tmp / f'out-{fidelity}-{len(axes)}-{storage}'
-                    t0 = time.perf_counter()
-                    s = convert(tmp / 'in', out, '/body_rate', values, storage)
-                    wall = time.perf_counter() - t0
-                    print(f'| {fidelity} | {len(axes)} | {storage} | {s.recorded_s:.1f} s | {wall:.1f} s | '
-                          f'{s.recorded_s / wall:.1f}x |', flush=True)
+        if args.goal:
+            goal(args, tmp)
+        if args.sim_bag_hours is not None:
+            sim_bag(args, tmp)
+        if not args.goal and args.sim_bag_hours is None:
+            table(args, tmp)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f'\npeak RSS of the benchmark process: {rss:.0f} MiB', file=sys.stderr)
 
