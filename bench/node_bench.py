@@ -3,6 +3,7 @@
 Run (after scripts/setup):
 
     scripts/env python bench/node_bench.py [--seconds 10] [--fidelity carrier envelope] [--no-aux-topics]
+                                           [--rings 1 3] [--rates 200 1000] [--bare]
 
 For 1 and 3 axes at 200 Hz and 1 kHz output it starts ``ringgyro_node`` (resolved like
 ``ros2 run``), feeds it 100 Hz Vector3Stamped commands for ``--seconds``, and reports:
@@ -13,7 +14,13 @@ For 1 and 3 axes at 200 Hz and 1 kHz output it starts ``ringgyro_node`` (resolve
 - latency: from publishing a rate step (0 -> 1 rad/s on every axis) to receiving the
   first Imu whose z reading moved by 5% of the step (median of 5 steps).
 
-Prints a Markdown table (the one in docs/performance.md).
+``--bare`` adds, for each rings/rate row, a bare rclpy publisher of the same stream (a child process: one
+200 Hz timer, each tick publishing the Imu messages that fell due and every ``ring_state_rate_hz``-th
+RingState, reliable, no sensor): ``objects`` builds each message as Python objects (``imu_message`` /
+``ring_state_message`` from a fixed sample) and publishes them; ``bytes`` publishes the same messages'
+serialized bytes, made once. Its CPU is measured as the node's, with the bench's subscriber attached.
+
+Prints a Markdown table (the one in docs/performance.md), the load average at each row's start beside it.
 """
 from __future__ import annotations
 
@@ -23,6 +30,7 @@ import pathlib
 import signal
 import statistics
 import subprocess
+import sys
 import time
 
 import rclpy
@@ -132,26 +140,94 @@ def measure(axes, rate_hz, seconds, fidelity, loops='closed', extra=()):
         proc.wait(timeout=10)
 
 
+def bare_publisher(mode: str, rings: int, rate_hz: float) -> None:
+    """The child of ``--bare``: publish the node's stream shape (module docstring) until SIGINT."""
+    from rclpy.serialization import serialize_message
+
+    from ringgyro_msgs.msg import RingState
+    from ringgyro_ros.formats import messages
+    from ringgyro_ros.physics.samples import RingSample, SensorSample
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    rclpy.init()
+    node = Node('ringgyro_bare')
+    qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+    imu_pub = node.create_publisher(Imu, 'imu/data_raw', qos)
+    state_pub = node.create_publisher(RingState, 'ring_state', qos)
+    ring = {f: 0.0 for f in RingSample.__dataclass_fields__}
+    ring.update(status=0, status_message='', drive_locked=True)
+    sample = SensorSample(0.0, [RingSample(**dict(ring, axis=a)) for a in 'xyz'[:rings]])
+    per_tick = max(1, round(rate_hz / 200.0))
+    every = max(1, round(rate_hz / 200.0))
+    count = 0
+    imu_raw = serialize_message(messages.imu_message(0, 'imu_link', sample, 1e-6))
+    state_raw = serialize_message(messages.ring_state_message(0, 'imu_link', sample))
+
+    def tick():
+        nonlocal count
+        stamp = node.get_clock().now().nanoseconds
+        for _ in range(per_tick):
+            if mode == 'objects':
+                imu_pub.publish(messages.imu_message(stamp, 'imu_link', sample, 1e-6))
+                if count % every == 0:
+                    state_pub.publish(messages.ring_state_message(stamp, 'imu_link', sample))
+            else:
+                imu_pub.publish(imu_raw)
+                if count % every == 0:
+                    state_pub.publish(state_raw)
+            count += 1
+
+    node.create_timer(1.0 / 200.0, tick)
+    rclpy.spin(node)
+
+
+def measure_bare(mode, rings, rate_hz, seconds):
+    proc = subprocess.Popen([sys.executable, __file__, '--bare-child', mode, str(rings), str(rate_hz)])
+    d = Driver()
+    try:
+        d.spin(3.0)
+        c0, w0 = cpu_seconds(proc.pid), time.monotonic()
+        d.spin(seconds)
+        return (cpu_seconds(proc.pid) - c0) / (time.monotonic() - w0)
+    finally:
+        d.close()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=10)
+
+
 def main():
+    if len(sys.argv) == 5 and sys.argv[1] == '--bare-child':
+        bare_publisher(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]))
+        return
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seconds', type=float, default=10.0)
     ap.add_argument('--fidelity', nargs='+', default=['carrier', 'envelope'])
     ap.add_argument('--loops', choices=sorted(LOOPS), default='closed')
+    ap.add_argument('--rings', type=int, nargs='+', choices=[1, 3], default=[1, 3])
+    ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 1000.0])
+    ap.add_argument('--bare', action='store_true', help='also a bare rclpy publisher of the same stream')
     ap.add_argument('--no-aux-topics', action='store_true',
                     help='input.acceleration_type and input.temperature_type none: only the rate is subscribed')
     args = ap.parse_args()
     extra = (['-p', 'input.acceleration_type:=none', '-p', 'input.temperature_type:=none']
              if args.no_aux_topics else [])
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    print('| fidelity | rings | output | node CPU (cores) | integration RTF | command-to-Imu latency |')
-    print('|---|---|---|---|---|---|')
-    for fidelity in args.fidelity:
-        for axes in (['z'], ['x', 'y', 'z']):
-            for rate in (200.0, 1000.0):
+    print('| fidelity | rings | output | node CPU (cores) | integration RTF | command-to-Imu latency | load |')
+    print('|---|---|---|---|---|---|---|')
+    for rings in args.rings:
+        axes = ['x', 'y', 'z'][-rings:]
+        for rate in args.rates:
+            for fidelity in args.fidelity:
+                la = '/'.join(f'{x:.1f}' for x in os.getloadavg())
                 cpu, rtf, lat = measure(axes, rate, args.seconds, fidelity, args.loops, extra)
-                print(f'| {fidelity} | {len(axes)} | {rate:g} Hz | {cpu:.2f} | {rtf:.2f}x | {lat * 1e3:.1f} ms |',
-                      flush=True)
-
+                print(f'| {fidelity} | {len(axes)} | {rate:g} Hz | {cpu:.2f} | {rtf:.2f}x | {lat * 1e3:.1f} ms '
+                      f'| {la} |', flush=True)
+            if args.bare:
+                for mode in ('objects', 'bytes'):
+                    la = '/'.join(f'{x:.1f}' for x in os.getloadavg())
+                    cpu = measure_bare(mode, rings, rate, args.seconds)
+                    print(f'| bare rclpy publisher, {mode} | {rings} | {rate:g} Hz | {cpu:.2f} | | | {la} |',
+                          flush=True)
 
 if __name__ == '__main__':
     main()

@@ -1,7 +1,7 @@
 """Reading and writing rosbag2 files with the pure-Python ``rosbags`` package.
 
 Input messages are deserialised with ``rclpy.serialization``; the converter's output is encoded
-by :mod:`.cdr` into the messages the node publishes (tested against rclpy); rosbags
+by :mod:`ringgyro_ros.formats.cdr` into the messages the node publishes (tested against rclpy); rosbags
 supplies the container (sqlite3 or mcap, metadata version 9 as Jazzy's rosbag2 writes)
 and the type definitions, with ringgyro_msgs registered from its installed ``.msg``
 files (their RIHS01 type hashes match the ones rosidl generates).
@@ -249,7 +249,7 @@ class AtomicBagWriter:
         bytes in the bag file).
 
         ``streams``: (topic, msgtype, bag times (n,) [ns], runs) per stream, ``runs`` the messages as
-        :func:`ringgyro_ros.bag.cdr.encode` gives them. mcap and sqlite3 bags (uncompressed, as written here)
+        :func:`ringgyro_ros.formats.cdr.encode` gives them. mcap and sqlite3 bags (uncompressed, as written here)
         take each run of equal layouts in one pass (:data:`MCAP_MESSAGE`, one ``executemany``); others
         message by message.
         """
@@ -331,7 +331,7 @@ class AtomicBagWriter:
 
 
 def _rows(runs, a: int, b: int) -> np.ndarray:
-    """Rows a..b of the runs (:func:`ringgyro_ros.bag.cdr.encode`), which lie in one run."""
+    """Rows a..b of the runs (:func:`ringgyro_ros.formats.cdr.encode`), which lie in one run."""
     for start, stop, rows in runs:
         if start <= a and b <= stop:
             return rows[a - start:b - start]

@@ -45,13 +45,13 @@ import numpy as np
 
 from .. import parameters as cfg
 from ..errors import BagError
-from ..formats import messages
+from ..formats import cdr, messages
 from ..physics.inputs import BodyInput
 from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, RATE, TEMPERATURE
 from ..physics.samples import STATUS_NAMES
 from ..session.commands import CommandBuffer, SensorInputs, merged_breakpoints
 from ..session.sensor_session import SensorSession
-from . import bagio, cdr
+from . import bagio
 
 IMU_TOPIC = '/imu/data_raw'
 RING_STATE_TOPIC = '/ring_state'
@@ -125,22 +125,18 @@ class BagOutput:
         """Write the samples at their stamps ``times`` (n,) [s], as the node would publish them (the covariance
         rule, and the input's acceleration at each sample's own stamp where it goes through); ``truth_rad_s``
         (n, 3) the true body rate at the blocks' true instants ``t_s`` (written with a truth topic). The block's
-        messages are encoded together (:mod:`.cdr`) and written in one batch."""
+        messages are encoded together (:mod:`ringgyro_ros.formats.cdr`) and written in one batch."""
         n = len(times)
         if not n:
             return
         stamps = self.stamps_ns(times)
-        accel, accel_cov = NO_ACCELERATION, NO_ACCELERATION_COVARIANCE
+        accels = None
         if self.acceleration_at is not None:
             accels = [self.acceleration_at(stamp, stamp) for stamp in stamps.tolist()]
-            accel = np.array([a[0] if a else NO_ACCELERATION for a in accels], dtype=float)
-            accel_cov = np.array([a[1] if a else NO_ACCELERATION_COVARIANCE for a in accels], dtype=float)
-        omega, cov = messages.imu_rate_arrays([b.axis for b in blocks], [b.estimated_rate_rad_s for b in blocks],
-                                              [b.status for b in blocks], self.variance())
         streams = [(IMU_TOPIC, messages.IMU_TYPE, stamps,
-                    cdr.imu_runs(stamps, self.frame, omega, cov, accel, accel_cov, NO_ORIENTATION_COVARIANCE)),
+                    messages.imu_runs(stamps, self.frame, blocks, self.variance(), accels)),
                    (RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamps,
-                    cdr.ring_state_runs(stamps, self.frame, blocks))]
+                    messages.ring_state_runs(stamps, self.frame, blocks))]
         if self.truth_topic is not None:
             instants = self.stamps_ns(blocks[0].t_s)
             streams.append((self.truth_topic, TRUTH_TYPE, instants,
@@ -149,11 +145,6 @@ class BagOutput:
         self.summary.samples_out += n
         for b in blocks:
             self.summary.worst_status = max(self.summary.worst_status, int(b.status.max()))
-
-
-NO_ACCELERATION = (0.0, 0.0, 0.0)
-"""An Imu's linear acceleration where it has none (its covariance then :data:`messages.ABSENT_COVARIANCE`)."""
-NO_ACCELERATION_COVARIANCE = NO_ORIENTATION_COVARIANCE = messages.ABSENT_COVARIANCE
 
 
 def truth_topic_name(name: str | None, *taken: str) -> str | None:

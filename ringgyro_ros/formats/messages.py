@@ -25,6 +25,7 @@ from ringgyro_msgs.msg import RingSample, RingState
 from ..physics.quantities import FORCE, RATE, TEMPERATURE
 from ..physics.samples import FIELDS, Status
 from ..physics.settings import AXES
+from . import cdr
 
 STOPPED = tuple(s for s in Status if s.stopped)
 
@@ -116,6 +117,37 @@ def imu_rate_arrays(axes, estimates, statuses, variance_rad2_s2: float):
     cov = np.zeros((n, 9))
     cov[:, ::4] = np.where(measured, max(variance_rad2_s2, 0.0), UNMEASURED_VARIANCE)
     return omega, cov
+
+
+NO_ACCELERATION = (0.0, 0.0, 0.0)
+"""An Imu's linear acceleration where it carries none (its covariance :data:`ABSENT_COVARIANCE`)."""
+
+
+def imu_runs(stamps_ns, frame_id: bytes, blocks, variance_rad2_s2: float, accels=None) -> list:
+    """REP-145 raw Imu messages of the rings' samples ``blocks`` (:class:`ringgyro_ros.physics.samples.SampleBlock`,
+    n each) at ``stamps_ns`` (n,) [ns], serialized in one pass (:func:`.cdr.imu_runs`): what
+    :func:`imu_message` builds for each sample, as bytes.
+
+    Parameters
+    ----------
+    variance_rad2_s2 : float
+        As :func:`imu_message`.
+    accels : sequence, optional
+        Per sample the linear acceleration passed through ((3) [m/s^2], covariance (9)) or None; None: none.
+    """
+    omega, cov = imu_rate_arrays([b.axis for b in blocks], [b.estimated_rate_rad_s for b in blocks],
+                                 [b.status for b in blocks], variance_rad2_s2)
+    accel, accel_cov = NO_ACCELERATION, ABSENT_COVARIANCE
+    if accels is not None:
+        accel = np.array([a[0] if a else NO_ACCELERATION for a in accels], dtype=float).reshape(-1, 3)
+        accel_cov = np.array([a[1] if a else ABSENT_COVARIANCE for a in accels], dtype=float).reshape(-1, 9)
+    return cdr.imu_runs(stamps_ns, frame_id, omega, cov, accel, accel_cov, ABSENT_COVARIANCE)
+
+
+def ring_state_runs(stamps_ns, frame_id: bytes, blocks) -> list:
+    """RingState messages of the rings' samples ``blocks`` at ``stamps_ns`` (n,) [ns], serialized in one pass
+    (:func:`.cdr.ring_state_runs`): what :func:`ring_state_message` builds for each sample, as bytes."""
+    return cdr.ring_state_runs(stamps_ns, frame_id, blocks)
 
 
 def imu_rate_fields(rings, variance_rad2_s2: float):

@@ -2,7 +2,7 @@
 user's own estimator.
 
 One bag per realisation and workload item, ``DIR/outputs/r<realisation>[-w<item>]``, with topic
-``/imu/data_raw`` exactly as ``ringgyro_bag convert`` writes it (:mod:`ringgyro_ros.bag.cdr`, the node's
+``/imu/data_raw`` exactly as ``ringgyro_bag convert`` writes it (:mod:`ringgyro_ros.formats.cdr`, the node's
 REP-145 rules of :func:`ringgyro_ros.formats.messages.imu_rate_fields`): stamps at the sensor's sample times
 (a recording's own timeline for a bag workload, from 0 for a profile), the angular velocity of the
 realisation's rings, the covariance of its configured noise (or ``imu.angular_velocity_stddev_rad_s``),
@@ -28,9 +28,9 @@ def bag_path(directory: pathlib.Path, realisation: int, item: int, items: int) -
 def write_imu_bag(path, item, axes, output, values: dict) -> None:
     """Write one realisation's ``output`` (a :class:`.simulate.Output`) over workload ``item`` to the bag
     ``path`` (replaced if it exists: a rerun of the same realisation)."""
-    from ..bag import bagio, cdr
+    from ..bag import bagio
     from ..bag.convert import IMU_TOPIC
-    from ..formats import messages
+    from ..formats import cdr, messages
 
     times, est, status, variance = output.times_s, output.estimated_rad_s, output.status, output.variance
     override = values['imu.angular_velocity_stddev_rad_s'] ** 2

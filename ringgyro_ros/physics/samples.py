@@ -3,7 +3,7 @@
 :data:`FIELDS` is the single table of a ring's output sample. Everything that writes one follows from it:
 the interface ``ringgyro_msgs/msg/RingSample.msg`` (a test holds the two equal, name, type and order),
 the Python sample :class:`RingSample`, the ROS message builder (:mod:`ringgyro_ros.formats.messages`), the
-CDR writer of the bag converter (:mod:`ringgyro_ros.bag.cdr`) and the CSV columns of ``ringgyro_sim``
+CDR writer of the bag converter (:mod:`ringgyro_ros.formats.cdr`) and the CSV columns of ``ringgyro_sim``
 (:func:`csv_columns`). :class:`Status` is the single table of status codes (the .msg constants follow
 it, held by the same test).
 

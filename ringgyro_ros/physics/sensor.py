@@ -176,5 +176,11 @@ class GyroSensor(RingBatch):
         """
         times, blocks = self.advance_blocks(t_s, omega_body_rad_s, raw_sink, body=body, force_m_s2=force_m_s2,
                                             temperature_k=temperature_k)
-        per_ring = [block.ring_samples() for block in blocks]
-        return [SensorSample(float(t), [samples[i] for samples in per_ring]) for i, t in enumerate(times)]
+        return sensor_samples(times, blocks)
+
+
+def sensor_samples(times, blocks) -> list[SensorSample]:
+    """The samples of :meth:`GyroSensor.advance_blocks` (stamps ``times`` (n,) [s], a block per ring) as
+    :class:`SensorSample` objects."""
+    per_ring = [block.ring_samples() for block in blocks]
+    return [SensorSample(float(t), [samples[i] for samples in per_ring]) for i, t in enumerate(times)]

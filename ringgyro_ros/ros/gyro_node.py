@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -28,7 +29,7 @@ from ringgyro_msgs.msg import RingState
 
 from .. import parameters as cfg
 from ..errors import ConfigError
-from ..formats import messages
+from ..formats import cdr, messages
 from ..parameters.paramfile import ros_param_overrides, ros_params_files
 from ..physics.quantities import FORCE, QUANTITIES, RATE, TEMPERATURE
 from ..physics.sensor import GyroSensor
@@ -132,7 +133,7 @@ class RingGyroNode(Node):
         if now_ns <= 0:
             return  # use_sim_time and no /clock yet
         s = self.session
-        samples, events = s.tick(now_ns, self.timer.timer_period_ns * 1e-9, self._now_ns)
+        times, blocks, events = s.tick_blocks(now_ns, self.timer.timer_period_ns * 1e-9, self._now_ns)
         for event in events:    # one call site per level: rclpy keys a logger's severity by its caller
             if event.level == 'error':
                 self.get_logger().error(event.text, throttle_duration_sec=WARN_PERIOD_S)
@@ -140,15 +141,21 @@ class RingGyroNode(Node):
                 self.get_logger().warning(event.text)
             else:
                 self.get_logger().info(event.text)
-        frame, variance = self.values['frame_id'], s.variance()
+        if not len(times):
+            return
+        # the tick's messages serialized together (formats/cdr.py), published as their bytes
+        frame = self.values['frame_id'].encode()
+        stamps = s.stamps_ns(times)
+        accels = [s.acceleration_at(stamp, now_ns) for stamp in stamps.tolist()] if s.pass_acceleration else None
+        for raw in cdr.messages_bytes(messages.imu_runs(stamps, frame, blocks, s.variance(), accels)):
+            self.imu_pub.publish(raw)
         every = max(1, round(self.values['output_rate_hz'] / self.values['ring_state_rate_hz']))
-        for sample in samples:
-            stamp_ns = s.stamp_ns(sample.t_s)
-            accel = s.acceleration_at(stamp_ns, now_ns)    # the input's, at this sample's own stamp
-            self.imu_pub.publish(messages.imu_message(stamp_ns, frame, sample, variance, accel))
-            if s.stats['samples_published'] % every == 0:
-                self.state_pub.publish(messages.ring_state_message(stamp_ns, frame, sample))
-            s.stats['samples_published'] += 1
+        due = (s.stats['samples_published'] + np.arange(len(times))) % every == 0
+        if due.any():
+            state = messages.ring_state_runs(stamps[due], frame, [b.take(due) for b in blocks])
+            for raw in cdr.messages_bytes(state):
+                self.state_pub.publish(raw)
+        s.stats['samples_published'] += len(times)
 
     def _check_name_unique(self) -> None:
         """Another node of this fully-qualified name publishes on the same topics, interleaved with

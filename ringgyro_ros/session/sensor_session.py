@@ -34,7 +34,7 @@ from .. import parameters as cfg
 from ..formats import messages
 from ..physics.quantities import FORCE, QUANTITIES, RATE, TEMPERATURE
 from ..physics.samples import STATUS_NAMES, Status, diagnostic_values
-from ..physics.sensor import GyroSensor
+from ..physics.sensor import GyroSensor, sensor_samples
 from .commands import STATE_NO_INPUT, STATE_OK, STATE_STALE, SensorInputs
 
 DRIVE_PARAMS = ('drive.v_dc', 'drive.v_ac', 'drive.frequency_hz')
@@ -191,8 +191,15 @@ class SensorSession:
         """One live tick at ``now_ns`` on the node's clock (``clock()`` [ns], read again once rings are built),
         ticking every ``period_s`` [s]: (the samples due, as :class:`ringgyro_ros.physics.samples.SensorSample`,
         and the :class:`Event` list)."""
+        times, blocks, events = self.tick_blocks(now_ns, period_s, clock)
+        return sensor_samples(times, blocks), events
+
+    def tick_blocks(self, now_ns: int, period_s: float, clock):
+        """:meth:`tick` with the samples due as (their stamps (n,) [s since the epoch], a
+        :class:`ringgyro_ros.physics.samples.SampleBlock` per ring), and the :class:`Event` list."""
+        none = (np.zeros(0), [])
         if self.sensor is None:
-            return [], self._start_at_tick(now_ns, clock)
+            return *none, self._start_at_tick(now_ns, clock)
         t_s = (now_ns - self.epoch_ns) * 1e-9
         dt = t_s - self.sensor.t_s
         limit = cfg.max_catchup_s(self.values)
@@ -200,12 +207,12 @@ class SensorSession:
             self.stats['time_jumps'] += 1
             jump = Event('error', f'clock jumped by {dt:+.3f} s (limit {limit:g} s): rings restarted on their '
                                   'steady orbit at the current rate')
-            return [], [jump, *self._start_at_tick(now_ns, clock)]
+            return *none, [jump, *self._start_at_tick(now_ns, clock)]
         events = self._stale_events(now_ns)
         wall0 = time.perf_counter()
         body = self.inputs.body(self.stamp_ns(self.sensor.t_s), now_ns, now_ns, self.epoch_ns)
         dropped = self.sensor.clock.dropped
-        samples = self.sensor.advance_to(t_s, body.w_rad_s[-1], body=body)
+        times, blocks = self.sensor.advance_blocks(t_s, body.w_rad_s[-1], body=body)
         wall = time.perf_counter() - wall0
         self.stats['samples_dropped'] += self.sensor.clock.dropped - dropped
         self.stats['sim_s'] += dt
@@ -215,9 +222,10 @@ class SensorSession:
             # integrated (simulated time never slips), and it is reported
             self.stats['overruns'] += 1
         self.inputs.prune(now_ns - PRUNE_NS)
-        if samples:
-            self.last_sample = samples[-1]
-        return samples, events
+        if len(times):
+            last = np.arange(len(times)) == len(times) - 1
+            self.last_sample = sensor_samples(times[last], [b.take(last) for b in blocks])[0]
+        return times, blocks, events
 
     def _start_at_tick(self, now_ns: int, clock) -> list[Event]:
         """:meth:`start` from a tick; the rings start once built. Building them takes tens of ms of wall time,

@@ -1,5 +1,5 @@
 """The bag path in bulk against the generic one: ``ringgyro_bag convert`` with its NumPy decoder
-(:func:`ringgyro_ros.bag.cdr.decode`) and encoders and the batched writer
+(:func:`ringgyro_ros.formats.cdr.decode`) and encoders and the batched writer
 (:meth:`ringgyro_ros.bag.bagio.AtomicBagWriter.write_interleaved`), against the same conversion with every
 input message deserialized by rclpy and every output message built by the object path
 (``formats/messages.py``'s ``imu_message`` / ``ring_state_message``), serialized by rclpy, its padding

@@ -1,4 +1,4 @@
-"""The bulk CDR encoders and decoder (:mod:`ringgyro_ros.bag.cdr`) against the generic serializers: each
+"""The bulk CDR encoders and decoder (:mod:`ringgyro_ros.formats.cdr`) against the generic serializers: each
 message encoded in bulk is byte for byte what rosbags' serializer writes for the message the object path
 (``formats/messages.py``) builds, and rclpy deserialises it to exactly that message; each message decoded in
 bulk has the fields rclpy's deserializer gives. (rclpy leaves its padding bytes uninitialised, so its own
@@ -13,8 +13,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from conftest import require
 
 require('rosbags', 'pip install rosbags==0.11.9; scripts/setup installs it')
-from ringgyro_ros.bag import bagio, cdr  # noqa: E402
-from ringgyro_ros.formats import messages  # noqa: E402
+from ringgyro_ros.bag import bagio  # noqa: E402
+from ringgyro_ros.formats import cdr, messages  # noqa: E402
 from ringgyro_ros.physics.samples import Message, SampleBlock, SensorSample, Status  # noqa: E402
 from ringgyro_ros.physics.settings import AXES  # noqa: E402
 

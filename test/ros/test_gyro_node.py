@@ -10,6 +10,8 @@ import rclpy.time
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Imu
 
 from ringgyro_ros.parameters import NODE_SCHEMA, SCHEMA
 from ringgyro_ros.ros.gyro_node import RingGyroNode
@@ -779,7 +781,7 @@ def test_bad_forces_and_temperatures_are_refused_with_a_warning_and_nothing_nan_
     node.get_clock = lambda: clock
     warnings, published, diagnostics = [], [], []
     node.get_logger().warning = lambda text, **kw: warnings.append((text, kw))
-    node.imu_pub.publish = published.append
+    node.imu_pub.publish = lambda raw: published.append(deserialize_message(raw, Imu))    # what it publishes: CDR
     node.diag_pub.publish = diagnostics.append
 
     def accel(x, frame='imu_link'):
