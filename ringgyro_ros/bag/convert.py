@@ -47,7 +47,7 @@ from .. import parameters as cfg
 from ..errors import BagError
 from ..formats import cdr, messages
 from ..physics.inputs import BodyInput
-from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, RATE, TEMPERATURE
+from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, QUANTITIES, RATE
 from ..physics.samples import STATUS_NAMES
 from ..session.commands import CommandBuffer, SensorInputs, merged_breakpoints
 from ..session.sensor_session import SensorSession
@@ -65,10 +65,8 @@ class Summary:
     refused_nonfinite: int = 0
     refused_out_of_order: int = 0
     refused_frame: int = 0
-    forces_in: int = 0
-    refused_forces: int = 0
-    temperatures_in: int = 0
-    refused_temperatures: int = 0
+    inputs_in: dict = dataclasses.field(default_factory=dict)       # role -> messages accepted (BAG_INPUTS)
+    inputs_refused: dict = dataclasses.field(default_factory=dict)  # role -> messages refused
     gaps: int = 0
     gap_s: float = 0.0
     samples_out: int = 0
@@ -185,8 +183,7 @@ def output_storage(in_path, storage: str | None) -> str:
 
 def convert(in_path, out_path, topic: str, values: dict, storage: str | None = None, copy_input: bool = False,
             force: bool = False, progress=None, max_gap_s: float = DEFAULT_MAX_GAP_S,
-            temperature_topic: str | None = None, acceleration_topic: str | None = None,
-            truth_topic: str | None = None) -> Summary:
+            input_topics: dict | None = None, truth_topic: str | None = None) -> Summary:
     """Run the sensor over ``topic`` of the bag ``in_path`` and write ``out_path``.
 
     Parameters
@@ -199,9 +196,10 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
         ``progress(recorded_s_done, recorded_s_total, wall_s)``, called about twice a second.
     max_gap_s : float
         Longest gap between consecutive usable messages [s]; a longer one is a BagError.
-    temperature_topic, acceleration_topic : str, optional
-        The ambient temperature (sensor_msgs/Temperature) and, for an input that is not an Imu, the specific
-        force (geometry_msgs AccelStamped or Vector3Stamped) in the same bag (module docstring).
+    input_topics : dict, optional
+        Quantity role -> its topic in the same bag, for the quantities of
+        :data:`ringgyro_ros.physics.quantities.BAG_INPUTS` (``temperature``: sensor_msgs/Temperature; ``force``,
+        for an input that is not an Imu: geometry_msgs AccelStamped or Vector3Stamped; module docstring).
 
     Raises
     ------
@@ -216,7 +214,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
     with bagio.open_reader(in_path) as reader:
         conns, msgtype, kind = _input_connections(reader, topic, in_path)
         session = SensorSession(values, input_type=kind)      # the node's, on the recording's timeline
-        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, temperature_topic, acceleration_topic)
+        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, input_topics or {})
         total_s = reader.duration * 1e-9 if reader.message_count else 0.0
         if copy_input and topic in (IMU_TOPIC, RING_STATE_TOPIC):
             msg = f'--copy-input: the input topic {topic} is also an output topic; rename it when recording'
@@ -279,39 +277,47 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
 
 @dataclasses.dataclass
 class AuxInputs:
-    """The specific force and the ambient temperature beside the rate: their buffers (of the conversion's
-    :class:`SensorInputs`), and the bag connections they come from, by topic (an Imu input's force comes
-    with its rate: no topic)."""
+    """The input quantities beside the rate (:data:`ringgyro_ros.physics.quantities.BAG_INPUTS`): their buffers
+    by role (of the conversion's :class:`SensorInputs`), and the bag connections they come from, by topic (an
+    Imu input's specific force comes with its rate: no topic, ``imu_force``)."""
 
-    force: CommandBuffer
-    temperature: CommandBuffer
+    buffers: dict                                             # role -> CommandBuffer
     imu_force: bool = False
     topics: dict = dataclasses.field(default_factory=dict)    # topic -> (connections, class, role, selector)
     last: dict = dataclasses.field(default_factory=dict)      # role -> (last accepted stamp, its bag time) [ns]
 
+    @property
+    def force(self) -> CommandBuffer:
+        return self.buffers[FORCE.role]
 
-def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, temperature_topic, acceleration_topic):
-    """The :class:`AuxInputs` of a conversion; BagError (one line) for a topic that is missing, of another
-    type, the input topic itself, or a specific force beside an Imu input (which carries its own)."""
-    aux = AuxInputs(inputs.force, inputs.temperature, imu_force=kind == 'imu')
-    wanted = [(acceleration_topic, 'force', FORCE.bag_option, set(messages.ACCELERATION_BY_TYPE_NAME)),
-              (temperature_topic, 'temperature', TEMPERATURE.bag_option, {messages.TEMPERATURE_TYPE})]
-    for name, role, option, types in wanted:
+
+def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, input_topics: dict):
+    """The :class:`AuxInputs` of a conversion (``input_topics``: role -> topic); BagError (one line) for a topic
+    that is missing, of another type, the input topic itself, or a quantity the input's own messages carry
+    (an Imu's specific force)."""
+    aux = AuxInputs({q.role: inputs.by_role[q.role] for q in QUANTITIES if q.bag_option},
+                    imu_force=kind in FORCE.with_rate)
+    for q in QUANTITIES:
+        name = input_topics.get(q.role) if q.bag_option else None
         if name is None:
             continue
         name = _normalise(name)
-        if role == 'force' and kind == 'imu':
-            msg = f'{option}: the input {topic} is an Imu, whose linear_acceleration is the specific force'
+        option = q.bag_option
+        if kind in q.with_rate:
+            type_name = RATE.messages[kind][0].rsplit('/', 1)[-1]
+            article = 'an' if type_name[0] in 'AEIOU' else 'a'
+            msg = (f'{option}: the input {topic} is {article} {type_name}, whose {q.messages[kind][1]} is the '
+                   f'{q.name}')
             raise BagError(msg)
         if name == topic or name in aux.topics:
             msg = f'{option} {name} is already an input topic; name another'
             raise BagError(msg)
         conns, msgtype = _topic_connections(reader, name, in_path, f'{option}: ')
+        types = q.own_messages()
         if msgtype not in types:
             msg = f'{option}: topic {name} has type {msgtype}, not {" or ".join(sorted(types))}'
             raise BagError(msg)
-        selector = 'temperature' if role == 'temperature' else messages.ACCELERATION_BY_TYPE_NAME[msgtype]
-        aux.topics[name] = (conns, messages.MESSAGE_CLASSES[msgtype], role, selector)
+        aux.topics[name] = (conns, messages.MESSAGE_CLASSES[msgtype], q.role, types[msgtype])
     return aux
 
 
@@ -319,11 +325,14 @@ def _count(summary: Summary, buffer: CommandBuffer, aux: AuxInputs) -> None:
     summary.refused_nonfinite = buffer.refused_nonfinite
     summary.refused_out_of_order = buffer.refused_out_of_order
     summary.refused_frame = buffer.refused_frame
-    summary.forces_in, summary.refused_forces = aux.force.accepted, aux.force.refused
-    summary.temperatures_in, summary.refused_temperatures = aux.temperature.accepted, aux.temperature.refused
-    for n, what in ((summary.refused_forces, 'specific forces'), (summary.refused_temperatures, 'temperatures')):
-        if n:
-            summary.warnings.add(f'refused {n} {what} (non-finite, out of range, out of order or another frame)')
+    for q in QUANTITIES:
+        if q.role not in aux.buffers:
+            continue
+        b = aux.buffers[q.role]
+        summary.inputs_in[q.role], summary.inputs_refused[q.role] = b.accepted, b.refused
+        if b.refused:
+            summary.warnings.add(f'refused {b.refused} {q.counted} (non-finite, out of range, out of order or another '
+                                 'frame)')
 
 
 def _push_aux(session: SensorSession, aux: AuxInputs, conn, bag_ns: int, msg) -> None:
@@ -499,7 +508,7 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
         session = SensorSession(values, input_type=kind)      # its inputs only: no sensor runs here
         buffer = session.rate
         pass_accel = session.pass_acceleration
-        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, None, None)
+        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, {})
         epoch = chunk_ns = prev_t = None
         next_sample = 1
 

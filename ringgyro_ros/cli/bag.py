@@ -16,7 +16,7 @@ import math
 import pathlib
 import sys
 
-from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, TEMPERATURE
+from ..physics.quantities import BAG_INPUTS, DEFAULT_MAX_GAP_S, QUANTITIES
 from .common import CliError, Parser, resolved_values, run_main
 
 PROG = 'ringgyro_bag'
@@ -39,12 +39,8 @@ def build_parser():
     c.add_argument('--max-gap', type=float, default=None, metavar='S',
                    help=f'longest gap between input messages converted [s] (default {DEFAULT_MAX_GAP_S:g}); '
                         'a longer one is refused')
-    c.add_argument(TEMPERATURE.bag_option, metavar='T',
-                   help='sensor_msgs/Temperature topic (degC) in the bag: the ambient temperature (default: '
-                        'temperature.k)')
-    c.add_argument(FORCE.bag_option, metavar='A',
-                   help='AccelStamped or Vector3Stamped topic in the bag: the specific force [m/s^2] (default: an Imu '
-                        "input's linear_acceleration, else gravity)")
+    for q in BAG_INPUTS:
+        c.add_argument(q.bag_option, metavar=q.bag_metavar, help=q.bag_help)
     c.add_argument('--truth-topic', metavar='NAME',
                    help="also write the recording's body rate at each sample's true sampling instant on this topic "
                         '(geometry_msgs/Vector3Stamped [rad/s], stamped with the instant)')
@@ -78,8 +74,8 @@ def _convert(args) -> int:
     values = resolved_values(args)
     show = not args.quiet and sys.stderr.isatty()
     summary = convert(args.input, args.output, args.topic, values, args.storage, args.copy_input, args.force,
-                      _progress if show else None, max_gap_s=max_gap, temperature_topic=args.temperature_topic,
-                      acceleration_topic=args.acceleration_topic, truth_topic=args.truth_topic)
+                      _progress if show else None, max_gap_s=max_gap, truth_topic=args.truth_topic,
+                      input_topics={q.role: getattr(args, q.bag_dest) for q in BAG_INPUTS})
     if show:
         print(file=sys.stderr)
     if not args.quiet:
@@ -89,9 +85,9 @@ def _convert(args) -> int:
         if summary.samples_dropped:
             print(f'{PROG}: {summary.samples_dropped} samples lost by the sensor (timing.drop_probability)',
                   file=sys.stderr)
-        if summary.forces_in or summary.temperatures_in:
-            print(f'{PROG}: {summary.forces_in} specific forces and {summary.temperatures_in} temperatures in',
-                  file=sys.stderr)
+        counts = [(summary.inputs_in.get(q.role, 0), q.counted) for q in QUANTITIES if q in BAG_INPUTS]
+        if any(n for n, _ in counts):
+            print(f'{PROG}: {" and ".join(f"{n} {what}" for n, what in counts)} in', file=sys.stderr)
         if summary.refused_nonfinite or summary.refused_out_of_order or summary.refused_frame:
             frame = f', {summary.refused_frame} of another frame than input.frame_id' if summary.refused_frame else ''
             print(f'{PROG}: warning: refused {summary.refused_nonfinite} non-finite and '

@@ -61,6 +61,9 @@ class Quantity:
     ``rest``); ``body_arg``, its argument of :meth:`ringgyro_ros.physics.inputs.BodyInput.points`;
     ``stale_text``, the report as it goes stale (``{topic}``, ``{timeout_s}`` and ``{fallback}``, the word
     of ``stale_fallbacks`` for its stale policy, filled in by :meth:`stale_report`).
+
+    In ``ringgyro_bag convert`` (where ``bag_option`` is set): the option's ``bag_metavar`` and ``bag_help``,
+    and ``counted``, the plural its summary counts the messages in with.
     """
 
     name: str
@@ -89,6 +92,18 @@ class Quantity:
     body_arg: str = ''
     stale_text: str = 'no message on {topic} for {timeout_s:g} s: input stale, {fallback}'
     stale_fallbacks: tuple = (('hold', 'held'), ('zero', 'zero'))
+    bag_metavar: str = ''
+    bag_help: str = ''
+    counted: str = ''
+
+    @property
+    def bag_dest(self) -> str:
+        """The attribute of ``bag_option`` in parsed arguments (``--temperature-topic``: temperature_topic)."""
+        return self.bag_option.lstrip('-').replace('-', '_')
+
+    def own_messages(self) -> dict:
+        """ROS type name: selector of the messages that carry it on a topic of its own (not with the rate)."""
+        return {type_name: key for key, (type_name, _) in self.messages.items() if key not in self.with_rate}
 
     @property
     def range_text(self) -> str:
@@ -174,7 +189,9 @@ FORCE = Quantity(
     type_param='input.acceleration_type', with_rate=('imu',),
     refusal='specific force on {topic} refused ({reason}); not integrated', body_arg='forces',
     stale_text='no specific force on {topic} for {timeout_s:g} s: input stale, {fallback}',
-    stale_fallbacks=(('hold', 'held'), ('zero', 'gravity assumed (at rest)')))
+    stale_fallbacks=(('hold', 'held'), ('zero', 'gravity assumed (at rest)')), bag_metavar='A',
+    bag_help=("AccelStamped or Vector3Stamped topic in the bag: the specific force [m/s^2] (default: an Imu input's "
+              'linear_acceleration, else gravity)'), counted='specific forces')
 """The specific force [m/s^2] (sensor frame, what an accelerometer reads; ``input.acceleration_type``
 selects the message, an Imu input carries its own); at rest (0, 0, +g). The rate's stale rules."""
 
@@ -186,9 +203,14 @@ TEMPERATURE = Quantity(
     type_param='input.temperature_type',
     refusal='temperature on {topic} refused ({reason}; the message is in degC); not integrated',
     rest_param='temperature.k', body_arg='temps',
-    stale_text='no message on {topic} for {timeout_s:g} s: ambient temperature held')
+    stale_text='no message on {topic} for {timeout_s:g} s: ambient temperature held', bag_metavar='T',
+    bag_help='sensor_msgs/Temperature topic (degC) in the bag: the ambient temperature (default: temperature.k)',
+    counted='temperatures')
 """The ambient temperature [K] (sensor_msgs/Temperature carries degC); its rest value is ``temperature.k``
 (:meth:`Quantity.at_rest`); linear between messages and held when stale, after its own timeout."""
 
 QUANTITIES = (RATE, FORCE, TEMPERATURE)
 """Every input quantity, in the order the sensor takes them."""
+BAG_INPUTS = (TEMPERATURE, FORCE)
+"""The quantities a recording may carry on topics of their own (``bag_option``), in the order ``ringgyro_bag
+convert`` lists their options."""

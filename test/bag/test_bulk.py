@@ -102,8 +102,8 @@ def aux_bag(path, storage, accel_type):
 
 
 CASES = [('vector3_stamped', {}), ('twist_stamped', {}), ('imu', {'truth_topic': '/imu/truth'}), ('odometry', {}),
-         ('aux:accel_stamped', {'temperature_topic': '/temperature', 'acceleration_topic': '/force'}),
-         ('aux:vector3_stamped', {'temperature_topic': '/temperature', 'acceleration_topic': '/force',
+         ('aux:accel_stamped', {'input_topics': {'temperature': '/temperature', 'force': '/force'}}),
+         ('aux:vector3_stamped', {'input_topics': {'temperature': '/temperature', 'force': '/force'},
                                   'truth_topic': 'truth'})]
 
 
@@ -126,8 +126,8 @@ def test_the_bulk_path_writes_the_generic_paths_bytes(tmp_path, monkeypatch, kin
         m.setattr(convert.BagOutput, 'write_blocks', generic_write_blocks)
         generic = convert.convert(tmp_path / 'in', tmp_path / 'generic' / 'out', '/body_rate', values, **options)
     assert bulk.samples_out == generic.samples_out == 498      # 200 Hz over the 2.49 s recorded
-    assert (bulk.messages_in, bulk.forces_in, bulk.temperatures_in) == (
-        generic.messages_in, generic.forces_in, generic.temperatures_in)
+    assert (bulk.messages_in, bulk.inputs_in, bulk.inputs_refused) == (
+        generic.messages_in, generic.inputs_in, generic.inputs_refused)
     ours, theirs = raw_messages(tmp_path / 'bulk' / 'out'), raw_messages(tmp_path / 'generic' / 'out')
     assert len(ours) == len(theirs) == 498 * (3 if 'truth_topic' in options else 2)
     for k, (a, b) in enumerate(zip(ours, theirs)):
