@@ -17,8 +17,9 @@ output's encoding and writing, and the rest (reading, decoding, the input rules)
 
 ``--sim-bag-hours H``: issue 24's case, a static bag of H hours (three envelope rings, 200 Hz,
 ``--profile const:0``) written by the installed ``ringgyro_sim --bag`` in a child process, wall time from
-exec to exit, each storage ``--repeats`` times; then ``--split-minutes`` of the same run in-process for the
-simulation's share. Hours of wall time on a slow machine: only on request (CI never runs it).
+exec to exit and its CPU time (which a loaded machine changes less), each storage ``--repeats`` times; then
+``--split-minutes`` of the same run in-process for the simulation's share. Minutes of wall time: only on
+request (CI never runs it).
 
 Every row gives the load average (``os.getloadavg``) at its start beside it.
 """
@@ -149,8 +150,8 @@ def sim_bag(args, tmp):
     exe = pathlib.Path(get_package_prefix('ringgyro_ros')) / 'lib' / 'ringgyro_ros' / 'ringgyro_sim'
     seconds = args.sim_bag_hours * 3600.0
     print(f'`ringgyro_sim --bag`, {args.sim_bag_hours:g} h static, 3 envelope rings, 200 Hz, whole process')
-    print('| storage | wall | bag size | peak RSS | load |')
-    print('|---|---|---|---|---|')
+    print('| storage | wall | process CPU (user + system) | bag size | peak RSS | load |')
+    print('|---|---|---|---|---|---|')
     for _ in range(args.repeats):
         for storage in STORAGES:
             bag = tmp / f'sim-{storage}'
@@ -162,8 +163,9 @@ def sim_bag(args, tmp):
             _, status, usage = os.wait4(pid, 0)
             wall = time.perf_counter() - t0
             size = sum(p.stat().st_size for p in bag.rglob('*') if p.is_file()) / 1e9 if status == 0 else 0.0
-            print(f'| {storage} | {wall:.1f} s{"" if status == 0 else f" (failed: {status})"} | {size:.2f} GB | '
-                  f'{usage.ru_maxrss / 1024:.0f} MiB | {la} |', flush=True)
+            cpu = usage.ru_utime + usage.ru_stime
+            print(f'| {storage} | {wall:.1f} s{"" if status == 0 else f" (failed: {status})"} | {cpu:.1f} s | '
+                  f'{size:.2f} GB | {usage.ru_maxrss / 1024:.0f} MiB | {la} |', flush=True)
     print(f'\nIn-process, {args.split_minutes:g} min of the same run (the simulation\'s share):')
     print('| storage | wall | simulation | output (encode + write) | rest | load |')
     print('|---|---|---|---|---|---|')

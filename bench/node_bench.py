@@ -20,6 +20,12 @@ RingState, reliable, no sensor): ``objects`` builds each message as Python objec
 ``ring_state_message`` from a fixed sample) and publishes them; ``bytes`` publishes the same messages'
 serialized bytes, made once. Its CPU is measured as the node's, with the bench's subscriber attached.
 
+``--tick-cost`` measures instead, in this process, the process CPU time of a tick's publishing (3 envelope
+rings, 1 kHz, 5 ms ticks, noise on; a subscriber in the process so that DDS delivers): the object path
+(``imu_message`` / ``ring_state_message`` per sample, published as objects) against the serialized one
+(``imu_runs`` / ``ring_state_runs`` for the tick, published as bytes), and the sensor's own tick, over
+``--seconds`` of ticks each; CPU time, not wall time, so that a loaded machine changes it less.
+
 Prints a Markdown table (the one in docs/performance.md), the load average at each row's start beside it.
 """
 from __future__ import annotations
@@ -195,6 +201,68 @@ def measure_bare(mode, rings, rate_hz, seconds):
         proc.wait(timeout=10)
 
 
+def tick_cost(seconds: float, repeats: int) -> None:
+    """``--tick-cost`` (module docstring)."""
+    import numpy as np
+
+    from ringgyro_msgs.msg import RingState
+    from ringgyro_ros import parameters as cfg
+    from ringgyro_ros.formats import cdr, messages
+    from ringgyro_ros.physics.sensor import GyroSensor, sensor_samples
+
+    rclpy.init()
+    node = Node('ringgyro_tick_cost')
+    qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+    imu_pub = node.create_publisher(Imu, 'imu/data_raw', qos)
+    state_pub = node.create_publisher(RingState, 'ring_state', qos)
+    got = []
+    node.create_subscription(Imu, 'imu/data_raw', got.append, qos)
+    config = cfg.sensor_config(cfg.resolve({'axes': ['x', 'y', 'z'], 'fidelity': 'envelope', 'output_rate_hz': 1000.0}))
+    sensor = GyroSensor(config, (0.1, 0.2, 0.3))
+    variance, frame = sensor.rate_variance(), 'imu_link'
+    ticks = int(seconds * 200)
+    tick = 0
+
+    def advance():
+        nonlocal tick
+        tick += 1
+        return sensor.advance_blocks(tick * 0.005, (0.1, 0.2, 0.3))
+
+    def objects(times, blocks, stamps):
+        for k, sample in enumerate(sensor_samples(times, blocks)):
+            imu_pub.publish(messages.imu_message(int(stamps[k]), frame, sample, variance))
+            if k == 0:
+                state_pub.publish(messages.ring_state_message(int(stamps[k]), frame, sample))
+
+    def serialized(times, blocks, stamps):
+        for raw in cdr.messages_bytes(messages.imu_runs(stamps, frame.encode(), blocks, variance)):
+            imu_pub.publish(raw)
+        state = cdr.messages_bytes(messages.ring_state_runs(stamps, frame.encode(), blocks))    # as the node: one due
+        state_pub.publish(state[0])
+
+    print('| per 5 ms tick (3 rings, 1 kHz: 5 Imu, 1 RingState) | process CPU per tick | cores at 200 ticks/s | load |')
+    print('|---|---|---|---|')
+    for _ in range(repeats):
+        for name, publish in (('the sensor alone (advance_blocks)', None), ('objects: build + publish', objects),
+                              ('serialized: encode + publish', serialized)):
+            la = '/'.join(f'{x:.1f}' for x in os.getloadavg())
+            used = 0.0
+            for _ in range(ticks):
+                c0 = time.process_time()
+                times, blocks = advance()
+                if publish is not None:
+                    c1 = time.process_time()
+                    publish(times, blocks, 1_700_000_000_000_000_000 + np.rint(times * 1e9).astype(np.int64))
+                    used += time.process_time() - c1
+                else:
+                    used += time.process_time() - c0
+                rclpy.spin_once(node, timeout_sec=0)
+            per_tick = used / ticks
+            print(f'| {name} | {per_tick * 1e6:.0f} us | {per_tick * 200:.3f} | {la} |', flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
 def main():
     if len(sys.argv) == 5 and sys.argv[1] == '--bare-child':
         bare_publisher(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]))
@@ -206,12 +274,17 @@ def main():
     ap.add_argument('--rings', type=int, nargs='+', choices=[1, 3], default=[1, 3])
     ap.add_argument('--rates', type=float, nargs='+', default=[200.0, 1000.0])
     ap.add_argument('--bare', action='store_true', help='also a bare rclpy publisher of the same stream')
+    ap.add_argument('--tick-cost', action='store_true', help="a tick's publishing CPU in-process, instead")
+    ap.add_argument('--repeats', type=int, default=3, help='--tick-cost repeats')
     ap.add_argument('--no-aux-topics', action='store_true',
                     help='input.acceleration_type and input.temperature_type none: only the rate is subscribed')
     args = ap.parse_args()
     extra = (['-p', 'input.acceleration_type:=none', '-p', 'input.temperature_type:=none']
              if args.no_aux_topics else [])
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if args.tick_cost:
+        tick_cost(args.seconds, args.repeats)
+        return
     print('| fidelity | rings | output | node CPU (cores) | integration RTF | command-to-Imu latency | load |')
     print('|---|---|---|---|---|---|---|')
     for rings in args.rings:

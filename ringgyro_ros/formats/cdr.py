@@ -23,8 +23,11 @@ ENCAPSULATION = b'\x00\x01\x00\x00'
 ORIENTATION = (0.0, 0.0, 0.0, 1.0)
 """geometry_msgs/Quaternion's default (the Imu's orientation when it carries none)."""
 
-_ALIGN = {'f8': 8, 'i4': 4, 'u4': 4, 'u1': 1, 'string': 4}
-_KIND = {'float64': 'f8', 'geometry_msgs/Vector3': 'f8', 'bool': 'u1', 'uint8': 'u1', 'string': 'string'}
+_ALIGN = {'f8': 8, 'f4': 4, 'i8': 8, 'u8': 8, 'i4': 4, 'u4': 4, 'i2': 2, 'u2': 2, 'i1': 1, 'u1': 1, 'string': 4}
+_KIND = {'float64': 'f8', 'float32': 'f4', 'int64': 'i8', 'uint64': 'u8', 'int32': 'i4', 'uint32': 'u4',
+         'int16': 'i2', 'uint16': 'u2', 'int8': 'i1', 'uint8': 'u1', 'byte': 'u1', 'char': 'u1', 'bool': 'u1',
+         'string': 'string', 'geometry_msgs/Vector3': 'f8'}
+"""The NumPy code of each ROS field type a ring sample's field may have (:data:`FIELDS`' ``msg_type``)."""
 _COUNT = {'geometry_msgs/Vector3': 3}
 
 HEADER = (('header.stamp.sec', 'i4', 1), ('header.stamp.nanosec', 'u4', 1), ('header.frame_id', 'string', 1))
@@ -94,6 +97,34 @@ def dtype(slots: tuple, string_lengths: tuple) -> np.dtype:
     return np.dtype({'names': names, 'formats': formats, 'offsets': offsets, 'itemsize': offset})
 
 
+@functools.lru_cache(maxsize=256)
+def _double_runs(slots: tuple) -> tuple:
+    """The runs of two or more consecutive float64 slots (contiguous in every layout: each is 8-aligned and a
+    multiple of 8 long): ((index of the first slot, ((key, count), ...), doubles in all), ...)."""
+    runs, current = [], []
+    for i, (key, kind, count) in enumerate((*slots, (None, None, 0))):
+        if kind == 'f8':
+            current.append((i, key, count))
+            continue
+        if len(current) > 1:
+            runs.append((current[0][0], tuple((k, c) for _, k, c in current), sum(c for *_, c in current)))
+        current = []
+    return tuple(runs)
+
+
+@functools.lru_cache(maxsize=4096)
+def _encode_dtype(slots: tuple, string_lengths: tuple) -> np.dtype:
+    """:func:`dtype` with one more field per run of doubles (:func:`_double_runs`), ``run.{i}`` (doubles,)
+    over the run's slots, so that a run is filled in one assignment."""
+    dt = dtype(slots, string_lengths)
+    names, formats, offsets = list(dt.names), [dt.fields[n][0] for n in dt.names], [dt.fields[n][1] for n in dt.names]
+    for first, _, total in _double_runs(slots):
+        names.append(f'run.{first}')
+        formats.append(('<f8', (total,)))
+        offsets.append(dt.fields[slots[first][0]][1])
+    return np.dtype({'names': names, 'formats': formats, 'offsets': offsets, 'itemsize': dt.itemsize})
+
+
 def _string_keys(slots) -> list:
     return [key for key, kind, _ in slots if kind == 'string']
 
@@ -118,11 +149,27 @@ def encode(slots: tuple, n: int, values: dict) -> list:
     change = np.flatnonzero((lengths[1:] != lengths[:-1]).any(axis=1)) + 1
     bounds = [0, *change.tolist(), n]
     runs = []
+    doubles = _double_runs(slots)
+    in_run = {key for _, members, _ in doubles for key, _ in members}
     for a, b in zip(bounds[:-1], bounds[1:]):
-        dt = dtype(slots, tuple(lengths[a].tolist()))
+        dt = _encode_dtype(slots, tuple(lengths[a].tolist()))
         out = np.zeros(b - a, dtype=dt)
         out['encapsulation'] = np.frombuffer(ENCAPSULATION, np.uint8)
+        for first, members, total in doubles:
+            block = np.zeros((b - a, total))
+            j = 0
+            for key, count in members:
+                v = values.get(key)
+                if v is not None:
+                    v = np.asarray(v, dtype=float)
+                    if v.ndim > (0 if count == 1 else 1):
+                        v = v[a:b].reshape(-1, count)
+                    block[:, j:j + count] = v
+                j += count
+            out[f'run.{first}'] = block
         for key, kind, count in slots:
+            if key in in_run:
+                continue
             if kind == 'string':
                 text = values.get(key, b'')
                 out[f'{key}.length'] = lengths[a, keys.index(key)] + 1
@@ -228,7 +275,7 @@ def views(type_name: str, fields: dict, rows) -> list:
     what code that reads a message by attribute takes. A Vector3 has x, y, z; a quaternion x, y, z, w; an array
     is a NumPy row."""
     rows = np.asarray(rows, dtype=np.int64)
-    columns = []
+    tree = {}
     for key, kind, count in LAYOUTS[type_name]:
         v = fields[key]
         if kind == 'string':
@@ -241,20 +288,18 @@ def views(type_name: str, fields: dict, rows) -> list:
             col = [types.SimpleNamespace(x=x, y=y, z=z, w=w) for x, y, z, w in v[rows].tolist()]
         else:
             col = list(v[rows])
-        columns.append((key.split('.'), col))
-    out = []
-    for i in range(len(rows)):
-        root = types.SimpleNamespace()
-        for path, col in columns:
-            node = root
-            for name in path[:-1]:
-                child = node.__dict__.get(name)
-                if child is None:
-                    child = node.__dict__[name] = types.SimpleNamespace()
-                node = child
-            node.__dict__[path[-1]] = col[i]
-        out.append(root)
-    return out
+        *parents, name = key.split('.')
+        node = tree
+        for parent in parents:
+            node = node.setdefault(parent, {})
+        node[name] = col
+
+    def build(node) -> list:         # one object per message for this level, from its children's columns
+        names = list(node)
+        columns = [build(child) if isinstance(child, dict) else child for child in node.values()]
+        return [types.SimpleNamespace(**dict(zip(names, values))) for values in zip(*columns)]
+
+    return build(tree) if len(rows) else []
 
 
 def _slot_index(slots, key) -> int:

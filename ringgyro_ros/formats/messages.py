@@ -98,12 +98,13 @@ def time_msg(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def imu_rate_arrays(axes, estimates, statuses, variance_rad2_s2: float):
+def imu_rate_arrays(axes, estimates, statuses, variance_rad2_s2: float, n: int = 1):
     """angular_velocity (n, 3) and its covariance (n, 9) of n samples from the rings on ``axes`` (one axis
     name per ring), their ``estimates`` [rad/s] and ``statuses`` ((rings, n) each): a stopped ring, or an axis
     without one, reads 0 with UNMEASURED_VARIANCE; measured axes carry ``variance_rad2_s2`` (0: all zeros,
-    "unknown"). Where two rings sense one axis, the later running one gives the reading."""
-    shape = (len(axes), -1) if len(axes) else (0, 1)
+    "unknown"). Where two rings sense one axis, the later running one gives the reading. ``n``: the number of
+    samples where there is no ring."""
+    shape = (len(axes), -1) if len(axes) else (0, n)
     estimates = np.asarray(estimates, dtype=float).reshape(shape)
     statuses = np.asarray(statuses).reshape(shape)
     n = estimates.shape[1]
@@ -136,7 +137,7 @@ def imu_runs(stamps_ns, frame_id: bytes, blocks, variance_rad2_s2: float, accels
         Per sample the linear acceleration passed through ((3) [m/s^2], covariance (9)) or None; None: none.
     """
     omega, cov = imu_rate_arrays([b.axis for b in blocks], [b.estimated_rate_rad_s for b in blocks],
-                                 [b.status for b in blocks], variance_rad2_s2)
+                                 [b.status for b in blocks], variance_rad2_s2, len(stamps_ns))
     accel, accel_cov = NO_ACCELERATION, ABSENT_COVARIANCE
     if accels is not None:
         accel = np.array([a[0] if a else NO_ACCELERATION for a in accels], dtype=float).reshape(-1, 3)

@@ -150,11 +150,11 @@ class RingGyroNode(Node):
         for raw in cdr.messages_bytes(messages.imu_runs(stamps, frame, blocks, s.variance(), accels)):
             self.imu_pub.publish(raw)
         every = max(1, round(self.values['output_rate_hz'] / self.values['ring_state_rate_hz']))
-        due = (s.stats['samples_published'] + np.arange(len(times))) % every == 0
-        if due.any():
-            state = messages.ring_state_runs(stamps[due], frame, [b.take(due) for b in blocks])
-            for raw in cdr.messages_bytes(state):
-                self.state_pub.publish(raw)
+        due = ((s.stats['samples_published'] + np.arange(len(times))) % every == 0).tolist()
+        if any(due):
+            for raw, publish in zip(cdr.messages_bytes(messages.ring_state_runs(stamps, frame, blocks)), due):
+                if publish:
+                    self.state_pub.publish(raw)
         s.stats['samples_published'] += len(times)
 
     def _check_name_unique(self) -> None:

@@ -74,7 +74,7 @@ def test_ring_state_and_imu_in_bulk_are_the_object_paths_messages(axes, frame):
     for variance in (0.0, 2.5e-7):
         est = [b.estimated_rate_rad_s for b in blocks]
         status = [b.status for b in blocks]
-        omega, cov = messages.imu_rate_arrays(list(axes), est, status, variance)
+        omega, cov = messages.imu_rate_arrays(list(axes), est, status, variance, n)
         accel = rng.standard_normal((n, 3))
         accel_cov = np.abs(rng.standard_normal((n, 9)))
         with_accel = rng.random(n) < 0.5
