@@ -118,23 +118,31 @@ def table(args, tmp):
                       f'{s.recorded_s / wall:.1f}x | {la} |', flush=True)
 
 
+SPLIT_HEADER = ('| storage | wall | simulation | output (encode + write) | rest (convert: read, decode, input rules) '
+                '| load |\n|---|---|---|---|---|---|')
+
+
+def split_row(storage: str, run) -> None:
+    """Run ``run()`` under :class:`Split` and print its row of SPLIT_HEADER's table."""
+    la = load()
+    with Split() as split:
+        t0 = time.perf_counter()
+        run()
+        wall = time.perf_counter() - t0
+    rest = wall - split.sim_s - split.write_s
+    print(f'| {storage} | {wall:.2f} s | {split.sim_s:.2f} s ({100 * split.sim_s / wall:.0f} %) | '
+          f'{split.write_s:.2f} s | {rest:.2f} s | {la} |', flush=True)
+
+
 def goal(args, tmp):
     record(tmp / 'in', args.goal_minutes * 60)
     values = values_for('envelope', ['x', 'y', 'z'], args.loops)
     print(f'`ringgyro_bag convert`, {args.goal_minutes:g} min recorded at 100 Hz, 3 envelope rings, 200 Hz out')
-    print('| storage | wall | simulation | output (encode + write) | rest (read, decode, input rules) | load |')
-    print('|---|---|---|---|---|---|')
+    print(SPLIT_HEADER)
     for _ in range(args.repeats):
         for storage in STORAGES:
-            out = tmp / f'goal-{storage}'
-            la = load()
-            with Split() as split:
-                t0 = time.perf_counter()
-                convert(tmp / 'in', out, '/body_rate', values, storage, force=True)
-                wall = time.perf_counter() - t0
-            rest = wall - split.sim_s - split.write_s
-            print(f'| {storage} | {wall:.2f} s | {split.sim_s:.2f} s | {split.write_s:.2f} s | {rest:.2f} s | {la} |',
-                  flush=True)
+            split_row(storage, lambda s=storage: convert(tmp / 'in', tmp / f'goal-{s}', '/body_rate', values, s,
+                                                         force=True))
 
 
 def sim_argv(seconds, bag, storage):
@@ -167,18 +175,10 @@ def sim_bag(args, tmp):
             print(f'| {storage} | {wall:.1f} s{"" if status == 0 else f" (failed: {status})"} | {cpu:.1f} s | '
                   f'{size:.2f} GB | {usage.ru_maxrss / 1024:.0f} MiB | {la} |', flush=True)
     print(f'\nIn-process, {args.split_minutes:g} min of the same run (the simulation\'s share):')
-    print('| storage | wall | simulation | output (encode + write) | rest | load |')
-    print('|---|---|---|---|---|---|')
+    print(SPLIT_HEADER)
     for storage in STORAGES:
-        bag = tmp / f'split-{storage}'
-        la = load()
-        with Split() as split:
-            t0 = time.perf_counter()
-            sim.run(sim.build_parser().parse_args(sim_argv(args.split_minutes * 60.0, bag, storage)))
-            wall = time.perf_counter() - t0
-        rest = wall - split.sim_s - split.write_s
-        print(f'| {storage} | {wall:.2f} s | {split.sim_s:.2f} s ({100 * split.sim_s / wall:.0f} %) | '
-              f'{split.write_s:.2f} s | {rest:.2f} s | {la} |', flush=True)
+        argv = sim_argv(args.split_minutes * 60.0, tmp / f'split-{storage}', storage)
+        split_row(storage, lambda a=argv: sim.run(sim.build_parser().parse_args(a)))
 
 
 def main():
