@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import operator
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3, Vector3Stamped
@@ -24,10 +25,14 @@ from ringgyro_msgs.msg import RingSample, RingState
 from ..physics.quantities import FORCE, RATE, TEMPERATURE
 from ..physics.samples import FIELDS, Status
 from ..physics.settings import AXES
+from . import cdr
 
 STOPPED = tuple(s for s in Status if s.stopped)
 
 AXIS_INDEX = {'x': 0, 'y': 1, 'z': 2}
+ABSENT_COVARIANCE = (-1.0,) + (0.0,) * 8
+"""A covariance whose field carries no data (REP-145: element 0 is -1): the Imu's orientation, and its linear
+acceleration where none is passed through."""
 UNMEASURED_VARIANCE = 1e6
 """Variance [(rad/s)^2] reported for a body axis that carries no ring."""
 
@@ -93,25 +98,66 @@ def time_msg(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def imu_rate_fields(rings, variance_rad2_s2: float):
-    """angular_velocity (3) and its covariance (9) from (axis, estimate [rad/s], status) per ring:
-    a stopped ring, or an axis without one, reads 0 with UNMEASURED_VARIANCE; measured axes carry
-    ``variance_rad2_s2`` (0: all zeros, "unknown")."""
-    omega = [0.0, 0.0, 0.0]
-    measured = set()
-    for axis, estimate, status in rings:
-        if status in STOPPED:
-            continue
+def imu_rate_arrays(axes, estimates, statuses, variance_rad2_s2: float, n: int = 1):
+    """angular_velocity (n, 3) and its covariance (n, 9) of n samples from the rings on ``axes`` (one axis
+    name per ring), their ``estimates`` [rad/s] and ``statuses`` ((rings, n) each): a stopped ring, or an axis
+    without one, reads 0 with UNMEASURED_VARIANCE; measured axes carry ``variance_rad2_s2`` (0: all zeros,
+    "unknown"). Where two rings sense one axis, the later running one gives the reading. ``n``: the number of
+    samples where there is no ring."""
+    shape = (len(axes), -1) if len(axes) else (0, n)
+    estimates = np.asarray(estimates, dtype=float).reshape(shape)
+    statuses = np.asarray(statuses).reshape(shape)
+    n = estimates.shape[1]
+    omega = np.zeros((n, 3))
+    measured = np.zeros((n, 3), dtype=bool)
+    for axis, estimate, status in zip(axes, estimates, statuses):
+        running = ~np.isin(status, STOPPED)
         i = AXIS_INDEX[axis]
-        omega[i] = float(estimate)
-        measured.add(i)
-    cov = [0.0] * 9
-    for i in range(3):
-        if i not in measured:
-            cov[4 * i] = UNMEASURED_VARIANCE
-        elif variance_rad2_s2 > 0.0:
-            cov[4 * i] = variance_rad2_s2
+        omega[running, i] = estimate[running]
+        measured[:, i] |= running
+    cov = np.zeros((n, 9))
+    cov[:, ::4] = np.where(measured, max(variance_rad2_s2, 0.0), UNMEASURED_VARIANCE)
     return omega, cov
+
+
+NO_ACCELERATION = (0.0, 0.0, 0.0)
+"""An Imu's linear acceleration where it carries none (its covariance :data:`ABSENT_COVARIANCE`)."""
+
+
+def imu_runs(stamps_ns, frame_id: bytes, blocks, variance_rad2_s2: float, accels=None) -> list:
+    """REP-145 raw Imu messages of the rings' samples ``blocks`` (:class:`ringgyro_ros.physics.samples.SampleBlock`,
+    n each) at ``stamps_ns`` (n,) [ns], serialized in one pass (:func:`.cdr.imu_runs`): what
+    :func:`imu_message` builds for each sample, as bytes.
+
+    Parameters
+    ----------
+    variance_rad2_s2 : float
+        As :func:`imu_message`.
+    accels : sequence, optional
+        Per sample the linear acceleration passed through ((3) [m/s^2], covariance (9)) or None; None: none.
+    """
+    omega, cov = imu_rate_arrays([b.axis for b in blocks], [b.estimated_rate_rad_s for b in blocks],
+                                 [b.status for b in blocks], variance_rad2_s2, len(stamps_ns))
+    accel, accel_cov = NO_ACCELERATION, ABSENT_COVARIANCE
+    if accels is not None:
+        accel = np.array([a[0] if a else NO_ACCELERATION for a in accels], dtype=float).reshape(-1, 3)
+        accel_cov = np.array([a[1] if a else ABSENT_COVARIANCE for a in accels], dtype=float).reshape(-1, 9)
+    return cdr.imu_runs(stamps_ns, frame_id, omega, cov, accel, accel_cov, ABSENT_COVARIANCE)
+
+
+def ring_state_runs(stamps_ns, frame_id: bytes, blocks) -> list:
+    """RingState messages of the rings' samples ``blocks`` at ``stamps_ns`` (n,) [ns], serialized in one pass
+    (:func:`.cdr.ring_state_runs`): what :func:`ring_state_message` builds for each sample, as bytes."""
+    return cdr.ring_state_runs(stamps_ns, frame_id, blocks)
+
+
+def imu_rate_fields(rings, variance_rad2_s2: float):
+    """angular_velocity (3) and its covariance (9) of one sample from (axis, estimate [rad/s], status) per
+    ring, by the rule of :func:`imu_rate_arrays`."""
+    rings = list(rings)
+    omega, cov = imu_rate_arrays([r[0] for r in rings], [r[1] for r in rings], [int(r[2]) for r in rings],
+                                 variance_rad2_s2)
+    return omega[0].tolist(), cov[0].tolist()
 
 
 def imu_message(stamp_ns: int, frame_id: str, sample, variance_rad2_s2: float, accel=None) -> Imu:
@@ -131,9 +177,9 @@ def imu_message(stamp_ns: int, frame_id: str, sample, variance_rad2_s2: float, a
     omega, cov = imu_rate_fields(((r.axis, r.estimated_rate_rad_s, r.status) for r in sample.rings), variance_rad2_s2)
     msg.angular_velocity = Vector3(x=omega[0], y=omega[1], z=omega[2])
     msg.angular_velocity_covariance = cov
-    msg.orientation_covariance = [-1.0] + [0.0] * 8
+    msg.orientation_covariance = list(ABSENT_COVARIANCE)
     if accel is None:
-        msg.linear_acceleration_covariance = [-1.0] + [0.0] * 8
+        msg.linear_acceleration_covariance = list(ABSENT_COVARIANCE)
     else:
         a = accel[0]
         msg.linear_acceleration = a if isinstance(a, Vector3) else Vector3(x=a[0], y=a[1], z=a[2])
