@@ -4,7 +4,9 @@ Run (after scripts/setup):
 
     scripts/env python bench/start_bench.py [--repeats 10]
 
-Each row is the best and the median of ``--repeats`` runs of a child process, from fork/exec to exit:
+Each row is the best and the median of ``--repeats`` runs of a child process, from fork/exec to exit,
+in wall time and in the child's CPU time (user + system, from ``wait4``: less moved by other processes
+on a loaded machine than the wall time):
 
 - ``python -c pass`` (the interpreter and site, the ROS wheels' path set-up included: the floor);
 - ``python -c "import numpy"`` (what every tool needs);
@@ -24,7 +26,8 @@ import time
 from ament_index_python.packages import get_package_prefix
 
 
-def wall_s(argv) -> float:
+def run_s(argv) -> tuple[float, float]:
+    """(wall, CPU) seconds of one run of ``argv``, its output discarded."""
     t0 = time.perf_counter()
     pid = os.fork()
     if pid == 0:
@@ -32,11 +35,12 @@ def wall_s(argv) -> float:
         os.dup2(fd, 1)
         os.dup2(fd, 2)
         os.execv(argv[0], argv)
-    _, status = os.waitpid(pid, 0)
+    _, status, usage = os.wait4(pid, 0)
+    wall = time.perf_counter() - t0
     if status != 0:
         msg = f'{argv} exited with status {status}'
         raise SystemExit(msg)
-    return time.perf_counter() - t0
+    return wall, usage.ru_utime + usage.ru_stime
 
 
 def main():
@@ -52,11 +56,12 @@ def main():
                                                     '--out', os.devnull, '--quiet']),
         ('ringgyro_sim --help', [sim, '--help']),
     ]
-    print('| process | best | median |')
-    print('|---|---|---|')
+    print('| process | wall, best | wall, median | CPU, best | CPU, median |')
+    print('|---|---|---|---|---|')
     for name, argv in cases:
-        walls = [wall_s(argv) for _ in range(args.repeats)]
-        print(f'| {name} | {min(walls) * 1e3:.0f} ms | {statistics.median(walls) * 1e3:.0f} ms |', flush=True)
+        walls, cpus = zip(*[run_s(argv) for _ in range(args.repeats)])
+        print(f'| {name} | {min(walls) * 1e3:.0f} ms | {statistics.median(walls) * 1e3:.0f} ms '
+              f'| {min(cpus) * 1e3:.0f} ms | {statistics.median(cpus) * 1e3:.0f} ms |', flush=True)
 
 
 if __name__ == '__main__':

@@ -31,10 +31,7 @@ import contextlib
 import os
 import pathlib
 import re
-import shutil
 import stat
-
-import yaml
 
 from ..errors import FileError
 
@@ -135,6 +132,8 @@ def text_lines(path, what: str, max_line_bytes: int):
 def scan_yaml(text: str, what: str, path, max_depth: int) -> None:
     """Refuse YAML that a loader could not build safely: aliases (``*name``, the alias bomb),
     nesting deeper than ``max_depth`` collections, or a syntax error; one line each."""
+    import yaml  # here, not at the top: PyYAML costs about 11 ms of a start that reads no YAML
+
     depth = 0
     try:
         for event in yaml.parse(text, Loader=yaml.SafeLoader):
@@ -153,8 +152,8 @@ def scan_yaml(text: str, what: str, path, max_depth: int) -> None:
         raise FileError(msg) from None
 
 
-def yaml_problem(exc: yaml.YAMLError) -> str:
-    """One line of a YAML error: the problem and where."""
+def yaml_problem(exc: Exception) -> str:
+    """One line of a YAML error (a ``yaml.YAMLError``): the problem and where."""
     problem = getattr(exc, 'problem', None)
     mark = getattr(exc, 'problem_mark', None)
     if problem and mark is not None:
@@ -193,6 +192,8 @@ def remove_stale(directory, pattern: re.Pattern) -> list[pathlib.Path]:
         path = pathlib.Path(entry.path)
         with contextlib.suppress(OSError):
             if entry.is_dir(follow_symlinks=False):
+                import shutil  # here: with its bz2 and lzma, 3 ms of every start, for a stale directory only
+
                 shutil.rmtree(path)
             else:
                 path.unlink()

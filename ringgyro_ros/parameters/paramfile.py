@@ -21,15 +21,14 @@ verdict everywhere. The rules, from ros2/rcl ``rcl_yaml_param_parser/src/parse.c
   (a later one overrides an earlier one), a repeated section merges into the first.
 
 Added here: the file is read only up to MAX_PARAMS_FILE_BYTES and nested at most MAX_DEPTH
-levels, so ``/dev/zero``, a binary file or a 3000-deep document is one line of error. No ROS
-imports.
+levels, so ``/dev/zero``, a binary file or a 3000-deep document is one line of error. PyYAML is
+imported where YAML is read, not with the module: it costs about 11 ms of a process start that
+reads none. No ROS imports.
 """
 from __future__ import annotations
 
 import dataclasses
 import re
-
-import yaml
 
 from .. import files
 from ..errors import ConfigError, FileError
@@ -143,6 +142,7 @@ class _Reader:
     ALIASES_REFUSED = 'are not allowed in ROS parameters (rcl refuses them)'
 
     def __init__(self, text: str, where: str):
+        import yaml
         self.where = where
         self._events = yaml.parse(text, Loader=yaml.SafeLoader)
         self.depth = 0
@@ -152,6 +152,7 @@ class _Reader:
         return ConfigError(f'{self.where}{line}: {text}')
 
     def next(self):
+        import yaml
         try:
             event = next(self._events)
         except yaml.YAMLError as exc:
@@ -168,6 +169,7 @@ class _Reader:
         return event
 
     def key(self, event) -> str:
+        import yaml
         if not isinstance(event, yaml.ScalarEvent):
             raise self.fail(event, 'a key must be a plain name, not a list or mapping')
         if not event.value:
@@ -183,6 +185,7 @@ class _Reader:
 
     def value(self, event, name: str):
         """The parameter value starting at ``event`` (a scalar or a list of scalars)."""
+        import yaml
         if isinstance(event, yaml.ScalarEvent):
             return self.scalar(event, name)
         if not isinstance(event, yaml.SequenceStartEvent):
@@ -208,6 +211,7 @@ class _Reader:
     # ---- structure -------------------------------------------------------------------
     def parameters(self, section: Section, prefix: str) -> None:
         """A mapping below ros__parameters (its MappingStart consumed)."""
+        import yaml
         while True:
             event = self.next()
             if isinstance(event, yaml.MappingEndEvent):
@@ -223,6 +227,7 @@ class _Reader:
 
     def nodes(self, tokens: list, sections: dict) -> None:
         """A mapping at the node-name level (its MappingStart consumed)."""
+        import yaml
         while True:
             event = self.next()
             if isinstance(event, yaml.MappingEndEvent):
@@ -259,6 +264,7 @@ class _Reader:
         return name
 
     def document_set(self) -> list[Section]:
+        import yaml
         sections: dict = {}
         while True:
             event = self.next()
@@ -295,6 +301,7 @@ class _TreeReader(_Reader):
     ALIASES_REFUSED = 'are not accepted'
 
     def node(self, event, path: str):
+        import yaml
         if isinstance(event, yaml.ScalarEvent):
             return self.scalar(event, path or 'the document')
         if isinstance(event, yaml.SequenceStartEvent):
@@ -311,6 +318,7 @@ class _TreeReader(_Reader):
         return tree
 
     def document(self):
+        import yaml
         value = None
         while True:
             event = self.next()
@@ -334,8 +342,43 @@ def read_yaml_tree(path, what: str, max_bytes: int = MAX_PARAMS_FILE_BYTES):
     return _TreeReader(text, f'{what} {path}').document()
 
 
+_PLAIN = r"(?!\.\.\.)(?:[A-Za-z0-9_+.]|-(?=[0-9.]))[A-Za-z0-9_+.\-]*"
+_QUOTED = r'"[ !#-\[\]-~]*"|' + r"'[ -&(-~]*'"
+_ITEM = re.compile(f' *(?:({_PLAIN})|({_QUOTED})) *(,|\\])')
+_ONE = re.compile(f'(?:({_PLAIN})|({_QUOTED}))')
+
+
+def _simple_value(text: str):
+    """The value of ``text`` as the YAML reader gives it, for the texts that need no YAML: one plain
+    scalar of ``A-Za-z0-9_+.-``, one single- or double-quoted scalar of printable ASCII without
+    escapes, or a flow list ``[...]`` of such scalars of one type. None for any other text, valid or
+    not (the YAML reader then reads it and gives its verdict); test/parameters checks the two agree."""
+    m = _ONE.fullmatch(text)
+    if m:
+        return scalar_value(m[1], False) if m[1] is not None else m[2][1:-1]
+    if not text.startswith('[') or text == '[]':
+        return None
+    items, pos = [], 1
+    while True:
+        m = _ITEM.match(text, pos)
+        if m is None:
+            return None
+        items.append(scalar_value(m[1], False) if m[1] is not None else m[2][1:-1])
+        pos = m.end()
+        if m[3] == ']':
+            break
+    if pos != len(text) or len({type(v) for v in items}) != 1:
+        return None
+    return items
+
+
 def parse_value(text: str, name: str):
-    """The value of ``-p NAME:=TEXT`` as rcl reads it (a scalar or a list of scalars)."""
+    """The value of ``-p NAME:=TEXT`` as rcl reads it (a scalar or a list of scalars); PyYAML is
+    imported only for a text :func:`_simple_value` does not take."""
+    value = _simple_value(text)
+    if value is not None:
+        return value
+    import yaml
     reader = _Reader(text, f'-p {name}')
     value = None
     while True:
@@ -409,6 +452,7 @@ def params_file_text(values: dict, header: str = '', node_name: str = NODE_NAME)
         node[parts[-1]] = value
 
     def scalar(v):
+        import yaml
         if isinstance(v, bool):
             return 'true' if v else 'false'
         if isinstance(v, float):

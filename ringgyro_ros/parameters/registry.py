@@ -12,7 +12,6 @@ types have no defaults of their own. No ROS imports.
 """
 from __future__ import annotations
 
-import difflib
 import math
 import re
 
@@ -385,6 +384,8 @@ PER_AXIS = {spec.name: spec.targets[0] for spec in SCHEMA if spec.per_axis}
 
 def did_you_mean(name: str, known=SPECS) -> str:
     """`` (did you mean NAME?)`` for the known name nearest to a misspelt ``name``, or ''."""
+    import difflib  # here: only a misspelt name needs it (1 ms of every start otherwise)
+
     near = difflib.get_close_matches(name, known, n=1)
     return f' (did you mean {near[0]}?)' if near else ''
 

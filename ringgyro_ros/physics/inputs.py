@@ -13,6 +13,7 @@ import dataclasses
 
 import numpy as np
 
+from .frozen import frozen
 from .settings import STANDARD_GRAVITY_M_S2
 
 ADAPTIVE_BASE_STEP_S = 2e-3
@@ -29,7 +30,7 @@ FORCE_TOLERANCE_M_S2 = 1e-4
 then within 1e-4 / omega_s^2, about 5e-15 m on the default support)."""
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class BodyInput:
     """Breakpoints of a piecewise-linear body input: times ``t_s`` (m,) [s], non-decreasing, rates
     ``w_rad_s`` (m, 3) [rad/s] and, where given, the specific force ``f_m_s2`` (m, 3) [m/s^2] (what an

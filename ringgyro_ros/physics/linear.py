@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
+from .frozen import frozen
 from .model import COL, ModalCoefficients
 
 J = np.array([[0.0, -1.0], [1.0, 0.0]])
@@ -87,7 +88,7 @@ def drive_force_phasor(coeffs: ModalCoefficients, electrodes: np.ndarray) -> np.
     return out
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class LinearModel:
     """Second-order linear matrices of one ring at a reference rate."""
 
@@ -192,7 +193,7 @@ def pull_in_margin(coeffs: ModalCoefficients, electrodes: np.ndarray) -> float:
     return float(np.min(np.linalg.eigvalsh(0.5 * (lin.stiffness + lin.stiffness.T))) / coeffs.k)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class OperatingPoint:
     """Steady drive of the nonlinear ring by first-order harmonic balance.
 

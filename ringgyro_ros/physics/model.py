@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
+from .frozen import frozen
 
 EPSILON0_F_M = 8.8541878128e-12
 """Vacuum permittivity [F/m] (CODATA 2018)."""
@@ -41,7 +42,7 @@ INERTIA_MODELS = ('radial', 'full')
 plus tangential (docs/full_inertia.md)."""
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class RingConfig:
     """Geometry, material and damping of the ring (paper section 4.1 by default).
 
@@ -142,7 +143,7 @@ class RingConfig:
         return math.sqrt(self.bending_stiffness_n_m3 / (self.density_kg_m3 * self.thickness_m * self.modal_mass_factor))
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class ModalCoefficients:
     """Coefficients of the modal equations (module docstring), in the chosen formulation.
 
@@ -257,7 +258,7 @@ class ModalCoefficients:
                 'input_x': float(input_axis[0]), 'input_y': float(input_axis[1]), 'input_z': float(input_axis[2])}
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class Electrode:
     """One electrode facing the ring's outer surface.
 

@@ -18,11 +18,11 @@ covariance use the same formulas the documentation derives. No ROS imports.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
+from .frozen import frozen
 from .model import ModalCoefficients
 
 BOLTZMANN_J_K = 1.380649e-23
@@ -39,7 +39,7 @@ about 0.1 s to 10^4 s."""
 FLICKER_PER_DECADE = 2
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class NoiseConfig:
     """The noise sources of one sensor (parameters ``noise.*``).
 

@@ -24,6 +24,7 @@ import operator
 import numpy as np
 
 from ..errors import ConfigError
+from .frozen import frozen
 from .settings import MAX_INPUT_RATE_RAD_S, STANDARD_GRAVITY_M_S2
 
 DEFAULT_MAX_GAP_S = 600.0
@@ -39,7 +40,7 @@ ZERO_CELSIUS_K = 273.15
 """0 degC in kelvin: sensor_msgs/Temperature's ``temperature`` is in degrees Celsius."""
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class Quantity:
     """One input quantity (module docstring).
 

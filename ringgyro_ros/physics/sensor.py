@@ -29,6 +29,7 @@ import dataclasses
 from . import noise
 from .batch import BANKS, RingBatch, check_rate
 from .design import design_ring
+from .frozen import frozen
 from .samples import SensorSample, Status
 from .settings import SensorConfig
 from .timing import SensorClock, timing_stream
@@ -36,7 +37,7 @@ from .timing import SensorClock, timing_stream
 __all__ = ['BANKS', 'GyroSensor', 'RingStatus', 'check_rate']
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class RingStatus:
     """What a front end reports of one ring between samples (the node's diagnostics)."""
 

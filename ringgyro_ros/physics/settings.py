@@ -3,8 +3,8 @@
 Built from parameters by :mod:`ringgyro_ros.parameters` (the registry declares every parameter's
 default, range and choices; these types have no defaults of their own). ``validate`` checks what a
 range cannot say: relations between settings and pull-in; the modes (:mod:`.drive_modes`,
-:mod:`.sense_modes`) check what they need. Each section is a frozen dataclass. Units are SI and
-stated in every name. No ROS imports.
+:mod:`.sense_modes`) check what they need. Each section is a frozen dataclass, made by :func:`.frozen.frozen`
+(no code generated at import). Units are SI and stated in every name. No ROS imports.
 """
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from ..errors import ConfigError
 from . import linear, noise
 from .drive_modes import DRIVE_MODES
 from .frame import AXES, AXIS_INDEX, PLANE_AXES  # noqa: F401 (the sensor frame, also read from here)
+from .frozen import frozen
 from .model import (
     Electrode,
     ModalCoefficients,
@@ -34,7 +35,7 @@ MAX_INPUT_RATE_RAD_S = 1000.0
 larger values are refused as non-physical instead of overflowing the model."""
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class LoopConfig:
     """The loops' settings (parameters ``drive.mode``, ``drive.amplitude_m``, ``drive.*_bandwidth_hz``,
     ``drive.v_ac_max_v``, ``sense.mode``, ``sense.bandwidth_hz``, ``sense.forcer_v_max_v``).
@@ -77,7 +78,7 @@ class LoopConfig:
         return SENSE_MODES[self.sense_mode]
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class ElectrodeConfig:
     """Electrode layout and voltages (docs/model.md, "Electrodes").
 
@@ -145,7 +146,7 @@ class ElectrodeConfig:
                 raise ConfigError(msg)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class ImperfectionConfig:
     """Manufacturing imperfections of the ring and the readout (docs/model.md section 10).
 
@@ -196,7 +197,7 @@ class ImperfectionConfig:
                                          self.damping_split_per_s, math.radians(self.damping_axis_deg), mode_number)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class OutputConfig:
     """The digital output of a real part: ``lowpass_hz`` a second-order Butterworth corner at the
     output rate [Hz] (0 = off), ``lsb_rad_s`` the quantisation step [rad/s] (0 = off)."""
@@ -211,7 +212,7 @@ class OutputConfig:
             raise ConfigError(msg)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class TemperatureConfig:
     """The resonator's temperature and what it does (docs/model.md section 10).
 
@@ -274,7 +275,7 @@ class TemperatureConfig:
         return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor, damping_ratio=zeta)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class TriadConfig:
     """How the rings sit in the sensor and what the electronics add per axis (parameters ``triad.*``).
 
@@ -315,7 +316,7 @@ VIBRATION_SUPPORT_FRACTION = 0.2
 its natural frequency (the response there is 4 % above the static one)."""
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class AccelerationConfig:
     """IEEE Std 1431's acceleration-sensitive drift as a parametric layer on top of the physics, for matching
     a datasheet (parameters ``acceleration.*``).
@@ -343,7 +344,7 @@ class AccelerationConfig:
                 np.asarray(self.g2_sensitivity_rad_s_per_m2_s4[3 * k:3 * k + 3], dtype=float))
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class VibrationConfig:
     """A vibration added to the specific force (parameters ``vibration.*``; :mod:`.vibration`).
 
@@ -404,7 +405,7 @@ class VibrationConfig:
             raise ConfigError(msg)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class SensorConfig:
     """Everything a :class:`GyroSensor` needs (built from the parameters file by
     :mod:`ringgyro_ros.parameters`)."""

@@ -35,12 +35,12 @@ nominal grid, stamps equal to the instants, nothing lost, and no generator is ev
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
 from ..errors import ConfigError
+from .frozen import frozen
 
 CLOCK_ERROR_MAX_PPM = 1e4
 """Largest accepted |timing.clock_error_ppm| [ppm] (1 %: beyond any crystal or MEMS oscillator)."""
@@ -68,7 +68,7 @@ CHUNK_SAMPLES = 4096
 """Draws are taken from each generator in chunks of this many samples' worth (block-size independent)."""
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class TimingConfig:
     """The sensor's clock (parameters ``timing.*``); all 0: an ideal clock.
 
@@ -180,7 +180,7 @@ def grid_instants(t0_s: float, rate_hz: float, after_index: int, t_end_s: float)
     return times[times <= t_end_s]
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class ClockBlock:
     """Consecutive samples of the sensor's clock.
 
@@ -353,7 +353,7 @@ class SensorClock:
         return j * (self.config.stamp_jitter_s / JITTER_TRUNCATED_STD)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class TimingFigures:
     """The clock as a record shows it (:func:`measure`); nan where the record cannot tell."""
 
