@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 import time
@@ -21,6 +22,11 @@ class HelpFormatter(argparse.HelpFormatter):
     """argparse's help with each option's default shown, where it has one (not None, off or empty) and
     its help does not already name it."""
 
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+        if width is None:   # argparse would import shutil for this (3 ms of every start, with bz2 and lzma)
+            width = terminal_columns() - 2
+        super().__init__(prog, indent_increment, max_help_position, width)
+
     def _get_help_string(self, action):
         text = action.help or ''
         default = action.default
@@ -28,6 +34,21 @@ class HelpFormatter(argparse.HelpFormatter):
                 or default == [] or default == argparse.SUPPRESS or isinstance(action, argparse._HelpAction)):
             return text
         return f'{text} (default: %(default)s)'
+
+
+def terminal_columns() -> int:
+    """The terminal's width in columns as ``shutil.get_terminal_size`` gives it: ``COLUMNS`` if set, else
+    standard output's terminal, else 80."""
+    try:
+        columns = int(os.environ['COLUMNS'])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns
+        except (AttributeError, ValueError, OSError):
+            columns = 0
+    return columns if columns > 0 else 80
 
 
 class Parser(argparse.ArgumentParser):

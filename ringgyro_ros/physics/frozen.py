@@ -49,6 +49,11 @@ def _make_init(cls, fields):
     qualname = cls.__qualname__
 
     def __init__(self, *args, **kwargs):
+        if not kwargs and len(args) == len(names):
+            object.__setattr__(self, '__dict__', dict(zip(names, args)))
+            if post_init is not None:
+                self.__post_init__()
+            return
         if len(args) > len(names):
             msg = f'{qualname}.__init__() takes {len(names) + 1} positional arguments but {len(args) + 1} were given'
             raise TypeError(msg)

@@ -445,7 +445,15 @@ class SensorConfig:
         return dataclasses.replace(self, per_axis=(), **changes)
 
     def validate(self) -> None:
-        """Check the whole configuration, including the pull-in limit; raise ConfigError."""
+        """Check the whole configuration, including the pull-in limit; raise ConfigError. The checks are a
+        function of the fields alone, so a configuration that passed once is not checked again (the
+        parameters' builder, the sensor and its ring batch each ask: 2 ms a time)."""
+        if self.__dict__.get('_valid'):
+            return
+        self._checks()
+        self.__dict__['_valid'] = True
+
+    def _checks(self) -> None:
         if self.per_axis:
             for (section, field), values in self.per_axis:
                 if len(values) != 3:
