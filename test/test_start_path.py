@@ -1,17 +1,21 @@
 """What a process start loads (docs/performance.md, "Process start"): no YAML library for a run that
-reads no parameters file and only simple ``--param`` values, and the settings types are dataclasses
-that behave as generated frozen ones do. Not timed: the time is bench/start_bench.py's."""
+reads no parameters file and only simple ``--param`` values, no ``numpy.random`` for a run without
+noise (the kernel's generators seeded from NumPy's SeedSequence hash computed in Python), and the
+settings types are dataclasses that behave as generated frozen ones do. Not timed: the time is
+bench/start_bench.py's."""
 import dataclasses
 import os
 import random
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from ringgyro_ros import parameters as cfg
 from ringgyro_ros.errors import ConfigError
 from ringgyro_ros.parameters import paramfile
+from ringgyro_ros.physics import noise
 from ringgyro_ros.physics.frozen import frozen
 
 SIM_RUN = """
@@ -37,6 +41,13 @@ def test_a_run_without_a_file_loads_no_yaml():
     status, loaded = loaded_after_run('--param', 'axes:=["z"]', '--param', 'noise.seed:=7')
     assert status == 0
     assert 'yaml' not in loaded
+    assert 'numpy.random' in loaded              # noise is on at the defaults: the pickoff's stream
+
+
+def test_a_run_without_noise_loads_no_numpy_random():
+    status, loaded = loaded_after_run('--param', 'noise.enabled:=false')
+    assert status == 0
+    assert loaded == set()
 
 
 def test_a_parameters_file_still_loads_yaml(tmp_path):
@@ -162,3 +173,35 @@ def test_the_settings_equal_when_built_twice():
     a, b = cfg.default_settings(), cfg.default_settings()
     assert a == b and hash(a.noise) == hash(b.noise)
     assert dataclasses.replace(a, steps_per_cycle=a.steps_per_cycle + 1) != a
+
+
+# ---- the kernel's seeds without numpy.random -------------------------------------------------------
+
+ENTROPIES = [[0], [1], [5, 0, 0], [2**31 - 1, 2, 5], [2**40, 3], [1, 2, 3, 4, 5, 6, 7], [0] * 5, [2**64 + 5, 7, 2**33]]
+
+
+def test_seed_words_are_numpys_seed_sequence():
+    rng = random.Random(5)
+    entropies = ENTROPIES + [[rng.randrange(2**31), rng.randrange(3), rng.randrange(8)] for _ in range(100)]
+    for entropy in entropies:
+        theirs, mine = np.random.SeedSequence(entropy), noise.SeedWords(entropy)
+        assert list(mine.pool) == theirs.pool.tolist(), entropy
+        for n in (1, 4, 7):
+            for dtype in (np.uint32, np.uint64):
+                got, want = mine.generate_state(n, dtype), theirs.generate_state(n, dtype)
+                assert got.dtype == want.dtype and np.array_equal(got, want), (entropy, n, dtype)
+
+
+def test_kernel_state_is_the_streams_state():
+    for seed in (1, 2, 12345, 2**31 - 1):
+        for axis in 'xyz':
+            for source in range(6):
+                want = noise.xoshiro_state(noise.stream(seed, axis, source))
+                assert noise.kernel_state(seed, axis, source).tobytes() == want.tobytes()
+
+
+def test_seed_words_refuse_what_they_do_not_compute():
+    with pytest.raises(ValueError):
+        noise.SeedWords([-1])
+    with pytest.raises(TypeError):
+        noise.SeedWords([1]).generate_state(2, np.int64)

@@ -52,7 +52,7 @@ class CarrierBank(RingBank):
         self._force = [None] * self.n
 
     def _seed_state(self, i: int, seed: int, axis: str) -> None:
-        self.state.set_rng('rng0', i, noise.xoshiro_state(noise.stream(seed, axis, noise.STREAM_THERMAL)))
+        self.state.set_rng('rng0', i, noise.kernel_state(seed, axis, noise.STREAM_THERMAL))
 
     def _configure_stepper(self, i: int, design) -> None:
         h = design.carrier_step_s

@@ -38,7 +38,7 @@ def start(ctrl: kernel.Controller, i: int, design, omega_rad_s: float, phasor_a,
 
 def seed(ctrl: kernel.Controller, i: int, seed_value: int, axis: str) -> None:
     """Ring ``i``'s readout-noise generator (its own stream of the run's seed)."""
-    ctrl.set_rng('rng0', i, noise.xoshiro_state(noise.stream(seed_value, axis, noise.STREAM_LOOP)))
+    ctrl.set_rng('rng0', i, noise.kernel_state(seed_value, axis, noise.STREAM_LOOP))
 
 
 def restart_clock(ctrl: kernel.Controller, i: int, t_s: float) -> None:

@@ -35,7 +35,7 @@ class EnvelopeBank(RingBank):
         """The last call's steps, fast steps, anchors and linearisations per ring (docs/performance.md)."""
 
     def _seed_state(self, i: int, seed: int, axis: str) -> None:
-        self.state.set_rng('rng0', i, noise.xoshiro_state(noise.stream(seed, axis, noise.STREAM_THERMAL)))
+        self.state.set_rng('rng0', i, noise.kernel_state(seed, axis, noise.STREAM_THERMAL))
 
     def _configure_stepper(self, i: int, design) -> None:
         """Electrode voltages and drive frequency (the motion goes on: the drive phase continues from where

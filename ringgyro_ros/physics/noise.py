@@ -19,6 +19,7 @@ covariance use the same formulas the documentation derives. No ROS imports.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -90,7 +91,7 @@ def resolve_seed(seed: int) -> int:
     if seed:
         return int(seed)
     # within the parameter's range (a logged seed must be settable): 1 .. 2^31 - 1
-    return int(np.random.SeedSequence().generate_state(1, np.uint32)[0] % (2**31 - 1)) + 1
+    return int.from_bytes(os.urandom(8), 'little') % (2**31 - 1) + 1
 
 
 def stream(seed: int, axis: str, source: int) -> np.random.SeedSequence:
@@ -98,12 +99,93 @@ def stream(seed: int, axis: str, source: int) -> np.random.SeedSequence:
     return np.random.SeedSequence([int(seed), AXIS_STREAM[axis], source])
 
 
-def xoshiro_state(seq: np.random.SeedSequence) -> np.ndarray:
-    """Four uint64 words for the kernel's xoshiro256** generator, as float64 bit patterns."""
+def xoshiro_state(seq) -> np.ndarray:
+    """Four uint64 words for the kernel's xoshiro256** generator, as float64 bit patterns, from a
+    ``numpy.random.SeedSequence`` (or :class:`SeedWords`)."""
     words = seq.generate_state(4, np.uint64)
     if not words.any():
         words[0] = 1
     return words.view(np.float64)
+
+
+def kernel_state(seed: int, axis: str, source: int) -> np.ndarray:
+    """:func:`xoshiro_state` of :func:`stream` ``(seed, axis, source)``, without importing
+    ``numpy.random`` (:class:`SeedWords`): the kernel's generators are seeded on every start, noise
+    on or off, and ``numpy.random`` costs about 10 ms of a start."""
+    return xoshiro_state(SeedWords([int(seed), AXIS_STREAM[axis], source]))
+
+
+_MASK32 = 0xFFFFFFFF
+_INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38DED
+_MIX_MULT_L, _MIX_MULT_R = 0xCA01F9DD, 0x4973F715
+_XSHIFT = 16
+_POOL_SIZE = 4
+
+
+class SeedWords:
+    """The words ``numpy.random.SeedSequence(entropy).generate_state`` gives, computed in Python: the
+    same hash (M. O'Neill's seed_seq mixing, as NumPy's ``bit_generator.pyx`` implements it) on a
+    pool of four 32-bit words, for a list of non-negative integers without a spawn key.
+    test/test_start_path.py holds it equal to NumPy's.
+
+    Parameters
+    ----------
+    entropy : list of int
+        Non-negative integers, each taken as its 32-bit words, least significant first.
+    """
+
+    def __init__(self, entropy):
+        words = []
+        for value in entropy:
+            v = int(value)
+            if v < 0:
+                msg = f'SeedWords takes non-negative integers, got {value!r}'
+                raise ValueError(msg)
+            words.append(v & _MASK32)
+            v >>= 32
+            while v:
+                words.append(v & _MASK32)
+                v >>= 32
+        hash_const = _INIT_A
+
+        def hashmix(value):
+            nonlocal hash_const
+            value ^= hash_const
+            hash_const = (hash_const * _MULT_A) & _MASK32
+            value = (value * hash_const) & _MASK32
+            return value ^ (value >> _XSHIFT)
+
+        def mix(x, y):
+            result = (_MIX_MULT_L * x - _MIX_MULT_R * y) & _MASK32
+            return result ^ (result >> _XSHIFT)
+
+        pool = [hashmix(words[i] if i < len(words) else 0) for i in range(_POOL_SIZE)]
+        for i_src in range(_POOL_SIZE):
+            for i_dst in range(_POOL_SIZE):
+                if i_src != i_dst:
+                    pool[i_dst] = mix(pool[i_dst], hashmix(pool[i_src]))
+        for i_src in range(_POOL_SIZE, len(words)):
+            for i_dst in range(_POOL_SIZE):
+                pool[i_dst] = mix(pool[i_dst], hashmix(words[i_src]))
+        self.pool = tuple(pool)
+        """The mixed entropy pool (4 words), as ``SeedSequence.pool``."""
+
+    def generate_state(self, n_words: int, dtype=np.uint32) -> np.ndarray:
+        """``n_words`` words of ``dtype`` (uint32 or uint64), as ``SeedSequence.generate_state``."""
+        wide = np.dtype(dtype) == np.dtype(np.uint64)
+        if not wide and np.dtype(dtype) != np.dtype(np.uint32):
+            msg = f'SeedWords.generate_state takes uint32 or uint64, got {dtype!r}'
+            raise TypeError(msg)
+        hash_const = _INIT_B
+        out = []
+        for i in range(n_words * (2 if wide else 1)):
+            value = self.pool[i % _POOL_SIZE] ^ hash_const
+            hash_const = (hash_const * _MULT_B) & _MASK32
+            value = (value * hash_const) & _MASK32
+            out.append(value ^ (value >> _XSHIFT))
+        if wide:
+            return np.array([lo | (hi << 32) for lo, hi in zip(out[::2], out[1::2])], dtype=np.uint64)
+        return np.array(out, dtype=np.uint32)
 
 
 def thermal_force_psd(coeffs: ModalCoefficients, temperature_k: float) -> float:

@@ -68,7 +68,8 @@ class GyroSensor(RingBatch):
         super().__init__([config.for_axis(axis) for axis in config.axes], list(config.axes),
                          [self.seed] * len(config.axes), omega_initial_rad_s)
         self.config = config
-        self.clock = SensorClock(config.timing, config.output_rate_hz, timing_stream(self.seed))
+        self.clock = SensorClock(config.timing, config.output_rate_hz,
+                                 timing_stream(self.seed) if config.timing.draws else None)
         """The sensor's clock (:mod:`.timing`): true instants, stamps, losses (``clock.dropped``)."""
 
     @property

@@ -92,6 +92,11 @@ class TimingConfig:
     drop_probability: float = 0.0
     drop_burst_mean: float = 0.0
 
+    @property
+    def draws(self) -> bool:
+        """True if the clock draws random numbers (jitter or losses): it then needs a seed sequence."""
+        return self.stamp_jitter_s > 0.0 or self.drop_probability > 0.0
+
     def validate(self, output_rate_hz: float | None = None) -> None:
         """ConfigError (one line naming the parameter) on a value the clock cannot model; with
         ``output_rate_hz`` [Hz] also a jitter too large to keep the stamps in order at that rate."""
@@ -288,7 +293,7 @@ class SensorClock:
         """Samples lost since the start."""
         draws_jitter = config.stamp_jitter_s > 0.0
         draws_loss = config.drop_probability > 0.0
-        if (draws_jitter or draws_loss) and seq is None:
+        if config.draws and seq is None:
             msg = 'the sensor clock draws jitter or losses and needs a seed sequence (timing_stream(seed))'
             raise ValueError(msg)
         # children by key, not seq.spawn (which counts: the same sequence passed twice would give two streams)
