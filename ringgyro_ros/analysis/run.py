@@ -18,7 +18,7 @@ import numpy as np
 
 from ..physics import linear
 from ..physics.model import ModalCoefficients, electrode_array
-from . import compute, figures
+from . import compute
 
 PAPER_RATE_RAD_S = 2.0 * math.pi
 FIGURE_STEPS_PER_CYCLE = 64
@@ -57,6 +57,7 @@ def write_csv(path, header, rows):
 
 def frequencies(config, out: pathlib.Path, omega_max_rad_s: float = 100.0, sim_rates=(0.0, 2 * math.pi, 30.0, 60.0,
                 100.0)):
+    from . import figures  # here: matplotlib costs about half a second of every start
     grid = sorted(set(np.round(np.arange(0.0, omega_max_rad_s + 1e-9, 2.5), 9)) | {PAPER_RATE_RAD_S})
     table = compute.frequency_table(config, grid)
     sim = compute.simulated_frequencies(config, list(sim_rates))
@@ -71,6 +72,7 @@ def frequencies(config, out: pathlib.Path, omega_max_rad_s: float = 100.0, sim_r
 
 
 def amplitude_ratio(config, out: pathlib.Path, points: int = 41, half_widths: float = 6.0, progress=None):
+    from . import figures  # here: matplotlib costs about half a second of every start
     c = dataclasses.replace(config, axes=('z',))
     wd = compute.drive_omega(c)
     w0 = config.ring.omega0_rad_s
@@ -98,6 +100,7 @@ def _cases(config):
 
 
 def time_response(config, out: pathlib.Path, duration_s: float = 0.2):
+    from . import figures  # here: matplotlib costs about half a second of every start
     runs, rows = [], []
     for label, c in _cases(config):
         t, x, _ = compute.trajectory(c, PAPER_RATE_RAD_S, duration_s)
@@ -112,6 +115,7 @@ def time_response(config, out: pathlib.Path, duration_s: float = 0.2):
 
 
 def phase(config, out: pathlib.Path, settle_s: float = 0.6, cycles: int = 40):
+    from . import figures  # here: matplotlib costs about half a second of every start
     runs, rows = [], []
     for label, c in _cases(config):
         wd = compute.drive_omega(c)
@@ -128,6 +132,7 @@ def phase(config, out: pathlib.Path, settle_s: float = 0.6, cycles: int = 40):
 
 def poincare(config, out: pathlib.Path, settle_s: float = 1.0, periods: int = 2000):
     """Sections at steady state (after ``settle_s``) and, for contrast, from the start."""
+    from . import figures  # here: matplotlib costs about half a second of every start
     sections, rows = [], []
     for gamma in (True, False):
         c = fine(large_drive(config, gamma))
@@ -249,6 +254,7 @@ def allan(out: pathlib.Path, tau0_s: float, data: dict, analytic=None, title: st
     tau), allan_figures.csv and allan.png; returns {axis: NoiseFigures}.
     """
     from . import allan as adev_mod
+    from . import figures  # here: matplotlib costs about half a second of every start
 
     curves, fits = {}, {}
     for axis, rate in data.items():
@@ -296,7 +302,7 @@ def bode(config, out: pathlib.Path, points: int = 15, f_min_hz: float = 0.2, f_m
     open-loop sense pole; the sampled rebalance loop), with the output decimator: bode.csv, bode.png.
     The summary has each mode's -3 dB frequency of the output and of the loop alone (decimator
     divided out; what ``sense.bandwidth_hz`` sets), the analytic loop's and the group delay."""
-    from . import response
+    from . import figures, response  # here: matplotlib costs about half a second of every start
 
     rows, curves, summary = [], [], {}
     for mode, c in sense_modes(config):
@@ -333,7 +339,7 @@ def bode(config, out: pathlib.Path, points: int = 15, f_min_hz: float = 0.2, f_m
 def linearity(config, out: pathlib.Path, points: int = 13) -> dict:
     """Scale-factor error against rate up to the range, both sense modes, with and without gamma:
     linearity.csv/.png."""
-    from . import response
+    from . import figures, response  # here: matplotlib costs about half a second of every start
 
     rates = np.linspace(-config.range_rad_s, config.range_rad_s, points) * 0.98
     rates = rates[rates != 0.0]
