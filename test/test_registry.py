@@ -67,7 +67,9 @@ def test_every_setting_is_set_by_exactly_one_parameter():
 def test_settings_types_have_no_defaults_but_the_registrys():
     """One default per parameter. The settings types of physics/settings.py have none; RingConfig,
     NoiseConfig and TimingConfig (physics/model.py, physics/noise.py, physics/timing.py, used directly by
-    the physics tests) keep theirs, held equal to the registry's here."""
+    the physics and its tests) declare theirs, and the registry reads them: each of its parameters that
+    sets one of their fields has that field's default object itself as its default (a number or a string
+    written again in the registry is another object), and the defaults build the same sections."""
     problems = []
     for cls in (*SECTION_TYPES.values(), settings.SensorConfig):
         if cls in (RingConfig, NoiseConfig, TimingConfig):
@@ -75,13 +77,22 @@ def test_settings_types_have_no_defaults_but_the_registrys():
         problems += [f'{cls.__name__}.{f.name} has a default of its own' for f in dataclasses.fields(cls)
                      if f.name != 'per_axis' and (f.default is not dataclasses.MISSING
                                                   or f.default_factory is not dataclasses.MISSING)]
+    owners = {'ring': RingConfig, 'noise': NoiseConfig, 'timing': TimingConfig}
+    read = set()
+    for spec in cfg.SCHEMA:
+        for section, name in spec.targets:
+            if section in owners:
+                field = owners[section].__dataclass_fields__[name]
+                read.add((section, name))
+                if spec.default is not field.default:
+                    problems.append(f'{spec.name}: the registry writes its default {spec.default!r} again; '
+                                    f'{owners[section].__name__}.{name} declares {field.default!r}')
+    problems += [f'{cls.__name__}.{f.name}: set by no parameter' for section, cls in owners.items()
+                 for f in dataclasses.fields(cls) if (section, f.name) not in read]
     defaults = cfg.default_settings()
-    for section, cls in (('ring', RingConfig), ('noise', NoiseConfig), ('timing', TimingConfig)):
-        own = cls()
-        for f in dataclasses.fields(cls):
-            if getattr(own, f.name) != getattr(getattr(defaults, section), f.name):
-                problems.append(f'{cls.__name__}.{f.name} defaults to {getattr(own, f.name)!r}, the registry to '
-                                f'{getattr(getattr(defaults, section), f.name)!r}')
+    for section, cls in owners.items():
+        if getattr(defaults, section) != cls():
+            problems.append(f'the default {section} section is not {cls.__name__}()')
     _report(problems)
 
 

@@ -7,8 +7,9 @@ own), whether it may change while the node runs (``live``), and ``setting``: the
 :class:`~ringgyro_ros.physics.settings.SensorConfig` it sets. Everything else follows from it: the
 node's ``ParameterDescriptor`` (:mod:`ringgyro_ros.ros.parameters`), the checks of values
 (:mod:`.values`), the per-axis map :data:`PER_AXIS`, the settings (:mod:`.builder`), and the shipped
-``config/ringgyro.yaml`` and the README's table (held equal by test/test_registry.py). The settings
-types have no defaults of their own. No ROS imports.
+``config/ringgyro.yaml`` and the README's table (held equal by test/test_registry.py). The defaults
+of the ring's, the noise's and the clock's parameters are read from their settings types (:data:`_RING`);
+the other settings types have no defaults of their own. No ROS imports.
 """
 from __future__ import annotations
 
@@ -17,12 +18,19 @@ import re
 
 from ..errors import ConfigError
 from ..physics.drive_modes import DRIVE_MODES
-from ..physics.model import INERTIA_MODELS
+from ..physics.model import INERTIA_MODELS, RingConfig
 from ..physics.modes import choices_text
+from ..physics.noise import NoiseConfig
 from ..physics.quantities import MAX_SPECIFIC_FORCE_M_S2, TEMPERATURE_RANGE_K
 from ..physics.sense_modes import SENSE_MODES
-from ..physics.timing import CLOCK_ERROR_MAX_PPM, STAMP_OFFSET_MAX_S
+from ..physics.timing import CLOCK_ERROR_MAX_PPM, STAMP_OFFSET_MAX_S, TimingConfig
 from ..physics.vibration import RANDOM_PERIOD_S
+
+_RING, _NOISE, _TIMING = RingConfig(), NoiseConfig(), TimingConfig()
+"""Where the defaults of the ``ring.*``, ``model.*``, ``noise.*``, ``timing.*`` and ``temperature.k``
+parameters are declared: the fields of those three settings types, which the physics, its tests and the
+tools also build directly (``RingConfig(nonlinear=False)``). Every other parameter's default is written
+here; the other settings types have none. One default per parameter either way."""
 
 SECTIONS = {'imperfection': 'imperfections'}
 """Parameter prefixes whose :class:`SensorConfig` section is named otherwise (the others: the prefix)."""
@@ -132,24 +140,25 @@ SCHEMA = (
               'docs/performance.md)',
               choices=('carrier', 'envelope')),
     ParamSpec('output_rate_hz', 200.0, 'Output data rate [Hz]', (1.0, 10000.0), live=True),
-    ParamSpec('model.formulation', 'consistent',
+    ParamSpec('model.formulation', _RING.formulation,
               'consistent (SI forces, c = 2 zeta omega0 m) or paper (Eqs. 12, 13, 15 as printed)',
               choices=('consistent', 'paper'), setting='ring.formulation'),
-    ParamSpec('model.nonlinear', True, 'Keep the geometric nonlinearity gamma (false: gamma = 0)',
+    ParamSpec('model.nonlinear', _RING.nonlinear, 'Keep the geometric nonlinearity gamma (false: gamma = 0)',
               setting='ring.nonlinear'),
-    ParamSpec('model.inertia', 'radial',
+    ParamSpec('model.inertia', _RING.inertia,
               'radial (Eq. 1: the radial motion\'s inertia alone, angular gain 1/n^2) or full (with the tangential '
               'motion of the inextensional mode: Bryan\'s gain 2/(n^2 + 1), omega0 lower by n/sqrt(n^2 + 1); '
               'model.formulation consistent only)', choices=INERTIA_MODELS, setting='ring.inertia'),
-    ParamSpec('ring.radius_m', 500e-6, 'Mean ring radius r [m]', (1e-6, 1.0)),
-    ParamSpec('ring.thickness_m', 12.5e-6, 'Radial thickness h [m]', (1e-8, 1.0)),
-    ParamSpec('ring.height_m', 30e-6, 'Axial height b [m]', (1e-8, 1.0)),
-    ParamSpec('ring.youngs_modulus_pa', 210e9, "Young's modulus E [Pa]", (1e6, 1e13)),
-    ParamSpec('ring.density_kg_m3', 8800.0, 'Density rho [kg/m^3]', (1.0, 1e5)),
-    ParamSpec('ring.damping_ratio', 1e-4, 'Modal damping ratio zeta [-] (Q = 1/(2 zeta))', (0.0, 0.5), per_axis=True),
-    ParamSpec('ring.mode_number', 2, 'Flexural mode number n [-]', (2, 8)),
-    ParamSpec('ring.support_stiffness_n_m3', 0.0, 'Radial support stiffness k_r per unit area [N/m^3]',
-              (0.0, 1e15)),
+    ParamSpec('ring.radius_m', _RING.radius_m, 'Mean ring radius r [m]', (1e-6, 1.0)),
+    ParamSpec('ring.thickness_m', _RING.thickness_m, 'Radial thickness h [m]', (1e-8, 1.0)),
+    ParamSpec('ring.height_m', _RING.height_m, 'Axial height b [m]', (1e-8, 1.0)),
+    ParamSpec('ring.youngs_modulus_pa', _RING.youngs_modulus_pa, "Young's modulus E [Pa]", (1e6, 1e13)),
+    ParamSpec('ring.density_kg_m3', _RING.density_kg_m3, 'Density rho [kg/m^3]', (1.0, 1e5)),
+    ParamSpec('ring.damping_ratio', _RING.damping_ratio, 'Modal damping ratio zeta [-] (Q = 1/(2 zeta))', (0.0, 0.5),
+              per_axis=True),
+    ParamSpec('ring.mode_number', _RING.mode_number, 'Flexural mode number n [-]', (2, 8)),
+    ParamSpec('ring.support_stiffness_n_m3', _RING.support_stiffness_n_m3,
+              'Radial support stiffness k_r per unit area [N/m^3]', (0.0, 1e15)),
     ParamSpec('electrodes.layout', 'push_pull',
               'push_pull (4 drive + 4 biased pickoffs), drive_only (the paper\'s 4) or custom',
               choices=('push_pull', 'drive_only', 'custom')),
@@ -198,14 +207,14 @@ SCHEMA = (
     ParamSpec('start.steady_state', True,
               'Start each ring on its steady drive orbit (false: from rest, reported as settling)',
               setting='start_steady_state'),
-    ParamSpec('noise.enabled', True, 'Master switch of every noise source (false: a deterministic sensor)'),
-    ParamSpec('noise.thermomechanical', True,
+    ParamSpec('noise.enabled', _NOISE.enabled, 'Master switch of every noise source (false: a deterministic sensor)'),
+    ParamSpec('noise.thermomechanical', _NOISE.thermomechanical,
               'Brownian force noise on both modes, one-sided PSD 4 k_B T c (fluctuation-dissipation)'),
     ParamSpec('output.lowpass_hz', 0.0,
               'Digital low-pass of the output (2nd-order Butterworth at the output rate) [Hz]; 0 = off',
               (0.0, 5000.0)),
     ParamSpec('output.lsb_rad_s', 0.0, 'Output quantisation step [rad/s]; 0 = off', (0.0, 1.0)),
-    ParamSpec('temperature.k', 300.0,
+    ParamSpec('temperature.k', _NOISE.temperature_k,
               'Ambient (and initial die) temperature [K] while no temperature input is given: the thermal noise '
               'bath and the tempcos', TEMPERATURE_RANGE_K, setting=('temperature.k', 'noise.temperature_k')),
     ParamSpec('temperature.reference_k', 300.0, 'Design and calibration temperature [K] (the ring.* values are its)',
@@ -228,11 +237,11 @@ SCHEMA = (
     ParamSpec('temperature.bias_rate_coefficient_rad_s_per_k_s', 0.0,
               'Bias per rate of change of the die temperature [rad/s per K/s] (IEEE 1431 dT/dt term)', (-10.0, 10.0),
               per_axis=True),
-    ParamSpec('noise.pickoff_density_m_rthz', 1e-14,
+    ParamSpec('noise.pickoff_density_m_rthz', _NOISE.pickoff_density_m_rthz,
               'Readout displacement noise density on A and B [m/sqrt(Hz)]; 0 = off', (0.0, 1e-6), per_axis=True),
-    ParamSpec('noise.seed', 0, 'Noise seed: 0 = fresh from the operating system (logged), > 0 = reproducible',
+    ParamSpec('noise.seed', _NOISE.seed, 'Noise seed: 0 = fresh from the operating system (logged), > 0 = reproducible',
               (0, 2**31 - 1)),
-    ParamSpec('noise.bias_instability_rad_s', 0.0,
+    ParamSpec('noise.bias_instability_rad_s', _NOISE.bias_instability_rad_s,
               'Electronics flicker noise as the IEEE 952 bias instability B (Allan floor 0.664 B) [rad/s]; 0 = off',
               (0.0, 1.0), per_axis=True),
     ParamSpec('imperfection.frequency_split_hz', 0.0, 'Frequency split between the two modes [Hz]', (0.0, 1e3),
@@ -245,7 +254,7 @@ SCHEMA = (
               (-180.0, 180.0), per_axis=True),
     ParamSpec('imperfection.demodulator_phase_error_rad', 0.0, 'Phase error of the sense demodulator reference [rad]',
               (-math.pi, math.pi), per_axis=True),
-    ParamSpec('ring.translation_stiffness_n_m', 200.0,
+    ParamSpec('ring.translation_stiffness_n_m', _RING.translation_stiffness_n_m,
               'Stiffness of the support against the ring\'s in-plane translation (the n = 1 rigid motion) [N/m]; '
               '0 = rigid. With the ring\'s mass it sets the support frequency (22 kHz by default); a specific force f '
               'moves the ring by -f / omega_s^2, which moves every electrode gap', (0.0, 1e12), per_axis=True),
@@ -292,21 +301,22 @@ SCHEMA = (
               'Turn-on bias per axis, 1 sigma [rad/s]: drawn at each start from the noise seed, constant while '
               'running (repeatability; distinct from the in-run bias instability)', (0.0, 1.0),
               check=_length(3, 'three numbers (x, y, z)')),
-    ParamSpec('noise.rate_random_walk_rad_s2_rthz', 0.0,
+    ParamSpec('noise.rate_random_walk_rad_s2_rthz', _NOISE.rate_random_walk_rad_s2_rthz,
               'Electronics rate random walk K, sigma(tau) = K sqrt(tau/3) [rad/s/sqrt(s)]; 0 = off', (0.0, 1.0),
               per_axis=True),
-    ParamSpec('timing.clock_error_ppm', 0.0,
+    ParamSpec('timing.clock_error_ppm', _TIMING.clock_error_ppm,
               "The sensor's clock error epsilon [ppm]: it samples at output_rate_hz (1 + epsilon) and its stamps "
               'run (1 + epsilon) fast (docs/timing.md)', (-CLOCK_ERROR_MAX_PPM, CLOCK_ERROR_MAX_PPM)),
-    ParamSpec('timing.stamp_offset_s', 0.0,
+    ParamSpec('timing.stamp_offset_s', _TIMING.stamp_offset_s,
               'Stamp minus the sensor clock at the true sampling instant, t_d [s], either sign',
               (-STAMP_OFFSET_MAX_S, STAMP_OFFSET_MAX_S)),
-    ParamSpec('timing.stamp_jitter_s', 0.0,
+    ParamSpec('timing.stamp_jitter_s', _TIMING.stamp_jitter_s,
               'White jitter of the stamps, standard deviation [s] (bounded: the stamps stay strictly increasing; '
               'at most 0.148 / output_rate_hz)', (0.0, math.inf)),
-    ParamSpec('timing.drop_probability', 0.0, 'Long-run fraction of samples lost [-] (the stream skips them)',
-              (0.0, 1.0), check=lambda v: 'the fraction of samples lost must be below 1' if v >= 1.0 else None),
-    ParamSpec('timing.drop_burst_mean', 0.0,
+    ParamSpec('timing.drop_probability', _TIMING.drop_probability,
+              'Long-run fraction of samples lost [-] (the stream skips them)', (0.0, 1.0),
+              check=lambda v: 'the fraction of samples lost must be below 1' if v >= 1.0 else None),
+    ParamSpec('timing.drop_burst_mean', _TIMING.drop_burst_mean,
               'Mean length of a run of lost samples [samples]; with losses at least max(1, p / (1 - p)), '
               'p = timing.drop_probability', (0.0, math.inf)),
 )
