@@ -352,7 +352,8 @@ def _simple_value(text: str):
     """The value of ``text`` as the YAML reader gives it, for the texts that need no YAML: one plain
     scalar of ``A-Za-z0-9_+.-``, one single- or double-quoted scalar of printable ASCII without
     escapes, or a flow list ``[...]`` of such scalars of one type. None for any other text, valid or
-    not (the YAML reader then reads it and gives its verdict); test/parameters checks the two agree."""
+    not (the YAML reader then reads it and gives its verdict); test/test_start_path.py checks the two
+    agree."""
     m = _ONE.fullmatch(text)
     if m:
         return scalar_value(m[1], False) if m[1] is not None else m[2][1:-1]
