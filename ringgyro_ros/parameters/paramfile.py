@@ -46,20 +46,21 @@ _SPECIAL_FLOATS = {'.nan': float('nan'), '.NaN': float('nan'), '.NAN': float('na
                    **{f'{sign}.{inf}': (-1.0 if sign == '-' else 1.0) * float('inf')
                       for sign in ('', '+', '-') for inf in ('inf', 'Inf', 'INF')}}
 _SPACE = r'[ \t\n\v\f\r]*'
-_STRTOL = re.compile(_SPACE + r'([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)')
-_STRTOD_DEC = re.compile(_SPACE + r'[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?')
-_STRTOD_HEX = re.compile(_SPACE + r'([+-]?)(0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?)')
-_STRTOD_INF = re.compile(_SPACE + r'([+-]?)(?:inf|infinity)', re.IGNORECASE)
-_STRTOD_NAN = re.compile(_SPACE + r'[+-]?nan(?:\([0-9A-Za-z_]*\))?', re.IGNORECASE)
+# patterns compiled on first use (re caches them): compiling them all costs about 1 ms of every start
+_STRTOL = _SPACE + r'([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)'
+_STRTOD_DEC = _SPACE + r'[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?'
+_STRTOD_HEX = _SPACE + r'([+-]?)(0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?)'
+_STRTOD_INF = r'(?i)' + _SPACE + r'([+-]?)(?:inf|infinity)'
+_STRTOD_NAN = r'(?i)' + _SPACE + r'[+-]?nan(?:\([0-9A-Za-z_]*\))?'
 _SMALLEST_NORMAL = 2.2250738585072014e-308
 _INT64 = (-2**63, 2**63 - 1)
-_NAME_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+_NAME_TOKEN = r'[A-Za-z_][A-Za-z0-9_]*'
 
 TYPE_NAMES = {bool: 'boolean', int: 'integer', float: 'double', str: 'string'}
 
 
 def _strtol(text: str):
-    m = _STRTOL.fullmatch(text)
+    m = re.fullmatch(_STRTOL, text)
     if m is None:
         return None
     sign, digits = m.groups()
@@ -76,19 +77,19 @@ def _strtol(text: str):
 def _strtod(text: str):
     if text in _SPECIAL_FLOATS:
         return _SPECIAL_FLOATS[text]
-    if _STRTOD_NAN.fullmatch(text):
+    if re.fullmatch(_STRTOD_NAN, text):
         return float('nan')
-    m = _STRTOD_INF.fullmatch(text)
+    m = re.fullmatch(_STRTOD_INF, text)
     if m:
         return float('-inf') if m.group(1) == '-' else float('inf')
-    m = _STRTOD_HEX.fullmatch(text)
+    m = re.fullmatch(_STRTOD_HEX, text)
     if m:
         try:
             value = float.fromhex(m.group(2))
         except OverflowError:
             return None
         value = -value if m.group(1) == '-' else value
-    elif _STRTOD_DEC.fullmatch(text):
+    elif re.fullmatch(_STRTOD_DEC, text):
         value = float(text)
         mantissa = re.split('[eE]', text.strip())[0]
         if value == 0.0 and re.search('[1-9]', mantissa):
@@ -257,8 +258,8 @@ class _Reader:
         if name == '/**':
             return name
         namespace, _, node = name.rpartition('/')
-        ns_ok = namespace in ('', '/**') or all(_NAME_TOKEN.fullmatch(t) for t in namespace[1:].split('/'))
-        if not ns_ok or not (node == '*' or _NAME_TOKEN.fullmatch(node)):
+        ns_ok = namespace in ('', '/**') or all(re.fullmatch(_NAME_TOKEN, t) for t in namespace[1:].split('/'))
+        if not ns_ok or not (node == '*' or re.fullmatch(_NAME_TOKEN, node)):
             raise self.fail(event, f'{name!r} is not a valid node name (names are letters, digits and _, with /** '
                                    'or * as wildcards)')
         return name
