@@ -169,6 +169,28 @@ def test_frozen_types_hash_like_generated_ones():
     assert hash(a) == hash(b) and a == b
 
 
+def test_a_frozen_types_own_methods_are_kept():
+    @frozen
+    class Shown:
+        """A type with its own repr."""
+
+        a: float
+
+        def __repr__(self):
+            return f'<{self.a}>'
+
+    assert repr(Shown(1.0)) == '<1.0>' and Shown(1.0) == Shown(1.0)
+    with pytest.raises(TypeError):
+        @frozen
+        class Built:
+            """A type with its own constructor: refused."""
+
+            a: float
+
+            def __init__(self):
+                pass
+
+
 def test_the_settings_equal_when_built_twice():
     a, b = cfg.default_settings(), cfg.default_settings()
     assert a == b and hash(a.noise) == hash(b.noise)

@@ -119,9 +119,15 @@ def frozen(cls):
         d = self.__dict__
         return f'{self.__class__.__qualname__}({", ".join(f"{n}={d[n]!r}" for n in shown)})'
 
+    own = vars(cls)
+    if any(name in own for name in ('__init__', '__setattr__', '__delattr__')):
+        msg = f'{cls.__qualname__}: a frozen() type has its own __init__, __setattr__ or __delattr__'
+        raise TypeError(msg)
     cls.__init__ = _make_init(cls, fields)
-    cls.__eq__, cls.__hash__, cls.__repr__ = __eq__, __hash__, __repr__
     cls.__setattr__, cls.__delattr__ = _frozen_setattr, _frozen_delattr
+    for name, method in (('__eq__', __eq__), ('__hash__', __hash__), ('__repr__', __repr__)):
+        if name not in own or (name == '__hash__' and own[name] is None):   # as dataclass: the class's own win
+            setattr(cls, name, method)
     params = cls.__dataclass_params__
     params.init = params.repr = params.eq = params.frozen = True
     return cls
