@@ -24,6 +24,7 @@ import operator
 import numpy as np
 
 from ..errors import ConfigError
+from .frozen import frozen
 
 MAX_INPUT_RATE_RAD_S = 1000.0
 """Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):
@@ -44,7 +45,7 @@ ZERO_CELSIUS_K = 273.15
 """0 degC in kelvin: sensor_msgs/Temperature's ``temperature`` is in degrees Celsius."""
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class Quantity:
     """One input quantity (module docstring).
 

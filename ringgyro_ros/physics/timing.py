@@ -35,12 +35,12 @@ nominal grid, stamps equal to the instants, nothing lost, and no generator is ev
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
 from ..errors import ConfigError
+from .frozen import frozen
 
 CLOCK_ERROR_MAX_PPM = 1e4
 """Largest accepted |timing.clock_error_ppm| [ppm] (1 %: beyond any crystal or MEMS oscillator)."""
@@ -68,7 +68,7 @@ CHUNK_SAMPLES = 4096
 """Draws are taken from each generator in chunks of this many samples' worth (block-size independent)."""
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class TimingConfig:
     """The sensor's clock (parameters ``timing.*``); all 0: an ideal clock.
 
@@ -91,6 +91,11 @@ class TimingConfig:
     stamp_jitter_s: float = 0.0
     drop_probability: float = 0.0
     drop_burst_mean: float = 0.0
+
+    @property
+    def draws(self) -> bool:
+        """True if the clock draws random numbers (jitter or losses): it then needs a seed sequence."""
+        return self.stamp_jitter_s > 0.0 or self.drop_probability > 0.0
 
     def validate(self, output_rate_hz: float | None = None) -> None:
         """ConfigError (one line naming the parameter) on a value the clock cannot model; with
@@ -180,7 +185,7 @@ def grid_instants(t0_s: float, rate_hz: float, after_index: int, t_end_s: float)
     return times[times <= t_end_s]
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class ClockBlock:
     """Consecutive samples of the sensor's clock.
 
@@ -288,7 +293,7 @@ class SensorClock:
         """Samples lost since the start."""
         draws_jitter = config.stamp_jitter_s > 0.0
         draws_loss = config.drop_probability > 0.0
-        if (draws_jitter or draws_loss) and seq is None:
+        if config.draws and seq is None:
             msg = 'the sensor clock draws jitter or losses and needs a seed sequence (timing_stream(seed))'
             raise ValueError(msg)
         # children by key, not seq.spawn (which counts: the same sequence passed twice would give two streams)
@@ -353,7 +358,7 @@ class SensorClock:
         return j * (self.config.stamp_jitter_s / JITTER_TRUNCATED_STD)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class TimingFigures:
     """The clock as a record shows it (:func:`measure`); nan where the record cannot tell."""
 
