@@ -3,7 +3,7 @@
 :data:`FIELDS` is the single table of a ring's output sample. Everything that writes one follows from it:
 the interface ``ringgyro_msgs/msg/RingSample.msg`` (a test holds the two equal, name, type and order),
 the Python sample :class:`RingSample`, the ROS message builder (:mod:`ringgyro_ros.formats.messages`), the
-CDR writer of the bag converter (:mod:`ringgyro_ros.bag.cdr`) and the CSV columns of ``ringgyro_sim``
+CDR writer of the bag converter (:mod:`ringgyro_ros.formats.cdr`) and the CSV columns of ``ringgyro_sim``
 (:func:`csv_columns`). :class:`Status` is the single table of status codes (the .msg constants follow
 it, held by the same test).
 
@@ -247,12 +247,12 @@ class SampleBlock:
 
     def status_messages(self) -> list:
         """The status message of every sample (empty where the status is OK)."""
-        out = []
-        for i, kind in enumerate(self.kind.tolist()):
-            text = self.messages.get(kind, '')
-            if kind == Message.DRIVE_OFF:
-                text = text.format(amp=float(self.drive_amplitude_m[i]))
-            out.append(text)
+        kinds = self.kind.tolist()
+        texts = {kind: self.messages.get(kind, '') for kind in set(kinds)}
+        out = [texts[kind] for kind in kinds]
+        if Message.DRIVE_OFF in texts:
+            for i in np.flatnonzero(self.kind == Message.DRIVE_OFF).tolist():
+                out[i] = texts[Message.DRIVE_OFF].format(amp=float(self.drive_amplitude_m[i]))
         return out
 
     def ring_samples(self) -> list:

@@ -3,8 +3,8 @@
 Built from parameters by :mod:`ringgyro_ros.parameters` (the registry declares every parameter's
 default, range and choices; these types have no defaults of their own). ``validate`` checks what a
 range cannot say: relations between settings and pull-in; the modes (:mod:`.drive_modes`,
-:mod:`.sense_modes`) check what they need. Each section is a frozen dataclass. Units are SI and
-stated in every name. No ROS imports.
+:mod:`.sense_modes`) check what they need. Each section is a frozen dataclass, made by :func:`.frozen.frozen`
+(no code generated at import). Units are SI and stated in every name. No ROS imports.
 """
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from ..errors import ConfigError
 from . import linear, noise
 from .drive_modes import DRIVE_MODES
 from .frame import AXES, AXIS_INDEX, PLANE_AXES  # noqa: F401 (the sensor frame, also read from here)
+from .frozen import frozen
 from .model import (
     Electrode,
     ModalCoefficients,
@@ -29,12 +30,8 @@ from .pull_in import pull_in_hint
 from .sense_modes import SENSE_MODES
 from .timing import TimingConfig
 
-MAX_INPUT_RATE_RAD_S = 1000.0
-"""Largest body rate accepted as input [rad/s] (57 000 deg/s, far beyond any sensor range):
-larger values are refused as non-physical instead of overflowing the model."""
 
-
-@dataclasses.dataclass(frozen=True)
+@frozen
 class LoopConfig:
     """The loops' settings (parameters ``drive.mode``, ``drive.amplitude_m``, ``drive.*_bandwidth_hz``,
     ``drive.v_ac_max_v``, ``sense.mode``, ``sense.bandwidth_hz``, ``sense.forcer_v_max_v``).
@@ -83,7 +80,7 @@ class LoopConfig:
         return SENSE_MODES[self.sense_mode]
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class ElectrodeConfig:
     """Electrode layout and voltages (docs/model.md, "Electrodes").
 
@@ -151,7 +148,7 @@ class ElectrodeConfig:
                 raise ConfigError(msg)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class ImperfectionConfig:
     """Manufacturing imperfections of the ring and the readout (docs/model.md section 10).
 
@@ -202,7 +199,7 @@ class ImperfectionConfig:
                                          self.damping_split_per_s, math.radians(self.damping_axis_deg), mode_number)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class OutputConfig:
     """The digital output of a real part: ``lowpass_hz`` a second-order Butterworth corner at the
     output rate [Hz] (0 = off), ``lsb_rad_s`` the quantisation step [rad/s] (0 = off)."""
@@ -217,7 +214,7 @@ class OutputConfig:
             raise ConfigError(msg)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class TemperatureConfig:
     """The resonator's temperature and what it does (docs/model.md section 10).
 
@@ -274,13 +271,15 @@ class TemperatureConfig:
 
     def ring(self, ring: RingConfig) -> RingConfig:
         """``ring`` (given at the reference temperature) at the operating temperature: Young's modulus and the
-        damping ratio by their tempcos."""
+        damping ratio by their tempcos; the suspension's stiffness k_s with the modulus (its spokes are of the ring's
+        material), so omega0 moves as sqrt(E) still."""
         factor = 1.0 + self.modulus_coefficient_per_k * self.delta_k
         zeta = ring.damping_ratio * (1.0 + self.damping_coefficient_per_k * self.delta_k)
-        return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor, damping_ratio=zeta)
+        return dataclasses.replace(ring, youngs_modulus_pa=ring.youngs_modulus_pa * factor, damping_ratio=zeta,
+                                   support_stiffness_n_m=ring.support_stiffness_n_m * factor)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class TriadConfig:
     """How the rings sit in the sensor and what the electronics add per axis (parameters ``triad.*``).
 
@@ -313,15 +312,12 @@ class TriadConfig:
         return float(self.turn_on_bias_rad_s[AXIS_INDEX[axis]])
 
 
-STANDARD_GRAVITY_M_S2 = 9.80665
-"""g [m/s^2]: the specific force of a sensor at rest, (0, 0, +g) in the sensor frame (z up), when no
-acceleration is given."""
 VIBRATION_SUPPORT_FRACTION = 0.2
 """Vibration is taken quasi-statically by the support (docs/model.md section 13): up to this fraction of
 its natural frequency (the response there is 4 % above the static one)."""
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class AccelerationConfig:
     """IEEE Std 1431's acceleration-sensitive drift as a parametric layer on top of the physics, for matching
     a datasheet (parameters ``acceleration.*``).
@@ -349,7 +345,7 @@ class AccelerationConfig:
                 np.asarray(self.g2_sensitivity_rad_s_per_m2_s4[3 * k:3 * k + 3], dtype=float))
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class VibrationConfig:
     """A vibration added to the specific force (parameters ``vibration.*``; :mod:`.vibration`).
 
@@ -410,7 +406,7 @@ class VibrationConfig:
             raise ConfigError(msg)
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class SensorConfig:
     """Everything a :class:`GyroSensor` needs (built from the parameters file by
     :mod:`ringgyro_ros.parameters`)."""
@@ -450,7 +446,15 @@ class SensorConfig:
         return dataclasses.replace(self, per_axis=(), **changes)
 
     def validate(self) -> None:
-        """Check the whole configuration, including the pull-in limit; raise ConfigError."""
+        """Check the whole configuration, including the pull-in limit; raise ConfigError. The checks are a
+        function of the fields alone, so a configuration that passed once is not checked again (the
+        parameters' builder, the sensor and its ring batch each ask: 2 ms a time)."""
+        if self.__dict__.get('_valid'):
+            return
+        self._checks()
+        self.__dict__['_valid'] = True
+
+    def _checks(self) -> None:
         if self.per_axis:
             for (section, field), values in self.per_axis:
                 if len(values) != 3:
