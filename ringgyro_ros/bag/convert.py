@@ -45,13 +45,13 @@ import numpy as np
 
 from .. import parameters as cfg
 from ..errors import BagError
-from ..formats import messages
+from ..formats import cdr, messages
 from ..physics.inputs import BodyInput
-from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, RATE, TEMPERATURE
-from ..physics.samples import FIELDS, STATUS_NAMES
+from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, QUANTITIES, RATE
+from ..physics.samples import STATUS_NAMES
 from ..session.commands import CommandBuffer, SensorInputs, merged_breakpoints
 from ..session.sensor_session import SensorSession
-from . import bagio, cdr
+from . import bagio
 
 IMU_TOPIC = '/imu/data_raw'
 RING_STATE_TOPIC = '/ring_state'
@@ -65,10 +65,8 @@ class Summary:
     refused_nonfinite: int = 0
     refused_out_of_order: int = 0
     refused_frame: int = 0
-    forces_in: int = 0
-    refused_forces: int = 0
-    temperatures_in: int = 0
-    refused_temperatures: int = 0
+    inputs_in: dict = dataclasses.field(default_factory=dict)       # role -> messages accepted (BAG_INPUTS)
+    inputs_refused: dict = dataclasses.field(default_factory=dict)  # role -> messages refused
     gaps: int = 0
     gap_s: float = 0.0
     samples_out: int = 0
@@ -102,8 +100,9 @@ class BagOutput:
     frame_id : str
     variance : callable
         ``variance()``: the angular velocity's variance per measured axis [(rad/s)^2].
-    stamp_ns : callable
-        ``stamp_ns(t_s)``: the bag time [ns] of the sensor time ``t_s`` [s since the sensor's start].
+    stamps_ns : callable
+        ``stamps_ns(t_s)``: the bag times (n,) int64 [ns] of the sensor times ``t_s`` (n,) [s since the
+        sensor's start] (:meth:`SensorSession.stamps_ns`).
     summary : Summary
         Counts the samples written and the worst status.
     acceleration_at : callable, optional
@@ -111,11 +110,11 @@ class BagOutput:
     truth_topic : str, optional
     """
 
-    def __init__(self, writer, frame_id: str, variance, stamp_ns, summary, acceleration_at=None, truth_topic=None):
+    def __init__(self, writer, frame_id: str, variance, stamps_ns, summary, acceleration_at=None, truth_topic=None):
         self.writer = writer
         self.frame = frame_id.encode()
         self.variance = variance
-        self.stamp_ns = stamp_ns
+        self.stamps_ns = stamps_ns
         self.acceleration_at = acceleration_at
         self.summary = summary
         self.truth_topic = truth_topic
@@ -123,34 +122,27 @@ class BagOutput:
     def write_blocks(self, times, blocks, truth_rad_s=None):
         """Write the samples at their stamps ``times`` (n,) [s], as the node would publish them (the covariance
         rule, and the input's acceleration at each sample's own stamp where it goes through); ``truth_rad_s``
-        (n, 3) the true body rate at the blocks' true instants ``t_s`` (written with a truth topic)."""
-        if not len(times):
+        (n, 3) the true body rate at the blocks' true instants ``t_s`` (written with a truth topic). The block's
+        messages are encoded together (:mod:`ringgyro_ros.formats.cdr`) and written in one batch."""
+        n = len(times)
+        if not n:
             return
-        variance = self.variance()
-        none_accel, none_cov = (0.0, 0.0, 0.0), [-1.0] + [0.0] * 8
-        stamps = [self.stamp_ns(t) for t in times.tolist()]
-        accels = ([self.acceleration_at(stamp, stamp) for stamp in stamps] if self.acceleration_at is not None
-                  else [None] * len(stamps))
-        orientation_cov = [-1.0] + [0.0] * 8
-        per_ring = [(b, sample_values(b), b.estimated_rate_rad_s.tolist(), b.status.tolist()) for b in blocks]
-        truth = None
+        stamps = self.stamps_ns(times)
+        accels = None
+        if self.acceleration_at is not None:
+            accels = [self.acceleration_at(stamp, stamp) for stamp in stamps.tolist()]
+        streams = [(IMU_TOPIC, messages.IMU_TYPE, stamps,
+                    messages.imu_runs(stamps, self.frame, blocks, self.variance(), accels)),
+                   (RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamps,
+                    messages.ring_state_runs(stamps, self.frame, blocks))]
         if self.truth_topic is not None:
-            truth = zip([self.stamp_ns(t) for t in blocks[0].t_s.tolist()], np.asarray(truth_rad_s).tolist())
-        for i, stamp in enumerate(stamps):
-            omega, cov = messages.imu_rate_fields(((b.axis, est[i], status[i]) for b, _, est, status in per_ring),
-                                                  variance)
-            accel, accel_cov = accels[i] or (none_accel, none_cov)
-            self.writer.write(IMU_TOPIC, messages.IMU_TYPE, stamp,
-                              cdr.imu(stamp, self.frame, orientation_cov, omega, cov, accel, accel_cov))
-            self.writer.write(RING_STATE_TOPIC, messages.RING_STATE_TYPE, stamp,
-                              cdr.ring_state(stamp, self.frame, (values[i] for _, values, _, _ in per_ring)))
-            if truth is not None:
-                instant, rate = next(truth)
-                self.writer.write(self.truth_topic, TRUTH_TYPE, instant, cdr.vector3_stamped(instant, self.frame, rate))
-            self.summary.samples_out += 1
+            instants = self.stamps_ns(blocks[0].t_s)
+            streams.append((self.truth_topic, TRUTH_TYPE, instants,
+                            cdr.vector3_stamped_runs(instants, self.frame, np.asarray(truth_rad_s, dtype=float))))
+        self.writer.write_interleaved(streams)
+        self.summary.samples_out += n
         for b in blocks:
-            if len(b.status):
-                self.summary.worst_status = max(self.summary.worst_status, int(b.status.max()))
+            self.summary.worst_status = max(self.summary.worst_status, int(b.status.max()))
 
 
 def truth_topic_name(name: str | None, *taken: str) -> str | None:
@@ -165,21 +157,6 @@ def truth_topic_name(name: str | None, *taken: str) -> str | None:
         msg = f'--truth-topic {topic} is already a topic of the bag; name another'
         raise BagError(msg)
     return topic
-
-
-def sample_values(block) -> list:
-    """A ring's samples as :func:`.cdr.ring_state` takes them: per sample the values of every output field
-    (:data:`ringgyro_ros.physics.samples.FIELDS`), strings encoded, a Vector3 as three floats."""
-    columns = []
-    for f in FIELDS:
-        values = block.values(f.name)
-        if f.msg_type == 'string':
-            columns.append([text.encode() for text in values])
-        elif f.msg_type == 'geometry_msgs/Vector3':
-            columns.extend(np.asarray(values, dtype=float).T.tolist())
-        else:
-            columns.append(np.asarray(values).tolist())
-    return [list(row) for row in zip(*columns)]
 
 
 CHUNK_NS = 1_000_000_000
@@ -206,8 +183,7 @@ def output_storage(in_path, storage: str | None) -> str:
 
 def convert(in_path, out_path, topic: str, values: dict, storage: str | None = None, copy_input: bool = False,
             force: bool = False, progress=None, max_gap_s: float = DEFAULT_MAX_GAP_S,
-            temperature_topic: str | None = None, acceleration_topic: str | None = None,
-            truth_topic: str | None = None) -> Summary:
+            input_topics: dict | None = None, truth_topic: str | None = None) -> Summary:
     """Run the sensor over ``topic`` of the bag ``in_path`` and write ``out_path``.
 
     Parameters
@@ -220,9 +196,10 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
         ``progress(recorded_s_done, recorded_s_total, wall_s)``, called about twice a second.
     max_gap_s : float
         Longest gap between consecutive usable messages [s]; a longer one is a BagError.
-    temperature_topic, acceleration_topic : str, optional
-        The ambient temperature (sensor_msgs/Temperature) and, for an input that is not an Imu, the specific
-        force (geometry_msgs AccelStamped or Vector3Stamped) in the same bag (module docstring).
+    input_topics : dict, optional
+        Quantity role -> its topic in the same bag, for the quantities of
+        :data:`ringgyro_ros.physics.quantities.BAG_INPUTS` (``temperature``: sensor_msgs/Temperature; ``force``,
+        for an input that is not an Imu: geometry_msgs AccelStamped or Vector3Stamped; module docstring).
 
     Raises
     ------
@@ -237,7 +214,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
     with bagio.open_reader(in_path) as reader:
         conns, msgtype, kind = _input_connections(reader, topic, in_path)
         session = SensorSession(values, input_type=kind)      # the node's, on the recording's timeline
-        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, temperature_topic, acceleration_topic)
+        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, input_topics or {})
         total_s = reader.duration * 1e-9 if reader.message_count else 0.0
         if copy_input and topic in (IMU_TOPIC, RING_STATE_TOPIC):
             msg = f'--copy-input: the input topic {topic} is also an output topic; rename it when recording'
@@ -245,7 +222,7 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
         truth = truth_topic_name(truth_topic, *([topic] if copy_input else []))
         writer = bagio.AtomicBagWriter(out_path, output_storage(in_path, storage), force, store, protect=[in_path])
         try:
-            out = BagOutput(writer, session.values['frame_id'], session.variance, session.stamp_ns, summary,
+            out = BagOutput(writer, session.values['frame_id'], session.variance, session.stamps_ns, summary,
                             session.acceleration_at if session.pass_acceleration else None, truth)
 
             def advance(t0_ns, t1_ns):
@@ -300,39 +277,47 @@ def convert(in_path, out_path, topic: str, values: dict, storage: str | None = N
 
 @dataclasses.dataclass
 class AuxInputs:
-    """The specific force and the ambient temperature beside the rate: their buffers (of the conversion's
-    :class:`SensorInputs`), and the bag connections they come from, by topic (an Imu input's force comes
-    with its rate: no topic)."""
+    """The input quantities beside the rate (:data:`ringgyro_ros.physics.quantities.BAG_INPUTS`): their buffers
+    by role (of the conversion's :class:`SensorInputs`), and the bag connections they come from, by topic (an
+    Imu input's specific force comes with its rate: no topic, ``imu_force``)."""
 
-    force: CommandBuffer
-    temperature: CommandBuffer
+    buffers: dict                                             # role -> CommandBuffer
     imu_force: bool = False
     topics: dict = dataclasses.field(default_factory=dict)    # topic -> (connections, class, role, selector)
     last: dict = dataclasses.field(default_factory=dict)      # role -> (last accepted stamp, its bag time) [ns]
 
+    @property
+    def force(self) -> CommandBuffer:
+        return self.buffers[FORCE.role]
 
-def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, temperature_topic, acceleration_topic):
-    """The :class:`AuxInputs` of a conversion; BagError (one line) for a topic that is missing, of another
-    type, the input topic itself, or a specific force beside an Imu input (which carries its own)."""
-    aux = AuxInputs(inputs.force, inputs.temperature, imu_force=kind == 'imu')
-    wanted = [(acceleration_topic, 'force', FORCE.bag_option, set(messages.ACCELERATION_BY_TYPE_NAME)),
-              (temperature_topic, 'temperature', TEMPERATURE.bag_option, {messages.TEMPERATURE_TYPE})]
-    for name, role, option, types in wanted:
+
+def _aux_inputs(reader, in_path, topic: str, kind: str, inputs: SensorInputs, input_topics: dict):
+    """The :class:`AuxInputs` of a conversion (``input_topics``: role -> topic); BagError (one line) for a topic
+    that is missing, of another type, the input topic itself, or a quantity the input's own messages carry
+    (an Imu's specific force)."""
+    aux = AuxInputs({q.role: inputs.by_role[q.role] for q in QUANTITIES if q.bag_option},
+                    imu_force=kind in FORCE.with_rate)
+    for q in QUANTITIES:
+        name = input_topics.get(q.role) if q.bag_option else None
         if name is None:
             continue
         name = _normalise(name)
-        if role == 'force' and kind == 'imu':
-            msg = f'{option}: the input {topic} is an Imu, whose linear_acceleration is the specific force'
+        option = q.bag_option
+        if kind in q.with_rate:
+            type_name = RATE.messages[kind][0].rsplit('/', 1)[-1]
+            article = 'an' if type_name[0] in 'AEIOU' else 'a'
+            msg = (f'{option}: the input {topic} is {article} {type_name}, whose {q.messages[kind][1]} is the '
+                   f'{q.name}')
             raise BagError(msg)
         if name == topic or name in aux.topics:
             msg = f'{option} {name} is already an input topic; name another'
             raise BagError(msg)
         conns, msgtype = _topic_connections(reader, name, in_path, f'{option}: ')
+        types = q.own_messages()
         if msgtype not in types:
             msg = f'{option}: topic {name} has type {msgtype}, not {" or ".join(sorted(types))}'
             raise BagError(msg)
-        selector = 'temperature' if role == 'temperature' else messages.ACCELERATION_BY_TYPE_NAME[msgtype]
-        aux.topics[name] = (conns, messages.MESSAGE_CLASSES[msgtype], role, selector)
+        aux.topics[name] = (conns, messages.MESSAGE_CLASSES[msgtype], q.role, types[msgtype])
     return aux
 
 
@@ -340,17 +325,19 @@ def _count(summary: Summary, buffer: CommandBuffer, aux: AuxInputs) -> None:
     summary.refused_nonfinite = buffer.refused_nonfinite
     summary.refused_out_of_order = buffer.refused_out_of_order
     summary.refused_frame = buffer.refused_frame
-    summary.forces_in, summary.refused_forces = aux.force.accepted, aux.force.refused
-    summary.temperatures_in, summary.refused_temperatures = aux.temperature.accepted, aux.temperature.refused
-    for n, what in ((summary.refused_forces, 'specific forces'), (summary.refused_temperatures, 'temperatures')):
-        if n:
-            summary.warnings.add(f'refused {n} {what} (non-finite, out of range, out of order or another frame)')
+    for q in QUANTITIES:
+        if q.role not in aux.buffers:
+            continue
+        b = aux.buffers[q.role]
+        summary.inputs_in[q.role], summary.inputs_refused[q.role] = b.accepted, b.refused
+        if b.refused:
+            summary.warnings.add(f'refused {b.refused} {q.counted} (non-finite, out of range, out of order or another '
+                                 'frame)')
 
 
-def _push_aux(session: SensorSession, aux: AuxInputs, conn, bag_ns: int, raw, in_path) -> None:
+def _push_aux(session: SensorSession, aux: AuxInputs, conn, bag_ns: int, msg) -> None:
     """A message of the specific-force or temperature topic into its buffer, on the recording's timeline."""
-    _, cls, role, selector = aux.topics[conn.topic]
-    msg = _decode(raw, cls, conn.topic, in_path)
+    _, _, role, selector = aux.topics[conn.topic]
     stamp = messages.stamp_ns(msg)
     t = stamp if stamp > 0 else int(bag_ns)
     # received at its stamp (staleness on one timeline); "from the future" judged as the node would, on
@@ -362,12 +349,41 @@ def _push_aux(session: SensorSession, aux: AuxInputs, conn, bag_ns: int, raw, in
         aux.last[role] = (t, int(bag_ns))
 
 
-def _decode(raw, cls, topic: str, in_path):
-    msg = messages.decode(raw, cls)
-    if msg is None:
-        text = f'bag {in_path}: a message on {topic} cannot be decoded (corrupt data)'
-        raise BagError(text)
-    return msg
+DECODE_BLOCK = 4096
+"""Messages read and decoded together (:func:`_decoded`)."""
+
+
+def _decoded(reader, connections, in_path):
+    """(connection, bag time [ns], raw CDR, message) of every message of ``connections`` in the bag's order,
+    decoded in blocks of DECODE_BLOCK by :func:`.cdr.decode` (the message an object with its attributes,
+    :func:`.cdr.views`); a message of a layout it does not read goes to the generic deserializer; one that
+    does not decode is a BagError (one line) at its turn."""
+    block = []
+    for item in bagio.iter_messages(reader, connections, in_path):
+        block.append(item)
+        if len(block) == DECODE_BLOCK:
+            yield from _decode_block(block, in_path)
+            block = []
+    yield from _decode_block(block, in_path)
+
+
+def _decode_block(block, in_path):
+    decoded = [None] * len(block)
+    by_type = {}
+    for i, (conn, _, _) in enumerate(block):
+        by_type.setdefault(conn.msgtype, []).append(i)
+    for msgtype, rows in by_type.items():
+        fields, ok = cdr.decode(msgtype, [block[i][2] for i in rows])
+        good = np.flatnonzero(ok)
+        for i, view in zip([rows[k] for k in good.tolist()], cdr.views(msgtype, fields, good)):
+            decoded[i] = view
+    for (conn, bag_ns, raw), msg in zip(block, decoded):
+        if msg is None:
+            msg = messages.decode(raw, messages.MESSAGE_CLASSES[conn.msgtype])
+        if msg is None:
+            text = f'bag {in_path}: a message on {conn.topic} cannot be decoded (corrupt data)'
+            raise BagError(text)
+        yield conn, bag_ns, raw, msg
 
 
 def _warn_gaps(summary: Summary) -> None:
@@ -416,18 +432,16 @@ def _accepted(reader, conns, in_path, topic: str, session: SensorSession, summar
     than ``max_gap_s`` [s] is a BagError. ``copy(bag_ns, raw)`` receives every message as recorded.
     ``aux``: the specific force (an Imu input's, or its topic's messages) and the temperature topic's
     messages go into its buffers, in the bag's order."""
-    msg_class = messages.INPUT_MESSAGES[session.input_type][1]
     buffer = session.rate
     timeout_ns = buffer.timeout_ns
     max_gap_ns = max_gap_s * 1e9
     prev_t = None
     prev_stamped = True
     every = list(conns) + [c for topic_conns, *_ in (aux.topics.values() if aux else ()) for c in topic_conns]
-    for conn, bag_ns, raw in bagio.iter_messages(reader, every, in_path):
+    for conn, bag_ns, raw, msg in _decoded(reader, every, in_path):
         if aux is not None and conn.topic in aux.topics:
-            _push_aux(session, aux, conn, bag_ns, raw, in_path)
+            _push_aux(session, aux, conn, bag_ns, msg)
             continue
-        msg = _decode(raw, msg_class, topic, in_path)
         if copy is not None:
             copy(bag_ns, raw)
         stamp = messages.stamp_ns(msg)
@@ -494,7 +508,7 @@ def recorded_input(in_path, topic: str, values: dict, max_gap_s: float = DEFAULT
         session = SensorSession(values, input_type=kind)      # its inputs only: no sensor runs here
         buffer = session.rate
         pass_accel = session.pass_acceleration
-        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, None, None)
+        aux = _aux_inputs(reader, in_path, topic, kind, session.inputs, {})
         epoch = chunk_ns = prev_t = None
         next_sample = 1
 

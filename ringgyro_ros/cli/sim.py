@@ -39,6 +39,7 @@ from .. import files, kernel
 from .. import parameters as cfg
 from ..formats.csv_profiles import parse_profile
 from ..formats.display import rates_header, rates_row
+from ..physics.profiles import MAX_DURATION_S
 from ..physics.samples import Status, csv_columns, csv_fields
 from ..physics.sensor import GyroSensor
 from ..physics.timing import STAMP_OFFSET_MAX_S
@@ -138,8 +139,6 @@ def _temperature_at(profile, t_s: float):
     return profile.temperature_at(t_s) if hasattr(profile, 'temperature_at') else None
 
 
-MAX_DURATION_S = 2.0**22
-"""Longest --duration [s] (48.5 days): up to it a float64 time in seconds resolves 1 ns (2^-30 s)."""
 LONG_RUN_S = 30.0
 """A run expected to take longer than this [s of wall time] says so, with its disk use, when it starts."""
 
@@ -310,9 +309,9 @@ def _bag_output(args, sensor):
                                    protect=protect)
     session = SensorSession(resolved_values(args))     # the node's covariance rule, on this sensor's noise
     session.noise_variance = sensor.rate_variance()
-    epoch_ns = round(BAG_EPOCH_S * 1e9)
-    return BagOutput(writer, session.values['frame_id'], session.variance, lambda t_s: epoch_ns + round(t_s * 1e9),
-                     Summary(), truth_topic=topic)
+    session.epoch_ns = round(BAG_EPOCH_S * 1e9)
+    return BagOutput(writer, session.values['frame_id'], session.variance, session.stamps_ns, Summary(),
+                     truth_topic=topic)
 
 
 AXIS_NAMES = ('x', 'y', 'z')

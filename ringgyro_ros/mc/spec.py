@@ -22,6 +22,7 @@ parameter's range, so every drawn value is one the node would accept. No ROS imp
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import pathlib
 import re
@@ -35,6 +36,7 @@ from ..errors import ConfigError, ProfileError
 from ..formats.csv_profiles import parse_profile
 from ..parameters import paramfile
 from ..physics.batch import SHARED
+from ..physics.profiles import ANALYTIC_KINDS, MAX_DURATION_S
 from ..physics.quantities import DEFAULT_MAX_GAP_S
 
 SPEC_FORMAT = 1
@@ -42,12 +44,12 @@ SPEC_FORMAT = 1
 MAX_SPEC_BYTES = 1024 * 1024
 """Largest spec file read [bytes]."""
 MAX_REALISATIONS = 10_000_000
-MAX_DURATION_S = 2.0**22
-"""Longest profile workload [s], as ringgyro_sim's --duration."""
 SEED_LIMIT = 2**64
+NORMAL_REACH_SD = 8.209536151601387
+"""How far a normal without ``truncate_sigma`` reaches [standard deviations]: the inverse normal CDF of the
+smallest and largest float64 uniform numbers, 2^-53 and 1 - 2^-53 (a tail of 1.1e-16 each side)."""
 KEYS = ('params_file', 'params', 'realisations', 'seed', 'draws', 'workload')
 WORKLOAD_KEYS = ('profile', 'duration_s', 'bags', 'topic', 'max_gap_s')
-ANALYTIC_PROFILES = ('const', 'sine', 'step', 'demo')
 
 
 def _is_number(value) -> bool:
@@ -84,24 +86,28 @@ class _Where:
 @dataclasses.dataclass(frozen=True)
 class Normal:
     """A normal distribution of ``mean`` and ``sd``, truncated at ``truncate_sigma`` standard deviations
-    (None: not truncated); drawn by its inverse CDF, so one uniform number gives one value."""
+    (None: not truncated); drawn by its inverse CDF, so one uniform number gives one value. Not truncated,
+    it reaches :data:`NORMAL_REACH_SD` standard deviations, as far as a float64 uniform number takes it."""
 
     mean: float
     sd: float
     truncate_sigma: float | None = None
 
+    @property
+    def reach_sd(self) -> float:
+        """How many standard deviations from the mean a draw can lie [-]."""
+        return NORMAL_REACH_SD if self.truncate_sigma is None else self.truncate_sigma
+
     def support(self) -> tuple:
-        if self.truncate_sigma is None:
-            return -math.inf, math.inf
-        half = self.truncate_sigma * self.sd
+        half = self.reach_sd * self.sd
         return self.mean - half, self.mean + half
 
     def quantile(self, u) -> np.ndarray:
         """The values at cumulative probabilities ``u`` in [0, 1) of the truncated distribution."""
         from scipy.special import ndtr, ndtri
 
-        k = math.inf if self.truncate_sigma is None else self.truncate_sigma
-        lo, hi = ndtr(-k), ndtr(k)
+        k = self.reach_sd
+        lo, hi = (0.0, 1.0) if self.truncate_sigma is None else (ndtr(-k), ndtr(k))
         z = np.clip(ndtri(lo + np.asarray(u, dtype=float) * (hi - lo)), -k, k)
         return self.mean + self.sd * z
 
@@ -184,6 +190,8 @@ class Spec:
     realisations: int
     seed: int
     workload: Workload
+    clocked: bool = False
+    """The realisations have a sensor clock (``timing.*`` drawn, or set so that the clock is not the ideal one)."""
 
     @property
     def axes(self) -> tuple:
@@ -245,14 +253,14 @@ def from_tree(tree, path) -> Spec:
         values = cfg.resolve(flat, list(params.items()))
     except ConfigError as exc:
         raise w.fail('params', str(exc)) from None
+    draws = _draws(w, tree.get('draws', {}), params)
+    # the base sensor with each drawn parameter at its draw's median (its own value is never used)
+    medians = {d.name: cfg.coerce(d.name, float(d.dist.quantile([0.5])[0])) for d in draws}
     try:
-        cfg.sensor_config(values)
+        base = cfg.sensor_config({**values, **medians})
     except ConfigError as exc:
         raise w.fail('the base sensor (params_file and params)', str(exc)) from None
-    clocked = [name for name, value in values.items() if name.startswith(CLOCK_PREFIX)
-               and name in cfg.SPECS and value != cfg.SPECS[name].default]
-    if clocked:
-        raise w.fail(f'params.{clocked[0]}', CLOCK_REFUSAL)
+    _check_clock(w, base, draws)
     realisations = tree.get('realisations')
     if realisations is None:
         raise w.fail('realisations', 'is missing (how many sensors to draw)')
@@ -262,18 +270,37 @@ def from_tree(tree, path) -> Spec:
     seed = tree.get('seed', 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < SEED_LIMIT:
         raise w.fail('seed', f'must be an integer from 0 to 2^64 - 1, got {seed!r}')
-    draws = _draws(w, tree.get('draws', {}), params)
+    clocked = not base.timing.is_identity or any(d.name.startswith(CLOCK_PREFIX) for d in draws)
     if 'workload' not in tree:
         raise w.fail('workload', 'is missing: give a profile (with duration_s) or bags (with topic)')
     workload = _workload(w, tree['workload'], base_dir)
     return Spec(path=path, values=values, draws=tuple(draws), realisations=realisations, seed=seed,
-                workload=workload)
+                workload=workload, clocked=clocked)
 
 
 CLOCK_PREFIX = 'timing.'
-CLOCK_REFUSAL = ('the Monte Carlo runs its realisations\' rings on one nominal sample grid without the sensor '
-                 'clock (docs/montecarlo.md section 7): timing.* must keep its defaults here')
-"""Why a spec may not set or draw the sensor clock's parameters (the runs would ignore them)."""
+"""The sensor clock's parameters (docs/timing.md): one clock per sensor, so never drawn per axis."""
+
+
+def _check_clock(w: _Where, base, draws) -> None:
+    """Refuse drawn clock parameters some of whose values the clock refuses together (a jitter too large for
+    the output rate, a burst too short for the drop probability): :meth:`.timing.TimingConfig.validate` at
+    every corner of the drawn supports (its conditions are monotone in each parameter, so the corners are the
+    worst cases), the key named the first drawn parameter its message names."""
+    drawn = [d for d in draws if d.name.startswith(CLOCK_PREFIX)]
+    if not drawn:
+        return
+    fields = [d.name[len(CLOCK_PREFIX):] for d in drawn]
+    for corner in itertools.product(*(d.dist.support() for d in drawn)):
+        timing = dataclasses.replace(base.timing, **dict(zip(fields, corner)))
+        try:
+            timing.validate(base.output_rate_hz)
+        except ConfigError as exc:
+            text = str(exc)
+            named = sorted((text.find(d.name), d.name) for d in drawn if d.name in text)
+            key = named[0][1] if named else drawn[0].name
+            where = ', '.join(f'{d.name} {v:.6g}' for d, v in zip(drawn, corner))
+            raise w.fail(f'draws.{key}', f'the draws reach {where}, which the clock refuses: {text}') from None
 
 
 def _draws(w: _Where, tree, params: dict) -> list:
@@ -290,8 +317,6 @@ def _draws(w: _Where, tree, params: dict) -> list:
             raise w.fail(key, "each realisation's noise seed comes from the spec's seed; it cannot be drawn")
         if name in SHARED:
             raise w.fail(key, 'every ring of a batch shares it; it cannot be drawn (set it in params)')
-        if name.startswith(CLOCK_PREFIX):
-            raise w.fail(key, CLOCK_REFUSAL)
         if not isinstance(spec.default, float):
             kind = paramfile.TYPE_NAMES.get(type(spec.default), 'list')
             article = 'an' if kind[0] in 'aeiou' else 'a'
@@ -299,13 +324,17 @@ def _draws(w: _Where, tree, params: dict) -> list:
         if name in params:
             raise w.fail(key, 'is also set in params; a drawn parameter takes its value from the draw')
         dist, per_axis = _distribution(w, body, key)
+        if per_axis and name.startswith(CLOCK_PREFIX):
+            raise w.fail(f'{key}.per_axis', 'the sensor has one clock for all its rings; draw it without per_axis')
         lo, hi = dist.support()
         if spec.range is not None and (lo < spec.range[0] or hi > spec.range[1]):
-            if math.isinf(lo) or math.isinf(hi):
-                raise w.fail(f'{key}.normal', f'without truncate_sigma it reaches any value, and {name} must lie '
-                             f'in [{spec.range[0]:g}, {spec.range[1]:g}]; give truncate_sigma')
             raise w.fail(key, f'{dist.text()} reaches [{lo:.6g}, {hi:.6g}], outside the range of {name}, '
                          f'[{spec.range[0]:g}, {spec.range[1]:g}]')
+        for bound in (lo, hi):
+            try:
+                cfg.coerce(name, bound)       # the parameter's own check (e.g. a drop probability below 1)
+            except ConfigError as exc:
+                raise w.fail(key, f'{dist.text()} reaches {bound:.6g}: {exc}') from None
         out.append(Draw(name, dist, per_axis))
     return out
 
@@ -369,7 +398,7 @@ def _workload(w: _Where, tree, base_dir: pathlib.Path) -> Workload:
         if not 0.0 < duration <= MAX_DURATION_S:
             raise w.fail('workload.duration_s', f'must be a positive number of seconds up to {MAX_DURATION_S:.0f}, '
                          f'got {duration:g}')
-        csv = text.partition(':')[0] not in ANALYTIC_PROFILES
+        csv = text.partition(':')[0] not in ANALYTIC_KINDS
         where = base_dir / text if csv else None
         try:
             profile = parse_profile(str(where) if csv else text)

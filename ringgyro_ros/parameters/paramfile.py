@@ -21,15 +21,14 @@ verdict everywhere. The rules, from ros2/rcl ``rcl_yaml_param_parser/src/parse.c
   (a later one overrides an earlier one), a repeated section merges into the first.
 
 Added here: the file is read only up to MAX_PARAMS_FILE_BYTES and nested at most MAX_DEPTH
-levels, so ``/dev/zero``, a binary file or a 3000-deep document is one line of error. No ROS
-imports.
+levels, so ``/dev/zero``, a binary file or a 3000-deep document is one line of error. PyYAML is
+imported where YAML is read, not with the module: it costs about 11 ms of a process start that
+reads none. No ROS imports.
 """
 from __future__ import annotations
 
 import dataclasses
 import re
-
-import yaml
 
 from .. import files
 from ..errors import ConfigError, FileError
@@ -47,20 +46,21 @@ _SPECIAL_FLOATS = {'.nan': float('nan'), '.NaN': float('nan'), '.NAN': float('na
                    **{f'{sign}.{inf}': (-1.0 if sign == '-' else 1.0) * float('inf')
                       for sign in ('', '+', '-') for inf in ('inf', 'Inf', 'INF')}}
 _SPACE = r'[ \t\n\v\f\r]*'
-_STRTOL = re.compile(_SPACE + r'([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)')
-_STRTOD_DEC = re.compile(_SPACE + r'[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?')
-_STRTOD_HEX = re.compile(_SPACE + r'([+-]?)(0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?)')
-_STRTOD_INF = re.compile(_SPACE + r'([+-]?)(?:inf|infinity)', re.IGNORECASE)
-_STRTOD_NAN = re.compile(_SPACE + r'[+-]?nan(?:\([0-9A-Za-z_]*\))?', re.IGNORECASE)
+# patterns compiled on first use (re caches them): compiling them all costs about 1 ms of every start
+_STRTOL = _SPACE + r'([+-]?)(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)'
+_STRTOD_DEC = _SPACE + r'[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?'
+_STRTOD_HEX = _SPACE + r'([+-]?)(0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?)'
+_STRTOD_INF = r'(?i)' + _SPACE + r'([+-]?)(?:inf|infinity)'
+_STRTOD_NAN = r'(?i)' + _SPACE + r'[+-]?nan(?:\([0-9A-Za-z_]*\))?'
 _SMALLEST_NORMAL = 2.2250738585072014e-308
 _INT64 = (-2**63, 2**63 - 1)
-_NAME_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+_NAME_TOKEN = r'[A-Za-z_][A-Za-z0-9_]*'
 
 TYPE_NAMES = {bool: 'boolean', int: 'integer', float: 'double', str: 'string'}
 
 
 def _strtol(text: str):
-    m = _STRTOL.fullmatch(text)
+    m = re.fullmatch(_STRTOL, text)
     if m is None:
         return None
     sign, digits = m.groups()
@@ -77,19 +77,19 @@ def _strtol(text: str):
 def _strtod(text: str):
     if text in _SPECIAL_FLOATS:
         return _SPECIAL_FLOATS[text]
-    if _STRTOD_NAN.fullmatch(text):
+    if re.fullmatch(_STRTOD_NAN, text):
         return float('nan')
-    m = _STRTOD_INF.fullmatch(text)
+    m = re.fullmatch(_STRTOD_INF, text)
     if m:
         return float('-inf') if m.group(1) == '-' else float('inf')
-    m = _STRTOD_HEX.fullmatch(text)
+    m = re.fullmatch(_STRTOD_HEX, text)
     if m:
         try:
             value = float.fromhex(m.group(2))
         except OverflowError:
             return None
         value = -value if m.group(1) == '-' else value
-    elif _STRTOD_DEC.fullmatch(text):
+    elif re.fullmatch(_STRTOD_DEC, text):
         value = float(text)
         mantissa = re.split('[eE]', text.strip())[0]
         if value == 0.0 and re.search('[1-9]', mantissa):
@@ -143,6 +143,7 @@ class _Reader:
     ALIASES_REFUSED = 'are not allowed in ROS parameters (rcl refuses them)'
 
     def __init__(self, text: str, where: str):
+        import yaml
         self.where = where
         self._events = yaml.parse(text, Loader=yaml.SafeLoader)
         self.depth = 0
@@ -152,6 +153,7 @@ class _Reader:
         return ConfigError(f'{self.where}{line}: {text}')
 
     def next(self):
+        import yaml
         try:
             event = next(self._events)
         except yaml.YAMLError as exc:
@@ -168,6 +170,7 @@ class _Reader:
         return event
 
     def key(self, event) -> str:
+        import yaml
         if not isinstance(event, yaml.ScalarEvent):
             raise self.fail(event, 'a key must be a plain name, not a list or mapping')
         if not event.value:
@@ -183,6 +186,7 @@ class _Reader:
 
     def value(self, event, name: str):
         """The parameter value starting at ``event`` (a scalar or a list of scalars)."""
+        import yaml
         if isinstance(event, yaml.ScalarEvent):
             return self.scalar(event, name)
         if not isinstance(event, yaml.SequenceStartEvent):
@@ -208,6 +212,7 @@ class _Reader:
     # ---- structure -------------------------------------------------------------------
     def parameters(self, section: Section, prefix: str) -> None:
         """A mapping below ros__parameters (its MappingStart consumed)."""
+        import yaml
         while True:
             event = self.next()
             if isinstance(event, yaml.MappingEndEvent):
@@ -223,6 +228,7 @@ class _Reader:
 
     def nodes(self, tokens: list, sections: dict) -> None:
         """A mapping at the node-name level (its MappingStart consumed)."""
+        import yaml
         while True:
             event = self.next()
             if isinstance(event, yaml.MappingEndEvent):
@@ -252,13 +258,14 @@ class _Reader:
         if name == '/**':
             return name
         namespace, _, node = name.rpartition('/')
-        ns_ok = namespace in ('', '/**') or all(_NAME_TOKEN.fullmatch(t) for t in namespace[1:].split('/'))
-        if not ns_ok or not (node == '*' or _NAME_TOKEN.fullmatch(node)):
+        ns_ok = namespace in ('', '/**') or all(re.fullmatch(_NAME_TOKEN, t) for t in namespace[1:].split('/'))
+        if not ns_ok or not (node == '*' or re.fullmatch(_NAME_TOKEN, node)):
             raise self.fail(event, f'{name!r} is not a valid node name (names are letters, digits and _, with /** '
                                    'or * as wildcards)')
         return name
 
     def document_set(self) -> list[Section]:
+        import yaml
         sections: dict = {}
         while True:
             event = self.next()
@@ -295,6 +302,7 @@ class _TreeReader(_Reader):
     ALIASES_REFUSED = 'are not accepted'
 
     def node(self, event, path: str):
+        import yaml
         if isinstance(event, yaml.ScalarEvent):
             return self.scalar(event, path or 'the document')
         if isinstance(event, yaml.SequenceStartEvent):
@@ -311,6 +319,7 @@ class _TreeReader(_Reader):
         return tree
 
     def document(self):
+        import yaml
         value = None
         while True:
             event = self.next()
@@ -334,8 +343,44 @@ def read_yaml_tree(path, what: str, max_bytes: int = MAX_PARAMS_FILE_BYTES):
     return _TreeReader(text, f'{what} {path}').document()
 
 
+_PLAIN = r"(?!\.\.\.)(?:[A-Za-z0-9_+.]|-(?=[0-9.]))[A-Za-z0-9_+.\-]*"
+_QUOTED = r'"[ !#-\[\]-~]*"|' + r"'[ -&(-~]*'"
+_ITEM = re.compile(f' *(?:({_PLAIN})|({_QUOTED})) *(,|\\])')
+_ONE = re.compile(f'(?:({_PLAIN})|({_QUOTED}))')
+
+
+def _simple_value(text: str):
+    """The value of ``text`` as the YAML reader gives it, for the texts that need no YAML: one plain
+    scalar of ``A-Za-z0-9_+.-``, one single- or double-quoted scalar of printable ASCII without
+    escapes, or a flow list ``[...]`` of such scalars of one type. None for any other text, valid or
+    not (the YAML reader then reads it and gives its verdict); test/test_start_path.py checks the two
+    agree."""
+    m = _ONE.fullmatch(text)
+    if m:
+        return scalar_value(m[1], False) if m[1] is not None else m[2][1:-1]
+    if not text.startswith('[') or text == '[]':
+        return None
+    items, pos = [], 1
+    while True:
+        m = _ITEM.match(text, pos)
+        if m is None:
+            return None
+        items.append(scalar_value(m[1], False) if m[1] is not None else m[2][1:-1])
+        pos = m.end()
+        if m[3] == ']':
+            break
+    if pos != len(text) or len({type(v) for v in items}) != 1:
+        return None
+    return items
+
+
 def parse_value(text: str, name: str):
-    """The value of ``-p NAME:=TEXT`` as rcl reads it (a scalar or a list of scalars)."""
+    """The value of ``-p NAME:=TEXT`` as rcl reads it (a scalar or a list of scalars); PyYAML is
+    imported only for a text :func:`_simple_value` does not take."""
+    value = _simple_value(text)
+    if value is not None:
+        return value
+    import yaml
     reader = _Reader(text, f'-p {name}')
     value = None
     while True:
@@ -409,6 +454,7 @@ def params_file_text(values: dict, header: str = '', node_name: str = NODE_NAME)
         node[parts[-1]] = value
 
     def scalar(v):
+        import yaml
         if isinstance(v, bool):
             return 'true' if v else 'false'
         if isinstance(v, float):

@@ -3,7 +3,7 @@
 :data:`FIELDS` is the single table of a ring's output sample. Everything that writes one follows from it:
 the interface ``ringgyro_msgs/msg/RingSample.msg`` (a test holds the two equal, name, type and order),
 the Python sample :class:`RingSample`, the ROS message builder (:mod:`ringgyro_ros.formats.messages`), the
-CDR writer of the bag converter (:mod:`ringgyro_ros.bag.cdr`) and the CSV columns of ``ringgyro_sim``
+CDR writer of the bag converter (:mod:`ringgyro_ros.formats.cdr`) and the CSV columns of ``ringgyro_sim``
 (:func:`csv_columns`). :class:`Status` is the single table of status codes (the .msg constants follow
 it, held by the same test).
 
@@ -126,6 +126,14 @@ FIELDS = (
           11, FMT_NAME),
     Field('status_message', 'string', 'why the status is not STATUS_OK (empty when it is)',
           lambda b: b.status_messages()),
+    Field('pattern_angle_rad', 'float64',
+          "the vibration pattern's antinode against the case, unwrapped: atan2(S, R) / (2 n) of the sample's mean "
+          'envelopes [rad] (docs/whole_angle.md section 1)', _attr('pattern_angle_rad'), 'pattern_angle_{axis}_rad',
+          12, diagnostic=True),
+    Field('pattern_energy_m2', 'float64', "the pattern's energy E = |a|^2 + |b|^2 of the sample's mean envelopes "
+          '[m^2]', _attr('pattern_energy_m2'), diagnostic=True),
+    Field('pattern_quadrature_m2', 'float64', "the pattern's quadrature Q = 2 Im(a conj(b)) [m^2]",
+          _attr('pattern_quadrature_m2'), diagnostic=True),
     Field('sample_time_s', 'float64',
           "the true sampling instant [s since the sensor's start]; header.stamp is its stamp (docs/timing.md)",
           _attr('t_s'), 'sample_time_s', -1, FMT_FIXED9, per_sensor=True),
@@ -220,6 +228,9 @@ class SampleBlock:
     quadrature_rate_rad_s: np.ndarray
     drive_v_ac_v: np.ndarray       # mean AC drive amplitude [V]
     drive_locked: np.ndarray       # bool
+    pattern_angle_rad: np.ndarray  # unwrapped [rad]
+    pattern_energy_m2: np.ndarray  # E [m^2]
+    pattern_quadrature_m2: np.ndarray  # Q [m^2]
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -236,12 +247,12 @@ class SampleBlock:
 
     def status_messages(self) -> list:
         """The status message of every sample (empty where the status is OK)."""
-        out = []
-        for i, kind in enumerate(self.kind.tolist()):
-            text = self.messages.get(kind, '')
-            if kind == Message.DRIVE_OFF:
-                text = text.format(amp=float(self.drive_amplitude_m[i]))
-            out.append(text)
+        kinds = self.kind.tolist()
+        texts = {kind: self.messages.get(kind, '') for kind in set(kinds)}
+        out = [texts[kind] for kind in kinds]
+        if Message.DRIVE_OFF in texts:
+            for i in np.flatnonzero(self.kind == Message.DRIVE_OFF).tolist():
+                out[i] = texts[Message.DRIVE_OFF].format(amp=float(self.drive_amplitude_m[i]))
         return out
 
     def ring_samples(self) -> list:

@@ -29,6 +29,7 @@ import dataclasses
 from . import noise
 from .batch import BANKS, RingBatch, check_rate
 from .design import design_ring
+from .frozen import frozen
 from .samples import SensorSample, Status
 from .settings import SensorConfig
 from .timing import SensorClock, timing_stream
@@ -36,7 +37,7 @@ from .timing import SensorClock, timing_stream
 __all__ = ['BANKS', 'GyroSensor', 'RingStatus', 'check_rate']
 
 
-@dataclasses.dataclass(frozen=True)
+@frozen
 class RingStatus:
     """What a front end reports of one ring between samples (the node's diagnostics)."""
 
@@ -67,7 +68,8 @@ class GyroSensor(RingBatch):
         super().__init__([config.for_axis(axis) for axis in config.axes], list(config.axes),
                          [self.seed] * len(config.axes), omega_initial_rad_s)
         self.config = config
-        self.clock = SensorClock(config.timing, config.output_rate_hz, timing_stream(self.seed))
+        self.clock = SensorClock(config.timing, config.output_rate_hz,
+                                 timing_stream(self.seed) if config.timing.draws else None)
         """The sensor's clock (:mod:`.timing`): true instants, stamps, losses (``clock.dropped``)."""
 
     @property
@@ -135,6 +137,7 @@ class GyroSensor(RingBatch):
             t_now = bank.time_s(i)
             if bank.stop_reason(i) is not None:
                 bank.restart_at(i, t_now, self.omega_rad_s)
+                self.readouts[i].restart(t_now)
             else:
                 bank.settled_after_s[i] = t_now + design.settle_time_s
         self.designs = bank.designs
@@ -176,5 +179,11 @@ class GyroSensor(RingBatch):
         """
         times, blocks = self.advance_blocks(t_s, omega_body_rad_s, raw_sink, body=body, force_m_s2=force_m_s2,
                                             temperature_k=temperature_k)
-        per_ring = [block.ring_samples() for block in blocks]
-        return [SensorSample(float(t), [samples[i] for samples in per_ring]) for i, t in enumerate(times)]
+        return sensor_samples(times, blocks)
+
+
+def sensor_samples(times, blocks) -> list[SensorSample]:
+    """The samples of :meth:`GyroSensor.advance_blocks` (stamps ``times`` (n,) [s], a block per ring) as
+    :class:`SensorSample` objects."""
+    per_ring = [block.ring_samples() for block in blocks]
+    return [SensorSample(float(t), [samples[i] for samples in per_ring]) for i, t in enumerate(times)]

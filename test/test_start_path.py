@@ -1,0 +1,229 @@
+"""What a process start loads (docs/performance.md, "Process start"): no YAML library for a run that
+reads no parameters file and only simple ``--param`` values, no ``numpy.random`` for a run without
+noise (the kernel's generators seeded from NumPy's SeedSequence hash computed in Python), and the
+settings types are dataclasses that behave as generated frozen ones do. Not timed: the time is
+bench/start_bench.py's."""
+import dataclasses
+import os
+import random
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ringgyro_ros import parameters as cfg
+from ringgyro_ros.errors import ConfigError
+from ringgyro_ros.parameters import paramfile
+from ringgyro_ros.physics import noise
+from ringgyro_ros.physics.frozen import frozen
+
+SIM_RUN = """
+import os, sys
+from ringgyro_ros.cli.sim import main
+code = main(['--profile', 'demo', '--duration', '0.01', '--fidelity', 'envelope', '--out', os.devnull, '--quiet',
+             {params}])
+print(code, ' '.join(m for m in ('yaml', 'numpy.random') if m in sys.modules))
+"""
+
+
+def loaded_after_run(*params):
+    """(exit code, the watched modules loaded) of a 10 ms ringgyro_sim run in a fresh interpreter."""
+    code = SIM_RUN.format(params=', '.join(repr(p) for p in params))
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, 'ROS_DOMAIN_ID': os.environ.get('ROS_DOMAIN_ID', '0')})
+    assert proc.returncode == 0, proc.stderr
+    status, _, loaded = proc.stdout.strip().partition(' ')
+    return int(status), set(loaded.split())
+
+
+def test_a_run_without_a_file_loads_no_yaml():
+    status, loaded = loaded_after_run('--param', 'axes:=["z"]', '--param', 'noise.seed:=7')
+    assert status == 0
+    assert 'yaml' not in loaded
+    assert 'numpy.random' in loaded              # noise is on at the defaults: the pickoff's stream
+
+
+def test_a_run_without_noise_loads_no_numpy_random():
+    status, loaded = loaded_after_run('--param', 'noise.enabled:=false')
+    assert status == 0
+    assert loaded == set()
+
+
+def test_a_parameters_file_still_loads_yaml(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('ring_gyro:\n  ros__parameters:\n    axes: [z]\n')
+    status, loaded = loaded_after_run('--params-file', str(path))
+    assert status == 0
+    assert 'yaml' in loaded
+
+
+def yaml_value(text: str):
+    """parse_value through the YAML reader only: ('ok', value) or ('error', message)."""
+    simple = paramfile._simple_value
+    paramfile._simple_value = lambda text: None
+    try:
+        return 'ok', paramfile.parse_value(text, 'p')
+    except ConfigError as exc:
+        return 'error', str(exc)
+    finally:
+        paramfile._simple_value = simple
+
+
+def typed(value):
+    """A value with its types, NaN comparable: what two readers must agree on."""
+    if isinstance(value, list):
+        return [typed(v) for v in value]
+    return type(value).__name__, repr(value)
+
+
+TAKEN = ['["z"]', '[x, z]', "['x', 'y']", '5', '-3', '010', '0x10', '1e-5', '.inf', '-.inf', '.nan', '[1.0, 2.5]',
+         '[-1, 2, 3]', 'true', 'off', 'Y', 'pll_agc', '"x"', "'y'", '""', '"a b"', 'null', '1e999']
+"""Texts the simple reader takes (typical --param values)."""
+LEFT = ['[1.0, 2]', '[y, x]', '[]', '[1,]', '...', '-', '~', 'a b', '[[1]]', '{a: 1}', '*a', '&a 1', '"a\\"b"',
+        "'a''b'", ' 5', '5 ', 'a: b', '# x', '"é"', '[1, 2] ']
+"""Texts it leaves to the YAML reader (errors, and what needs YAML's rules)."""
+
+
+@pytest.mark.parametrize('text', TAKEN)
+def test_simple_values_need_no_yaml_and_read_as_yaml_reads_them(text):
+    value = paramfile._simple_value(text)
+    assert value is not None
+    verdict, expected = yaml_value(text)
+    assert verdict == 'ok'
+    assert typed(value) == typed(expected)
+
+
+@pytest.mark.parametrize('text', LEFT)
+def test_other_values_are_left_to_yaml(text):
+    assert paramfile._simple_value(text) is None
+
+
+def test_simple_reader_agrees_with_yaml_on_random_texts():
+    alphabet = list('[]"\', ay10x.-+e#:_nf\\&*!Y~{}')
+    rng = random.Random(23)
+    taken = 0
+    for _ in range(5000):
+        text = ''.join(rng.choice(alphabet) for _ in range(rng.randint(1, 9)))
+        value = paramfile._simple_value(text)
+        if value is None:
+            continue
+        taken += 1
+        verdict, expected = yaml_value(text)
+        assert verdict == 'ok', (text, expected)
+        assert typed(value) == typed(expected), text
+    assert taken > 200      # the random texts exercised the simple reader, not only the fallback
+
+
+# ---- the settings types ------------------------------------------------------------------------
+
+@frozen
+class Example:
+    """A frozen() type with a default, a factory and a field left out of comparison."""
+
+    a: float
+    b: tuple = ()
+    c: list = dataclasses.field(default_factory=list)
+    note: str = dataclasses.field(default='', compare=False)
+
+
+@dataclasses.dataclass(frozen=True)
+class Generated:
+    """The same, generated by dataclasses."""
+
+    a: float
+    b: tuple = ()
+    c: list = dataclasses.field(default_factory=list)
+    note: str = dataclasses.field(default='', compare=False)
+
+
+def test_frozen_types_behave_as_generated_dataclasses():
+    x, g = Example(1.0, (2,), note='n'), Generated(1.0, (2,), note='n')
+    assert dataclasses.is_dataclass(x)
+    assert repr(x) == repr(g).replace('Generated', 'Example')
+    assert dataclasses.asdict(x) == dataclasses.asdict(g)
+    assert x == Example(a=1.0, b=(2,), note='other') and x != Example(1.5)
+    assert Example(1.0).c == [] and Example(1.0).c is not Example(1.0).c
+    assert dataclasses.replace(x, a=3.0) == Example(3.0, (2,))
+    assert dataclasses.replace(x, a=3.0).note == 'n'
+    assert x.__eq__(g) is NotImplemented
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        x.a = 2.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        del x.a
+    for bad_args, bad_kwargs in [((), {}), ((1.0, (), [], '', 5), {}), ((1.0,), {'a': 2.0}), ((1.0,), {'d': 0})]:
+        with pytest.raises(TypeError):
+            Example(*bad_args, **bad_kwargs)
+        with pytest.raises(TypeError):
+            Generated(*bad_args, **bad_kwargs)
+    assert dataclasses.fields(x) and [f.name for f in dataclasses.fields(x)] == [f.name for f in dataclasses.fields(g)]
+
+
+def test_frozen_types_hash_like_generated_ones():
+    unhashable = Example(1.0, c=[1])
+    with pytest.raises(TypeError):
+        hash(unhashable)
+    with pytest.raises(TypeError):
+        hash(Generated(1.0, c=[1]))
+    a, b = Example(1.0, (2,), (), 'x'), Example(1.0, (2,), (), 'y')
+    assert hash(a) == hash(b) and a == b
+
+
+def test_a_frozen_types_own_methods_are_kept():
+    @frozen
+    class Shown:
+        """A type with its own repr."""
+
+        a: float
+
+        def __repr__(self):
+            return f'<{self.a}>'
+
+    assert repr(Shown(1.0)) == '<1.0>' and Shown(1.0) == Shown(1.0)
+    with pytest.raises(TypeError):
+        @frozen
+        class Built:
+            """A type with its own constructor: refused."""
+
+            a: float
+
+            def __init__(self):
+                pass
+
+
+def test_the_settings_equal_when_built_twice():
+    a, b = cfg.default_settings(), cfg.default_settings()
+    assert a == b and hash(a.noise) == hash(b.noise)
+    assert dataclasses.replace(a, steps_per_cycle=a.steps_per_cycle + 1) != a
+
+
+# ---- the kernel's seeds without numpy.random -------------------------------------------------------
+
+ENTROPIES = [[0], [1], [5, 0, 0], [2**31 - 1, 2, 5], [2**40, 3], [1, 2, 3, 4, 5, 6, 7], [0] * 5, [2**64 + 5, 7, 2**33]]
+
+
+def test_seed_words_are_numpys_seed_sequence():
+    rng = random.Random(5)
+    entropies = ENTROPIES + [[rng.randrange(2**31), rng.randrange(3), rng.randrange(8)] for _ in range(100)]
+    for entropy in entropies:
+        theirs, mine = np.random.SeedSequence(entropy), noise.SeedWords(entropy)
+        assert list(mine.pool) == theirs.pool.tolist(), entropy
+        for n in (1, 4, 7):
+            for dtype in (np.uint32, np.uint64):
+                got, want = mine.generate_state(n, dtype), theirs.generate_state(n, dtype)
+                assert got.dtype == want.dtype and np.array_equal(got, want), (entropy, n, dtype)
+
+
+def test_kernel_state_is_the_streams_state():
+    for seed in (1, 2, 12345, 2**31 - 1):
+        for axis in 'xyz':
+            for source in range(6):
+                want = noise.xoshiro_state(noise.stream(seed, axis, source))
+                assert noise.kernel_state(seed, axis, source).tobytes() == want.tobytes()
+
+
+def test_seed_words_refuse_what_they_do_not_compute():
+    with pytest.raises(ValueError):
+        noise.SeedWords([-1])
+    with pytest.raises(TypeError):
+        noise.SeedWords([1]).generate_state(2, np.int64)
