@@ -180,9 +180,33 @@ def fit_figures(taus_s, adev_rad_s, slope_tolerance: float = 0.15, duration_s: f
         # biased low by the estimate's own scatter
         b_coef = float(np.median(sig[flat])) / BIAS_INSTABILITY_FACTOR
     else:
-        b_coef = math.nan
+        b_coef = _floor_vertex(logt, logs, i_min, flat_from=_floor_search_start(logt, slope, slope_tolerance))
+        if math.isfinite(b_coef) and math.isfinite(n_coef) and b_coef * BIAS_INSTABILITY_FACTOR <= (
+                FLOOR_ABOVE_WHITE * n_coef / math.sqrt(float(tau[i_min]))):
+            b_coef = math.nan
     return NoiseFigures(n_coef, b_coef, k_line * math.sqrt(3.0) if math.isfinite(k_line) else math.nan,
                         float(tau[i_min]))
+
+
+FLOOR_VERTEX_POINTS = 2
+"""Points each side of the minimum the floor's parabola is fitted to where no two points are flat."""
+
+
+def _floor_vertex(logt, logs, i_min: int, flat_from: int = 0) -> float:
+    """B from the vertex of a parabola in log sigma against log tau fitted to the FLOOR_VERTEX_POINTS points
+    each side of the curve's minimum ``i_min``, where the local slope steps over the flat band between two
+    points (a white noise meeting a rate random walk in a short record: the slope's crossing of 0 between
+    two tau of the grid, about one record in six at 300 s); nan where the minimum is at an end, before
+    ``flat_from`` or the parabola does not open upward. The vertex, not the smallest point, for the reason
+    the flat points' median is taken (the minimum of an estimate is biased low)."""
+    k = FLOOR_VERTEX_POINTS
+    if i_min < max(k, flat_from) or i_min + k >= len(logt):
+        return math.nan
+    x, y = logt[i_min - k:i_min + k + 1], logs[i_min - k:i_min + k + 1]
+    c2, c1, c0 = np.polyfit(x - x[k], y, 2)
+    if not c2 > 0.0:
+        return math.nan
+    return float(10.0 ** (c0 - c1 * c1 / (4.0 * c2))) / BIAS_INSTABILITY_FACTOR
 
 
 WHITE_FIT_SLOPES = (-1.25, -0.42)

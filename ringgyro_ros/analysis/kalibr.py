@@ -26,6 +26,7 @@ import math
 
 import yaml
 
+from ..physics.samples import IMU_TOPIC
 from . import allan
 
 NOT_MODELLED = 'not modelled'
@@ -306,7 +307,7 @@ def write(path, imu: ImuNoise, header: str = '') -> None:
         output.discard()
 
 
-ROSTOPIC = '/imu/data_raw'
+ROSTOPIC = '/' + IMU_TOPIC
 """The topic the files name: the node's Imu output (``imu/data_raw``, resolved at the root namespace)."""
 MODEL_FILE = 'imu.yaml'
 """The file of the configured model's closed forms (:func:`from_model`)."""

@@ -46,6 +46,7 @@ import numpy as np
 from .. import parameters as cfg
 from ..errors import BagError
 from ..formats import cdr, messages
+from ..physics import samples
 from ..physics.inputs import BodyInput
 from ..physics.quantities import DEFAULT_MAX_GAP_S, FORCE, QUANTITIES, RATE
 from ..physics.samples import STATUS_NAMES
@@ -53,8 +54,8 @@ from ..session.commands import CommandBuffer, SensorInputs, merged_breakpoints
 from ..session.sensor_session import SensorSession
 from . import bagio
 
-IMU_TOPIC = '/imu/data_raw'
-RING_STATE_TOPIC = '/ring_state'
+IMU_TOPIC = '/' + samples.IMU_TOPIC
+RING_STATE_TOPIC = '/' + samples.RING_STATE_TOPIC
 
 
 @dataclasses.dataclass

@@ -33,12 +33,13 @@ from .. import files
 from .. import parameters as cfg
 from ..analysis import run
 from ..physics.drive_modes import OpenLoopDrive
+from ..physics.samples import IMU_TOPIC
 from ..physics.sense_modes import OpenLoopSense, WholeAngleSense
 from .common import CliError, Parser, resolved_values, run_main
 from .common import Progress as Bar
 
 PROG = 'ringgyro_analyze'
-DEFAULT_TOPIC = '/imu/data_raw'
+DEFAULT_TOPIC = '/' + IMU_TOPIC
 """allan --input's Imu topic in a bag when --topic is not given."""
 SUBCOMMANDS = ('frequencies', 'amplitude-ratio', 'time-response', 'phase', 'poincare', 'reproduce', 'allan', 'match',
                'bode', 'linearity', 'datasheet', 'whole-angle')

@@ -165,8 +165,8 @@ int rg_affine_noise_factor(const double *L, double T, double *s)
  * electrodes shifted by shift (NULL: not) */
 static void slope_with(rg_env_ring *r, const rg_ctrl *c, const double *y, double om, const double *shift, double *f)
 {
-    rg_electrode el[RG_ENV_MAX_ELECTRODES];
-    double wtab[RG_ENV_NODES_MAX * RG_ENV_MAX_ELECTRODES], mean[2];
+    rg_electrode el[RG_MAX_ELECTRODES];
+    double wtab[RG_ENV_NODES_MAX * RG_MAX_ELECTRODES], mean[2];
     memcpy(el, r->el, sizeof(rg_electrode) * (size_t)r->ne);
     rg_ctrl_apply(c, el, r->ne);
     rg_env_weights(el, r->ne, r->cs, r->K, r->p->physical, wtab);
@@ -211,7 +211,7 @@ static int linearise(rg_env_ring *r, double h, double om)
     }
     /* the translation: B_d = dF/d(d1, d2), the ring's motion on its support */
     if (r->moving) {
-        double shp[RG_ENV_MAX_ELECTRODES], shm[RG_ENV_MAX_ELECTRODES];
+        double shp[RG_MAX_ELECTRODES], shm[RG_MAX_ELECTRODES];
         for (int j = 0; j < 2; ++j) {
             double dp[2] = {r->d0[0], r->d0[1]}, dm[2] = {r->d0[0], r->d0[1]};
             dp[j] += TRANSLATION_STEP_M;

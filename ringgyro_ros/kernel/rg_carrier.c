@@ -28,8 +28,6 @@
 #include "rg_rng.h"
 #include "rg_steppers.h"
 
-#define MAX_ELECTRODES 64
-
 static inline void matvec(const double *m, const double *x, double *y)
 {
     for (int i = 0; i < 4; ++i)
@@ -159,7 +157,7 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
     double *ring = x_->boxcar;
     ptrdiff_t mi = 0;
     /* working copies: the loops set electrode voltages and scale the exactly propagated drive */
-    rg_electrode el[MAX_ELECTRODES];
+    rg_electrode el[RG_MAX_ELECTRODES];
     double mats[RG_MATS_LEN];
     memcpy(el, x_->el_in, sizeof(rg_electrode) * (size_t)ne);
     memcpy(mats, x_->mats_in, sizeof mats);
@@ -196,12 +194,12 @@ static ptrdiff_t steps(rg_carrier *s, rg_ctrl *c, chunk_ctx *x_, ptrdiff_t nstep
     double c0 = cos(phase), s0 = sin(phase);
     /* electrode weights at the step's start, middle and end phase; the end's are the next
      * step's start (each computed once per step) */
-    double w0[MAX_ELECTRODES], wh[MAX_ELECTRODES], w1[MAX_ELECTRODES];
+    double w0[RG_MAX_ELECTRODES], wh[RG_MAX_ELECTRODES], w1[RG_MAX_ELECTRODES];
     rg_weights(el, ne, c0, s0, p->physical, w0);
     /* the electrodes' shifts from the translation, linear over the chunk: at its start and per second */
     const int moving = x_->moving;
-    double shift0[MAX_ELECTRODES], shift_rate[MAX_ELECTRODES], sh0[MAX_ELECTRODES], shh[MAX_ELECTRODES],
-        sh1[MAX_ELECTRODES];
+    double shift0[RG_MAX_ELECTRODES], shift_rate[RG_MAX_ELECTRODES], sh0[RG_MAX_ELECTRODES],
+        shh[RG_MAX_ELECTRODES], sh1[RG_MAX_ELECTRODES];
     if (moving) {
         const double d[2] = {s->d1, s->d2};
         rg_shifts(el, ne, d, shift0);
@@ -554,12 +552,10 @@ int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrod
                        ptrdiff_t nkey_max, rg_input input, double t_end, rg_marks marks, double *rows,
                        double *raw, ptrdiff_t raw_cap, double *raw_n, int threads)
 {
-    if (ne > MAX_ELECTRODES || spc < 2)
+    if (ne > RG_MAX_ELECTRODES || spc < 2)
         return RG_ERR_STATE;
-    for (ptrdiff_t k = 0; k < input.n; ++k) {
-        if (!(isfinite(input.t[k]) && (k == 0 || input.t[k] >= input.t[k - 1])))
-            return RG_ERR_INPUT;
-    }
+    if (!rg_input_ordered(&input))
+        return RG_ERR_INPUT;
     carrier_call call = {.n = n, .ne = ne, .spc = spc, .nkey_max = nkey_max, .raw_cap = raw_cap, .params = params,
                          .electrodes = electrodes, .mats = mats, .state = state, .boxcar = boxcar, .ctrl = ctrl,
                          .rows = rows, .raw = raw, .raw_n = raw_n, .input = &input, .t_end = t_end,

@@ -65,6 +65,14 @@ enum { X_Z = 0, X_ACC = 4, X_OUT = 8, X_OM = 12, X_OMD = 13, X_D = 14, X_DD = 16
  * 1e-8 of the amplitude) */
 #define SPAN_END_PART 2.0
 
+/* after a refused span the intervals go one by one for SPAN_BACKOFF_FIRST of them, and for twice as many after
+ * each further refusal in a row, up to SPAN_BACKOFF_MAX: where spans keep failing (a noisy ring that leaves
+ * its anchor's region every few intervals) the attempts, each a linearisation and a composition that is then
+ * thrown away, stay a small share of the work (one ring of config/presets/consumer.yaml at 10 Hz ran 16x
+ * slower than one interval a step without it) */
+#define SPAN_BACKOFF_FIRST 8.0
+#define SPAN_BACKOFF_MAX 1024.0
+
 /* a span starts from a new anchor once the rate or the drive frequency is this far from the anchor's
  * [rad/s]: their offsets from the anchor's multiply the state in the one-interval map's slope (Coriolis,
  * the drive frame's rotation), so J, taken near an anchor, holds within h k_c 4e-2 and h 4e-2 of it */
@@ -422,6 +430,16 @@ static int slot_for(rg_envcomp *cp, int k, int noisy)
     return oldest;
 }
 
+/* a span from here was refused: none is tried again before the next sample, nor for the backoff's intervals */
+static int refuse(rg_env_ring *r)
+{
+    rg_envelope *st = r->st;
+    st->span_backoff = st->span_backoff > 0.0 ? fmin(2.0 * st->span_backoff, SPAN_BACKOFF_MAX) : SPAN_BACKOFF_FIRST;
+    st->span_wait = st->span_backoff;
+    r->compose_hold = r->mi;
+    return RG_STOP_running;
+}
+
 int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const double *d, int nmax, int *taken)
 {
     enum { NX = RG_COMPOSE_NX };
@@ -478,25 +496,21 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
                               fmax(fabs(z[2] - cp->zJ[2]), fabs(z[3] - cp->zJ[3])));
     if (cp->valid == 0.0 || memcmp(key, cp->key, sizeof key) != 0 || moved > RELINEARISE_STATE * lin->ampN) {
         if (!linearise_map(r, cp, h, inp, th_sd, rd_sd))
-            return RG_STOP_running;
+            return refuse(r);
     }
     if (cp->valid < 0.0)
-        return RG_STOP_running;
+        return refuse(r);
     const int n = (int)cp->n;
     double x0[NX], x1[NX], dx[NX], xk[NX];
     load_x(cp, n, st, c, inp, x0);
     const double status0 = status_of(c);
-    if (phi(r, cp, n, x0, NULL, h, x1, NULL) != status0) {
-        r->compose_hold = r->mi;
-        return RG_STOP_running;
-    }
+    if (phi(r, cp, n, x0, NULL, h, x1, NULL) != status0)
+        return refuse(r);
     for (int i = 0; i < n; ++i)
         dx[i] = x1[i] - x0[i];
     const double drift = k * fmax(fmax(fabs(dx[0]), fabs(dx[1])), fmax(fabs(dx[2]), fabs(dx[3])));
-    if (drift > SPAN_DRIFT * lin->ampN + 4.0 * sqrt((double)k) * (th_sd + rd_sd)) {
-        r->compose_hold = r->mi;
-        return RG_STOP_running;
-    }
+    if (drift > SPAN_DRIFT * lin->ampN + 4.0 * sqrt((double)k) * (th_sd + rd_sd))
+        return refuse(r);
     const int s = slot_for(cp, k, noisy);
     const double *S = cp->S[s], *C = cp->C[s], *D = cp->D[s];
     uint64_t rng_keep[4];
@@ -535,8 +549,7 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
         store_x(cp, n, x0, st, c);   /* (x0 holds all that store_x wrote) */
         r->wd = wd_keep;
         memcpy(r->rng, rng_keep, sizeof rng_keep);
-        r->compose_hold = r->mi;
-        return RG_STOP_running;
+        return refuse(r);
     }
     const double t1 = ends[k - 1];
     st->span += t1 - t0;
@@ -558,6 +571,7 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
     lin->since += (double)k;
     ++r->nsteps;
     r->fast_steps += k;
+    st->span_backoff = 0.0;
     *taken = k;
     return m < 0.0 ? RG_STOP_pull_in : RG_STOP_running;
 }

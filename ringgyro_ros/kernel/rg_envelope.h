@@ -18,7 +18,6 @@
 #include "rg_model.h"
 #include "rg_steppers.h"
 
-#define RG_ENV_MAX_ELECTRODES 64
 #define RG_ENV_NODES_DEFAULT 6
 #define RG_ENV_NODES_MAX 24
 
@@ -28,16 +27,16 @@ typedef struct {
     rg_ctrl *c;
     const rg_params *p;
     rg_envlin *lin;
-    rg_electrode el[RG_ENV_MAX_ELECTRODES];
+    rg_electrode el[RG_MAX_ELECTRODES];
     int ne, K, loops;
     int wstale;     /* the node weights are not the present voltages' (set by a fast step's control update) */
     double cs[2 * RG_ENV_NODES_MAX];
-    double wtab[RG_ENV_NODES_MAX * RG_ENV_MAX_ELECTRODES];
+    double wtab[RG_ENV_NODES_MAX * RG_MAX_ELECTRODES];
     double wd;
     double noise_h, noise_sd;  /* the last step length [s] and its noise increment's deviation */
     int moving;     /* the ring translates: the shifts below hold (else they are NULL to the model) */
     /* the electrodes' shifts at this step's start, middle and end */
-    double sh0[RG_ENV_MAX_ELECTRODES], shh[RG_ENV_MAX_ELECTRODES], sh1[RG_ENV_MAX_ELECTRODES];
+    double sh0[RG_MAX_ELECTRODES], shh[RG_MAX_ELECTRODES], sh1[RG_MAX_ELECTRODES];
     const double *s0, *sh, *s1;   /* those, or NULL */
     double d0[2], d1[2];          /* the translation at the step's start and end [m] */
     int in_valid;                 /* the input at in_t is cached (the last step's end) */

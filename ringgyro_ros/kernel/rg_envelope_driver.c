@@ -240,7 +240,9 @@ static int advance_ring(rg_env_ring *r, const rg_input *in, double t_end)
         if (!keep)
             continue;
         if (have_pending) {
-            if (compose && pending_k >= 0.0) {
+            if (compose && pending_k >= 0.0 && st->span_wait > 0.0) {
+                st->span_wait -= 1.0;   /* a refused span's wait (rg_compose.c): this interval alone */
+            } else if (compose && pending_k >= 0.0) {
                 /* whole control intervals from prev as one step: those ending before the next sample,
                  * the next input breakpoint and the call's end */
                 double ends[RG_COMPOSE_MAX_INTERVALS], om[RG_COMPOSE_MAX_INTERVALS + 1];
@@ -384,12 +386,10 @@ int rg_envelope_advance(ptrdiff_t n, const double *params, const double *electro
                         double *state, double *ctrl, double *cache, rg_input input, double t_end, rg_marks marks,
                         double *rows, double *counts, int threads)
 {
-    if (ne > RG_ENV_MAX_ELECTRODES)
+    if (ne > RG_MAX_ELECTRODES)
         return RG_ERR_STATE;
-    for (ptrdiff_t k = 0; k < input.n; ++k) {
-        if (!(isfinite(input.t[k]) && (k == 0 || input.t[k] >= input.t[k - 1])))
-            return RG_ERR_INPUT;
-    }
+    if (!rg_input_ordered(&input))
+        return RG_ERR_INPUT;
     env_call call = {n, ne, params, electrodes, state, ctrl, cache, rows, counts, &input, t_end, &marks};
     /* every ring checked before any moves: a refused call changes nothing */
     for (ptrdiff_t i = 0; i < n; ++i)

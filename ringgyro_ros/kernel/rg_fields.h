@@ -231,6 +231,9 @@
     X(nodes, "quadrature nodes per drive cycle (0: chosen from the excursion over the gap)")       \
     X(fast, "1: locked control intervals on the fast path (the affine model); 2: and those between two " \
             "samples composed into one step (rg_compose.c); 0: RK4 on every step")                 \
+    X(span_wait, "control intervals still to step one by one before a span is tried again [-]")    \
+    X(span_backoff, "the wait the last refused span set, doubled by each refusal in a row up to "   \
+                    "SPAN_BACKOFF_MAX [intervals] (0: the last span tried was taken)")             \
     X(phase, "drive phase at t [rad] in [0, 2 pi)")                                                \
     X(omd, "angular acceleration the cached slope was taken with [rad/s^2]")                       \
     X(t, "time [s]")                                                                               \

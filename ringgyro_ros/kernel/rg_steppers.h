@@ -13,6 +13,7 @@
 #ifndef RG_STEPPERS_H
 #define RG_STEPPERS_H
 
+#include <math.h>
 #include <stddef.h>
 
 #include "rg_fields.h"
@@ -48,6 +49,19 @@ typedef struct {
     const double *f; /* (n, 3) body specific force there [m/s^2], or NULL: none */
     ptrdiff_t n;
 } rg_input;
+
+/* the most electrodes a ring may have (the kernels' per-electrode scratch arrays are this long) */
+#define RG_MAX_ELECTRODES 64
+
+/* whether the input's breakpoint times are finite and non-decreasing (else a call refuses it: RG_ERR_INPUT) */
+static inline int rg_input_ordered(const rg_input *in)
+{
+    for (ptrdiff_t k = 0; k < in->n; ++k) {
+        if (!(isfinite(in->t[k]) && (k == 0 || in->t[k] >= in->t[k - 1])))
+            return 0;
+    }
+    return 1;
+}
 
 typedef struct {
     const double *t; /* (n,) sample times [s], increasing */

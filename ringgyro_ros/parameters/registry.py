@@ -334,7 +334,7 @@ SCHEMA = (
     ParamSpec('timing.drop_burst_mean', _TIMING.drop_burst_mean,
               'Mean length of a run of lost samples [samples]; with losses at least max(1, p / (1 - p)), '
               'p = timing.drop_probability', (0.0, math.inf)),
-    ParamSpec('ring.support_stiffness_n_m', 0.0,
+    ParamSpec('ring.support_stiffness_n_m', _RING.support_stiffness_n_m,
               'The suspension (4n radial spokes to the anchor) as a stiffness added to each n-th mode [N/m] (paper '
               'formulation: per unit area, divided by b r); 0 = the paper\'s free ring. Both modes stiffen alike: '
               'omega0 = sqrt((k + k_s) / m0). Bounded as ring.translation_stiffness_n_m, the same spokes\' stiffness '

@@ -21,6 +21,13 @@ FMT_SIG9, FMT_FIXED9, FMT_NAME = 0.0, 1.0, 2.0
 """CSV formats (the kernel's format_rows): 9 significant digits, 9 decimals, a name."""
 
 
+IMU_TOPIC = 'imu/data_raw'
+"""The sensor's rate output (sensor_msgs/Imu, REP-145's raw gyro), relative to the node's namespace; bags
+and the tools that read or name them take it at the root (``'/' + IMU_TOPIC``)."""
+RING_STATE_TOPIC = 'ring_state'
+"""The per-ring diagnostics (ringgyro_msgs/RingState, one :data:`FIELDS` sample per ring), as :data:`IMU_TOPIC`."""
+
+
 class Status(enum.IntEnum):
     """A ring's status at a sample; the worst condition wins (RingSample.msg's STATUS_* constants, each
     commented with its :attr:`doc`)."""

@@ -28,7 +28,7 @@ from .. import kernel
 from ..errors import ConfigError
 from . import inertia, linear, loops, noise
 from .frame import translation_params
-from .model import COL, ROLE_DRIVE, ROLE_FORCER, ModalCoefficients
+from .model import COL, ROLE_DRIVE, ROLE_FORCER, ModalCoefficients, shifted_force_factor
 from .modes import Mode, registry
 
 SETTLE_PAD_TIME_CONSTANTS = 12.0
@@ -352,21 +352,19 @@ class ForceRebalanceSense(SenseMode):
 
     def forcer_gain(self, config, axis: str, force_m_s2) -> np.ndarray:
         """The rebalance forcers' first-harmonic gain at specific forces ``force_m_s2`` (n, 3), relative to
-        the centred ring [-] (docs/model.md section 13): the pair at 45 and 225 deg in the ring's plane, each
-        a_j / g_j^2 with the gap g_j = d - t . (cos theta_j, sin theta_j), the ring's quasi-static translation
-        t = offset - (m / k) (e_k . f) along its plane axes (support stiffness k (1 +- m_k / 2)), the areas
-        with their n = 1 tolerance."""
-        imp, e = config.imperfections, config.electrodes
+        the centred ring [-] (docs/model.md section 13): over the forcer rows of the ring's electrode table
+        (:func:`forcer_rows`, their areas with the n = 1 tolerance), each eps0 a_j / 2 / g_j^2 with the gap
+        g_j = d - t . (cos theta_j, sin theta_j) (a merged opposite pair as the kernel takes it,
+        :func:`.model.shifted_force_factor`), the ring's quasi-static translation t = offset - (m / k) (e_k . f)
+        along its plane axes (support stiffness k (1 +- m_k / 2))."""
         f = np.atleast_2d(np.asarray(force_m_s2, dtype=float))
         tp = translation_params(config, axis)
         trans = [tp[f'off{k}'] + f @ np.array([tp[f'tr{k}{name}'] for name in 'xyz']) for k in (1, 2)]
-        gain = np.zeros(len(f))
-        for theta_deg in (45.0, 225.0):
-            th = math.radians(theta_deg)
-            area = 1.0 + imp.electrode_area_mismatch * math.cos(th - math.radians(imp.electrode_area_axis_deg))
-            gap = e.gap_m - (trans[0] * math.cos(th) + trans[1] * math.sin(th))
-            gain += area / gap ** 2
-        return gain / (2.0 / e.gap_m ** 2)
+        table = config.electrode_table()
+        rows = table[forcer_rows(table)]
+        gap, coef = rows[:, COL['gap']], rows[:, COL['coef']]
+        shift = trans[0][:, None] * rows[:, COL['c1']] + trans[1][:, None] * rows[:, COL['s1']]
+        return (coef * shifted_force_factor(gap, shift, rows)).sum(axis=-1) / (coef / gap ** 2).sum()
 
     def nonlinear_scale_factor(self, design) -> float:
         """The scale-factor error the ring's nonlinearity gives the rebalance [-]: u_r's -(kappa/2) A^2 moves

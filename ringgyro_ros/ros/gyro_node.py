@@ -32,6 +32,7 @@ from ..errors import ConfigError
 from ..formats import cdr, messages
 from ..parameters.paramfile import ros_param_overrides, ros_params_files
 from ..physics.quantities import FORCE, QUANTITIES, RATE, TEMPERATURE
+from ..physics.samples import IMU_TOPIC, RING_STATE_TOPIC
 from ..physics.sensor import GyroSensor
 from ..session import sensor_session
 from ..session.sensor_session import SensorSession
@@ -74,8 +75,8 @@ class RingGyroNode(Node):
         for quantity, topic, type_name in self.session.subscriptions():
             self.create_subscription(messages.MESSAGE_CLASSES[type_name], topic, self.receivers[quantity.role],
                                      qos_profile_sensor_data)
-        self.imu_pub = self.create_publisher(Imu, 'imu/data_raw', RELIABLE)
-        self.state_pub = self.create_publisher(RingState, 'ring_state', RELIABLE)
+        self.imu_pub = self.create_publisher(Imu, IMU_TOPIC, RELIABLE)
+        self.state_pub = self.create_publisher(RingState, RING_STATE_TOPIC, RELIABLE)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
         self.timer = self.create_timer(cfg.tick_period_s(self.values), self._on_tick)
         self.diag_timer = self.create_timer(self.values['diagnostics.period_s'], self._on_diagnostics)

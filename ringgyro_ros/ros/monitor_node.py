@@ -12,6 +12,7 @@ from ringgyro_msgs.msg import RingState
 
 from ..formats.display import Elapsed, rates_header, rates_row
 from ..formats.messages import stamp_ns
+from ..physics.samples import RING_STATE_TOPIC
 from .spin import spin_main
 
 
@@ -26,7 +27,7 @@ class MonitorNode(Node):
         self.latest = None
         self.header_done = False
         self.elapsed = Elapsed()
-        self.create_subscription(RingState, 'ring_state', self._on_state, qos_profile_sensor_data)
+        self.create_subscription(RingState, RING_STATE_TOPIC, self._on_state, qos_profile_sensor_data)
         self.create_timer(self.get_parameter('period_s').value, self._print)
 
     def _on_state(self, msg):

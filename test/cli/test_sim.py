@@ -263,3 +263,21 @@ def test_the_sensors_clock_reaches_the_csv_stamps_and_the_lost_samples_have_no_r
     assert res.returncode == 0, res.stderr
     assert plain.read_text().splitlines()[0] == ','.join(csv_columns(['z']))
     assert len(read(plain)) == 20
+
+
+@pytest.mark.parametrize('fidelity', ['envelope', 'carrier'])
+def test_whole_angle_csv_has_the_pattern_angle_turning_at_the_angular_gain(tmp_path, fidelity):
+    """sense.mode whole_angle through ringgyro_sim: the CSV's pattern_angle_z_rad turns by -k Omega per second
+    (k = 1/n^2 = 0.25 for the radial ring, issue 22) and est_rate reads the 2 rad/s input, noise-free."""
+    out = tmp_path / 'wa.csv'
+    duration = '0.3' if fidelity == 'carrier' else '1.0'
+    res = sim('--profile', 'const:2.0', '--duration', duration, '--fidelity', fidelity, '--out', str(out),
+              '--param', 'axes:=[z]', '--param', 'sense.mode:=whole_angle', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    rows = read(out)[20:]                         # past the start's first 0.1 s
+    t = np.array([float(r['t_s']) for r in rows])
+    angle = np.array([float(r['pattern_angle_z_rad']) for r in rows])
+    est = np.array([float(r['est_rate_z_rad_s']) for r in rows])
+    slope = np.polyfit(t, angle, 1)[0]
+    assert slope == pytest.approx(-0.25 * 2.0, rel=1e-4)
+    np.testing.assert_allclose(est, 2.0, rtol=1e-4)
