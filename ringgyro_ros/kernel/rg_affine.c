@@ -8,12 +8,14 @@
  *     F(z, t) = F_N + L (z - z_N) + B_u (u - u_N) + B_w (w - w_N) + B_W(z) (Omega(t) - Omega_N)
  *               + B_D(z) (Omega' - Omega'_N),
  *
- * L = dF/dz and B_u = dF/d(V_ac, Re u, Im u) by central differences of F at a linearisation point,
+ * L = dF/dz and B_u = dF/du by central differences of F at a linearisation point, u the controller's
+ * outputs (rg_ctrl_controls: the drive's phasor -- V_ac, or a whole-angle mode's turning u_A -- and the
+ * forcer phasor),
  * B_w = -i z (the drive frame's rotation), B_W(z) = k_c (b, -a) (Coriolis) and B_D(z) the Euler force,
  * both at the state at the interval's start. With the controls held over the interval (zero-order
  * hold) and the rate linear in it, that model is integrated exactly: z(T) = z_N + E y + T phi1(LT) g0
  * + T^2 phi2(LT) g1 (y = z - z_N). Its error is second order in the distance from the anchor, so a new
- * anchor is taken whenever the state, the drive voltage or the drive frequency moved more than
+ * anchor is taken whenever the state, the drive's voltages or the drive frequency moved more than
  * ANCHOR_* from it (and every ANCHOR_MAX_INTERVALS); L itself is taken again when the anchor has moved
  * LINEARISE_* from the linearisation point. In steady operation one full evaluation of F serves tens
  * of intervals, where an RK4 step costs five (docs/performance.md).
@@ -26,11 +28,11 @@
 #include "rg_model.h"
 
 #define ANCHOR_STATE 1e-4          /* the state's distance from the anchor, over the drive amplitude */
-#define ANCHOR_VOLTAGE 1e-4        /* the drive voltage's relative change */
+#define ANCHOR_VOLTAGE 1e-4        /* the drive voltages' relative change (rg_ctrl_controls' measured ones) */
 #define ANCHOR_ROTATION 1e-4       /* the drive frequency's change times the interval [rad] */
 #define LINEARISE_STATE 1e-2       /* the anchor's distance from the linearisation point, relative */
 #define LINEARISE_FREQUENCY 1.0    /* the drive frequency's change [rad/s] */
-#define LINEARISE_VOLTAGE 1e-2     /* the drive voltage's relative change */
+#define LINEARISE_VOLTAGE 1e-2     /* the drive voltages' relative change */
 #define LINEARISE_RATE 1.0         /* the rate's change [rad/s]: L holds the Coriolis coupling at its rate */
 #define FAST_NORM_MAX 0.5          /* ||L T||_1 above this: no fast path (Taylor series of phi_k) */
 #define TRANSLATION_STEP_M 1e-10   /* central-difference step of B_d [m]: 2e-5 of the 5 um gap */
@@ -45,6 +47,30 @@ static void matvec4(const double *m, const double *x, double *y)
 {
     for (int i = 0; i < 4; ++i)
         y[i] = m[4 * i] * x[0] + m[4 * i + 1] * x[1] + m[4 * i + 2] * x[2] + m[4 * i + 3] * x[3];
+}
+
+/* the controller's outputs the slope is linearised in (rg_ctrl_controls; 0 for one the mode does not
+ * have) into u, and what the fast path's rules take of them */
+static void controls_of(const rg_ctrl *c, double *u, rg_ctrl_linear *lc)
+{
+    rg_ctrl_controls(c, lc);
+    for (int j = 0; j < RG_CTRL_NU; ++j)
+        u[j] = lc->field[j] >= 0 ? ((const double *)c)[lc->field[j]] : 0.0;
+}
+
+/* 1 if the controls moved from ref over the voltage rules' components by more than the fraction part
+ * (before the mode's region) of ref's magnitude there */
+static int controls_moved(const rg_ctrl *c, const double *ref, double part)
+{
+    rg_ctrl_linear lc;
+    double u[RG_CTRL_NU], du = 0.0, mag = 0.0;
+    controls_of(c, u, &lc);
+    for (int j = 0; j < lc.measured; ++j) {
+        du += (u[j] - ref[j]) * (u[j] - ref[j]);
+        mag += ref[j] * ref[j];
+    }
+    part *= lc.region;
+    return du > part * part * mag;
 }
 
 /* phi_0 (= e^X), phi_1, phi_2 of a 4x4 X with ||X||_1 <= FAST_NORM_MAX, by their Taylor series
@@ -196,18 +222,29 @@ static int linearise(rg_env_ring *r, double h, double om)
         for (int i = 0; i < 4; ++i)
             lin->L[4 * i + k] = (fp[i] - fm[i]) / (2.0 * d);
     }
-    /* the controls: V_ac of the drive, the forcer phasor (each linear in its force, but for V_ac^2) */
-    double *ctl[3] = {&c.vac, &c.u_re, &c.u_im};
-    const double steps[3] = {1e-2 * fmax(fabs(r->c->vac), 1e-3), 1e-3, 1e-3};
-    for (int j = 0; j < 3; ++j) {
-        const double keep = *ctl[j];
-        *ctl[j] = keep + steps[j];
+    /* the controls: the drive's phasor, the forcer phasor (each linear in its force, but for the square
+     * of the voltage); the drive's steps 1e-2 of its magnitude, as its voltage rules */
+    rg_ctrl_linear lc;
+    rg_ctrl_controls(&c, &lc);
+    const int *field = lc.field;
+    double *cv = (double *)&c;
+    const double drive = field[1] >= 0 ? hypot(cv[field[0]], cv[field[1]]) : fabs(cv[field[0]]);
+    const double steps[RG_CTRL_NU] = {1e-2 * fmax(drive, 1e-3), 1e-2 * fmax(drive, 1e-3), 1e-3, 1e-3};
+    for (int j = 0; j < RG_CTRL_NU; ++j) {
+        if (field[j] < 0) {
+            for (int i = 0; i < 4; ++i)
+                lin->Bu[RG_CTRL_NU * i + j] = 0.0;
+            continue;
+        }
+        double *ctl = cv + field[j];
+        const double keep = *ctl;
+        *ctl = keep + steps[j];
         slope_with(r, &c, z, om, r->s0, fp);
-        *ctl[j] = keep - steps[j];
+        *ctl = keep - steps[j];
         slope_with(r, &c, z, om, r->s0, fm);
-        *ctl[j] = keep;
+        *ctl = keep;
         for (int i = 0; i < 4; ++i)
-            lin->Bu[3 * i + j] = (fp[i] - fm[i]) / (2.0 * steps[j]);
+            lin->Bu[RG_CTRL_NU * i + j] = (fp[i] - fm[i]) / (2.0 * steps[j]);
     }
     /* the translation: B_d = dF/d(d1, d2), the ring's motion on its support */
     if (r->moving) {
@@ -251,7 +288,7 @@ static int linearise(rg_env_ring *r, double h, double om)
         lin->P2[k] = h * h * p2[k];
     }
     memcpy(lin->zL, z, sizeof lin->zL);
-    lin->vacL = r->c->vac;
+    controls_of(r->c, lin->uL, &lc);
     lin->valid = 1.0;
     lin->anchored = 0.0;
     ++r->linearisations;
@@ -271,9 +308,8 @@ static void anchor(rg_env_ring *r, double om, double omd)
     lin->dN[1] = r->d0[1];
     memcpy(lin->zN, &st->ar, sizeof lin->zN);
     lin->ampN = norm4(lin->zN);
-    lin->vacN = r->c->vac;
-    lin->urN = r->c->u_re;
-    lin->uiN = r->c->u_im;
+    rg_ctrl_linear lc;
+    controls_of(r->c, lin->uN, &lc);
     lin->wdN = r->wd;
     lin->omN = om;
     lin->omdN = omd;
@@ -282,7 +318,7 @@ static void anchor(rg_env_ring *r, double om, double omd)
     ++r->anchors;
 }
 
-/* 1 if the state, the drive voltage and frequency and the translation lie within the fraction part of
+/* 1 if the state, the drive's voltages and frequency and the translation lie within the fraction part of
  * the anchor's region (ANCHOR_*), for an interval h */
 int rg_affine_near_anchor(const rg_env_ring *r, double h, double part)
 {
@@ -291,8 +327,10 @@ int rg_affine_near_anchor(const rg_env_ring *r, double h, double part)
     double d[4];
     for (int i = 0; i < 4; ++i)
         d[i] = z[i] - lin->zN[i];
-    return !(norm4(d) > part * ANCHOR_STATE * lin->ampN ||
-             fabs(r->c->vac - lin->vacN) > part * ANCHOR_VOLTAGE * fabs(lin->vacN) ||
+    rg_ctrl_linear lc;
+    rg_ctrl_controls(r->c, &lc);
+    return !(norm4(d) > part * lc.region * ANCHOR_STATE * lin->ampN ||
+             controls_moved(r->c, lin->uN, part * ANCHOR_VOLTAGE) ||
              fabs(r->wd - lin->wdN) * h > part * ANCHOR_ROTATION ||
              fmax(fabs(r->d0[0] - lin->dN[0]), fabs(r->d0[1] - lin->dN[1])) > part * ANCHOR_TRANSLATION_M);
 }
@@ -306,14 +344,12 @@ int rg_affine_ready(rg_env_ring *r, double h, double om0, double omd)
         return 0;
     if (rg_ctrl_drive_active(c) && c->locked == 0.0)
         return 0;     /* acquiring: large, fast changes; the RK4 path */
-    if (!rg_ctrl_affine_ok(c))
-        return 0;     /* outputs B_u does not linearise (a turning drive phasor): the RK4 path */
     const double *z = &r->st->ar;
     const int same = fabs(lin->T - h) <= 1e-9 * h && lin->K == r->K && fabs(r->wd - lin->wdL) <= LINEARISE_FREQUENCY &&
                      lin->movL == (double)r->moving;
     if (lin->valid < 0.0 && same)
         return 0;
-    if (lin->valid <= 0.0 || !same || fabs(c->vac - lin->vacL) > LINEARISE_VOLTAGE * fabs(lin->vacL) ||
+    if (lin->valid <= 0.0 || !same || controls_moved(c, lin->uL, LINEARISE_VOLTAGE) ||
         fabs(om0 - lin->omL) > LINEARISE_RATE) {
         if (!linearise(r, h, om0))
             return 0;
@@ -326,7 +362,9 @@ int rg_affine_ready(rg_env_ring *r, double h, double om0, double omd)
         double d[4];
         for (int i = 0; i < 4; ++i)
             d[i] = z[i] - lin->zL[i];
-        if (norm4(d) > LINEARISE_STATE * norm4(lin->zL) && !linearise(r, h, om0))
+        rg_ctrl_linear lc;
+        rg_ctrl_controls(c, &lc);
+        if (norm4(d) > lc.region * LINEARISE_STATE * norm4(lin->zL) && !linearise(r, h, om0))
             return 0;
         anchor(r, om0, omd);
     }
@@ -352,7 +390,11 @@ void rg_affine_propagate(rg_env_ring *r, double h, double om0, double omd, doubl
     const rg_ctrl *c = r->c;
     const rg_envlin *lin = r->lin;
     const double *z = &st->ar;
-    const double du[3] = {c->vac - lin->vacN, c->u_re - lin->urN, c->u_im - lin->uiN};
+    double du[RG_CTRL_NU];
+    rg_ctrl_linear lc;
+    controls_of(c, du, &lc);
+    for (int j = 0; j < RG_CTRL_NU; ++j)
+        du[j] -= lin->uN[j];
     const double dw = r->wd - lin->wdN;
     const double kc = st->coriolis, ge = r->p->g2 / (2.0 * r->p->m0 * r->wd);
     const double bw[4] = {z[1], -z[0], z[3], -z[2]};                  /* -i z */
@@ -363,8 +405,8 @@ void rg_affine_propagate(rg_env_ring *r, double h, double om0, double omd, doubl
     const double dr[2] = {(r->d1[0] - r->d0[0]) / h, (r->d1[1] - r->d0[1]) / h};
     const int ramp = omd != 0.0 || dr[0] != 0.0 || dr[1] != 0.0;
     for (int i = 0; i < 4; ++i) {
-        g0[i] = lin->FN[i] + lin->Bu[3 * i] * du[0] + lin->Bu[3 * i + 1] * du[1] + lin->Bu[3 * i + 2] * du[2] +
-                bw[i] * dw + bo[i] * (om0 - lin->omN) + bd[i] * (omd - lin->omdN) + lin->Bd[2 * i] * dd[0] +
+        const double *bu = lin->Bu + RG_CTRL_NU * i;
+        g0[i] = lin->FN[i] + bu[0] * du[0] + bu[1] * du[1] + bu[2] * du[2] + bu[3] * du[3] + bw[i] * dw + bo[i] * (om0 - lin->omN) + bd[i] * (omd - lin->omdN) + lin->Bd[2 * i] * dd[0] +
                 lin->Bd[2 * i + 1] * dd[1];
         g1[i] = bo[i] * omd + lin->Bd[2 * i] * dr[0] + lin->Bd[2 * i + 1] * dr[1];
     }

@@ -206,9 +206,10 @@ static double diff_step(int i, const double *x, double amp, double h)
 static void fill_key(const rg_env_ring *r, double th_sd, double rd_sd, double *key)
 {
     const rg_envlin *lin = r->lin;
-    key[0] = lin->T, key[1] = lin->K, key[2] = lin->wdL, key[3] = lin->omL, key[4] = lin->vacL;
-    key[5] = lin->zL[0], key[6] = lin->zL[1], key[7] = lin->zL[2], key[8] = lin->zL[3];
-    key[9] = lin->movL, key[10] = th_sd, key[11] = rd_sd;
+    key[0] = lin->T, key[1] = lin->K, key[2] = lin->wdL, key[3] = lin->omL;
+    key[4] = lin->zL[0], key[5] = lin->zL[1], key[6] = lin->zL[2], key[7] = lin->zL[3];
+    key[8] = lin->uL[0], key[9] = lin->uL[1], key[10] = lin->uL[2], key[11] = lin->uL[3];
+    key[12] = lin->movL, key[13] = th_sd, key[14] = rd_sd;
 }
 
 /* J and G at the present state (inp the input, NIN), and the controller's state fields; 0 if no span
@@ -489,7 +490,7 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
                                          : 0.0;
     const double rd_sd = c->noise_sd > 0.0 ? c->noise_sd : 0.0;
     const int noisy = th_sd > 0.0 || rd_sd > 0.0;
-    double key[12];
+    double key[15];
     fill_key(r, th_sd, rd_sd, key);
     const double *z = &st->ar;
     const double moved = fmax(fmax(fabs(z[0] - cp->zJ[0]), fabs(z[1] - cp->zJ[1])),

@@ -24,6 +24,7 @@
 #include "rg_controller.h"
 
 #include <math.h>
+#include <stddef.h>
 
 #include "rg_rng.h"
 
@@ -51,7 +52,9 @@ typedef struct {
      * complex scale of the exactly propagated drive force; the drive mode's update does not run */
     void (*apply_drive)(const rg_ctrl *c, rg_electrode *e);
     void (*drive_forcing)(const rg_ctrl *c, double *re, double *im);
-    int affine; /* 1: its outputs are what the envelope's fast path linearises (V_ac, forcer phasor) */
+    /* 1: the pattern's force is shared between the drive electrodes and the forcers (rg_ctrl_linear) */
+    int shared;
+    double region; /* the envelope fast path's regions over their defaults (rg_ctrl_linear) */
 } rg_sense_ops;
 
 enum { ROLE_DRIVE = 1, ROLE_FORCER = 2 };
@@ -382,6 +385,17 @@ static void wa_drive_forcing(const rg_ctrl *c, double *re, double *im)
     *im = c->uA_im / c->vac_ref;
 }
 
+/* the envelope fast path's anchor and linearisation regions for whole-angle, over their defaults
+ * (rg_affine.c). Whole-angle's envelopes move along the pattern's turn, 2.4e-4 of the amplitude per
+ * control interval at 1 rad/s: at the defaults that is a new anchor on every interval and, from 10 rad/s
+ * on, L again every few (at 30 rad/s on two of three: dearer than RK4). Along the turn the ring's slope
+ * is equivariant but for its anisotropy (the electrodes' layout, the splits), so the affine model's error
+ * there stays far below its second-order bound in the distance. Against RK4 on every interval, noise
+ * off, 10x changed the pattern angle's error by at most 3e-8 rad over 4 s (4e-8 at 10 and 30 rad/s, 2.3e-7
+ * over 8 s at 1 rad/s) and the rate's by 2e-7 rad/s on a 1 rad/s + 0.5 rad/s 2 Hz sine (2.0e-6); 100x
+ * raised that sine's to 3.6e-5 rad/s */
+#define WA_FAST_REGION 10.0
+
 static int wa_ok(const rg_ctrl *c)
 {
     return c->a_set > 0.0 && c->kf != 0.0 && c->vac_ref > 0.0 && (c->wa_kA_re != 0.0 || c->wa_kA_im != 0.0) &&
@@ -407,9 +421,10 @@ static const rg_drive_ops *drive_ops(double mode)
 static const rg_sense_ops *sense_ops(double mode)
 {
     static const rg_sense_ops open = {open_sense_update, open_sense_apply, open_sense_forcing, always_ok,
-                                      NULL, NULL, 1};
-    static const rg_sense_ops ftr = {ftr_update, ftr_apply, ftr_forcing, ftr_ok, NULL, NULL, 1};
-    static const rg_sense_ops wa = {wa_update, ftr_apply, ftr_forcing, wa_ok, wa_apply_drive, wa_drive_forcing, 0};
+                                      NULL, NULL, 0, 1.0};
+    static const rg_sense_ops ftr = {ftr_update, ftr_apply, ftr_forcing, ftr_ok, NULL, NULL, 0, 1.0};
+    static const rg_sense_ops wa = {wa_update, ftr_apply, ftr_forcing, wa_ok, wa_apply_drive, wa_drive_forcing, 1,
+                                    WA_FAST_REGION};
     switch ((int)mode) {
     case RG_SENSE_open_loop:
         return &open;
@@ -487,9 +502,23 @@ void rg_ctrl_forcing(const rg_ctrl *c, double *drive_re, double *drive_im, doubl
     s->forcing(c, forcer_re, forcer_im);
 }
 
-int rg_ctrl_affine_ok(const rg_ctrl *c)
+#define CTRL_FIELD(name) ((int)(offsetof(rg_ctrl, name) / sizeof(double)))
+
+void rg_ctrl_controls(const rg_ctrl *c, rg_ctrl_linear *lc)
 {
-    return sense_ops(c->sense_mode)->affine;
+    const rg_sense_ops *s = sense_ops(c->sense_mode);
+    if (s->apply_drive != NULL) {
+        /* (every mode that runs the drive electrodes itself holds their phasor in uA) */
+        lc->field[0] = CTRL_FIELD(uA_re);
+        lc->field[1] = CTRL_FIELD(uA_im);
+    } else {
+        lc->field[0] = CTRL_FIELD(vac);
+        lc->field[1] = -1;
+    }
+    lc->field[2] = CTRL_FIELD(u_re);
+    lc->field[3] = CTRL_FIELD(u_im);
+    lc->measured = s->shared ? RG_CTRL_NU : 2;
+    lc->region = s->region;
 }
 
 int rg_ctrl_ok(const rg_ctrl *c, int carrier)

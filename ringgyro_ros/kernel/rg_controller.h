@@ -25,9 +25,22 @@ void rg_ctrl_apply(const rg_ctrl *c, rg_electrode *el, int ne);
  * forcer blocks scaled by (*forcer_re, *forcer_im) */
 void rg_ctrl_forcing(const rg_ctrl *c, double *drive_re, double *drive_im, double *forcer_re, double *forcer_im);
 
-/* 1 if the envelope's affine fast path may take this controller's intervals: its outputs are the drive's
- * V_ac and the forcer phasor (rg_affine.c's B_u); 0 for a mode that turns the drive's phasor */
-int rg_ctrl_affine_ok(const rg_ctrl *c);
+/* what the envelope's affine fast path (rg_affine.c) linearises its slope in for a controller */
+#define RG_CTRL_NU 4
+typedef struct {
+    /* the controls (B_u's columns) as indices into rg_ctrl as an array of doubles, -1 for one the mode
+     * does not have: the drive's phasor (V_ac and none where the drive mode runs the drive electrodes at
+     * their own phases; the complex u_A of a sense mode that runs them itself, turning with the
+     * pattern), then the forcer phasor */
+    int field[RG_CTRL_NU];
+    /* how many of the leading controls the voltage rules (a new anchor, L again) measure: the drive
+     * phasor's 2, or all 4 where the mode shares the pattern's force between the drive electrodes and
+     * the forcers (neither phasor alone has a scale: each passes through 0 as the pattern turns) */
+    int measured;
+    /* the anchor's and the linearisation's regions (state and voltages) over their defaults */
+    double region;
+} rg_ctrl_linear;
+void rg_ctrl_controls(const rg_ctrl *c, rg_ctrl_linear *lc);
 
 /* 1 if the controller is usable by a stepper (carrier: 1 for the carrier, 0 for the envelope) */
 int rg_ctrl_ok(const rg_ctrl *c, int carrier);

@@ -94,7 +94,7 @@ int rg_carrier_advance(ptrdiff_t n, const double *params, const double *electrod
 #define RG_COMPOSE_MAX_INTERVALS 16   /* the longest span of control intervals composed into one step */
 typedef struct {
     double valid;                       /* 1: J and G hold; -1: not at this linearisation; 0: none yet */
-    double key[12];                     /* the affine linearisation and noise scales they were made at */
+    double key[15];                     /* the affine linearisation and noise scales they were made at */
     double zJ[4];                       /* the envelopes they were taken at [m] */
     double n;                           /* the state's dimension */
     double field[RG_COMPOSE_NX];        /* the controller field of each state component from X_CTRL on */
@@ -111,14 +111,14 @@ typedef struct {
 typedef struct {
     double valid;                /* 1: the matrices hold; -1: no fast path here; 0: none yet */
     double T, wdL, K, omL, movL; /* the interval, drive frequency, nodes, rate and translating they were made at */
-    double zL[4], vacL;          /* where L and B_u were taken */
+    double zL[4], uL[4];         /* where L and B_u were taken: the state and the controls (rg_ctrl_controls) */
     double L[16], E[16], P1[16], P2[16];
-    double Bu[12];               /* dF/d(V_ac, Re u, Im u), 4 x 3 row-major */
+    double Bu[16];               /* dF/d(the controls of rg_ctrl_controls), 4 x 4 row-major */
     double Bd[8];                /* dF/d(d1, d2), the translation, 4 x 2 row-major */
     double anchored;             /* 1: the anchor below holds */
     double zN[4], FN[4], ampN;   /* its state, full slope and amplitude (largest component) */
     double dN[2];                /* the translation then [m] */
-    double vacN, urN, uiN, wdN, omN, omdN;
+    double uN[4], wdN, omN, omdN; /* the controls, drive frequency, rate and its slope then */
     double since;                /* fast steps since */
     rg_envcomp comp;             /* the composed map (rg_compose.c) */
 } rg_envlin;
