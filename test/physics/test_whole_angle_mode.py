@@ -9,6 +9,7 @@ import pytest
 from ringgyro_ros.errors import ConfigError
 from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.design import design_ring
+from ringgyro_ros.physics.profiles import parse_profile
 from ringgyro_ros.physics.sensor import GyroSensor
 
 K_B_J_K = 1.380649e-23
@@ -136,6 +137,49 @@ def test_whole_angle_settings_need_the_mode(params, word):
     with pytest.raises(ConfigError, match=word):
         sensor_config(resolve({'axes': ['z'], 'sense.mode': 'force_rebalance', **params}))
 
+
+
+def _fast_run(fast, profile, duration_s):
+    """(pattern angles, rate estimates, the kernel's counts: steps, fast intervals, anchors, linearisations)
+    of the envelope's whole-angle ring, noise off, through ``profile``, with ``state.fast`` at ``fast``."""
+    p = parse_profile(profile)
+    sensor = GyroSensor(_config(**{'sense.range_rad_s': 40.0}), p(0.0))
+    sensor.bank.state.fast[:] = fast
+    counts = np.zeros(4)
+    angles, rates = [], []
+    for t_end in np.arange(1, int(duration_s) + 1, dtype=float):
+        _, blocks = sensor.advance_blocks(float(t_end), p(t_end), rate_fn=p.at)
+        angles.append(blocks[0].pattern_angle_rad)
+        rates.append(blocks[0].estimated_rate_rad_s)
+        counts += sensor.bank.counts.sum(axis=0)
+    return np.concatenate(angles), np.concatenate(rates), counts
+
+
+@pytest.mark.parametrize('fast', [1.0, 2.0], ids=['one_interval', 'composed'])
+@pytest.mark.parametrize('profile, duration_s, angle_tol, rate_tol, lin_share', [
+    ('const:1.0', 8.0, 1e-6, 2e-6, 1e-2),         # 2.3e-7 rad, 5.5e-7 rad/s; 54 linearisations in 16375
+    ('sine:0.5:2.0:1.0', 4.0, 1e-6, 1e-5, 1e-2),  # 1.3e-7 rad, 2.0e-6 rad/s (the rate moving 6 rad/s^2)
+    ('const:30.0', 4.0, 1e-6, 3e-6, 0.2),         # 4.1e-8 rad, 1.0e-6 rad/s; the pattern turns 15 rad/s: L every 11
+])
+def test_fast_path_agrees_with_rk4_on_every_step(profile, duration_s, angle_tol, rate_tol, lin_share, fast):
+    """Whole-angle's locked control intervals on the envelope's affine fast path (kernel/rg_affine.c: B_u over
+    the drive electrodes' turning phasor and the forcer phasor), one interval a step or offered the spans
+    (kernel/rg_compose.c), against RK4 on every interval (``state.fast = 0``), the reference integration of
+    the same averaged equations: the pattern angle within ``angle_tol`` [rad] and the rate estimate within
+    ``rate_tol`` [rad/s] on every sample, far inside this file's 1e-4 of the rate. The fast path must carry
+    the run: nearly every interval on it, linearisations at most ``lin_share`` of them (the pattern's turn
+    moves the state out of the linearisation's region), anchors at most one an interval."""
+    got_angle, got_rate, counts = _fast_run(fast, profile, duration_s)
+    ref_angle, ref_rate, ref_counts = _fast_run(0.0, profile, duration_s)
+    assert ref_counts[1] == 0
+    steps, fast_steps, anchors, linearisations = counts
+    intervals = ref_counts[0]
+    assert steps <= intervals
+    assert fast_steps > 0.99 * intervals
+    assert anchors <= fast_steps and linearisations < lin_share * intervals
+    assert np.all(np.isfinite(got_angle)) and np.all(np.isfinite(got_rate))
+    assert np.max(np.abs(got_angle - ref_angle)) < angle_tol
+    assert np.max(np.abs(got_rate - ref_rate)) < rate_tol
 
 # ---- the angle-dependent errors (docs/whole_angle.md section 4), envelope, noise-free -------------------------
 
