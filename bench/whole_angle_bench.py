@@ -8,9 +8,9 @@ Each case runs a one-ring GyroSensor (default configuration, noise on, ``sense.m
 a body rate 1 + 0.5 sin(2 pi 0.2 t) rad/s in calls of 20 ms (as the node's ticks) and, for the envelope,
 also of 1 s (where the kernel's share dominates), and prints the wall
 time per simulated second (min .. max over the repeats; the two modes interleaved, so they share the
-machine's load) and the load average beside it. Whole-angle's envelope takes the RK4 path on every
-control interval (the affine fast path linearises a fixed drive phasor, and the whole-angle drive phasor
-turns with the pattern); force-to-rebalance's takes the fast path once locked.
+machine's load) and the load average beside it. Both modes' envelopes take the affine fast path once
+locked; force-to-rebalance's settled intervals are composed into spans between samples, whole-angle's go
+one by one (its turning pattern moves the envelopes beyond the spans' drift bound).
 """
 from __future__ import annotations
 

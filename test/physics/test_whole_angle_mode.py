@@ -159,7 +159,7 @@ def _fast_run(fast, profile, duration_s):
 @pytest.mark.parametrize('profile, duration_s, angle_tol, rate_tol, lin_share', [
     ('const:1.0', 8.0, 1e-6, 2e-6, 1e-2),         # 2.3e-7 rad, 5.5e-7 rad/s; 54 linearisations in 16375
     ('sine:0.5:2.0:1.0', 4.0, 1e-6, 1e-5, 1e-2),  # 1.3e-7 rad, 2.0e-6 rad/s (the rate moving 6 rad/s^2)
-    ('const:30.0', 4.0, 1e-6, 3e-6, 0.2),         # 4.1e-8 rad, 1.0e-6 rad/s; the pattern turns 15 rad/s: L every 11
+    ('const:30.0', 4.0, 1e-6, 3e-6, 0.2),         # 4.1e-8 rad, 1.0e-6 rad/s; the modal angle turns 15 rad/s: L every 11
 ])
 def test_fast_path_agrees_with_rk4_on_every_step(profile, duration_s, angle_tol, rate_tol, lin_share, fast):
     """Whole-angle's locked control intervals on the envelope's affine fast path (kernel/rg_affine.c: B_u over
