@@ -156,25 +156,29 @@ def _fast_run(fast, profile, duration_s):
 
 
 @pytest.mark.parametrize('fast', [1.0, 2.0], ids=['one_interval', 'composed'])
-@pytest.mark.parametrize('profile, duration_s, angle_tol, rate_tol, lin_share', [
-    ('const:1.0', 8.0, 1e-6, 2e-6, 1e-2),         # 2.3e-7 rad, 5.5e-7 rad/s; 54 linearisations in 16375
-    ('sine:0.5:2.0:1.0', 4.0, 1e-6, 1e-5, 1e-2),  # 1.3e-7 rad, 2.0e-6 rad/s (the rate moving 6 rad/s^2)
-    ('const:30.0', 4.0, 1e-6, 3e-6, 0.2),         # 4.1e-8 rad, 1.0e-6 rad/s; the modal angle turns 15 rad/s: L every 11
+@pytest.mark.parametrize('profile, duration_s, angle_tol, rate_tol, lin_share, step_share', [
+    ('const:1.0', 8.0, 1e-6, 2e-6, 1e-2, 1.0),         # 2.3e-7 rad, 5.5e-7 rad/s; 54 linearisations in 16375
+    ('sine:0.5:2.0:1.0', 4.0, 1e-6, 1e-5, 1e-2, 1.0),  # 1.3e-7 rad, 2.0e-6 rad/s (the rate moving 6 rad/s^2)
+    ('const:30.0', 4.0, 1e-6, 3e-6, 0.2, 1.0),         # 4.1e-8 rad, 1.0e-6 rad/s; the modal angle turns 15 rad/s
+    ('const:0.0', 4.0, 1e-9, 1e-9, 1e-2, 0.25),        # the pattern at rest: spanned (0.2 steps per interval)
 ])
-def test_fast_path_agrees_with_rk4_on_every_step(profile, duration_s, angle_tol, rate_tol, lin_share, fast):
+def test_fast_path_agrees_with_rk4_on_every_step(profile, duration_s, angle_tol, rate_tol, lin_share, step_share,
+                                                 fast):
     """Whole-angle's locked control intervals on the envelope's affine fast path (kernel/rg_affine.c: B_u over
     the drive electrodes' turning phasor and the forcer phasor), one interval a step or offered the spans
     (kernel/rg_compose.c), against RK4 on every interval (``state.fast = 0``), the reference integration of
     the same averaged equations: the pattern angle within ``angle_tol`` [rad] and the rate estimate within
     ``rate_tol`` [rad/s] on every sample, far inside this file's 1e-4 of the rate. The fast path must carry
     the run: nearly every interval on it, linearisations at most ``lin_share`` of them (the pattern's turn
-    moves the state out of the linearisation's region), anchors at most one an interval."""
+    moves the state out of the linearisation's region), anchors at most one an interval; composed, steps at
+    most ``step_share`` of the intervals (a turning pattern moves the envelopes beyond the spans' drift
+    bound, so its intervals go one by one; one at rest is spanned)."""
     got_angle, got_rate, counts = _fast_run(fast, profile, duration_s)
     ref_angle, ref_rate, ref_counts = _fast_run(0.0, profile, duration_s)
     assert ref_counts[1] == 0
     steps, fast_steps, anchors, linearisations = counts
     intervals = ref_counts[0]
-    assert steps <= intervals
+    assert steps <= (step_share if fast == 2.0 else 1.0) * intervals
     assert fast_steps > 0.99 * intervals
     assert anchors <= fast_steps and linearisations < lin_share * intervals
     assert np.all(np.isfinite(got_angle)) and np.all(np.isfinite(got_rate))
