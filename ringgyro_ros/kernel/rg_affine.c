@@ -27,6 +27,7 @@
 #include "rg_envelope.h"
 #include "rg_model.h"
 
+/* (the state's and the voltages' regions are these times the mode's factor, rg_ctrl_linear's region) */
 #define ANCHOR_STATE 1e-4          /* the state's distance from the anchor, over the drive amplitude */
 #define ANCHOR_VOLTAGE 1e-4        /* the drive voltages' relative change (rg_ctrl_controls' measured ones) */
 #define ANCHOR_ROTATION 1e-4       /* the drive frequency's change times the interval [rad] */
@@ -56,6 +57,14 @@ static void controls_of(const rg_ctrl *c, double *u, rg_ctrl_linear *lc)
     rg_ctrl_controls(c, lc);
     for (int j = 0; j < RG_CTRL_NU; ++j)
         u[j] = lc->field[j] >= 0 ? ((const double *)c)[lc->field[j]] : 0.0;
+}
+
+/* the mode's factor on the state's and the voltages' regions (rg_ctrl_linear) */
+static double region_of(const rg_ctrl *c)
+{
+    rg_ctrl_linear lc;
+    rg_ctrl_controls(c, &lc);
+    return lc.region;
 }
 
 /* 1 if the controls moved from ref over the voltage rules' components by more than the fraction part
@@ -327,9 +336,7 @@ int rg_affine_near_anchor(const rg_env_ring *r, double h, double part)
     double d[4];
     for (int i = 0; i < 4; ++i)
         d[i] = z[i] - lin->zN[i];
-    rg_ctrl_linear lc;
-    rg_ctrl_controls(r->c, &lc);
-    return !(norm4(d) > part * lc.region * ANCHOR_STATE * lin->ampN ||
+    return !(norm4(d) > part * region_of(r->c) * ANCHOR_STATE * lin->ampN ||
              controls_moved(r->c, lin->uN, part * ANCHOR_VOLTAGE) ||
              fabs(r->wd - lin->wdN) * h > part * ANCHOR_ROTATION ||
              fmax(fabs(r->d0[0] - lin->dN[0]), fabs(r->d0[1] - lin->dN[1])) > part * ANCHOR_TRANSLATION_M);
@@ -362,9 +369,7 @@ int rg_affine_ready(rg_env_ring *r, double h, double om0, double omd)
         double d[4];
         for (int i = 0; i < 4; ++i)
             d[i] = z[i] - lin->zL[i];
-        rg_ctrl_linear lc;
-        rg_ctrl_controls(c, &lc);
-        if (norm4(d) > lc.region * LINEARISE_STATE * norm4(lin->zL) && !linearise(r, h, om0))
+        if (norm4(d) > region_of(c) * LINEARISE_STATE * norm4(lin->zL) && !linearise(r, h, om0))
             return 0;
         anchor(r, om0, omd);
     }
@@ -406,7 +411,8 @@ void rg_affine_propagate(rg_env_ring *r, double h, double om0, double omd, doubl
     const int ramp = omd != 0.0 || dr[0] != 0.0 || dr[1] != 0.0;
     for (int i = 0; i < 4; ++i) {
         const double *bu = lin->Bu + RG_CTRL_NU * i;
-        g0[i] = lin->FN[i] + bu[0] * du[0] + bu[1] * du[1] + bu[2] * du[2] + bu[3] * du[3] + bw[i] * dw + bo[i] * (om0 - lin->omN) + bd[i] * (omd - lin->omdN) + lin->Bd[2 * i] * dd[0] +
+        g0[i] = lin->FN[i] + bu[0] * du[0] + bu[1] * du[1] + bu[2] * du[2] + bu[3] * du[3] + bw[i] * dw +
+                bo[i] * (om0 - lin->omN) + bd[i] * (omd - lin->omdN) + lin->Bd[2 * i] * dd[0] +
                 lin->Bd[2 * i + 1] * dd[1];
         g1[i] = bo[i] * omd + lin->Bd[2 * i] * dr[0] + lin->Bd[2 * i + 1] * dr[1];
     }

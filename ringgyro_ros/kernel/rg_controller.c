@@ -392,8 +392,8 @@ static void wa_drive_forcing(const rg_ctrl *c, double *re, double *im)
  * is equivariant but for its anisotropy (the electrodes' layout, the splits), so the affine model's error
  * there stays far below its second-order bound in the distance. Against RK4 on every interval, noise
  * off, 10x changed the pattern angle's error by at most 3e-8 rad over 4 s (4e-8 at 10 and 30 rad/s, 2.3e-7
- * over 8 s at 1 rad/s) and the rate's by 2e-7 rad/s on a 1 rad/s + 0.5 rad/s 2 Hz sine (2.0e-6); 100x
- * raised that sine's to 3.6e-5 rad/s */
+ * over 8 s at 1 rad/s) and the rate's by 2e-7 rad/s on a 1 rad/s + 0.5 rad/s 2 Hz sine (2.0e-6); 100x on
+ * the anchor's region raised that sine's to 3.6e-5 rad/s */
 #define WA_FAST_REGION 10.0
 
 static int wa_ok(const rg_ctrl *c)
