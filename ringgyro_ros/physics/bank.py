@@ -81,6 +81,12 @@ class RingBank:
         """The fidelity's part of loading a design (step, noise scale, propagators, ...)."""
         raise NotImplementedError
 
+    def set_spans(self, on: bool) -> None:
+        """Whether the stepper may compose the control intervals between two samples into one step (the
+        envelope's spans, docs/model.md section 8; on by default). Off, every interval is its own step and
+        draws its own noise, so that runs of one seed at different inputs share their noise interval by
+        interval (where spans are taken depends on the input). A fidelity without spans ignores it."""
+
     def _input(self, t0_s, omega0_body, t_end_s, omega_end_body, rate_fn) -> BodyInput:
         """The body-rate input of one call, as this fidelity samples it."""
         raise NotImplementedError

@@ -70,10 +70,16 @@ class RingBatch:
     threads : int
         Threads the kernel shares the rings among, either fidelity (1 to ``kernel.MAX_THREADS``; each
         ring computes exactly what it would alone).
+    force_initial_m_s2 : array_like, shape (3,)
+        Body specific force at t = 0 [m/s^2] (1 g along +z by default).
+    spans : bool
+        Whether the envelope may step over the control intervals between two samples at once (the default;
+        :meth:`.bank.RingBank.set_spans`). False where runs of one seed at different inputs must draw the
+        same noise (common random numbers, as the datasheet's paired runs).
     """
 
     def __init__(self, configs, axes, seeds, omega_initial_rad_s=(0.0, 0.0, 0.0), threads: int = 1,
-                 force_initial_m_s2=(0.0, 0.0, STANDARD_GRAVITY_M_S2)):
+                 force_initial_m_s2=(0.0, 0.0, STANDARD_GRAVITY_M_S2), spans: bool = True):
         configs = list(configs)
         if not configs or len(axes) != len(configs) or len(seeds) != len(configs):
             msg = 'a ring batch needs one configuration, axis and seed per ring'
@@ -97,6 +103,7 @@ class RingBatch:
         force = check_force(force_initial_m_s2)
         self.bank = BANKS[self.config.fidelity](self.config, self.designs, self.omega_rad_s, self.seeds, force)
         self.bank.threads = threads
+        self.bank.set_spans(spans)
         self.readouts = [Readout(d, s) for d, s in zip(self.designs, self.seeds)]
         self.configs = configs
         self.dies = [DieTemperature(c.temperature.k, c.temperature.time_constant_s) for c in configs]

@@ -35,6 +35,9 @@ class EnvelopeBank(RingBank):
         """The last call's steps (a composed span one), intervals on the fast path, anchors and linearisations per
         ring (docs/performance.md)."""
 
+    def set_spans(self, on: bool) -> None:
+        self.state.fast = 2.0 if on else 1.0
+
     def _seed_state(self, i: int, seed: int, axis: str) -> None:
         self.state.set_rng('rng0', i, noise.kernel_state(seed, axis, noise.STREAM_THERMAL))
 
@@ -87,7 +90,7 @@ class EnvelopeBank(RingBank):
             s.ar[i], s.ai[i], s.br[i], s.bi[i] = phasor[0].real, phasor[0].imag, phasor[1].real, phasor[1].imag
             s.a0[i], s.b0[i] = q_static
             for name in ('k1_0', 'k1_1', 'k1_2', 'k1_3', 'k1ok', 'acc0', 'acc1', 'acc2', 'acc3', 'span', 'nodes',
-                         'phase', 'omd', 't', 'stop', 't_stop'):
+                         'phase', 'omd', 't', 'stop', 't_stop', 'span_wait', 'span_backoff'):
                 getattr(s, name)[i] = 0.0
             s.gmin[i] = np.inf
             s.omega[i] = float(self.designs[i].axis_vector @ omega_body_rad_s)

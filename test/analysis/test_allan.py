@@ -232,3 +232,22 @@ def test_kalibr_files_of_a_simulated_run_are_its_model_and_its_fit(tmp_path):
     assert measured['gyroscope_random_walk'] == pytest.approx(fit.gyroscope_random_walk, rel=1e-12)
     assert measured['accelerometer_noise_density'] is None and '# accelerometer_noise_density: not modelled' in \
         (tmp_path / 'a' / 'imu_measured.yaml').read_text()
+
+
+def test_floor_where_the_slope_steps_over_the_flat_band():
+    """White noise meeting a rate random walk on a coarse tau grid (4 per decade): only one point's local slope
+    is within 0.15 of 0, yet the curve has its minimum sqrt(2 N K / sqrt 3) at tau = sqrt(3) N / K; the floor
+    is read off the parabola through the points about it (allan._floor_vertex), within 1 % of that minimum."""
+    import numpy as np
+
+    from ringgyro_ros.analysis import allan as allan_mod
+
+    n, k = 1e-3, 1e-3
+    tau = 10.0 ** np.arange(-2.0, 2.0001, 0.25) * 1.07
+    sig = np.sqrt(n ** 2 / tau + k ** 2 * tau / 3.0)
+    slope = np.gradient(np.log10(sig), np.log10(tau))
+    assert (np.abs(slope) < 0.15).sum() == 1                  # the case: no two flat points
+    fit = allan_mod.fit_figures(tau, sig)
+    assert fit.bias_instability_rad_s * allan_mod.BIAS_INSTABILITY_FACTOR == pytest.approx(
+        math.sqrt(2.0 * n * k / math.sqrt(3.0)), rel=0.01)
+    assert fit.arw_rad_s_rthz == pytest.approx(n, rel=0.01)

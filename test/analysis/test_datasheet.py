@@ -84,7 +84,7 @@ SIGMA = {}
 def sheet(tmp_path_factory):
     d = tmp_path_factory.mktemp('datasheet')
     (d / 'sensor.yaml').write_text(PARAMS)
-    res = analyze('--params-file', 'sensor.yaml', '--quick', '--allan-duration', '300', '--starts', '48',
+    res = analyze('--params-file', 'sensor.yaml', '--quick', '--allan-duration', '600', '--starts', '48',
                   '--out', 'out', cwd=d)
     assert res.returncode == 0, res.stderr
     config = sensor_config(resolve(load_params_file(d / 'sensor.yaml')))

@@ -108,8 +108,10 @@ def test_the_covariance_rule():
 
 RING_KEYS = {'status', 'settling', 'saturated', 'estimated_rate_rad_s', 'true_rate_rad_s', 'drive_amplitude_m',
              'drive_frequency_hz', 'sense_quadrature_m', 'min_gap_m', 'drive_locked', 'drive_v_ac_v',
-             'quadrature_rate_rad_s', 'drive_mode', 'sense_mode', 'time_to_lock_s'}
-"""The per-ring /diagnostics keys users have (README, docs): they must stay."""
+             'quadrature_rate_rad_s', 'drive_mode', 'sense_mode', 'time_to_lock_s', 'pattern_angle_rad',
+             'pattern_energy_m2', 'pattern_quadrature_m2'}
+"""The per-ring /diagnostics keys users have (README, docs): they must stay (the pattern's three since
+whole-angle, issue 22: its E and Q are diagnostics)."""
 SENSOR_KEYS = {'input_state', 'commands_accepted', 'refused_nonfinite', 'refused_out_of_order', 'refused_future',
                'refused_frame', 'input_timeouts', 'acceleration_input_state', 'acceleration_accepted',
                'acceleration_refused', 'temperature_input_state', 'temperature_accepted', 'temperature_refused',

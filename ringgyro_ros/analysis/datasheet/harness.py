@@ -179,10 +179,15 @@ def prepared(config):
 
 
 def triad(config, omega=(0.0, 0.0, 0.0), force=GRAVITY, seed=None):
+    """The sensor's rings as one batch at ``omega`` [rad/s] and ``force`` [m/s^2], one interval a step: the
+    tests difference runs of one seed at different inputs (a rate against rest, a temperature ramp against
+    none), whose noise then cancels interval by interval (common random numbers; the envelope's spans would
+    draw it span by span, and where spans are taken depends on the input)."""
     from ...physics.batch import RingBatch
 
     n = len(config.axes)
-    return RingBatch([config] * n, list(config.axes), [seed or config.noise.seed] * n, omega, force_initial_m_s2=force)
+    return RingBatch([config] * n, list(config.axes), [seed or config.noise.seed] * n, omega, force_initial_m_s2=force,
+                     spans=False)
 
 
 def settle_s_of(batch) -> float:
