@@ -23,6 +23,9 @@ DRIVE_LOST_FRACTION = 0.5
 operating point (e.g. jumped to the lower Duffing branch): the sample is then reported as settling,
 not as a measurement."""
 
+TWO_PI = 2.0 * np.pi
+"""The period of twice the modal angle [rad] (the pattern's unwrapping)."""
+
 
 class Readout:
     """The electronics of one ring (its own noise streams of the run's ``seed``; docs/model.md section 9).
@@ -70,22 +73,38 @@ class Readout:
         self._angle_t = None
         self._window_end = t_s
 
-    def pattern(self, a, b, t_s, span, ok):
+    def pattern(self, a, b, t_s, span, valid):
         """(pattern angle unwrapped [rad], its increment from the last sample with a pattern [rad], the span
         between the two windows' centres [s], E [m^2], Q [m^2]) of samples with mean envelopes ``a``, ``b`` (n,)
         over windows of ``span`` (n,) [s] ending at ``t_s`` (n,) (docs/whole_angle.md section 1): 2 psi =
-        atan2(S, R) unwrapped from sample to sample (and across calls), theta = psi / n. Samples not ``ok``
-        hold the last angle (increment and span 0)."""
+        atan2(S, R) unwrapped from sample to sample (and across calls), theta = psi / n. Samples not ``valid``
+        or without a vibration (E = 0) hold the last angle (increment and span 0)."""
         n = len(t_s)
         ab = a * np.conj(b)
-        energy = np.abs(a) ** 2 + np.abs(b) ** 2
+        aa = a.real * a.real + a.imag * a.imag
+        bb = b.real * b.real + b.imag * b.imag
+        energy = aa + bb
+        ok = valid & (energy > 0.0)
         quadrature = 2.0 * ab.imag
-        psi2 = np.arctan2(2.0 * ab.real, np.abs(a) ** 2 - np.abs(b) ** 2)
+        psi2 = np.arctan2(2.0 * ab.real, aa - bb)
         start = (t_s[0] - span[0] if n else 0.0) if self._window_end is None else self._window_end
         ends = start + np.cumsum(span)
         centre = ends - 0.5 * span
+        twice_n = 2.0 * self.design.config.ring.mode_number
         if n:
             self._window_end = float(ends[-1])
+            if ok.all():            # every sample has a pattern (the running ring): no holds to place
+                seq = np.empty(n + 1)
+                seq[0], seq[1:] = self._psi2, psi2
+                step = seq[1:] - seq[:-1]
+                step -= TWO_PI * np.rint(step / TWO_PI)          # the unwrapping: increments within +-pi
+                un = self._psi2 + np.cumsum(step)
+                times = np.empty(n + 1)
+                times[0] = ends[0] - span[0] if self._angle_t is None else self._angle_t
+                times[1:] = centre
+                self._psi2 = float(un[-1])
+                self._angle_t = float(centre[-1])
+                return un / twice_n, step / twice_n, times[1:] - times[:-1], energy, quadrature
         idx = np.flatnonzero(ok)
         un = np.full(n, self._psi2)
         step = np.zeros(n)
@@ -102,8 +121,7 @@ class Readout:
             un = np.where(last >= 0, un[np.maximum(last, 0)], self._psi2)
             self._psi2 = float(seq[-1])
             self._angle_t = float(times[-1])
-        mode_number = self.design.config.ring.mode_number
-        return un / (2.0 * mode_number), step / (2.0 * mode_number), dt, energy, quadrature
+        return un / twice_n, step / twice_n, dt, energy, quadrature
 
     def configure_output(self, output_rate_hz: float) -> None:
         """The per-sample processes, which depend on the output rate: electronics noise (retimed on a rate
@@ -158,8 +176,7 @@ class Readout:
         drive_hz = np.where(has, rows[:, C['wd']], design.drive_omega_rad_s) / (2.0 * math.pi)
         locked = rows[:, C['locked']] != 0.0
         at_limit = design.sense.at_limit(rows[:, C['sat']])
-        pattern_ok = valid & (np.abs(a) ** 2 + np.abs(b) ** 2 > 0.0)
-        angle, angle_step, angle_dt, energy, quad_m2 = self.pattern(a, b, t_s, span, pattern_ok)
+        angle, angle_step, angle_dt, energy, quad_m2 = self.pattern(a, b, t_s, span, valid)
         complex_est = np.where(good, design.sense.estimate(design, a, b, a_safe, command, angle_step, angle_dt), 0.0)
         est = complex_est.real
         quad_rate = complex_est.imag
