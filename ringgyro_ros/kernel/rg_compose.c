@@ -127,6 +127,21 @@ static void store_x(const rg_envcomp *cp, int n, const double *x, rg_envelope *s
         cv[(int)cp->field[i]] = x[i];
 }
 
+/* a composed control past its limit where it was not already: the composition is linear and does not clamp
+ * as the loops' update does (rg_controller.c), so such a span is refused and its intervals clamp one by one */
+static inline int past_limit(double end, double start, double limit)
+{
+    return end > limit && end > start;
+}
+
+/* the amplitude of control phasor j (0: the drive's, 1: the forcer's) of rg_ctrl_controls [V] */
+static double phasor_amplitude(const rg_ctrl *c, const rg_ctrl_linear *lc, int j)
+{
+    const double *cv = (const double *)c;
+    const int re = lc->field[2 * j], im = lc->field[2 * j + 1];
+    return hypot(re >= 0 ? cv[re] : 0.0, im >= 0 ? cv[im] : 0.0);
+}
+
 /* the controller's status: a span must not change it */
 static inline double status_of(const rg_ctrl *c)
 {
@@ -219,6 +234,7 @@ static int linearise_map(rg_env_ring *r, rg_envcomp *cp, double h, const double 
     enum { NX = RG_COMPOSE_NX };
     cp->valid = -1.0;
     fill_key(r, th_sd, rd_sd, cp->key);
+    memcpy(cp->zJ, &r->st->ar, sizeof cp->zJ);   /* (a failed linearisation too: tried again once the state moved) */
     for (int s = 0; s < RG_COMPOSE_SLOTS; ++s)
         cp->slot_k[s] = 0.0;
     const double status0 = status_of(r->c);
@@ -302,7 +318,6 @@ static int linearise_map(rg_env_ring *r, rg_envcomp *cp, double h, const double 
         for (int k = 0; k < n; ++k)
             cp->G[RG_COMPOSE_NW * k + j] = 0.5 * (xp[k] - xm[k]);
     }
-    memcpy(cp->zJ, &r->st->ar, sizeof cp->zJ);
     cp->valid = 1.0;
     return 1;
 }
@@ -469,9 +484,13 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
         r->d1[0] = d[2], r->d1[1] = d[3];
         rg_shifts(r->el, r->ne, r->d0, r->sh0);
     }
-    if (lin->valid > 0.0 && (lin->since + k > RG_ANCHOR_MAX_INTERVALS || !rg_affine_near_anchor(r, h, SPAN_ANCHOR_PART) ||
-                             fabs(om[0] - lin->omN) > SPAN_RATE_OFFSET || fabs(r->wd - lin->wdN) > SPAN_FREQUENCY_OFFSET))
-        lin->anchored = 0.0;   /* the span takes a new anchor rather than outliving this one */
+    /* the span takes a new anchor rather than outliving this one (a span refused after this keeps the new
+     * anchor: the intervals then go one by one from it, which differs from never having tried only at the
+     * fast path's own error level) */
+    if (lin->valid > 0.0 &&
+        (lin->since + k > RG_ANCHOR_MAX_INTERVALS || !rg_affine_near_anchor(r, h, SPAN_ANCHOR_PART) ||
+         fabs(om[0] - lin->omN) > SPAN_RATE_OFFSET || fabs(r->wd - lin->wdN) > SPAN_FREQUENCY_OFFSET))
+        lin->anchored = 0.0;
     /* the input: its line through the span's ends, and its departures from it at the interval ends */
     const double om0 = om[0], omd = (om[k] - om[0]) / (ends[k - 1] - t0);
     inp[0] = om0;
@@ -537,7 +556,12 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
     }
     /* the span's end: in the anchor's region, or the intervals one by one */
     const double wd_keep = r->wd;
+    rg_ctrl_linear lc;
+    rg_ctrl_controls(c, &lc);
+    const double drive0 = phasor_amplitude(c, &lc, 0), forcer0 = phasor_amplitude(c, &lc, 1);
     store_x(cp, n, xk, st, c);
+    const int past = past_limit(phasor_amplitude(c, &lc, 0), drive0, lc.limit[0]) ||
+                     past_limit(phasor_amplitude(c, &lc, 1), forcer0, lc.limit[1]);
     r->wd = c->wd;
     if (r->moving) {
         r->d0[0] = r->d1[0] = d[2 * k];
@@ -546,7 +570,7 @@ int rg_compose_span(rg_env_ring *r, const double *ends, const double *om, const 
     }
     double g, m;
     rg_env_gaps(&st->ar, r->el, r->ne, r->s1, &g, &m);
-    if (!rg_affine_near_anchor(r, h, SPAN_END_PART) || !isfinite(xk[0] + xk[1] + xk[2] + xk[3])) {
+    if (past || !rg_affine_near_anchor(r, h, SPAN_END_PART) || !isfinite(xk[0] + xk[1] + xk[2] + xk[3])) {
         store_x(cp, n, x0, st, c);   /* (x0 holds all that store_x wrote) */
         r->wd = wd_keep;
         memcpy(r->rng, rng_keep, sizeof rng_keep);

@@ -519,6 +519,8 @@ void rg_ctrl_controls(const rg_ctrl *c, rg_ctrl_linear *lc)
     lc->field[3] = CTRL_FIELD(u_im);
     lc->measured = s->shared ? RG_CTRL_NU : 2;
     lc->region = s->region;
+    lc->limit[0] = c->vac_max;
+    lc->limit[1] = c->umax;
 }
 
 int rg_ctrl_ok(const rg_ctrl *c, int carrier)

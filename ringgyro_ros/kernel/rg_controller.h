@@ -39,6 +39,9 @@ typedef struct {
     int measured;
     /* the anchor's and the linearisation's regions (state and voltages) over their defaults */
     double region;
+    /* the amplitude limits the loops' update clamps the drive phasor and the forcer phasor to [V] (a span,
+     * which does not clamp, must not end past them) */
+    double limit[2];
 } rg_ctrl_linear;
 void rg_ctrl_controls(const rg_ctrl *c, rg_ctrl_linear *lc);
 

@@ -36,7 +36,8 @@ class EnvelopeBank(RingBank):
         ring (docs/performance.md)."""
 
     def set_spans(self, on: bool) -> None:
-        self.state.fast = 2.0 if on else 1.0
+        fast = self.state.fast            # (a ring held on RK4, fast 0, stays there)
+        fast[fast >= 1.0] = 2.0 if on else 1.0
 
     def _seed_state(self, i: int, seed: int, axis: str) -> None:
         self.state.set_rng('rng0', i, noise.kernel_state(seed, axis, noise.STREAM_THERMAL))
