@@ -215,3 +215,15 @@ def test_no_import_cycles(graph):
         lines.append(report(' <-> '.join(comp), [e for e in inner if e.importer in members
                                                    and e.imported in members]))
     assert not cycles, f'{len(cycles)} import cycle(s)\n' + '\n'.join(lines)
+
+
+MAX_MODULE_LINES = 700
+"""No source module of the package (Python or C, tests aside) is longer than this (issue 21: one job per file)."""
+
+
+def test_no_source_module_is_over_700_lines():
+    sources = [p for p in (ROOT / PACKAGE).rglob('*') if p.suffix in ('.py', '.c', '.h')]
+    assert len(sources) > 50                              # the scan sees the package
+    long = sorted(f'{p.relative_to(ROOT)}: {n} lines' for p in sources
+                  if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES)
+    assert not long, '\n'.join(long)
