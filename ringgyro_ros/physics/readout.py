@@ -27,6 +27,14 @@ TWO_PI = 2.0 * np.pi
 """The period of twice the modal angle [rad] (the pattern's unwrapping)."""
 
 
+def _increments(first: float, values: np.ndarray) -> np.ndarray:
+    """values[k] - values[k - 1] (n,), values[-1] taken as ``first``."""
+    out = np.empty(len(values))
+    out[0] = values[0] - first
+    out[1:] = values[1:] - values[:-1]
+    return out
+
+
 class Readout:
     """The electronics of one ring (its own noise streams of the run's ``seed``; docs/model.md section 9).
 
@@ -93,35 +101,24 @@ class Readout:
         twice_n = 2.0 * self.design.config.ring.mode_number
         if n:
             self._window_end = float(ends[-1])
-            if ok.all():            # every sample has a pattern (the running ring): no holds to place
-                seq = np.empty(n + 1)
-                seq[0], seq[1:] = self._psi2, psi2
-                step = seq[1:] - seq[:-1]
-                step -= TWO_PI * np.rint(step / TWO_PI)          # the unwrapping: increments within +-pi
-                un = self._psi2 + np.cumsum(step)
-                times = np.empty(n + 1)
-                times[0] = ends[0] - span[0] if self._angle_t is None else self._angle_t
-                times[1:] = centre
-                self._psi2 = float(un[-1])
-                self._angle_t = float(centre[-1])
-                return un / twice_n, step / twice_n, times[1:] - times[:-1], energy, quadrature
-        idx = np.flatnonzero(ok)
-        un = np.full(n, self._psi2)
-        step = np.zeros(n)
-        dt = np.zeros(n)
-        if len(idx):
-            seq = np.unwrap(np.concatenate([[self._psi2], psi2[idx]]))
-            t_prev = ends[idx[0]] - span[idx[0]] if self._angle_t is None else self._angle_t
-            times = np.concatenate([[t_prev], centre[idx]])
-            un[idx] = seq[1:]
-            step[idx] = np.diff(seq)
-            dt[idx] = np.diff(times)
-            # the held angle after each pattern sample
-            last = np.maximum.accumulate(np.where(ok, np.arange(n), -1))
-            un = np.where(last >= 0, un[np.maximum(last, 0)], self._psi2)
-            self._psi2 = float(seq[-1])
-            self._angle_t = float(times[-1])
-        return un / twice_n, step / twice_n, dt, energy, quadrature
+        every = bool(ok.all())      # the running ring: no holds to place
+        psi2_ok, centre_ok = (psi2, centre) if every else (psi2[ok], centre[ok])
+        before = self._psi2
+        if not len(psi2_ok):
+            return np.full(n, before / twice_n), np.zeros(n), np.zeros(n), energy, quadrature
+        first = int(np.argmax(ok))
+        step = _increments(before, psi2_ok)
+        step -= TWO_PI * np.rint(step / TWO_PI)          # the unwrapping: increments within +-pi
+        angle = before + np.cumsum(step)
+        dt = _increments(ends[first] - span[first] if self._angle_t is None else self._angle_t, centre_ok)
+        self._psi2, self._angle_t = float(angle[-1]), float(centre_ok[-1])
+        if every:
+            return angle / twice_n, step / twice_n, dt, energy, quadrature
+        held, steps, dts = np.full(n, before), np.zeros(n), np.zeros(n)
+        held[ok], steps[ok], dts[ok] = angle, step, dt
+        last = np.maximum.accumulate(np.where(ok, np.arange(n), -1))     # the held angle after each pattern sample
+        held = np.where(last >= 0, held[np.maximum(last, 0)], before)
+        return held / twice_n, steps / twice_n, dts, energy, quadrature
 
     def configure_output(self, output_rate_hz: float) -> None:
         """The per-sample processes, which depend on the output rate: electronics noise (retimed on a rate
