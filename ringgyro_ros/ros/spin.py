@@ -4,7 +4,8 @@
 KeyboardInterrupt and ExternalShutdownException end it cleanly with exit code 0;
 domain errors (bad parameters) print one line and exit 2; finally ``destroy_node()`` and
 ``rclpy.try_shutdown()``. A publish that fails because Ctrl-C already shut the context
-down mid-callback is part of a clean exit, not an error.
+down mid-callback, or a binding call whose argument conversion the KeyboardInterrupt broke
+into (pybind11 reports it as a RuntimeError), is part of a clean exit, not an error.
 
 - **Signals.** SIGINT and SIGTERM are reset first thing (a shell's ``&`` leaves SIGINT
   ignored in the child). During start-up (``rclpy.init`` and the node's construction) a
@@ -152,7 +153,10 @@ def spin_main(factory, prog: str, args=None) -> int:
     except (RinggyroError, ParameterException) as exc:
         print(f'{prog}: error: {exc}', file=sys.stderr)
         code = 2
-    except _rclpy.RCLError:
+    except RuntimeError:
+        # rcl's errors once Ctrl-C has shut the context down mid-callback, and pybind11's "Unable to convert
+        # call argument" that the KeyboardInterrupt becomes when it is raised inside a binding's argument
+        # conversion (a subscription's take_message under load): the signal's, a clean exit
         if rclpy.ok():
             raise
     finally:
