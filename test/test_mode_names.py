@@ -1,7 +1,7 @@
 """No mode name outside its own module and the registries: the tools ask the configured mode (issue: modes own
 their analysis). A drive or sense mode's parameter value ('open_loop', 'pll_agc', 'force_rebalance', and any
 mode added to the registries) may appear as a literal only in its mode module (physics/drive_modes.py,
-physics/sense_modes.py), the parameter declarations, and the kernel's registry and mode cases (rg_fields.h,
+physics/sense_modes/), the parameter declarations, and the kernel's registry and mode cases (rg_fields.h,
 rg_controller.[ch]); a C enum constant RG_DRIVE_<mode> / RG_SENSE_<mode> likewise. Docs, tests and benchmarks
 are not searched."""
 import pathlib
@@ -13,11 +13,11 @@ from ringgyro_ros.physics.sense_modes import SENSE_MODES
 
 SOURCE = pathlib.Path(__file__).resolve().parents[1] / 'ringgyro_ros'
 ALLOWED = {
-    'physics/drive_modes.py', 'physics/sense_modes.py',          # the modes
+    'physics/drive_modes.py',                                     # the modes (and physics/sense_modes/)
     'physics/settings.py', 'parameters/registry.py',              # the parameter declarations
     'kernel/rg_fields.h', 'kernel/rg_controller.c', 'kernel/rg_controller.h',
 }
-ALLOWED_DIRS = ('parameters/',)                                   # the parameter registry as a package
+ALLOWED_DIRS = ('parameters/', 'physics/sense_modes/')             # the parameter registry, a module per sense mode
 
 
 def offending_lines():

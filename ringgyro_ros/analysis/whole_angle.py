@@ -13,10 +13,10 @@ the pattern angle's increments, -dtheta / (k T_o) - Omega_v, the mode's estimato
 
 - :func:`angle_drift`: one full turn of the pattern (360 deg) at a constant rate; per output sample the
   rate-equivalent drift (the reading minus the input) at the angle the sample's increment spans, beside
-  :meth:`.sense_modes.WholeAngleSense.drift_rate_rad_s` there (with the sample's own Q / E) and the
+  :meth:`.sense_modes.whole_angle.WholeAngleSense.drift_rate_rad_s` there (with the sample's own Q / E) and the
   nonlinearity's elliptic turn (:func:`elliptic_drift_rad_s`, with its Q);
 - :func:`lock_in`: the mean reading over whole slip periods at inputs about the closed-form threshold (both
-  signs), beside :meth:`.sense_modes.WholeAngleSense.locked_rate_rad_s`;
+  signs), beside :meth:`.sense_modes.whole_angle.WholeAngleSense.locked_rate_rad_s`;
 - :func:`fit_drift`, :func:`lock_in_from_sweep`: the amplitude and axis of the drift's 2n-th harmonic, and
   the threshold by Adler's law (reading^2 = W^2 - Omega_L^2 above it), from the measured columns alone;
 - :func:`pattern_fit`: the angular gain, the drift's harmonic and a constant from turns at +-Omega fitted
@@ -148,7 +148,7 @@ def reading(run: Run) -> tuple:
 def elliptic_drift_rad_s(design, quadrature_m2) -> np.ndarray:
     """The nonlinearity's turn of an elliptical orbit, theta'_gamma = -((k3 - 2 kv omega^2) / (8 m0 omega)) Q / n
     [rad/s] at the quadrature ``quadrature_m2`` (n,) [m^2] (docs/whole_angle.md section 5); 0 with gamma off.
-    The mode's own drift (:meth:`.sense_modes.WholeAngleSense.pattern_drift_rad_s`) leaves it out; with the
+    The mode's own drift (:meth:`.sense_modes.whole_angle.WholeAngleSense.pattern_drift_rad_s`) leaves it out; with the
     quadrature loop off it is the largest angle term per unit Q."""
     q = np.asarray(quadrature_m2, dtype=float)
     if not design.config.ring.nonlinear:

@@ -34,7 +34,8 @@ from .. import parameters as cfg
 from ..analysis import run
 from ..physics.drive_modes import OpenLoopDrive
 from ..physics.samples import IMU_TOPIC
-from ..physics.sense_modes import OpenLoopSense, WholeAngleSense
+from ..physics.sense_modes.open_loop import OpenLoopSense
+from ..physics.sense_modes.whole_angle import WholeAngleSense
 from .common import CliError, Parser, resolved_values, run_main
 from .common import Progress as Bar
 
