@@ -197,40 +197,42 @@ static void open_sense_forcing(const rg_ctrl *c, double *re, double *im)
     *im = 0.0;
 }
 
-/* ---- sense: force-to-rebalance ----------------------------------------------------------------- */
+/* ---- the forcers' command, shared by the rebalance modes ----------------------------------------- */
 
-static void ftr_update(rg_ctrl *c, const rg_means *m, int *sat)
+/* e = -(b / a) / kc of the interval's means [rad]: the sense motion against the drive's, over the Coriolis
+ * coupling (its real part the rate's, its imaginary part the quadrature's) */
+static void rebalance_error(const rg_ctrl *c, const rg_means *m, double *er, double *ei)
 {
-    if (!(m->amp > 0.0))
-        return;
-    const double ar = m->ar, ai = m->ai, br = m->br, bi = m->bi, T = m->T;
     const double inv = 1.0 / (m->amp * m->amp * c->kc);
-    /* e = -(b / a) / kc */
-    const double er = -(br * ar + bi * ai) * inv, ei = -(bi * ar - br * ai) * inv;
-    const double ir = c->ftr_ir + c->ftr_ki * er * T, ii = c->ftr_ii + c->ftr_ki * ei * T;
-    double rr = ir + c->ftr_kp * er, ri = ii + c->ftr_kp * ei;
-    /* u = i s r a, s = wd g1m / kf: r a = (rr ar - ri ai) + i (rr ai + ri ar) */
+    *er = -(m->br * m->ar + m->bi * m->ai) * inv;
+    *ei = -(m->bi * m->ar - m->br * m->ai) * inv;
+}
+
+/* the forcer voltage phasor u = i s r a (s = wd g1m / kf) that rebalances the command r = rr + i ri at the
+ * drive's mean phasor a, limited to umax (the command scaled with it and the forcer bit set: returns 0; else 1,
+ * the caller's integrators may move) */
+static int forcer_command(rg_ctrl *c, const rg_means *m, double *rr, double *ri, int *sat)
+{
+    /* r a = (rr ar - ri ai) + i (rr ai + ri ar) */
     const double s = c->wd * c->g1m / c->kf;
-    double ur = -s * (rr * ai + ri * ar), ui = s * (rr * ar - ri * ai);
+    double ur = -s * (*rr * m->ai + *ri * m->ar), ui = s * (*rr * m->ar - *ri * m->ai);
     const double um = sqrt(ur * ur + ui * ui);  /* (no overflow at volts: not hypot, 5x slower) */
+    int free = 1;
     if (um > c->umax) {
         const double k = c->umax / um;
         ur *= k;
         ui *= k;
-        rr *= k;
-        ri *= k;
+        *rr *= k;
+        *ri *= k;
         *sat |= RG_SAT_FORCER;
-    } else {
-        c->ftr_ir = ir;
-        c->ftr_ii = ii;
+        free = 0;
     }
-    c->sense_out_re = rr;
-    c->sense_out_im = ri;
     c->u_re = ur;
     c->u_im = ui;
+    return free;
 }
 
-static void ftr_apply(const rg_ctrl *c, rg_electrode *e)
+static void forcer_apply(const rg_ctrl *c, rg_electrode *e)
 {
     const double mag = sqrt(c->u_re * c->u_re + c->u_im * c->u_im);
     e->vac = mag;
@@ -238,15 +240,34 @@ static void ftr_apply(const rg_ctrl *c, rg_electrode *e)
     e->sph = mag > 0.0 ? c->u_im / mag : 0.0;
 }
 
-static void ftr_forcing(const rg_ctrl *c, double *re, double *im)
+static void forcer_forcing(const rg_ctrl *c, double *re, double *im)
 {
     *re = c->kf * c->u_re;
     *im = c->kf * c->u_im;
 }
 
-static int ftr_ok(const rg_ctrl *c)
+static int rebalance_ok(const rg_ctrl *c)
 {
     return c->a_set > 0.0 && c->kc != 0.0 && c->kf != 0.0;
+}
+
+/* ---- sense: force-to-rebalance ----------------------------------------------------------------- */
+
+static void ftr_update(rg_ctrl *c, const rg_means *m, int *sat)
+{
+    if (!(m->amp > 0.0))
+        return;
+    double er, ei;
+    rebalance_error(c, m, &er, &ei);
+    const double T = m->T;
+    const double ir = c->ftr_ir + c->ftr_ki * er * T, ii = c->ftr_ii + c->ftr_ki * ei * T;
+    double rr = ir + c->ftr_kp * er, ri = ii + c->ftr_kp * ei;
+    if (forcer_command(c, m, &rr, &ri, sat)) {
+        c->ftr_ir = ir;
+        c->ftr_ii = ii;
+    }
+    c->sense_out_re = rr;
+    c->sense_out_im = ri;
 }
 
 /* ---- sense: whole-angle ------------------------------------------------------------------------ */
@@ -422,8 +443,8 @@ static const rg_sense_ops *sense_ops(double mode)
 {
     static const rg_sense_ops open = {open_sense_update, open_sense_apply, open_sense_forcing, always_ok,
                                       NULL, NULL, 0, 1.0};
-    static const rg_sense_ops ftr = {ftr_update, ftr_apply, ftr_forcing, ftr_ok, NULL, NULL, 0, 1.0};
-    static const rg_sense_ops wa = {wa_update, ftr_apply, ftr_forcing, wa_ok, wa_apply_drive, wa_drive_forcing, 1,
+    static const rg_sense_ops ftr = {ftr_update, forcer_apply, forcer_forcing, rebalance_ok, NULL, NULL, 0, 1.0};
+    static const rg_sense_ops wa = {wa_update, forcer_apply, forcer_forcing, wa_ok, wa_apply_drive, wa_drive_forcing, 1,
                                     WA_FAST_REGION};
     switch ((int)mode) {
     case RG_SENSE_open_loop:

@@ -129,19 +129,20 @@
     X(agc_i, "AGC integrator [-]")                                                                 \
     X(v0, "V_ac that holds a_set by the design [V]")
 
-/* the forcers at the sense antinodes: shared by the sense modes that drive them (force_rebalance, whole_angle) */
+/* the forcers at the sense antinodes: shared by the sense modes that drive them (force_rebalance, whole_angle, and
+ * any mode that rebalances the sense motion: kc scales its error e = -(b / a) / kc) */
 #define RG_CTRL_FORCER_FIELDS(X)                                                                   \
     X(kf, "forcer gain: B acceleration per forcer volt [m/s^2/V]")                                 \
     X(umax, "forcer AC amplitude limit [V]")                                                       \
-    X(g1m, "g1 / m0 [-]")
+    X(g1m, "g1 / m0 [-]")                                                                          \
+    X(kc, "g1 / (2 m0) [-]")
 
 /* sense force_rebalance: the PI on e = -(b / a) / kc whose output is the rebalance command */
 #define RG_CTRL_FORCE_REBALANCE_FIELDS(X)                                                          \
     X(ftr_kp, "force-to-rebalance proportional gain [1/s]")                                        \
     X(ftr_ki, "force-to-rebalance integral gain [1/s^2]")                                          \
     X(ftr_ir, "rebalance integrator, rate part [rad/s]")                                           \
-    X(ftr_ii, "rebalance integrator, quadrature part [rad/s]")                                     \
-    X(kc, "g1 / (2 m0) [-]")
+    X(ftr_ii, "rebalance integrator, quadrature part [rad/s]")
 
 /* sense whole_angle: the pattern precesses freely; an energy loop, a quadrature loop and the PLL (its
  * fields above, designed with no plant pole) run on the pattern's frame (docs/whole_angle.md section 6);

@@ -35,18 +35,31 @@ class ForceRebalanceSense(SenseMode):
         table[forcer_rows(table), COL['role']] = ROLE_FORCER
 
     def configure(self, ctrl, i: int, design, config) -> None:
+        self.configure_forcers(ctrl, i, design, config)
+        ctrl.ftr_kp[i], ctrl.ftr_ki[i] = design.loop_gains['ftr']
+
+    @staticmethod
+    def configure_forcers(ctrl, i: int, design, config) -> None:
+        """The forcer fields every rebalancing mode fills (kernel/rg_fields.h, RG_CTRL_FORCER_FIELDS): the
+        forcers' gain [m/s^2 per V], the error's scale kc, g1 / m0 and the voltage limit [V]."""
         m0 = design.design_coeffs.m0
         ctrl.kf[i] = forcer_acceleration_per_volt(design.table, m0)
         ctrl.kc[i] = design.kc
         ctrl.g1m[i] = design.design_coeffs.g1 / m0
         ctrl.umax[i] = config.loops.forcer_v_max_v
-        ctrl.ftr_kp[i], ctrl.ftr_ki[i] = design.loop_gains['ftr']
 
     def start(self, ctrl, i: int, design, omega_rad_s: float, phasor_a) -> None:
         rate = complex(omega_rad_s, 0.0)
         ctrl.ftr_ir[i], ctrl.ftr_ii[i] = rate.real, rate.imag
-        ctrl.sense_out_re[i], ctrl.sense_out_im[i] = rate.real, rate.imag
-        u = 1j * ctrl.wd[i] * ctrl.g1m[i] * rate * complex(phasor_a) / ctrl.kf[i]
+        self.start_forcers(ctrl, i, rate, phasor_a)
+
+    @staticmethod
+    def start_forcers(ctrl, i: int, command, phasor_a) -> None:
+        """Ring ``i``'s output and forcer phasor at the rebalance ``command`` (rate + i quadrature) [rad/s] with
+        the drive phasor ``phasor_a`` [m]: u = i wd (g1 / m0) r a / kf, the kernel's forcer_command."""
+        command = complex(command)
+        ctrl.sense_out_re[i], ctrl.sense_out_im[i] = command.real, command.imag
+        u = 1j * ctrl.wd[i] * ctrl.g1m[i] * command * complex(phasor_a) / ctrl.kf[i]
         ctrl.u_re[i], ctrl.u_im[i] = u.real, u.imag
 
     def table_with_outputs(self, table: np.ndarray, ctrl, i: int) -> np.ndarray:
