@@ -1,19 +1,12 @@
 """Sense modes: how each ring's rate is read (parameter ``sense.mode``; docs/model.md sections 4, 9, 11).
 
-Every mode is one class here, and one case in the kernel (``sense_ops`` in kernel/rg_controller.c),
-matched by its ``name`` (:mod:`.modes`). A mode says what it needs of the configuration, which
-electrodes it drives, how it fills and starts the controller, its rate estimate from the demodulated
-samples, and what the tools need to know of it: its rate response H(f) and bandwidth, its settle time,
-its noise (one sample's variance, a mean's, the Allan variance), its saturation rule and message, and
-the physics' share of its scale factor:
-
-- :class:`OpenLoopSense` (``open_loop``): the rate from the sense motion, b / a = r0 + G Omega
-  (the paper's operation; matched modes answer with the 41 ms lag of the envelope).
-- :class:`ForceRebalanceSense` (``force_rebalance``): forcers at 45/225 degrees null the sense motion;
-  the rate is the rebalance command (the forcer's force over the Coriolis force per rad/s).
-- :class:`WholeAngleSense` (``whole_angle``): the pattern precesses freely; energy and quadrature loops
-  and the PLL hold it, and the rate is the pattern angle's increment, -dtheta / (k T_o) - Omega_v
-  (docs/whole_angle.md).
+Every mode is one module of this package, holding its class, and one case in the kernel (``sense_ops`` in
+kernel/rg_controller.c), matched by its ``name`` (:mod:`..modes`); the package finds its modes, so no list
+here names them (each module's docstring says what its mode is). A mode says what it needs of the
+configuration, which electrodes it drives, how it fills and starts the controller, its rate estimate from
+the demodulated samples, and what the tools need to know of it: its rate response H(f) and bandwidth, its
+settle time, its noise (one sample's variance, a mean's, the Allan variance), its saturation rule and
+message, and the physics' share of its scale factor (:class:`.base.SenseMode`).
 
 :data:`SENSE_MODES` maps parameter values to instances; :func:`rate_response` and :func:`ideal_output`
 give the configured sensor's response to any input rate. Units: SI.
