@@ -9,6 +9,8 @@
  *        r = I + Kp e, I += Ki e T (complex: rate and quadrature), applied as the forcer voltage phasor
  *        u = i wd (g1 / m0) r a / kf, so that the forcer's first-harmonic force on B cancels the
  *        Coriolis force when r equals the rate.
+ *   rate rebalance (sense rate_rebalance): force-to-rebalance's PI on Re e alone, r = I + Kp Re e; the
+ *        quadrature runs free (read from the sense motion, in Python).
  *   WA (sense whole_angle, docs/whole_angle.md section 6): the pattern precesses freely; from the means
  *        the ring's phase eps = arg(-(a^2 + b^2)) / 2 (the PLL's error, phi0 = eps - pi / 2), the
  *        antinode's unit vector e = Re(e^{-i phi0} w) / |.| turned by the last interval's turn of the
@@ -270,6 +272,22 @@ static void ftr_update(rg_ctrl *c, const rg_means *m, int *sat)
     c->sense_out_im = ri;
 }
 
+/* ---- sense: rate rebalance (the quadrature left open) ---------------------------------------- */
+
+static void rr_update(rg_ctrl *c, const rg_means *m, int *sat)
+{
+    if (!(m->amp > 0.0))
+        return;
+    double er, ei;
+    rebalance_error(c, m, &er, &ei);
+    const double ir = c->rr_i + c->rr_ki * er * m->T;
+    double rr = ir + c->rr_kp * er, ri = 0.0;
+    if (forcer_command(c, m, &rr, &ri, sat))
+        c->rr_i = ir;
+    c->sense_out_re = rr;
+    c->sense_out_im = 0.0;   /* the quadrature is the sense motion's, read as the open loop reads it */
+}
+
 /* ---- sense: whole-angle ------------------------------------------------------------------------ */
 
 /* the voltage phasor that makes the force of v at zero displacement, to first order in its corrections, on
@@ -444,6 +462,7 @@ static const rg_sense_ops *sense_ops(double mode)
     static const rg_sense_ops open = {open_sense_update, open_sense_apply, open_sense_forcing, always_ok,
                                       NULL, NULL, 0, 1.0};
     static const rg_sense_ops ftr = {ftr_update, forcer_apply, forcer_forcing, rebalance_ok, NULL, NULL, 0, 1.0};
+    static const rg_sense_ops rate = {rr_update, forcer_apply, forcer_forcing, rebalance_ok, NULL, NULL, 0, 1.0};
     static const rg_sense_ops wa = {wa_update, forcer_apply, forcer_forcing, wa_ok, wa_apply_drive, wa_drive_forcing, 1,
                                     WA_FAST_REGION};
     switch ((int)mode) {
@@ -453,6 +472,8 @@ static const rg_sense_ops *sense_ops(double mode)
         return &ftr;
     case RG_SENSE_whole_angle:
         return &wa;
+    case RG_SENSE_rate_rebalance:
+        return &rate;
     default:
         return NULL;
     }

@@ -144,6 +144,12 @@
     X(ftr_ir, "rebalance integrator, rate part [rad/s]")                                           \
     X(ftr_ii, "rebalance integrator, quadrature part [rad/s]")
 
+/* sense rate_rebalance: force-to-rebalance's PI on the rate part of e alone (the quadrature left open) */
+#define RG_CTRL_RATE_REBALANCE_FIELDS(X)                                                           \
+    X(rr_kp, "rate loop proportional gain [1/s]")                                                  \
+    X(rr_ki, "rate loop integral gain [1/s^2]")                                                    \
+    X(rr_i, "rate loop integrator [rad/s]")
+
 /* sense whole_angle: the pattern precesses freely; an energy loop, a quadrature loop and the PLL (its
  * fields above, designed with no plant pole) run on the pattern's frame (docs/whole_angle.md section 6);
  * the B side's forcers reuse kf and umax, the drive electrodes' limit vac_max */
@@ -173,7 +179,7 @@
 
 #define RG_CTRL_FIELDS(X)                                                                          \
     RG_CTRL_COMMON_FIELDS(X) RG_CTRL_PLL_AGC_FIELDS(X) RG_CTRL_FORCE_REBALANCE_FIELDS(X)          \
-    RG_CTRL_WHOLE_ANGLE_FIELDS(X)
+    RG_CTRL_WHOLE_ANGLE_FIELDS(X) RG_CTRL_RATE_REBALANCE_FIELDS(X)
 
 /* the carrier stepper's state of one ring (docs/model.md sections 5-6) */
 #define RG_CARRIER_FIELDS(X)                                                                       \
@@ -304,7 +310,7 @@ static inline void rg_store(const double *src, double *soa, size_t nfields, size
 
 /* drive and sense modes, and why a ring stopped: the names are exported with their values */
 #define RG_DRIVE_MODES(X) X(open_loop, 0) X(pll_agc, 1)
-#define RG_SENSE_MODES(X) X(open_loop, 0) X(force_rebalance, 1) X(whole_angle, 2)
+#define RG_SENSE_MODES(X) X(open_loop, 0) X(force_rebalance, 1) X(whole_angle, 2) X(rate_rebalance, 3)
 #define RG_STOPS(X) X(running, 0) X(pull_in, 1) X(nonfinite, 2)
 #define RG_ENUM_ENTRY_DRIVE(name, value) RG_DRIVE_##name = value,
 #define RG_ENUM_ENTRY_SENSE(name, value) RG_SENSE_##name = value,
