@@ -11,6 +11,7 @@
 """
 from __future__ import annotations
 
+import importlib
 import operator
 
 import numpy as np
@@ -36,12 +37,24 @@ acceleration where none is passed through."""
 UNMEASURED_VARIANCE = 1e6
 """Variance [(rad/s)^2] reported for a body axis that carries no ring."""
 
-MESSAGE_CLASSES = {
+class _MessageClasses(dict):
+    """ROS type name ('pkg/msg/Name') -> message class, imported from ``pkg.msg`` the first time a name is asked
+    for (an input quantity's message types need no entry here)."""
+
+    def __missing__(self, type_name: str):
+        package, _, name = type_name.split('/')
+        cls = getattr(importlib.import_module(f'{package}.msg'), name)
+        self[type_name] = cls
+        return cls
+
+
+MESSAGE_CLASSES = _MessageClasses({
     'geometry_msgs/msg/Vector3Stamped': Vector3Stamped, 'geometry_msgs/msg/TwistStamped': TwistStamped,
     'geometry_msgs/msg/AccelStamped': AccelStamped, 'sensor_msgs/msg/Imu': Imu, 'nav_msgs/msg/Odometry': Odometry,
     'sensor_msgs/msg/Temperature': Temperature,
-}
-"""The message class of each input type name of :mod:`ringgyro_ros.physics.quantities`."""
+})
+"""The message class of each input type name of :mod:`ringgyro_ros.physics.quantities` (those the node
+imports anyway, and any other on first use)."""
 
 
 def _sources(quantity, skip=()):

@@ -7,30 +7,17 @@ from a parameter (test/test_registry.py checks that each is set exactly once). N
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
+import typing
 
-from ..physics.model import RingConfig
-from ..physics.noise import NoiseConfig
-from ..physics.settings import (
-    AccelerationConfig,
-    ElectrodeConfig,
-    ImperfectionConfig,
-    LoopConfig,
-    OutputConfig,
-    SensorConfig,
-    TemperatureConfig,
-    TriadConfig,
-    VibrationConfig,
-)
-from ..physics.timing import TimingConfig
+from ..physics.settings import SensorConfig
 from .registry import SCHEMA
 
-SECTION_TYPES = {
-    'ring': RingConfig, 'electrodes': ElectrodeConfig, 'noise': NoiseConfig, 'imperfections': ImperfectionConfig,
-    'temperature': TemperatureConfig, 'output': OutputConfig, 'loops': LoopConfig, 'triad': TriadConfig,
-    'acceleration': AccelerationConfig, 'vibration': VibrationConfig, 'timing': TimingConfig,
-}
-"""The sections of SensorConfig by attribute name, each built from the parameters that set its fields."""
+SECTION_TYPES = {name: cls for name, cls in typing.get_type_hints(SensorConfig).items()
+                 if dataclasses.is_dataclass(cls)}
+"""The sections of SensorConfig by attribute name (its fields whose types are settings types), each built from
+the parameters that set its fields."""
 
 
 def _setting(value):

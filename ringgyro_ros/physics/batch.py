@@ -19,7 +19,7 @@ from ..errors import ConfigError
 from .carrier import CarrierBank
 from .design import design_ring
 from .envelope import EnvelopeBank
-from .quantities import FORCE, RATE, STANDARD_GRAVITY_M_S2, TEMPERATURE
+from .quantities import CONDITIONS, FORCE, RATE, STANDARD_GRAVITY_M_S2, TEMPERATURE
 from .readout import Readout
 from .thermal import DieTemperature
 from .timing import grid_instants
@@ -109,6 +109,10 @@ class RingBatch:
         self.dies = [DieTemperature(c.temperature.k, c.temperature.time_constant_s) for c in configs]
         """Each ring's die temperature (:mod:`.thermal`): its physics is designed at it."""
         self._design_k = [c.temperature.k for c in configs]
+        self.conditions = {q.body_arg: q.setting_of(self.config) for q in CONDITIONS}
+        """The ambient conditions the rings sit in now beside the temperature (:data:`.quantities.CONDITIONS`,
+        by ``body_arg``): their settings' values until an input gives them, then the input's last."""
+        self._design_cond = [dict(self.conditions) for _ in configs]
         self._g_layer = any(c.acceleration.active for c in configs)
         self.last_input = None
         self.vibration = Vibration(self.config.vibration, self.seeds[0]) if self.config.vibration.active else None
@@ -170,7 +174,9 @@ class RingBatch:
         paths = self._die_paths(body, t_start, t_s, temp_end)
         # the die's temperature moves the ring's physics: the call is cut where it moved by TEMPERATURE_STEP_K
         span = max(p.span_k for p in paths)
-        pieces = min(MAX_TEMPERATURE_PIECES, max(1, math.ceil(span / TEMPERATURE_STEP_K)))
+        steps = max([span / TEMPERATURE_STEP_K] + [q.span(body, t_start, t_s) / q.retune_step for q in CONDITIONS
+                                                    if q.body_arg in body.ambient])
+        pieces = min(MAX_TEMPERATURE_PIECES, max(1, math.ceil(steps)))
         if pieces == 1:
             edges = (t_start, t_s)
         else:
@@ -178,7 +184,7 @@ class RingBatch:
             edges[-1] = t_s
         parts, raws = [], []
         for ta, tb in zip(edges[:-1], edges[1:]):
-            self._retune([float(p.at([ta])[0][0]) for p in paths])
+            self._retune([float(p.at([ta])[0][0]) for p in paths], self._conditions_at(body, ta))
             marks = times[(times > ta) & (times <= tb)] if ta > t_start else times[times <= tb]
             window = body if pieces == 1 else body.window(ta, tb)
             w_a, w_b = window.at([ta])[0], window.at([tb])[0]
@@ -186,6 +192,7 @@ class RingBatch:
             parts.append(rows)
             raws.append(traces)
         bank.force_m_s2 = body.force_at([t_s])[0]
+        self.conditions = self._conditions_at(body, t_s)
         self.last_input = body
         bodies = body.at(times)
         moments = (body.force_moments(np.concatenate([[self._last_sample_t_s], times]))
@@ -227,23 +234,38 @@ class RingBatch:
             paths.append(die.path(t, ambient))
         return paths
 
-    def config_at(self, config, temperature_k: float):
-        """``config`` with its ring at die temperature ``temperature_k`` [K] (and its noise bath there)."""
-        return dataclasses.replace(config, temperature=config.temperature.at(temperature_k),
-                                   noise=dataclasses.replace(config.noise, temperature_k=float(temperature_k)))
+    def _conditions_at(self, body, t_s: float) -> dict:
+        """The ambient conditions at ``t_s`` [s]: the input's where it gives them, else those held."""
+        return {key: float(body.ambient_at(key, [t_s])[0]) if key in body.ambient else value
+                for key, value in self.conditions.items()}
 
-    def _retune(self, die_k) -> None:
-        """Each ring whose design is TEMPERATURE_STEP_K or more from its die's temperature (``die_k`` per ring)
-        moves to a design there (its loops carry on, rebased; a drive loop follows the new resonance)."""
+    def config_at(self, config, temperature_k: float, conditions: dict | None = None):
+        """``config`` with its ring at die temperature ``temperature_k`` [K] (and its noise bath there) and in
+        the ambient ``conditions`` (by ``body_arg``; None: those now, :attr:`conditions`), each set where its
+        quantity says (:meth:`.quantities.Quantity.applied`)."""
+        out = dataclasses.replace(config, temperature=config.temperature.at(temperature_k),
+                                  noise=dataclasses.replace(config.noise, temperature_k=float(temperature_k)))
+        conditions = self.conditions if conditions is None else conditions
+        for q in CONDITIONS:
+            out = q.applied(out, conditions[q.body_arg])
+        return out
+
+    def _retune(self, die_k, conditions: dict) -> None:
+        """Each ring whose design is TEMPERATURE_STEP_K or more from its die's temperature (``die_k`` per ring),
+        or a quantity's ``retune_step`` or more from the ambient ``conditions``, moves to a design there (its
+        loops carry on, rebased; a drive loop follows the new resonance)."""
         for i, design_k in enumerate(self._design_k):
-            if abs(die_k[i] - design_k) < TEMPERATURE_STEP_K:
+            moved = any(abs(conditions[q.body_arg] - self._design_cond[i][q.body_arg]) >= q.retune_step
+                        for q in CONDITIONS)
+            if abs(die_k[i] - design_k) < TEMPERATURE_STEP_K and not moved:
                 continue
             die_k_i = die_k[i]
-            design = design_ring(self.config_at(self.configs[i], die_k_i), self.designs[i].axis)
+            design = design_ring(self.config_at(self.configs[i], die_k_i, conditions), self.designs[i].axis)
             self.bank.configure_drive(i, design)
             self.readouts[i].design = design
             self.designs[i] = design
             self._design_k[i] = die_k_i
+            self._design_cond[i] = dict(conditions)
 
     def _block(self, i: int, rows, times, true_rates, moments=None, die=None):
         bank = self.bank

@@ -34,21 +34,31 @@ then within 1e-4 / omega_s^2, about 5e-15 m on the default support)."""
 class BodyInput:
     """Breakpoints of a piecewise-linear body input: times ``t_s`` (m,) [s], non-decreasing, rates
     ``w_rad_s`` (m, 3) [rad/s] and, where given, the specific force ``f_m_s2`` (m, 3) [m/s^2] (what an
-    accelerometer reads: acceleration minus gravity, sensor frame) and the ambient temperature
-    ``temp_k`` (m,) [K]."""
+    accelerometer reads: acceleration minus gravity, sensor frame) and the ambient quantities ``ambient``,
+    one number per breakpoint (m,) each, keyed by their :attr:`.quantities.Quantity.body_arg` (the ambient
+    temperature's ``temps`` [K], :attr:`temp_k`; whatever other one :data:`.quantities.QUANTITIES` declares)."""
 
     t_s: np.ndarray
     w_rad_s: np.ndarray
     f_m_s2: np.ndarray | None = None
-    temp_k: np.ndarray | None = None
+    ambient: dict = dataclasses.field(default_factory=dict, compare=False)
 
     @classmethod
-    def points(cls, times, rates, forces=None, temps=None) -> BodyInput:
+    def points(cls, times, rates, forces=None, temps=None, **ambient) -> BodyInput:
+        """Breakpoints at ``times`` (m,) [s] of ``rates`` (m, 3), ``forces`` (m, 3) and the ambient quantities
+        by their ``body_arg`` (``temps`` and any other, (m,) each; None: not given)."""
         t = np.ascontiguousarray(np.atleast_1d(np.asarray(times, dtype=float)))
         w = np.ascontiguousarray(np.asarray(rates, dtype=float).reshape(len(t), 3))
         f = None if forces is None else np.ascontiguousarray(np.asarray(forces, dtype=float).reshape(len(t), 3))
-        temp = None if temps is None else np.ascontiguousarray(np.asarray(temps, dtype=float).reshape(len(t)))
-        return cls(t, w, f, temp)
+        values = {'temps': temps, **ambient}
+        amb = {k: np.ascontiguousarray(np.asarray(v, dtype=float).reshape(len(t)))
+               for k, v in values.items() if v is not None}
+        return cls(t, w, f, amb)
+
+    @property
+    def temp_k(self) -> np.ndarray | None:
+        """The ambient temperature at the breakpoints (m,) [K], or None without one."""
+        return self.ambient.get('temps')
 
     def at(self, times_s) -> np.ndarray:
         """The body rate at ``times_s`` (n,) [s], linear between the breakpoints, held beyond them: (n, 3)."""
@@ -58,9 +68,15 @@ class BodyInput:
         """The specific force at ``times_s`` (n, 3) [m/s^2], or None without one."""
         return None if self.f_m_s2 is None else _interp(self.t_s, self.f_m_s2, times_s)
 
+    def ambient_at(self, key: str, times_s) -> np.ndarray | None:
+        """The ambient quantity ``key`` (its ``body_arg``) at ``times_s`` (n,), linear between the breakpoints and
+        held beyond them, or None without it."""
+        v = self.ambient.get(key)
+        return None if v is None else np.interp(np.asarray(times_s, dtype=float), self.t_s, v)
+
     def temperature_at(self, times_s) -> np.ndarray | None:
         """The ambient temperature at ``times_s`` (n,) [K], or None without one."""
-        return None if self.temp_k is None else np.interp(np.asarray(times_s, dtype=float), self.t_s, self.temp_k)
+        return self.ambient_at('temps', times_s)
 
     def with_force(self, f0_m_s2, f1_m_s2, t0_s: float, t1_s: float) -> BodyInput:
         """These breakpoints with a specific force linear from ``f0`` at t0 to ``f1`` at t1 where none is given."""
@@ -85,15 +101,26 @@ class BodyInput:
         w = np.concatenate([self.at(edges[:1]), parts.w_rad_s, self.at(edges[1:])])
         f = None if self.f_m_s2 is None else np.concatenate([self.force_at(edges[:1]), parts.f_m_s2,
                                                               self.force_at(edges[1:])])
-        temp = None if self.temp_k is None else np.concatenate([self.temperature_at(edges[:1]), parts.temp_k,
-                                                                 self.temperature_at(edges[1:])])
-        return BodyInput.points(np.concatenate([[t0_s], parts.t_s, [t1_s]]), w, f, temp)
+        amb = {k: np.concatenate([self.ambient_at(k, edges[:1]), parts.ambient[k], self.ambient_at(k, edges[1:])])
+               for k in self.ambient}
+        return BodyInput.points(np.concatenate([[t0_s], parts.t_s, [t1_s]]), w, f, **amb)
+
+    def merged(self, times_s) -> BodyInput:
+        """These breakpoints and the input's values at ``times_s`` (n,) [s] (not already breakpoints), in time
+        order (a stable sort: a jump keeps its two sides)."""
+        extra = np.asarray(times_s, dtype=float)
+        t = np.concatenate([self.t_s, extra])
+        order = np.argsort(t, kind='stable')
+        w = np.concatenate([self.w_rad_s, self.at(extra)])[order]
+        f = None if self.f_m_s2 is None else np.concatenate([self.f_m_s2, self.force_at(extra)])[order]
+        amb = {k: np.concatenate([v, self.ambient_at(k, extra)])[order] for k, v in self.ambient.items()}
+        return BodyInput.points(t[order], w, f, **amb)
 
     def _take(self, keep) -> BodyInput:
         def pick(a):
             return None if a is None else np.ascontiguousarray(a[keep])
         return BodyInput(np.ascontiguousarray(self.t_s[keep]), np.ascontiguousarray(self.w_rad_s[keep]),
-                         pick(self.f_m_s2), pick(self.temp_k))
+                         pick(self.f_m_s2), {k: pick(v) for k, v in self.ambient.items()})
 
     def about(self, axis_vector) -> np.ndarray:
         """The rate about an axis at every breakpoint (m,) [rad/s]."""

@@ -70,6 +70,13 @@ class Quantity:
 
     In ``ringgyro_bag convert`` (where ``bag_option`` is set): the option's ``bag_metavar`` and ``bag_help``,
     and ``counted``, the plural its summary counts the messages in with.
+
+    What the sensor does with it: ``setting``, for an ambient condition of the ring (:data:`CONDITIONS`), the
+    settings field its value sets (``section.field`` of :class:`.settings.SensorConfig`; the physics reads it
+    from there), and ``retune_step``, the change in its unit that moves the rings to a design at the new
+    value; the temperature is set through its die instead (:mod:`.thermal`). ``diag_prefix``: its keys in
+    the sensor's diagnostics (``<prefix>_input_state``, ``_accepted``, ``_refused``; empty: the rate's own
+    keys); ``stale_status``: the sensor status message while it is stale.
     """
 
     name: str
@@ -101,6 +108,10 @@ class Quantity:
     bag_metavar: str = ''
     bag_help: str = ''
     counted: str = ''
+    setting: str | None = None
+    retune_step: float = math.inf
+    diag_prefix: str = ''
+    stale_status: str = 'input timeout'
 
     @property
     def bag_dest(self) -> str:
@@ -167,6 +178,23 @@ class Quantity:
         """This quantity with another rest value (the temperature's is ``temperature.k``)."""
         return dataclasses.replace(self, rest=tuple(float(v) for v in rest))
 
+    def setting_of(self, config) -> float:
+        """The value its :attr:`setting` holds in ``config`` (a :class:`.settings.SensorConfig`)."""
+        section, field = self.setting.split('.')
+        return float(getattr(getattr(config, section), field))
+
+    def applied(self, config, value: float):
+        """``config`` with its :attr:`setting` at ``value`` (a ring's configuration in that ambient)."""
+        section, field = self.setting.split('.')
+        return dataclasses.replace(config, **{section: dataclasses.replace(getattr(config, section),
+                                                                            **{field: float(value)})})
+
+    def span(self, body, t0_s: float, t1_s: float) -> float:
+        """How far its value ranges over (t0, t1] in ``body`` (a :class:`.inputs.BodyInput` that gives it)."""
+        inside = body.ambient_at(self.body_arg, np.concatenate([body.t_s[(body.t_s > t0_s) & (body.t_s < t1_s)],
+                                                                [t0_s, t1_s]]))
+        return float(inside.max() - inside.min())
+
     def rules(self, values: dict) -> dict:
         """Its rules from resolved parameters: ``timeout_s``, ``stale_policy``, ``interpolation``, ``frame_id``."""
         return {'timeout_s': values[self.timeout_param],
@@ -197,7 +225,8 @@ FORCE = Quantity(
     stale_text='no specific force on {topic} for {timeout_s:g} s: input stale, {fallback}',
     stale_fallbacks=(('hold', 'held'), ('zero', 'gravity assumed (at rest)')), bag_metavar='A',
     bag_help=("AccelStamped or Vector3Stamped topic in the bag: the specific force [m/s^2] (default: an Imu input's "
-              'linear_acceleration, else gravity)'), counted='specific forces')
+              'linear_acceleration, else gravity)'), counted='specific forces', diag_prefix='acceleration',
+    stale_status='specific force input timeout')
 """The specific force [m/s^2] (sensor frame, what an accelerometer reads; ``input.acceleration_type``
 selects the message, an Imu input carries its own); at rest (0, 0, +g). The rate's stale rules."""
 
@@ -211,7 +240,7 @@ TEMPERATURE = Quantity(
     rest_param='temperature.k', body_arg='temps',
     stale_text='no message on {topic} for {timeout_s:g} s: ambient temperature held', bag_metavar='T',
     bag_help='sensor_msgs/Temperature topic (degC) in the bag: the ambient temperature (default: temperature.k)',
-    counted='temperatures')
+    counted='temperatures', diag_prefix='temperature', stale_status='temperature input timeout')
 """The ambient temperature [K] (sensor_msgs/Temperature carries degC); its rest value is ``temperature.k``
 (:meth:`Quantity.at_rest`); linear between messages and held when stale, after its own timeout."""
 
@@ -220,3 +249,6 @@ QUANTITIES = (RATE, FORCE, TEMPERATURE)
 BAG_INPUTS = (TEMPERATURE, FORCE)
 """The quantities a recording may carry on topics of their own (``bag_option``), in the order ``ringgyro_bag
 convert`` lists their options."""
+CONDITIONS = tuple(q for q in QUANTITIES if q.setting)
+"""The ambient conditions of the rings that set a settings field (:attr:`Quantity.setting`): the batch holds
+each, takes it from the input and moves the rings to a design at it (:class:`.batch.RingBatch`)."""

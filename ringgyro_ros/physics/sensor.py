@@ -113,7 +113,7 @@ class GyroSensor(RingBatch):
         self.bank.config = config.for_axis(config.axes[0])
         self.configs = [config.for_axis(axis) for axis in config.axes]
         for i, design in enumerate(self.bank.designs):
-            design.config = self.config_at(self.configs[i], self._design_k[i])
+            design.config = self.config_at(self.configs[i], self._design_k[i], self._design_cond[i])
 
     def set_drive(self, v_dc_v: float | None = None, v_ac_v: float | None = None,
                   drive_frequency_hz: float | None = None) -> None:
@@ -129,6 +129,7 @@ class GyroSensor(RingBatch):
         die_k = [d.die_k for d in self.dies]   # every ring's, at its die's temperature, before any changes
         designs = [design_ring(self.config_at(new.for_axis(axis), t), axis) for axis, t in zip(new.axes, die_k)]
         self._design_k = die_k
+        self._design_cond = [dict(self.conditions) for _ in die_k]
         self._adopt(new)
         bank = self.bank
         for i, design in enumerate(designs):

@@ -10,6 +10,7 @@ RANDOM_PERIOD_S. No ROS imports.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -84,10 +85,5 @@ class Vibration:
         last = math.floor(t1_s / self.step_s)
         grid = np.arange(first, last + 1) * self.step_s
         grid = grid[(grid > t0_s) & (grid < t1_s) & ~np.isin(grid, body.t_s)]
-        t = np.concatenate([body.t_s, grid])
-        w = np.concatenate([body.w_rad_s, body.at(grid)])
-        f = np.concatenate([body.f_m_s2, body.force_at(grid)])
-        temp = None if body.temp_k is None else np.concatenate([body.temp_k, body.temperature_at(grid)])
-        order = np.argsort(t, kind='stable')
-        t, w, f = t[order], w[order], f[order]
-        return BodyInput.points(t, w, f + self.value(t), None if temp is None else temp[order])
+        merged = body.merged(grid)
+        return dataclasses.replace(merged, f_m_s2=merged.f_m_s2 + self.value(merged.t_s))

@@ -78,7 +78,7 @@ class SensorSession:
         self.config = cfg.sensor_config(resolved)
         self.input_type = input_type or self.values['input.type']
         self.inputs = SensorInputs(resolved)
-        self.rate, self.force, self.temperature = self.inputs.buffers
+        self.rate, self.force, self.temperature = self.inputs.rate, self.inputs.force, self.inputs.temperature
         self.sensor: GyroSensor | None = None
         self.epoch_ns: int | None = None
         self.noise_variance = 0.0
@@ -277,29 +277,31 @@ class SensorSession:
         clock-jump count is reset: each jump is reported once."""
         hw = self.values['hardware_id']
         state = self.rate.state(now_ns)
-        force_state, temperature_state = self.force.state(now_ns), self.temperature.state(now_ns)
+        states = {q.role: self.inputs.by_role[q.role].state(now_ns) for q in QUANTITIES}
+        stale = next((q.stale_status for q in QUANTITIES if q is not RATE and states[q.role] == STATE_STALE), None)
         s = self.stats
         level, message = messages.OK, 'running'
         if self.sensor is None:
             level, message = messages.WARN, 'waiting for the clock'
         elif state != STATE_OK:
             level, message = messages.WARN, {STATE_NO_INPUT: 'no input yet', STATE_STALE: 'input timeout'}[state]
-        elif force_state == STATE_STALE:
-            level, message = messages.WARN, 'specific force input timeout'
-        elif temperature_state == STATE_STALE:
-            level, message = messages.WARN, 'temperature input timeout'
+        elif stale is not None:
+            level, message = messages.WARN, stale
         if s['time_jumps']:
             level, message = messages.ERROR, 'clock jumped: rings restarted'
         if duplicate_name:
             level, message = messages.ERROR, f'another node named {duplicate_name} in the graph'
-        r, f, t = self.rate, self.force, self.temperature
+        r = self.rate
         values = {
             'input_state': state, 'commands_accepted': r.accepted, 'refused_nonfinite': r.refused_nonfinite,
             'refused_out_of_order': r.refused_out_of_order, 'refused_future': r.refused_future,
-            'refused_frame': r.refused_frame, 'input_timeouts': s['input_timeouts'],
-            'acceleration_input_state': force_state, 'acceleration_accepted': f.accepted,
-            'acceleration_refused': f.refused, 'temperature_input_state': temperature_state,
-            'temperature_accepted': t.accepted, 'temperature_refused': t.refused,
+            'refused_frame': r.refused_frame, 'input_timeouts': s['input_timeouts']}
+        for q in QUANTITIES:            # each other input's state and counts, under its own prefix
+            if q.diag_prefix:
+                b = self.inputs.by_role[q.role]
+                values.update({f'{q.diag_prefix}_input_state': states[q.role], f'{q.diag_prefix}_accepted': b.accepted,
+                               f'{q.diag_prefix}_refused': b.refused})
+        values |= {
             'die_temperature_k': self.sensor.die_temperature_k if self.sensor is not None else math.nan,
             'samples_published': s['samples_published'], 'samples_dropped': s['samples_dropped'],
             'overruns': s['overruns'], 'time_jumps': s['time_jumps'],
