@@ -174,7 +174,7 @@ class RingBatch:
         paths = self._die_paths(body, t_start, t_s, temp_end)
         # the die's temperature moves the ring's physics: the call is cut where it moved by TEMPERATURE_STEP_K
         span = max(p.span_k for p in paths)
-        steps = max([span / TEMPERATURE_STEP_K] + [q.span(body, t_start, t_s) / q.retune_step for q in CONDITIONS
+        steps = max([span / TEMPERATURE_STEP_K] + [q.retune_steps(body, t_start, t_s) for q in CONDITIONS
                                                     if q.body_arg in body.ambient])
         pieces = min(MAX_TEMPERATURE_PIECES, max(1, math.ceil(steps)))
         if pieces == 1:
@@ -252,11 +252,10 @@ class RingBatch:
 
     def _retune(self, die_k, conditions: dict) -> None:
         """Each ring whose design is TEMPERATURE_STEP_K or more from its die's temperature (``die_k`` per ring),
-        or a quantity's ``retune_step`` or more from the ambient ``conditions``, moves to a design there (its
-        loops carry on, rebased; a drive loop follows the new resonance)."""
+        or whose ambient ``conditions`` moved past a quantity's threshold (:meth:`.quantities.Quantity.moved`),
+        moves to a design there (its loops carry on, rebased; a drive loop follows the new resonance)."""
         for i, design_k in enumerate(self._design_k):
-            moved = any(abs(conditions[q.body_arg] - self._design_cond[i][q.body_arg]) >= q.retune_step
-                        for q in CONDITIONS)
+            moved = any(q.moved(conditions[q.body_arg], self._design_cond[i][q.body_arg]) for q in CONDITIONS)
             if abs(die_k[i] - design_k) < TEMPERATURE_STEP_K and not moved:
                 continue
             die_k_i = die_k[i]

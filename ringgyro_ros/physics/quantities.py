@@ -73,8 +73,9 @@ class Quantity:
 
     What the sensor does with it: ``setting``, for an ambient condition of the ring (:data:`CONDITIONS`), the
     settings field its value sets (``section.field`` of :class:`.settings.SensorConfig`; the physics reads it
-    from there), and ``retune_step``, the change in its unit that moves the rings to a design at the new
-    value; the temperature is set through its die instead (:mod:`.thermal`). ``diag_prefix``: its keys in
+    from there), and the change that moves the rings to a design at the new value: ``retune_step`` in its
+    unit or ``retune_relative`` of the value, the larger (:meth:`moved`); the temperature is set through its
+    die instead (:mod:`.thermal`). ``diag_prefix``: its keys in
     the sensor's diagnostics (``<prefix>_input_state``, ``_accepted``, ``_refused``; empty: the rate's own
     keys); ``stale_status``: the sensor status message while it is stale.
     """
@@ -110,6 +111,7 @@ class Quantity:
     counted: str = ''
     setting: str | None = None
     retune_step: float = math.inf
+    retune_relative: float = 0.0
     diag_prefix: str = ''
     stale_status: str = 'input timeout'
 
@@ -189,11 +191,20 @@ class Quantity:
         return dataclasses.replace(config, **{section: dataclasses.replace(getattr(config, section),
                                                                             **{field: float(value)})})
 
-    def span(self, body, t0_s: float, t1_s: float) -> float:
-        """How far its value ranges over (t0, t1] in ``body`` (a :class:`.inputs.BodyInput` that gives it)."""
+    def retune_threshold(self, value: float) -> float:
+        """The change from ``value`` that moves the rings to a new design (in its unit)."""
+        return max(self.retune_step, self.retune_relative * abs(value))
+
+    def moved(self, value: float, design_value: float) -> bool:
+        """Whether the rings designed at ``design_value`` move to a design at ``value``."""
+        return abs(value - design_value) >= self.retune_threshold(design_value)
+
+    def retune_steps(self, body, t0_s: float, t1_s: float) -> float:
+        """How many retune thresholds its value spans over [t0, t1] in ``body`` (a :class:`.inputs.BodyInput`
+        that gives it)."""
         inside = body.ambient_at(self.body_arg, np.concatenate([body.t_s[(body.t_s > t0_s) & (body.t_s < t1_s)],
                                                                 [t0_s, t1_s]]))
-        return float(inside.max() - inside.min())
+        return float(inside.max() - inside.min()) / self.retune_threshold(float(inside.min()))
 
     def rules(self, values: dict) -> dict:
         """Its rules from resolved parameters: ``timeout_s``, ``stale_policy``, ``interpolation``, ``frame_id``."""
