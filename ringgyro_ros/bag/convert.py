@@ -374,6 +374,8 @@ def _decode_block(block, in_path):
     for i, (conn, _, _) in enumerate(block):
         by_type.setdefault(conn.msgtype, []).append(i)
     for msgtype, rows in by_type.items():
+        if msgtype not in cdr.LAYOUTS:
+            continue                  # a type without a fixed layout here: decoded one by one below
         fields, ok = cdr.decode(msgtype, [block[i][2] for i in rows])
         good = np.flatnonzero(ok)
         for i, view in zip([rows[k] for k in good.tolist()], cdr.views(msgtype, fields, good)):
