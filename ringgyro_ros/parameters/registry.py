@@ -24,6 +24,8 @@ from ..physics.noise import NoiseConfig
 from ..physics.quantities import (
     MAX_INPUT_RATE_RAD_S,
     MAX_SPECIFIC_FORCE_M_S2,
+    PRESSURE_RANGE_PA,
+    STANDARD_ATMOSPHERE_PA,
     STANDARD_GRAVITY_M_S2,
     TEMPERATURE_RANGE_K,
 )
@@ -334,6 +336,16 @@ SCHEMA = (
     ParamSpec('timing.drop_burst_mean', _TIMING.drop_burst_mean,
               'Mean length of a run of lost samples [samples]; with losses at least max(1, p / (1 - p)), '
               'p = timing.drop_probability', (0.0, math.inf)),
+    ParamSpec('pressure.pa', STANDARD_ATMOSPHERE_PA,
+              'Gas pressure around the ring [Pa] (the cavity\'s for a sealed part, the ambient for an unsealed one) '
+              'while no pressure input is given', PRESSURE_RANGE_PA),
+    ParamSpec('pressure.reference_pa', STANDARD_ATMOSPHERE_PA,
+              'Pressure at which ring.damping_ratio is given and the electronics designed [Pa]',
+              (1e-6, PRESSURE_RANGE_PA[1])),
+    ParamSpec('pressure.gas_damping_ratio', 0.0,
+              "The gas's share of ring.damping_ratio at pressure.reference_pa [-], proportional to the pressure "
+              '(free-molecular gas damping; the rest of the damping is not); 0 = the pressure has no effect',
+              (0.0, 0.5)),
     ParamSpec('ring.support_stiffness_n_m', _RING.support_stiffness_n_m,
               'The suspension (4n radial spokes to the anchor) as a stiffness added to each n-th mode [N/m] (paper '
               'formulation: per unit area, divided by b r); 0 = the paper\'s free ring. Both modes stiffen alike: '
@@ -345,6 +357,8 @@ ACCELERATION_TYPES = ('accel_stamped', 'vector3_stamped', 'none')
 """input.acceleration_type: the message type on linear_acceleration_cmd, or none (not subscribed)."""
 TEMPERATURE_TYPES = ('temperature', 'none')
 """input.temperature_type: sensor_msgs/Temperature on temperature_cmd, or none (not subscribed)."""
+PRESSURE_TYPES = ('fluid_pressure', 'none')
+"""input.pressure_type: sensor_msgs/FluidPressure on pressure_cmd, or none (not subscribed)."""
 INTERPOLATIONS = ('linear', 'hold')
 STALE_POLICIES = ('zero', 'hold')
 
@@ -388,6 +402,12 @@ NODE_SCHEMA = (
     ParamSpec('input.temperature_timeout_s', 10.0,
               'No message on temperature_cmd (sensor_msgs/Temperature, deg C) for this long [s] makes the '
               'temperature input stale: the last ambient temperature holds', (0.001, 86400.0), live=True),
+    ParamSpec('input.pressure_type', 'none',
+              'pressure_cmd, the gas pressure around the ring: fluid_pressure (sensor_msgs/FluidPressure, Pa) or none '
+              '(not subscribed: pressure.pa throughout)', choices=PRESSURE_TYPES),
+    ParamSpec('input.pressure_timeout_s', 10.0,
+              'No message on pressure_cmd (sensor_msgs/FluidPressure, Pa) for this long [s] makes the pressure input '
+              'stale: the last pressure holds', (0.001, 86400.0), live=True),
     ParamSpec('input.frame_id', '',
               'When set: the header.frame_id that commands on angular_velocity_cmd and linear_acceleration_cmd '
               'must carry (others are refused); empty: any frame is taken as the sensor frame', live=True,

@@ -1,4 +1,5 @@
-"""The sensor's input quantities, declared once: the body rate, the specific force, the ambient temperature.
+"""The sensor's input quantities, declared once: the body rate, the specific force, the ambient temperature, the
+gas pressure around the ring.
 
 Each :class:`Quantity` says what every reader of an input needs of it: its unit and width, the limits a value
 must keep (finite and within [``low``, ``high``] per component), its ``rest`` value (before any input, and
@@ -43,6 +44,15 @@ TEMPERATURE_RANGE_K = (1.0, 1000.0)
 """Accepted temperatures [K]."""
 ZERO_CELSIUS_K = 273.15
 """0 degC in kelvin: sensor_msgs/Temperature's ``temperature`` is in degrees Celsius."""
+STANDARD_ATMOSPHERE_PA = 101325.0
+"""The standard atmosphere [Pa]: the gas pressure around the ring by default, and the damping's reference."""
+PRESSURE_RANGE_PA = (0.0, 1.0e6)
+"""Accepted gas pressures [Pa]: a vacuum to 10 bar."""
+PRESSURE_RETUNE_RELATIVE = 1e-3
+"""The rings move to a design at a new pressure once it moved by this fraction of the pressure designed at
+(the gas damping then moves by at most 1e-3 of itself) ..."""
+PRESSURE_RETUNE_PA = 1e-3
+"""... or by this many pascals, the larger (a vacuum cavity)."""
 
 
 @frozen
@@ -255,9 +265,25 @@ TEMPERATURE = Quantity(
 """The ambient temperature [K] (sensor_msgs/Temperature carries degC); its rest value is ``temperature.k``
 (:meth:`Quantity.at_rest`); linear between messages and held when stale, after its own timeout."""
 
-QUANTITIES = (RATE, FORCE, TEMPERATURE)
+PRESSURE = Quantity(
+    'pressure', 'Pa', 1, *PRESSURE_RANGE_PA, (STANDARD_ATMOSPHERE_PA,),
+    messages={'fluid_pressure': ('sensor_msgs/msg/FluidPressure', 'fluid_pressure')}, csv_columns=(),
+    bag_option='--pressure-topic', timeout_param='input.pressure_timeout_s', stale_policy_param=None,
+    interpolation_param=None, checks_frame=False, role='pressure', topic='pressure_cmd',
+    type_param='input.pressure_type', rest_param='pressure.pa', body_arg='pressures',
+    refusal='pressure on {topic} refused ({reason}; the message is in Pa); not integrated',
+    stale_text='no message on {topic} for {timeout_s:g} s: pressure held', bag_metavar='P',
+    bag_help=('sensor_msgs/FluidPressure topic (Pa) in the bag: the gas pressure around the ring (default: '
+              'pressure.pa)'), counted='pressures', setting='pressure.pa', retune_step=PRESSURE_RETUNE_PA,
+    retune_relative=PRESSURE_RETUNE_RELATIVE, diag_prefix='pressure', stale_status='pressure input timeout')
+"""The gas pressure around the ring [Pa] (sensor_msgs/FluidPressure; the cavity's for a sealed part, the
+ambient for an unsealed one); its rest value is ``pressure.pa``, linear between messages and held when stale,
+after its own timeout. It sets ``pressure.pa``, from which the gas damping follows
+(:class:`.settings.PressureConfig`). Not a CSV profile column."""
+
+QUANTITIES = (RATE, FORCE, TEMPERATURE, PRESSURE)
 """Every input quantity, in the order the sensor takes them."""
-BAG_INPUTS = (TEMPERATURE, FORCE)
+BAG_INPUTS = (TEMPERATURE, FORCE, PRESSURE)
 """The quantities a recording may carry on topics of their own (``bag_option``), in the order ``ringgyro_bag
 convert`` lists their options."""
 CONDITIONS = tuple(q for q in QUANTITIES if q.setting)

@@ -280,6 +280,42 @@ class TemperatureConfig:
 
 
 @frozen
+class PressureConfig:
+    """The gas around the ring and the damping it adds (parameters ``pressure.*``; docs/model.md section 10).
+
+    Attributes
+    ----------
+    pa : float
+        Gas pressure around the ring now [Pa] (the cavity's for a sealed part, the ambient for an unsealed one):
+        ``pressure.pa`` until a pressure input gives it (:data:`.quantities.PRESSURE`).
+    reference_pa : float
+        The pressure at which ``ring.damping_ratio`` is given, and the electronics designed [Pa].
+    gas_damping_ratio : float
+        The gas's share of ``ring.damping_ratio`` at ``reference_pa`` [-]. It scales with the pressure, as gas
+        damping does in the free-molecular regime of a vacuum-packaged resonator (Christian, Vacuum 16, 1966;
+        Bao et al., J. Micromech. Microeng. 12, 2002: c_gas proportional to p); the rest (thermoelastic,
+        anchor) does not: zeta(p) = zeta - zeta_gas + zeta_gas p / p_ref. 0: the pressure has no effect.
+    """
+
+    pa: float
+    reference_pa: float
+    gas_damping_ratio: float
+
+    def validate(self, ring: RingConfig) -> None:
+        if self.gas_damping_ratio > ring.damping_ratio:
+            msg = (f'pressure.gas_damping_ratio = {self.gas_damping_ratio:g} exceeds ring.damping_ratio = '
+                   f'{ring.damping_ratio:g}, of which it is the share: the damping would fall below zero in a vacuum')
+            raise ConfigError(msg)
+
+    def ring(self, ring: RingConfig) -> RingConfig:
+        """``ring`` (its damping ratio at ``reference_pa``) in gas at ``pa``."""
+        if not self.gas_damping_ratio or self.pa == self.reference_pa:
+            return ring
+        zeta = ring.damping_ratio + self.gas_damping_ratio * (self.pa / self.reference_pa - 1.0)
+        return dataclasses.replace(ring, damping_ratio=zeta)
+
+
+@frozen
 class TriadConfig:
     """How the rings sit in the sensor and what the electronics add per axis (parameters ``triad.*``).
 
@@ -423,6 +459,7 @@ class SensorConfig:
     noise: noise.NoiseConfig
     imperfections: ImperfectionConfig
     temperature: TemperatureConfig
+    pressure: PressureConfig
     output: OutputConfig
     loops: LoopConfig
     triad: TriadConfig
@@ -474,6 +511,7 @@ class SensorConfig:
         drive.validate(self)
         sense.validate(self)
         self.temperature.validate()
+        self.pressure.validate(self.ring)
         decay = (ModalCoefficients.from_ring(self.ring).decay_rate_per_s if self.ring.formulation == 'consistent'
                  else math.inf)
         if self.imperfections.damping_split_per_s >= 2.0 * decay:
@@ -519,9 +557,9 @@ class SensorConfig:
         return e.table(self.ring.mode_number, imp.electrode_area_mismatch, imp.electrode_area_axis_deg)
 
     def operating_coefficients(self) -> ModalCoefficients:
-        """The modal coefficients of the ring as simulated: at the operating temperature, with its
-        imperfections (the ``ring.*`` values are the reference temperature's, perfect ring)."""
-        coeffs = ModalCoefficients.from_ring(self.temperature.ring(self.ring))
+        """The modal coefficients of the ring as simulated: in its gas, at the operating temperature, with its
+        imperfections (the ``ring.*`` values are the reference temperature's and pressure's, perfect ring)."""
+        coeffs = ModalCoefficients.from_ring(self.temperature.ring(self.pressure.ring(self.ring)))
         imp = self.imperfections
         split = imp.frequency_split_hz + self.temperature.split_coefficient_hz_per_k * self.temperature.delta_k
         if split != imp.frequency_split_hz:

@@ -254,6 +254,37 @@ def test_a_temperature_topic_and_an_acceleration_topic_are_the_sensors_ambient_a
     np.testing.assert_allclose(est, np.dot(G_ROW_Z, f) + b * (die - 300.0), rtol=0.0, atol=1e-8)
 
 
+def test_a_pressure_topic_sets_the_gas_damping(tmp_path):
+    """sensor_msgs/FluidPressure beside the rate (1 rad/s about z, 100 Hz): one atmosphere, then half from 1 s,
+    with half the damping the gas's. Open loop the rate reads zeta / zeta(p) (docs/model.md section 10): 1, then
+    zeta / (zeta - zeta_gas / 2) = 4/3 once the sense mode settled (its 41-55 ms time constant)."""
+    from bagtools import stamped, write_streams
+    from geometry_msgs.msg import Vector3Stamped
+    from sensor_msgs.msg import FluidPressure
+
+    def body(k):
+        m = stamped(Vector3Stamped(), T0_NS + k * 10_000_000)
+        m.vector.z = 1.0
+        return m
+
+    rate = [(T0_NS + k * 10_000_000, body(k)) for k in range(300)]
+    pressures = [(T0_NS + k * 100_000_000, stamped(FluidPressure(fluid_pressure=101325.0 if k < 10 else 50662.5),
+                                                   T0_NS + k * 100_000_000)) for k in range(30)]
+    write_streams(tmp_path / 'in', {'/body_rate': ('geometry_msgs/msg/Vector3Stamped', rate),
+                                    '/p': ('sensor_msgs/msg/FluidPressure', pressures)})
+    res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', '--pressure-topic', '/p', '--param', 'axes:=[z]',
+                  '--param', 'noise.enabled:=false', '--param', 'model.nonlinear:=false',
+                  '--param', 'drive.mode:=open_loop', '--param', 'sense.mode:=open_loop',
+                  '--param', 'pressure.gas_damping_ratio:=5e-5', cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert '30 pressures in' in res.stderr
+    imu = read(tmp_path / 'out')['/imu/data_raw']
+    t = np.array([(stamp(m) - T0_NS) * 1e-9 for _, m in imu])
+    est = np.array([m.angular_velocity.z for _, m in imu])
+    np.testing.assert_allclose(est[(t > 0.5) & (t < 0.9)], 1.0, rtol=1e-4)
+    np.testing.assert_allclose(est[t > 2.0], 4.0 / 3.0, rtol=1e-4)
+
+
 def test_unusable_forces_and_temperatures_are_refused_and_counted(tmp_path):
     """Non-finite forces in an Imu recording, temperatures below absolute zero: refused and counted in a
     warning; the conversion goes on (gravity, temperature.k), nothing non-finite written."""

@@ -964,3 +964,47 @@ def test_whole_angle_publishes_finite_rates_pattern_angles_and_its_covariance():
         executor.shutdown()
         peer.destroy_node()
         close(ctx, node)
+
+
+def test_a_pressure_input_is_subscribed_only_when_asked_and_sets_the_gas_damping():
+    """input.pressure_type fluid_pressure subscribes pressure_cmd (sensor_msgs/FluidPressure, Pa); by default
+    nothing is (the graph as before). Pressures below zero, non-finite or beyond 10 bar are refused with one
+    throttled warning line; a good one moves the rings to a design in that gas, whose damping ratio is the
+    closed form's, zeta - zeta_gas + zeta_gas p / p_ref; /diagnostics count them under pressure_*."""
+    from sensor_msgs.msg import FluidPressure
+
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'noise.enabled': False})
+    try:
+        assert '/pressure_cmd' not in {s.topic_name for s in node.subscriptions}
+    finally:
+        close(ctx, node)
+    ctx, node = make_node(**{'axes': ['z'], 'fidelity': 'envelope', 'noise.enabled': False,
+                             'input.pressure_type': 'fluid_pressure', 'pressure.gas_damping_ratio': 5e-5})
+    clock = FakeClock(10**18)
+    node.get_clock = lambda: clock
+    warnings, diagnostics = [], []
+    node.get_logger().warning = lambda text, **kw: warnings.append((text, kw))
+    node.diag_pub.publish = diagnostics.append
+    try:
+        assert {s.topic_name: s.msg_type for s in node.subscriptions}['/pressure_cmd'] is FluidPressure
+        node.session.start(clock.t_ns)
+        for bad in (-1.0, math.nan, 2e6):
+            node.receivers['pressure'](FluidPressure(fluid_pressure=bad))
+        good = FluidPressure(fluid_pressure=50662.5)
+        good.header.stamp = rclpy.time.Time(nanoseconds=clock.t_ns).to_msg()
+        node.receivers['pressure'](good)
+        for _ in range(10):
+            clock.t_ns += 5_000_000
+            node._on_tick()
+        node._on_diagnostics()
+        ring = node.session.sensor.designs[0]
+        assert ring.config.pressure.pa == pytest.approx(50662.5)
+        assert ring.coeffs.decay_rate_per_s / ring.omega0_rad_s == pytest.approx(1e-4 - 5e-5 + 5e-5 * 0.5, rel=1e-9)
+        values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+        assert (values['pressure_accepted'], values['pressure_refused'], values['pressure_input_state']) == \
+            ('1', '3', 'ok')
+        texts = [text for text, _ in warnings]
+        assert any('pressure on pressure_cmd refused' in t and 'in Pa' in t for t in texts)
+        assert all('\n' not in t and kw.get('throttle_duration_sec') for t, kw in warnings)
+    finally:
+        close(ctx, node)
