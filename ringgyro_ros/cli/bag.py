@@ -85,7 +85,9 @@ def _convert(args) -> int:
         if summary.samples_dropped:
             print(f'{PROG}: {summary.samples_dropped} samples lost by the sensor (timing.drop_probability)',
                   file=sys.stderr)
-        counts = [(summary.inputs_in.get(q.role, 0), q.counted) for q in QUANTITIES if q in BAG_INPUTS]
+        # the quantities beside the rate that took part: messages of them came in, or their topic was named
+        counts = [(summary.inputs_in.get(q.role, 0), q.counted) for q in QUANTITIES if q in BAG_INPUTS
+                  and (summary.inputs_in.get(q.role, 0) or getattr(args, q.bag_dest, None))]
         if any(n for n, _ in counts):
             print(f'{PROG}: {" and ".join(f"{n} {what}" for n, what in counts)} in', file=sys.stderr)
         if summary.refused_nonfinite or summary.refused_out_of_order or summary.refused_frame:

@@ -204,7 +204,7 @@ def test_an_imu_recordings_linear_acceleration_is_the_specific_force(tmp_path):
     write_bag(tmp_path / 'in', 'imu', duration_s=2.0, rate_hz=200.0, accel=euroc_accel, profile=lambda t: 0.0)
     res = bag_cli('convert', 'in', 'out', '--topic', '/body_rate', *G_PARAMS, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
-    assert '400 specific forces and 0 temperatures in' in res.stderr
+    assert 'ringgyro_bag: 400 specific forces in\n' in res.stderr       # (no temperature topic: not named)
     imu = read(tmp_path / 'out')['/imu/data_raw']
     t = np.array([(stamp(m) - T0_NS) * 1e-9 for _, m in imu])
     est = np.array([m.angular_velocity.z for _, m in imu])
@@ -240,7 +240,7 @@ def test_a_temperature_topic_and_an_acceleration_topic_are_the_sensors_ambient_a
                   '--param', 'temperature.modulus_coefficient_per_k:=0.0',
                   '--param', f'temperature.bias_coefficient_rad_s_per_k:={b}', cwd=tmp_path)
     assert res.returncode == 0, res.stderr
-    assert '150 specific forces and 30 temperatures in' in res.stderr
+    assert 'ringgyro_bag: 150 specific forces and 30 temperatures in\n' in res.stderr
     imu = read(tmp_path / 'out')['/imu/data_raw']
     stamps = np.array([stamp(m) for _, m in imu])
     np.testing.assert_array_equal(stamps, T0_NS + 5_000_000 * np.arange(1, len(imu) + 1))

@@ -111,12 +111,13 @@ RING_KEYS = {'status', 'settling', 'saturated', 'estimated_rate_rad_s', 'true_ra
              'quadrature_rate_rad_s', 'drive_mode', 'sense_mode', 'time_to_lock_s', 'pattern_angle_rad',
              'pattern_energy_m2', 'pattern_quadrature_m2'}
 """The per-ring /diagnostics keys users have (README, docs): they must stay (the pattern's three since
-whole-angle, issue 22: its E and Q are diagnostics)."""
+whole-angle, issue 22: its E and Q are diagnostics; the sensor's pressure_* since the pressure input)."""
 SENSOR_KEYS = {'input_state', 'commands_accepted', 'refused_nonfinite', 'refused_out_of_order', 'refused_future',
                'refused_frame', 'input_timeouts', 'acceleration_input_state', 'acceleration_accepted',
                'acceleration_refused', 'temperature_input_state', 'temperature_accepted', 'temperature_refused',
                'die_temperature_k', 'samples_published', 'samples_dropped', 'overruns', 'time_jumps',
-               'real_time_factor', 'pull_in_margin', 'output_rate_hz', 'duplicate_node_name'}
+               'real_time_factor', 'pull_in_margin', 'output_rate_hz', 'duplicate_node_name',
+               'pressure_input_state', 'pressure_accepted', 'pressure_refused'}
 
 
 def ran_session():
