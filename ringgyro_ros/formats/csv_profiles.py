@@ -1,16 +1,17 @@
-"""CSV profiles with the specific force and the ambient temperature (docs/inputs.md).
+"""CSV profiles with the specific force and the ambient quantities (docs/inputs.md).
 
-A profile file holds rows ``t,wx,wy,wz`` (s, rad/s) as before, optionally followed by the specific
-force ``ax,ay,az`` (m/s^2, sensor frame: what an accelerometer reads, (0, 0, +9.80665) at rest) and the
-ambient temperature ``temperature_k`` (K). A header line names the columns; it is needed where the
-columns are not 4, 7 or 8 (``t,wx,wy,wz,temperature_k``: the temperature without a force). Without a
-force column the force is gravity, without a temperature column it is ``temperature.k`` (the sensor's
-own). Every column is linear between the rows and held beyond them; the rows are the profile's knots,
-so the envelope fidelity takes it exactly.
+A profile file holds rows ``t,wx,wy,wz`` (s, rad/s) as before, optionally followed by the columns of the
+other input quantities that have them (:attr:`.quantities.Quantity.csv_columns`), each group whole and in
+the order of :data:`.quantities.QUANTITIES`: the specific force ``ax,ay,az`` (m/s^2, sensor frame: what an
+accelerometer reads, (0, 0, +9.80665) at rest), the ambient temperature ``temperature_k`` (K), and any
+other. A header line names the columns; it is needed where the columns are not 4, 7 (the force) or 8 (the
+force and the temperature). Without a quantity's columns it is the sensor's own (gravity, ``temperature.k``,
+...). Every column is linear between the rows and held beyond them; the rows are the profile's knots, so the
+envelope fidelity takes it exactly.
 
 Refused, with the file and line: a header naming other columns (or the first four in another order),
 a row with another number of columns, a value that is not a finite number, times that do not
-increase, a rate, a specific force or a temperature outside its limits
+increase, a value outside its quantity's limits
 (:mod:`ringgyro_ros.physics.quantities`, as the node refuses them).
 
 This is the CSV reader of ``ringgyro_sim`` and ``ringgyro_mc``; :func:`parse_profile` hands every other
@@ -27,21 +28,25 @@ from .. import files
 from ..errors import FileError, ProfileError
 from ..physics import profiles
 from ..physics.inputs import RateFunction
-from ..physics.quantities import FORCE, RATE, TEMPERATURE
+from ..physics.quantities import FORCE, QUANTITIES, RATE, TEMPERATURE
 
 RATE_COLUMNS = ('t', *RATE.csv_columns)
-FORCE_COLUMNS = FORCE.csv_columns
-(TEMPERATURE_COLUMN,) = TEMPERATURE.csv_columns
-KNOWN = (*RATE_COLUMNS, *FORCE_COLUMNS, TEMPERATURE_COLUMN)
-TAILS = ((), FORCE_COLUMNS, (TEMPERATURE_COLUMN,), (*FORCE_COLUMNS, TEMPERATURE_COLUMN))
-"""What may follow ``t,wx,wy,wz``."""
-POSITIONAL = {len(RATE_COLUMNS) + len(tail): tail for tail in TAILS if len(tail) != 1}
-"""Column counts that need no header (4, 7, 8) and what they mean."""
+GROUPS = tuple(q for q in QUANTITIES if q is not RATE and q.csv_columns)
+"""The quantities a profile may carry after the rate, in column order."""
+KNOWN = (*RATE_COLUMNS, *(c for q in GROUPS for c in q.csv_columns))
+TAILS = tuple(tuple(c for j, q in enumerate(GROUPS) if mask >> j & 1 for c in q.csv_columns)
+              for mask in range(1 << len(GROUPS)))
+"""What may follow ``t,wx,wy,wz``: any of the groups, each whole, in order."""
+POSITIONAL = {len(RATE_COLUMNS): (), len(RATE_COLUMNS) + 3: FORCE.csv_columns,
+              len(RATE_COLUMNS) + 4: (*FORCE.csv_columns, *TEMPERATURE.csv_columns)}
+"""Column counts that need no header (4, 7, 8: as before the header was possible) and what they mean."""
+UNIT_WORDS = {'K': 'kelvin', 'Pa': 'pascals'}
+"""A one-number column's unit as a refusal names it."""
 
 
 class CsvProfile(profiles.Profile):
     """A CSV profile: ``profile(t_s) -> (3,)`` [rad/s] and ``profile.at``, the rate function with the
-    file's force and temperature columns (six or seven rows) and its rows as knots; ``columns``: the
+    file's force and ambient columns (:class:`.inputs.RateFunction`) and its rows as knots; ``columns``: the
     columns it has. :meth:`force_at` and :meth:`temperature_at`: their values at one time (None without)."""
 
     def __init__(self, t, data, columns, description):
@@ -54,19 +59,20 @@ class CsvProfile(profiles.Profile):
         super().__init__(rate, description, knots=knots)
         self.columns = tuple(columns)
         index = {name: k for k, name in enumerate(self.columns)}
-        force = temperature = None
-        if FORCE_COLUMNS[0] in index:
-            k0 = index[FORCE_COLUMNS[0]]
+
+        def column(k):
+            return lambda ts: np.interp(ts, t, data[:, k])
+
+        force = None
+        if FORCE.csv_columns[0] in index:
+            k0 = index[FORCE.csv_columns[0]]
 
             def force(ts):
                 return [np.interp(ts, t, data[:, k]) for k in (k0, k0 + 1, k0 + 2)]
-        if TEMPERATURE_COLUMN in index:
-            kt = index[TEMPERATURE_COLUMN]
-
-            def temperature(ts):
-                return np.interp(ts, t, data[:, kt])
-        self._force, self._temperature = force, temperature
-        self.at = RateFunction(rate, knots=knots, force=force, temperature=temperature)
+        ambient = {q.body_arg: column(index[q.csv_columns[0]]) for q in GROUPS
+                   if q.width == 1 and q.csv_columns[0] in index}
+        self._force, self._temperature = force, ambient.get(TEMPERATURE.body_arg)
+        self.at = RateFunction(rate, knots=knots, force=force, ambient=ambient)
 
     def force_at(self, t_s: float):
         """The specific force at ``t_s`` (3,) [m/s^2], or None without force columns."""
@@ -101,11 +107,14 @@ def _check_row(path, number: int, columns, values) -> None:
     if not all(math.isfinite(v) for v in values):
         msg = f'profile {path}:{number}: values must be finite'
         raise ProfileError(msg)
+    index = {name: k for k, name in enumerate(columns)}
     checks = [(RATE, values[1:4], '(non-physical; the node refuses it too)')]
-    if len(columns) > 4 and columns[4] == FORCE_COLUMNS[0]:
-        checks.append((FORCE, values[4:7], '(non-physical; the node refuses it too)'))
-    if columns[-1] == TEMPERATURE_COLUMN:
-        checks.append((TEMPERATURE, values[-1:], f'(the column {TEMPERATURE_COLUMN} is in kelvin)'))
+    for q in GROUPS:
+        if q.csv_columns[0] in index:
+            k = index[q.csv_columns[0]]
+            why = f'(the column {q.csv_columns[0]} is in {UNIT_WORDS.get(q.unit, q.unit)})' if q.width == 1 else \
+                '(non-physical; the node refuses it too)'
+            checks.append((q, values[k:k + q.width], why))
     for quantity, given, why in checks:
         bad = quantity.worst(given)
         if bad is not None:

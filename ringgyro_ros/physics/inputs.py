@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 
 from .frozen import frozen
-from .quantities import STANDARD_GRAVITY_M_S2
+from .quantities import QUANTITIES, STANDARD_GRAVITY_M_S2
 
 ADAPTIVE_BASE_STEP_S = 2e-3
 """Adaptive sampling starts from intervals this long [s], the function evaluated at their ends and
@@ -23,8 +23,6 @@ ADAPTIVE_MIN_STEP_S = 1e-12
 """... down to this spacing [s]: a departure still above the tolerance there is a jump, kept as one."""
 
 
-TEMPERATURE_TOLERANCE_K = 1e-3
-"""Adaptive sampling keeps an ambient temperature within this of its function [K]."""
 FORCE_TOLERANCE_M_S2 = 1e-4
 """Adaptive sampling keeps a specific force within this of its function [m/s^2] (the ring's translation
 then within 1e-4 / omega_s^2, about 5e-15 m on the default support)."""
@@ -165,13 +163,18 @@ def sample_uniform(rate_fn, t0_s: float, t1_s: float, step_s: float, include_sta
     k = np.arange(0 if include_start else 1, n + 1)
     t = t0_s + (t1_s - t0_s) * k / n
     t[-1] = t1_s
-    return _body(t, _rows(rate_fn, t))
+    return _body(t, _rows(rate_fn, t), _ambient_keys(rate_fn))
 
 
-def _body(t, rows) -> BodyInput:
-    """A BodyInput of times and rows (m, 3) (rates), (m, 6) (and specific force) or (m, 7) (and temperature)."""
-    return BodyInput.points(t, rows[:, :3], rows[:, 3:6] if rows.shape[1] >= 6 else None,
-                            rows[:, 6] if rows.shape[1] == 7 else None)
+AMBIENT = {q.body_arg: q for q in QUANTITIES if q.width == 1}
+"""The ambient quantities (one number each) by their ``body_arg``: a :class:`RateFunction` may carry them."""
+
+
+def _body(t, rows, ambient=()) -> BodyInput:
+    """A BodyInput of times and rows (m, 3) (rates), (m, 6) (and specific force) or (m, 6 + k) (and the
+    ambient quantities ``ambient``, k ``body_arg`` names, in that order)."""
+    extra = {key: rows[:, 6 + j] for j, key in enumerate(ambient)} if rows.shape[1] > 6 else {}
+    return BodyInput.points(t, rows[:, :3], rows[:, 3:6] if rows.shape[1] >= 6 else None, **extra)
 
 
 class RateFunction:
@@ -190,27 +193,36 @@ class RateFunction:
     force : callable, optional
         ``force(t)``: the body specific force x, y, z [m/s^2], as ``fn``; then the function gives six rows.
     temperature : callable, optional
-        ``temperature(t)``: the ambient temperature [K]; then the function gives seven rows.
+        ``temperature(t)``: the ambient temperature [K] (the ambient quantity ``temps``).
+    ambient : dict, optional
+        ``{body_arg: f(t)}``: other ambient quantities (:data:`AMBIENT`), each in its unit.
     """
 
-    def __init__(self, fn, jumps=None, knots=None, force=None, temperature=None):
+    def __init__(self, fn, jumps=None, knots=None, force=None, temperature=None, ambient=None):
         self._fn = fn
         self._jumps = jumps
         self._knots = knots
         self._force = force
-        self._temperature = temperature
+        funcs = {'temps': temperature, **(ambient or {})}
+        self._ambient = {key: f for key, f in funcs.items() if f is not None}
+        unknown = set(self._ambient) - set(AMBIENT)
+        if unknown:
+            msg = f'RateFunction: no ambient quantity {sorted(unknown)} (known: {sorted(AMBIENT)})'
+            raise ValueError(msg)
+        self.ambient_keys = tuple(self._ambient)
+        """The ambient quantities its rows carry after the force, in row order (``body_arg`` names)."""
 
     def __call__(self, t_s) -> np.ndarray:
         """(3, n) rates [rad/s], or (6, n) with the specific force [m/s^2] below them where it has one, or
-        (7, n) with the ambient temperature [K] last (the force then gravity where it has none)."""
+        (6 + k, n) with its k ambient quantities (:attr:`ambient_keys`) last (the force then gravity where
+        it has none)."""
         t = np.asarray(t_s, dtype=float)
         rows = list(self._fn(t))
         if self._force is not None:
             rows += list(self._force(t))
-        elif self._temperature is not None:
+        elif self._ambient:
             rows += [0.0, 0.0, STANDARD_GRAVITY_M_S2]
-        if self._temperature is not None:
-            rows.append(self._temperature(t))
+        rows += [f(t) for f in self._ambient.values()]
         return np.array([np.broadcast_to(np.asarray(v, dtype=float), t.shape) for v in rows])
 
     def jumps(self, t0_s: float, t1_s: float) -> np.ndarray:
@@ -220,10 +232,15 @@ class RateFunction:
         return None if self._knots is None else np.asarray(self._knots(t0_s, t1_s), dtype=float)
 
 
+def _ambient_keys(rate_fn) -> tuple:
+    return rate_fn.ambient_keys if isinstance(rate_fn, RateFunction) else ()
+
+
 def _rows(rate_fn, t) -> np.ndarray:
-    """(m, 3), (m, 6) or (m, 7) rows of ``rate_fn`` at ``t`` (m,)."""
+    """(m, 3), (m, 6) or (m, 6 + k) rows of ``rate_fn`` at ``t`` (m,)."""
     v = np.asarray(rate_fn(t), dtype=float)
-    return v.reshape(v.shape[0] if v.ndim == 2 and v.shape[0] in (3, 6, 7) else 3, -1).T
+    k = len(_ambient_keys(rate_fn))
+    return v.reshape(v.shape[0] if v.ndim == 2 and v.shape[0] in (3, 6, 6 + k) else 3, -1).T
 
 
 def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> BodyInput:
@@ -242,7 +259,7 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
     knots = rate_fn.knots(t0_s, t1_s) if is_rf else None
     if knots is not None:
         t = np.concatenate([[t0_s], knots[(knots > t0_s) & (knots < t1_s)], [t1_s]])
-        return _body(t, _rows(rate_fn, t))
+        return _body(t, _rows(rate_fn, t), _ambient_keys(rate_fn))
     jumps = rate_fn.jumps(t0_s, t1_s) if is_rf else np.empty(0)
     jumps = np.sort(jumps[(jumps > t0_s) & (jumps <= t1_s)])
     jumps = jumps[np.r_[True, np.diff(jumps) > 0]] if len(jumps) else jumps
@@ -267,7 +284,8 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
     # a specific force (columns 3-5) is held to its own tolerance: its departures weighed against the rates'
     weight = np.ones(values.shape[1])
     weight[3:6] = tol_rad_s / FORCE_TOLERANCE_M_S2
-    weight[6:] = tol_rad_s / TEMPERATURE_TOLERANCE_K
+    for j, key in enumerate(_ambient_keys(rate_fn)):       # each ambient quantity to its own tolerance
+        weight[6 + j] = tol_rad_s / AMBIENT[key].tolerance
     cut = np.cumsum([0] + [len(g) for g in grids])
     pieces = [(grids[j], values[cut[j]:cut[j + 1]]) for j in range(len(grids) - (1 if at_end else 0))]
     t = np.concatenate([g[0::2] for g, _ in pieces] + ([grids[-1]] if at_end else []))
@@ -309,7 +327,7 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
         w = np.concatenate([w, *new_w])
         order = np.argsort(t, kind='stable')
         t, w = t[order], w[order]
-    return _body(t, w)
+    return _body(t, w, _ambient_keys(rate_fn))
 
 
 def linear_ramp(t0_s: float, w0_rad_s, t1_s: float, w1_rad_s, include_start: bool, f0_m_s2=None,

@@ -42,6 +42,8 @@ MAX_SPECIFIC_FORCE_M_S2 = 1e5
 non-physical)."""
 TEMPERATURE_RANGE_K = (1.0, 1000.0)
 """Accepted temperatures [K]."""
+TEMPERATURE_TOLERANCE_K = 1e-3
+"""Adaptive sampling keeps an ambient temperature within this of its function [K]."""
 ZERO_CELSIUS_K = 273.15
 """0 degC in kelvin: sensor_msgs/Temperature's ``temperature`` is in degrees Celsius."""
 STANDARD_ATMOSPHERE_PA = 101325.0
@@ -87,7 +89,8 @@ class Quantity:
     unit or ``retune_relative`` of the value, the larger (:meth:`moved`); the temperature is set through its
     die instead (:mod:`.thermal`). ``diag_prefix``: its keys in
     the sensor's diagnostics (``<prefix>_input_state``, ``_accepted``, ``_refused``; empty: the rate's own
-    keys); ``stale_status``: the sensor status message while it is stale.
+    keys); ``stale_status``: the sensor status message while it is stale. ``tolerance``: how
+    close adaptive sampling keeps a profile of it to its function, in its unit (:func:`.inputs.sample_adaptive`).
     """
 
     name: str
@@ -124,6 +127,7 @@ class Quantity:
     retune_relative: float = 0.0
     diag_prefix: str = ''
     stale_status: str = 'input timeout'
+    tolerance: float = math.inf
 
     @property
     def bag_dest(self) -> str:
@@ -261,7 +265,8 @@ TEMPERATURE = Quantity(
     rest_param='temperature.k', body_arg='temps',
     stale_text='no message on {topic} for {timeout_s:g} s: ambient temperature held', bag_metavar='T',
     bag_help='sensor_msgs/Temperature topic (degC) in the bag: the ambient temperature (default: temperature.k)',
-    counted='temperatures', diag_prefix='temperature', stale_status='temperature input timeout')
+    counted='temperatures', diag_prefix='temperature', stale_status='temperature input timeout',
+    tolerance=TEMPERATURE_TOLERANCE_K)
 """The ambient temperature [K] (sensor_msgs/Temperature carries degC); its rest value is ``temperature.k``
 (:meth:`Quantity.at_rest`); linear between messages and held when stale, after its own timeout."""
 
