@@ -55,6 +55,8 @@ PRESSURE_RETUNE_RELATIVE = 1e-3
 (the gas damping then moves by at most 1e-3 of itself) ..."""
 PRESSURE_RETUNE_PA = 1e-3
 """... or by this many pascals, the larger (a vacuum cavity)."""
+PRESSURE_TOLERANCE_PA = 1e-3
+"""Adaptive sampling keeps a pressure profile within this of its function [Pa] (the redesign's smallest step)."""
 
 
 @frozen
@@ -272,7 +274,7 @@ TEMPERATURE = Quantity(
 
 PRESSURE = Quantity(
     'pressure', 'Pa', 1, *PRESSURE_RANGE_PA, (STANDARD_ATMOSPHERE_PA,),
-    messages={'fluid_pressure': ('sensor_msgs/msg/FluidPressure', 'fluid_pressure')}, csv_columns=(),
+    messages={'fluid_pressure': ('sensor_msgs/msg/FluidPressure', 'fluid_pressure')}, csv_columns=('pressure_pa',),
     bag_option='--pressure-topic', timeout_param='input.pressure_timeout_s', stale_policy_param=None,
     interpolation_param=None, checks_frame=False, role='pressure', topic='pressure_cmd',
     type_param='input.pressure_type', rest_param='pressure.pa', body_arg='pressures',
@@ -280,11 +282,12 @@ PRESSURE = Quantity(
     stale_text='no message on {topic} for {timeout_s:g} s: pressure held', bag_metavar='P',
     bag_help=('sensor_msgs/FluidPressure topic (Pa) in the bag: the gas pressure around the ring (default: '
               'pressure.pa)'), counted='pressures', setting='pressure.pa', retune_step=PRESSURE_RETUNE_PA,
-    retune_relative=PRESSURE_RETUNE_RELATIVE, diag_prefix='pressure', stale_status='pressure input timeout')
+    retune_relative=PRESSURE_RETUNE_RELATIVE, diag_prefix='pressure', stale_status='pressure input timeout',
+    tolerance=PRESSURE_TOLERANCE_PA)
 """The gas pressure around the ring [Pa] (sensor_msgs/FluidPressure; the cavity's for a sealed part, the
 ambient for an unsealed one); its rest value is ``pressure.pa``, linear between messages and held when stale,
 after its own timeout. It sets ``pressure.pa``, from which the gas damping follows
-(:class:`.settings.PressureConfig`). Not a CSV profile column."""
+(:class:`.settings.PressureConfig`); a CSV profile's column ``pressure_pa``."""
 
 QUANTITIES = (RATE, FORCE, TEMPERATURE, PRESSURE)
 """Every input quantity, in the order the sensor takes them."""

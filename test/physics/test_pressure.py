@@ -111,3 +111,33 @@ def test_a_gas_share_above_the_damping_is_refused_and_pressures_are_checked():
         assert not PRESSURE.accepts([bad])
     assert PRESSURE.accepts([0.0]) and PRESSURE.refused == 'non-finite pressure or outside [0, 1e+06] Pa'
     np.testing.assert_equal(PRESSURE.rest, (STANDARD_ATMOSPHERE_PA,))
+
+
+def test_a_csv_profile_column_pressure_pa_is_the_pressure(tmp_path):
+    """``t,wx,wy,wz,pressure_pa``: 1 rad/s about z, one atmosphere then half from 1 s (linear between the rows,
+    a 1 ms step): open loop the rate reads 1, then 4/3 (the closed form above); columns in another order are
+    refused with the allowed ones, a negative pressure with its line."""
+    from ringgyro_ros.errors import ProfileError
+    from ringgyro_ros.formats.csv_profiles import load_csv_profile
+
+    path = tmp_path / 'p.csv'
+    path.write_text('t,wx,wy,wz,pressure_pa\n0,0,0,1,101325\n1.0,0,0,1,101325\n1.001,0,0,1,50662.5\n3,0,0,1,50662.5\n')
+    profile = load_csv_profile(path)
+    s = sensor(rate=1.0)
+    times, blocks = s.advance_blocks(3.0, (0.0, 0.0, 1.0), None, profile.at)
+    est = blocks[0].estimated_rate_rad_s
+    np.testing.assert_allclose(est[(times > 0.5) & (times < 1.0)], 1.0, rtol=1e-4)
+    np.testing.assert_allclose(est[times > 2.0], ZETA / zeta_at(0.5 * STANDARD_ATMOSPHERE_PA), rtol=1e-4)
+    assert s.designs[0].config.pressure.pa == pytest.approx(50662.5)
+    both = tmp_path / 'both.csv'
+    both.write_text('t,wx,wy,wz,ax,ay,az,temperature_k,pressure_pa\n0,0,0,1,0,0,9.8,300,101325\n1,0,0,1,0,0,9.8,300,1e5\n')
+    assert load_csv_profile(both).at.ambient_keys == ('temps', 'pressures')
+    swapped = tmp_path / 'swapped.csv'
+    swapped.write_text('t,wx,wy,wz,pressure_pa,temperature_k\n0,0,0,1,101325,300\n')
+    with pytest.raises(ProfileError, match='t,wx,wy,wz,temperature_k,pressure_pa'):
+        load_csv_profile(swapped)
+    bad = tmp_path / 'bad.csv'
+    bad.write_text('t,wx,wy,wz,pressure_pa\n0,0,0,1,101325\n1,0,0,1,-5\n')
+    with pytest.raises(ProfileError, match=r'bad.csv:3: a pressure of -5 Pa is outside \[0, 1e\+06\] Pa \(the column '
+                                           r'pressure_pa is in pascals\)'):
+        load_csv_profile(bad)
