@@ -66,7 +66,7 @@ ring_gyro:
       time_constant_s: 30.0       # the die behind the ambient temperature input (0: none)
     pressure:                     # the gas around the ring (docs/model.md section 10)
       pa: 101325.0                # the cavity's (sealed) or the ambient (unsealed) pressure; pressure_cmd sets it
-      gas_damping_ratio: 0.0      # the gas's share of ring.damping_ratio at reference_pa (0: a vacuum package)
+      gas_damping_ratio: 0.0      # the gas's share of ring.damping_ratio at reference_pa (0: the pressure has no effect)
     noise:                        # docs/model.md section 9
       enabled: true
       thermomechanical: true      # Brownian force noise 4 k_B T c per mode

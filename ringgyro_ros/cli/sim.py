@@ -39,7 +39,9 @@ from .. import files, kernel
 from .. import parameters as cfg
 from ..formats.csv_profiles import parse_profile
 from ..formats.display import rates_header, rates_row
+from ..physics.inputs import AMBIENT
 from ..physics.profiles import MAX_DURATION_S
+from ..physics.quantities import TEMPERATURE
 from ..physics.samples import Status, csv_columns, csv_fields
 from ..physics.sensor import GyroSensor
 from ..physics.timing import STAMP_OFFSET_MAX_S
@@ -113,6 +115,11 @@ LIVE_PRINT_PERIOD_S = 0.25
 def run_live(args) -> None:
     """Paced run: integrate to the wall clock, print true vs measured rate per axis."""
     config, profile, sensor = _sensor(args)
+    # (the paced loop passes a profile's force and temperature at each call's end; no other column)
+    others = [AMBIENT[k].csv_columns[0] for k in getattr(profile.at, 'ambient_keys', ()) if k != TEMPERATURE.body_arg]
+    if others:
+        msg = f'--live takes a profile\'s force and temperature columns, not {", ".join(others)}: run without --live'
+        raise CliError(msg)
     print(f'{"t [s]":>8}  {rates_header(config.axes)}    ({profile.description}; Ctrl-C to stop)', flush=True)
     start = time.monotonic()
     next_print = 0.0
@@ -253,7 +260,7 @@ def run(args) -> dict:
                 if out is not None:
                     out.write(_block_text(times, blocks, per_sensor))
                 if bag is not None:
-                    bag.write_blocks(times, blocks, np.asarray(profile.at(blocks[0].t_s)).T)
+                    bag.write_blocks(times, blocks, np.asarray(profile.at(blocks[0].t_s))[:3].T)   # the rate rows
                 count += len(times)
                 for b in blocks:
                     worst = max(worst, int(b.status.max()))

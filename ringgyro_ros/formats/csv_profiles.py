@@ -150,7 +150,8 @@ def load_csv_profile(path) -> CsvProfile:
         if columns is None:
             if len(values) not in POSITIONAL:
                 msg = (f'profile {path}:{number}: {len(values)} columns without a header; 4, 7 or 8 '
-                       f'({",".join(KNOWN)}) are read in that order, others need a header naming them')
+                       f'({",".join(RATE_COLUMNS + POSITIONAL[8])}) are read in that order, others need a header '
+                       'naming them')
                 raise ProfileError(msg)
             columns = (*RATE_COLUMNS, *POSITIONAL[len(values)])
         if len(values) != len(columns):

@@ -109,10 +109,11 @@ class RingBatch:
         self.dies = [DieTemperature(c.temperature.k, c.temperature.time_constant_s) for c in configs]
         """Each ring's die temperature (:mod:`.thermal`): its physics is designed at it."""
         self._design_k = [c.temperature.k for c in configs]
-        self.conditions = {q.body_arg: q.setting_of(self.config) for q in CONDITIONS}
-        """The ambient conditions the rings sit in now beside the temperature (:data:`.quantities.CONDITIONS`,
-        by ``body_arg``): their settings' values until an input gives them, then the input's last."""
-        self._design_cond = [dict(self.conditions) for _ in configs]
+        self.conditions = [{q.body_arg: q.setting_of(c) for q in CONDITIONS} for c in configs]
+        """Each ring's ambient conditions now beside the temperature (:data:`.quantities.CONDITIONS`, by
+        ``body_arg``): its settings' values (a Monte Carlo draws them per ring) until an input gives them (one
+        value for every ring: the sensor's ambient), then the input's last."""
+        self._design_cond = [dict(c) for c in self.conditions]
         self._g_layer = any(c.acceleration.active for c in configs)
         self.last_input = None
         self.vibration = Vibration(self.config.vibration, self.seeds[0]) if self.config.vibration.active else None
@@ -234,37 +235,41 @@ class RingBatch:
             paths.append(die.path(t, ambient))
         return paths
 
-    def _conditions_at(self, body, t_s: float) -> dict:
-        """The ambient conditions at ``t_s`` [s]: the input's where it gives them, else those held."""
-        return {key: float(body.ambient_at(key, [t_s])[0]) if key in body.ambient else value
-                for key, value in self.conditions.items()}
+    def _conditions_at(self, body, t_s: float) -> list:
+        """Each ring's ambient conditions at ``t_s`` [s]: the input's where it gives them, else those held."""
+        given = {q.body_arg: float(body.ambient_at(q.body_arg, [t_s])[0]) for q in CONDITIONS
+                 if q.body_arg in body.ambient}
+        return [{**held, **given} for held in self.conditions]
 
     def config_at(self, config, temperature_k: float, conditions: dict | None = None):
         """``config`` with its ring at die temperature ``temperature_k`` [K] (and its noise bath there) and in
-        the ambient ``conditions`` (by ``body_arg``; None: those now, :attr:`conditions`), each set where its
+        the ambient ``conditions`` (one ring's, by ``body_arg``; None: those ``config`` has), each set where its
         quantity says (:meth:`.quantities.Quantity.applied`)."""
         out = dataclasses.replace(config, temperature=config.temperature.at(temperature_k),
                                   noise=dataclasses.replace(config.noise, temperature_k=float(temperature_k)))
-        conditions = self.conditions if conditions is None else conditions
+        if conditions is None:
+            return out
         for q in CONDITIONS:
             out = q.applied(out, conditions[q.body_arg])
         return out
 
-    def _retune(self, die_k, conditions: dict) -> None:
+    def _retune(self, die_k, conditions: list) -> None:
         """Each ring whose design is TEMPERATURE_STEP_K or more from its die's temperature (``die_k`` per ring),
-        or whose ambient ``conditions`` moved past a quantity's threshold (:meth:`.quantities.Quantity.moved`),
-        moves to a design there (its loops carry on, rebased; a drive loop follows the new resonance)."""
+        or whose ambient ``conditions`` (per ring) moved past a quantity's threshold
+        (:meth:`.quantities.Quantity.moved`), moves to a design there (its loops carry on, rebased; a drive loop
+        follows the new resonance)."""
         for i, design_k in enumerate(self._design_k):
-            moved = any(q.moved(conditions[q.body_arg], self._design_cond[i][q.body_arg]) for q in CONDITIONS)
+            moved = any(q.moved(conditions[i][q.body_arg], self._design_cond[i][q.body_arg])
+                        for q in CONDITIONS)
             if abs(die_k[i] - design_k) < TEMPERATURE_STEP_K and not moved:
                 continue
             die_k_i = die_k[i]
-            design = design_ring(self.config_at(self.configs[i], die_k_i, conditions), self.designs[i].axis)
+            design = design_ring(self.config_at(self.configs[i], die_k_i, conditions[i]), self.designs[i].axis)
             self.bank.configure_drive(i, design)
             self.readouts[i].design = design
             self.designs[i] = design
             self._design_k[i] = die_k_i
-            self._design_cond[i] = dict(conditions)
+            self._design_cond[i] = dict(conditions[i])
 
     def _block(self, i: int, rows, times, true_rates, moments=None, die=None):
         bank = self.bank

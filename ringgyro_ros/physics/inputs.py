@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 
 from .frozen import frozen
-from .quantities import QUANTITIES, STANDARD_GRAVITY_M_S2
+from .quantities import QUANTITIES, STANDARD_GRAVITY_M_S2, TEMPERATURE
 
 ADAPTIVE_BASE_STEP_S = 2e-3
 """Adaptive sampling starts from intervals this long [s], the function evaluated at their ends and
@@ -203,7 +203,10 @@ class RateFunction:
         self._jumps = jumps
         self._knots = knots
         self._force = force
-        funcs = {'temps': temperature, **(ambient or {})}
+        if temperature is not None and TEMPERATURE.body_arg in (ambient or {}):
+            msg = f'RateFunction: the temperature given twice (temperature= and ambient[{TEMPERATURE.body_arg!r}])'
+            raise ValueError(msg)
+        funcs = {TEMPERATURE.body_arg: temperature, **(ambient or {})}
         self._ambient = {key: f for key, f in funcs.items() if f is not None}
         unknown = set(self._ambient) - set(AMBIENT)
         if unknown:
@@ -233,7 +236,9 @@ class RateFunction:
 
 
 def _ambient_keys(rate_fn) -> tuple:
-    return rate_fn.ambient_keys if isinstance(rate_fn, RateFunction) else ()
+    """The ambient quantities of ``rate_fn``'s rows after the force: a :class:`RateFunction`'s own; a plain
+    callable's seventh row is the temperature (as before there were others)."""
+    return rate_fn.ambient_keys if isinstance(rate_fn, RateFunction) else (TEMPERATURE.body_arg,)
 
 
 def _rows(rate_fn, t) -> np.ndarray:
@@ -284,7 +289,7 @@ def sample_adaptive(rate_fn, t0_s: float, t1_s: float, tol_rad_s: float) -> Body
     # a specific force (columns 3-5) is held to its own tolerance: its departures weighed against the rates'
     weight = np.ones(values.shape[1])
     weight[3:6] = tol_rad_s / FORCE_TOLERANCE_M_S2
-    for j, key in enumerate(_ambient_keys(rate_fn)):       # each ambient quantity to its own tolerance
+    for j, key in enumerate(_ambient_keys(rate_fn)[:values.shape[1] - 6]):   # each ambient to its own tolerance
         weight[6 + j] = tol_rad_s / AMBIENT[key].tolerance
     cut = np.cumsum([0] + [len(g) for g in grids])
     pieces = [(grids[j], values[cut[j]:cut[j + 1]]) for j in range(len(grids) - (1 if at_end else 0))]

@@ -53,10 +53,9 @@ PRESSURE_RANGE_PA = (0.0, 1.0e6)
 PRESSURE_RETUNE_RELATIVE = 1e-3
 """The rings move to a design at a new pressure once it moved by this fraction of the pressure designed at
 (the gas damping then moves by at most 1e-3 of itself) ..."""
-PRESSURE_RETUNE_PA = 1e-3
-"""... or by this many pascals, the larger (a vacuum cavity)."""
-PRESSURE_TOLERANCE_PA = 1e-3
-"""Adaptive sampling keeps a pressure profile within this of its function [Pa] (the redesign's smallest step)."""
+PRESSURE_RESOLUTION_PA = 1e-3
+"""The smallest pressure step the sensor resolves [Pa]: the rings' redesign threshold near a vacuum (the larger of
+it and the relative one), and how close adaptive sampling keeps a pressure profile to its function."""
 
 
 @frozen
@@ -281,9 +280,9 @@ PRESSURE = Quantity(
     refusal='pressure on {topic} refused ({reason}; the message is in Pa); not integrated',
     stale_text='no message on {topic} for {timeout_s:g} s: pressure held', bag_metavar='P',
     bag_help=('sensor_msgs/FluidPressure topic (Pa) in the bag: the gas pressure around the ring (default: '
-              'pressure.pa)'), counted='pressures', setting='pressure.pa', retune_step=PRESSURE_RETUNE_PA,
+              'pressure.pa)'), counted='pressures', setting='pressure.pa', retune_step=PRESSURE_RESOLUTION_PA,
     retune_relative=PRESSURE_RETUNE_RELATIVE, diag_prefix='pressure', stale_status='pressure input timeout',
-    tolerance=PRESSURE_TOLERANCE_PA)
+    tolerance=PRESSURE_RESOLUTION_PA)
 """The gas pressure around the ring [Pa] (sensor_msgs/FluidPressure; the cavity's for a sealed part, the
 ambient for an unsealed one); its rest value is ``pressure.pa``, linear between messages and held when stale,
 after its own timeout. It sets ``pressure.pa``, from which the gas damping follows

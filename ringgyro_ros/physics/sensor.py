@@ -127,9 +127,10 @@ class GyroSensor(RingBatch):
         new = dataclasses.replace(self.config, electrodes=e, drive_frequency_hz=f)
         new.validate()
         die_k = [d.die_k for d in self.dies]   # every ring's, at its die's temperature, before any changes
-        designs = [design_ring(self.config_at(new.for_axis(axis), t), axis) for axis, t in zip(new.axes, die_k)]
+        designs = [design_ring(self.config_at(new.for_axis(axis), t, c), axis)
+                   for axis, t, c in zip(new.axes, die_k, self.conditions)]
         self._design_k = die_k
-        self._design_cond = [dict(self.conditions) for _ in die_k]
+        self._design_cond = [dict(c) for c in self.conditions]
         self._adopt(new)
         bank = self.bank
         for i, design in enumerate(designs):

@@ -302,9 +302,9 @@ class PressureConfig:
     gas_damping_ratio: float
 
     def validate(self, ring: RingConfig) -> None:
-        if self.gas_damping_ratio > ring.damping_ratio:
-            msg = (f'pressure.gas_damping_ratio = {self.gas_damping_ratio:g} exceeds ring.damping_ratio = '
-                   f'{ring.damping_ratio:g}, of which it is the share: the damping would fall below zero in a vacuum')
+        if self.gas_damping_ratio >= ring.damping_ratio:
+            msg = (f'pressure.gas_damping_ratio = {self.gas_damping_ratio:g} is not below ring.damping_ratio = '
+                   f'{ring.damping_ratio:g}, of which it is the share: the ring would have no damping in a vacuum')
             raise ConfigError(msg)
 
     def ring(self, ring: RingConfig) -> RingConfig:
@@ -512,11 +512,15 @@ class SensorConfig:
         sense.validate(self)
         self.temperature.validate()
         self.pressure.validate(self.ring)
-        decay = (ModalCoefficients.from_ring(self.ring).decay_rate_per_s if self.ring.formulation == 'consistent'
+        # the least damped the ring can be: in a vacuum where part of its damping is the gas's (a pressure
+        # input may take it there)
+        least = dataclasses.replace(self.pressure, pa=0.0).ring(self.ring)
+        decay = (ModalCoefficients.from_ring(least).decay_rate_per_s if self.ring.formulation == 'consistent'
                  else math.inf)
         if self.imperfections.damping_split_per_s >= 2.0 * decay:
+            vacuum = ' in a vacuum (pressure.gas_damping_ratio removed)' if self.pressure.gas_damping_ratio else ''
             msg = (f'imperfection.damping_split_per_s = {self.imperfections.damping_split_per_s:g} 1/s is at least '
-                   f'twice the decay rate 1/tau = {decay:.4g} 1/s: one mode would have negative damping')
+                   f'twice the decay rate 1/tau = {decay:.4g} 1/s{vacuum}: one mode would have negative damping')
             raise ConfigError(msg)
         self.output.validate(self.output_rate_hz)
         self.timing.validate(self.output_rate_hz)

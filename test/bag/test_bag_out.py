@@ -27,6 +27,19 @@ def run(name, *args, cwd):
     return subprocess.run([str(exe), *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
+def test_a_sim_bag_from_a_csv_profile_with_force_and_temperature_columns_has_the_rate_as_truth(tmp_path):
+    """A CSV profile's rows carry the force and temperature after the rate: the truth topic is the rate
+    (it stopped with a broadcast error: the rows were written whole)."""
+    (tmp_path / 'p.csv').write_text('t,wx,wy,wz,ax,ay,az,temperature_k\n0,0.1,0,0.5,0,0,9.8,300\n'
+                                    '1,0.1,0,0.5,0,0,9.8,301\n')
+    res = run('ringgyro_sim', '--profile', 'p.csv', '--duration', '1', '--bag', 'b', '--fidelity', 'envelope',
+              cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    truth = read(tmp_path / 'b')['/imu/truth']
+    assert len(truth) == 200
+    np.testing.assert_array_equal([[m.vector.x, m.vector.y, m.vector.z] for _, m in truth], [[0.1, 0.0, 0.5]] * 200)
+
+
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_a_sim_bag_holds_the_csvs_samples_and_the_profile_at_their_true_instants(tmp_path, storage):
     """Same seed: the bag's Imu stamps are the epoch plus the CSV's t_s and its rates the CSV's estimates (to

@@ -281,3 +281,13 @@ def test_whole_angle_csv_has_the_pattern_angle_turning_at_the_angular_gain(tmp_p
     slope = np.polyfit(t, angle, 1)[0]
     assert slope == pytest.approx(-0.25 * 2.0, rel=1e-4)
     np.testing.assert_allclose(est, 2.0, rtol=1e-4)
+
+
+def test_live_refuses_a_profile_column_it_cannot_pass(tmp_path):
+    """--live passes a profile's force and temperature at each call's end; a pressure column it would drop is
+    refused in one line instead."""
+    (tmp_path / 'p.csv').write_text('t,wx,wy,wz,pressure_pa\n0,0,0,0.5,101325\n1,0,0,0.5,101325\n')
+    res = sim('--profile', 'p.csv', '--live', '--duration', '0.5', cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr.strip().splitlines() == [
+        "ringgyro_sim: error: --live takes a profile's force and temperature columns, not pressure_pa: run without "
+        '--live']

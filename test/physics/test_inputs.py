@@ -68,3 +68,19 @@ def test_piecewise_linear_profile_is_taken_at_its_knots(tmp_path):
     np.testing.assert_array_equal(body.t_s, [0.1, 0.5, 0.7003, 1.0])
     np.testing.assert_allclose(body.w_rad_s, p.at(body.t_s).T, atol=0)
     assert _departure(body, p.at, 0.1, 1.0) < 1e-15
+
+
+def test_a_plain_rate_function_of_seven_rows_still_gives_the_temperature():
+    """A callable (not a RateFunction) returning rates, force and temperature rows: its seventh row is the
+    ambient temperature, as before the ambient quantities were declared."""
+    import numpy as np
+
+    from ringgyro_ros.physics.inputs import RateFunction, sample_adaptive
+
+    def fn(t):
+        return [0.0 * t, 0.0 * t, 0.5 + 0.0 * t, 0.0 * t, 0.0 * t, 9.8 + 0.0 * t, 300.0 + t]
+
+    body = sample_adaptive(fn, 0.0, 1.0, 1e-6)
+    np.testing.assert_allclose(body.temp_k, 300.0 + body.t_s)
+    with pytest.raises(ValueError, match='temperature given twice'):
+        RateFunction(lambda t: [t, t, t], temperature=lambda t: t, ambient={'temps': lambda t: t})

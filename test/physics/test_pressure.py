@@ -15,10 +15,11 @@ from conftest import OPEN_LOOP
 from ringgyro_ros.errors import ConfigError
 from ringgyro_ros.parameters import resolve, sensor_config
 from ringgyro_ros.physics.inputs import BodyInput
+from ringgyro_ros.physics.model import RingConfig
 from ringgyro_ros.physics.quantities import PRESSURE, STANDARD_ATMOSPHERE_PA
 from ringgyro_ros.physics.sensor import GyroSensor
 
-ZETA = 1e-4                    # ring.damping_ratio's default: at the reference pressure
+ZETA = RingConfig().damping_ratio      # ring.damping_ratio's default (1e-4): at the reference pressure
 SHARE = 0.5 * ZETA             # half of it the gas's
 
 
@@ -49,6 +50,8 @@ def test_the_open_loop_scale_factor_follows_the_gas_damping(fidelity):
     assert at_ref == pytest.approx(1.0, rel=1e-4)
     assert half / at_ref == pytest.approx(ZETA / zeta_at(0.5 * STANDARD_ATMOSPHERE_PA), rel=1e-4)   # 4/3
     ring = s.designs[0]
+    share, _ = ring.sense.scale_factor_physics(ring, ring.config.temperature.k)   # what the datasheet predicts
+    assert share == pytest.approx(ZETA / zeta_at(0.5 * STANDARD_ATMOSPHERE_PA), rel=1e-12)
     assert ring.coeffs.c == pytest.approx(2 * zeta_at(0.5 * STANDARD_ATMOSPHERE_PA) * ring.omega0_rad_s
                                           * ring.coeffs.m0, rel=1e-9)
     assert ring.design_coeffs.c == pytest.approx(2 * ZETA * ring.omega0_rad_s * ring.design_coeffs.m0, rel=1e-9)
@@ -77,7 +80,7 @@ def test_the_rings_follow_a_pressure_ramp_within_the_retune_threshold():
         assert abs(designed - pb) <= 2.0 * PRESSURE.retune_threshold(designed)
         zeta = s.designs[0].coeffs.decay_rate_per_s / s.designs[0].omega0_rad_s
         assert zeta == pytest.approx(zeta_at(designed), rel=1e-9)
-    assert s.conditions['pressures'] == pytest.approx(p1)
+    assert s.conditions[0]['pressures'] == pytest.approx(p1)
 
 
 def test_the_brownian_floor_follows_the_damping():
@@ -103,8 +106,15 @@ def test_no_gas_share_means_the_pressure_changes_nothing():
 
 
 def test_a_gas_share_above_the_damping_is_refused_and_pressures_are_checked():
-    with pytest.raises(ConfigError, match='pressure.gas_damping_ratio = 0.0002 exceeds ring.damping_ratio'):
-        sensor_config(resolve({}, [('pressure.gas_damping_ratio', 2 * ZETA)]))
+    for share in (2 * ZETA, ZETA):                  # all of it the gas's: no damping in a vacuum
+        with pytest.raises(ConfigError, match=f'gas_damping_ratio = {share:g} is not below ring.damping_ratio'):
+            sensor_config(resolve({}, [('pressure.gas_damping_ratio', share)]))
+    # a damping split the ring takes at 1 atm but not in a vacuum, where half its damping is gone (1/tau 24.4 /s
+    # at the defaults, 12.2 /s without the gas): refused, as a pressure input may take it there
+    split = [('imperfection.damping_split_per_s', 30.0), ('imperfection.damping_axis_deg', 22.5)]
+    sensor_config(resolve({}, split))
+    with pytest.raises(ConfigError, match='in a vacuum'):
+        sensor_config(resolve({}, [*split, ('pressure.gas_damping_ratio', SHARE)]))
     with pytest.raises(ConfigError, match='pressure.pa'):
         resolve({}, [('pressure.pa', -1.0)])
     for bad in (-1.0, math.nan, 2e6):
@@ -141,3 +151,22 @@ def test_a_csv_profile_column_pressure_pa_is_the_pressure(tmp_path):
     with pytest.raises(ProfileError, match=r'bad.csv:3: a pressure of -5 Pa is outside \[0, 1e\+06\] Pa \(the column '
                                            r'pressure_pa is in pascals\)'):
         load_csv_profile(bad)
+
+
+def test_each_ring_of_a_batch_keeps_its_own_pressure_through_a_redesign():
+    """A batch of two rings at 1 and 1/2 atm (pressure.pa per ring, as a Monte Carlo draws it): a temperature
+    step moves both to new designs, each in its own gas; a pressure input then sets both."""
+    from ringgyro_ros.physics.batch import RingBatch
+
+    configs = [sensor_config(resolve({}, [*OPEN_LOOP, ('axes', ['z']), ('noise.enabled', False),
+                                          ('pressure.gas_damping_ratio', SHARE), ('temperature.time_constant_s', 0.0),
+                                          ('pressure.pa', p)])).for_axis('z')
+               for p in (STANDARD_ATMOSPHERE_PA, 0.5 * STANDARD_ATMOSPHERE_PA)]
+    batch = RingBatch(configs, ['z', 'z'], [1, 2])
+    batch.advance_blocks(0.1, (0.0, 0.0, 0.0), temperature_k=301.0)
+    for design, p in zip(batch.designs, (STANDARD_ATMOSPHERE_PA, 0.5 * STANDARD_ATMOSPHERE_PA)):
+        assert design.config.temperature.k == pytest.approx(301.0, abs=0.011)    # (within TEMPERATURE_STEP_K)
+        assert design.config.pressure.pa == p
+    batch.advance_blocks(0.2, (0.0, 0.0, 0.0), body=BodyInput.points([0.1, 0.2], [(0.0, 0.0, 0.0)] * 2,
+                                                                      pressures=[2e4, 2e4]))
+    assert [d.config.pressure.pa for d in batch.designs] == [2e4, 2e4]

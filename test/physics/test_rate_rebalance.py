@@ -49,8 +49,22 @@ def predicted_bias(ring):
 
 def test_the_mode_is_registered_and_described():
     mode = SENSE_MODES['rate_rebalance']
-    assert mode.closed and not mode.keeps_lag
+    assert mode.closed and mode.keeps_lag          # the open quadrature settles at the sense mode's own rate
     assert 'quadrature open' in mode.describe(sensor_config(resolve({}, [('sense.mode', 'rate_rebalance')])))
+
+
+@pytest.mark.parametrize('fidelity', ['carrier', 'envelope'])
+def test_a_steady_start_starts_on_the_open_quadrature(fidelity):
+    """The first samples already read the settled quadrature (the start keeps b's quadrature part), and the
+    ring reports settling for the sense mode's own decay (SETTLE), not the loop's alone."""
+    values = resolve({}, [('fidelity', fidelity), ('axes', ['z']), ('noise.enabled', False),
+                          ('sense.mode', 'rate_rebalance'), ('model.nonlinear', False), *SPLIT])
+    sensor = GyroSensor(sensor_config(values))
+    first = sensor.advance_to(0.02, (0.0, 0.0, 0.0))
+    for sample in first:
+        assert sample.rings[0].quadrature_rate_rad_s == pytest.approx(-omega_q(), rel=1e-3)
+    ring = sensor.designs[0]
+    assert ring.sense.settle_time_s(ring, 3.0) >= 3.0 * math.log(10.0) / ring.decay_rate_per_s * 0.999
 
 
 @pytest.mark.parametrize('fidelity', ['carrier', 'envelope'])

@@ -135,22 +135,25 @@ class SenseMode(Mode):
         imp, t = config.imperfections, config.temperature
         if imp.frequency_split_hz or t.split_coefficient_hz_per_k:
             return ('open loop with a frequency split, quadrature turns into bias as the sense mode detunes '
-                    '(docs/model.md sections 10, 13); that share has no closed form here')
+                    '(docs/model.md sections 10, 13: harmonic balance gives it at the operating point, '
+                    'b/a = -K_BA / (delta + i w c))')
         return None
 
     def scale_factor_physics(self, design, temperature_k: float, force_m_s2=(0.0, 0.0, 0.0)) -> tuple:
         """(the physics' share of the scale factor at die temperature ``temperature_k`` [K] and specific force
         ``force_m_s2`` (3,) [m/s^2] (1 at the reference), what it is) or (None, why there is none). Open loop,
         matched modes, the estimate scales as the design's damping coefficient over the ring's,
-        c = 2 zeta omega0 m0: 1 / ((1 + d dT) sqrt(1 + a dT)) with the modulus and damping tempcos a, d
-        (docs/model.md section 10)."""
+        c = 2 zeta omega0 m0: zeta / (zeta(p) (1 + d dT) sqrt(1 + a dT)) with the modulus and damping tempcos a,
+        d and the gas's damping at the design's pressure p (docs/model.md section 10)."""
         config = design.config
         imp, t = config.imperfections, config.temperature
         if imp.frequency_split_hz or t.split_coefficient_hz_per_k or imp.damping_split_per_s:
             return None, 'open loop with a mode split: its scale factor over temperature has no closed form here'
         dt = temperature_k - t.reference_k
-        share = 1.0 / ((1.0 + t.damping_coefficient_per_k * dt) * math.sqrt(1.0 + t.modulus_coefficient_per_k * dt))
-        return share, (f'the physics: c_ref / c(T), {share - 1.0:+.3g}; open loop the model\'s own scale factor is '
+        gas = config.pressure.ring(config.ring).damping_ratio / config.ring.damping_ratio
+        share = 1.0 / (gas * (1.0 + t.damping_coefficient_per_k * dt)
+                       * math.sqrt(1.0 + t.modulus_coefficient_per_k * dt))
+        return share, (f'the physics: c_ref / c(T, p), {share - 1.0:+.3g}; open loop the model\'s own scale factor is '
                        'exact to about 1e-5 (docs/model.md section 11)')
 
     def tempco_note(self) -> str:

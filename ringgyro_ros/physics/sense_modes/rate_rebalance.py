@@ -23,6 +23,9 @@ class RateRebalanceSense(ForceRebalanceSense):
     name = 'rate_rebalance'
     summary = ('forcers at the sense antinodes null the rate part of the sense motion only; the quadrature is '
                'left open and read from the sense motion')
+    keeps_lag = True
+    """The open quadrature, and the bias it gives with the nonlinearity, settle at the sense mode's own decay
+    rate (41 ms at the defaults), not the loop's."""
 
     def describe(self, config) -> str:
         return f'{self.name} ({config.loops.bandwidth_hz:g} Hz, quadrature open)'
@@ -34,6 +37,12 @@ class RateRebalanceSense(ForceRebalanceSense):
     def start(self, ctrl, i: int, design, omega_rad_s: float, phasor_a) -> None:
         ctrl.rr_i[i] = omega_rad_s
         self.start_forcers(ctrl, i, complex(omega_rad_s, 0.0), phasor_a)
+
+    def start_phasor(self, phasor, design=None):
+        # the rebalanced orbit with the quadrature open: the loop holds Re(b / a) = 0, and b keeps the linear
+        # steady state's quadrature part, b = i Im(b / a) a (the rate's part is the forcers')
+        a, b = complex(phasor[0]), complex(phasor[1])
+        return np.array([a, 1j * (b / a).imag * a if a != 0 else 0.0], dtype=complex)
 
     def estimate(self, design, a, b, a_safe, command, angle_step_rad=None, angle_dt_s=None) -> np.ndarray:
         # the rate is the rebalance command; the quadrature, which no loop holds, is the sense motion's
