@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import importlib
 import math
-import pkgutil
+import pathlib
 
 import numpy as np
 
@@ -30,8 +30,9 @@ def _discovered() -> list:
     """One instance of every named :class:`SenseMode` class defined in this package's modules (a new mode is
     a new module here and its kernel case: nothing else lists it), in the kernel's enum order."""
     found = {}
-    for info in pkgutil.iter_modules(__path__):
-        module = importlib.import_module(f'{__name__}.{info.name}')
+    # (the package's modules by their files: pkgutil's scan costs a millisecond of every start)
+    for name in sorted(path.stem for path in pathlib.Path(__file__).parent.glob('*.py') if path.stem != '__init__'):
+        module = importlib.import_module(f'{__name__}.{name}')
         for value in vars(module).values():
             if isinstance(value, type) and issubclass(value, SenseMode) and value.__module__ == module.__name__ \
                     and value.name:
