@@ -2,13 +2,14 @@
 helpers of the modes that drive the forcers. Units: SI."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from ...errors import ConfigError
 from .. import noise
-from ..model import COL, ROLE_FORCER
+from ..model import COL, ROLE_FORCER, ModalCoefficients
 from ..modes import Mode
 
 SETTLE_PAD_TIME_CONSTANTS = 12.0
@@ -142,17 +143,16 @@ class SenseMode(Mode):
     def scale_factor_physics(self, design, temperature_k: float, force_m_s2=(0.0, 0.0, 0.0)) -> tuple:
         """(the physics' share of the scale factor at die temperature ``temperature_k`` [K] and specific force
         ``force_m_s2`` (3,) [m/s^2] (1 at the reference), what it is) or (None, why there is none). Open loop,
-        matched modes, the estimate scales as the design's damping coefficient over the ring's,
-        c = 2 zeta omega0 m0: zeta / (zeta(p) (1 + d dT) sqrt(1 + a dT)) with the modulus and damping tempcos a,
-        d and the gas's damping at the design's pressure p (docs/model.md section 10)."""
+        matched modes, the estimate scales as the design's damping coefficient over the ring's, c_ref / c with
+        c = 2 zeta omega0 m0 of the ring as simulated at that temperature (the modulus and damping tempcos, the
+        gas's damping at the design's pressure, any ambient condition the configuration holds; docs/model.md
+        section 10): taken from the coefficients, so that no condition is written here again."""
         config = design.config
         imp, t = config.imperfections, config.temperature
         if imp.frequency_split_hz or t.split_coefficient_hz_per_k or imp.damping_split_per_s:
             return None, 'open loop with a mode split: its scale factor over temperature has no closed form here'
-        dt = temperature_k - t.reference_k
-        gas = config.pressure.ring(config.ring).damping_ratio / config.ring.damping_ratio
-        share = 1.0 / (gas * (1.0 + t.damping_coefficient_per_k * dt)
-                       * math.sqrt(1.0 + t.modulus_coefficient_per_k * dt))
+        there = dataclasses.replace(config, temperature=t.at(temperature_k))
+        share = ModalCoefficients.from_ring(config.ring).c / there.operating_coefficients().c
         return share, (f'the physics: c_ref / c(T, p), {share - 1.0:+.3g}; open loop the model\'s own scale factor is '
                        'exact to about 1e-5 (docs/model.md section 11)')
 
