@@ -251,15 +251,22 @@ def client_for(workers: int | None, scheduler: str | None, dashboard: bool = Fal
         cluster.close()
 
 
+CLIENT_LOGGERS = ('distributed.client', 'distributed.batched', 'distributed.core', 'distributed.comm')
+"""The client side's loggers that report a lost scheduler with a traceback (the client's reconnection; the
+batched stream's "Batched Comm Closed", logged at INFO with its exception, under the run's one line)."""
+
+
 @contextlib.contextmanager
 def _client_logs_quiet():
-    logger = logging.getLogger('distributed.client')
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
+    loggers = [logging.getLogger(name) for name in CLIENT_LOGGERS]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
     try:
         yield
     finally:
-        logger.setLevel(level)
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
 
 
 CLOSE_TIMEOUT_S = 5.0
