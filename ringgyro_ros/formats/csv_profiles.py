@@ -103,19 +103,25 @@ def _header(path, number: int, names) -> tuple:
     return (*RATE_COLUMNS, *tail)     # the first four by position, whatever a rate-only header calls them
 
 
-def _check_row(path, number: int, columns, values) -> None:
+def _row_checks(columns) -> list:
+    """(quantity, its first column, why a refusal names) of every quantity a profile of ``columns`` carries:
+    what each of its rows is checked against (once per file)."""
+    index = {name: k for k, name in enumerate(columns)}
+    checks = [(RATE, 1, '(non-physical; the node refuses it too)')]
+    for q in GROUPS:
+        if q.csv_columns[0] in index:
+            why = f'(the column {q.csv_columns[0]} is in {UNIT_WORDS.get(q.unit, q.unit)})' if q.width == 1 else \
+                '(non-physical; the node refuses it too)'
+            checks.append((q, index[q.csv_columns[0]], why))
+    return checks
+
+
+def _check_row(path, number: int, checks, values) -> None:
     if not all(math.isfinite(v) for v in values):
         msg = f'profile {path}:{number}: values must be finite'
         raise ProfileError(msg)
-    index = {name: k for k, name in enumerate(columns)}
-    checks = [(RATE, values[1:4], '(non-physical; the node refuses it too)')]
-    for q in GROUPS:
-        if q.csv_columns[0] in index:
-            k = index[q.csv_columns[0]]
-            why = f'(the column {q.csv_columns[0]} is in {UNIT_WORDS.get(q.unit, q.unit)})' if q.width == 1 else \
-                '(non-physical; the node refuses it too)'
-            checks.append((q, values[k:k + q.width], why))
-    for quantity, given, why in checks:
+    for quantity, k, why in checks:
+        given = values[k:k + quantity.width]
         bad = quantity.worst(given)
         if bad is not None:
             word = 'beyond' if quantity.low == -quantity.high else 'outside'
@@ -133,7 +139,7 @@ def load_csv_profile(path) -> CsvProfile:
     except FileError as exc:
         raise ProfileError(str(exc)) from None
     rows = []
-    columns = None
+    columns = checks = None
     for number, line in enumerate(lines, start=1):
         line = line.strip()
         if not line or line.startswith('#'):
@@ -154,10 +160,12 @@ def load_csv_profile(path) -> CsvProfile:
                        'naming them')
                 raise ProfileError(msg)
             columns = (*RATE_COLUMNS, *POSITIONAL[len(values)])
+        if checks is None:
+            checks = _row_checks(columns)
         if len(values) != len(columns):
             msg = f'profile {path}:{number}: expected {len(columns)} columns {",".join(columns)}, got {len(values)}'
             raise ProfileError(msg)
-        _check_row(path, number, columns, values)
+        _check_row(path, number, checks, values)
         if rows and values[0] <= rows[-1][0]:
             msg = f'profile {path}:{number}: times must be strictly increasing'
             raise ProfileError(msg)
