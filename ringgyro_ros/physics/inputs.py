@@ -48,7 +48,7 @@ class BodyInput:
         t = np.ascontiguousarray(np.atleast_1d(np.asarray(times, dtype=float)))
         w = np.ascontiguousarray(np.asarray(rates, dtype=float).reshape(len(t), 3))
         f = None if forces is None else np.ascontiguousarray(np.asarray(forces, dtype=float).reshape(len(t), 3))
-        values = {'temps': temps, **ambient}
+        values = {TEMPERATURE.body_arg: temps, **ambient}
         amb = {k: np.ascontiguousarray(np.asarray(v, dtype=float).reshape(len(t)))
                for k, v in values.items() if v is not None}
         return cls(t, w, f, amb)
@@ -56,7 +56,7 @@ class BodyInput:
     @property
     def temp_k(self) -> np.ndarray | None:
         """The ambient temperature at the breakpoints (m,) [K], or None without one."""
-        return self.ambient.get('temps')
+        return self.ambient.get(TEMPERATURE.body_arg)
 
     def at(self, times_s) -> np.ndarray:
         """The body rate at ``times_s`` (n,) [s], linear between the breakpoints, held beyond them: (n, 3)."""
@@ -74,7 +74,7 @@ class BodyInput:
 
     def temperature_at(self, times_s) -> np.ndarray | None:
         """The ambient temperature at ``times_s`` (n,) [K], or None without one."""
-        return self.ambient_at('temps', times_s)
+        return self.ambient_at(TEMPERATURE.body_arg, times_s)
 
     def with_force(self, f0_m_s2, f1_m_s2, t0_s: float, t1_s: float) -> BodyInput:
         """These breakpoints with a specific force linear from ``f0`` at t0 to ``f1`` at t1 where none is given."""
